@@ -1,0 +1,77 @@
+"""Who may act for a player: X25519 key agreement and HMAC-SHA256 on every command.
+
+The PyPI Fast DDS has no DDS security, so everything on the domain is
+readable by everyone (DESIGN.md §3). A secret is therefore never sent: at
+JoinGame each side sends an X25519 public key, both derive the same 32-byte
+player key with HKDF-SHA256, and every PlayerCommand carries an HMAC over all
+its other fields under that key. The per-player ``seq`` in the MAC makes a
+replayed command detectable.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import struct
+
+from cryptography.hazmat.primitives import hashes, serialization
+from cryptography.hazmat.primitives.asymmetric.x25519 import X25519PrivateKey, X25519PublicKey
+from cryptography.hazmat.primitives.kdf.hkdf import HKDF
+
+KEY_BYTES = 32
+MAC_BYTES = 32
+_HKDF_INFO = b"catchwater player key v1"
+
+
+class KeyPair:
+    """An X25519 key pair; ``public`` is the 32 raw bytes to put in JoinGame."""
+
+    def __init__(self, private: X25519PrivateKey | None = None):
+        self._private = private or X25519PrivateKey.generate()
+        self.public = self._private.public_key().public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw)
+
+    def private_bytes(self) -> bytes:
+        return self._private.private_bytes(
+            serialization.Encoding.Raw, serialization.PrivateFormat.Raw, serialization.NoEncryption()
+        )
+
+    @classmethod
+    def from_private_bytes(cls, raw: bytes) -> KeyPair:
+        return cls(X25519PrivateKey.from_private_bytes(bytes(raw)))
+
+    def derive(self, peer_public: bytes, player_name: str) -> bytes:
+        """The shared player key; raises ValueError for a malformed or degenerate peer key."""
+        peer = bytes(peer_public)
+        if len(peer) != KEY_BYTES:
+            raise ValueError(f"public key must be {KEY_BYTES} bytes, got {len(peer)}")
+        shared = self._private.exchange(X25519PublicKey.from_public_bytes(peer))
+        return HKDF(algorithm=hashes.SHA256(), length=KEY_BYTES, salt=None, info=_HKDF_INFO + player_name.encode()).derive(
+            shared
+        )
+
+
+def command_bytes(cmd) -> bytes:
+    """Canonical bytes of every PlayerCommand field except ``mac``."""
+    frame = cmd.header.frame_id.encode()
+    return b"".join(
+        (
+            struct.pack("<iI", cmd.header.stamp.sec, cmd.header.stamp.nanosec),
+            struct.pack("<H", len(frame)),
+            frame,
+            struct.pack("<IQBB", cmd.player, cmd.seq, cmd.kind, cmd.part_type),
+            struct.pack("<3i", *(int(v) for v in cmd.delta)),
+            struct.pack("<Bb", cmd.axis, cmd.turns),
+            struct.pack("<3iB", *(int(v) for v in cmd.cell), cmd.orientation),
+        )
+    )
+
+
+def sign(cmd, key: bytes) -> None:
+    """Set ``cmd.mac`` to the HMAC-SHA256 of the command under ``key``."""
+    cmd.mac = list(hmac.new(key, command_bytes(cmd), hashlib.sha256).digest())
+
+
+def verify(cmd, key: bytes) -> bool:
+    """True when ``cmd.mac`` is the HMAC of the command under ``key`` (constant-time compare)."""
+    expected = hmac.new(key, command_bytes(cmd), hashlib.sha256).digest()
+    return hmac.compare_digest(expected, bytes(bytearray(cmd.mac)))

@@ -1,0 +1,26 @@
+# The phase and turn of the game (reliable, transient-local).
+uint8 PHASE_LOBBY=0
+uint8 PHASE_BUILDING=1
+uint8 PHASE_RAINING=2
+uint8 PHASE_OVER=3
+
+std_msgs/Header header
+uint8 phase
+Player[] players
+# Player ids in seat order.
+uint32[] seat_order
+# Player id whose turn it is, 0 when nobody's.
+uint32 current_player
+# Turns completed so far.
+uint32 turn
+# When the current turn times out (zero when no timeout).
+builtin_interfaces/Time turn_deadline
+bool raining
+# Winner's player id, 0 while none; draw is true when the game ended without one.
+uint32 winner
+bool draw
+# Winning margin over fair share, as a fraction (0.25 = 25 %).
+float64 margin
+uint64 world_revision
+# Human-readable summary of why the game ended (empty while running).
+string result

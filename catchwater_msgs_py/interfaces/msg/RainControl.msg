@@ -1,0 +1,9 @@
+# Rain on or off (reliable, transient-local, so a restarted simulation catches up).
+std_msgs/Header header
+bool raining
+# Rain intensity, millimetres of water per hour over the world footprint.
+float64 intensity_mm_per_h
+# Simulation time (seconds since rain started counts from here) and how long the rain lasts, seconds.
+float64 duration_s
+# Seed of the simulation's random source, so a game can be replayed bit for bit.
+uint32 seed

@@ -1,0 +1,12 @@
+# Scores and the water ledger; every volume in cubic metres. The ledger is exact:
+# fallen = in_flight + in_catchers + in_pipes + delivered + lost.
+std_msgs/Header header
+# Simulation time, seconds since the simulation started.
+float64 sim_time
+PlayerScore[] players
+float64 fallen
+float64 in_flight
+float64 in_catchers
+float64 in_pipes
+float64 delivered
+float64 lost

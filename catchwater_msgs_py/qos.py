@@ -1,0 +1,51 @@
+"""QoS profiles named by intent, one per topic (DESIGN.md §2), used by every node.
+
+Latched state (world, game state, rain) is reliable + transient-local depth 1
+so that a node that starts or restarts late gets the current value at once.
+Streams (particles, cursors, stats) are best-effort keep-last 1: a late frame
+is worthless, a new one is coming.
+"""
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from catchwater_msgs_py import topics
+
+
+def _reliable(depth: int) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _stream() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+COMMANDS = _reliable(50)
+STREAM = _stream()
+
+#: topic name → QoS profile; publishers and subscribers both look it up here.
+BY_TOPIC: dict[str, QoSProfile] = {
+    topics.COMMAND: COMMANDS,
+    topics.COMMAND_RESULT: COMMANDS,
+    topics.WORLD: LATCHED,
+    topics.CURSORS: STREAM,
+    topics.GAME_STATE: LATCHED,
+    topics.RAIN: LATCHED,
+    topics.PARTICLES: STREAM,
+    topics.FLOWS: _reliable(1),
+    topics.SCORES: _reliable(10),
+    topics.SIM_STATS: STREAM,
+}
+
+
+def for_topic(name: str) -> QoSProfile:
+    """The project's QoS for ``name``; a KeyError names a topic that has none."""
+    try:
+        return BY_TOPIC[name]
+    except KeyError:
+        raise KeyError(f"no QoS profile defined for topic {name!r}") from None

@@ -1,0 +1,251 @@
+"""pytest plugin: isolate each test run's ROS 2 graph, logs and Rerun home.
+
+Loaded from tests/conftest.py. At import — before any test imports rclpy — it
+gives the run its own ROS_DOMAIN_ID, keeps discovery on loopback with the
+project's Fast DDS profile, and points ROS_LOG_DIR and HOME at a temporary
+folder, so concurrent runs on one machine never see each other and nothing is
+written to the user's home.
+
+Fixtures:
+- ``ros_env``: the environment dict for child processes.
+- ``probe``: an rclpy node in the test process, spun on a background thread,
+  with helpers to subscribe, publish, call services and wait for nodes.
+- ``spawn``: start a command in its own OS process (logs captured), stopped
+  with SIGTERM → SIGKILL at the end of the test.
+Every wait is on an observed condition with a deadline; nothing sleeps to
+synchronise.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from catchwater_msgs_py import env as cw_env
+
+_RUN_DIR = Path(tempfile.mkdtemp(prefix="catchwater-test-"))
+
+
+def _pick_domain_id() -> int:
+    # Fast DDS port arithmetic allows 0..232; PLATFORM.md measured 0..101 safe. Spread runs by pid.
+    return 1 + os.getpid() % 100
+
+
+os.environ["ROS_DOMAIN_ID"] = os.environ.get("CATCHWATER_TEST_DOMAIN_ID", str(_pick_domain_id()))
+os.environ["ROS_LOG_DIR"] = str(_RUN_DIR / "ros_log")
+os.environ["HOME"] = str(_RUN_DIR / "home")
+os.environ["XDG_CONFIG_HOME"] = str(_RUN_DIR / "home" / ".config")
+os.environ["XDG_CACHE_HOME"] = str(_RUN_DIR / "home" / ".cache")
+os.environ.pop("CATCHWATER_DDS_PROFILE", None)
+os.environ.update(cw_env.ros_environment(multi_host=False))
+(_RUN_DIR / "home").mkdir(parents=True, exist_ok=True)
+
+DEFAULT_TIMEOUT = 30.0
+
+
+def wait_until(predicate: Callable[[], object], timeout: float = DEFAULT_TIMEOUT, what: str = "condition",
+               interval: float = 0.02):
+    """Poll ``predicate`` until it returns a truthy value (returned) or fail after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:.1f} s waiting for {what}")
+        time.sleep(interval)
+
+
+class Collector:
+    """Messages received on one subscription, safe to read from the test thread."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._messages: list = []
+
+    def __call__(self, msg):
+        with self._lock:
+            self._messages.append(msg)
+
+    @property
+    def messages(self) -> list:
+        with self._lock:
+            return list(self._messages)
+
+    @property
+    def last(self):
+        with self._lock:
+            return self._messages[-1] if self._messages else None
+
+    def clear(self) -> None:
+        with self._lock:
+            self._messages.clear()
+
+    def wait_for(self, predicate: Callable[[object], bool] = lambda m: True, timeout: float = DEFAULT_TIMEOUT,
+                 what: str = "a matching message"):
+        """The first message (oldest first) that satisfies ``predicate``."""
+
+        def find():
+            for m in self.messages:
+                if predicate(m):
+                    return (m,)
+            return None
+
+        return wait_until(find, timeout, what)[0]
+
+
+class Probe:
+    """A test-side ROS 2 node on its own context, spinning in a background thread."""
+
+    def __init__(self, name: str = "test_probe"):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        from rclpy.executors import ExternalShutdownException
+
+        try:
+            self._executor.spin()
+        except (ExternalShutdownException, self._rclpy.executors.ShutdownException):
+            pass
+
+    def subscribe(self, msg_type, topic: str, qos=None) -> Collector:
+        from catchwater_msgs_py import qos as cw_qos
+
+        collector = Collector()
+        self.node.create_subscription(msg_type, topic, collector, qos or cw_qos.for_topic(topic))
+        return collector
+
+    def publisher(self, msg_type, topic: str, qos=None):
+        from catchwater_msgs_py import qos as cw_qos
+
+        return self.node.create_publisher(msg_type, topic, qos or cw_qos.for_topic(topic))
+
+    def node_names(self) -> set[str]:
+        return {name for name, _ns in self.node.get_node_names_and_namespaces()}
+
+    def wait_for_node(self, name: str, timeout: float = DEFAULT_TIMEOUT) -> None:
+        wait_until(lambda: name in self.node_names(), timeout, f"node {name!r} to be discovered")
+
+    def wait_for_subscribers(self, publisher, count: int = 1, timeout: float = DEFAULT_TIMEOUT) -> None:
+        wait_until(lambda: publisher.get_subscription_count() >= count, timeout,
+                   f"{count} subscriber(s) on {publisher.topic_name}")
+
+    def call(self, srv_type, name: str, request, timeout: float = DEFAULT_TIMEOUT):
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise AssertionError(f"service {name} not available after {timeout} s")
+            future = client.call_async(request)
+            wait_until(future.done, timeout, f"reply from {name}")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        self._executor.shutdown(timeout_sec=2)
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=5)
+
+
+class Proc:
+    """A child process of a test, with its output in a log file."""
+
+    def __init__(self, argv: list[str], log_path: Path, env: dict[str, str], cwd: str | None = None):
+        self.argv = argv
+        self.log_path = log_path
+        self._log = open(log_path, "wb")
+        self.popen = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd,
+                                      start_new_session=True)
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def wait_exit(self, timeout: float = DEFAULT_TIMEOUT) -> int:
+        try:
+            return self.popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"{self.argv} still running after {timeout} s:\n{self.output()[-3000:]}") from None
+
+    def kill(self, sig: int = signal.SIGKILL) -> None:
+        """Send ``sig`` to the whole process group (the child and anything it started)."""
+        if self.alive():
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, timeout: float = 10.0) -> int | None:
+        if self.alive():
+            self.kill(signal.SIGINT)
+            try:
+                self.popen.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.kill(signal.SIGKILL)
+                self.popen.wait(timeout=5)
+        self._log.close()
+        return self.popen.returncode
+
+
+def python_module(module: str, *args: str) -> list[str]:
+    """argv running ``python -m module args`` with this (the venv's) interpreter."""
+    return [sys.executable, "-m", module, *args]
+
+
+@pytest.fixture
+def ros_env() -> dict[str, str]:
+    return dict(os.environ)
+
+
+@pytest.fixture
+def probe():
+    p = Probe()
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def spawn(tmp_path, ros_env):
+    """``spawn(argv, name=...) -> Proc``; every process is stopped at teardown, its log kept in tmp_path."""
+    procs: list[Proc] = []
+
+    def start(argv: list[str], name: str | None = None, env: dict[str, str] | None = None) -> Proc:
+        label = name or Path(argv[0]).name
+        proc = Proc(argv, tmp_path / f"{label}-{len(procs)}.log", env or ros_env)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in reversed(procs):
+        proc.stop()
+
+
+def pytest_report_header(config):
+    return f"catchwater: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} run dir {_RUN_DIR}"
