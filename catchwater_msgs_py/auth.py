@@ -28,7 +28,9 @@ class KeyPair:
 
     def __init__(self, private: X25519PrivateKey | None = None):
         self._private = private or X25519PrivateKey.generate()
-        self.public = self._private.public_key().public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw)
+        self.public = self._private.public_key().public_bytes(
+            serialization.Encoding.Raw, serialization.PublicFormat.Raw
+        )
 
     def private_bytes(self) -> bytes:
         return self._private.private_bytes(
@@ -45,9 +47,9 @@ class KeyPair:
         if len(peer) != KEY_BYTES:
             raise ValueError(f"public key must be {KEY_BYTES} bytes, got {len(peer)}")
         shared = self._private.exchange(X25519PublicKey.from_public_bytes(peer))
-        return HKDF(algorithm=hashes.SHA256(), length=KEY_BYTES, salt=None, info=_HKDF_INFO + player_name.encode()).derive(
-            shared
-        )
+        return HKDF(
+            algorithm=hashes.SHA256(), length=KEY_BYTES, salt=None, info=_HKDF_INFO + player_name.encode()
+        ).derive(shared)
 
 
 def command_bytes(cmd) -> bytes:

@@ -34,8 +34,9 @@ class PointCloudError(ValueError):
     """The PointCloud2's declared layout disagrees with itself or its data."""
 
 
-def to_pointcloud2(xyz: np.ndarray, fields: Mapping[str, np.ndarray] | None = None, *, header=None, stamp=0.0,
-                   frame_id: str = "world") -> PointCloud2:
+def to_pointcloud2(
+    xyz: np.ndarray, fields: Mapping[str, np.ndarray] | None = None, *, header=None, stamp=0.0, frame_id: str = "world"
+) -> PointCloud2:
     """Pack ``xyz`` (N, 3) and extra per-point ``fields`` (each (N,)) as float32 into an unorganised cloud."""
     xyz = np.asarray(xyz)
     if xyz.ndim != 2 or xyz.shape[1] != 3:
@@ -56,7 +57,9 @@ def to_pointcloud2(xyz: np.ndarray, fields: Mapping[str, np.ndarray] | None = No
     msg.header = header if header is not None else make_header(stamp, frame_id)
     msg.height = 1
     msg.width = n
-    msg.fields = [PointField(name=name, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, name in enumerate(names)]
+    msg.fields = [
+        PointField(name=name, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, name in enumerate(names)
+    ]
     msg.is_bigendian = False
     msg.point_step = 4 * len(names)
     msg.row_step = msg.point_step * n
@@ -77,7 +80,9 @@ def from_pointcloud2(msg: PointCloud2) -> dict[str, np.ndarray]:
     if n and step <= 0:
         raise PointCloudError(f"point_step must be positive, got {step}")
     if msg.height > 1 and int(msg.row_step) != step * int(msg.width):
-        raise PointCloudError(f"row_step {msg.row_step} != point_step {step} × width {msg.width} (padded rows unsupported)")
+        raise PointCloudError(
+            f"row_step {msg.row_step} != point_step {step} × width {msg.width} (padded rows unsupported)"
+        )
     if msg.height == 1 and n and int(msg.row_step) != step * n:
         raise PointCloudError(f"row_step {msg.row_step} != point_step {step} × width {n}")
     buf = memoryview(msg.data).cast("B") if not isinstance(msg.data, bytes | bytearray) else memoryview(msg.data)
@@ -94,7 +99,9 @@ def from_pointcloud2(msg: PointCloud2) -> dict[str, np.ndarray]:
             raise PointCloudError(f"duplicate field {f.name!r}")
         dtype = np.dtype(_DTYPES[f.datatype])
         if f.offset < 0 or f.offset + dtype.itemsize > step:
-            raise PointCloudError(f"field {f.name!r} at offset {f.offset} (+{dtype.itemsize} bytes) exceeds point_step {step}")
+            raise PointCloudError(
+                f"field {f.name!r} at offset {f.offset} (+{dtype.itemsize} bytes) exceeds point_step {step}"
+            )
         if n == 0:
             out[f.name] = np.empty(0, dtype=dtype)
             continue

@@ -52,8 +52,9 @@ os.environ.update(cw_env.ros_environment(multi_host=False))
 DEFAULT_TIMEOUT = 30.0
 
 
-def wait_until(predicate: Callable[[], object], timeout: float = DEFAULT_TIMEOUT, what: str = "condition",
-               interval: float = 0.02):
+def wait_until(
+    predicate: Callable[[], object], timeout: float = DEFAULT_TIMEOUT, what: str = "condition", interval: float = 0.02
+):
     """Poll ``predicate`` until it returns a truthy value (returned) or fail after ``timeout`` s."""
     deadline = time.monotonic() + timeout
     while True:
@@ -90,8 +91,12 @@ class Collector:
         with self._lock:
             self._messages.clear()
 
-    def wait_for(self, predicate: Callable[[object], bool] = lambda m: True, timeout: float = DEFAULT_TIMEOUT,
-                 what: str = "a matching message"):
+    def wait_for(
+        self,
+        predicate: Callable[[object], bool] = lambda m: True,
+        timeout: float = DEFAULT_TIMEOUT,
+        what: str = "a matching message",
+    ):
         """The first message (oldest first) that satisfies ``predicate``."""
 
         def find():
@@ -146,8 +151,11 @@ class Probe:
         wait_until(lambda: name in self.node_names(), timeout, f"node {name!r} to be discovered")
 
     def wait_for_subscribers(self, publisher, count: int = 1, timeout: float = DEFAULT_TIMEOUT) -> None:
-        wait_until(lambda: publisher.get_subscription_count() >= count, timeout,
-                   f"{count} subscriber(s) on {publisher.topic_name}")
+        wait_until(
+            lambda: publisher.get_subscription_count() >= count,
+            timeout,
+            f"{count} subscriber(s) on {publisher.topic_name}",
+        )
 
     def call(self, srv_type, name: str, request, timeout: float = DEFAULT_TIMEOUT):
         client = self.node.create_client(srv_type, name)
@@ -174,8 +182,9 @@ class Proc:
         self.argv = argv
         self.log_path = log_path
         self._log = open(log_path, "wb")
-        self.popen = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd,
-                                      start_new_session=True)
+        self.popen = subprocess.Popen(
+            argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd, start_new_session=True
+        )
 
     @property
     def pid(self) -> int:

@@ -7,17 +7,30 @@ the cross-process interface test.
 
 from __future__ import annotations
 
-import zlib
-
 import importlib
+import zlib
 
 import numpy as np
 
 from catchwater_msgs_py.pointcloud import to_pointcloud2
 
 MESSAGE_TYPES = [
-    "CommandResult", "Cursor", "Cursors", "FlowState", "GameState", "Link", "Part", "PartFlow", "Player",
-    "PlayerCommand", "PlayerScore", "RainControl", "Scores", "SimStats", "World", "Zone",
+    "CommandResult",
+    "Cursor",
+    "Cursors",
+    "FlowState",
+    "GameState",
+    "Link",
+    "Part",
+    "PartFlow",
+    "Player",
+    "PlayerCommand",
+    "PlayerScore",
+    "RainControl",
+    "Scores",
+    "SimStats",
+    "World",
+    "Zone",
 ]
 CLOUD_POINTS = 100_000
 
@@ -36,7 +49,7 @@ def _value(type_name: str, field: str, depth: int):
     s = _seed(field)
     base = type_name.split("[")[0]
     if base.startswith("sequence<"):
-        inner = base[len("sequence<"):-1].split(",")[0]
+        inner = base[len("sequence<") : -1].split(",")[0]
         return [_value(inner, f"{field}{i}", depth + 1) for i in range(2)]
     if "[" in type_name:
         count = int(type_name.split("[")[1].rstrip("]"))
