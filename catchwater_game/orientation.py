@@ -144,12 +144,12 @@ def from_quaternion(q, tol: float = QUATERNION_TOLERANCE) -> int:
 
 def compose(a: int, b: int) -> int:
     """Index of the rotation 'first b, then a' (matrix product A·B)."""
-    return _COMPOSE[check_index(a), check_index(b)]
+    return int(_COMPOSE[check_index(a), check_index(b)])
 
 
 def inverse(index: int) -> int:
     """Index of the inverse rotation (the transpose)."""
-    return _INVERSE[check_index(index)]
+    return int(_INVERSE[check_index(index)])
 
 
 def quarter_turn(axis: int, turns: int = 1) -> int:

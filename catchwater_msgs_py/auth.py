@@ -64,6 +64,7 @@ def command_bytes(cmd) -> bytes:
             struct.pack("<3i", *(int(v) for v in cmd.delta)),
             struct.pack("<Bb", cmd.axis, cmd.turns),
             struct.pack("<3iB", *(int(v) for v in cmd.cell), cmd.orientation),
+            struct.pack("<?4d", cmd.use_rotation, cmd.rotation.x, cmd.rotation.y, cmd.rotation.z, cmd.rotation.w),
         )
     )
 

@@ -27,5 +27,8 @@ int8 turns
 # PLACE: absolute cell and orientation index 0..23 (bots; people use the cursor).
 int32[3] cell
 uint8 orientation
+# PLACE: the orientation as a quaternion instead, when use_rotation is true (must be one of the 24).
+bool use_rotation
+geometry_msgs/Quaternion rotation
 # HMAC-SHA256 over all fields above (catchwater_msgs_py.auth), under the key agreed at JoinGame.
 uint8[32] mac

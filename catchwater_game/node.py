@@ -1,0 +1,396 @@
+"""The ``game`` node: the single authority over the pipe structure, the players and the turns.
+
+A thin shell around the pure rules (:mod:`catchwater_game.rules`): it checks
+what the rules cannot — the command's HMAC under the player's key (DESIGN.md
+§3) — turns messages into actions, journals every accepted action to SQLite
+*before* answering (:mod:`catchwater_game.journal`), and publishes the state.
+World, GameState and RainControl are latched (transient-local), so a node that
+starts or restarts late catches up at once. Killed with -9 and started again
+on the same journal, it comes back with the same world, revision, turn,
+players and keys; clients carry on without rejoining.
+
+Replay: with ``replay_journal`` set, the node re-applies the recorded joins,
+commands and timeouts at their recorded pace (shifted to now) instead of
+taking live players, and lets the live simulation's scores decide the end.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from catchwater_game import rules
+from catchwater_game.codes import CommandKind, ResultCode
+from catchwater_game.journal import Journal, PlayerKeys
+from catchwater_msgs_py import auth, env, qos, stamps, topics
+from catchwater_msgs_py.convert import quaternion_msg
+
+#: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.
+TICK_PERIOD_S = 0.2
+CURSOR_PERIOD_S = 0.5
+#: Server key file next to the journal: the X25519 key every player key was derived with.
+SERVER_KEY_SUFFIX = ".server-key"
+
+
+def _config_from_parameters(node: Node) -> rules.GameConfig:
+    defaults = rules.GameConfig()
+    values = {}
+    for name, default in defaults.to_dict().items():
+        value = node.declare_parameter(name, default).value
+        values[name] = list(value) if name == "size" else value
+    return rules.GameConfig.from_dict(values)
+
+
+def _load_server_key(path: Path) -> auth.KeyPair:
+    if path.exists():
+        return auth.KeyPair.from_private_bytes(path.read_bytes())
+    keys = auth.KeyPair()
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "wb") as f:
+        f.write(keys.private_bytes())
+    return keys
+
+
+class GameNode(Node):
+    def __init__(self):
+        super().__init__(topics.GAME_NODE)
+        self.config = _config_from_parameters(self)
+        self.cell_size = float(self.declare_parameter("cell_size", 1.0).value)
+        self.rain_intensity = float(self.declare_parameter("rain_intensity_mm_per_h", 0.0).value)
+        self.seed = int(self.declare_parameter("seed", 1).value)
+        journal_path = str(self.declare_parameter("journal_path", "").value)
+        replay_path = str(self.declare_parameter("replay_journal", "").value)
+        if not journal_path:
+            journal_path = str(Path(tempfile.mkdtemp(prefix="catchwater-game-")) / "journal.sqlite")
+        self.journal = Journal(journal_path, self.config)
+        restored = self.journal.replay()
+        self.game = restored.game
+        self.keys: dict[int, PlayerKeys] = dict(restored.keys)
+        self.server_key = _load_server_key(Path(journal_path + SERVER_KEY_SUFFIX))
+        self._seen_seq: dict[int, int] = {}
+        self._last = {"world": -1, "state": None, "rain": None, "cursors": None}
+        self.get_logger().info(
+            f"journal {journal_path}: {len(self.journal.actions())} actions, world revision "
+            f"{self.game.world_revision}, phase {self.game.phase.name}"
+        )
+
+        pub = self._publisher
+        self.world_pub = pub(topics.WORLD, "World")
+        self.state_pub = pub(topics.GAME_STATE, "GameState")
+        self.rain_pub = pub(topics.RAIN, "RainControl")
+        self.cursor_pub = pub(topics.CURSORS, "Cursors")
+        self.result_pub = pub(topics.COMMAND_RESULT, "CommandResult")
+        from catchwater_msgs.msg import PlayerCommand, Scores
+        from catchwater_msgs.srv import JoinGame
+
+        self._replay: list = []
+        if replay_path:
+            self._replay = self._load_replay(Path(replay_path))
+        else:
+            self.create_service(JoinGame, topics.JOIN, self._on_join)
+            self.create_subscription(PlayerCommand, topics.COMMAND, self._on_command, qos.for_topic(topics.COMMAND))
+        self.create_subscription(Scores, topics.SCORES, self._on_scores, qos.for_topic(topics.SCORES))
+        self.create_timer(TICK_PERIOD_S, self._on_tick)
+        self.create_timer(CURSOR_PERIOD_S, lambda: self._publish_cursors(force=True))
+        self._publish_all()
+
+    def _publisher(self, topic: str, type_name: str):
+        import catchwater_msgs.msg as msgs
+
+        return self.create_publisher(getattr(msgs, type_name), topic, qos.for_topic(topic))
+
+    # --- actions in -----------------------------------------------------------
+
+    def _apply(self, action, keys: PlayerKeys | None = None):
+        """Apply through the journal: durable before it returns. A failed write stops the node."""
+        try:
+            outcome = self.journal.apply(self.game, action, keys=keys)
+        except Exception as exc:
+            self.get_logger().fatal(f"journal write failed, stopping without acknowledging: {exc}")
+            raise SystemExit(1) from exc
+        for event in outcome.events:
+            self.get_logger().info(event)
+        return outcome
+
+    def _on_join(self, request, response):
+        from catchwater_msgs.srv import JoinGame
+
+        now = time.time()
+        client_key = bytes(bytearray(request.client_public_key))
+        response.server_public_key = list(self.server_key.public)
+        try:
+            derived = self.server_key.derive(client_key, request.name)
+        except ValueError as exc:
+            response.accepted, response.code, response.reason = (
+                False,
+                JoinGame.Response.BAD_KEY,
+                f"bad public key: {exc}",
+            )
+            return response
+        returning = self._returning_player(request.name, client_key)
+        if returning is not None:
+            outcome = rules.JoinOutcome(
+                True, rules.JoinCode.OK, "welcome back", returning.id, returning.seat, returning.zone
+            )
+        else:
+            outcome = self._apply(
+                rules.Join(request.name, bool(request.spectator), now), PlayerKeys(client_key, derived)
+            )
+            if outcome.accepted:
+                self.keys[outcome.player_id] = PlayerKeys(client_key, derived)
+        response.accepted = outcome.accepted
+        response.code = int(outcome.code)
+        response.reason = outcome.reason
+        response.player_id = outcome.player_id
+        response.seat = 255 if outcome.seat is None else outcome.seat
+        if outcome.zone is not None:
+            response.zone = self._zone_msg(outcome.zone)
+        self._publish_all()
+        return response
+
+    def _returning_player(self, name: str, client_key: bytes):
+        for player in self.game.players:
+            keys = self.keys.get(player.id)
+            if player.name.lower() == name.lower() and keys is not None and keys.client_public_key == client_key:
+                return player
+        return None
+
+    def _on_command(self, cmd):
+        now = time.time()
+        keys = self.keys.get(cmd.player)
+        if keys is None or self.game.player(cmd.player) is None:
+            return self._answer(cmd, ResultCode.UNKNOWN_PLAYER, f"no player with id {cmd.player}")
+        if not auth.verify(cmd, keys.key):
+            return self._answer(cmd, ResultCode.BAD_MAC, "the command's MAC does not verify under this player's key")
+        # Replay protection beyond the rules' accepted-seq mark: every verified seq is spent.
+        if cmd.seq <= self._seen_seq.get(cmd.player, -1):
+            return self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")
+        self._seen_seq[cmd.player] = cmd.seq
+        action = rules.Command(
+            player=cmd.player,
+            seq=int(cmd.seq),
+            kind=int(cmd.kind),
+            now=now,
+            part_type=int(cmd.part_type),
+            delta=tuple(int(v) for v in cmd.delta),
+            axis=int(cmd.axis),
+            turns=int(cmd.turns),
+            cell=tuple(int(v) for v in cmd.cell),
+            orientation=(cmd.rotation.x, cmd.rotation.y, cmd.rotation.z, cmd.rotation.w)
+            if cmd.use_rotation
+            else int(cmd.orientation),
+        )
+        outcome = self._apply(action)
+        self._answer(cmd, outcome.code, outcome.reason, outcome.part_id)
+        if outcome.accepted:
+            self._publish_all()
+
+    def _answer(self, cmd, code: ResultCode, reason: str, part_id: int = 0) -> None:
+        from catchwater_msgs.msg import CommandResult
+
+        result = CommandResult(
+            player=cmd.player,
+            seq=cmd.seq,
+            kind=cmd.kind,
+            accepted=code == ResultCode.OK,
+            code=int(code),
+            reason=reason,
+            world_revision=self.game.world_revision,
+            part_id=part_id,
+        )
+        result.header = stamps.header(stamps.now(self), frame_id="")
+        self.result_pub.publish(result)
+        if code != ResultCode.OK:
+            try:
+                kind = CommandKind(cmd.kind).name
+            except ValueError:
+                kind = str(cmd.kind)
+            self.get_logger().info(f"rejected {kind} from player {cmd.player}: {ResultCode(code).name}: {reason}")
+
+    def _on_scores(self, msg):
+        volumes = {int(p.player): float(p.volume) for p in msg.players}
+        outcome = self._apply(rules.ScoreReport(time.time(), volumes, float(msg.delivered)))
+        if outcome.accepted:
+            self._publish_all()
+
+    def _on_tick(self):
+        now = time.time()
+        while self._replay and self._replay[0][0] <= now:
+            _, action = self._replay.pop(0)
+            self._apply(action)
+        outcome = self._apply(rules.Tick(now))
+        if outcome.accepted or self._replay:
+            self._publish_all()
+
+    def _load_replay(self, path: Path) -> list:
+        """The recorded joins, commands and ticks, re-timed to start now (scores come from the live sim)."""
+        with Journal(path) as recorded:
+            actions = [a for a, _keys in recorded.actions() if not isinstance(a, rules.ScoreReport)]
+        if not actions:
+            return []
+        offset = time.time() + 1.0 - actions[0].now
+        self.get_logger().info(f"replaying {len(actions)} actions from {path}")
+        return [(a.now + offset, type(a)(**{**a.__dict__, "now": a.now + offset})) for a in actions]
+
+    # --- state out ------------------------------------------------------------
+
+    def _zone_msg(self, zone):
+        from catchwater_msgs.msg import Zone
+
+        return Zone(owner=zone.owner, min_cell=list(zone.min_cell), max_cell=list(zone.max_cell))
+
+    def _publish_all(self) -> None:
+        if self.game.world_revision != self._last["world"]:
+            self._publish_world()
+        self._publish_state()
+        self._publish_rain()
+        self._publish_cursors()
+
+    def _publish_world(self) -> None:
+        from catchwater_msgs.msg import Link, Part, World
+
+        world = self.game.world
+        msg = World(revision=self.game.world_revision, size=list(self.config.size), cell_size=self.cell_size)
+        msg.header = stamps.header(stamps.now(self))
+        msg.parts = [
+            Part(
+                id=p.id,
+                type=p.type.code,
+                cell=list(p.cell),
+                orientation=p.orientation,
+                rotation=quaternion_msg(p.orientation),
+                owner=p.owner,
+            )
+            for p in sorted(world.parts.values(), key=lambda p: p.id)
+        ]
+        msg.links = [Link(part_a=a, connector_a=ca, part_b=b, connector_b=cb) for a, ca, b, cb in world.links()]
+        msg.zones = [self._zone_msg(z) for z in self.game.zones()]
+        self.world_pub.publish(msg)
+        self._last["world"] = self.game.world_revision
+
+    def _publish_state(self) -> None:
+        from catchwater_msgs.msg import GameState, Player
+
+        g = self.game
+        players = [
+            Player(
+                id=p.id,
+                name=p.name,
+                seat=255 if p.seat is None else p.seat,
+                zone=self._zone_msg(p.zone) if p.zone is not None else self._zone_msg(rules.Zone(0, (0, 0), (0, 0))),
+                active=p.active,
+                undos=p.undos,
+            )
+            for p in g.players
+        ]
+        key = (
+            g.phase,
+            g.turn,
+            g.current_player,
+            g.raining,
+            g.winner,
+            g.draw,
+            g.world_revision,
+            len(players),
+            tuple((p.active, p.undos) for p in g.players),
+            g.turn_deadline,
+        )
+        if key == self._last["state"]:
+            return
+        msg = GameState(
+            phase=int(g.phase),
+            players=players,
+            seat_order=list(g.seat_order),
+            current_player=g.current_player,
+            turn=g.turn,
+            raining=g.raining,
+            winner=g.winner,
+            draw=g.draw,
+            margin=g.margin,
+            world_revision=g.world_revision,
+            result=g.result,
+        )
+        msg.header = stamps.header(stamps.now(self), frame_id="")
+        if g.turn_deadline is not None:
+            msg.turn_deadline = stamps.to_time(g.turn_deadline)
+        self.state_pub.publish(msg)
+        self._last["state"] = key
+
+    def _publish_rain(self) -> None:
+        from catchwater_msgs.msg import RainControl
+
+        raining = self.game.raining
+        if raining == self._last["rain"]:
+            return
+        msg = RainControl(
+            raining=raining,
+            intensity_mm_per_h=self.rain_intensity,
+            duration_s=self.config.rain_duration_s,
+            seed=self.seed,
+        )
+        msg.header = stamps.header(stamps.now(self), frame_id="")
+        self.rain_pub.publish(msg)
+        self._last["rain"] = raining
+
+    def _publish_cursors(self, force: bool = False) -> None:
+        from catchwater_msgs.msg import Cursor, Cursors, Link
+
+        views = self.game.cursors()
+        if not force and views == self._last["cursors"]:
+            return
+        msg = Cursors(
+            cursors=[
+                Cursor(
+                    player=v.player,
+                    part_type=v.part_type,
+                    cell=list(v.cell),
+                    orientation=v.orientation,
+                    mode=int(v.mode),
+                    legal=v.legal,
+                    reason=v.reason,
+                    links=[Link(part_a=a, connector_a=ca, part_b=b, connector_b=cb) for a, ca, b, cb in v.links],
+                )
+                for v in views
+            ]
+        )
+        msg.header = stamps.header(stamps.now(self))
+        self.cursor_pub.publish(msg)
+        self._last["cursors"] = views
+
+    def destroy_node(self):
+        self.journal.close()
+        return super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> None:
+    import sys
+
+    args = list(sys.argv if argv is None else argv)
+    multi_host = "--multi-host" in args
+    if multi_host:
+        args.remove("--multi-host")
+    env.apply(multi_host=multi_host)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = GameNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except rules.ConfigError as exc:
+        print(f"catchwater-game: bad parameter: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,966 @@
+"""The Catchwater game rules as a pure state value (open_spiel style).
+
+No ROS, no clock, no I/O. Every action carries ``now``: seconds on the game
+node's clock, one that does not go back across restarts (``time.time()``).
+The same actions applied to a fresh :class:`Game` give the same state, which
+is what the journal (:mod:`catchwater_game.journal`) relies on.
+
+Actions — the only way the state changes::
+
+    Join(name, spectator, now)                   -> JoinOutcome   (JoinGame.srv)
+    Command(player, seq, kind, now, part_type=, delta=, axis=, turns=, cell=, orientation=)
+                                                 -> Outcome       (PlayerCommand.msg, MAC already checked)
+    Tick(now)                                    -> Outcome       (turn timeouts, delayed start, rain end)
+    ScoreReport(now, volumes, delivered)         -> Outcome       (Scores.msg: may end the game)
+
+    game = Game(GameConfig(...))
+    outcome = game.apply(action)         # never raises for bad content; rejected -> nothing changed
+    if outcome.accepted:                 # the state changed: journal it before acknowledging
+        journal.append(action)
+
+``Outcome.accepted`` is true exactly when the state changed; for a Command it
+is the CommandResult's ``accepted`` and ``code``/``reason`` say why not. Tick
+and ScoreReport are accepted only when they changed something (then they must
+be journaled too, or replay would miss a timeout or the end of the game).
+Only bad *node* input raises: a ``now`` that is not a finite number, or an
+object that is not an action (ValueError / TypeError).
+
+Queries for the node: ``phase``, ``players``, ``player(id)``, ``seat_order``,
+``current_player`` (0 = nobody), ``turn``, ``turn_deadline``, ``raining``,
+``rain_ends_at``, ``winner`` (0 = none), ``draw``, ``result``, ``margin``,
+``world`` (read it, never change it), ``world_revision``, ``zones()``,
+``cursors()`` (ghosts with legality and would-be links), ``check_commit(id)``,
+``standings(volumes, delivered)``. Value semantics: ``to_dict()``,
+``Game.from_dict(d)``, ``clone()``, ``==``. Actions: ``action_to_dict``,
+``action_from_dict``.
+
+Rules in brief:
+
+- Joining: names are 1–32 letters, digits, ``_`` or ``-``, unique ignoring
+  case. Seats are given in join order up to ``max_players``, only in the
+  lobby; spectators may join any time and get no seat, zone or turn. At each
+  seated join or lobby leave the ground is re-divided among the seated
+  (:func:`catchwater_game.world.ground_zones`), so the zone a JoinOutcome
+  gives is provisional until building starts (then read ``zones()``). A
+  full table answers TABLE_FULL, a started one GAME_STARTED. Player ids
+  start at 1 and are never reused; a player who leaves a lobby is removed.
+- LOBBY → BUILDING once ``min_players`` are seated and ``start_delay_s`` has
+  passed since (at once with the default delay 0), or at once when the table
+  is full. BUILDING → RAINING on REQUEST_RAIN per ``rain_rule`` (any player,
+  or all active players ready). Building goes on while it rains. → OVER when
+  a player wins, at the first score report after the rain time (leader wins
+  if above the margin, else a draw), ``score_wait_s`` after the rain time if
+  no report came (draw), or when every seated player has left (draw).
+- Turns go by seat, skipping players who left. COMMIT (the cursor's ghost) or
+  PLACE (absolute, for bots) puts one part and ends the turn; a turn silent
+  for ``turn_timeout_s`` is passed by Tick. UNDO takes back one's own most
+  recent standing part on one's turn, costs ``undo_penalty_m3`` of score, and
+  does not end the turn. Cursor commands (SELECT_PART, MOVE, ROTATE,
+  TOGGLE_MODE, CANCEL) work off-turn, so a player can prepare; MOVE keeps the
+  ghost inside the world; CANCEL puts it back at its home (above the zone's
+  middle, top layer, identity orientation, move mode). The mode only tells
+  the keyboard client which key map to show: ROTATE works in either mode.
+- A seat's commands need ``seq`` strictly above the last accepted one and
+  spend one token of a bucket (``command_burst`` deep, refilled at
+  ``command_rate_per_s``). Only accepted commands advance the seq mark and
+  spend tokens, so that a rejection changes nothing and replay is exact (a
+  rejected command's seq stays usable until the player's next accepted one).
+- A command arriving at or after the turn deadline is refused (NOT_YOUR_TURN)
+  even before the Tick that passes the turn; the node ticks on a timer.
+- Scoring: score = volume delivered to one's zone − undos × penalty; fair
+  share = total delivered to the ground × zone area / ground area. Once the
+  total reaches ``min_delivered_m3``, a player whose score exceeds fair share
+  × (1 + margin) wins at once (the highest ratio if several; an exact tie
+  waits).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, fields, replace
+from enum import StrEnum
+
+from catchwater_game import orientation
+from catchwater_game.codes import CommandKind, CursorMode, JoinCode, Phase, ResultCode
+from catchwater_game.parts import BY_CODE, CATALOGUE
+from catchwater_game.world import (
+    DEFAULT_SIZE,
+    Cell,
+    Link,
+    PlacementError,
+    Verdict,
+    World,
+    Zone,
+    as_cell,
+    ground_zones,
+)
+
+#: Player names: what a terminal can show and a log can quote unambiguously.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,32}")
+#: Player ids start here; 0 means "nobody" in GameState.
+FIRST_PLAYER_ID = 1
+#: Seq is a uint64 in PlayerCommand.
+MAX_SEQ = 2**64 - 1
+#: Seats are uint8 with 255 reserved for spectators (Player.NO_SEAT).
+MAX_SEATS = 254
+#: Part a new cursor holds.
+DEFAULT_CURSOR_PART = CATALOGUE["straight"].code
+#: Serialisation format of Game.to_dict.
+STATE_FORMAT = 1
+
+
+class RainRule(StrEnum):
+    """Who may start the rain: any seated player, or all active seated players once each has asked."""
+
+    ANY = "any"
+    ALL = "all"
+
+
+class ConfigError(ValueError):
+    """A GameConfig value is out of range; the message names the field."""
+
+
+@dataclass(frozen=True)
+class GameConfig:
+    """Every rule parameter; volumes in m³, times in seconds. ``turn_timeout_s = 0`` means no timeout."""
+
+    #: Grid cells (nx, ny, nz); at most nx seats, as zones are strips along x.
+    size: tuple[int, int, int] = DEFAULT_SIZE
+    #: Seated players needed to start building, and seats at the table.
+    min_players: int = 2
+    max_players: int = 4
+    #: Wait after ``min_players`` are seated for more to join (0: start at once).
+    start_delay_s: float = 0.0
+    #: A turn with no part placed passes after this long (0: never).
+    turn_timeout_s: float = 30.0
+    rain_rule: RainRule = RainRule.ANY
+    #: How long it rains; the game is decided by the first score report after.
+    rain_duration_s: float = 120.0
+    #: Draw if no score report comes this long after the rain time.
+    score_wait_s: float = 10.0
+    #: Score lost per UNDO, m³ (keep it comparable to what a catcher collects).
+    undo_penalty_m3: float = 0.01
+    #: A win needs score > fair share × (1 + margin).
+    margin: float = 0.25
+    #: Total to the ground before anyone can win, m³.
+    min_delivered_m3: float = 0.05
+    #: Token bucket per player: refill rate and depth.
+    command_rate_per_s: float = 10.0
+    command_burst: int = 20
+
+    def __post_init__(self) -> None:
+        size = as_cell(self.size)
+        _require(size is not None and min(size) >= 1, f"size must be three positive integers, got {self.size!r}")
+        object.__setattr__(self, "size", size)
+        for name in ("min_players", "max_players", "command_burst"):
+            value = getattr(self, name)
+            _require(isinstance(value, int) and not isinstance(value, bool), f"{name} must be an integer")
+        _require(1 <= self.min_players <= self.max_players, "need 1 <= min_players <= max_players")
+        _require(self.max_players <= MAX_SEATS, f"max_players must be at most {MAX_SEATS}")
+        _require(
+            self.max_players <= size[0],
+            f"max_players {self.max_players} exceeds the {size[0]} columns of ground to divide into zones",
+        )
+        _require(self.command_burst >= 1, "command_burst must be at least 1")
+        for name in ("start_delay_s", "turn_timeout_s", "score_wait_s", "undo_penalty_m3", "margin"):
+            _require(_finite(getattr(self, name)) and getattr(self, name) >= 0, f"{name} must be a finite number >= 0")
+        for name in ("rain_duration_s", "min_delivered_m3", "command_rate_per_s"):
+            _require(_finite(getattr(self, name)) and getattr(self, name) > 0, f"{name} must be a finite number > 0")
+        try:
+            object.__setattr__(self, "rain_rule", RainRule(self.rain_rule))
+        except ValueError:
+            raise ConfigError(
+                f"rain_rule must be one of {[r.value for r in RainRule]}, got {self.rain_rule!r}"
+            ) from None
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["size"] = list(self.size)
+        d["rain_rule"] = self.rain_rule.value
+        return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> GameConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"unknown GameConfig fields: {sorted(unknown)}")
+        return cls(**{k: tuple(v) if k == "size" else v for k, v in data.items()})
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)
+
+
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_now(now) -> float:
+    if not _finite(now):
+        raise ValueError(f"now must be a finite number of seconds, got {now!r}")
+    return float(now)
+
+
+# --- actions ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Join:
+    """A JoinGame request the node decided to put to the rules (its key checks passed)."""
+
+    name: str
+    spectator: bool = False
+    now: float = 0.0
+
+
+@dataclass(frozen=True)
+class Command:
+    """A PlayerCommand whose MAC verified; fields as in the .msg. ``orientation`` may also be a quaternion (x, y, z, w)."""
+
+    player: int
+    seq: int
+    kind: int
+    now: float = 0.0
+    part_type: int = 0
+    delta: tuple[int, int, int] = (0, 0, 0)
+    axis: int = 0
+    turns: int = 0
+    cell: tuple[int, int, int] = (0, 0, 0)
+    orientation: int | tuple[float, float, float, float] = 0
+
+
+@dataclass(frozen=True)
+class Tick:
+    """Time has passed: turn timeouts, a delayed start, the end of rain without scores."""
+
+    now: float
+
+
+@dataclass(frozen=True)
+class ScoreReport:
+    """The simulation's Scores: m³ delivered to each player's zone and in total to the ground."""
+
+    now: float
+    volumes: Mapping[int, float]
+    delivered: float
+
+
+Action = Join | Command | Tick | ScoreReport
+_ACTION_TYPES = {"join": Join, "command": Command, "tick": Tick, "scores": ScoreReport}
+
+
+def action_to_dict(action: Action) -> dict:
+    """JSON-able form of an action (the journal's row body)."""
+    for tag, cls in _ACTION_TYPES.items():
+        if type(action) is cls:
+            body = asdict(action)
+            if cls is ScoreReport:
+                body["volumes"] = [[int(k), float(v)] for k, v in action.volumes.items()]
+            for key in ("delta", "cell", "orientation"):
+                if isinstance(body.get(key), tuple):
+                    body[key] = list(body[key])
+            return {"type": tag, **body}
+    raise TypeError(f"not a game action: {action!r}")
+
+
+def action_from_dict(data: Mapping) -> Action:
+    """Inverse of :func:`action_to_dict`; raises ValueError on anything else."""
+    try:
+        body = dict(data)
+        cls = _ACTION_TYPES[body.pop("type")]
+        if cls is ScoreReport:
+            body["volumes"] = {int(k): float(v) for k, v in body["volumes"]}
+        for key in ("delta", "cell", "orientation"):
+            if isinstance(body.get(key), list):
+                body[key] = tuple(body[key])
+        return cls(**body)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"not a serialised game action: {exc!r}") from None
+
+
+# --- outcomes and records --------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The answer to a Command, Tick or ScoreReport; ``events`` are lines for the game's event log."""
+
+    accepted: bool
+    code: ResultCode
+    reason: str
+    world_revision: int
+    part_id: int = 0
+    events: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class JoinOutcome:
+    """The answer to a Join (JoinGame.srv response, less the keys)."""
+
+    accepted: bool
+    code: JoinCode
+    reason: str
+    player_id: int = 0
+    seat: int | None = None
+    zone: Zone | None = None
+    events: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Cursor:
+    """A seated player's ghost part."""
+
+    part_type: int
+    cell: Cell
+    orientation: int = orientation.IDENTITY
+    mode: CursorMode = CursorMode.MOVE
+
+
+@dataclass(frozen=True)
+class CursorView:
+    """A cursor as Cursor.msg shows it: with legality and the links committing would make (ghost = part 0)."""
+
+    player: int
+    part_type: int
+    cell: Cell
+    orientation: int
+    mode: CursorMode
+    legal: bool
+    reason: str
+    links: tuple[Link, ...]
+
+
+@dataclass(frozen=True)
+class Player:
+    """One player as the rules know them. ``seat`` is None for a spectator."""
+
+    id: int
+    name: str
+    seat: int | None
+    zone: Zone | None = None
+    active: bool = True
+    undos: int = 0
+    ready: bool = False
+    last_seq: int | None = None
+    tokens: float = 0.0
+    token_time: float | None = None
+    cursor: Cursor | None = None
+
+    @property
+    def spectator(self) -> bool:
+        return self.seat is None
+
+
+@dataclass(frozen=True)
+class Standing:
+    """One seated player's score against their fair share (m³)."""
+
+    player: int
+    volume: float
+    penalty: float
+    score: float
+    fair_share: float
+    ratio: float
+
+
+class _Rejected(Exception):
+    def __init__(self, code: ResultCode, reason: str) -> None:
+        super().__init__(reason)
+        self.code = code
+        self.reason = reason
+
+
+# --- the game ----------------------------------------------------------------------
+
+
+class Game:
+    """The whole game state; change it only through :meth:`apply`."""
+
+    def __init__(self, config: GameConfig | None = None) -> None:
+        self.config = GameConfig() if config is None else config
+        if not isinstance(self.config, GameConfig):
+            raise TypeError(f"config must be a GameConfig, got {self.config!r}")
+        self.world = World(self.config.size)
+        self._players: dict[int, Player] = {}
+        self._next_player_id = FIRST_PLAYER_ID
+        self._phase = Phase.LOBBY
+        self._turn = 0
+        self._turn_seat: int | None = None
+        self._turn_started_at: float | None = None
+        self._min_reached_at: float | None = None
+        self._rain_started_at: float | None = None
+        self._winner = 0
+        self._draw = False
+        self._result = ""
+
+    # --- queries ---------------------------------------------------------------
+
+    @property
+    def phase(self) -> Phase:
+        return self._phase
+
+    @property
+    def players(self) -> tuple[Player, ...]:
+        """Every player and spectator, by id (left players included: they keep zone and score)."""
+        return tuple(self._players[k] for k in sorted(self._players))
+
+    def player(self, player_id: int) -> Player | None:
+        return self._players.get(player_id)
+
+    @property
+    def seat_order(self) -> tuple[int, ...]:
+        seated = [p for p in self._players.values() if p.seat is not None]
+        return tuple(p.id for p in sorted(seated, key=lambda p: p.seat))
+
+    @property
+    def current_player(self) -> int:
+        if self._turn_seat is None or self._phase not in (Phase.BUILDING, Phase.RAINING):
+            return 0
+        return self.seat_order[self._turn_seat]
+
+    @property
+    def turn(self) -> int:
+        """Turns completed so far (commits, places, timeouts and leaves on one's turn)."""
+        return self._turn
+
+    @property
+    def turn_deadline(self) -> float | None:
+        if self.current_player == 0 or self.config.turn_timeout_s == 0:
+            return None
+        return self._turn_started_at + self.config.turn_timeout_s
+
+    @property
+    def raining(self) -> bool:
+        return self._phase is Phase.RAINING
+
+    @property
+    def rain_ends_at(self) -> float | None:
+        return None if self._rain_started_at is None else self._rain_started_at + self.config.rain_duration_s
+
+    @property
+    def winner(self) -> int:
+        return self._winner
+
+    @property
+    def draw(self) -> bool:
+        return self._draw
+
+    @property
+    def result(self) -> str:
+        return self._result
+
+    @property
+    def margin(self) -> float:
+        return self.config.margin
+
+    @property
+    def world_revision(self) -> int:
+        return self.world.revision
+
+    def zones(self) -> list[Zone]:
+        return [self._players[pid].zone for pid in self.seat_order]
+
+    def check_commit(self, player_id: int) -> Verdict:
+        """Would this player's COMMIT be accepted now? The code and reason if not, and the links it would make."""
+        p = self._players.get(player_id)
+        try:
+            if p is None:
+                raise _Rejected(ResultCode.UNKNOWN_PLAYER, f"no player with id {player_id!r}")
+            if self._phase is Phase.OVER:
+                raise _Rejected(ResultCode.GAME_OVER, f"the game is over: {self._result}")
+            self._need_seated(p, CommandKind.COMMIT)
+            self._need_building()
+            self._need_turn(p, None)
+        except _Rejected as rejected:
+            verdict = Verdict(rejected.code, rejected.reason)
+            if p is None or p.cursor is None:
+                return verdict
+            links = self.world.can_place(p.cursor.part_type, p.cursor.cell, p.cursor.orientation).links
+            return replace(verdict, links=links)
+        c = p.cursor
+        return self.world.can_place(c.part_type, c.cell, c.orientation)
+
+    def cursors(self) -> list[CursorView]:
+        """The ghost of every active seated player, in seat order."""
+        out = []
+        for pid in self.seat_order:
+            p = self._players[pid]
+            if p.cursor is None or not p.active:
+                continue
+            v = self.check_commit(pid)
+            c = p.cursor
+            out.append(CursorView(pid, c.part_type, c.cell, c.orientation, c.mode, v.ok, v.reason, v.links))
+        return out
+
+    def standings(self, volumes: Mapping[int, float], delivered: float) -> list[Standing]:
+        """Score, fair share and ratio of each seated player, in seat order, for given delivered volumes (m³)."""
+        nx, ny, _ = self.config.size
+        out = []
+        for pid in self.seat_order:
+            p = self._players[pid]
+            volume = float(volumes.get(pid, 0.0))
+            penalty = p.undos * self.config.undo_penalty_m3
+            fair = delivered * p.zone.area_cells / (nx * ny)
+            ratio = (volume - penalty) / fair if fair > 0 else 0.0
+            out.append(Standing(pid, volume, penalty, volume - penalty, fair, ratio))
+        return out
+
+    # --- applying actions ---------------------------------------------------------
+
+    def apply(self, action: Action) -> Outcome | JoinOutcome:
+        """Apply one action; see the module docstring for what each returns."""
+        if isinstance(action, Join):
+            return self._join(action)
+        if isinstance(action, Command):
+            return self._command(action)
+        if isinstance(action, Tick):
+            return self._tick(_check_now(action.now))
+        if isinstance(action, ScoreReport):
+            return self._scores(action)
+        raise TypeError(f"not a game action: {action!r}")
+
+    def _outcome(self, events: list[str], part_id: int = 0) -> Outcome:
+        return Outcome(True, ResultCode.OK, "", self.world.revision, part_id, tuple(events))
+
+    def _unchanged(self, code: ResultCode = ResultCode.OK, reason: str = "") -> Outcome:
+        return Outcome(False, code, reason, self.world.revision)
+
+    # --- joining -----------------------------------------------------------------
+
+    def _join(self, j: Join) -> JoinOutcome:
+        now = _check_now(j.now)
+        if not isinstance(j.spectator, bool):
+            raise ValueError(f"spectator must be a bool, got {j.spectator!r}")
+        if not isinstance(j.name, str) or not NAME_PATTERN.fullmatch(j.name):
+            return JoinOutcome(False, JoinCode.BAD_NAME, "a name is 1-32 letters, digits, '_' or '-'")
+        if any(p.name.casefold() == j.name.casefold() for p in self._players.values()):
+            return JoinOutcome(False, JoinCode.NAME_TAKEN, f"the name {j.name!r} is taken")
+        seated = self.seat_order
+        if not j.spectator:
+            if len(seated) >= self.config.max_players:
+                return JoinOutcome(False, JoinCode.TABLE_FULL, f"all {self.config.max_players} seats are taken")
+            if self._phase is not Phase.LOBBY:
+                return JoinOutcome(False, JoinCode.GAME_STARTED, "the game has started; join as a spectator")
+        pid = self._next_player_id
+        self._next_player_id += 1
+        events = []
+        if j.spectator:
+            self._players[pid] = Player(pid, j.name, None)
+            events.append(f"{j.name} watches")
+        else:
+            self._players[pid] = Player(pid, j.name, len(seated))
+            self._rezone()
+            events.append(f"{j.name} takes seat {len(seated)}")
+            self._maybe_start(now, events)
+        p = self._players[pid]
+        return JoinOutcome(True, JoinCode.OK, "", pid, p.seat, p.zone, tuple(events))
+
+    def _rezone(self) -> None:
+        order = self.seat_order
+        for seat, (pid, zone) in enumerate(zip(order, ground_zones(self.config.size, order), strict=True)):
+            self._players[pid] = replace(self._players[pid], seat=seat, zone=zone)
+
+    def _maybe_start(self, now: float, events: list[str]) -> None:
+        count = len(self.seat_order)
+        if count < self.config.min_players:
+            self._min_reached_at = None
+        elif count >= self.config.max_players or self.config.start_delay_s == 0:
+            self._start(now, events)
+        elif self._min_reached_at is None:
+            self._min_reached_at = now
+            events.append(f"building starts in {self.config.start_delay_s:g} s unless the table fills")
+
+    def _start(self, now: float, events: list[str]) -> None:
+        self._phase = Phase.BUILDING
+        self._min_reached_at = None
+        for pid in self.seat_order:
+            self._players[pid] = replace(self._players[pid], cursor=self._home(self._players[pid]))
+        self._turn_seat = 0
+        self._turn_started_at = now
+        events.append(f"building starts; {self._players[self.current_player].name}'s turn")
+
+    def _home(self, p: Player, part_type: int = DEFAULT_CURSOR_PART) -> Cursor:
+        z = p.zone
+        middle = ((z.min_cell[0] + z.max_cell[0] - 1) // 2, (z.min_cell[1] + z.max_cell[1] - 1) // 2)
+        return Cursor(part_type, (*middle, self.config.size[2] - 1))
+
+    # --- commands ------------------------------------------------------------------
+
+    def _command(self, c: Command) -> Outcome:
+        now = _check_now(c.now)
+        p = self._players.get(c.player) if _is_int(c.player) else None
+        events: list[str] = []
+        try:
+            if p is None:
+                raise _Rejected(ResultCode.UNKNOWN_PLAYER, f"no player with id {c.player!r}")
+            if not _is_int(c.seq) or not 0 <= c.seq <= MAX_SEQ:
+                raise _Rejected(ResultCode.MALFORMED, f"seq must be an integer in 0..2^64-1, got {c.seq!r}")
+            if p.last_seq is not None and c.seq <= p.last_seq:
+                raise _Rejected(ResultCode.STALE_SEQ, f"seq {c.seq} is not above the last accepted {p.last_seq}")
+            if self._phase is Phase.OVER:
+                raise _Rejected(ResultCode.GAME_OVER, f"the game is over: {self._result}")
+            try:
+                kind = CommandKind(c.kind)
+            except ValueError:
+                raise _Rejected(ResultCode.MALFORMED, f"unknown command kind {c.kind!r}") from None
+            self._need_seated(p, kind)
+            tokens = self._tokens(p, now)
+            if tokens < 1:
+                raise _Rejected(ResultCode.RATE_LIMITED, "too many commands; slow down")
+            part_id = self._HANDLERS[kind](self, p, c, now, events)
+        except _Rejected as rejected:
+            return self._unchanged(rejected.code, rejected.reason)
+        if c.player in self._players:
+            self._players[c.player] = replace(
+                self._players[c.player], last_seq=c.seq, tokens=tokens - 1, token_time=now
+            )
+        return self._outcome(events, part_id)
+
+    def _tokens(self, p: Player, now: float) -> float:
+        if p.token_time is None:
+            return float(self.config.command_burst)
+        refill = max(0.0, now - p.token_time) * self.config.command_rate_per_s
+        return min(float(self.config.command_burst), p.tokens + refill)
+
+    def _need_seated(self, p: Player, kind: CommandKind) -> None:
+        if not p.active:
+            raise _Rejected(ResultCode.NOT_SEATED, f"{p.name} has left the game")
+        if p.seat is None and kind is not CommandKind.LEAVE:
+            raise _Rejected(ResultCode.NOT_SEATED, f"{p.name} is a spectator and has no seat")
+
+    def _need_building(self) -> None:
+        if self._phase not in (Phase.BUILDING, Phase.RAINING):
+            raise _Rejected(ResultCode.WRONG_PHASE, f"not allowed in the {self._phase.name.lower()} phase")
+
+    def _need_turn(self, p: Player, now: float | None) -> None:
+        current = self.current_player
+        if current != p.id:
+            name = self._players[current].name if current else "nobody"
+            raise _Rejected(ResultCode.NOT_YOUR_TURN, f"it is {name}'s turn")
+        deadline = self.turn_deadline
+        if now is not None and deadline is not None and now >= deadline:
+            raise _Rejected(ResultCode.NOT_YOUR_TURN, "your turn has timed out")
+
+    def _set_cursor(self, p: Player, **changes) -> None:
+        self._players[p.id] = replace(p, cursor=replace(p.cursor, **changes))
+
+    def _select_part(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        self._need_building()
+        code = _part_code(c.part_type)
+        self._set_cursor(p, part_type=code)
+        return 0
+
+    def _move(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        delta = as_cell(c.delta)
+        if delta is None or sorted(abs(d) for d in delta) != [0, 0, 1]:
+            raise _Rejected(ResultCode.MALFORMED, f"MOVE needs a delta of one cell along one axis, got {c.delta!r}")
+        self._need_building()
+        cell = tuple(a + d for a, d in zip(p.cursor.cell, delta, strict=True))
+        if not self.world.in_bounds(cell):
+            raise _Rejected(ResultCode.OUT_OF_BOUNDS, f"cell {cell} is outside the {self.world.size} world")
+        self._set_cursor(p, cell=cell)
+        return 0
+
+    def _rotate(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        if not _is_int(c.axis) or c.axis not in (0, 1, 2):
+            raise _Rejected(ResultCode.MALFORMED, f"ROTATE axis must be 0, 1 or 2, got {c.axis!r}")
+        if not _is_int(c.turns) or c.turns not in (-1, 1):
+            raise _Rejected(ResultCode.MALFORMED, f"ROTATE turns must be -1 or +1, got {c.turns!r}")
+        self._need_building()
+        self._set_cursor(p, orientation=orientation.turn(p.cursor.orientation, c.axis, c.turns))
+        return 0
+
+    def _toggle_mode(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        self._need_building()
+        flipped = CursorMode.ROTATE if p.cursor.mode is CursorMode.MOVE else CursorMode.MOVE
+        self._set_cursor(p, mode=flipped)
+        return 0
+
+    def _cancel(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        self._need_building()
+        self._players[p.id] = replace(p, cursor=self._home(p, p.cursor.part_type))
+        return 0
+
+    def _commit(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        self._need_building()
+        self._need_turn(p, now)
+        g = p.cursor
+        return self._put(p, g.part_type, g.cell, g.orientation, now, events)
+
+    def _place(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        cell = as_cell(c.cell)
+        if cell is None:
+            raise _Rejected(ResultCode.MALFORMED, f"PLACE needs a cell of three integers, got {c.cell!r}")
+        self._need_building()
+        self._need_turn(p, now)
+        code = _part_code(c.part_type)
+        try:
+            orient = _resolve_orientation(c.orientation)
+        except orientation.InvalidOrientation as exc:
+            raise _Rejected(ResultCode.INVALID_ORIENTATION, str(exc)) from None
+        return self._put(p, code, cell, orient, now, events)
+
+    def _put(self, p: Player, code: int, cell: Cell, orient: int, now: float, events: list[str]) -> int:
+        try:
+            part = self.world.place(code, cell, orient, owner=p.id)
+        except PlacementError as exc:
+            raise _Rejected(exc.code, exc.reason) from None
+        events.append(f"{p.name} placed {part.type.name} #{part.id} at {part.cell}")
+        self._end_turn(now, events)
+        return part.id
+
+    def _undo(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        self._need_building()
+        self._need_turn(p, now)
+        own = self.world.owned_by(p.id)
+        if not own:
+            raise _Rejected(ResultCode.NOTHING_TO_UNDO, f"{p.name} has no part standing to undo")
+        part = self.world.remove(own[-1].id)
+        self._players[p.id] = replace(p, undos=p.undos + 1)
+        events.append(f"{p.name} undid {part.type.name} #{part.id} (−{self.config.undo_penalty_m3:g} m³)")
+        return part.id
+
+    def _request_rain(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        if self._phase is Phase.RAINING:
+            raise _Rejected(ResultCode.RAIN_ALREADY, "it is already raining")
+        self._need_building()
+        if self.config.rain_rule is RainRule.ANY:
+            self._start_rain(now, f"{p.name} called the rain", events)
+            return 0
+        if p.ready:
+            raise _Rejected(ResultCode.RAIN_ALREADY, f"{p.name} has already asked for rain")
+        self._players[p.id] = replace(p, ready=True)
+        events.append(f"{p.name} is ready for rain")
+        self._maybe_rain_all_ready(now, events)
+        return 0
+
+    def _maybe_rain_all_ready(self, now: float, events: list[str]) -> None:
+        active = [self._players[pid] for pid in self.seat_order if self._players[pid].active]
+        if self._phase is Phase.BUILDING and active and all(q.ready for q in active):
+            self._start_rain(now, "every player is ready", events)
+
+    def _start_rain(self, now: float, why: str, events: list[str]) -> None:
+        self._phase = Phase.RAINING
+        self._rain_started_at = now
+        events.append(f"rain starts ({why}) for {self.config.rain_duration_s:g} s")
+
+    def _leave(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        if p.seat is None:
+            self._players[p.id] = replace(p, active=False)
+            events.append(f"{p.name} stops watching")
+        elif self._phase is Phase.LOBBY:
+            del self._players[p.id]
+            self._rezone()
+            events.append(f"{p.name} left the lobby")
+            self._maybe_start(now, events)
+        else:
+            was_current = self.current_player == p.id
+            self._players[p.id] = replace(p, active=False, cursor=None)
+            events.append(f"{p.name} left the game")
+            if was_current:
+                self._end_turn(now, events)
+            if self._phase is not Phase.OVER:
+                self._maybe_rain_all_ready(now, events)
+        return 0
+
+    _HANDLERS = {
+        CommandKind.SELECT_PART: _select_part,
+        CommandKind.MOVE: _move,
+        CommandKind.ROTATE: _rotate,
+        CommandKind.TOGGLE_MODE: _toggle_mode,
+        CommandKind.COMMIT: _commit,
+        CommandKind.CANCEL: _cancel,
+        CommandKind.PLACE: _place,
+        CommandKind.UNDO: _undo,
+        CommandKind.REQUEST_RAIN: _request_rain,
+        CommandKind.LEAVE: _leave,
+    }
+
+    def _end_turn(self, now: float, events: list[str]) -> None:
+        self._turn += 1
+        order = self.seat_order
+        for step in range(1, len(order) + 1):
+            seat = (self._turn_seat + step) % len(order)
+            if self._players[order[seat]].active:
+                self._turn_seat = seat
+                self._turn_started_at = now
+                events.append(f"{self._players[order[seat]].name}'s turn")
+                return
+        self._finish(0, "draw: every player left", events)
+
+    def _finish(self, winner: int, result: str, events: list[str]) -> None:
+        self._phase = Phase.OVER
+        self._winner = winner
+        self._draw = winner == 0
+        self._result = result
+        self._turn_seat = None
+        self._turn_started_at = None
+        events.append(f"game over: {result}")
+
+    # --- time and scores -----------------------------------------------------------
+
+    def _tick(self, now: float) -> Outcome:
+        events: list[str] = []
+        lobby_deadline = None if self._min_reached_at is None else self._min_reached_at + self.config.start_delay_s
+        if self._phase is Phase.LOBBY and lobby_deadline is not None and now >= lobby_deadline:
+            self._start(now, events)
+        ends = self.rain_ends_at
+        if self._phase is Phase.RAINING and now >= ends + self.config.score_wait_s:
+            self._finish(0, "draw: no scores from the simulation after the rain", events)
+        deadline = self.turn_deadline
+        if deadline is not None and now >= deadline:
+            events.append(f"{self._players[self.current_player].name}'s turn timed out")
+            self._end_turn(now, events)
+        return self._outcome(events) if events else self._unchanged()
+
+    def _scores(self, r: ScoreReport) -> Outcome:
+        now = _check_now(r.now)
+        volumes = r.volumes
+        if not isinstance(volumes, Mapping) or not _finite(r.delivered) or r.delivered < 0:
+            return self._unchanged(ResultCode.MALFORMED, "scores need a mapping of volumes and a finite delivered >= 0")
+        for pid, v in volumes.items():
+            seated = pid in self._players and self._players[pid].seat is not None
+            if not seated or not _finite(v) or not 0 <= v <= r.delivered:
+                return self._unchanged(ResultCode.MALFORMED, f"bad volume {v!r} m³ for player {pid!r}")
+        if self._phase is not Phase.RAINING:
+            return self._unchanged(ResultCode.WRONG_PHASE, "scores only count while it rains")
+        standings = self.standings(volumes, r.delivered)
+        events: list[str] = []
+        best = self._unique_leader(standings)
+        threshold = 1 + self.config.margin
+        enough = r.delivered >= self.config.min_delivered_m3
+        if enough and best is not None and best.score > best.fair_share * threshold:
+            name = self._players[best.player].name
+            self._finish(
+                best.player,
+                f"{name} wins with {best.score:.3f} m³, {best.ratio:.0%} of a fair share of {best.fair_share:.3f} m³",
+                events,
+            )
+        elif now >= self.rain_ends_at:
+            if not enough:
+                why = f"only {r.delivered:.3f} of the {self.config.min_delivered_m3:g} m³ needed reached the ground"
+            else:
+                why = f"nobody beat their fair share by {self.config.margin:.0%}"
+            self._finish(0, f"draw: {why}", events)
+        return self._outcome(events) if events else self._unchanged()
+
+    @staticmethod
+    def _unique_leader(standings: list[Standing]) -> Standing | None:
+        if not standings:
+            return None
+        top = max(s.ratio for s in standings)
+        leaders = [s for s in standings if s.ratio == top]
+        return leaders[0] if len(leaders) == 1 else None
+
+    # --- value semantics -------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """JSON-able snapshot of the whole state."""
+        return {
+            "format": STATE_FORMAT,
+            "config": self.config.to_dict(),
+            "world": self.world.to_dict(),
+            "players": [_player_to_dict(p) for p in self.players],
+            "next_player_id": self._next_player_id,
+            "phase": int(self._phase),
+            "turn": self._turn,
+            "turn_seat": self._turn_seat,
+            "turn_started_at": self._turn_started_at,
+            "min_reached_at": self._min_reached_at,
+            "rain_started_at": self._rain_started_at,
+            "winner": self._winner,
+            "draw": self._draw,
+            "result": self._result,
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping) -> Game:
+        """Inverse of :meth:`to_dict`; raises ValueError on data it did not write."""
+        try:
+            if data["format"] != STATE_FORMAT:
+                raise ValueError(f"unknown state format {data['format']!r}")
+            game = cls(GameConfig.from_dict(data["config"]))
+            game.world = World.from_dict(data["world"])
+            if game.world.size != game.config.size:
+                raise ValueError(f"world size {game.world.size} differs from the config's {game.config.size}")
+            players = [_player_from_dict(d) for d in data["players"]]
+            game._players = {p.id: p for p in players}
+            game._next_player_id = int(data["next_player_id"])
+            game._phase = Phase(data["phase"])
+            game._turn = int(data["turn"])
+            game._turn_seat = data["turn_seat"]
+            game._turn_started_at = data["turn_started_at"]
+            game._min_reached_at = data["min_reached_at"]
+            game._rain_started_at = data["rain_started_at"]
+            game._winner = int(data["winner"])
+            game._draw = bool(data["draw"])
+            game._result = str(data["result"])
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"not a serialised game: {exc!r}") from None
+        return game
+
+    def clone(self) -> Game:
+        return Game.from_dict(self.to_dict())
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Game) and self.to_dict() == other.to_dict()
+
+    __hash__ = None  # mutable value
+
+
+def _part_code(value) -> int:
+    if _is_int(value) and value in BY_CODE:
+        return value
+    raise _Rejected(ResultCode.UNKNOWN_PART, f"unknown part type code {value!r}; known: {sorted(BY_CODE)}")
+
+
+def _resolve_orientation(value) -> int:
+    """An orientation index, or a quaternion (x, y, z, w) that is exactly one of the 24; raises InvalidOrientation."""
+    if _is_int(value):
+        return orientation.check_index(value)
+    if isinstance(value, Sequence) and not isinstance(value, (str, bytes)) and len(value) == 4:
+        return orientation.from_quaternion(value)
+    raise orientation.InvalidOrientation(f"an orientation is an index 0..23 or a quaternion, got {value!r}")
+
+
+def _player_to_dict(p: Player) -> dict:
+    d = {
+        "id": p.id,
+        "name": p.name,
+        "seat": p.seat,
+        "zone": None if p.zone is None else [p.zone.owner, list(p.zone.min_cell), list(p.zone.max_cell)],
+        "active": p.active,
+        "undos": p.undos,
+        "ready": p.ready,
+        "last_seq": p.last_seq,
+        "tokens": p.tokens,
+        "token_time": p.token_time,
+        "cursor": None,
+    }
+    if p.cursor is not None:
+        c = p.cursor
+        d["cursor"] = {
+            "part_type": c.part_type,
+            "cell": list(c.cell),
+            "orientation": c.orientation,
+            "mode": int(c.mode),
+        }
+    return d
+
+
+def _player_from_dict(d: Mapping) -> Player:
+    zone = None if d["zone"] is None else Zone(d["zone"][0], tuple(d["zone"][1]), tuple(d["zone"][2]))
+    cursor = None
+    if d["cursor"] is not None:
+        c = d["cursor"]
+        cursor = Cursor(c["part_type"], tuple(c["cell"]), c["orientation"], CursorMode(c["mode"]))
+    fields_ = {k: d[k] for k in ("id", "name", "seat", "active", "undos", "ready", "last_seq", "tokens", "token_time")}
+    return Player(**fields_, zone=zone, cursor=cursor)

@@ -1,0 +1,154 @@
+"""The simulation node's tunables, checked once, with the reason for every default.
+
+The node declares one ROS 2 parameter per field (SPH overrides as ``sph.<SPHParams field>``), reads
+them into a :class:`SimConfig` and hands the core plain values. The packaged defaults are
+``catchwater_sim/sim.yaml``, a ROS 2 parameters file (``sim: ros__parameters: ...``) that
+``--params-file`` accepts as it is; :meth:`SimConfig.load` reads the same file.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+
+import yaml
+
+from catchwater_msgs_py.topics import SIM_NODE
+from catchwater_sim.flow import FlowParams
+from catchwater_sim.sph.params import SPHParams
+
+#: mm/h → m/s (m³ per m² of footprint per second).
+MM_PER_H_IN_M_PER_S = 1.0e-3 / 3600.0
+#: ROS parameter name prefix of the SPH overrides.
+SPH_PREFIX = "sph."
+#: Upper bounds that catch a typo (an extra zero or three) rather than limit a real use.
+MAX_RAIN_MM_H = 1.0e6
+MAX_FRAME_RATE_HZ = 240.0
+MAX_PARTICLES = 10_000_000
+MAX_TAU_S = 60.0
+MAX_SEED = 2**32 - 1
+
+
+class SimConfigError(ValueError):
+    """A SimConfig value is out of range or unknown; the message names the field."""
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Every tunable of the simulation node; SI units unless the name says otherwise."""
+
+    #: Rain intensity when the game's RainControl gives none (mm/h over the world footprint). 10 000 mm/h
+    #: (2.8 mm/s, a hundred times a cloudburst) compresses a storm into a game of minutes: at the default
+    #: 0.05 m particle spacing it is 1 420 particles/s over 8 × 8 m, under 2 000 in the air at once (a
+    #: 6 m fall at 9 m/s terminal speed takes 1.25 s), and 2.8 L/s into each 1 m² catcher.
+    rain_intensity_mm_h: float = 10_000.0
+    #: Published frames per second (particles, flows, scores); the physics substeps inside each frame.
+    frame_rate_hz: float = 30.0
+    #: Hard cap on live particles: the 2-core budget of DESIGN §8 (10 000 at 30 frames/s).
+    particle_budget: int = 10_000
+    #: Time constant τ (s) of the transducer averaging (:class:`catchwater_sim.flow.TransducerAverage`):
+    #: a step change in the counted rate shows 63 % after τ. 1 s averages ~22 particles per catcher at
+    #: the default rain, so the rate fluctuates by ~20 % (1/√22) rather than by whole particles per frame.
+    transducer_tau_s: float = 1.0
+    #: The most a pipe part passes on (m³/s). The physical full-bore value of a 0.2 m pipe
+    #: (:func:`catchwater_sim.flow.default_capacity`, 0.249 m³/s) would take the rain of 90 catchers to
+    #: load one pipe, so backing up would never be seen; 0.01 m³/s is the rain of 3.6 catchers at the
+    #: default intensity, so a player who merges four catchers into one pipe sees it back up and spill.
+    pipe_capacity_m3_s: float = 0.01
+    #: Seed of the simulation's random source when the game's RainControl gives none.
+    seed: int = 0
+    #: Overrides of :class:`catchwater_sim.sph.params.SPHParams` fields, by field name.
+    sph: Mapping[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _number(self, "rain_intensity_mm_h", 0.0, MAX_RAIN_MM_H, low_open=False)
+        _number(self, "frame_rate_hz", 0.0, MAX_FRAME_RATE_HZ, low_open=True)
+        _integer(self, "particle_budget", 1, MAX_PARTICLES)
+        _number(self, "transducer_tau_s", 0.0, MAX_TAU_S, low_open=False)
+        _number(self, "pipe_capacity_m3_s", 0.0, math.inf, low_open=True)
+        _integer(self, "seed", 0, MAX_SEED)
+        if not isinstance(self.sph, Mapping):
+            raise SimConfigError(f"sph must be a mapping of SPHParams field → value, got {self.sph!r}")
+        known = {f.name for f in fields(SPHParams)}
+        unknown = sorted(set(self.sph) - known)
+        if unknown:
+            raise SimConfigError(f"sph overrides name no SPHParams field: {unknown}; known: {sorted(known)}")
+        try:
+            SPHParams(**self.sph)
+        except ValueError as exc:
+            raise SimConfigError(f"sph overrides: {exc}") from None
+        object.__setattr__(self, "sph", MappingProxyType(dict(self.sph)))
+
+    def sph_params(self) -> SPHParams:
+        return SPHParams(**self.sph)
+
+    def flow_params(self) -> FlowParams:
+        return FlowParams(capacity=self.pipe_capacity_m3_s)
+
+    @property
+    def frame_period_s(self) -> float:
+        return 1.0 / self.frame_rate_hz
+
+    @property
+    def rain_rate_m_s(self) -> float:
+        """Default rain as m³ per m² of footprint per second."""
+        return self.rain_intensity_mm_h * MM_PER_H_IN_M_PER_S
+
+    def to_parameters(self) -> dict[str, object]:
+        """Flat ROS 2 parameter names and values (``sph.<field>`` for the overrides)."""
+        out: dict[str, object] = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "sph"}
+        out.update({SPH_PREFIX + k: v for k, v in sorted(self.sph.items())})
+        return out
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, object]) -> SimConfig:
+        """From flat ROS 2 parameters (``sph.<field>``) or the nested form a YAML file holds (``sph: {...}``)."""
+        plain = {f.name for f in fields(cls)} - {"sph"}
+        kwargs: dict[str, object] = {}
+        sph: dict[str, object] = {}
+        for name, value in values.items():
+            if name == "sph" and isinstance(value, Mapping):
+                sph.update(value)
+            elif name.startswith(SPH_PREFIX):
+                sph[name[len(SPH_PREFIX) :]] = value
+            elif name in plain:
+                kwargs[name] = value
+            else:
+                raise SimConfigError(f"unknown simulation parameter {name!r}; known: {sorted(plain)} and sph.<field>")
+        return cls(**kwargs, sph=sph)
+
+    @classmethod
+    def load(cls, path: Path | str, node: str = SIM_NODE) -> SimConfig:
+        """Read the ``node`` section of a ROS 2 parameters file; a file without one gives the defaults."""
+        data = yaml.safe_load(Path(path).read_text()) or {}
+        if not isinstance(data, Mapping):
+            raise SimConfigError(f"{path} is not a ROS 2 parameters file (a mapping of node names)")
+        section = (data.get(node) or {}).get("ros__parameters") or {}
+        if not isinstance(section, Mapping):
+            raise SimConfigError(f"{path}: {node}.ros__parameters is not a mapping")
+        return cls.from_parameters(section)
+
+
+def default_file() -> Path:
+    """The packaged defaults, ``catchwater_sim/sim.yaml``."""
+    return Path(str(resources.files("catchwater_sim") / "sim.yaml"))
+
+
+def _number(config: SimConfig, name: str, low: float, high: float, *, low_open: bool) -> None:
+    value = getattr(config, name)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SimConfigError(f"{name} must be a finite number, got {value!r}")
+    if value < low or (low_open and value == low) or value > high:
+        bracket = "(" if low_open else "["
+        raise SimConfigError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
+    object.__setattr__(config, name, float(value))
+
+
+def _integer(config: SimConfig, name: str, low: int, high: int) -> None:
+    value = getattr(config, name)
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise SimConfigError(f"{name} must be an integer in [{low}, {high}], got {value!r}")

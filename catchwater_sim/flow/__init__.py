@@ -1,0 +1,54 @@
+"""The pipe flow network (seed §3.5, DESIGN §4): pure Python, no ROS, no SPH.
+
+The SPH counts the water crossing each catcher's transducer and the rain falling into open upward
+connectors; this network carries it from part to part and says where it leaves: re-emitted as
+particles at open connectors and over full catchers' rims, or delivered to a zone's owner through a
+downward connector on the ground layer. The rules, and what we decided where the seed is silent:
+
+- Outlets (:mod:`.routing`): down first, else an even split among the level connectors; connectors
+  with incoming flow, upward connectors and blocked (head-on) links are never outlets; a link carries
+  water one way only; found in bounded time on any graph, loops of level pipes included.
+- Transport (:mod:`.network`): each part is a linear reservoir holding at most its pipe volume, passing
+  at most its capacity (default π r² √(2 g r), :func:`.model.default_capacity`); beyond that water backs
+  up part by part to the sources and overflows the catcher rim. A part with no outlet fills.
+- Transducer counts become rates through :class:`TransducerAverage`, a low-pass that holds, never loses.
+- Volume is conserved exactly every step (:attr:`FlowResult.ledger_residual`), results are
+  deterministic (sorted iteration), and :meth:`FlowNetwork.rebuild` carries the water of parts that
+  survive a world revision and returns that of removed ones as :class:`Release`.
+"""
+
+from .model import (
+    RIM,
+    Emission,
+    FlowParams,
+    FlowResult,
+    InvalidInflow,
+    InvalidNetwork,
+    LinkSpec,
+    PartFlowState,
+    PartSpec,
+    Release,
+    ZoneSpec,
+    default_capacity,
+    full_bore_velocity,
+)
+from .network import FlowNetwork
+from .transducer import TransducerAverage
+
+__all__ = [
+    "RIM",
+    "Emission",
+    "FlowNetwork",
+    "FlowParams",
+    "FlowResult",
+    "InvalidInflow",
+    "InvalidNetwork",
+    "LinkSpec",
+    "PartFlowState",
+    "PartSpec",
+    "Release",
+    "TransducerAverage",
+    "ZoneSpec",
+    "default_capacity",
+    "full_bore_velocity",
+]

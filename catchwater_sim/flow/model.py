@@ -1,0 +1,183 @@
+"""Plain data in and out of the flow network: what the world gives it, what one step returns.
+
+Every volume is in m³, every rate in m³/s, every position in metres in the
+world frame (REP-103, ground at z = 0), every time in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+Vec3i = tuple[int, int, int]
+Vec3 = tuple[float, float, float]
+
+#: ``Emission.connector`` of water overflowing a catcher's rim (it is not a connector).
+RIM = -1
+
+#: Standard gravity, m/s².
+GRAVITY = 9.81
+#: Length of one arm, from the cell centre to the cell face, in cell edges.
+ARM_LENGTH_CELLS = 0.5
+#: A part that holds less than this fraction of its volume and receives nothing is dry:
+#: its flow directions are forgotten (exponential draining never reaches exactly zero).
+DRY_FILL = 1e-6
+
+
+class InvalidNetwork(ValueError):
+    """The parts, links, zones or world size do not describe a network the game allows."""
+
+
+class InvalidInflow(ValueError):
+    """A step's time step or inflow rates are not usable (unknown part, wrong connector, negative, NaN)."""
+
+
+@dataclass(frozen=True)
+class PartSpec:
+    """One placed part: ``type`` is a name in :data:`catchwater_game.parts.CATALOGUE`, ``cell`` is (i, j, k).
+
+    The network reads only these four attributes, so a :class:`catchwater_game.world.PlacedPart` (whose
+    ``type`` is a ``PartType``) or a part with a ``Part.msg`` type code does as well.
+    """
+
+    id: int
+    type: str
+    cell: Vec3i
+    orientation: int
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """Connector ``connector_a`` of part ``part_a`` is joined to ``connector_b`` of ``part_b`` (indices into link tables)."""
+
+    part_a: int
+    connector_a: int
+    part_b: int
+    connector_b: int
+
+
+@dataclass(frozen=True)
+class ZoneSpec:
+    """Ground cells i in [min_cell[0], max_cell[0]), j in [min_cell[1], max_cell[1]) belong to ``owner``."""
+
+    owner: int
+    min_cell: tuple[int, int]
+    max_cell: tuple[int, int]
+
+
+def full_bore_velocity(radius: float) -> float:
+    """Mean velocity (m/s) of gravity flow filling a pipe of ``radius`` m: the critical velocity √(g·D).
+
+    Free-surface flow in a pipe of diameter D cannot be faster than the shallow-water wave speed for
+    long without a steep drop, so √(g·D) (Froude number 1) is the natural velocity scale of gravity-driven
+    pipe flow. For the 0.2 m pipes it is 1.98 m/s, within the 1–3 m/s of real gravity drains.
+    """
+    return math.sqrt(GRAVITY * 2.0 * radius)
+
+
+def default_capacity(radius: float) -> float:
+    """Capacity (m³/s) of a pipe of ``radius`` m: full cross-section π r² at :func:`full_bore_velocity`.
+
+    0.249 m³/s for the 0.2 m pipes.
+    """
+    return math.pi * radius * radius * full_bore_velocity(radius)
+
+
+@dataclass(frozen=True)
+class FlowParams:
+    """Tunables of the network.
+
+    ``capacity``: the most a part passes on, m³/s; ``None`` takes :func:`default_capacity` of each
+    part's radius. ``cell_size``: cell edge, m. ``dry_fill``: see :data:`DRY_FILL`.
+    """
+
+    capacity: float | None = None
+    cell_size: float = 1.0
+    dry_fill: float = DRY_FILL
+
+    def __post_init__(self) -> None:
+        if self.capacity is not None and not (math.isfinite(self.capacity) and self.capacity > 0):
+            raise ValueError(f"capacity must be a finite positive rate in m³/s or None, got {self.capacity!r}")
+        if not (math.isfinite(self.cell_size) and self.cell_size > 0):
+            raise ValueError(f"cell_size must be a finite positive length in m, got {self.cell_size!r}")
+        if not (math.isfinite(self.dry_fill) and 0 <= self.dry_fill < 1):
+            raise ValueError(f"dry_fill must be a fraction in [0, 1), got {self.dry_fill!r}")
+
+    def capacity_for(self, radius: float) -> float:
+        return default_capacity(radius) if self.capacity is None else self.capacity
+
+
+@dataclass(frozen=True)
+class Emission:
+    """Water the simulation must re-emit as particles during this step.
+
+    ``connector`` is the connector it leaves by, or :data:`RIM` for a catcher's overflow; ``position``
+    is the mouth's centre on the cell face (or the rim's centre), ``direction`` the outward unit vector.
+    ``volume`` = ``rate`` × dt.
+    """
+
+    part_id: int
+    connector: int
+    position: Vec3
+    direction: Vec3
+    rate: float
+    volume: float
+
+
+@dataclass(frozen=True)
+class Release:
+    """Water held by a part that a new world revision removed: re-emit it at ``position`` (its cell centre)."""
+
+    part_id: int
+    position: Vec3
+    volume: float
+
+
+@dataclass(frozen=True)
+class PartFlowState:
+    """One part after a step (the fields of ``catchwater_msgs/PartFlow``).
+
+    ``inflow``: rate that entered and stayed (from linked parts, its transducer and rain in its open
+    mouths), after anything that backed up was refused. ``outflow``: rate out of each connector, in link
+    table order (0 for connectors that are not outlets). ``fill``: stored / volume, 0..1.
+    ``transducer_rate`` echoes the step's input; ``emission_rate`` sums this part's emissions.
+    """
+
+    part_id: int
+    inflow: float
+    outflow: tuple[float, ...]
+    fill: float
+    stored: float
+    transducer_rate: float
+    emission_rate: float
+
+
+@dataclass(frozen=True)
+class FlowResult:
+    """Everything one step did. The ledger is exact up to rounding:
+    ``volume_in == (stored_after - stored_before) + volume_delivered + volume_emitted``.
+    """
+
+    dt: float
+    parts: tuple[PartFlowState, ...]
+    emissions: tuple[Emission, ...]
+    #: m³ delivered to each zone owner's ground this step (owners with nothing delivered are absent).
+    delivered: dict[int, float]
+    #: m³ delivered to ground cells that no zone covers.
+    delivered_unowned: float
+    volume_in: float
+    volume_delivered: float
+    volume_emitted: float
+    stored_before: float
+    stored_after: float
+
+    def part(self, part_id: int) -> PartFlowState:
+        for state in self.parts:
+            if state.part_id == part_id:
+                return state
+        raise KeyError(f"no part {part_id} in this flow result")
+
+    @property
+    def ledger_residual(self) -> float:
+        """volume in − (Δstored + delivered + emitted), m³: zero but for rounding."""
+        return self.volume_in - (self.stored_after - self.stored_before) - self.volume_delivered - self.volume_emitted

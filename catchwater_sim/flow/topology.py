@@ -1,0 +1,227 @@
+"""The static side of the network: every part's connectors in the world, what each one opens onto.
+
+Built once per world revision from plain data and validated, so that the per-step code can trust it:
+each connector is *linked* (to a neighbour's facing connector), *open* (re-emits as particles) or
+*ground* (open, pointing down on the bottom layer: delivers to the zone under it). Its *slope* says
+whether it points down (−z), level (z = 0) or up (+z).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from enum import Enum
+from functools import cached_property
+
+import numpy as np
+
+from catchwater_game import orientation as orient
+from catchwater_game.parts import PartType, UnknownPart, by_code, by_name
+
+from .model import ARM_LENGTH_CELLS, FlowParams, InvalidNetwork, LinkSpec, PartSpec, Vec3, Vec3i, ZoneSpec
+
+#: Owner-grid value of a ground cell no zone covers.
+_NO_OWNER = -1
+
+
+class Slope(Enum):
+    DOWN = -1
+    LEVEL = 0
+    UP = 1
+
+
+class PortKind(Enum):
+    LINKED = "linked"
+    OPEN = "open"
+    GROUND = "ground"
+
+
+@dataclass(frozen=True)
+class Port:
+    """One connector of a placed part. ``position``: centre of its mouth on the cell face, m."""
+
+    connector: int
+    direction: Vec3i
+    slope: Slope
+    kind: PortKind
+    position: Vec3
+    neighbour: int | None = None
+    neighbour_connector: int | None = None
+    #: Zone owner of the ground cell under a GROUND port (None where no zone covers it).
+    owner: int | None = None
+
+
+@dataclass(frozen=True)
+class Node:
+    """A placed part with its ports, its water volume (m³) and capacity (m³/s)."""
+
+    spec: PartSpec
+    part_type: PartType
+    ports: tuple[Port, ...]
+    volume: float
+    capacity: float
+    centre: Vec3
+    #: Rim centre and outward direction of a catcher's mouth, else None.
+    rim: Vec3 | None
+    rim_direction: Vec3i | None
+
+    @cached_property
+    def outlet_candidates(self) -> tuple[Port, ...]:
+        """Seed §3.5: down if there is a down connector, else the level ones; water never flows uphill."""
+        down = tuple(p for p in self.ports if p.slope is Slope.DOWN)
+        return down or tuple(p for p in self.ports if p.slope is Slope.LEVEL)
+
+
+def _slope(direction: Vec3i) -> Slope:
+    return Slope(int(np.sign(direction[2])))
+
+
+def _face_point(cell: Vec3i, direction: Vec3i, cell_size: float) -> Vec3:
+    return tuple((c + 0.5 + ARM_LENGTH_CELLS * d) * cell_size for c, d in zip(cell, direction, strict=True))  # type: ignore[return-value]
+
+
+def _check_int(value, what: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InvalidNetwork(f"{what} must be an integer, got {value!r}")
+    return int(value)
+
+
+def _part_type(kind) -> PartType:
+    """A part type given as a catalogue name, a ``Part.msg`` type code or a :class:`PartType`."""
+    if isinstance(kind, PartType):
+        return kind
+    if isinstance(kind, str):
+        return by_name(kind)
+    if isinstance(kind, (int, np.integer)) and not isinstance(kind, bool):
+        return by_code(kind)
+    raise UnknownPart(f"a part type is a name, a type code or a PartType, got {kind!r}")
+
+
+def _check_world_size(world_size) -> Vec3i:
+    try:
+        size = tuple(_check_int(n, "world size") for n in world_size)
+    except TypeError:
+        raise InvalidNetwork(f"world size must be three cell counts (nx, ny, nz), got {world_size!r}") from None
+    if len(size) != 3 or min(size) < 1:
+        raise InvalidNetwork(f"world size must be three positive cell counts (nx, ny, nz), got {world_size!r}")
+    return size  # type: ignore[return-value]
+
+
+def _owner_grid(zones: Iterable[ZoneSpec], size: Vec3i) -> np.ndarray:
+    grid = np.full(size[:2], _NO_OWNER, dtype=np.int64)
+    for zone in zones:
+        owner = _check_int(zone.owner, "zone owner")
+        lo = tuple(_check_int(c, "zone min_cell") for c in zone.min_cell)
+        hi = tuple(_check_int(c, "zone max_cell") for c in zone.max_cell)
+        if owner < 0:
+            raise InvalidNetwork(f"zone owner must be a player id >= 0, got {owner}")
+        if len(lo) != 2 or len(hi) != 2 or not all(0 <= a < b <= n for a, b, n in zip(lo, hi, size[:2], strict=True)):
+            raise InvalidNetwork(
+                f"zone of owner {owner} is not a non-empty ground rectangle inside {size[:2]}: {lo}..{hi}"
+            )
+        patch = grid[lo[0] : hi[0], lo[1] : hi[1]]
+        if np.any(patch != _NO_OWNER):
+            raise InvalidNetwork(f"zone of owner {owner} ({lo}..{hi}) overlaps another zone")
+        patch[...] = owner
+    return grid
+
+
+class Topology:
+    """Validated parts, links and zones of one world revision, with each connector resolved to a port."""
+
+    def __init__(
+        self,
+        parts: Iterable[PartSpec],
+        links: Iterable[LinkSpec],
+        world_size,
+        zones: Iterable[ZoneSpec],
+        params: FlowParams,
+    ) -> None:
+        self.world_size = _check_world_size(world_size)
+        self.zones = tuple(zones)
+        self.params = params
+        self._owners = _owner_grid(self.zones, self.world_size)
+        specs = self._check_parts(parts)
+        partners = self._check_links(links, specs)
+        self.nodes: dict[int, Node] = {pid: self._node(specs[pid], partners) for pid in sorted(specs)}
+        self.links = frozenset(partners)
+
+    def _check_parts(self, parts: Iterable[PartSpec]) -> dict[int, tuple[PartSpec, PartType, tuple[Vec3i, ...]]]:
+        specs: dict[int, tuple[PartSpec, PartType, tuple[Vec3i, ...]]] = {}
+        cells: dict[Vec3i, int] = {}
+        for spec in parts:
+            pid = _check_int(spec.id, "part id")
+            if pid < 0 or pid in specs:
+                raise InvalidNetwork(f"part id {pid} is negative or used twice")
+            try:
+                part_type = _part_type(spec.type)
+                dirs = tuple(orient.rotate(spec.orientation, c) for c in part_type.connectors)
+            except (UnknownPart, orient.InvalidOrientation) as exc:
+                raise InvalidNetwork(f"part {pid}: {exc}") from None
+            cell = tuple(_check_int(c, f"part {pid} cell") for c in spec.cell)
+            if len(cell) != 3 or not all(0 <= c < n for c, n in zip(cell, self.world_size, strict=True)):
+                raise InvalidNetwork(f"part {pid}: cell {spec.cell!r} is outside the world {self.world_size}")
+            if cell in cells:
+                raise InvalidNetwork(f"parts {cells[cell]} and {pid} are both in cell {cell}")
+            cells[cell] = pid
+            specs[pid] = (PartSpec(pid, part_type.name, cell, int(spec.orientation)), part_type, dirs)
+        return specs
+
+    @staticmethod
+    def _check_links(links: Iterable[LinkSpec], specs) -> dict[tuple[int, int], tuple[int, int]]:
+        partners: dict[tuple[int, int], tuple[int, int]] = {}
+        for link in links:
+            ends = ((link.part_a, link.connector_a), (link.part_b, link.connector_b))
+            for pid, con in ends:
+                if pid not in specs:
+                    raise InvalidNetwork(f"link {link} names part {pid}, which is not in the world")
+                if not 0 <= con < len(specs[pid][2]):
+                    raise InvalidNetwork(f"link {link}: part {pid} has no connector {con}")
+                if (pid, con) in partners:
+                    raise InvalidNetwork(f"link {link}: connector {con} of part {pid} is linked twice")
+            (a, ca), (b, cb) = ends
+            (spec_a, _, dirs_a), (spec_b, _, dirs_b) = specs[a], specs[b]
+            facing = tuple(x + d for x, d in zip(spec_a.cell, dirs_a[ca], strict=True)) == spec_b.cell
+            if a == b or not facing or tuple(-d for d in dirs_a[ca]) != dirs_b[cb]:
+                raise InvalidNetwork(f"link {link}: the two connectors do not face each other across a cell face")
+            partners[(a, ca)] = (b, cb)
+            partners[(b, cb)] = (a, ca)
+        return partners
+
+    def _node(self, entry, partners) -> Node:
+        spec, part_type, dirs = entry
+        size = self.params.cell_size
+        ports = []
+        for con, direction in enumerate(dirs):
+            slope = _slope(direction)
+            position = _face_point(spec.cell, direction, size)
+            if (spec.id, con) in partners:
+                nb, nb_con = partners[(spec.id, con)]
+                ports.append(Port(con, direction, slope, PortKind.LINKED, position, nb, nb_con))
+            elif slope is Slope.DOWN and spec.cell[2] == 0:
+                owner = int(self._owners[spec.cell[0], spec.cell[1]])
+                ports.append(Port(con, direction, slope, PortKind.GROUND, position, owner=None if owner < 0 else owner))
+            else:
+                ports.append(Port(con, direction, slope, PortKind.OPEN, position))
+        area = math.pi * part_type.radius**2
+        rim_dir = orient.rotate(spec.orientation, part_type.mouth) if part_type.is_catcher else None
+        return Node(
+            spec=spec,
+            part_type=part_type,
+            ports=tuple(ports),
+            volume=area * ARM_LENGTH_CELLS * size * len(dirs),
+            capacity=self.params.capacity_for(part_type.radius),
+            centre=_face_point(spec.cell, (0, 0, 0), size),
+            rim=None if rim_dir is None else _face_point(spec.cell, rim_dir, size),
+            rim_direction=rim_dir,
+        )
+
+    def open_mouths(self) -> tuple[tuple[int, int, Vec3], ...]:
+        """(part id, connector, mouth centre) of every open upward connector: these catch rain."""
+        return tuple(
+            (pid, port.connector, port.position)
+            for pid, node in self.nodes.items()
+            for port in node.ports
+            if port.kind is PortKind.OPEN and port.slope is Slope.UP
+        )

@@ -1,0 +1,17 @@
+# Defaults of the simulation node (ROS 2 parameters file: pass with --ros-args --params-file).
+# The reasons for each value are in catchwater_sim/config.py (SimConfig); units are SI unless named.
+sim:
+  ros__parameters:
+    # Rain when the game's RainControl gives no intensity, mm/h over the world footprint.
+    rain_intensity_mm_h: 10000.0
+    # Published frames per second.
+    frame_rate_hz: 30.0
+    # Hard cap on live particles.
+    particle_budget: 10000
+    # Time constant of the transducer averaging, s (63 % of a step change after this long).
+    transducer_tau_s: 1.0
+    # Most a pipe part passes on, m3/s (physical full-bore value of a 0.2 m pipe: 0.249).
+    pipe_capacity_m3_s: 0.01
+    # Random seed when the game's RainControl gives none.
+    seed: 0
+    # SPH overrides, one per SPHParams field, e.g.:  sph.spacing: 0.05

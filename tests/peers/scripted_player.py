@@ -1,0 +1,47 @@
+"""A scripted player in its own OS process, speaking the real client interface.
+
+    scripted_player.py NAME STATE_DIR PLAN_JSON
+
+PLAN_JSON is a list of placements [part, [i, j, k], orientation]. The player
+joins, then on each of its turns places the next one; every answer is printed
+as one JSON line. Exits 0 when the plan is done and the world shows all its
+parts, 1 on a refused placement.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from catchwater_game.client import GameClient
+from catchwater_msgs_py import env
+
+TIMEOUT_S = 60.0
+
+
+def main() -> int:
+    name, state_dir, plan = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+    env.apply()
+    with GameClient(name, state_dir=state_dir) as client:
+        seat = client.join()
+        print(json.dumps({"joined": seat.player_id, "seat": seat.seat}), flush=True)
+        for part, cell, orient in plan:
+            client.wait_for(client.is_my_turn, TIMEOUT_S)
+            turn = client.game_state.turn
+            result = client.wait_result(client.place(part, cell, orient))
+            print(
+                json.dumps(
+                    {"part": part, "accepted": result.accepted, "reason": result.reason, "part_id": result.part_id}
+                ),
+                flush=True,
+            )
+            if not result.accepted:
+                return 1
+            client.wait_for(lambda t=turn: client.game_state.turn > t, TIMEOUT_S)
+        mine = lambda: sum(p.owner == seat.player_id for p in client.world.parts) >= len(plan)  # noqa: E731
+        client.wait_for(mine, TIMEOUT_S)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,251 @@
+"""The game node in its own process, with players in theirs, over real DDS."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from catchwater_game import orientation
+from catchwater_game.codes import CommandKind, Phase, ResultCode
+from catchwater_msgs_py import auth, topics
+from catchwater_msgs_py.testing import python_module, wait_until
+
+PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
+Y90 = orientation.quarter_turn(1, 1)  # straight: ±z → ±x
+Y180 = orientation.quarter_turn(1, 2)  # elbow (+z, +x) → (−z, −x)
+
+
+def game_argv(journal: Path, **params) -> list[str]:
+    values = {"journal_path": str(journal), "turn_timeout_s": 0.0, **params}
+    ros = [arg for k, v in values.items() for arg in ("-p", f"{k}:={v}")]
+    return python_module("catchwater_game.node", "--ros-args", *ros)
+
+
+def _plain_world(msg):
+    return (
+        msg.revision,
+        sorted((p.id, p.type, tuple(p.cell), p.orientation, p.owner) for p in msg.parts),
+        sorted((lk.part_a, lk.connector_a, lk.part_b, lk.connector_b) for lk in msg.links),
+    )
+
+
+@pytest.fixture
+def game_topics(probe):
+    from catchwater_msgs.msg import CommandResult, GameState, World
+
+    return (
+        probe.subscribe(World, topics.WORLD),
+        probe.subscribe(GameState, topics.GAME_STATE),
+        probe.subscribe(CommandResult, topics.COMMAND_RESULT),
+    )
+
+
+def test_two_players_build_catcher_elbow_straight_elbow_straight_to_the_ground(probe, spawn, tmp_path, game_topics):
+    world, state, _ = game_topics
+    spawn(game_argv(tmp_path / "journal.sqlite"), name="game")
+    alice_plan = [
+        ["vertical_catcher", [1, 2, 2], 0],
+        ["elbow", [1, 2, 1], 0],
+        ["straight", [2, 2, 1], Y90],
+        ["elbow", [3, 2, 1], Y180],
+        ["straight", [3, 2, 0], 0],
+    ]
+    bob_plan = [["straight", [6, 6, k], 0] for k in (0, 2, 4, 5)]
+    alice = spawn([sys.executable, PLAYER, "alice", str(tmp_path / "keys"), json.dumps(alice_plan)], name="alice")
+    state.wait_for(lambda s: any(p.name == "alice" for p in s.players), what="alice seated first")
+    bob = spawn([sys.executable, PLAYER, "bob", str(tmp_path / "keys"), json.dumps(bob_plan)], name="bob")
+    assert alice.wait_exit(90) == 0, alice.output()
+    assert bob.wait_exit(90) == 0, bob.output()
+
+    final = world.wait_for(lambda w: len(w.parts) == 9, what="all nine parts in World")
+    ids = {tuple(p.cell): p.id for p in final.parts}
+    catcher, elbow, straight, elbow2, down = (ids[tuple(c)] for _, c, _ in alice_plan)
+    # Alternating turns: alice's parts are 1, 3, 5, 7, 9 and bob's in between.
+    assert [catcher, elbow, straight, elbow2, down] == [1, 3, 5, 7, 9]
+    assert sorted(ids[(6, 6, k)] for k in (0, 2, 4, 5)) == [2, 4, 6, 8]
+    # Hand-worked links: catcher −z ↔ elbow +z; elbow +x ↔ straight (−x, its connector 1);
+    # straight +x (connector 0) ↔ elbow2 −x (connector 1); elbow2 −z (0) ↔ down-pipe +z (0).
+    expected = {(1, 0, 3, 0), (3, 1, 5, 1), (5, 0, 7, 1), (7, 0, 9, 0)}
+    # Bob's straights at k = 4, 5 touch: (6,6,4) +z ↔ (6,6,5) −z.
+    expected.add((6, 0, 8, 1))
+    assert {(lk.part_a, lk.connector_a, lk.part_b, lk.connector_b) for lk in final.links} == expected
+    assert final.revision == 9
+    # World revisions arrive in order, one per placement, never going back.
+    revisions = [w.revision for w in world.messages]
+    assert revisions == sorted(revisions) and revisions[-1] == 9
+
+
+class RawPlayer:
+    """The test itself as a player: joins with its own key and crafts any command it likes."""
+
+    def __init__(self, probe, name: str):
+        from catchwater_msgs.msg import PlayerCommand
+        from catchwater_msgs.srv import JoinGame
+
+        self.probe = probe
+        self.keys = auth.KeyPair()
+        reply = probe.call(JoinGame, topics.JOIN, JoinGame.Request(name=name, client_public_key=list(self.keys.public)))
+        assert reply.accepted, reply.reason
+        self.id = reply.player_id
+        self.key = self.keys.derive(bytes(reply.server_public_key), name)
+        self.seq = 0
+        self.pub = probe.publisher(PlayerCommand, topics.COMMAND)
+        probe.wait_for_subscribers(self.pub)
+        self.cls = PlayerCommand
+
+    def command(self, kind, *, seq=None, sign=True, key=None, player=None, **fields):
+        cmd = self.cls(player=self.id if player is None else player, kind=int(kind))
+        if seq is None:
+            self.seq += 1
+        cmd.seq = self.seq if seq is None else seq
+        for name, value in fields.items():
+            setattr(cmd, name, value)
+        if sign:
+            auth.sign(cmd, key or self.key)
+        return cmd
+
+    def send(self, results, cmd):
+        self.pub.publish(cmd)
+        return results.wait_for(lambda r: r.player == cmd.player and r.seq == cmd.seq, what=f"result of seq {cmd.seq}")
+
+
+def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spawn, tmp_path, game_topics):
+    from geometry_msgs.msg import Quaternion
+
+    world, state, results = game_topics
+    spawn(
+        game_argv(
+            tmp_path / "j.sqlite",
+            command_burst=40,
+            command_rate_per_s=0.5,
+            rain_duration_s=1.0,
+            score_wait_s=0.5,
+            size="[4,4,4]",
+        ),
+        name="game",
+    )
+    probe.wait_for_node("game")
+    alice = RawPlayer(probe, "alice")
+    bob = RawPlayer(probe, "bob")
+    state.wait_for(lambda s: s.phase == Phase.BUILDING, what="building phase")
+    ok = alice.send(results, alice.command(CommandKind.PLACE, part_type=1, cell=[0, 0, 0], orientation=0))
+    assert ok.accepted, ok.reason
+    world.wait_for(lambda w: w.revision == 1)
+    # Now it is bob's turn; alice's part stands at (0, 0, 0).
+    q = orientation.quaternion(5)
+    cases = [
+        (ResultCode.BAD_MAC, bob, bob.command(CommandKind.PLACE, part_type=1, cell=[1, 1, 1], key=b"x" * 32)),
+        (ResultCode.BAD_MAC, bob, bob.command(CommandKind.PLACE, part_type=1, cell=[1, 1, 1], sign=False)),
+        (ResultCode.UNKNOWN_PLAYER, bob, bob.command(CommandKind.PLACE, part_type=1, cell=[1, 1, 1], player=999)),
+        (ResultCode.NOT_YOUR_TURN, alice, alice.command(CommandKind.PLACE, part_type=1, cell=[1, 1, 1])),
+        (ResultCode.OCCUPIED, bob, bob.command(CommandKind.PLACE, part_type=1, cell=[0, 0, 0])),
+        (ResultCode.OUT_OF_BOUNDS, bob, bob.command(CommandKind.PLACE, part_type=1, cell=[4, 0, 0])),
+        (ResultCode.OUT_OF_BOUNDS, bob, bob.command(CommandKind.PLACE, part_type=1, cell=[0, -1, 0])),
+        (ResultCode.UNKNOWN_PART, bob, bob.command(CommandKind.PLACE, part_type=99, cell=[1, 1, 1])),
+        (
+            ResultCode.INVALID_ORIENTATION,
+            bob,
+            bob.command(CommandKind.PLACE, part_type=1, cell=[1, 1, 1], orientation=24),
+        ),
+        (
+            ResultCode.INVALID_ORIENTATION,
+            bob,
+            bob.command(
+                CommandKind.PLACE,
+                part_type=1,
+                cell=[1, 1, 1],
+                use_rotation=True,
+                rotation=Quaternion(x=math.nan, y=0.0, z=0.0, w=1.0),
+            ),
+        ),
+        (
+            ResultCode.INVALID_ORIENTATION,
+            bob,
+            bob.command(
+                CommandKind.PLACE,
+                part_type=1,
+                cell=[1, 1, 1],
+                use_rotation=True,
+                rotation=Quaternion(x=q[0] * 1.1, y=q[1] * 1.1, z=q[2] * 1.1, w=q[3] * 1.1),
+            ),
+        ),
+        (
+            ResultCode.INVALID_ORIENTATION,
+            bob,
+            bob.command(
+                CommandKind.PLACE,
+                part_type=1,
+                cell=[1, 1, 1],
+                use_rotation=True,
+                rotation=Quaternion(x=0.0, y=0.0, z=math.sin(0.4), w=math.cos(0.4)),
+            ),
+        ),
+        (ResultCode.MALFORMED, bob, bob.command(CommandKind.MOVE, delta=[1, 1, 0])),
+        (ResultCode.MALFORMED, bob, bob.command(CommandKind.ROTATE, axis=3, turns=1)),
+        (ResultCode.MALFORMED, bob, bob.command(77)),
+        (ResultCode.NOTHING_TO_UNDO, bob, bob.command(CommandKind.UNDO)),
+    ]
+    for code, who, cmd in cases:
+        before_world, before_state = world.last, state.last
+        got = who.send(results, cmd)
+        assert (got.accepted, ResultCode(got.code)) == (False, code), (code.name, got.reason)
+        assert got.reason, f"{code.name} without a reason"
+        assert got.world_revision == 1
+        assert _plain_world(world.last) == _plain_world(before_world)
+        assert state.last is before_state, f"{code.name} republished the game state"
+    # Stale and duplicate sequence numbers (a replayed signed command).
+    good = bob.command(CommandKind.MOVE, delta=[1, 0, 0])
+    assert bob.send(results, good).accepted
+    results.clear()
+    assert ResultCode(bob.send(results, good).code) == ResultCode.STALE_SEQ
+    assert (
+        ResultCode(bob.send(results, bob.command(CommandKind.MOVE, delta=[1, 0, 0], seq=1)).code)
+        == ResultCode.STALE_SEQ
+    )
+    # Rain: the first request starts it, the second is refused.
+    assert bob.send(results, bob.command(CommandKind.REQUEST_RAIN)).accepted
+    state.wait_for(lambda s: s.raining, what="raining")
+    got = alice.send(results, alice.command(CommandKind.REQUEST_RAIN))
+    assert ResultCode(got.code) == ResultCode.RAIN_ALREADY, got.reason
+    # Flood: the token bucket (40 deep, refilled at 0.5/s) runs dry.
+    codes = [ResultCode(alice.send(results, alice.command(CommandKind.TOGGLE_MODE)).code) for _ in range(45)]
+    assert ResultCode.RATE_LIMITED in codes and codes[0] == ResultCode.OK
+    # The rain ends with no scores: the game is over (a draw), and says so to commands.
+    state.wait_for(lambda s: s.phase == Phase.OVER, what="game over", timeout=30)
+    got = bob.send(results, bob.command(CommandKind.PLACE, part_type=1, cell=[2, 2, 2]))
+    assert ResultCode(got.code) == ResultCode.GAME_OVER, got.reason
+    assert world.last.revision == 1
+
+
+def test_kill_9_mid_game_loses_nothing_accepted(probe, spawn, tmp_path, game_topics):
+    world, state, results = game_topics
+    journal = tmp_path / "journal.sqlite"
+    game = spawn(game_argv(journal), name="game")
+    probe.wait_for_node("game")
+    alice, bob = RawPlayer(probe, "alice"), RawPlayer(probe, "bob")
+    for who, cell in ((alice, [0, 0, 0]), (bob, [5, 5, 0]), (alice, [0, 0, 1])):
+        assert who.send(results, who.command(CommandKind.PLACE, part_type=1, cell=cell)).accepted
+    before = world.wait_for(lambda w: w.revision == 3)
+    before_state = state.wait_for(lambda s: s.turn == 3)
+    game.kill(signal.SIGKILL)
+    game.wait_exit()
+    world.clear(), state.clear()
+    spawn(game_argv(journal), name="game-restarted")
+    after = world.wait_for(what="World from the restarted game node")
+    after_state = state.wait_for(what="GameState from the restarted node")
+    assert _plain_world(after) == _plain_world(before)
+    assert (after_state.turn, after_state.current_player, [p.name for p in after_state.players]) == (
+        before_state.turn,
+        before_state.current_player,
+        ["alice", "bob"],
+    )
+    # Keys survived: bob's next command (same key, higher seq) is accepted by the new process.
+    probe.wait_for_subscribers(bob.pub)
+    got = bob.send(results, bob.command(CommandKind.PLACE, part_type=1, cell=[5, 5, 1]))
+    assert got.accepted, got.reason
+    assert world.wait_for(lambda w: w.revision == 4).revision == 4

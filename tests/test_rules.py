@@ -1,0 +1,740 @@
+"""The game rules: joining, phases, turns, every rejection code, scoring, serialisation, random games."""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from catchwater_game import orientation as o
+from catchwater_game.codes import NO_SEAT, CommandKind, CursorMode, JoinCode, Phase, ResultCode
+from catchwater_game.parts import CATALOGUE
+from catchwater_game.rules import (
+    Command,
+    ConfigError,
+    Game,
+    GameConfig,
+    Join,
+    RainRule,
+    ScoreReport,
+    Tick,
+    action_from_dict,
+    action_to_dict,
+)
+from catchwater_game.world import GHOST_ID, Link, Zone
+
+K = CommandKind
+R = ResultCode
+STRAIGHT, ELBOW, TEE, VCATCH = (CATALOGUE[n].code for n in ("straight", "elbow", "tee", "vertical_catcher"))
+INTERFACES = Path(__file__).resolve().parents[1] / "catchwater_msgs_py" / "interfaces"
+
+
+class Table:
+    """A game with a seq counter per player, so tests read as a script."""
+
+    def __init__(self, names=("alice", "bob"), spectators=(), **config):
+        self.game = Game(GameConfig(**config))
+        self.seq: dict[int, int] = {}
+        self.now = 0.0
+        self.ids = {}
+        for name in names:
+            self.ids[name] = self.game.apply(Join(name, False, self.now)).player_id
+        for name in spectators:
+            self.ids[name] = self.game.apply(Join(name, True, self.now)).player_id
+
+    def command(self, name, kind, **fields):
+        pid = self.ids[name]
+        seq = self.seq.get(pid, 0) + 1
+        c = Command(pid, seq, kind, now=fields.pop("now", self.now), **fields)
+        outcome = self.game.apply(c)
+        if outcome.accepted:
+            self.seq[pid] = seq
+        return outcome
+
+    def place(self, name, part, cell, orient=0):
+        return self.command(name, K.PLACE, part_type=part, cell=cell, orientation=orient)
+
+    def snapshot(self) -> str:
+        return json.dumps(self.game.to_dict(), sort_keys=True)
+
+
+def _msg_constants(relative: str) -> dict[str, int]:
+    text = (INTERFACES / relative).read_text().split("---")[-1 if relative.endswith(".srv") else 0]
+    return {m[1]: int(m[2]) for m in re.finditer(r"^u?int\d+\s+([A-Z_]+)\s*=\s*(\d+)", text, re.M)}
+
+
+def test_enums_mirror_the_interface_files():
+    # JoinGame's codes are declared in the request part of the .srv.
+    join_codes = {
+        m[1]: int(m[2])
+        for m in re.finditer(r"^uint8\s+([A-Z_]+)=(\d+)", (INTERFACES / "srv/JoinGame.srv").read_text(), re.M)
+    }
+    assert {c.name: c.value for c in ResultCode} == _msg_constants("msg/CommandResult.msg")
+    assert {c.name: c.value for c in JoinCode} == join_codes
+    assert {c.name: c.value for c in CommandKind} == _msg_constants("msg/PlayerCommand.msg")
+    assert {f"PHASE_{c.name}": c.value for c in Phase} == _msg_constants("msg/GameState.msg")
+    assert {f"MODE_{c.name}": c.value for c in CursorMode} == _msg_constants("msg/Cursor.msg")
+    assert _msg_constants("msg/Player.msg") == {"NO_SEAT": NO_SEAT}
+    assert {f"TYPE_{p.name.upper()}": p.code for p in CATALOGUE.values()} == _msg_constants("msg/Part.msg")
+
+
+# --- configuration -------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"size": (8, 8)}, "size"),
+        ({"size": (0, 8, 6)}, "size"),
+        ({"min_players": 0}, "min_players"),
+        ({"min_players": 3, "max_players": 2}, "min_players"),
+        ({"max_players": 2.0}, "max_players"),
+        ({"max_players": 9}, "columns of ground"),
+        ({"turn_timeout_s": -1.0}, "turn_timeout_s"),
+        ({"rain_duration_s": 0}, "rain_duration_s"),
+        ({"margin": math.nan}, "margin"),
+        ({"undo_penalty_m3": math.inf}, "undo_penalty_m3"),
+        ({"min_delivered_m3": 0.0}, "min_delivered_m3"),
+        ({"command_rate_per_s": -2}, "command_rate_per_s"),
+        ({"command_burst": 0}, "command_burst"),
+        ({"rain_rule": "sometimes"}, "rain_rule"),
+    ],
+)
+def test_bad_config_is_refused_naming_the_field(changes, message):
+    with pytest.raises(ConfigError, match=message):
+        GameConfig(**changes)
+
+
+def test_config_round_trips_and_refuses_unknown_fields():
+    config = GameConfig(size=(6, 5, 4), rain_rule="all", margin=0.5)
+    assert config.rain_rule is RainRule.ALL
+    assert GameConfig.from_dict(json.loads(json.dumps(config.to_dict()))) == config
+    with pytest.raises(ConfigError, match="unknown"):
+        GameConfig.from_dict({"gravity": 9.81})
+
+
+# --- joining and phases ------------------------------------------------------------
+
+
+def test_joining_gives_ids_seats_and_halves_then_building_starts():
+    g = Game(GameConfig(min_players=2, max_players=2))
+    a = g.apply(Join("alice", now=0.0))
+    assert (a.accepted, a.player_id, a.seat, g.phase) == (True, 1, 0, Phase.LOBBY)
+    b = g.apply(Join("bob", now=1.0))
+    assert (b.player_id, b.seat) == (2, 1)
+    assert g.zones() == [Zone(1, (0, 0), (4, 8)), Zone(2, (4, 0), (8, 8))]
+    assert g.phase is Phase.BUILDING and g.current_player == 1 and g.turn == 0
+    assert g.turn_deadline == 1.0 + g.config.turn_timeout_s
+
+
+@pytest.mark.parametrize(
+    ("name", "spectator", "code"),
+    [
+        ("ALICE", False, JoinCode.NAME_TAKEN),
+        ("alice", True, JoinCode.NAME_TAKEN),
+        ("", False, JoinCode.BAD_NAME),
+        ("a" * 33, False, JoinCode.BAD_NAME),
+        ("bad name", False, JoinCode.BAD_NAME),
+        ("émile", False, JoinCode.BAD_NAME),
+        (None, False, JoinCode.BAD_NAME),
+        ("carol", False, JoinCode.TABLE_FULL),
+    ],
+)
+def test_join_rejections_change_nothing(name, spectator, code):
+    t = Table(names=("alice", "bob"), min_players=2, max_players=2)
+    before = t.snapshot()
+    outcome = t.game.apply(Join(name, spectator, 1.0))
+    assert (outcome.accepted, outcome.code) == (False, code) and outcome.reason
+    assert t.snapshot() == before
+
+
+def test_join_after_start_is_refused_but_spectators_may_watch():
+    t = Table(names=("alice", "bob"), min_players=2, max_players=3)
+    assert t.game.phase is Phase.BUILDING
+    late = t.game.apply(Join("carol", False, 2.0))
+    assert late.code is JoinCode.GAME_STARTED
+    watcher = t.game.apply(Join("carol", True, 2.0))
+    assert watcher.accepted and watcher.seat is None and watcher.zone is None
+    assert watcher.player_id == 3 and t.game.seat_order == (1, 2)
+
+
+def test_start_delay_waits_for_more_players_unless_the_table_fills():
+    g = Game(GameConfig(min_players=2, max_players=3, start_delay_s=10.0))
+    g.apply(Join("a", now=0.0))
+    g.apply(Join("b", now=1.0))
+    assert g.phase is Phase.LOBBY
+    assert not g.apply(Tick(10.9)).accepted
+    assert g.apply(Tick(11.0)).accepted and g.phase is Phase.BUILDING
+    h = Game(GameConfig(min_players=2, max_players=3, start_delay_s=10.0))
+    for i, name in enumerate("abc"):
+        h.apply(Join(name, now=float(i)))
+    assert h.phase is Phase.BUILDING
+    assert [z.max_cell[0] - z.min_cell[0] for z in h.zones()] == [2, 3, 3]
+
+
+def test_leaving_the_lobby_frees_the_seat_and_redivides_the_ground():
+    t = Table(names=("alice", "bob", "carol"), min_players=4, max_players=4)
+    assert [z.max_cell[0] for z in t.game.zones()] == [2, 5, 8]
+    assert t.command("bob", K.LEAVE).accepted
+    assert t.game.seat_order == (1, 3)
+    assert [p.seat for p in t.game.players] == [0, 1]
+    assert t.game.zones() == [Zone(1, (0, 0), (4, 8)), Zone(3, (4, 0), (8, 8))]
+    again = t.game.apply(Join("bob", now=1.0))
+    assert again.accepted and again.player_id == 4  # ids are never reused
+
+
+# --- the rejection table ---------------------------------------------------------
+
+
+def _building(**config) -> Table:
+    t = Table(names=("alice", "bob"), spectators=("sam",), **config)
+    assert t.place("alice", STRAIGHT, (1, 1, 0)).accepted
+    assert t.place("bob", STRAIGHT, (5, 1, 0)).accepted
+    return t  # alice's turn, turn 2
+
+
+def _raining(**config) -> Table:
+    t = _building(**config)
+    assert t.command("bob", K.REQUEST_RAIN).accepted
+    return t
+
+
+def _over() -> Table:
+    t = _raining()
+    assert t.game.apply(ScoreReport(1.0, {1: 0.9, 2: 0.1}, 1.0)).accepted
+    assert t.game.phase is Phase.OVER
+    return t
+
+
+def _left() -> Table:
+    t = Table(names=("alice", "bob", "carol"), min_players=3)
+    assert t.command("carol", K.LEAVE).accepted
+    return t
+
+
+def _flooded() -> Table:
+    t = _building(command_burst=3, command_rate_per_s=1.0)
+    for _ in range(2):  # bob's PLACE spent the first of his 3 tokens
+        assert t.command("bob", K.TOGGLE_MODE).accepted
+    return t
+
+
+def _timed_out() -> Table:
+    t = _building(turn_timeout_s=5.0)
+    t.now = 5.0
+    return t
+
+
+def _all_rule_asked() -> Table:
+    t = _building(rain_rule="all")
+    assert t.command("alice", K.REQUEST_RAIN).accepted
+    return t
+
+
+def _ghost_on_a_part() -> Table:
+    t = _building()
+    for delta in [(0, 0, -1)] * 5 + [(0, -1, 0)] * 2:
+        assert t.command("alice", K.MOVE, delta=delta).accepted
+    assert t.game.player(1).cursor.cell == (1, 1, 0)
+    return t
+
+
+def _nothing_placed() -> Table:
+    return Table(names=("alice", "bob"))
+
+
+def _lobby() -> Table:
+    return Table(names=("alice",), min_players=2)
+
+
+REJECTIONS = [
+    # (state, player, kind, fields, code)
+    (_building, 99, K.MOVE, {"delta": (1, 0, 0)}, R.UNKNOWN_PLAYER),
+    (_building, "1", K.MOVE, {"delta": (1, 0, 0)}, R.UNKNOWN_PLAYER),
+    (_building, "bob", K.COMMIT, {}, R.NOT_YOUR_TURN),
+    (_building, "bob", K.PLACE, {"part_type": TEE, "cell": (6, 6, 0)}, R.NOT_YOUR_TURN),
+    (_building, "bob", K.UNDO, {}, R.NOT_YOUR_TURN),
+    (_timed_out, "alice", K.PLACE, {"part_type": TEE, "cell": (2, 2, 0)}, R.NOT_YOUR_TURN),
+    (_over, "alice", K.PLACE, {"part_type": TEE, "cell": (2, 2, 0)}, R.GAME_OVER),
+    (_over, "bob", K.MOVE, {"delta": (1, 0, 0)}, R.GAME_OVER),
+    (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (5, 1, 0)}, R.OCCUPIED),
+    (_ghost_on_a_part, "alice", K.COMMIT, {}, R.OCCUPIED),
+    (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (8, 0, 0)}, R.OUT_OF_BOUNDS),
+    (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (0, 0, -1)}, R.OUT_OF_BOUNDS),
+    (_building, "alice", K.MOVE, {"delta": (0, 0, 1)}, R.OUT_OF_BOUNDS),
+    (_building, "alice", K.PLACE, {"part_type": 0, "cell": (2, 2, 0)}, R.UNKNOWN_PART),
+    (_building, "alice", K.PLACE, {"part_type": 99, "cell": (2, 2, 0)}, R.UNKNOWN_PART),
+    (_building, "bob", K.SELECT_PART, {"part_type": 42}, R.UNKNOWN_PART),
+    (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (2, 2, 0), "orientation": 24}, R.INVALID_ORIENTATION),
+    (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (2, 2, 0), "orientation": -1}, R.INVALID_ORIENTATION),
+    (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (2, 2, 0), "orientation": 3.0}, R.INVALID_ORIENTATION),
+    (
+        _building,
+        "alice",
+        K.PLACE,
+        {"part_type": TEE, "cell": (2, 2, 0), "orientation": (math.nan, 0, 0, 1)},
+        R.INVALID_ORIENTATION,
+    ),
+    (
+        _building,
+        "alice",
+        K.PLACE,
+        {"part_type": TEE, "cell": (2, 2, 0), "orientation": (0, 0, 0, 2)},
+        R.INVALID_ORIENTATION,
+    ),
+    (
+        _building,
+        "alice",
+        K.PLACE,
+        {"part_type": TEE, "cell": (2, 2, 0), "orientation": (0, 0, 0.3826834, 0.9238795)},
+        R.INVALID_ORIENTATION,
+    ),
+    (
+        _building,
+        "alice",
+        K.PLACE,
+        {"part_type": TEE, "cell": (2, 2, 0), "orientation": (0, 0, 1)},
+        R.INVALID_ORIENTATION,
+    ),
+    (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (2, 2, 0), "orientation": "up"}, R.INVALID_ORIENTATION),
+    (_building, "alice", K.MOVE, {"seq": 1, "delta": (1, 0, 0)}, R.STALE_SEQ),
+    (_building, "alice", K.MOVE, {"seq": 0, "delta": (1, 0, 0)}, R.STALE_SEQ),
+    (_building, "alice", K.MOVE, {"seq": -1, "delta": (1, 0, 0)}, R.MALFORMED),
+    (_building, "alice", K.MOVE, {"seq": 2**64, "delta": (1, 0, 0)}, R.MALFORMED),
+    (_building, "alice", K.MOVE, {"seq": "9", "delta": (1, 0, 0)}, R.MALFORMED),
+    (_building, "alice", K.MOVE, {"delta": (1, 1, 0)}, R.MALFORMED),
+    (_building, "alice", K.MOVE, {"delta": (2, 0, 0)}, R.MALFORMED),
+    (_building, "alice", K.MOVE, {"delta": (0, 0, 0)}, R.MALFORMED),
+    (_building, "alice", K.MOVE, {"delta": (1, 0)}, R.MALFORMED),
+    (_building, "alice", K.MOVE, {"delta": (1.0, 0, 0)}, R.MALFORMED),
+    (_building, "alice", K.ROTATE, {"axis": 3, "turns": 1}, R.MALFORMED),
+    (_building, "alice", K.ROTATE, {"axis": 0, "turns": 2}, R.MALFORMED),
+    (_building, "alice", K.ROTATE, {"axis": 0, "turns": 0}, R.MALFORMED),
+    (_building, "alice", K.ROTATE, {"axis": True, "turns": 1}, R.MALFORMED),
+    (_building, "alice", 0, {}, R.MALFORMED),
+    (_building, "alice", 11, {}, R.MALFORMED),
+    (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (1, 2)}, R.MALFORMED),
+    (_nothing_placed, "alice", K.UNDO, {}, R.NOTHING_TO_UNDO),
+    (_raining, "alice", K.REQUEST_RAIN, {}, R.RAIN_ALREADY),
+    (_all_rule_asked, "alice", K.REQUEST_RAIN, {}, R.RAIN_ALREADY),
+    (_flooded, "bob", K.TOGGLE_MODE, {}, R.RATE_LIMITED),
+    (_lobby, "alice", K.MOVE, {"delta": (1, 0, 0)}, R.WRONG_PHASE),
+    (_lobby, "alice", K.PLACE, {"part_type": TEE, "cell": (2, 2, 0)}, R.WRONG_PHASE),
+    (_lobby, "alice", K.REQUEST_RAIN, {}, R.WRONG_PHASE),
+    (_building, "sam", K.MOVE, {"delta": (1, 0, 0)}, R.NOT_SEATED),
+    (_building, "sam", K.REQUEST_RAIN, {}, R.NOT_SEATED),
+    (_left, "carol", K.MOVE, {"delta": (1, 0, 0)}, R.NOT_SEATED),
+    (_left, "carol", K.LEAVE, {}, R.NOT_SEATED),
+]
+
+
+@pytest.mark.parametrize(("state", "who", "kind", "fields", "code"), REJECTIONS)
+def test_every_rejection_has_its_code_and_changes_nothing(state, who, kind, fields, code):
+    t = state()
+    pid = t.ids.get(who, who)
+    fields = dict(fields)
+    seq = fields.pop("seq", t.seq.get(pid, 0) + 1)
+    before = t.snapshot()
+    revision = t.game.world_revision
+    outcome = t.game.apply(Command(pid, seq, kind, now=t.now, **fields))
+    assert (outcome.accepted, outcome.code) == (False, code), outcome.reason
+    assert outcome.reason and outcome.world_revision == revision and outcome.part_id == 0
+    assert t.snapshot() == before
+
+
+def test_every_rejection_code_is_covered():
+    covered = {case[-1] for case in REJECTIONS}
+    assert covered == set(ResultCode) - {ResultCode.OK, ResultCode.BAD_MAC}  # BAD_MAC is the node's
+
+
+def test_a_flooding_player_is_served_again_as_tokens_refill():
+    t = _flooded()
+    assert t.command("bob", K.TOGGLE_MODE, now=0.5).code is R.RATE_LIMITED
+    assert t.command("bob", K.TOGGLE_MODE, now=1.0).accepted
+    assert t.command("bob", K.TOGGLE_MODE, now=1.0).code is R.RATE_LIMITED
+
+
+def test_a_bad_clock_from_the_node_raises():
+    t = _building()
+    with pytest.raises(ValueError, match="now"):
+        t.game.apply(Command(1, 9, K.TOGGLE_MODE, now=math.nan))
+    with pytest.raises(ValueError, match="now"):
+        t.game.apply(Tick(math.inf))
+    with pytest.raises(TypeError):
+        t.game.apply("COMMIT")
+
+
+# --- turns and building ------------------------------------------------------------
+
+
+def test_turns_go_by_seat_one_part_each():
+    t = Table(names=("alice", "bob", "carol"), min_players=3)
+    order = []
+    for k in range(6):
+        current = t.game.current_player
+        order.append(current)
+        name = next(n for n, i in t.ids.items() if i == current)
+        outcome = t.place(name, STRAIGHT, (k, 0, 0))
+        assert outcome.accepted and outcome.part_id == k + 1 and outcome.world_revision == k + 1
+        assert t.place(name, STRAIGHT, (k, 1, 0)).code is R.NOT_YOUR_TURN
+    assert order == [1, 2, 3, 1, 2, 3] and t.game.turn == 6
+
+
+def test_a_silent_turn_times_out():
+    t = _building(turn_timeout_s=5.0)
+    assert t.game.current_player == 1 and t.game.turn_deadline == 5.0
+    assert not t.game.apply(Tick(4.99)).accepted
+    passed = t.game.apply(Tick(5.0))
+    assert passed.accepted and t.game.current_player == 2 and t.game.turn == 3
+    assert t.game.turn_deadline == 10.0
+
+
+def test_no_timeout_when_configured_off():
+    t = _building(turn_timeout_s=0.0)
+    assert t.game.turn_deadline is None and not t.game.apply(Tick(1e6)).accepted
+
+
+def test_leaving_on_ones_turn_passes_it_and_the_last_leaver_ends_the_game():
+    t = Table(names=("alice", "bob", "carol"), min_players=3)
+    assert t.command("alice", K.LEAVE).accepted
+    assert t.game.current_player == 2 and not t.game.player(1).active
+    assert t.game.player(1).zone == Zone(1, (0, 0), (2, 8))  # keeps the zone
+    assert t.command("carol", K.LEAVE).accepted
+    assert t.game.current_player == 2
+    assert t.place("bob", STRAIGHT, (0, 0, 0)).accepted
+    assert t.game.current_player == 2  # the only one left
+    assert t.command("bob", K.LEAVE).accepted
+    assert t.game.phase is Phase.OVER and t.game.draw and t.game.winner == 0
+
+
+def test_undo_takes_back_ones_own_latest_part_for_a_penalty():
+    t = Table(names=("alice", "bob"), undo_penalty_m3=0.1)
+    a1 = t.place("alice", VCATCH, (1, 1, 1)).part_id
+    b1 = t.place("bob", STRAIGHT, (1, 1, 0)).part_id  # links under alice's catcher
+    assert t.game.world.links() == [Link(a1, 0, b1, 0)]
+    a2 = t.place("alice", STRAIGHT, (2, 2, 2)).part_id
+    t.place("bob", STRAIGHT, (6, 6, 0))
+    revision = t.game.world_revision
+    undone = t.command("alice", K.UNDO)
+    assert undone.accepted and undone.part_id == a2 and undone.world_revision == revision + 1
+    assert t.game.current_player == 1  # undo does not end the turn
+    undone = t.command("alice", K.UNDO)
+    assert undone.part_id == a1 and t.game.world.links() == []
+    assert b1 in t.game.world.parts and t.game.player(1).undos == 2
+    assert t.command("alice", K.UNDO).code is R.NOTHING_TO_UNDO
+    assert t.place("alice", STRAIGHT, (3, 3, 3)).part_id == 5  # ids are not reused
+    [alice, bob] = t.game.standings({1: 0.5, 2: 0.5}, delivered=1.0)
+    assert alice.penalty == pytest.approx(0.2) and alice.score == pytest.approx(0.3) and bob.score == 0.5
+
+
+def test_cursor_commands_drive_the_ghost_and_commit_places_it():
+    t = Table(names=("alice", "bob"))
+    home = t.game.player(1).cursor
+    assert home == replace(home, part_type=STRAIGHT, cell=(1, 3, 5), orientation=0, mode=CursorMode.MOVE)
+    assert t.command("alice", K.SELECT_PART, part_type=ELBOW).accepted
+    assert t.command("alice", K.TOGGLE_MODE).accepted
+    assert t.game.player(1).cursor.mode is CursorMode.ROTATE
+    assert t.command("alice", K.ROTATE, axis=1, turns=1).accepted
+    assert t.command("alice", K.ROTATE, axis=1, turns=1).accepted
+    assert t.game.player(1).cursor.orientation == o.quarter_turn(1, 2)
+    assert t.command("bob", K.MOVE, delta=(0, 0, -1)).accepted  # off-turn preparation is fine
+    for _ in range(5):
+        assert t.command("alice", K.MOVE, delta=(0, 0, -1)).accepted
+    committed = t.command("alice", K.COMMIT)
+    part = t.game.world.parts[committed.part_id]
+    assert (part.type.name, part.cell, part.orientation, part.owner) == ("elbow", (1, 3, 0), o.quarter_turn(1, 2), 1)
+    assert part.directions == ((0, 0, -1), (-1, 0, 0))
+    assert t.command("alice", K.CANCEL).accepted
+    assert t.game.player(1).cursor == replace(home, part_type=ELBOW)
+
+
+def test_cursor_views_show_legality_and_would_be_links():
+    t = Table(names=("alice", "bob"))
+    catcher = t.place("alice", VCATCH, (5, 3, 5)).part_id  # on bob's ghost's home cell
+    views = {v.player: v for v in t.game.cursors()}
+    assert views[1].legal is False and "bob" in views[1].reason
+    assert views[2].cell == (5, 3, 5) and views[2].reason and not views[2].legal  # ghost sits on the catcher
+    assert t.command("bob", K.MOVE, delta=(0, 0, -1)).accepted
+    view = {v.player: v for v in t.game.cursors()}[2]
+    assert view.legal and view.links == (Link(GHOST_ID, 0, catcher, 0),)
+    assert t.game.check_commit(2).ok and not t.game.check_commit(1).ok and not t.game.check_commit(42).ok
+
+
+def test_rain_rule_any_and_all():
+    t = _building()
+    assert t.command("bob", K.REQUEST_RAIN).accepted and t.game.raining
+    assert t.game.rain_ends_at == 0.0 + t.game.config.rain_duration_s
+    assert t.place("alice", TEE, (2, 2, 2)).accepted  # building goes on in the rain
+    t = _building(rain_rule="all")
+    assert t.command("bob", K.REQUEST_RAIN).accepted and t.game.phase is Phase.BUILDING
+    assert t.command("alice", K.REQUEST_RAIN).accepted and t.game.phase is Phase.RAINING
+    t = Table(names=("a", "b", "c"), min_players=3, rain_rule="all")
+    t.command("a", K.REQUEST_RAIN)
+    t.command("b", K.REQUEST_RAIN)
+    assert t.game.phase is Phase.BUILDING
+    assert t.command("c", K.LEAVE).accepted and t.game.phase is Phase.RAINING  # all who remain are ready
+
+
+# --- scoring -------------------------------------------------------------------------
+# Two players on 8 x 8: each zone is half the ground, so with 1.0 m³ delivered the
+# fair share is 0.5 m³ each and a 25 % margin needs a score above 0.625 m³.
+
+
+@pytest.mark.parametrize(
+    ("volumes", "delivered", "winner"),
+    [
+        ({1: 0.63, 2: 0.37}, 1.0, 1),
+        ({1: 0.30, 2: 0.70}, 1.0, 2),
+        ({1: 0.62, 2: 0.38}, 1.0, 0),
+        ({1: 0.5, 2: 0.5}, 1.0, 0),
+        ({1: 0.04}, 0.04, 0),  # all to alice, but under the 0.05 m³ minimum
+        ({1: 0.05}, 0.05, 1),
+    ],
+)
+def test_win_needs_fair_share_plus_margin_and_the_minimum(volumes, delivered, winner):
+    t = _raining()
+    outcome = t.game.apply(ScoreReport(10.0, volumes, delivered))
+    assert outcome.accepted == (winner != 0)
+    assert t.game.winner == winner and t.game.phase is (Phase.OVER if winner else Phase.RAINING)
+    if winner:
+        assert t.game.result.startswith(("alice", "bob")) and not t.game.draw
+
+
+def test_fair_share_follows_zone_area_with_three_players():
+    # Three players on 8 columns: 2, 3 and 3 columns, so 16/64, 24/64, 24/64 of the ground.
+    t = Table(names=("a", "b", "c"), min_players=3)
+    fair = [s.fair_share for s in t.game.standings({}, delivered=1.6)]
+    assert fair == pytest.approx([0.4, 0.6, 0.6])
+    t.command("a", K.REQUEST_RAIN)
+    # a needs more than 0.4 × 1.25 = 0.5 m³.
+    assert not t.game.apply(ScoreReport(1.0, {1: 0.5, 2: 0.55, 3: 0.55}, 1.6)).accepted
+    assert t.game.apply(ScoreReport(1.0, {1: 0.51, 2: 0.55, 3: 0.54}, 1.6)).accepted and t.game.winner == 1
+
+
+def test_an_undo_penalty_can_cost_the_win():
+    t = Table(names=("alice", "bob"), undo_penalty_m3=0.02)
+    t.place("alice", STRAIGHT, (0, 0, 0))
+    t.place("bob", STRAIGHT, (7, 0, 0))
+    t.command("alice", K.UNDO)
+    t.command("alice", K.REQUEST_RAIN)
+    assert not t.game.apply(ScoreReport(1.0, {1: 0.64, 2: 0.36}, 1.0)).accepted  # 0.62 < 0.625
+    assert t.game.apply(ScoreReport(1.0, {1: 0.65, 2: 0.35}, 1.0)).accepted and t.game.winner == 1
+
+
+def test_at_the_end_of_the_rain_no_winner_is_a_draw():
+    t = _raining(rain_duration_s=60.0)
+    assert not t.game.apply(ScoreReport(59.9, {1: 0.6, 2: 0.4}, 1.0)).accepted
+    ended = t.game.apply(ScoreReport(60.0, {1: 0.6, 2: 0.4}, 1.0))
+    assert ended.accepted and t.game.draw and t.game.winner == 0 and "25%" in t.game.result
+
+
+def test_no_scores_after_the_rain_ends_in_a_draw():
+    t = _raining(rain_duration_s=60.0, score_wait_s=5.0, turn_timeout_s=0.0)
+    assert not t.game.apply(Tick(64.9)).accepted
+    assert t.game.apply(Tick(65.0)).accepted and t.game.draw and "no scores" in t.game.result
+
+
+@pytest.mark.parametrize(
+    ("volumes", "delivered", "code"),
+    [
+        ({1: math.nan}, 1.0, R.MALFORMED),
+        ({1: -0.1}, 1.0, R.MALFORMED),
+        ({1: 2.0}, 1.0, R.MALFORMED),
+        ({3: 0.1}, 1.0, R.MALFORMED),  # sam is a spectator
+        ({42: 0.1}, 1.0, R.MALFORMED),
+        ({1: 0.1}, math.inf, R.MALFORMED),
+        ([(1, 0.1)], 1.0, R.MALFORMED),
+    ],
+)
+def test_bad_score_reports_change_nothing(volumes, delivered, code):
+    t = _raining()
+    before = t.snapshot()
+    outcome = t.game.apply(ScoreReport(1.0, volumes, delivered))
+    assert (outcome.accepted, outcome.code) == (False, code) and outcome.reason
+    assert t.snapshot() == before
+
+
+def test_scores_before_the_rain_are_ignored():
+    t = _building()
+    outcome = t.game.apply(ScoreReport(1.0, {1: 1.0}, 1.0))
+    assert outcome.code is R.WRONG_PHASE and t.game.phase is Phase.BUILDING
+
+
+# --- serialisation -------------------------------------------------------------------
+
+
+def test_state_round_trips_through_json_and_behaves_the_same():
+    t = _building(rain_rule="all", turn_timeout_s=7.0)
+    t.command("bob", K.SELECT_PART, part_type=TEE)
+    t.command("bob", K.ROTATE, axis=2, turns=-1)
+    t.command("bob", K.TOGGLE_MODE)
+    t.command("bob", K.REQUEST_RAIN)
+    t.place("alice", ELBOW, (1, 1, 1), o.quarter_turn(0))
+    t.command("sam", K.LEAVE)
+    copy = Game.from_dict(json.loads(json.dumps(t.game.to_dict())))
+    assert copy == t.game and copy.to_dict() == t.game.to_dict()
+    assert copy.world.links() == t.game.world.links()
+    for action in [Command(2, 99, K.COMMIT, now=1.0), Tick(20.0), Command(1, 99, K.UNDO, now=21.0)]:
+        assert copy.apply(action) == t.game.apply(action)
+    assert copy == t.game
+    assert t.game.clone() == t.game and t.game.clone() is not t.game
+
+
+def test_actions_round_trip():
+    actions = [
+        Join("alice", True, 1.5),
+        Command(1, 7, K.PLACE, now=2.0, part_type=TEE, cell=(1, 2, 3), orientation=(0.0, 0.0, 0.0, 1.0)),
+        Command(1, 8, K.MOVE, now=2.5, delta=(0, -1, 0)),
+        Tick(3.0),
+        ScoreReport(4.0, {1: 0.25, 2: 0.5}, 1.0),
+    ]
+    for a in actions:
+        assert action_from_dict(json.loads(json.dumps(action_to_dict(a)))) == a
+    with pytest.raises(ValueError):
+        action_from_dict({"type": "teleport"})
+
+
+def test_a_damaged_state_is_refused():
+    data = _building().game.to_dict()
+    with pytest.raises(ValueError):
+        Game.from_dict(dict(data, format=99))
+    with pytest.raises(ValueError):
+        Game.from_dict({k: v for k, v in data.items() if k != "players"})
+
+
+# --- random games to the end (open_spiel style) -----------------------------------
+
+#: How often a random player tries each kind: mostly building, rarely leaving.
+KIND_WEIGHTS = {
+    K.SELECT_PART: 4,
+    K.MOVE: 8,
+    K.ROTATE: 4,
+    K.TOGGLE_MODE: 1,
+    K.COMMIT: 4,
+    K.CANCEL: 1,
+    K.PLACE: 12,
+    K.UNDO: 2,
+    K.REQUEST_RAIN: 0.2,
+    K.LEAVE: 0.1,
+}
+
+
+def random_command(rng: random.Random, game: Game, pid: int, seq: int, now: float) -> Command:
+    """Mostly sensible commands, with junk mixed in."""
+    nx, ny, nz = game.config.size
+    kind = rng.choices(list(KIND_WEIGHTS), weights=list(KIND_WEIGHTS.values()))[0]
+    if rng.random() < 0.03:
+        kind = rng.choice([0, 12, 255])
+    axis = rng.choice([0, 1, 2, 2, 3])
+    delta = [0, 0, 0]
+    delta[rng.randrange(3)] = rng.choice([-1, 1, 1, 2])
+    return Command(
+        player=pid,
+        seq=seq if rng.random() > 0.03 else max(0, seq - 2),
+        kind=kind,
+        now=now,
+        part_type=rng.choice(list(range(1, 8)) + [0, 9]),
+        delta=tuple(delta),
+        axis=axis,
+        turns=rng.choice([-1, 1, 1, 0]),
+        cell=(rng.randrange(-1, nx + 1), rng.randrange(ny), rng.randrange(nz)),
+        orientation=rng.choice(list(range(24)) + [24]),
+    )
+
+
+def check_invariants(game: Game) -> None:
+    w = game.world
+    for part in w.parts.values():
+        for c in range(len(part.directions)):
+            end = w.link_of(part.id, c)
+            if end is not None:
+                assert w.link_of(end.part, end.connector) == (part.id, c)
+                assert w.parts[end.part].directions[end.connector] == tuple(-x for x in part.directions[c])
+    current = game.current_player
+    if game.phase in (Phase.BUILDING, Phase.RAINING):
+        assert game.player(current).active and game.player(current).seat is not None
+    else:
+        assert current == 0
+    assert game.phase is not Phase.OVER or game.draw == (game.winner == 0)
+
+
+def play_random_game(seed: int, steps: int = 600) -> tuple[Game, list]:
+    """Random players until ``steps`` actions, then everybody asks for rain and the final scores end it."""
+    rng = random.Random(seed)
+    config = GameConfig(
+        size=(4, 4, 3),
+        min_players=rng.choice([1, 2, 3]),
+        max_players=4,
+        rain_rule=rng.choice(["any", "all"]),
+        turn_timeout_s=rng.choice([0.0, 3.0]),
+        rain_duration_s=200.0,
+        command_burst=5,
+    )
+    game = Game(config)
+    accepted: list = []
+    seqs: dict[int, int] = {}
+    clock = [0.0]
+
+    def apply(action):
+        before = game.to_dict()
+        current, revision, turn = game.current_player, game.world_revision, game.turn
+        outcome = game.apply(action)
+        if not outcome.accepted:
+            assert game.to_dict() == before
+            return outcome
+        accepted.append(action)
+        assert game.world_revision - revision in (0, 1)
+        if isinstance(action, Command):
+            seqs[action.player] = action.seq
+            if action.kind in (K.PLACE, K.COMMIT):
+                assert action.player == current and game.turn == turn + 1
+                assert outcome.part_id in game.world.parts and game.world_revision == revision + 1
+            elif action.kind == K.UNDO:
+                assert outcome.part_id not in game.world.parts and game.world_revision == revision + 1
+            else:
+                assert game.world_revision == revision
+        check_invariants(game)
+        return outcome
+
+    names = ["ann", "ben", "cat", "dan", "eve"][: rng.randint(config.min_players, 5)]
+    for k, name in enumerate(names):
+        apply(Join(name, k >= config.min_players and rng.random() < 0.3, clock[0]))
+    assert game.phase is Phase.BUILDING
+    for _ in range(steps):
+        if game.phase is Phase.OVER:
+            break
+        clock[0] += rng.choice([0.0, 0.05, 0.3, 1.0, 4.0])
+        roll = rng.random()
+        if roll < 0.1:
+            apply(Tick(clock[0]))
+        elif roll < 0.15 and game.phase is Phase.RAINING:
+            volumes = {pid: rng.random() * 0.2 for pid in game.seat_order}
+            apply(ScoreReport(clock[0], volumes, sum(volumes.values()) + rng.random() * 0.1))
+        else:
+            pid = rng.choice([p.id for p in game.players] + [99])
+            if rng.random() < 0.5 and game.current_player:
+                pid = game.current_player
+            apply(random_command(rng, game, pid, seqs.get(pid, 0) + 1, clock[0]))
+    for pid in game.seat_order:
+        clock[0] += 1.0
+        apply(Command(pid, seqs.get(pid, 0) + 1, K.REQUEST_RAIN, now=clock[0]))
+    if game.phase is Phase.RAINING:
+        clock[0] = max(clock[0], game.rain_ends_at)
+        assert apply(ScoreReport(clock[0], {}, 0.0)).accepted
+    assert game.phase is Phase.OVER
+    return game, accepted
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_random_games_keep_the_invariants_and_replay_exactly(seed):
+    game, accepted = play_random_game(seed)
+    replayed = Game(game.config)
+    for action in accepted:
+        assert replayed.apply(action).accepted
+    assert replayed == game
+    assert Game.from_dict(json.loads(json.dumps(game.to_dict()))) == game
