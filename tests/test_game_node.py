@@ -13,7 +13,7 @@ import pytest
 from catchwater_game import orientation
 from catchwater_game.codes import CommandKind, Phase, ResultCode
 from catchwater_msgs_py import auth, topics
-from catchwater_msgs_py.testing import python_module, wait_until
+from catchwater_msgs_py.testing import python_module
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 Y90 = orientation.quarter_turn(1, 1)  # straight: ±z → ±x
