@@ -249,3 +249,31 @@ def test_kill_9_mid_game_loses_nothing_accepted(probe, spawn, tmp_path, game_top
     got = bob.send(results, bob.command(CommandKind.PLACE, part_type=1, cell=[5, 5, 1]))
     assert got.accepted, got.reason
     assert world.wait_for(lambda w: w.revision == 4).revision == 4
+
+
+def test_packaged_parameters_file_configures_the_node(probe, spawn, tmp_path, game_topics):
+    import yaml
+
+    params = Path(__file__).parents[1] / "catchwater_game" / "game.yaml"
+    values = yaml.safe_load(params.read_text())["game"]["ros__parameters"]
+    world, state, _ = game_topics
+    spawn(
+        python_module(
+            "catchwater_game.node",
+            "--ros-args",
+            "--params-file",
+            str(params),
+            "-p",
+            f"journal_path:={tmp_path / 'j.sqlite'}",
+        ),
+        name="game",
+    )
+    got = world.wait_for(what="World")
+    assert list(got.size) == values["size"] and got.cell_size == values["cell_size"]
+    assert state.wait_for().margin == values["margin"]
+
+
+def test_bad_parameter_is_refused_with_its_name(spawn, tmp_path):
+    proc = spawn(game_argv(tmp_path / "j.sqlite", margin=-1.0), name="game")
+    assert proc.wait_exit(30) == 2
+    assert "margin" in proc.output()
