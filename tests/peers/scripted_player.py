@@ -11,6 +11,7 @@ parts, 1 on a refused placement.
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 from catchwater_game.client import GameClient
@@ -23,7 +24,7 @@ def main() -> int:
     name, state_dir, plan = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
     env.apply()
     with GameClient(name, state_dir=state_dir) as client:
-        seat = client.join()
+        seat = client.join(float(os.environ.get("CATCHWATER_JOIN_TIMEOUT", TIMEOUT_S)))
         print(json.dumps({"joined": seat.player_id, "seat": seat.seat}), flush=True)
         for part, cell, orient in plan:
             client.wait_for(client.is_my_turn, TIMEOUT_S)
