@@ -18,7 +18,9 @@ game:
     rain_intensity_mm_per_h: 10000.0
     rain_duration_s: 120.0
     # Draw when no score report arrives this long after the rain time.
-    score_wait_s: 10.0
+    # The simulation may run slower than real time: it says when its rain is over in simulated time
+    # (Scores.rain_over). Draw only if that final report has not come this long after the wall-clock rain end.
+    score_wait_s: 300.0
     # Score lost per undo, m3 (about two seconds of one catcher's rain).
     undo_penalty_m3: 0.01
     # A win needs a score above fair share x (1 + margin), once min_delivered_m3 reached the ground.

@@ -74,7 +74,7 @@ class GameNode(Node):
         self.keys: dict[int, PlayerKeys] = dict(restored.keys)
         self.server_key = _load_server_key(Path(journal_path + SERVER_KEY_SUFFIX))
         self._seen_seq: dict[int, int] = {}
-        self._last = {"world": -1, "state": None, "rain": None, "cursors": None}
+        self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         self.get_logger().info(
             f"journal {journal_path}: {len(self.journal.actions())} actions, world revision "
             f"{self.game.world_revision}, phase {self.game.phase.name}"
@@ -215,7 +215,7 @@ class GameNode(Node):
 
     def _on_scores(self, msg):
         volumes = {int(p.player): float(p.volume) for p in msg.players}
-        outcome = self._apply(rules.ScoreReport(time.time(), volumes, float(msg.delivered)))
+        outcome = self._apply(rules.ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over)))
         if outcome.accepted:
             self._publish_all()
 
@@ -246,7 +246,8 @@ class GameNode(Node):
         return Zone(owner=zone.owner, min_cell=list(zone.min_cell), max_cell=list(zone.max_cell))
 
     def _publish_all(self) -> None:
-        if self.game.world_revision != self._last["world"]:
+        # Zones are part of World too: they are re-divided as players join the lobby.
+        if (self.game.world_revision, tuple(self.game.zones())) != self._last["world"]:
             self._publish_world()
         self._publish_state()
         self._publish_rain()
@@ -272,7 +273,7 @@ class GameNode(Node):
         msg.links = [Link(part_a=a, connector_a=ca, part_b=b, connector_b=cb) for a, ca, b, cb in world.links()]
         msg.zones = [self._zone_msg(z) for z in self.game.zones()]
         self.world_pub.publish(msg)
-        self._last["world"] = self.game.world_revision
+        self._last["world"] = (self.game.world_revision, tuple(self.game.zones()))
 
     def _publish_state(self) -> None:
         from catchwater_msgs.msg import GameState, Player

@@ -246,11 +246,19 @@ class Tick:
 
 @dataclass(frozen=True)
 class ScoreReport:
-    """The simulation's Scores: m³ delivered to each player's zone and in total to the ground."""
+    """The simulation's Scores: m³ delivered to each player's zone and in total to the ground.
+
+    ``rain_over`` is the simulation's word that its rain time has passed *in
+    simulated time* (Scores.rain_over). When given it decides the end of the
+    rain, so a simulation slower than real time still gets its whole rain and
+    the verdict does not depend on wall-clock speed; None falls back to the
+    game's own clock.
+    """
 
     now: float
     volumes: Mapping[int, float]
     delivered: float
+    rain_over: bool | None = None
 
 
 Action = Join | Command | Tick | ScoreReport
@@ -844,7 +852,7 @@ class Game:
                 f"{name} wins with {best.score:.3f} m³, {best.ratio:.0%} of a fair share of {best.fair_share:.3f} m³",
                 events,
             )
-        elif now >= self.rain_ends_at:
+        elif (now >= self.rain_ends_at) if r.rain_over is None else bool(r.rain_over):
             if not enough:
                 why = f"only {r.delivered:.3f} of the {self.config.min_delivered_m3:g} m³ needed reached the ground"
             else:

@@ -738,3 +738,21 @@ def test_random_games_keep_the_invariants_and_replay_exactly(seed):
         assert replayed.apply(action).accepted
     assert replayed == game
     assert Game.from_dict(json.loads(json.dumps(game.to_dict()))) == game
+
+
+def test_the_simulations_rain_over_decides_the_end_not_the_wall_clock():
+    # A slow simulation: the wall-clock rain time has long passed, but it has not finished its rain.
+    t = _raining(rain_duration_s=60.0)
+    even = {1: 0.5, 2: 0.5}
+    assert not t.game.apply(ScoreReport(1000.0, even, 1.0, rain_over=False)).accepted
+    assert t.game.phase is Phase.RAINING
+    # A fast one says its rain is over before the game's clock does: the verdict comes at once.
+    assert t.game.apply(ScoreReport(2.0, even, 1.0, rain_over=True)).accepted
+    assert t.game.phase is Phase.OVER and t.game.draw
+
+
+def test_a_score_report_round_trips_with_its_rain_over_flag():
+    report = ScoreReport(3.0, {1: 0.25}, 0.5, rain_over=True)
+    assert action_from_dict(action_to_dict(report)) == report
+    old_row = {k: v for k, v in action_to_dict(report).items() if k != "rain_over"}
+    assert action_from_dict(old_row).rain_over is None

@@ -3,6 +3,10 @@
 std_msgs/Header header
 # Simulation time, seconds since the simulation started.
 float64 sim_time
+# Simulated seconds of rain so far, and whether the rain's duration (RainControl.duration_s) has
+# passed in simulated time: the game decides the end of the rain on this, not on its wall clock.
+float64 rain_time
+bool rain_over
 PlayerScore[] players
 float64 fallen
 float64 in_flight

@@ -1,0 +1,210 @@
+"""``catchwater``: the umbrella command (play, bot, up, demo, replay, view, gallery).
+
+Each subcommand is a thin shell: argument parsing here, the work in
+:mod:`~catchwater_game.keyboard`, :mod:`~catchwater_game.bots`,
+:mod:`~catchwater_game.launcher` and :mod:`~catchwater_game.demo`. Every
+subcommand that talks ROS sets the project's environment
+(:func:`catchwater_msgs_py.env.apply`) before anything initialises rclpy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+from catchwater_msgs_py import env as cw_env
+
+#: Exit statuses (besides 0 = done and the launcher's EXIT_CHILD_DIED = 1).
+EXIT_REFUSED = 2
+EXIT_INTERRUPTED = 130
+#: curses reads this before it starts; the default (1 s) makes Esc feel broken.
+ESCAPE_DELAY_MS = "25"
+
+
+def _add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--multi-host", action="store_true", help="discover peers on the network, not only this machine")
+
+
+def _add_player(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--name", required=True, help="player name: 1-32 letters, digits, '_' or '-'")
+    p.add_argument(
+        "--state-dir", type=Path, default=None, help="where player keys are kept (rejoin gets the seat back)"
+    )
+    _add_common(p)
+
+
+def _stop_on_signals() -> None:
+    """Make SIGINT and SIGTERM raise KeyboardInterrupt, so the player leaves its loop and closes cleanly.
+
+    Set explicitly because a process started in the background by a shell inherits SIGINT ignored, and
+    the client's private rclpy context installs no handler of its own.
+    """
+
+    def interrupt(signum, _frame):
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, interrupt)
+    signal.signal(signal.SIGTERM, interrupt)
+
+
+def _cmd_play(args) -> int:
+    from catchwater_game import keyboard
+    from catchwater_game.client import ClientError, GameClient
+
+    os.environ.setdefault("ESCDELAY", ESCAPE_DELAY_MS)
+    _stop_on_signals()
+    client = GameClient(args.name, spectator=args.spectator, state_dir=args.state_dir)
+    try:
+        try:
+            seat = client.join(args.join_timeout)
+        except ClientError as exc:
+            print(f"catchwater play: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+        print(f"joined as player {seat.player_id}, seat {seat.seat}")
+        log = _stderr_to_log(client.keys.directory / "logs" / f"play-{args.name}.log")
+        keyboard.play(client)
+        print(f"left the game; the client's diagnostics are in {log}")
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    finally:
+        client.close()
+    return 0
+
+
+def _stderr_to_log(path: Path) -> Path:
+    """Send this process's stderr (DDS and rclpy diagnostics) to ``path``, so it cannot scribble on the UI."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
+    os.dup2(fd, sys.stderr.fileno())
+    os.close(fd)
+    return path
+
+
+def _cmd_bot(args) -> int:
+    from catchwater_game import bots
+    from catchwater_game.client import ClientError, GameClient
+
+    def log(line: str) -> None:
+        print(f"{args.name}: {line}", flush=True)
+
+    _stop_on_signals()
+    client = GameClient(args.name, state_dir=args.state_dir, node_prefix="bot")
+    try:
+        try:
+            seat = client.join(args.join_timeout)
+        except ClientError as exc:
+            print(f"catchwater bot: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+        log(f"joined as player {seat.player_id}, seat {seat.seat}, zone {seat.zone.min_cell}-{seat.zone.max_cell}")
+        rng = random.Random(args.seed)
+        strategy = bots.STRATEGIES[args.strategy]
+        player = bots.BotPlayer(
+            client, strategy, rng, rain_after=args.rain_after, think_s=args.think, max_parts=args.max_parts, log=log
+        )
+        final = player.play()
+        if final is not None:
+            log(f"game over after {player.placed} parts: {final.result}")
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        client.close()
+    return 0
+
+
+def _cmd_up(args) -> int:
+    from catchwater_game import demo
+
+    return demo.up(args)
+
+
+def _cmd_demo(args) -> int:
+    from catchwater_game import demo
+
+    return demo.demo(args)
+
+
+def _cmd_replay(args) -> int:
+    from catchwater_game import demo
+
+    return demo.replay(args)
+
+
+def _cmd_view(args) -> int:
+    return subprocess.call([sys.executable, "-m", "viz", "view", str(args.file), *args.rest])
+
+
+def _cmd_gallery(args) -> int:
+    return subprocess.call([sys.executable, "-m", "catchwater_game.geometry.gallery", *args.rest])
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from catchwater_game import bots, demo
+
+    parser = argparse.ArgumentParser(prog="catchwater", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("play", help="join the game and play from the keyboard (terminal UI)")
+    _add_player(p)
+    p.add_argument("--spectator", action="store_true", help="watch without a seat")
+    p.add_argument("--join-timeout", type=float, default=30.0, help="seconds to wait for the game server")
+    p.set_defaults(func=_cmd_play)
+
+    p = sub.add_parser("bot", help="join the game as a scripted player")
+    _add_player(p)
+    p.add_argument("--strategy", choices=sorted(bots.STRATEGIES), default="greedy")
+    p.add_argument("--seed", type=int, default=None, help="seed of the bot's random choices")
+    p.add_argument("--rain-after", type=int, default=None, metavar="N", help="ask for rain after placing N parts")
+    p.add_argument("--think", type=float, default=0.0, metavar="S", help="seconds to wait on each turn before placing")
+    p.add_argument("--max-parts", type=int, default=None, metavar="N", help="stop building after N parts")
+    p.add_argument("--join-timeout", type=float, default=30.0, help="seconds to wait for the game server")
+    p.set_defaults(func=_cmd_bot)
+
+    p = sub.add_parser("up", help="start the game server, simulation and viz bridge")
+    demo.add_launch_args(p)
+    _add_common(p)
+    p.add_argument("--bot", action="append", default=[], metavar="NAME:STRATEGY", help="also start a bot (repeatable)")
+    p.set_defaults(func=_cmd_up)
+
+    p = sub.add_parser("demo", help="a whole game between two bots, recorded to runs/<timestamp>/")
+    demo.add_launch_args(p)
+    demo.add_demo_args(p)
+    _add_common(p)
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("replay", help="re-run a recorded game from its journal")
+    p.add_argument("journal", type=Path, help="journal.sqlite of a finished game")
+    demo.add_launch_args(p)
+    _add_common(p)
+    p.add_argument("--time-limit", type=float, default=demo.DEFAULT_TIME_LIMIT_S, help="seconds before giving up")
+    p.add_argument(
+        "--runs-dir", type=Path, default=demo.DEFAULT_RUNS_DIR, help="where runs/<timestamp>-replay/ is made"
+    )
+    p.set_defaults(func=_cmd_replay)
+
+    p = sub.add_parser("view", help="open a recording (.rrd) in the Rerun viewer (other flags go to viz view)")
+    p.add_argument("file", type=Path)
+    p.set_defaults(func=_cmd_view, passes_on=True)
+
+    p = sub.add_parser("gallery", help="show every part's geometry (flags go to the gallery)")
+    p.set_defaults(func=_cmd_gallery, passes_on=True)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args, rest = parser.parse_known_args(argv)
+    if rest and not getattr(args, "passes_on", False):
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    args.rest = rest
+    # None, not False: then CATCHWATER_DDS_PROFILE=multihost in the environment is honoured too.
+    cw_env.apply(multi_host=True if getattr(args, "multi_host", False) else None)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

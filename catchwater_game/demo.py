@@ -1,0 +1,371 @@
+"""What ``catchwater up``, ``catchwater demo`` and ``catchwater replay`` start and watch.
+
+``up`` starts the three nodes (game, sim, viz) with :class:`~catchwater_game.launcher.Launcher`
+and waits for Ctrl-C. ``demo`` adds two bots, one of which calls the rain,
+shows the game's progress while it runs, stops everything once there is a
+winner or a draw (or the time limit passes), prints the final scores and
+leaves the recording (``game.rrd``, viz ``--save``) and the journal
+(``journal.sqlite``, game parameter ``journal_path``) in ``runs/<timestamp>/``.
+``replay`` runs the game node on a recorded journal (parameter
+``replay_journal``) with the simulation and viz, to the same end.
+
+Every node gets the same parameters file (``--ros-args --params-file``): a
+ROS 2 parameters file is keyed by node name, so one file can hold the
+``game``, ``sim`` and ``viz`` sections.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from catchwater_game.bots import STRATEGIES
+from catchwater_game.launcher import LAUNCHER_NAME, Launcher, ProcessSpec, entry_point, ros_args
+from catchwater_msgs_py import topics
+
+#: A game must end within this many seconds of wall time, or the demo gives up.
+DEFAULT_TIME_LIMIT_S = 300.0
+#: Seconds between progress lines.
+PROGRESS_PERIOD_S = 2.0
+#: Seconds the bots and the watcher wait for the game server to come up.
+SERVER_TIMEOUT_S = 60.0
+DEFAULT_RUNS_DIR = Path("runs")
+DEFAULT_STRATEGIES = ("greedy", "random")
+#: The first bot asks for rain after this many parts (a few catchers stand when it starts).
+DEFAULT_RAIN_AFTER = 6
+RECORDING_NAME = "game.rrd"
+JOURNAL_NAME = "journal.sqlite"
+PARAMS_NAME = "params.yaml"
+LITRES_PER_M3 = 1000.0
+#: Seconds a demo bot waits on its turn before placing, so that a person can follow the game.
+DEFAULT_THINK_S = 0.5
+#: Parts each demo bot builds: enough for a few catchers with their pipes, few enough that the simulation
+#: (which rebuilds its walls on every new world) spends the rain simulating water, not rebuilding.
+DEFAULT_MAX_PARTS = 20
+SIM_STATE_NAME = "sim-state.json"
+#: Runs started within one second get numbered folders, up to this many.
+MAX_SAME_SECOND_RUNS = 100
+#: Exit status when the game reached no result within the time limit.
+EXIT_TIMED_OUT = 3
+
+
+def packaged_params() -> list[Path]:
+    """The nodes' packaged defaults (catchwater_game/game.yaml, catchwater_sim/sim.yaml) that exist."""
+    found = []
+    for package, name in (("catchwater_game", "game.yaml"), ("catchwater_sim", "sim.yaml")):
+        try:
+            path = Path(str(resources.files(package) / name))
+        except ModuleNotFoundError:
+            continue
+        if path.is_file():
+            found.append(path)
+    return found
+
+
+def _read_params(path: Path) -> dict:
+    data = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise SystemExit(f"catchwater: {path} is not a ROS 2 parameters file (node name: ros__parameters: ...)")
+    return data
+
+
+def merged_params(user: Path | None, overrides: dict[str, dict] | None = None) -> dict:
+    """The packaged defaults, then ``user``'s values, then ``overrides`` ({node: {name: value}}), per node."""
+    if user is not None and not user.is_file():
+        raise SystemExit(f"catchwater: parameters file {user} does not exist")
+    merged: dict = {}
+    sources = [_read_params(p) for p in [*packaged_params(), *([user] if user is not None else [])]]
+    sources.append({node: {"ros__parameters": values} for node, values in (overrides or {}).items()})
+    for source in sources:
+        for node, section in source.items():
+            target = merged.setdefault(node, {}).setdefault("ros__parameters", {})
+            target.update(section.get("ros__parameters") or {})
+    return merged
+
+
+def write_params(data: dict, target: Path) -> Path:
+    target.write_text(yaml.safe_dump(data, sort_keys=False))
+    return target
+
+
+def add_launch_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--params", type=Path, default=None, help="ROS 2 parameters YAML for the nodes (game, sim, viz)")
+    p.add_argument("--no-viz", action="store_true", help="do not start the viz bridge")
+    p.add_argument("--save", type=Path, default=None, help="viz: record to this .rrd")
+    p.add_argument("--web", action="store_true", help="viz: serve the web viewer on loopback")
+    p.add_argument("--spawn", action="store_true", help="viz: open the native Rerun viewer")
+    p.add_argument("--connect", default=None, metavar="URL", help="viz: stream to a running Rerun server")
+
+
+def add_demo_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--runs-dir", type=Path, default=DEFAULT_RUNS_DIR, help="where runs/<timestamp>/ is made")
+    p.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S, help="seconds before giving up")
+    p.add_argument(
+        "--strategies",
+        nargs=2,
+        default=list(DEFAULT_STRATEGIES),
+        choices=sorted(STRATEGIES),
+        metavar=("FIRST", "SECOND"),
+        help=f"the two bots' strategies, of {sorted(STRATEGIES)} (the first calls the rain)",
+    )
+    p.add_argument(
+        "--rain-after", type=int, default=DEFAULT_RAIN_AFTER, help="the first bot calls the rain after N parts"
+    )
+    p.add_argument("--seed", type=int, default=1, help="seed of the bots' choices")
+    p.add_argument("--think", type=float, default=DEFAULT_THINK_S, help="seconds each bot waits before placing")
+    p.add_argument("--max-parts", type=int, default=DEFAULT_MAX_PARTS, help="parts each bot builds, then it waits")
+    p.add_argument("--headless", action="store_true", help="never open the viewer, even with a display")
+
+
+def _viz_flags(args) -> list[str]:
+    """The viz node's output flags from the launch's arguments."""
+    flags: list[str] = []
+    if args.save is not None:
+        flags += ["--save", str(args.save)]
+    if args.web:
+        flags.append("--web")
+    if args.spawn:
+        flags.append("--spawn")
+    if args.connect:
+        flags += ["--connect", args.connect]
+    return flags
+
+
+def node_specs(args, params: Path) -> list[ProcessSpec]:
+    """game, sim and (unless --no-viz) viz, all with the same parameters file."""
+    host = ["--multi-host"] if args.multi_host else []
+    specs = [
+        ProcessSpec(topics.GAME_NODE, entry_point("catchwater-game", "catchwater_game.node", *host, *ros_args(params))),
+        ProcessSpec(topics.SIM_NODE, entry_point("catchwater-sim", "catchwater_sim.node", *host, *ros_args(params))),
+    ]
+    if not args.no_viz:
+        viz = [*_viz_flags(args), *host, *ros_args(params)]
+        specs.append(ProcessSpec(topics.VIZ_NODE, entry_point("catchwater-viz", "viz.node", *viz)))
+    return specs
+
+
+@dataclass(frozen=True)
+class BotOptions:
+    """How one bot of a launch plays."""
+
+    name: str
+    strategy: str
+    seed: int
+    think_s: float = 0.0
+    rain_after: int | None = None
+    max_parts: int | None = None
+
+
+def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
+    """``catchwater bot ...`` as a child that may finish (it exits 0 when the game is over)."""
+    argv = ["bot", "--name", bot.name, "--strategy", bot.strategy, "--seed", str(bot.seed)]
+    argv += ["--state-dir", str(state_dir), "--join-timeout", str(SERVER_TIMEOUT_S), "--think", str(bot.think_s)]
+    if bot.rain_after is not None:
+        argv += ["--rain-after", str(bot.rain_after)]
+    if bot.max_parts is not None:
+        argv += ["--max-parts", str(bot.max_parts)]
+    if multi_host:
+        argv.append("--multi-host")
+    return ProcessSpec(bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True)
+
+
+def up(args) -> int:
+    """Start game, sim and viz (and any --bot NAME:STRATEGY); run until Ctrl-C or a death."""
+    bots = []
+    for index, entry in enumerate(args.bot):
+        name, _, strategy = entry.partition(":")
+        if strategy not in STRATEGIES:
+            raise SystemExit(f"catchwater: --bot {entry!r}: the strategy must be one of {sorted(STRATEGIES)}")
+        bots.append(BotOptions(name, strategy, seed=index, think_s=DEFAULT_THINK_S))
+    work = Path(tempfile.mkdtemp(prefix="catchwater-up-"))
+    params = write_params(merged_params(args.params), work / PARAMS_NAME)
+    launcher = Launcher(multi_host=args.multi_host)
+    launcher.say(LAUNCHER_NAME, f"parameters: {params}")
+    for spec in node_specs(args, params):
+        launcher.start(spec)
+    for bot in bots:
+        launcher.start(bot_spec(bot, work / "state", args.multi_host))
+    return launcher.run()
+
+
+class Watcher:
+    """The demo's eyes: a GameClient that never joins, plus the simulation's stats."""
+
+    def __init__(self):
+        from catchwater_msgs.msg import SimStats
+
+        from catchwater_game.client import GameClient
+
+        self.client = GameClient("demo", node_prefix="watch")
+        self.client.watch(topics.SIM_STATS, SimStats)
+
+    def over(self) -> bool:
+        return self.client.is_over()
+
+    def progress(self, elapsed_s: float) -> str:
+        c = self.client
+        state = c.game_state
+        if state is None:
+            return f"{elapsed_s:6.1f} s  waiting for the game server"
+        from catchwater_game.codes import Phase
+
+        names = c.player_names()
+        whose = names.get(state.current_player, "-")
+        world = c.world
+        parts = len(world.parts) if world is not None else 0
+        stats = c.latest(topics.SIM_STATS)
+        sim = (
+            "sim -"
+            if stats is None
+            else f"sim {stats.sim_time:5.1f} s x{stats.real_time_factor:.2f} {stats.particles} particles"
+        )
+        return (
+            f"{elapsed_s:6.1f} s  {Phase(state.phase).name.lower():<8} turn {state.turn:<3} ({whose}'s turn)  "
+            f"parts {parts:<3} {sim}  {self.score_summary()}"
+        )
+
+    def score_summary(self) -> str:
+        scores = self.client.scores
+        if scores is None:
+            return "scores: -"
+        names = self.client.player_names()
+        return "scores: " + "  ".join(
+            f"{names.get(p.player, p.player)} {p.volume * LITRES_PER_M3:.1f} L" for p in scores.players
+        )
+
+    def final_table(self) -> list[str]:
+        c = self.client
+        state, scores = c.game_state, c.scores
+        names = c.player_names()
+        lines = ["Final scores (litres reaching each zone; fair share = all delivered x zone's share of the ground)"]
+        lines.append(f"  {'player':<16} {'volume':>9} {'fair share':>11} {'ratio':>7}")
+        for p in scores.players if scores is not None else ():
+            name = names.get(p.player, str(p.player))
+            lines.append(
+                f"  {name:<16} {p.volume * LITRES_PER_M3:9.1f} {p.fair_share * LITRES_PER_M3:11.1f} {p.ratio:7.2f}"
+            )
+        if state.winner:
+            lines.append(f"Winner: {names.get(state.winner, state.winner)} ({state.result})")
+        else:
+            lines.append(f"Draw ({state.result})")
+        return lines
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str) -> int:
+    """Run the launch until the game is over, a child dies or the time limit passes, printing progress."""
+    started = time.monotonic()
+    next_line = started
+
+    def until() -> bool:
+        nonlocal next_line
+        now = time.monotonic()
+        if now >= next_line:
+            launcher.say(label, watcher.progress(now - started))
+            next_line = now + PROGRESS_PERIOD_S
+        return watcher.over() or now - started > time_limit_s
+
+    return launcher.run(until=until)
+
+
+def _finish(launcher: Launcher, watcher: Watcher, status: int, time_limit_s: float, label: str) -> int:
+    """Print the final table if the game ended; the demo's exit status."""
+    if watcher.over():
+        for line in watcher.final_table():
+            launcher.say(label, line)
+        return status
+    if status == 0 and not launcher.interrupted:
+        launcher.say(label, f"error: no winner or draw within {time_limit_s:.0f} s")
+        return EXIT_TIMED_OUT
+    return status
+
+
+def _new_run_dir(runs: Path, suffix: str = "") -> Path:
+    """``runs/<timestamp><suffix>/``, made now (a second one within the same second gets ``-2``, ...)."""
+    stem = datetime.now().strftime("%Y%m%d-%H%M%S") + suffix
+    for attempt in range(1, MAX_SAME_SECOND_RUNS + 1):
+        run_dir = runs / (stem if attempt == 1 else f"{stem}-{attempt}")
+        try:
+            run_dir.mkdir(parents=True)
+            return run_dir
+        except FileExistsError:
+            continue
+    raise SystemExit(f"catchwater: {runs} already holds {MAX_SAME_SECOND_RUNS} runs named {stem}")
+
+
+def demo(args) -> int:
+    """Two bots play a whole recorded game (see the module docstring)."""
+    run_dir = _new_run_dir(args.runs_dir)
+    recording, journal = run_dir / RECORDING_NAME, run_dir / JOURNAL_NAME
+    game = {"journal_path": str(journal.resolve())}
+    sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
+    params = write_params(
+        merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME
+    )
+    args.save = recording = args.save or recording
+    if os.environ.get("DISPLAY") and not args.headless:
+        args.spawn = True
+    first, second = args.strategies
+    bots = [
+        BotOptions(f"{first}-1", first, args.seed + 1, args.think, args.rain_after, args.max_parts),
+        BotOptions(f"{second}-2", second, args.seed + 2, args.think, max_parts=args.max_parts),
+    ]
+    label = "demo"
+    launcher = Launcher(multi_host=args.multi_host)
+    launcher.say(label, f"recording to {run_dir}/")
+    watcher = Watcher()
+    try:
+        for spec in node_specs(args, params):
+            launcher.start(spec)
+        for bot in bots:
+            launcher.start(bot_spec(bot, run_dir / "state", args.multi_host))
+        status = _finish(launcher, watcher, _watch(launcher, watcher, args.time_limit, label), args.time_limit, label)
+    finally:
+        watcher.close()
+    for path in (recording, journal):
+        launcher.say(label, f"{'wrote' if path.exists() else 'MISSING'} {path}")
+    launcher.say(label, f"open the recording: catchwater view {recording}")
+    launcher.say(label, f"or in a browser:    catchwater view {recording} --web")
+    return status
+
+
+def replay(args) -> int:
+    """Re-run a recorded game from its journal with the simulation and viz, and print its result.
+
+    The parameters are the recorded run's (``params.yaml`` beside the journal) unless ``--params``
+    is given. The replayed game is itself journaled, to ``runs/<timestamp>-replay/`` with its
+    recording (or the ``--save`` path), so the two can be compared.
+    """
+    if not args.journal.is_file():
+        raise SystemExit(f"catchwater: journal {args.journal} does not exist")
+    run_dir = _new_run_dir(args.runs_dir, "-replay")
+    if args.save is None:
+        args.save = run_dir / RECORDING_NAME
+    recorded = args.journal.parent / PARAMS_NAME
+    source = args.params if args.params is not None or not recorded.is_file() else recorded
+    game = {"replay_journal": str(args.journal.resolve()), "journal_path": str((run_dir / JOURNAL_NAME).resolve())}
+    sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
+    overrides = {topics.GAME_NODE: game, topics.SIM_NODE: sim}
+    params = write_params(merged_params(source, overrides), run_dir / PARAMS_NAME)
+    label = "replay"
+    launcher = Launcher(multi_host=args.multi_host)
+    launcher.say(label, f"replaying {args.journal} into {run_dir}/")
+    watcher = Watcher()
+    try:
+        for spec in node_specs(args, params):
+            launcher.start(spec)
+        status = _finish(launcher, watcher, _watch(launcher, watcher, args.time_limit, label), args.time_limit, label)
+    finally:
+        watcher.close()
+    launcher.say(label, f"open the recording: catchwater view {args.save}")
+    return status

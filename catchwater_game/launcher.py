@@ -1,0 +1,207 @@
+"""Start the game's processes, prefix their logs, stop them all together (DESIGN.md §7).
+
+There is no ``ros2 launch`` in the PyPI ROS 2 (PLATFORM.md), so this is the
+project's own: every node is a separate OS process in its own session (so a
+terminal's Ctrl-C reaches the launcher only, which then stops the children in
+reverse start order: SIGINT, which rclpy turns into a clean shutdown, then
+SIGTERM, then SIGKILL). Each output line is written as ``[name] line``.
+When a child exits that should have kept running, the launcher says which
+one and how, stops the others and returns non-zero.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+from catchwater_msgs_py import env as cw_env
+
+#: Seconds a child gets to stop after SIGINT, then after SIGTERM, before the next signal.
+INTERRUPT_GRACE_S = 10.0
+TERMINATE_GRACE_S = 3.0
+#: Seconds between checks on the children (the wait also ends at once on a signal).
+POLL_S = 0.1
+#: Exit status of the launcher when a child died.
+EXIT_CHILD_DIED = 1
+LAUNCHER_NAME = "catchwater"
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One child: its log name, its argv, and whether exiting with status 0 is normal for it (a bot at game end)."""
+
+    name: str
+    argv: Sequence[str]
+    may_exit: bool = False
+    extra_env: dict[str, str] = field(default_factory=dict)
+
+
+def entry_point(script: str, module: str, *args: str) -> list[str]:
+    """argv for a console script of this venv (next to the interpreter), else ``python -c`` of ``module:main``."""
+    candidate = Path(sys.executable).parent / script
+    if candidate.exists():
+        return [str(candidate), *args]
+    return [sys.executable, "-c", f"import sys; from {module} import main; sys.exit(main())", *args]
+
+
+def ros_args(params_file: str | os.PathLike | None, **overrides: object) -> list[str]:
+    """``--ros-args --params-file FILE -p name:=value ...`` (empty when there is nothing to pass)."""
+    out: list[str] = []
+    if params_file is not None:
+        out += ["--params-file", str(params_file)]
+    for name, value in overrides.items():
+        out += ["-p", f"{name}:={value}"]
+    return ["--ros-args", *out] if out else []
+
+
+class _Child:
+    def __init__(self, spec: ProcessSpec, env: dict[str, str], sink: Callable[[str, str], None]):
+        self.spec = spec
+        self.popen = subprocess.Popen(
+            list(spec.argv),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env={**env, **spec.extra_env},
+            start_new_session=True,
+        )
+        self._reader = threading.Thread(target=self._pump, args=(sink,), name=f"log-{spec.name}", daemon=True)
+        self._reader.start()
+
+    def _pump(self, sink: Callable[[str, str], None]) -> None:
+        for raw in self.popen.stdout:
+            sink(self.spec.name, raw.decode(errors="replace").rstrip("\r\n"))
+        self.popen.stdout.close()
+
+    def signal(self, sig: int) -> None:
+        """Signal the child's whole process group (it may have started helpers, e.g. a viewer)."""
+        if self.popen.poll() is None:
+            try:
+                os.killpg(self.popen.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def drain(self) -> None:
+        self._reader.join(timeout=TERMINATE_GRACE_S)
+
+
+def describe_exit(returncode: int) -> str:
+    if returncode < 0:
+        try:
+            return f"was killed by {signal.Signals(-returncode).name}"
+        except ValueError:
+            return f"was killed by signal {-returncode}"
+    return f"exited with status {returncode}"
+
+
+class Launcher:
+    """A set of child processes run and stopped as one (see the module docstring)."""
+
+    def __init__(
+        self,
+        *,
+        env: dict[str, str] | None = None,
+        out: TextIO | None = None,
+        multi_host: bool = False,
+        interrupt_grace_s: float = INTERRUPT_GRACE_S,
+        terminate_grace_s: float = TERMINATE_GRACE_S,
+    ):
+        self.graces = ((signal.SIGINT, interrupt_grace_s), (signal.SIGTERM, terminate_grace_s))
+        self.env = cw_env.ros_environment(env, multi_host=multi_host)
+        self.env["PYTHONUNBUFFERED"] = "1"
+        self.out = out if out is not None else sys.stdout
+        self._children: list[_Child] = []
+        self._lock = threading.Lock()
+        self.stopping = threading.Event()
+        #: Set when SIGINT or SIGTERM asked the launch to stop.
+        self.interrupted = False
+        self.failure: str | None = None
+
+    def say(self, name: str, line: str) -> None:
+        with self._lock:
+            self.out.write(f"[{name}] {line}\n")
+            self.out.flush()
+
+    def start(self, spec: ProcessSpec) -> None:
+        if any(c.spec.name == spec.name for c in self._children):
+            raise ValueError(f"a process named {spec.name!r} is already running")
+        self.say(LAUNCHER_NAME, f"starting {spec.name}: {' '.join(spec.argv)}")
+        self._children.append(_Child(spec, self.env, self.say))
+
+    def running(self, name: str) -> bool:
+        return any(c.spec.name == name and c.popen.poll() is None for c in self._children)
+
+    def pid(self, name: str) -> int:
+        return next(c.popen.pid for c in self._children if c.spec.name == name)
+
+    def check(self) -> str | None:
+        """Why the launch must end because of a child, or None while all is well."""
+        for child in self._children:
+            code = child.popen.poll()
+            if code is None or (code == 0 and child.spec.may_exit):
+                continue
+            return f"{child.spec.name} {describe_exit(code)}"
+        return None
+
+    def run(self, until: Callable[[], bool] | None = None) -> int:
+        """Wait until a signal, ``until()`` or a child's death; stop everyone; 0, or EXIT_CHILD_DIED."""
+        previous = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            while not self.stopping.is_set():
+                self.failure = self.check()
+                if self.failure is not None or (until is not None and until()):
+                    break
+                self.stopping.wait(POLL_S)
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            self.stop()
+        if self.failure is not None:
+            self.say(LAUNCHER_NAME, f"error: {self.failure}; stopped the others")
+            return EXIT_CHILD_DIED
+        return 0
+
+    def _on_signal(self, signum, _frame) -> None:
+        self.say(LAUNCHER_NAME, f"{signal.Signals(signum).name}: stopping")
+        self.interrupted = True
+        self.stopping.set()
+
+    def stop(self) -> None:
+        """Stop every child that still runs, newest first, and wait for each."""
+        for child in reversed(self._children):
+            for sig, grace in self.graces:
+                if child.popen.poll() is not None:
+                    break
+                child.signal(sig)
+                try:
+                    child.popen.wait(timeout=grace)
+                except subprocess.TimeoutExpired:
+                    self.say(LAUNCHER_NAME, f"{child.spec.name} ignored {signal.Signals(sig).name}")
+            if child.popen.poll() is None:
+                child.signal(signal.SIGKILL)
+                child.popen.wait()
+            child.drain()
+        self.stopping.set()
+
+    def wait_started(self, ready: Callable[[], bool], timeout: float, what: str) -> bool:
+        """Wait for ``ready()`` while watching the children; False (with ``failure`` set) if one dies or time runs out."""
+        deadline = time.monotonic() + timeout
+        while not self.stopping.is_set():
+            self.failure = self.check()
+            if self.failure is not None:
+                return False
+            if ready():
+                return True
+            if time.monotonic() > deadline:
+                self.failure = f"timed out after {timeout:.0f} s waiting for {what}"
+                return False
+            self.stopping.wait(POLL_S)
+        return False

@@ -1,0 +1,39 @@
+"""Helpers shared by the player tests: start the real game node, make clients, wait for states."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from catchwater_game.client import GameClient
+from catchwater_game.codes import Phase
+from catchwater_game.launcher import entry_point, ros_args
+
+#: Seconds for the game node to start and answer the join service (first start imports rclpy and rosidl).
+SERVER_START_S = 30.0
+
+
+def game_argv(journal: Path, **params) -> list[str]:
+    """argv of the real game node on ``journal`` with parameter overrides (values as ROS would parse them)."""
+    return entry_point("catchwater-game", "catchwater_game.node", *ros_args(None, journal_path=journal, **params))
+
+
+def start_game(spawn, tmp_path: Path, name: str = "game", **params):
+    """The game node as its own process (two seats, no turn timeout unless overridden)."""
+    params.setdefault("min_players", 2)
+    params.setdefault("max_players", 2)
+    params.setdefault("turn_timeout_s", 0.0)
+    return spawn(game_argv(tmp_path / "journal.sqlite", **params), name=name)
+
+
+def joined(name: str, state_dir: Path, **kwargs) -> GameClient:
+    client = GameClient(name, state_dir=state_dir, **kwargs)
+    try:
+        client.join(SERVER_START_S)
+    except Exception:
+        client.close()
+        raise
+    return client
+
+
+def wait_phase(client: GameClient, phase: Phase, timeout: float = SERVER_START_S) -> None:
+    assert client.wait_for(lambda: client.phase() is phase, timeout), f"phase is {client.phase()}, not {phase.name}"

@@ -1,0 +1,144 @@
+"""`catchwater demo` end to end, reduced: every process real, from the joins to a winner or a draw.
+
+Small grid, short rain and a low particle budget keep it to well under a minute of wall time; what is
+checked is what the demo promises: progress while it runs, the final table and the result, and a
+recording and a journal in runs/<timestamp>/ that hold the game that was played.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import sqlite3
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+import yaml
+
+from catchwater_game.codes import CommandKind
+from catchwater_game.journal import Journal
+from catchwater_game.launcher import entry_point
+
+sys.path.insert(0, str(Path(__file__).parent / "peers"))
+import viz_recording  # noqa: E402
+
+#: The reduced game: 4 x 4 x 3 cells, 8 parts per bot, 12 s of rain, a low bar for a decision.
+REDUCED = {
+    "game": {
+        "size": [4, 4, 3],
+        "max_players": 2,
+        "turn_timeout_s": 5.0,
+        "rain_duration_s": 12.0,
+        "score_wait_s": 5.0,
+        "min_delivered_m3": 0.002,
+    },
+    "sim": {"particle_budget": 1500},
+}
+TIME_LIMIT_S = 120
+PARTS_PER_BOT = 8
+
+
+def _journal_rows(path: Path) -> list[dict]:
+    with sqlite3.connect(path) as db:
+        return [json.loads(body) for (body,) in db.execute("SELECT body FROM actions ORDER BY row")]
+
+
+def _catchwater(*args: str, log: Path) -> str:
+    """Run ``catchwater ARGS`` to its end in the test environment; its output (kept in ``log``)."""
+    argv = entry_point("catchwater", "catchwater_game.cli", *args)
+    done = subprocess.run(argv, env=dict(os.environ), capture_output=True, text=True, timeout=TIME_LIMIT_S + 60)
+    out = done.stdout + done.stderr
+    log.write_text(out)
+    assert done.returncode == 0, out[-4000:]
+    return out
+
+
+@dataclass(frozen=True)
+class Run:
+    out: str
+    run_dir: Path
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory) -> Run:
+    """One reduced demo, shared by the tests of this module (it is the expensive part)."""
+    tmp = tmp_path_factory.mktemp("demo")
+    params = tmp / "reduced.yaml"
+    params.write_text(yaml.safe_dump({node: {"ros__parameters": v} for node, v in REDUCED.items()}))
+    runs = tmp / "runs"
+    out = _catchwater(
+        "demo", "--params", str(params), "--runs-dir", str(runs), "--headless", "--time-limit", str(TIME_LIMIT_S),
+        "--think", "0.1", "--rain-after", "2", "--max-parts", str(PARTS_PER_BOT),
+        log=tmp / "demo.log",
+    )  # fmt: skip
+    (run_dir,) = runs.iterdir()
+    return Run(out, run_dir)
+
+
+def _placements(journal: Path) -> list[tuple]:
+    """Every PLACE in a journal: (player, part type, cell, orientation), in order."""
+    return [
+        (c["player"], c["part_type"], tuple(c["cell"]), c["orientation"])
+        for c in _journal_rows(journal)
+        if c["type"] == "command" and c["kind"] == CommandKind.PLACE
+    ]
+
+
+def test_the_demo_plays_a_recorded_game_to_a_result(demo_run):
+    out, run_dir = demo_run.out, demo_run.run_dir
+    # Progress while it ran, then the table and the verdict.
+    assert re.search(r"\[demo\] +\d+\.\d s  raining +turn \d+", out), out[-4000:]
+    assert "Final scores" in out
+    verdict = re.search(r"\[demo\] (Winner: (\S+)|Draw) \((.*)\)", out)
+    assert verdict, out[-4000:]
+
+    recording, journal = run_dir / "game.rrd", run_dir / "journal.sqlite"
+    assert f"catchwater view {recording}" in out
+
+    # The journal: both bots joined, each placed its parts, the first one called the rain, and it
+    # replays (pure rules, no ROS) to the same end the demo printed.
+    rows = _journal_rows(journal)
+    joins = {r["name"]: i + 1 for i, r in enumerate(r for r in rows if r["type"] == "join")}
+    assert set(joins) == {"greedy-1", "random-2"}
+    placed = _placements(journal)
+    for name, player in joins.items():
+        assert sum(1 for p in placed if p[0] == player) == PARTS_PER_BOT, name
+    rain = [r for r in rows if r["type"] == "command" and r["kind"] == CommandKind.REQUEST_RAIN]
+    assert [c["player"] for c in rain] == [joins["greedy-1"]]
+    with Journal(journal) as j:
+        game = j.replay().game
+    assert game.phase.name == "OVER"
+    if verdict.group(2):
+        assert game.winner == joins[verdict.group(2)]
+    else:
+        assert game.draw
+    assert game.result == verdict.group(3)
+
+    # The recording holds every part that stands, the rain and the scores.
+    meshes = viz_recording.entities(recording, "Mesh3D:vertex_positions", "/world/parts/**")
+    assert {f"/world/parts/{pid}" for pid in game.world.parts} <= meshes
+    assert viz_recording.rows(recording, "Points3D:positions", "/world/particles")
+    scored = viz_recording.entities(recording, "Scalars:scalars", "/scores/**")
+    assert {f"/scores/{pid}" for pid in joins.values()} <= scored
+
+
+def test_replay_of_the_journal_makes_the_same_placements_and_ends(demo_run, tmp_path):
+    original = demo_run.run_dir / "journal.sqlite"
+    out = _catchwater(
+        "replay",
+        str(original),
+        "--runs-dir",
+        str(tmp_path),
+        "--time-limit",
+        str(TIME_LIMIT_S),
+        log=tmp_path / "replay.log",
+    )
+    (run_dir,) = tmp_path.glob("*-replay")
+    assert _placements(run_dir / "journal.sqlite") == _placements(original)
+    with Journal(run_dir / "journal.sqlite") as j:
+        assert j.replay().game.phase.name == "OVER"
+    assert "Final scores" in out and (run_dir / "game.rrd").is_file()
