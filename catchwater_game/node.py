@@ -335,7 +335,10 @@ class GameNode(Node):
             duration_s=self.config.rain_duration_s,
             seed=self.seed,
         )
-        msg.header = stamps.header(stamps.now(self), frame_id="")
+        # The stamp names the rain: its start time, the same after a restart of this node, so the
+        # simulation knows a re-published RainControl for the rain it is already simulating.
+        started = self.game.rain_ends_at - self.config.rain_duration_s if raining else time.time()
+        msg.header = stamps.header(started, frame_id="")
         self.rain_pub.publish(msg)
         self._last["rain"] = raining
 
