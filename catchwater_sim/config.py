@@ -31,6 +31,7 @@ MAX_FRAME_RATE_HZ = 240.0
 MAX_PARTICLES = 10_000_000
 MAX_TAU_S = 60.0
 MAX_SEED = 2**32 - 1
+MAX_THREADS = 1024
 
 
 class SimConfigError(ValueError):
@@ -59,8 +60,18 @@ class SimConfig:
     #: load one pipe, so backing up would never be seen; 0.01 m³/s is the rain of 3.6 catchers at the
     #: default intensity, so a player who merges four catchers into one pipe sees it back up and spill.
     pipe_capacity_m3_s: float = 0.01
-    #: Seed of the simulation's random source when the game's RainControl gives none.
+    #: Seed of the simulation's random source when the game's RainControl gives none (seed 0).
     seed: int = 0
+    #: Numba threads for the SPH kernels; 0 takes numba's default (one per core). 1 by default: the sim shares
+    #: the 2 cores with the game, viz and bots, and every parallel kernel launch waits until all its threads
+    #: are scheduled, so on a busy machine 2 threads ran 15-50x slower than 1 (bench/bench_sim.py).
+    threads: int = 1
+    #: How often FlowState, Scores and SimStats are published and the state file written (Hz). The game
+    #: reads every Scores message; 10 Hz follows the score smoothly without a write per physics frame.
+    status_rate_hz: float = 10.0
+    #: Where the node keeps its scores across a restart (JSON, rewritten before every Scores message so
+    #: that a restarted node never reports less than was published); empty: no persistence.
+    state_file: str = ""
     #: Overrides of :class:`catchwater_sim.sph.params.SPHParams` fields, by field name.
     sph: Mapping[str, float] = field(default_factory=dict)
 
@@ -71,6 +82,10 @@ class SimConfig:
         _number(self, "transducer_tau_s", 0.0, MAX_TAU_S, low_open=False)
         _number(self, "pipe_capacity_m3_s", 0.0, math.inf, low_open=True)
         _integer(self, "seed", 0, MAX_SEED)
+        _integer(self, "threads", 0, MAX_THREADS)
+        _number(self, "status_rate_hz", 0.0, self.frame_rate_hz, low_open=True)
+        if not isinstance(self.state_file, str):
+            raise SimConfigError(f"state_file must be a path (a string, empty for none), got {self.state_file!r}")
         if not isinstance(self.sph, Mapping):
             raise SimConfigError(f"sph must be a mapping of SPHParams field → value, got {self.sph!r}")
         known = {f.name for f in fields(SPHParams)}

@@ -14,4 +14,10 @@ sim:
     pipe_capacity_m3_s: 0.01
     # Random seed when the game's RainControl gives none.
     seed: 0
+    # Numba threads for the SPH kernels; 0: numba's default (one per core). See config.py for why 1.
+    threads: 1
+    # FlowState, Scores and SimStats per second (the state file is written as often).
+    status_rate_hz: 10.0
+    # State file that carries the scores across a restart; empty for none.
+    state_file: ""
     # SPH overrides, one per SPHParams field, e.g.:  sph.spacing: 0.05

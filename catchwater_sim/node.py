@@ -1,0 +1,251 @@
+"""The ``sim`` node: the only authority over water (DESIGN §2, §4).
+
+A thin shell around :class:`catchwater_sim.water.Water`. It subscribes to the game's latched World and
+RainControl (transient-local, so a restarted node catches up at once), rebuilds the walls, sinks and
+flow network on each new world revision without losing the particles in flight, and steps one frame
+per timer tick: ``particles`` (PointCloud2: x, y, z, speed) every frame, FlowState, Scores and SimStats
+at ``status_rate_hz``.
+
+Real time, honestly: the timer asks for ``frame_rate_hz`` frames per wall second and every frame
+advances sim time by exactly 1 / frame_rate_hz. When a frame's work takes longer than that, the next
+frame starts as soon as it ends: the simulation slows down (SimStats.real_time_factor < 1) instead of
+skipping physics or stretching its time step.
+
+Restart: with ``state_file`` set, scores, totals, sim time and the rain's progress are written there
+(atomically) before every Scores message, and read back at start (see :mod:`catchwater_sim.state_file`),
+so a node killed with -9 and started again carries on and its scores never go backwards.
+
+Parameters: every :class:`catchwater_sim.config.SimConfig` field, and ``sph.<field>`` for every
+:class:`catchwater_sim.sph.SPHParams` field; defaults in ``catchwater_sim/sim.yaml``. They are read
+once at start; changing one at run time is refused (restart the node).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from dataclasses import fields
+from pathlib import Path
+
+import numba
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from catchwater_msgs_py import env, qos, topics
+from catchwater_sim import messages, state_file
+from catchwater_sim.config import SPH_PREFIX, SimConfig, SimConfigError
+from catchwater_sim.sph import SPHParams
+from catchwater_sim.water import Water
+from catchwater_sim.world_spec import InvalidWorld, WorldSpec
+
+#: Frames over which the real-time factor is measured (about one second at the default rate).
+RTF_WINDOW_FRAMES = 30
+
+
+def _declare_config(node: Node) -> SimConfig:
+    """Declare one parameter per SimConfig field and per SPH field; read them into a SimConfig."""
+    values = {}
+    for name, default in SimConfig().to_parameters().items():
+        values[name] = node.declare_parameter(name, default, ParameterDescriptor(description=f"SimConfig.{name}")).value
+    sph = SPHParams()
+    for f in fields(SPHParams):
+        name = SPH_PREFIX + f.name
+        descriptor = ParameterDescriptor(description=f"SPHParams.{f.name}")
+        values[name] = node.declare_parameter(name, getattr(sph, f.name), descriptor).value
+    return SimConfig.from_parameters(values)
+
+
+class RealTimeMeter:
+    """Simulated seconds per wall second over the last ``window`` frames (frame starts on a monotonic clock)."""
+
+    def __init__(self, frame_dt: float, window: int = RTF_WINDOW_FRAMES) -> None:
+        self.frame_dt = frame_dt
+        self._starts: deque[float] = deque(maxlen=window + 1)
+
+    def frame_started(self, wall_s: float) -> None:
+        self._starts.append(wall_s)
+
+    def factor(self, now_s: float) -> float:
+        """frame_dt over the mean wall interval between frame starts in the window; before a second frame
+        has begun, frame_dt over the first frame's own duration up to ``now_s``."""
+        starts = self._starts
+        if len(starts) >= 2:
+            return (len(starts) - 1) * self.frame_dt / (starts[-1] - starts[0])
+        if starts and now_s > starts[0]:
+            return self.frame_dt / (now_s - starts[0])
+        return 0.0
+
+
+class SimNode(Node):
+    def __init__(self) -> None:
+        super().__init__(topics.SIM_NODE)
+        self.config = _declare_config(self)
+        if self.config.threads:
+            numba.set_num_threads(min(self.config.threads, numba.config.NUMBA_NUM_THREADS))
+        self.add_on_set_parameters_callback(self._refuse_changes)
+        from catchwater_msgs.msg import FlowState, RainControl, Scores, SimStats, World
+        from sensor_msgs.msg import PointCloud2
+
+        self._particles_pub = self.create_publisher(PointCloud2, topics.PARTICLES, qos.for_topic(topics.PARTICLES))
+        self._flows_pub = self.create_publisher(FlowState, topics.FLOWS, qos.for_topic(topics.FLOWS))
+        self._scores_pub = self.create_publisher(Scores, topics.SCORES, qos.for_topic(topics.SCORES))
+        self._stats_pub = self.create_publisher(SimStats, topics.SIM_STATS, qos.for_topic(topics.SIM_STATS))
+        self.create_subscription(World, topics.WORLD, self._on_world, qos.for_topic(topics.WORLD))
+        self.create_subscription(RainControl, topics.RAIN, self._on_rain, qos.for_topic(topics.RAIN))
+        self._state_path = Path(self.config.state_file) if self.config.state_file else None
+        self._water: Water | None = None
+        self._rain: dict | None = None
+        self._status_every = max(1, round(self.config.frame_rate_hz / self.config.status_rate_hz))
+        self._meter = RealTimeMeter(self.config.frame_period_s)
+        self.create_timer(self.config.frame_period_s, self._on_frame)
+        self._save_failed = False
+        c = self.config
+        persist = f"state file {self._state_path}" if self._state_path else "no state file (scores restart at 0)"
+        self.get_logger().info(
+            f"{c.frame_rate_hz:g} frames/s, {numba.get_num_threads()} numba threads, budget {c.particle_budget} "
+            f"particles, default rain {c.rain_intensity_mm_h:g} mm/h, {persist}; waiting for the world"
+        )
+
+    def _refuse_changes(self, parameters) -> SetParametersResult:
+        names = ", ".join(p.name for p in parameters)
+        return SetParametersResult(successful=False, reason=f"{names}: read at start; restart the sim to change")
+
+    # ------------------------------------------------------------------ inputs
+    def _on_world(self, msg) -> None:
+        try:
+            spec = messages.world_spec(msg)
+        except InvalidWorld as exc:
+            self.get_logger().error(f"ignoring World revision {msg.revision}: {exc}")
+            return
+        water = self._water
+        if water is None:
+            self._start(spec)
+        elif spec.revision == water.world.revision:
+            return
+        elif spec.size != water.world.size or spec.cell_size != water.world.cell_size:
+            self.get_logger().warning(f"world revision {spec.revision} has a new grid: restarting the water")
+            self._start(spec, water.saved_state())
+        else:
+            try:
+                water.set_world(spec)
+            except InvalidWorld as exc:
+                self.get_logger().error(f"keeping revision {water.world.revision}: {exc}")
+                return
+            self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts")
+
+    def _start(self, spec: WorldSpec, carried: state_file.SavedState | None = None) -> None:
+        restored = self._load_state() if carried is None else carried
+        if restored is not None and carried is None and not restored.fits(spec.size, spec.cell_size, spec.revision):
+            self.get_logger().warning(
+                f"state file is of another game (grid {restored.size}, revision {restored.revision}); starting afresh"
+            )
+            restored = None
+        try:
+            self._water = Water(self.config, spec, restored)
+        except ValueError as exc:  # InvalidWorld, or a world the SPH cannot hold (its grid too large)
+            self.get_logger().error(f"cannot simulate world revision {spec.revision}: {exc}")
+            return
+        if self._rain is not None:
+            self._water.set_rain(**self._rain)
+        how = "starting at sim time 0" if restored is None else f"carrying on from sim time {restored.sim_time:.3f} s"
+        self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts, {how}")
+
+    def _load_state(self) -> state_file.SavedState | None:
+        if self._state_path is None:
+            return None
+        try:
+            return state_file.load(self._state_path)
+        except state_file.StateFileError as exc:
+            self.get_logger().warning(f"ignoring {self._state_path}: {exc}")
+            return None
+
+    def _on_rain(self, msg) -> None:
+        key = f"{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}"
+        intensity, duration = float(msg.intensity_mm_per_h), float(msg.duration_s)
+        if not (math.isfinite(intensity) and intensity >= 0 and math.isfinite(duration) and duration >= 0):
+            self.get_logger().error(
+                f"ignoring RainControl {key}: intensity {intensity} mm/h and duration {duration} s must be finite >= 0"
+            )
+            return
+        self._rain = {
+            "raining": bool(msg.raining),
+            "intensity_mm_h": intensity,
+            "duration_s": duration,
+            "seed": int(msg.seed),
+            "key": key,
+        }
+        if self._water is not None:
+            self._water.set_rain(**self._rain)
+        self.get_logger().info(f"rain {'on' if msg.raining else 'off'} ({key})")
+
+    # ------------------------------------------------------------------ the frame
+    def _on_frame(self) -> None:
+        water = self._water
+        if water is None:
+            return
+        start = time.perf_counter()
+        self._meter.frame_started(start)
+        report = water.step_frame()
+        if not self.context.ok():
+            return  # shut down (SIGINT/SIGTERM) during the frame: nothing may be published any more
+        publish_start = time.perf_counter()
+        positions = np.asarray(water.positions, dtype=np.float32)
+        self._particles_pub.publish(messages.particles(positions, water.speeds, report.sim_time))
+        if report.frame % self._status_every == 0:
+            self._publish_status(water, report, start, publish_start)
+
+    def _save(self, water: Water) -> None:
+        """Write the state file; a failure is reported (once) but does not stop the water."""
+        try:
+            state_file.save(self._state_path, water.saved_state())
+            self._save_failed = False
+        except OSError as exc:
+            if not self._save_failed:
+                self.get_logger().error(f"cannot write {self._state_path}: {exc}; a restart would lose the scores")
+            self._save_failed = True
+
+    def _publish_status(self, water: Water, report, start: float, publish_start: float) -> None:
+        sheet = water.scores()
+        if self._state_path is not None:
+            self._save(water)
+        self._scores_pub.publish(messages.scores(sheet))
+        self._flows_pub.publish(messages.flow_state(water.last_flow, water.world.revision, report.sim_time))
+        now = time.perf_counter()
+        stats = messages.sim_stats(
+            report,
+            frame_ms=1e3 * (now - start),
+            publish_ms=1e3 * (now - publish_start),
+            real_time_factor=self._meter.factor(now),
+        )
+        self._stats_pub.publish(stats)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = list(sys.argv if argv is None else argv)
+    multi_host = "--multi-host" in args
+    if multi_host:
+        args.remove("--multi-host")
+    env.apply(multi_host=multi_host)
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SimConfigError as exc:
+        print(f"catchwater-sim: bad parameter: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

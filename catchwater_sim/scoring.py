@@ -1,0 +1,69 @@
+"""Scores and the water ledger (the fields of ``Scores.msg``), every volume in m³.
+
+A player's *volume* is the water delivered to their ground zone, by particles reaching the ground
+there and by pipes running down onto it. Their *fair share* is what uniform rain would have given
+them: the total delivered to the ground (zones and unowned ground alike) times their zone's share of
+the ground area; *ratio* = volume / fair share (0 while nothing has been delivered).
+
+The ledger places every drop of rain that has fallen in exactly one of: in flight (live particles),
+in catchers (counted by a transducer, not yet released into the pipes), in pipes (held by the flow
+network, or handed back to be re-emitted and not yet a whole particle), delivered, lost (left the
+world, refused by the particle budget, or in flight when the simulation restarted).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PlayerScore:
+    player: int
+    volume: float
+    fair_share: float
+    ratio: float
+
+
+@dataclass(frozen=True)
+class ScoreSheet:
+    sim_time: float
+    players: tuple[PlayerScore, ...]
+    fallen: float
+    in_flight: float
+    in_catchers: float
+    in_pipes: float
+    delivered: float
+    lost: float
+    #: Simulated seconds it has rained, and whether the rain's duration has passed in simulated time.
+    rain_time: float = 0.0
+    rain_over: bool = False
+
+    @property
+    def residual(self) -> float:
+        """fallen − (in flight + in catchers + in pipes + delivered + lost), m³: zero but for rounding."""
+        return self.fallen - math.fsum((self.in_flight, self.in_catchers, self.in_pipes, self.delivered, self.lost))
+
+    def player(self, player_id: int) -> PlayerScore:
+        for score in self.players:
+            if score.player == player_id:
+                return score
+        raise KeyError(f"no score for player {player_id}")
+
+    def volumes(self) -> dict[int, float]:
+        return {p.player: p.volume for p in self.players}
+
+
+def player_scores(
+    volumes: Mapping[int, float], delivered: float, zone_cells: Mapping[int, int], ground_cells: int
+) -> tuple[PlayerScore, ...]:
+    """One score per player with a zone or a volume, by player id (see the module docstring)."""
+    if ground_cells <= 0:
+        raise ValueError(f"ground_cells must be positive, got {ground_cells!r}")
+    scores = []
+    for player in sorted(set(volumes) | set(zone_cells)):
+        volume = float(volumes.get(player, 0.0))
+        fair = delivered * zone_cells.get(player, 0) / ground_cells
+        scores.append(PlayerScore(player, volume, fair, volume / fair if fair > 0 else 0.0))
+    return tuple(scores)

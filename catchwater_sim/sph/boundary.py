@@ -1,0 +1,227 @@
+"""Boundary particles: solid surfaces as a layer of static particles that carry density and pressure.
+
+Collisions alone keep water on the right side of a wall, but a fluid
+particle next to a wall then finds half its kernel empty: its density reads
+low, its pressure zero, and water packs against every wall and floor in a
+jittering layer (a 0.4 m wide column of water shrank by a third). Following
+Akinci et al. 2012 ("Versatile rigid-fluid coupling for incompressible SPH"),
+each solid triangle (and the solid part of the ground) is sampled with
+particles about one spacing apart, half a spacing behind the surface
+(:data:`BOUNDARY_DEPTH`); boundary particle b stands for the
+volume V_b = 1 / Σ_k W_poly6(x_b − x_k) of its boundary neighbours k, so a
+wall sampled unevenly still acts like one layer of fluid. Fluid i then gets
+
+    ρ_i += Σ_b m_b W_poly6(x_i − x_b),  m_b = γ ρ0 V_b            (density)
+    a_i −= Σ_b m_b P_i ∇W_spiky(x_i − x_b)                        (pressure, P_i as in the fluid)
+
+γ is fixed by a flat wall (:func:`flat_wall_volume_scale`, 0.62 for h = 2
+spacing): a fluid layer half a spacing off it then reads the interior's
+density. The wall force is the gradient of the wall's share of ρ_i (with the
+spiky gradient, as in the fluid), so it does no net work on a particle that
+moves about and back; the mirror-image force, twice that (p_b = p_i), was
+measured to pump energy into resting water (1.5× already makes a resting
+column boil). The price is that the layer on a wall is compressed more than
+hydrostatics asks (its pressure reads ~1.6× ρ0 g d on a floor) and partly
+rests on the collisions; one layer up the pressure is hydrostatic again.
+
+Walls are one-sided as the triangles are: b acts on i only when i is on
+b's water side, (x_i − x_b)·n_b ≥ 0, so the two faces of a thin pipe wall
+do not both act on the water inside. The boundary particles are sorted into
+the fluid's grid layout once per surface change, not every step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from .grid import assign_cells, cell_coordinate, counting_sort, gather_float
+from .kernels import poly6
+
+#: Depth of the boundary layer behind the surface, in spacings (1). On the surface itself the wall's
+#: push would fade to nothing as a particle reached it (the layer's gradient lies in its plane) and
+#: pressed water would pile onto the wall; half a spacing behind, the push grows all the way to the
+#: surface, where the collisions take over.
+BOUNDARY_DEPTH = 0.5
+
+
+@dataclass(frozen=True)
+class BoundarySet:
+    """Boundary particles sorted by grid cell: positions and normals (3, B), masses ρ0 V_b (B,) kg."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    masses: np.ndarray
+    cell_start: np.ndarray  # (n_cells + 1,) int64, same grid as the fluid's
+    #: (n_cells,) uint8: 1 where a boundary particle lies in the cell or one of its 26 neighbours, so the
+    #: density pass can skip the wall search for the many particles nowhere near a wall.
+    near: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return self.masses.shape[0]
+
+
+@njit(cache=True)
+def _lattice_steps(rows, t, spacing):
+    """Corner index c opposite the longest edge of triangle t, and the subdivisions n1, n2 of the two
+    edges that leave c, so that the lattice c + (i/n1) e1' + (j/n2) e2' is at most ``spacing`` apart."""
+    corners = np.empty((3, 3))
+    for d in range(3):
+        corners[0, d] = rows[t, d]
+        corners[1, d] = rows[t, d] + rows[t, 3 + d]
+        corners[2, d] = rows[t, d] + rows[t, 6 + d]
+    longest = -1.0
+    apex = 0
+    for c in range(3):
+        p, q = corners[(c + 1) % 3], corners[(c + 2) % 3]
+        length = math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
+        if length > longest:
+            longest = length
+            apex = c
+    o, p, q = corners[apex], corners[(apex + 1) % 3], corners[(apex + 2) % 3]
+    n1 = max(1, int(math.ceil(math.sqrt(((p - o) ** 2).sum()) / spacing)))
+    n2 = max(1, int(math.ceil(math.sqrt(((q - o) ** 2).sum()) / spacing)))
+    return o, p - o, q - o, n1, n2
+
+
+@njit(cache=True)
+def _sample_triangles(rows, spacing, points, normals, fill):
+    """Count (fill=False) or write (fill=True) the lattice points of every triangle; returns the total."""
+    k = 0
+    for t in range(rows.shape[0]):
+        o, e1, e2, n1, n2 = _lattice_steps(rows, t, spacing)
+        for i in range(n1 + 1):
+            for j in range(n2 + 1):
+                if i * n2 + j * n1 > n1 * n2:
+                    continue
+                if fill:
+                    for d in range(3):
+                        points[k, d] = o[d] + (i / n1) * e1[d] + (j / n2) * e2[d]
+                        normals[k, d] = rows[t, 9 + d]
+                k += 1
+    return k
+
+
+def sample_triangles(rows: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """Points (B, 3) m and their unit normals (B, 3) on packed triangles, about ``spacing`` m apart.
+
+    Each triangle gets a lattice along the two edges that leave the corner opposite its longest edge,
+    so a right triangle (half of a quad) is sampled on the quad's own grid.
+    """
+    empty = np.zeros((0, 3))
+    total = _sample_triangles(rows, spacing, empty, empty, False)
+    points = np.zeros((total, 3))
+    normals = np.zeros((total, 3))
+    _sample_triangles(rows, spacing, points, normals, True)
+    return points, normals
+
+
+def sample_ground(solid_cells: np.ndarray, cell_size: float, origin, low, high, spacing: float):
+    """Points (B, 3) on z = 0 at ``spacing`` over the box footprint [low, high] where the ground is solid.
+
+    solid_cells: (gx, gy) bool of the zone grid (cell (i, j) from origin + (i, j) · cell_size), or
+    None for solid ground everywhere. Only ground with z = 0 inside [low_z, high_z] is sampled.
+    """
+    if not low[2] <= 0.0 <= high[2]:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    xs = np.arange(low[0], high[0] + 0.5 * spacing, spacing)
+    ys = np.arange(low[1], high[1] + 0.5 * spacing, spacing)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    gx, gy = gx.ravel(), gy.ravel()
+    if solid_cells is not None:
+        ix = np.floor((gx - origin[0]) / cell_size).astype(np.int64)
+        iy = np.floor((gy - origin[1]) / cell_size).astype(np.int64)
+        on_grid = (ix >= 0) & (iy >= 0) & (ix < solid_cells.shape[0]) & (iy < solid_cells.shape[1])
+        solid = np.ones(gx.shape, dtype=bool)
+        solid[on_grid] = solid_cells[ix[on_grid], iy[on_grid]]
+        gx, gy = gx[solid], gy[solid]
+    points = np.stack([gx, gy, np.zeros_like(gx)], axis=1)
+    normals = np.zeros_like(points)
+    normals[:, 2] = 1.0
+    return points, normals
+
+
+@njit(cache=True, parallel=True)
+def boundary_volumes(x, y, z, nx_, ny_, nz_, n, cell_start, origin, inverse_cell_size, dims, h, volume):
+    """V_b = 1 / Σ_k W_poly6(|x_b − x_k|, h) over boundary particles k facing the same way (n_b·n_k > 0).
+
+    x, y, z, nx_, ny_, nz_: (n,) sorted positions (m) and unit normals; cell_start (n_cells + 1,);
+    grid origin (3,) m, 1/h (1/m), dims (3,); output volume (n,) m³.
+    """
+    gx, gy, gz = dims[0], dims[1], dims[2]
+    h2 = h * h
+    for b in prange(n):
+        ix = cell_coordinate(x[b], origin[0], inverse_cell_size, gx)
+        iy = cell_coordinate(y[b], origin[1], inverse_cell_size, gy)
+        iz = cell_coordinate(z[b], origin[2], inverse_cell_size, gz)
+        x_lo, x_hi = max(ix - 1, 0), min(ix + 1, gx - 1)
+        total = 0.0
+        for cz in range(max(iz - 1, 0), min(iz + 2, gz)):
+            for cy in range(max(iy - 1, 0), min(iy + 2, gy)):
+                row = gx * (cy + gy * cz)
+                for k in range(cell_start[row + x_lo], cell_start[row + x_hi + 1]):
+                    if nx_[b] * nx_[k] + ny_[b] * ny_[k] + nz_[b] * nz_[k] <= 0.0:
+                        continue
+                    dx = x[b] - x[k]
+                    dy = y[b] - y[k]
+                    dz = z[b] - z[k]
+                    r2 = dx * dx + dy * dy + dz * dz
+                    if r2 < h2:
+                        total += poly6(r2, h)
+        volume[b] = 1.0 / total
+
+
+def flat_wall_volume_scale(spacing: float, h: float) -> float:
+    """γ for a flat wall sampled at ``spacing`` (its layer BOUNDARY_DEPTH · spacing behind the surface)
+    next to a cubic-lattice fluid whose first layer is half a spacing in front of the surface: the
+    mirror image of the fluid (the half-space beyond the surface) adds Σ V W to that layer, which the
+    wall layer γ Σ_b V_b W must add instead (1).
+    """
+    reach = int(math.ceil(h / spacing)) + 1
+    offsets = np.arange(-reach, reach + 1) * spacing
+    wx, wy = np.meshgrid(offsets, offsets, indexing="ij")
+    wall = np.stack([wx.ravel(), wy.ravel(), np.full(wx.size, -BOUNDARY_DEPTH * spacing)], axis=1)
+    fx, fy, fz = np.meshgrid(offsets, offsets, offsets, indexing="ij")
+    mirror = np.stack([fx.ravel(), fy.ravel(), fz.ravel()], axis=1)
+    mirror = mirror[mirror[:, 2] <= 0.0] - np.array([0.0, 0.0, 0.5 * spacing])
+    layer = np.array([0.0, 0.0, 0.5 * spacing])
+
+    def kernel_sum(points: np.ndarray, at: np.ndarray) -> float:
+        return float(sum(poly6(float(r2), h) for r2 in ((points - at) ** 2).sum(axis=1)))
+
+    wall_volume = 1.0 / kernel_sum(wall, wall[wall.shape[0] // 2])
+    return kernel_sum(mirror, layer) * spacing**3 / (kernel_sum(wall, layer) * wall_volume)
+
+
+def build_boundary(points, normals, rest_density, origin, dims, h, volume_scale) -> BoundarySet:
+    """Sort boundary points into the fluid grid and give each its mass ρ0 V_b · volume_scale."""
+    count = len(points)
+    n_cells = int(np.prod(dims))
+    positions = np.ascontiguousarray(points.T)
+    directions = np.ascontiguousarray(normals.T)
+    keys = np.zeros(count, dtype=np.int64)
+    order = np.zeros(count, dtype=np.int64)
+    cell_start = np.zeros(n_cells + 1, dtype=np.int64)
+    inverse_h = 1.0 / h
+    assign_cells(positions[0], positions[1], positions[2], count, origin, inverse_h, dims, keys)
+    counting_sort(keys, count, n_cells, cell_start, order)
+    sorted_positions = np.zeros_like(positions)
+    sorted_normals = np.zeros_like(directions)
+    gather_float(positions, order, count, sorted_positions)
+    gather_float(directions, order, count, sorted_normals)
+    volume = np.zeros(count)
+    x, y, z = sorted_positions
+    boundary_volumes(x, y, z, *sorted_normals, count, cell_start, origin, inverse_h, dims, h, volume)
+    occupied = (np.diff(cell_start) > 0).reshape(dims[2], dims[1], dims[0])
+    padded = np.pad(occupied, 1)
+    near = np.zeros_like(occupied)
+    for dz in range(3):
+        for dy in range(3):
+            for dx in range(3):
+                near |= padded[dz : dz + dims[2], dy : dy + dims[1], dx : dx + dims[0]]
+    masses = rest_density * volume_scale * volume
+    return BoundarySet(sorted_positions, sorted_normals, masses, cell_start, near.ravel().astype(np.uint8))

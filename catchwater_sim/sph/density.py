@@ -1,0 +1,222 @@
+"""Density, the neighbour lists, and pressure from the equation of state.
+
+The density pass is the one that scans the grid. Each pair is visited once:
+particle i looks only at the forward half of its 27 cells (its own cell after
+i, the cell at +x, the row at +y, the three rows at +z: 13.5 cells instead of
+27) and adds the pair's share to both i and j. To do this in parallel without
+races, z-layers of cells are processed in two colours: a particle in layer k
+writes only to layers k and k + 1, so all even layers can run at once, then
+all odd ones. The order in which every sum is accumulated is thereby fixed, so
+the result does not depend on the thread count.
+
+The pairs found (r < h) are kept in a half neighbour list (j after i) for the
+force pass, which visits each pair once in the same way.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .grid import cell_coordinate
+from .kernels import poly6
+
+#: Candidates per grid row the scratch buffer starts with; it grows when a row holds more.
+_INITIAL_ROW_CAPACITY = 256
+
+
+@njit(cache=True)
+def equation_of_state(density, rest_density, stiffness):
+    """p = k · max(ρ − ρ0, 0) in Pa, from ρ (kg/m³), ρ0 (kg/m³), k (m²/s²).
+
+    Clamped at zero: water does not hold tension, and a negative pressure at
+    the free surface (where the kernel sum is truncated) would pull surface
+    particles into clumps (the tensile instability).
+    """
+    excess = density - rest_density
+    if excess < 0.0:
+        return 0.0
+    return stiffness * excess
+
+
+@njit(cache=True)
+def _row_span(cell_start, row, x_lo, x_hi):
+    """First particle and count of the cells x_lo..x_hi of a grid row, as unsigned ints: unsigned
+    indices spare numba's negative-index wraparound, so the loops over them vectorise."""
+    first = np.uint64(cell_start[row + x_lo])
+    return first, np.uint64(cell_start[row + x_hi + 1]) - first
+
+
+@njit(cache=True)
+def colour_groups(cell_start, layer_size, nz, colour, n_groups):
+    """Split the z-layers of one colour (layers colour, colour + 2, ...) into n_groups runs of about equal
+    particle count: returns (n_groups + 1,) int64 bounds into that list of layers.
+
+    Water pools low in the world, so equal runs of layers would leave most threads idle. A layer is never
+    split, so every particle's sums are still added in the same order whatever the grouping.
+    """
+    layers = (nz - colour + 1) // 2
+    total = 0
+    for k in range(layers):
+        iz = colour + 2 * k
+        total += cell_start[(iz + 1) * layer_size] - cell_start[iz * layer_size]
+    bounds = np.full(n_groups + 1, layers, dtype=np.int64)
+    bounds[0] = 0
+    group = 1
+    running = 0
+    for k in range(layers):
+        while group < n_groups and running * n_groups >= group * total:
+            bounds[group] = k
+            group += 1
+        iz = colour + 2 * k
+        running += cell_start[(iz + 1) * layer_size] - cell_start[iz * layer_size]
+    return bounds
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def density_sums(
+    x, y, z, n, cell_start, origin, inverse_cell_size, dims, h,
+    bx, by, bz, bnx, bny, bnz, boundary_mass, boundary_cell_start, boundary_near,
+    n_groups, neighbours, neighbour_count, boundary_neighbours, boundary_count,
+    kernel_sum, fluid_moment, boundary_density, boundary_moment,
+):  # fmt: skip
+    """The pair sums behind ρ and the pressure-gradient correction, and the neighbour lists.
+
+    kernel_sum_i   = Σ_j (h² − r_ij²)³ over fluid j with r_ij < h, self included (m⁶; ρ = m · 315/(64π h⁹) ·
+                     kernel_sum + boundary_density);
+    fluid_moment_i = Σ_{j≠i} (h − r_ij)² r_ij (m³), the spiky-gradient moment of the neighbours;
+    boundary_density_i = Σ_b m_b W_poly6(r_ib) (kg/m³), boundary_moment_i = Σ_b m_b (h − r_ib)² r_ib (kg)
+                     over boundary particles b within h that face i ((r_i − r_b)·n_b ≥ 0).
+
+    x, y, z: (≥n,) fluid positions (m) sorted by grid key; cell_start: (n_cells + 1,) int64 from
+    :func:`grid.counting_sort`; origin (3,) m, inverse_cell_size 1/m, dims (3,) int64: the grid; h (m).
+    bx, by, bz, bnx, bny, bnz (B,): boundary positions (m) and unit normals, sorted in the same grid
+    (boundary_cell_start), boundary_mass (B,) kg, boundary_near (n_cells,) uint8 (1 where a boundary
+    particle is within one cell; elsewhere the wall search is skipped). n_groups: layer groups per
+    colour run in parallel (:func:`colour_groups`; a few per thread; any value gives the same result).
+    Outputs: neighbours (≥n, K) int32 holds, for each i, its neighbours j > i in grid order (the half
+    list), neighbour_count (≥n,) int32 their true number, which may exceed K (the caller then widens
+    the list and calls again); boundary_neighbours (≥n, Kb) int32, boundary_count (≥n,) int32 likewise
+    (all facing boundary particles); the four sums (≥n,) float64.
+
+    fastmath: positions are finite by construction, and reassociating the sums lets the distance loop
+    over a row's candidates run in SIMD; the result is still the same for any thread count.
+    """
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    h2 = h * h
+    width = neighbours.shape[1]
+    boundary_width = boundary_neighbours.shape[1]
+    for i in prange(n):
+        kernel_sum[i] = h2 * h2 * h2  # the particle's own share, r = 0
+        fluid_moment[i] = 0.0
+    for colour in range(2):
+        bounds = colour_groups(cell_start, nx * ny, nz, colour, n_groups)
+        for group in prange(n_groups):
+            r2_row = np.empty(_INITIAL_ROW_CAPACITY)
+            for layer_index in range(bounds[group], bounds[group + 1]):
+                iz = colour + 2 * layer_index
+                for i in range(cell_start[iz * nx * ny], cell_start[(iz + 1) * nx * ny]):
+                    xi, yi, zi = x[i], y[i], z[i]
+                    ix = cell_coordinate(xi, origin[0], inverse_cell_size, nx)
+                    iy = cell_coordinate(yi, origin[1], inverse_cell_size, ny)
+                    x_lo, x_hi = max(ix - 1, 0), min(ix + 1, nx - 1)
+                    own_sum = 0.0
+                    own_moment = 0.0
+                    count = 0
+                    # Forward half: this row from i + 1 to the end of cell ix + 1, the row at +y, three rows at +z.
+                    for part in range(5):
+                        if part == 0:
+                            row = nx * (iy + ny * iz)
+                            first = np.uint64(i + 1)
+                            length = np.uint64(max(cell_start[row + x_hi + 1] - (i + 1), 0))
+                        elif part == 1:
+                            if iy + 1 >= ny:
+                                continue
+                            first, length = _row_span(cell_start, nx * (iy + 1 + ny * iz), x_lo, x_hi)
+                        else:
+                            cy = iy + part - 3
+                            if iz + 1 >= nz or cy < 0 or cy >= ny:
+                                continue
+                            first, length = _row_span(cell_start, nx * (cy + ny * (iz + 1)), x_lo, x_hi)
+                        if length > r2_row.shape[0]:
+                            r2_row = np.empty(2 * np.int64(length))
+                        for k in range(length):
+                            j = first + k
+                            dx = xi - x[j]
+                            dy = yi - y[j]
+                            dz = zi - z[j]
+                            r2 = dx * dx + dy * dy + dz * dz
+                            r2_row[k] = r2
+                            q = max(h2 - r2, 0.0)
+                            share = q * q * q
+                            own_sum += share
+                            kernel_sum[j] += share
+                        for k in range(length):
+                            if r2_row[k] < h2:
+                                j = first + k
+                                if count < width:
+                                    neighbours[i, count] = j
+                                count += 1
+                                r = math.sqrt(r2_row[k])
+                                moment = (h - r) * (h - r) * r
+                                own_moment += moment
+                                fluid_moment[j] += moment
+                    neighbour_count[i] = count
+                    kernel_sum[i] += own_sum
+                    fluid_moment[i] += own_moment
+                    # Boundary particles act on i alone: all 27 cells.
+                    b_count = 0
+                    b_density = 0.0
+                    b_moment = 0.0
+                    iz_lo, iz_hi = max(iz - 1, 0), min(iz + 2, nz)
+                    if boundary_near[ix + nx * (iy + ny * iz)] == 0:
+                        iz_hi = iz_lo
+                    for cz in range(iz_lo, iz_hi):
+                        for cy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                            row = nx * (cy + ny * cz)
+                            for b in range(boundary_cell_start[row + x_lo], boundary_cell_start[row + x_hi + 1]):
+                                dx = xi - bx[b]
+                                dy = yi - by[b]
+                                dz = zi - bz[b]
+                                r2 = dx * dx + dy * dy + dz * dz
+                                if r2 < h2 and dx * bnx[b] + dy * bny[b] + dz * bnz[b] >= 0.0:
+                                    b_density += boundary_mass[b] * poly6(r2, h)
+                                    r = math.sqrt(r2)
+                                    b_moment += boundary_mass[b] * (h - r) * (h - r) * r
+                                    if b_count < boundary_width:
+                                        boundary_neighbours[i, b_count] = b
+                                    b_count += 1
+                    boundary_count[i] = b_count
+                    boundary_density[i] = b_density
+                    boundary_moment[i] = b_moment
+
+
+@njit(cache=True, parallel=True)
+def density_and_pressure(
+    kernel_sum, fluid_moment, boundary_density, boundary_moment, n, h, mass, rest_density, stiffness,
+    min_gradient_moment, density, pressure, pressure_term, volume,
+):  # fmt: skip
+    """ρ_i = m W_poly6 sums + wall share (kg/m³), p_i = k max(ρ_i − ρ0, 0) (Pa), V_i = m / ρ_i (m³), and
+    the pressure term P_i = p_i / (ρ_i² κ_i) (Pa·m⁶/kg²) of the pair force.
+
+    κ_i = (15 / (π h⁶)) (V_i fluid_moment_i + boundary_moment_i / ρ0) = −(1/3) tr Σ_j V_j r_ij ⊗ ∇W_spiky
+    is the discrete first moment of the spiky gradient: 1 in the continuum, 0.91–0.96 for settled
+    packings at h = 2 spacings. Dividing by it makes the SPH pressure gradient of a linear pressure
+    field exact, which hydrostatic pressure needs (uncorrected, a column at rest carries ~8 % too
+    much). It falls towards 0.5 at a free surface, where it is floored at ``min_gradient_moment``.
+    Inputs: the (≥n,) sums of :func:`density_sums`; h (m), mass (kg), ρ0 (kg/m³), k (m²/s²).
+    Outputs (≥n,): density, pressure, pressure_term, volume.
+    """
+    poly6_norm = 315.0 / (64.0 * math.pi * h**9)
+    spiky_moment = 15.0 / (math.pi * h**6)
+    for i in prange(n):
+        rho = mass * poly6_norm * kernel_sum[i] + boundary_density[i]
+        p = equation_of_state(rho, rest_density, stiffness)
+        v = mass / rho
+        kappa = spiky_moment * (v * fluid_moment[i] + boundary_moment[i] / rest_density)
+        density[i] = rho
+        pressure[i] = p
+        volume[i] = v
+        pressure_term[i] = p / (rho * rho * max(kappa, min_gradient_moment))

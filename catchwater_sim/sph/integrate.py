@@ -1,0 +1,69 @@
+"""Body forces (gravity, air drag) and the symplectic Euler step.
+
+Semi-implicit (symplectic) Euler: v ← v + a(x, v) dt, then x ← x + v dt with
+the new v. It is first order but symplectic, so the energy of a resting pool
+does not drift, and costs a single force evaluation per step.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+
+@njit(cache=True)
+def airborne_weight(density, self_density, airborne_density):
+    """Share (0..1) of air drag felt by a particle of density ρ (kg/m³).
+
+    1 for a lone particle (ρ = m W(0), ``self_density``), falling linearly to 0
+    at ``airborne_density``: drag acts on drops and spray, not on bulk water.
+    """
+    if density >= airborne_density:
+        return 0.0
+    if density <= self_density:
+        return 1.0
+    return (airborne_density - density) / (airborne_density - self_density)
+
+
+@njit(cache=True, parallel=True)
+def symplectic_euler(
+    x, y, z, vx, vy, vz, density, pressure_acceleration, viscosity_acceleration, surface_acceleration, n,
+    dt, gravity, terminal_speed, self_density, airborne_density, max_speed,
+    x_new, y_new, z_new, acceleration_magnitude,
+):  # fmt: skip
+    """Advance velocities in place and write the unconstrained new positions.
+
+    a = a_pressure + a_viscosity + a_surface − g ẑ − w(ρ) g |v| v / v_t²   (quadratic drag: a = 0 at
+    |v| = v_t in free fall), v ← v + a dt, clamped to |v| ≤ max_speed, x_new = x + v dt.
+
+    x, y, z, vx, vy, vz: (≥n,) m and m/s; density: (≥n,) kg/m³; the three accelerations (3, ≥n) m/s²;
+    dt (s), gravity (m/s²), terminal_speed (m/s), self_density and airborne_density (kg/m³, see
+    :func:`airborne_weight`), max_speed (m/s). Outputs x_new, y_new, z_new (≥n,) m, and
+    acceleration_magnitude (≥n,) |a| in m/s², for the force time-step limit.
+    """
+    drag_coefficient = gravity / (terminal_speed * terminal_speed)
+    for i in prange(n):
+        ax = pressure_acceleration[0, i] + viscosity_acceleration[0, i] + surface_acceleration[0, i]
+        ay = pressure_acceleration[1, i] + viscosity_acceleration[1, i] + surface_acceleration[1, i]
+        az = pressure_acceleration[2, i] + viscosity_acceleration[2, i] + surface_acceleration[2, i] - gravity
+        ux, uy, uz = vx[i], vy[i], vz[i]
+        speed = math.sqrt(ux * ux + uy * uy + uz * uz)
+        drag = drag_coefficient * speed * airborne_weight(density[i], self_density, airborne_density)
+        ax -= drag * ux
+        ay -= drag * uy
+        az -= drag * uz
+        acceleration_magnitude[i] = math.sqrt(ax * ax + ay * ay + az * az)
+        ux += ax * dt
+        uy += ay * dt
+        uz += az * dt
+        speed = math.sqrt(ux * ux + uy * uy + uz * uz)
+        if speed > max_speed:
+            scale = max_speed / speed
+            ux *= scale
+            uy *= scale
+            uz *= scale
+        vx[i], vy[i], vz[i] = ux, uy, uz
+        x_new[i] = x[i] + ux * dt
+        y_new[i] = y[i] + uy * dt
+        z_new[i] = z[i] + uz * dt

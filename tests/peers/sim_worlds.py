@@ -1,0 +1,104 @@
+"""Small worlds for the simulation's tests, built with the game's own World (so links are the game's).
+
+Each builder returns a :class:`catchwater_sim.world_spec.WorldSpec`; :func:`world_msg` turns one into the
+``World`` message the game would publish.
+"""
+
+from __future__ import annotations
+
+from catchwater_game import orientation
+from catchwater_game.parts import by_name
+from catchwater_game.world import World, Zone
+from catchwater_sim.world_spec import WorldSpec, from_world
+
+
+def facing(part: str, directions) -> int:
+    """The first orientation index that turns ``part``'s connectors into exactly ``directions``."""
+    wanted = {tuple(d) for d in directions}
+    for index in range(orientation.COUNT):
+        if {orientation.rotate(index, c) for c in by_name(part).connectors} == wanted:
+            return index
+    raise ValueError(f"no orientation turns {part} to {wanted}")
+
+
+def strips(size, owners) -> list[Zone]:
+    """One zone per owner: ground columns i in [a, b) for each (owner, a, b)."""
+    return [Zone(owner, (a, 0), (b, size[1])) for owner, a, b in owners]
+
+
+def build(size, parts, zones, owner: int = 1) -> WorldSpec:
+    world = World(size)
+    for name, cell, orient in parts:
+        world.place(name, cell, orient, owner=owner)
+    return from_world(world, zones)
+
+
+def catcher_over_pipe() -> WorldSpec:
+    """3 × 1 × 2: a catcher in the middle column over a straight pipe to the ground of zone 2."""
+    size = (3, 1, 2)
+    parts = [("vertical_catcher", (1, 0, 1), 0), ("straight", (1, 0, 0), 0)]
+    return build(size, parts, strips(size, [(1, 0, 1), (2, 1, 2), (3, 2, 3)]))
+
+
+def tee_split() -> WorldSpec:
+    """5 × 1 × 3: a catcher over a tee whose two level arms turn down through elbows and pipes to zones 1 and 3."""
+    size = (5, 1, 3)
+    parts = [
+        ("vertical_catcher", (2, 0, 2), 0),
+        ("tee", (2, 0, 1), 0),
+        ("elbow", (1, 0, 1), facing("elbow", [(1, 0, 0), (0, 0, -1)])),
+        ("elbow", (3, 0, 1), facing("elbow", [(-1, 0, 0), (0, 0, -1)])),
+        ("straight", (1, 0, 0), 0),
+        ("straight", (3, 0, 0), 0),
+    ]
+    return build(size, parts, strips(size, [(1, 0, 2), (2, 2, 3), (3, 3, 5)]))
+
+
+def open_elbow() -> WorldSpec:
+    """4 × 1 × 3: a catcher over an elbow whose arm opens level towards +x at (2, 0.5, 1.5)."""
+    size = (4, 1, 3)
+    parts = [("vertical_catcher", (1, 0, 2), 0), ("elbow", (1, 0, 1), 0)]
+    return build(size, parts, strips(size, [(1, 0, 2), (2, 2, 4)]))
+
+
+def pipes_in_the_rain() -> WorldSpec:
+    """3 × 2 × 3: straight pipes only: one upright with an open top (catching rain) and open bottom above a
+    level pipe along x, one level along y, one upright to the ground."""
+    size = (3, 2, 3)
+    along_x = facing("straight", [(1, 0, 0), (-1, 0, 0)])
+    along_y = facing("straight", [(0, 1, 0), (0, -1, 0)])
+    parts = [
+        ("straight", (1, 0, 2), 0),
+        ("straight", (1, 0, 1), along_x),
+        ("straight", (0, 1, 1), along_y),
+        ("straight", (2, 1, 0), 0),
+    ]
+    return build(size, parts, strips(size, [(1, 0, 2), (2, 2, 3)]))
+
+
+def world_msg(spec: WorldSpec, revision: int | None = None):
+    """The ``World`` message of ``spec`` (stamped 0), as the game node would publish it."""
+    from catchwater_msgs.msg import Link, Part
+    from catchwater_msgs.msg import World as WorldMsg
+    from catchwater_msgs.msg import Zone as ZoneMsg
+
+    from catchwater_msgs_py.convert import quaternion_msg
+
+    msg = WorldMsg(revision=spec.revision if revision is None else revision, size=list(spec.size))
+    msg.cell_size = spec.cell_size
+    msg.parts = [
+        Part(
+            id=p.id,
+            type=by_name(p.type).code,
+            cell=list(p.cell),
+            orientation=p.orientation,
+            rotation=quaternion_msg(p.orientation),
+            owner=1,
+        )
+        for p in spec.parts
+    ]
+    msg.links = [
+        Link(part_a=k.part_a, connector_a=k.connector_a, part_b=k.part_b, connector_b=k.connector_b) for k in spec.links
+    ]
+    msg.zones = [ZoneMsg(owner=z.owner, min_cell=list(z.min_cell), max_cell=list(z.max_cell)) for z in spec.zones]
+    return msg

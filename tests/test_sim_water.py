@@ -1,0 +1,360 @@
+"""The pure coupling of SPH, geometry and flow network (catchwater_sim.water), against hand-derived figures.
+
+Expected volumes come from the documented model, not from the code: rain of intensity q (m/s) over an
+area A gives Q = q·A; a chain of first-order stores (the transducer average, then each part as a linear
+reservoir of time constant τ = V/capacity, V = π r² × ½ cell × arms) delivers, once past its transient,
+Q·(T − t_fall − Σ lags), the lag of the transducer's discrete release being dt·e^(−dt/τ)/(1 − e^(−dt/τ)).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from pathlib import Path
+
+import numba
+import numpy as np
+import pytest
+
+from catchwater_game.geometry import COLLISION_SECTIONS
+from catchwater_game.parts import PIPE_RADIUS, WALL_THICKNESS
+from catchwater_game.world import World
+from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
+from catchwater_sim.state_file import SavedState, StateFileError
+from catchwater_sim.water import Water
+from catchwater_sim.world_spec import InvalidWorld, WorldSpec, from_world
+
+sys.path.insert(0, str(Path(__file__).parent / "peers"))
+import sim_worlds  # noqa: E402
+
+#: Heavy rain: a 1 m² catcher counts ~440 particles/s, so a few seconds give percent statistics.
+INTENSITY_MM_H = 200_000.0
+#: Generous pipe capacity (m³/s): the parts' reservoir lags are then a few hundredths of a second.
+CAPACITY = 1.0
+TAU_S = 0.25
+FRAME_RATE_HZ = 30.0
+ARM_VOLUME = math.pi * PIPE_RADIUS**2 * 0.5
+#: Rain time of the delivery tests (s): long against the delays not modelled here (water sliding down a
+#: catcher's funnel takes a few tenths of a second), so that they stay well inside the 10 % tolerance.
+RAIN_S = 8.0
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_numba_thread():
+    """These worlds hold a few hundred particles: one thread is as fast, and on a machine shared by other
+    work it is far faster (each parallel kernel launch waits for every thread to be scheduled)."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(threads)
+
+
+def config(**overrides) -> SimConfig:
+    values = {
+        "rain_intensity_mm_h": INTENSITY_MM_H,
+        "transducer_tau_s": TAU_S,
+        "pipe_capacity_m3_s": CAPACITY,
+        "frame_rate_hz": FRAME_RATE_HZ,
+        "particle_budget": 4000,
+        "seed": 11,
+    }
+    values.update(overrides)
+    return SimConfig(**values)
+
+
+def run(water: Water, seconds: float, each=None) -> None:
+    for _ in range(round(seconds * FRAME_RATE_HZ)):
+        water.step_frame()
+        if each is not None:
+            each(water)
+
+
+def transducer_lag(dt: float, tau: float) -> float:
+    release = -math.expm1(-dt / tau)
+    return dt * (1.0 - release) / release
+
+
+def chain_delay(water: Water, arms_per_part, drain_height_m: float) -> float:
+    """Fall from the rain slab's middle to the drain at terminal speed, plus the transducer and part lags."""
+    rain = water.rain
+    start = rain.top_m - 0.5 * rain.speed_m_s * water.frame_dt
+    fall = (start - drain_height_m) / rain.speed_m_s
+    reservoirs = sum(ARM_VOLUME * arms / CAPACITY for arms in arms_per_part)
+    return fall + transducer_lag(water.frame_dt, TAU_S) + reservoirs
+
+
+def rain_rate() -> float:
+    return INTENSITY_MM_H * MM_PER_H_IN_M_PER_S
+
+
+def test_a_catcher_over_a_pipe_delivers_the_rain_on_its_rim_to_the_zone_below():
+    water = Water(config(), sim_worlds.catcher_over_pipe())
+    water.set_rain(True)
+    seconds = RAIN_S
+    run(water, seconds)
+    delay = chain_delay(water, arms_per_part=(1, 2), drain_height_m=1.5)
+    expected = rain_rate() * 1.0 * (seconds - delay)  # the rim covers its whole 1 m × 1 m cell
+    assert water.delivered_by_pipes()[2] == pytest.approx(expected, rel=0.10)
+    assert water.scores().player(2).volume == pytest.approx(expected, rel=0.10)
+
+
+def test_a_tee_splits_the_catch_into_equal_halves():
+    water = Water(config(), sim_worlds.tee_split())
+    water.set_rain(True)
+    seconds = RAIN_S
+    run(water, seconds)
+    delay = chain_delay(water, arms_per_part=(1, 3, 2, 2), drain_height_m=2.5)
+    half = 0.5 * rain_rate() * 1.0 * (seconds - delay)
+    piped = water.delivered_by_pipes()
+    assert piped[1] == pytest.approx(half, rel=0.10)
+    assert piped[3] == pytest.approx(half, rel=0.10)
+    assert piped[1] == pytest.approx(piped[3], rel=0.10)
+    assert 2 not in piped
+
+
+def test_an_open_elbow_re_emits_its_flow_as_a_jet_at_its_mouth():
+    water = Water(config(), sim_worlds.open_elbow())
+    water.set_rain(True)
+    mouth = np.array([2.0, 0.5, 1.5])
+    jet = []
+
+    def look(w: Water) -> None:
+        p, v = w.positions, w.fluid.velocities
+        radial = np.hypot(p[:, 1] - mouth[1], p[:, 2] - mouth[2])
+        just_out = (p[:, 0] > mouth[0]) & (p[:, 0] < mouth[0] + 0.15) & (radial < PIPE_RADIUS)
+        jet.append(int(np.count_nonzero(just_out & (v[:, 0] > 1.0))))
+
+    run(water, 3.0, look)
+    assert water.last_flow is not None
+    elbow = water.last_flow.part(2)
+    assert elbow.emission_rate == pytest.approx(elbow.inflow, rel=0.2)
+    assert max(jet) > 0, "no particle ever left the elbow's mouth moving out along +x"
+    # Everything the network emitted became particles, but for this frame's emission (released at the
+    # start of the next) and less than one particle.
+    assert water.reemitter.total_pending < elbow.emission_rate * water.frame_dt + water.particle_volume
+    assert water.reemitter.count > 0.5 * rain_rate() * 1.0 * 2.0 / water.particle_volume
+
+
+def test_an_open_upward_mouth_catches_the_rain_falling_into_it():
+    world = sim_worlds.build(
+        (3, 1, 1), [("straight", (1, 0, 0), 0)], sim_worlds.strips((3, 1, 1), [(1, 0, 1), (2, 1, 2), (3, 2, 3)])
+    )
+    intensity = 4 * INTENSITY_MM_H
+    water = Water(config(rain_intensity_mm_h=intensity), world)
+    water.set_rain(True)
+    seconds = 5.0
+    run(water, seconds)
+    rain = water.rain
+    fall = (rain.top_m - 0.5 * rain.speed_m_s * water.frame_dt - 1.0) / rain.speed_m_s
+    mouth_area = math.pi * PIPE_RADIUS**2
+    expected = intensity * MM_PER_H_IN_M_PER_S * mouth_area * (seconds - fall - 2 * ARM_VOLUME / CAPACITY)
+    assert water.delivered_by_pipes()[2] == pytest.approx(expected, rel=0.10)
+
+
+def test_a_full_catcher_spills_over_its_rim_outward_not_back_in():
+    size = (3, 3, 2)
+    world = sim_worlds.build(size, [("vertical_catcher", (1, 1, 0), 0)], sim_worlds.strips(size, [(1, 0, 3)]))
+    water = Water(config(pipe_capacity_m3_s=1e-4), world)  # the catcher drains next to nothing: it fills
+    water.set_rain(True)
+    centre = np.array([1.5, 1.5])
+    spilled = []
+    seen = {"last_id": -1}
+
+    def look(w: Water) -> None:
+        ids = np.asarray(w.fluid.ids)
+        new = ids > seen["last_id"]
+        seen["last_id"] = max(seen["last_id"], int(ids.max(initial=-1)))
+        low = new & (np.asarray(w.positions)[:, 2] < 1.5)  # fresh rain is still above 1.7 m
+        offset = np.asarray(w.positions)[low, :2] - centre
+        outward = np.einsum("ij,ij->i", offset, np.asarray(w.fluid.velocities)[low, :2])
+        spilled.append((offset, outward))
+
+    run(water, 3.0, look)
+    offsets = np.concatenate([o for o, _ in spilled])
+    outward = np.concatenate([v for _, v in spilled])
+    assert len(offsets) > 50, "the full catcher did not spill"
+    assert (np.abs(offsets).max(axis=1) > 0.5).all(), "spilt water started inside the rim"
+    assert (outward > 0).all(), "spilt water moved inward"
+
+
+def _inside_a_wall(positions: np.ndarray, world: WorldSpec) -> int:
+    """Particles strictly inside the wall material of a straight pipe: between the inner skin's circle
+    (r) and the outer skin's inscribed polygon (faces at (r + wall)·cos(π/n)), within the pipe's length."""
+    outer_faces = (PIPE_RADIUS + WALL_THICKNESS) * math.cos(math.pi / COLLISION_SECTIONS)
+    from catchwater_game import orientation
+
+    bad = 0
+    for part in world.parts:
+        axis = np.array(orientation.rotate(part.orientation, (0, 0, 1)), dtype=float)
+        centre = np.array(part.cell, dtype=float) + 0.5
+        rel = positions - centre
+        along = rel @ axis
+        radial = np.linalg.norm(rel - along[:, None] * axis, axis=1)
+        within = np.abs(along) < 0.5
+        bad += int(np.count_nonzero(within & (radial > PIPE_RADIUS) & (radial < outer_faces)))
+    return bad
+
+
+def test_no_particle_is_ever_inside_a_pipe_wall():
+    world = sim_worlds.pipes_in_the_rain()
+    water = Water(config(), world)
+    water.set_rain(True)
+    found = []
+    run(water, 3.0, lambda w: found.append(_inside_a_wall(np.asarray(w.positions), world)))
+    assert sum(found) == 0, f"particles inside a wall in {sum(1 for n in found if n)} of {len(found)} frames"
+    piped = water.delivered_by_pipes()
+    assert piped, "the open upright pipe caught no rain: the wall test saw no water inside a pipe"
+
+
+def _world_without(size, zones, parts, removed) -> WorldSpec:
+    world = World(size)
+    placed = [world.place(name, cell, orient, owner=1) for name, cell, orient in parts]
+    for index in removed:
+        world.remove(placed[index].id)
+    return from_world(world, zones)
+
+
+def test_the_ledger_is_exact_every_frame_through_backing_up_refusals_and_rebuilds():
+    size = (5, 1, 3)
+    zones = sim_worlds.strips(size, [(1, 0, 2), (2, 2, 3), (3, 3, 5)])
+    base = sim_worlds.tee_split()
+    parts = [(p.type, p.cell, p.orientation) for p in base.parts]
+    # Capacity far below the catch (the catcher fills in ~2.3 s, then overflows its rim) and a particle
+    # budget the rain overruns.
+    water = Water(config(pipe_capacity_m3_s=1e-4, particle_budget=400), base)
+    water.set_rain(True)
+    residuals = []
+    rim_spills = []
+
+    def check(w: Water) -> None:
+        sheet = w.scores()
+        residuals.append(abs(sheet.residual))
+        ledger = w.fluid.ledger
+        assert ledger.imbalance == 0
+        assert ledger.emitted == w.rain.count + w.reemitter.count
+        rim_spills.append(any(e.connector == -1 for e in w.last_flow.emissions))
+
+    run(water, 3.5, check)
+    assert water.fluid.ledger.refused > 0 and any(rim_spills)
+
+    before = water.scores()
+    stored = water.network.stored
+    tee_id = base.parts[1].id
+    assert stored[tee_id] > 0
+    water.set_world(_world_without(size, zones, parts, removed=[1]))  # take the tee out, full of water
+    after = water.scores()
+    assert after.in_pipes == pytest.approx(before.in_pipes, abs=1e-12)
+    assert abs(after.residual) < 1e-12
+    run(water, 0.5, check)
+
+    held = water.transducers.total_held
+    assert held > 0
+    before = water.scores()
+    water.set_world(_world_without(size, zones, parts, removed=[0, 1]))  # and the catcher, holding its count
+    after = water.scores()
+    assert after.in_catchers == 0.0
+    assert after.in_pipes == pytest.approx(before.in_pipes + held, abs=1e-12)
+    run(water, 0.5, check)
+    assert max(residuals) < 1e-12
+
+
+def test_the_same_seed_and_world_give_the_same_scores_and_another_seed_does_not():
+    def game(seed: int):
+        water = Water(config(), sim_worlds.tee_split())
+        water.set_rain(True, seed=seed)
+        run(water, 1.5)
+        return water.scores(), np.array(water.positions)
+
+    first, again, other = game(5), game(5), game(6)
+    assert first[0] == again[0]
+    np.testing.assert_array_equal(first[1], again[1])
+    assert not np.array_equal(first[1][: len(other[1])], other[1][: len(first[1])])
+
+
+def test_rain_stops_once_its_duration_has_fallen():
+    world = sim_worlds.build((2, 1, 1), [], sim_worlds.strips((2, 1, 1), [(1, 0, 2)]))
+    water = Water(config(), world)
+    water.set_rain(True, duration_s=1.0)
+    run(water, 0.5)
+    assert not water.scores().rain_over and water.scores().rain_time == pytest.approx(0.5)
+    run(water, 0.5)
+    assert water.scores().rain_over and water.scores().rain_time == pytest.approx(1.0)
+    expected = rain_rate() * 2.0 * 1.0 / water.particle_volume  # over the 2 m² footprint
+    assert abs(water.rain.count - expected) <= 1
+    fallen = water.scores().fallen
+    run(water, 0.5)
+    assert water.scores().fallen == fallen
+    # A re-delivered command for the same rain neither restarts nor lengthens it.
+    water.set_rain(True, duration_s=1.0)
+    run(water, 0.2)
+    assert water.scores().fallen == fallen
+
+
+def test_a_new_world_revision_keeps_the_particles_in_flight():
+    world = sim_worlds.catcher_over_pipe()
+    water = Water(config(), world)
+    water.set_rain(True)
+    run(water, 0.5)
+    ids = np.array(water.fluid.ids)
+    grown = World(world.size)
+    for p in world.parts:
+        grown.place(p.type, p.cell, p.orientation, owner=1)
+    grown.place("straight", (0, 0, 0), 0, owner=1)
+    water.set_world(from_world(grown, world.zones))
+    np.testing.assert_array_equal(np.array(water.fluid.ids), ids)
+    assert water.world.revision == grown.revision
+    run(water, 0.2)
+    assert abs(water.scores().residual) < 1e-12
+
+
+def test_a_restored_state_keeps_the_scores_and_books_the_water_in_flight_as_lost():
+    world = sim_worlds.catcher_over_pipe()
+    water = Water(config(), world)
+    water.set_rain(True, key="rain-1")
+    run(water, 2.0)
+    saved = SavedState.from_json(water.saved_state().to_json())
+    before = water.scores()
+    assert before.in_flight > 0 and before.in_catchers > 0 and before.in_pipes > 0
+
+    again = Water(config(), world, restored=saved)
+    again.set_rain(True, key="rain-1")  # the latched RainControl of the same rain
+    restored = again.scores()
+    assert restored.sim_time == before.sim_time
+    assert restored.volumes() == before.volumes()
+    assert restored.fallen == before.fallen
+    assert restored.lost == pytest.approx(before.lost + before.in_flight + before.in_catchers + before.in_pipes)
+    assert restored.in_flight == restored.in_catchers == restored.in_pipes == 0.0
+    run(again, 1.0)
+    later = again.scores()
+    assert later.sim_time == pytest.approx(before.sim_time + 1.0)
+    assert later.fallen > before.fallen and abs(later.residual) < 1e-12
+    assert all(later.player(p).volume >= v for p, v in before.volumes().items())
+    assert again.rain.elapsed_s == pytest.approx(3.0)
+
+
+def test_bad_worlds_are_refused_and_change_nothing():
+    world = sim_worlds.catcher_over_pipe()
+    water = Water(config(), world)
+    with pytest.raises(InvalidWorld, match="grid"):
+        water.set_world(WorldSpec(world.revision + 1, (4, 1, 2), 1.0, world.parts, world.links, world.zones))
+    broken = WorldSpec(
+        world.revision + 1,
+        world.size,
+        1.0,
+        world.parts,
+        (dataclasses.replace(world.links[0], connector_b=1),),
+        world.zones,
+    )
+    with pytest.raises(InvalidWorld, match="revision"):
+        water.set_world(broken)
+    assert water.world is world
+    run(water, 0.1)
+    with pytest.raises(InvalidWorld, match="size"):
+        WorldSpec(1, (0, 1, 1), 1.0)
+
+
+@pytest.mark.parametrize("text", ["{}", '{"version": 99}', "not json", '{"version": 1, "size": [1]}'])
+def test_an_unusable_state_file_is_refused_by_name(text):
+    with pytest.raises(StateFileError):
+        SavedState.from_json(text)

@@ -1,0 +1,285 @@
+"""Every jitted kernel against its plain-NumPy oracle (catchwater_sim.sph.reference) on small seeded inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from catchwater_sim.sph import reference
+from catchwater_sim.sph.boundary import boundary_volumes, build_boundary
+from catchwater_sim.sph.collide import collide
+from catchwater_sim.sph.density import colour_groups, density_and_pressure, density_sums
+from catchwater_sim.sph.fluid import MIN_GRADIENT_MOMENT
+from catchwater_sim.sph.forces import pair_forces, surface_tension
+from catchwater_sim.sph.grid import assign_cells, counting_sort, gather_float, gather_int
+from catchwater_sim.sph.integrate import symplectic_euler
+from catchwater_sim.sph.params import SPHParams
+from catchwater_sim.sph.surfaces import SOLID, build_surface_set, pack_triangles
+
+P = SPHParams()
+H = P.support_radius
+MASS = P.particle_mass
+LOW = np.zeros(3)
+HIGH = np.array([0.4, 0.35, 0.3])
+DIMS = np.ceil((HIGH - LOW) / H).astype(np.int64)
+N_CELLS = int(np.prod(DIMS))
+#: Agreement expected between kernel and oracle: the kernels reassociate sums (fastmath), so not bitwise.
+RTOL = 1e-9
+
+
+def sorted_cloud(count: int, seed: int, height: float = 1.0) -> np.ndarray:
+    """(3, count) positions (m) in the box (its lowest ``height`` share), sorted into grid order as the
+    fluid holds them."""
+    rng = np.random.default_rng(seed)
+    extent = (HIGH - LOW) * np.array([1.0, 1.0, height])
+    positions = np.ascontiguousarray((LOW + rng.random((count, 3)) * extent).T)
+    keys = np.zeros(count, dtype=np.int64)
+    assign_cells(*positions, count, LOW, 1.0 / H, DIMS, keys)
+    order = np.argsort(keys, kind="stable")
+    return np.ascontiguousarray(positions[:, order])
+
+
+def test_counting_sort_and_gather_match_stable_argsort():
+    rng = np.random.default_rng(3)
+    count = 500
+    positions = np.ascontiguousarray((LOW + rng.random((count, 3)) * (HIGH - LOW) * 1.2 - 0.02).T)
+    keys = np.zeros(count, dtype=np.int64)
+    assign_cells(*positions, count, LOW, 1.0 / H, DIMS, keys)
+    cells = np.clip(np.floor((positions.T - LOW) / H).astype(np.int64), 0, DIMS - 1)
+    np.testing.assert_array_equal(keys, cells[:, 0] + DIMS[0] * (cells[:, 1] + DIMS[1] * cells[:, 2]))
+    cell_start = np.zeros(N_CELLS + 1, dtype=np.int64)
+    order = np.zeros(count, dtype=np.int64)
+    counting_sort(keys, count, N_CELLS, cell_start, order)
+    expected_start, expected_order = reference.counting_sort(keys, N_CELLS)
+    np.testing.assert_array_equal(cell_start, expected_start)
+    np.testing.assert_array_equal(order, expected_order)
+    gathered = np.zeros_like(positions)
+    gather_float(positions, order, count, gathered)
+    np.testing.assert_array_equal(gathered, positions[:, expected_order])
+    ids = rng.integers(0, 10**9, count)
+    gathered_ids = np.zeros_like(ids)
+    gather_int(ids, order, count, gathered_ids)
+    np.testing.assert_array_equal(gathered_ids, ids[expected_order])
+
+
+def floor_boundary():
+    """Boundary particles on a floor at z = −s/2 below [LOW, HIGH], facing up, with their masses."""
+    s = P.spacing
+    xs = np.arange(LOW[0], HIGH[0] + 1e-9, s)
+    ys = np.arange(LOW[1], HIGH[1] + 1e-9, s)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    points = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, LOW[2] + 0.01)], axis=1)
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    return build_boundary(points, normals, P.rest_density, LOW, DIMS, H, 0.62)
+
+
+def run_density(positions, boundary, width=96, boundary_width=64, groups=3):
+    """The two density kernels on sorted positions (3, n): (outputs dict, lists and counts, cell_start)."""
+    n = positions.shape[1]
+    keys = np.zeros(n, dtype=np.int64)
+    cell_start = np.zeros(N_CELLS + 1, dtype=np.int64)
+    order = np.zeros(n, dtype=np.int64)
+    assign_cells(*positions, n, LOW, 1.0 / H, DIMS, keys)
+    counting_sort(keys, n, N_CELLS, cell_start, order)
+    np.testing.assert_array_equal(order, np.arange(n))
+    sums = [np.zeros(n) for _ in range(4)]
+    neighbours = np.zeros((n, width), dtype=np.int32)
+    count = np.zeros(n, dtype=np.int32)
+    b_neighbours = np.zeros((n, boundary_width), dtype=np.int32)
+    b_count = np.zeros(n, dtype=np.int32)
+    density_sums(
+        *positions, n, cell_start, LOW, 1.0 / H, DIMS, H,
+        *boundary.positions, *boundary.normals, boundary.masses, boundary.cell_start, boundary.near, groups,
+        neighbours, count, b_neighbours, b_count, *sums,
+    )  # fmt: skip
+    if width > 2:
+        assert count.max() <= width and b_count.max() <= boundary_width, "lists too narrow for the test"
+    out = {name: np.zeros(n) for name in ("density", "pressure", "term", "volume")}
+    density_and_pressure(*sums, n, H, MASS, P.rest_density, P.stiffness, MIN_GRADIENT_MOMENT,
+                         out["density"], out["pressure"], out["term"], out["volume"])  # fmt: skip
+    return out, neighbours, count, b_neighbours, b_count, cell_start
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_density_pass_matches_oracle(seed):
+    # 150 particles in a 0.4 × 0.35 × 0.3 m box: ~ the rest density, so pressures are not all zero.
+    positions = sorted_cloud(150, seed, height=0.35)
+    boundary = floor_boundary()
+    out, neighbours, count, b_neighbours, b_count, _ = run_density(positions, boundary)
+    rho, pressure, term, volume, near, near_b = reference.density(
+        positions.T, boundary.positions.T, boundary.normals.T, boundary.masses, H, MASS, P.rest_density,
+        P.stiffness, MIN_GRADIENT_MOMENT,
+    )  # fmt: skip
+    np.testing.assert_allclose(out["density"], rho, rtol=RTOL)
+    np.testing.assert_allclose(out["pressure"], pressure, rtol=1e-7, atol=1e-6)
+    np.testing.assert_allclose(out["term"], term, rtol=1e-7, atol=1e-15)
+    np.testing.assert_allclose(out["volume"], volume, rtol=RTOL)
+    assert np.any(pressure > 0.0) and np.any(pressure == 0.0)
+    # Each pair is listed once, under its lower index.
+    for i in range(positions.shape[1]):
+        assert set(neighbours[i, : count[i]].tolist()) == {j for j in near[i] if j > i}
+        assert set(b_neighbours[i, : b_count[i]].tolist()) == near_b[i]
+    assert b_count.max() > 0
+
+
+@pytest.mark.parametrize("groups", [1, 2, 5, 40])
+def test_density_does_not_depend_on_the_parallel_grouping(groups):
+    positions = sorted_cloud(200, 7, height=0.35)
+    reference_out = run_density(positions, floor_boundary(), groups=1)[0]
+    out = run_density(positions, floor_boundary(), groups=groups)[0]
+    for name, values in out.items():
+        np.testing.assert_array_equal(values, reference_out[name])
+
+
+def test_colour_groups_cover_every_layer_once():
+    rng = np.random.default_rng(0)
+    layer_size, nz = 4, 11
+    cell_start = np.concatenate([[0], np.cumsum(rng.integers(0, 5, layer_size * nz))])
+    for colour in (0, 1):
+        for groups in (1, 3, 8):
+            bounds = colour_groups(cell_start, layer_size, nz, colour, groups)
+            assert bounds[0] == 0 and bounds[-1] == (nz - colour + 1) // 2
+            assert np.all(np.diff(bounds) >= 0)
+
+
+def test_density_pass_reports_overflowing_lists():
+    positions = sorted_cloud(150, 4)
+    count = run_density(positions, floor_boundary(), width=2, boundary_width=1)[2]
+    full_count = run_density(positions, floor_boundary())[2]
+    np.testing.assert_array_equal(count, full_count)
+    assert count.max() > 2
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_pair_forces_and_surface_tension_match_oracle(seed):
+    positions = sorted_cloud(150, seed, height=0.35)
+    boundary = floor_boundary()
+    out, neighbours, count, b_neighbours, b_count, cell_start = run_density(positions, boundary)
+    n = positions.shape[1]
+    velocities = np.random.default_rng(seed).normal(0.0, 0.5, (3, n))
+    pressure_acc, viscosity_acc, gradient, surface_acc = (np.zeros((3, n)) for _ in range(4))
+    laplacian = np.zeros(n)
+    surface_threshold = P.surface_threshold / H
+    surface_tension_coefficient = 50.0  # N/m, far above water's, so that the term is well above rounding
+    wall_viscosity = 3.0  # Pa·s, so that wall friction is exercised
+    pair_forces(
+        *positions, *velocities, out["density"], out["term"], out["volume"], neighbours, count, n,
+        cell_start, DIMS, 3, *boundary.positions, boundary.masses, b_neighbours, b_count, P.rest_density,
+        H, MASS, P.viscosity, wall_viscosity, pressure_acc, viscosity_acc, gradient, laplacian,
+    )  # fmt: skip
+    surface_tension(gradient, laplacian, out["density"], n, surface_tension_coefficient, surface_threshold,
+                    surface_acc)  # fmt: skip
+    near_b = np.zeros((n, boundary.count), dtype=bool)
+    for i in range(n):
+        near_b[i, b_neighbours[i, : b_count[i]]] = True
+    expected = reference.pair_accelerations(
+        positions.T, velocities.T, out["density"], out["term"], out["volume"], boundary.positions.T,
+        boundary.masses, near_b, P.rest_density, H, MASS, P.viscosity, wall_viscosity,
+        surface_tension_coefficient, surface_threshold,
+    )  # fmt: skip
+    for got, want in zip((pressure_acc, viscosity_acc, surface_acc), expected, strict=True):
+        scale = np.abs(want).max()
+        assert scale > 0.0
+        np.testing.assert_allclose(got.T, want, rtol=1e-7, atol=1e-9 * scale)
+    assert np.any(np.linalg.norm(surface_acc, axis=0) == 0.0), "the threshold should leave interior particles"
+
+
+def test_symplectic_euler_matches_oracle():
+    rng = np.random.default_rng(8)
+    n = 300
+    x = np.ascontiguousarray(rng.random((3, n)))
+    v = np.ascontiguousarray(rng.normal(0.0, 8.0, (3, n)))
+    rho = rng.uniform(150.0, 1100.0, n)
+    accelerations = [np.ascontiguousarray(rng.normal(0.0, 30.0, (3, n))) for _ in range(3)]
+    self_density, airborne = 196.0, 500.0
+    new = np.zeros((3, n))
+    magnitude = np.zeros(n)
+    v_kernel = v.copy()
+    dt = 2.5e-3
+    symplectic_euler(
+        *x, *v_kernel, rho, *accelerations, n, dt, P.gravity, P.terminal_speed, self_density, airborne,
+        P.max_speed, *new, magnitude,
+    )  # fmt: skip
+    want_x, want_v, want_a = reference.symplectic_euler(
+        x.T, v.T, rho, sum(a.T for a in accelerations), dt, P.gravity, P.terminal_speed, self_density, airborne,
+        P.max_speed,
+    )  # fmt: skip
+    np.testing.assert_allclose(new.T, want_x, rtol=1e-12)
+    np.testing.assert_allclose(v_kernel.T, want_v, rtol=1e-12)
+    np.testing.assert_allclose(magnitude, want_a, rtol=1e-12)
+    assert np.linalg.norm(v_kernel, axis=0).max() <= P.max_speed * (1 + 1e-12)
+
+
+def test_free_fall_reaches_terminal_speed():
+    """A lone particle (ρ = its own kernel share) falls at the terminal speed once drag balances gravity."""
+    x = np.zeros((3, 1))
+    v = np.zeros((3, 1))
+    zero = np.zeros((3, 1))
+    self_density = 196.0
+    rho = np.array([self_density])
+    new, magnitude = np.zeros((3, 1)), np.zeros(1)
+    for _ in range(4000):
+        symplectic_euler(*x, *v, rho, zero, zero, zero, 1, 2.5e-3, P.gravity, P.terminal_speed, self_density,
+                         500.0, P.max_speed, *new, magnitude)  # fmt: skip
+    assert -v[2, 0] == pytest.approx(P.terminal_speed, rel=1e-3)
+
+
+def random_scene(seed: int):
+    rng = np.random.default_rng(seed)
+    m = 40
+    centres = rng.random((m, 3)) * [1.0, 1.0, 0.8] + [0.0, 0.0, 0.1]
+    triangles = centres[:, None, :] + rng.normal(0.0, 0.15, (m, 3, 3))
+    normals = rng.normal(size=(m, 3))
+    normals[np.abs(normals[:, 2]) < 0.1, 2] = 1.0
+    rows, kept = pack_triangles(triangles, None, "t")
+    kinds = np.where(rng.random(len(rows)) < 0.2, rng.integers(0, 3, len(rows)), SOLID).astype(np.int32)
+    return rows, kinds, triangles[kept]
+
+
+@pytest.mark.parametrize("seed", [9, 10, 11])
+def test_collide_matches_oracle(seed):
+    rng = np.random.default_rng(seed)
+    rows, kinds, corners = random_scene(seed)
+    lo, hi = np.array([-0.1, -0.1, -0.2]), np.array([1.1, 1.1, 1.1])
+    surfaces = build_surface_set(rows, kinds, lo, hi, 0.2)
+    n = 2000
+    x0 = np.ascontiguousarray((lo + rng.random((n, 3)) * (hi - lo)).T)
+    v = np.ascontiguousarray(rng.normal(0.0, 6.0, (3, n)))
+    dt = 0.02  # long steps, so that segments cross several triangles and bounce repeatedly
+    x1 = x0 + v * dt
+    zone_grid = np.array([[0, -1], [1, 0]], dtype=np.int32)
+    zone_origin, inverse_cell = np.array([0.0, 0.0]), 2.0
+
+    def zone_of(x, y):
+        i, j = int(np.floor(x * inverse_cell)), int(np.floor(y * inverse_cell))
+        return int(zone_grid[i, j]) if 0 <= i < 2 and 0 <= j < 2 else -1
+
+    want_x, want_v, want_status = reference.collide(
+        x0.T, x1.T, v.T, dt, corners, rows[:, 9:12], kinds, zone_of, 3, 2, lo, hi,
+        P.restitution, P.friction, P.collision_offset, P.max_bounces,
+    )  # fmt: skip
+    status = np.zeros(n, dtype=np.int32)
+    s = surfaces
+    collide(
+        *x0, *x1, *v, n, dt, s.triangles, s.kinds, s.bin_origin, s.inverse_bin_size, s.bin_dims, s.bin_start,
+        s.bin_items, zone_grid, zone_origin, inverse_cell, 3, 2, lo, hi,
+        P.restitution, P.friction, P.collision_offset, P.max_bounces, status,
+    )  # fmt: skip
+    np.testing.assert_array_equal(status, want_status)
+    np.testing.assert_allclose(x1.T, want_x, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(v.T, want_v, rtol=1e-9, atol=1e-12)
+    assert len(set(status.tolist())) >= 4, "the scene should exercise alive, sinks, zones and bounds"
+
+
+def test_boundary_volumes_match_oracle():
+    rng = np.random.default_rng(12)
+    points = LOW + rng.random((120, 3)) * (HIGH - LOW)
+    normals = rng.normal(size=(120, 3))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    boundary = build_boundary(points, normals, P.rest_density, LOW, DIMS, H, 1.0)
+    volume = np.zeros(boundary.count)
+    boundary_volumes(*boundary.positions, *boundary.normals, boundary.count, boundary.cell_start, LOW, 1.0 / H,
+                     DIMS, H, volume)  # fmt: skip
+    np.testing.assert_allclose(volume, reference.boundary_volumes(boundary.positions.T, boundary.normals.T, H),
+                               rtol=1e-12)  # fmt: skip
+    np.testing.assert_allclose(boundary.masses, P.rest_density * volume, rtol=1e-12)
