@@ -52,6 +52,13 @@ def _stop_on_signals() -> None:
     signal.signal(signal.SIGTERM, interrupt)
 
 
+def _close_quietly(client) -> None:
+    """Close the client; a second stop signal while it closes must not turn a clean exit into a traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    client.close()
+
+
 def _cmd_play(args) -> int:
     from catchwater_game import keyboard
     from catchwater_game.client import ClientError, GameClient
@@ -72,7 +79,7 @@ def _cmd_play(args) -> int:
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     finally:
-        client.close()
+        _close_quietly(client)
     return 0
 
 
@@ -112,7 +119,7 @@ def _cmd_bot(args) -> int:
     except KeyboardInterrupt:
         return 0
     finally:
-        client.close()
+        _close_quietly(client)
     return 0
 
 

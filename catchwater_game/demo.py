@@ -57,6 +57,11 @@ MAX_SAME_SECOND_RUNS = 100
 EXIT_TIMED_OUT = 3
 
 
+def demo_params_file() -> Path:
+    """The demo's own game (catchwater_game/demo.yaml): a small world that is decided in minutes."""
+    return Path(str(resources.files("catchwater_game") / "demo.yaml"))
+
+
 def packaged_params() -> list[Path]:
     """The nodes' packaged defaults (catchwater_game/game.yaml, catchwater_sim/sim.yaml) that exist."""
     found = []
@@ -309,9 +314,8 @@ def demo(args) -> int:
     recording, journal = run_dir / RECORDING_NAME, run_dir / JOURNAL_NAME
     game = {"journal_path": str(journal.resolve())}
     sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
-    params = write_params(
-        merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME
-    )
+    user = args.params if args.params is not None else demo_params_file()
+    params = write_params(merged_params(user, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME)
     args.save = recording = args.save or recording
     if os.environ.get("DISPLAY") and not args.headless:
         args.spawn = True
