@@ -167,3 +167,37 @@ def test_the_real_time_factor_is_frame_time_over_wall_time_between_frame_starts(
     first = RealTimeMeter(dt)
     first.frame_started(1.0)
     assert first.factor(1.0 + 4 * dt) == pytest.approx(0.25)
+
+
+def test_in_real_processes_the_catcher_delivers_the_rain_on_its_rim_to_its_zone(probe, spawn, tmp_path):
+    """Rain for a fixed simulated time over the catcher world; once it has all drained, each 1 m² zone holds
+    intensity × 1 m² × duration: zones 1 and 3 from the sky, zone 2 through the catcher and its pipe."""
+    from catchwater_msgs.msg import RainControl, Scores, World
+
+    from catchwater_sim.config import MM_PER_H_IN_M_PER_S
+
+    duration_s = 3.0
+    spec = sim_worlds.catcher_over_pipe()
+    scores = probe.subscribe(Scores, topics.SCORES)
+    world_pub = probe.publisher(World, topics.WORLD)
+    rain_pub = probe.publisher(RainControl, topics.RAIN)
+    world_pub.publish(sim_worlds.world_msg(spec))
+    rain = RainControl(raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=duration_s, seed=9)
+    rain.header = stamps.header(3.0, frame_id="")
+    rain_pub.publish(rain)
+    sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
+
+    def drained(m) -> bool:
+        still = m.in_flight + m.in_catchers + m.in_pipes
+        return m.rain_over and m.fallen > 0 and still < 0.005 * m.fallen
+
+    final = scores.wait_for(drained, FIRST_SCORES_S + 60, f"the rain over and drained (log: {sim.log_path})")
+    expected = INTENSITY_MM_H * MM_PER_H_IN_M_PER_S * 1.0 * duration_s
+    assert final.fallen == pytest.approx(3 * expected, rel=0.02)
+    print(
+        f"expected {expected * 1e3:.2f} L per zone; got "
+        + ", ".join(f"zone {z}: {volume(final, z) * 1e3:.2f} L" for z in (1, 2, 3))
+    )
+    for zone in (1, 2, 3):
+        assert volume(final, zone) == pytest.approx(expected, rel=0.10), zone
+    assert abs(residual(final)) < LEDGER_TOLERANCE
