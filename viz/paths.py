@@ -1,0 +1,92 @@
+"""Every Rerun entity path and timeline the bridge logs to, defined once.
+
+The tree is a noun hierarchy, so a viewer can show or hide a whole branch:
+``/world`` holds everything drawn in 3D (one entity per part, per water body,
+per cursor, per zone), ``/scores`` the per-player time series, ``/events`` the
+text log and ``/sim`` the simulation's own figures. Player and part entities
+are keyed by their numeric ids, which are unique and need no escaping; the
+human names appear as series names and labels instead.
+"""
+
+from __future__ import annotations
+
+#: Simulation clock, seconds (message stamps, Scores.sim_time): the timeline a game is scrubbed by.
+SIM_TIME = "sim_time"
+#: Simulation step count, as last reported by SimStats.
+STEP = "step"
+
+WORLD = "/world"
+BOUNDS = f"{WORLD}/bounds"
+PARTS = f"{WORLD}/parts"
+WATER = f"{WORLD}/water"
+PARTICLES = f"{WORLD}/particles"
+CURSORS = f"{WORLD}/cursors"
+ZONES = f"{WORLD}/zones"
+
+SCORES = "/scores"
+EVENTS = "/events"
+
+SIM = "/sim"
+SIM_FRAME_MS = f"{SIM}/frame_ms"
+SIM_WATER = f"{SIM}/water"
+#: The SimStats figures logged as /sim/<name> (the frame-time stages go under /sim/frame_ms).
+SIM_STATS = ("particles", "real_time_factor", "substeps", "dt_ms")
+#: Stages of SimStats' frame time, logged as /sim/frame_ms/<stage>.
+FRAME_STAGES = ("total", "sph", "collision", "flow", "publish")
+#: Terms of the Scores water ledger, logged as /sim/water/<term>.
+LEDGER_TERMS = ("fallen", "in_flight", "in_catchers", "in_pipes", "delivered", "lost")
+
+
+def part(part_id: int) -> str:
+    """The part's outer (visible) surface."""
+    return f"{PARTS}/{int(part_id)}"
+
+
+def part_inner(part_id: int) -> str:
+    """The part's inner (water-side) surface, a child so clearing the part clears it too."""
+    return f"{part(part_id)}/inner"
+
+
+def water(part_id: int) -> str:
+    return f"{WATER}/{int(part_id)}"
+
+
+def cursor(player: int) -> str:
+    """A player's ghost part."""
+    return f"{CURSORS}/{int(player)}"
+
+
+def cursor_cell(player: int) -> str:
+    return f"{cursor(player)}/cell"
+
+
+def cursor_links(player: int) -> str:
+    return f"{cursor(player)}/links"
+
+
+def zone(player: int) -> str:
+    return f"{ZONES}/{int(player)}"
+
+
+def score(player: int) -> str:
+    """The player's collected volume, m³."""
+    return f"{SCORES}/{int(player)}"
+
+
+def fair_share(player: int) -> str:
+    return f"{score(player)}/fair_share"
+
+
+def sim_stat(name: str) -> str:
+    """A scalar SimStats figure, e.g. ``/sim/particles``."""
+    return f"{SIM}/{name}"
+
+
+def frame_ms(stage: str) -> str:
+    """Wall time of one stage of the simulation's frame, ms."""
+    return f"{SIM_FRAME_MS}/{stage}"
+
+
+def ledger(name: str) -> str:
+    """One term of the water ledger (Scores totals), m³."""
+    return f"{SIM_WATER}/{name}"
