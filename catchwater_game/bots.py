@@ -255,11 +255,14 @@ class BotPlayer:
         rain_after: int | None = None,
         think_s: float = 0.0,
         max_parts: int | None = None,
+        build_in_rain: bool = True,
         log=print,
     ):
         self.client = client
         self.think_s = think_s
         self.max_parts = max_parts
+        #: False: stop building once it rains (a structure fixed during the rain makes a replay's scores exact).
+        self.build_in_rain = build_in_rain
         self.strategy = strategy
         self.rng = rng
         self.rain_after = rain_after
@@ -289,8 +292,13 @@ class BotPlayer:
                 return self.client.game_state
             if self.think_s > 0 and self.client.wait_for(self.client.is_over, self.think_s):
                 continue
+            # Ask on one's own turn after the N-th part, so every rival has had its turn to build as well.
+            self._maybe_rain(CommandKind.REQUEST_RAIN)
             if self.max_parts is not None and self.placed >= self.max_parts:
                 self._idle(f"placed all {self.max_parts} parts; letting the turns pass")
+                continue
+            if not self.build_in_rain and self.client.game_state.raining:
+                self._idle("it rains: building no more; letting the turns pass")
                 continue
             world_msg = self.client.world
             zones = self.client.zones()
@@ -318,7 +326,6 @@ class BotPlayer:
                 self.log(f"placed {placement.part} at {placement.cell} orientation {placement.orientation}")
                 revision = result.world_revision
                 self.client.wait_for(lambda r=revision: self.client.world.revision >= r, POLL_S)
-                self._maybe_rain(CommandKind.REQUEST_RAIN)
             else:
                 self._refusals += 1
                 self.log(f"placement {placement} refused: {result.reason}")
@@ -344,7 +351,7 @@ class BotPlayer:
         try:
             result = self.client.request(request_rain)
         except ClientError as exc:
-            self.log(f"rain request unanswered ({exc}); asking again after the next part")
+            self.log(f"rain request unanswered ({exc}); asking again on the next turn")
             return
         self._asked_rain = True
         self.log("asked for rain: " + ("it starts" if result.accepted else result.reason))

@@ -111,7 +111,14 @@ def _cmd_bot(args) -> int:
         rng = random.Random(args.seed)
         strategy = bots.STRATEGIES[args.strategy]
         player = bots.BotPlayer(
-            client, strategy, rng, rain_after=args.rain_after, think_s=args.think, max_parts=args.max_parts, log=log
+            client,
+            strategy,
+            rng,
+            rain_after=args.rain_after,
+            think_s=args.think,
+            max_parts=args.max_parts,
+            build_in_rain=not args.no_build_in_rain,
+            log=log,
         )
         final = player.play()
         if final is not None:
@@ -168,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rain-after", type=int, default=None, metavar="N", help="ask for rain after placing N parts")
     p.add_argument("--think", type=float, default=0.0, metavar="S", help="seconds to wait on each turn before placing")
     p.add_argument("--max-parts", type=int, default=None, metavar="N", help="stop building after N parts")
+    p.add_argument("--no-build-in-rain", action="store_true", help="stop building once it rains")
     p.add_argument("--join-timeout", type=float, default=30.0, help="seconds to wait for the game server")
     p.set_defaults(func=_cmd_bot)
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from datetime import datetime
@@ -40,7 +41,9 @@ SERVER_TIMEOUT_S = 60.0
 DEFAULT_RUNS_DIR = Path("runs")
 DEFAULT_STRATEGIES = ("greedy", "random")
 #: The first bot asks for rain after this many parts (a few catchers stand when it starts).
-DEFAULT_RAIN_AFTER = 6
+DEFAULT_RAIN_AFTER = 10
+#: Score reports the watcher keeps (10 Hz: the last minute of simulated time).
+SCORES_KEPT = 600
 RECORDING_NAME = "game.rrd"
 JOURNAL_NAME = "journal.sqlite"
 PARAMS_NAME = "params.yaml"
@@ -167,6 +170,7 @@ class BotOptions:
     think_s: float = 0.0
     rain_after: int | None = None
     max_parts: int | None = None
+    build_in_rain: bool = False
 
 
 def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
@@ -177,6 +181,8 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
         argv += ["--rain-after", str(bot.rain_after)]
     if bot.max_parts is not None:
         argv += ["--max-parts", str(bot.max_parts)]
+    if not bot.build_in_rain:
+        argv.append("--no-build-in-rain")
     if multi_host:
         argv.append("--multi-host")
     return ProcessSpec(bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True)
@@ -189,7 +195,7 @@ def up(args) -> int:
         name, _, strategy = entry.partition(":")
         if strategy not in STRATEGIES:
             raise SystemExit(f"catchwater: --bot {entry!r}: the strategy must be one of {sorted(STRATEGIES)}")
-        bots.append(BotOptions(name, strategy, seed=index, think_s=DEFAULT_THINK_S))
+        bots.append(BotOptions(name, strategy, seed=index, think_s=DEFAULT_THINK_S, build_in_rain=True))
     work = Path(tempfile.mkdtemp(prefix="catchwater-up-"))
     params = write_params(merged_params(args.params), work / PARAMS_NAME)
     launcher = Launcher(multi_host=args.multi_host)
@@ -205,12 +211,30 @@ class Watcher:
     """The demo's eyes: a GameClient that never joins, plus the simulation's stats."""
 
     def __init__(self):
-        from catchwater_msgs.msg import SimStats
+        from catchwater_msgs.msg import Scores, SimStats
 
         from catchwater_game.client import GameClient
+        from catchwater_msgs_py import qos
 
         self.client = GameClient("demo", node_prefix="watch")
         self.client.watch(topics.SIM_STATS, SimStats)
+        self._scores_lock = threading.Lock()
+        #: Scores by simulation time, so the final table is the report that decided the game.
+        self._scores_by_time: dict[float, object] = {}
+        self.client.node.create_subscription(Scores, topics.SCORES, self._keep_scores, qos.for_topic(topics.SCORES))
+
+    def _keep_scores(self, msg) -> None:
+        with self._scores_lock:
+            self._scores_by_time[round(msg.sim_time, 6)] = msg
+            while len(self._scores_by_time) > SCORES_KEPT:
+                self._scores_by_time.pop(next(iter(self._scores_by_time)))
+
+    def deciding_scores(self):
+        """The Scores that decided the game (GameState.decided_sim_time), else the latest."""
+        state = self.client.game_state
+        with self._scores_lock:
+            decided = self._scores_by_time.get(round(state.decided_sim_time, 6)) if state is not None else None
+        return decided if decided is not None else self.client.scores
 
     def over(self) -> bool:
         return self.client.is_over()
@@ -248,7 +272,7 @@ class Watcher:
 
     def final_table(self) -> list[str]:
         c = self.client
-        state, scores = c.game_state, c.scores
+        state, scores = c.game_state, self.deciding_scores()
         names = c.player_names()
         lines = ["Final scores (litres reaching each zone; fair share = all delivered x zone's share of the ground)"]
         lines.append(f"  {'player':<16} {'volume':>9} {'fair share':>11} {'ratio':>7}")

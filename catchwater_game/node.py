@@ -215,7 +215,9 @@ class GameNode(Node):
 
     def _on_scores(self, msg):
         volumes = {int(p.player): float(p.volume) for p in msg.players}
-        outcome = self._apply(rules.ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over)))
+        outcome = self._apply(
+            rules.ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over), float(msg.sim_time))
+        )
         if outcome.accepted:
             self._publish_all()
 
@@ -316,6 +318,7 @@ class GameNode(Node):
             margin=g.margin,
             world_revision=g.world_revision,
             result=g.result,
+            decided_sim_time=g.decided_sim_time,
         )
         msg.header = stamps.header(stamps.now(self), frame_id="")
         if g.turn_deadline is not None:

@@ -259,6 +259,8 @@ class ScoreReport:
     volumes: Mapping[int, float]
     delivered: float
     rain_over: bool | None = None
+    #: The simulation's clock at this report (Scores.sim_time), s: names the report that decided the game.
+    sim_time: float = 0.0
 
 
 Action = Join | Command | Tick | ScoreReport
@@ -405,6 +407,7 @@ class Game:
         self._turn_started_at: float | None = None
         self._min_reached_at: float | None = None
         self._rain_started_at: float | None = None
+        self._decided_sim_time = 0.0
         self._winner = 0
         self._draw = False
         self._result = ""
@@ -464,6 +467,11 @@ class Game:
     @property
     def result(self) -> str:
         return self._result
+
+    @property
+    def decided_sim_time(self) -> float:
+        """Simulation time of the score report that ended the game (0 if no report ended it)."""
+        return self._decided_sim_time
 
     @property
     def margin(self) -> float:
@@ -858,6 +866,8 @@ class Game:
             else:
                 why = f"nobody beat their fair share by {self.config.margin:.0%}"
             self._finish(0, f"draw: {why}", events)
+        if events:
+            self._decided_sim_time = float(r.sim_time) if _finite(r.sim_time) else 0.0
         return self._outcome(events) if events else self._unchanged()
 
     @staticmethod
@@ -887,6 +897,7 @@ class Game:
             "winner": self._winner,
             "draw": self._draw,
             "result": self._result,
+            "decided_sim_time": self._decided_sim_time,
         }
 
     @classmethod
@@ -911,6 +922,7 @@ class Game:
             game._winner = int(data["winner"])
             game._draw = bool(data["draw"])
             game._result = str(data["result"])
+            game._decided_sim_time = float(data.get("decided_sim_time", 0.0))
         except (KeyError, TypeError) as exc:
             raise ValueError(f"not a serialised game: {exc!r}") from None
         return game

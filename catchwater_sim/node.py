@@ -101,6 +101,7 @@ class SimNode(Node):
         self._water: Water | None = None
         self._rain: dict | None = None
         self._status_every = max(1, round(self.config.frame_rate_hz / self.config.status_rate_hz))
+        self._over_reported: str | None = None
         self._meter = RealTimeMeter(self.config.frame_period_s)
         self.create_timer(self.config.frame_period_s, self._on_frame)
         self._save_failed = False
@@ -196,8 +197,19 @@ class SimNode(Node):
         publish_start = time.perf_counter()
         positions = np.asarray(water.positions, dtype=np.float32)
         self._particles_pub.publish(messages.particles(positions, water.speeds, report.sim_time))
-        if report.frame % self._status_every == 0:
+        if self._status_due(water, report.frame):
             self._publish_status(water, report, start, publish_start)
+
+    def _status_due(self, water: Water, frame: int) -> bool:
+        """Every ``_status_every`` frames — counted from the rain's start while it rains, so that a replay's
+        score reports fall at the same moments of its rain — and at once on the frame the rain ends."""
+        rain = water.rain
+        if rain.over and self._over_reported != rain.key:
+            self._over_reported = rain.key
+            return True
+        if rain.raining and not rain.over:
+            return round(rain.elapsed_s / water.frame_dt) % self._status_every == 0
+        return frame % self._status_every == 0
 
     def _save(self, water: Water) -> None:
         """Write the state file; a failure is reported (once) but does not stop the water."""

@@ -34,7 +34,7 @@ REDUCED = {
         "turn_timeout_s": 5.0,
         "rain_duration_s": 12.0,
         "score_wait_s": 5.0,
-        "min_delivered_m3": 0.002,
+        "min_delivered_m3": 0.03,
     },
     "sim": {"particle_budget": 1500},
 }
@@ -72,7 +72,7 @@ def demo_run(tmp_path_factory) -> Run:
     runs = tmp / "runs"
     out = _catchwater(
         "demo", "--params", str(params), "--runs-dir", str(runs), "--headless", "--time-limit", str(TIME_LIMIT_S),
-        "--think", "0.1", "--rain-after", "2", "--max-parts", str(PARTS_PER_BOT),
+        "--think", "0.1", "--rain-after", str(PARTS_PER_BOT), "--max-parts", str(PARTS_PER_BOT),
         log=tmp / "demo.log",
     )  # fmt: skip
     (run_dir,) = runs.iterdir()
@@ -142,3 +142,12 @@ def test_replay_of_the_journal_makes_the_same_placements_and_ends(demo_run, tmp_
     with Journal(run_dir / "journal.sqlite") as j:
         assert j.replay().game.phase.name == "OVER"
     assert "Final scores" in out and (run_dir / "game.rrd").is_file()
+    # Same seed, same machine, the structure fixed during the rain: the same final table and verdict.
+    assert _final_table(out) == _final_table(demo_run.out)
+
+
+def _final_table(out: str) -> list[str]:
+    lines = [line.split("] ", 1)[1] for line in out.splitlines() if line.startswith(("[demo] ", "[replay] "))]
+    start = next(i for i, line in enumerate(lines) if line.startswith("Final scores"))
+    end = next(i for i, line in enumerate(lines) if line.startswith(("Winner", "Draw")))
+    return lines[start : end + 1]

@@ -24,3 +24,6 @@ float64 margin
 uint64 world_revision
 # Human-readable summary of why the game ended (empty while running).
 string result
+# Simulation time of the Scores message that decided the game (0 when no score report ended it):
+# the final scores are that message's, whatever the simulation reports after.
+float64 decided_sim_time
