@@ -17,18 +17,17 @@ taking live players, and lets the live simulation's scores decide the end.
 from __future__ import annotations
 
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from catchwater_game import rules
 from catchwater_game.codes import CommandKind, ResultCode
 from catchwater_game.journal import Journal, PlayerKeys
-from catchwater_msgs_py import auth, env, qos, stamps, topics
+from catchwater_msgs_py import auth, node_main, qos, stamps, topics
 from catchwater_msgs_py.convert import quaternion_msg
 
 #: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.
@@ -375,29 +374,9 @@ class GameNode(Node):
         return super().destroy_node()
 
 
-def main(argv: list[str] | None = None) -> None:
-    import sys
-
-    args = list(sys.argv if argv is None else argv)
-    multi_host = "--multi-host" in args
-    if multi_host:
-        args.remove("--multi-host")
-    env.apply(multi_host=multi_host)
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = GameNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except rules.ConfigError as exc:
-        print(f"catchwater-game: bad parameter: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(argv: list[str] | None = None) -> int:
+    return node_main.run(GameNode, "catchwater-game", (rules.ConfigError,), argv)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

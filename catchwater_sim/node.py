@@ -31,12 +31,10 @@ from pathlib import Path
 
 import numba
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
-from catchwater_msgs_py import env, qos, topics
+from catchwater_msgs_py import node_main, qos, topics
 from catchwater_sim import messages, state_file
 from catchwater_sim.config import SPH_PREFIX, SimConfig, SimConfigError
 from catchwater_sim.sph import SPHParams
@@ -237,27 +235,9 @@ class SimNode(Node):
         self._stats_pub.publish(stats)
 
 
-def main(argv: list[str] | None = None) -> None:
-    args = list(sys.argv if argv is None else argv)
-    multi_host = "--multi-host" in args
-    if multi_host:
-        args.remove("--multi-host")
-    env.apply(multi_host=multi_host)
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except SimConfigError as exc:
-        print(f"catchwater-sim: bad parameter: {exc}", file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(argv: list[str] | None = None) -> int:
+    return node_main.run(SimNode, "catchwater-sim", (SimConfigError,), argv)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
