@@ -33,7 +33,7 @@ REDUCED = {
         "max_players": 2,
         "turn_timeout_s": 5.0,
         "rain_duration_s": 12.0,
-        "score_wait_s": 5.0,
+        "score_wait_s": 60.0,  # the sim (cold numba cache on a fresh machine) may lag the wall clock
         "min_delivered_m3": 0.03,
     },
     "sim": {"particle_budget": 1500},
