@@ -143,7 +143,8 @@ def test_replay_of_the_journal_makes_the_same_placements_and_ends(demo_run, tmp_
         assert j.replay().game.phase.name == "OVER"
     assert "Final scores" in out and (run_dir / "game.rrd").is_file()
     # Same seed, same machine, the structure fixed during the rain: the same final table and verdict.
-    assert _final_table(out) == _final_table(demo_run.out)
+    replayed, recorded = _final_table(out), _final_table(demo_run.out)
+    assert replayed == recorded, "\n".join(["replay:", *replayed, "original:", *recorded])
 
 
 def _final_table(out: str) -> list[str]:
