@@ -168,6 +168,18 @@ class Scene:
         self._zone_cells = {int(z.owner): (_cell(z.min_cell), _cell(z.max_cell)) for z in msg.zones}
         self._log_zones()
 
+    def _log_mesh(self, path: str, mesh, rgba) -> None:
+        """One triangle mesh (vertices, triangles, normals) at ``path``, tinted ``rgba``."""
+        self._rec.log(
+            path,
+            rr.Mesh3D(
+                vertex_positions=mesh.vertices,
+                triangle_indices=mesh.triangles,
+                vertex_normals=mesh.normals,
+                albedo_factor=rgba,
+            ),
+        )
+
     def _log_part(self, pid: int, view: _PartView) -> None:
         try:
             outer, inner = meshes.part_meshes(view.type_name, view.cell, view.orientation, self._cell_size)
@@ -175,24 +187,8 @@ class Scene:
             self._warn(f"part #{pid} not drawn: {exc}")
             return
         colour = colours.player_colour(view.owner)
-        self._rec.log(
-            paths.part(pid),
-            rr.Mesh3D(
-                vertex_positions=outer.vertices,
-                triangle_indices=outer.triangles,
-                vertex_normals=outer.normals,
-                albedo_factor=colours.with_alpha(colour, colours.PART_ALPHA),
-            ),
-        )
-        self._rec.log(
-            paths.part_inner(pid),
-            rr.Mesh3D(
-                vertex_positions=inner.vertices,
-                triangle_indices=inner.triangles,
-                vertex_normals=inner.normals,
-                albedo_factor=colours.with_alpha(colour, colours.INNER_ALPHA),
-            ),
-        )
+        self._log_mesh(paths.part(pid), outer, colours.with_alpha(colour, colours.PART_ALPHA))
+        self._log_mesh(paths.part_inner(pid), inner, colours.with_alpha(colour, colours.INNER_ALPHA))
         self._water.pop(pid, None)
 
     def _log_zones(self) -> None:
@@ -263,15 +259,7 @@ class Scene:
         except ValueError:
             self._clear(paths.cursor(player), recursive=False)  # nothing (valid) selected: the cell box alone
             return
-        self._rec.log(
-            paths.cursor(player),
-            rr.Mesh3D(
-                vertex_positions=ghost.vertices,
-                triangle_indices=ghost.triangles,
-                vertex_normals=ghost.normals,
-                albedo_factor=colours.with_alpha(tint, colours.GHOST_ALPHA),
-            ),
-        )
+        self._log_mesh(paths.cursor(player), ghost, colours.with_alpha(tint, colours.GHOST_ALPHA))
 
     def _log_cursor_cell(self, player: int, cell, legal: bool, reason: str, name: str, cell_size: float) -> None:
         label = name if legal or not reason else f"{name}: {reason}"
@@ -329,15 +317,7 @@ class Scene:
             if body is None:
                 self._clear(paths.water(pid))
             else:
-                self._rec.log(
-                    paths.water(pid),
-                    rr.Mesh3D(
-                        vertex_positions=body.vertices,
-                        triangle_indices=body.triangles,
-                        vertex_normals=body.normals,
-                        albedo_factor=colours.WATER,
-                    ),
-                )
+                self._log_mesh(paths.water(pid), body, colours.WATER)
 
     def _style_series(self, player: int) -> None:
         name = self._events.name(player)
