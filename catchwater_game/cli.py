@@ -59,18 +59,27 @@ def _close_quietly(client) -> None:
     client.close()
 
 
+def _join(client, timeout: float, command: str):
+    """The seat, or None after saying on stderr why the server refused or did not answer."""
+    from catchwater_game.client import ClientError
+
+    try:
+        return client.join(timeout)
+    except ClientError as exc:
+        print(f"catchwater {command}: {exc}", file=sys.stderr)
+        return None
+
+
 def _cmd_play(args) -> int:
     from catchwater_game import keyboard
-    from catchwater_game.client import ClientError, GameClient
+    from catchwater_game.client import GameClient
 
     os.environ.setdefault("ESCDELAY", ESCAPE_DELAY_MS)
     _stop_on_signals()
     client = GameClient(args.name, spectator=args.spectator, state_dir=args.state_dir)
     try:
-        try:
-            seat = client.join(args.join_timeout)
-        except ClientError as exc:
-            print(f"catchwater play: {exc}", file=sys.stderr)
+        seat = _join(client, args.join_timeout, "play")
+        if seat is None:
             return EXIT_REFUSED
         print(f"joined as player {seat.player_id}, seat {seat.seat}")
         log = _stderr_to_log(client.keys.directory / "logs" / f"play-{args.name}.log")
@@ -94,7 +103,7 @@ def _stderr_to_log(path: Path) -> Path:
 
 def _cmd_bot(args) -> int:
     from catchwater_game import bots
-    from catchwater_game.client import ClientError, GameClient
+    from catchwater_game.client import GameClient
 
     def log(line: str) -> None:
         print(f"{args.name}: {line}", flush=True)
@@ -102,10 +111,8 @@ def _cmd_bot(args) -> int:
     _stop_on_signals()
     client = GameClient(args.name, state_dir=args.state_dir, node_prefix="bot")
     try:
-        try:
-            seat = client.join(args.join_timeout)
-        except ClientError as exc:
-            print(f"catchwater bot: {exc}", file=sys.stderr)
+        seat = _join(client, args.join_timeout, "bot")
+        if seat is None:
             return EXIT_REFUSED
         log(f"joined as player {seat.player_id}, seat {seat.seat}, zone {seat.zone.min_cell}-{seat.zone.max_cell}")
         rng = random.Random(args.seed)
