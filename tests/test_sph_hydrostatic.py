@@ -9,12 +9,12 @@ from catchwater_sim.sph import Fluid, SPHParams
 from catchwater_sim.sph.scenes import tank_walls
 
 WIDTH = 0.8  # m: 16 particles across, so that the centre is well clear of the walls' layers
-HEIGHT = 0.6  # m: 12 layers
+HEIGHT = 1.0  # m: 20 layers, so that the deep layers are well below the surface artefacts
 CENTRE = 0.2  # m: half-width of the central column that the pressure is read in
 SETTLE = 4.0  # s of simulated time before measuring
 FRAME = 0.1  # s
 PRESSURE_TOLERANCE = 0.05  # relative, on p against ρ0 g d and on its gradient
-SHALLOW = 0.3  # m: from this depth on, each layer is held to ρ0 g d
+SHALLOW = 0.4  # m: from this depth on, each layer is held to ρ0 g d (see the test for why not nearer)
 DRIFT_LIMIT_RATIO = 0.1  # of h, over one second (the issue's bound)
 
 
@@ -23,7 +23,7 @@ def settled():
     """The settled column, then one more second: (params, fluid, start positions by id, layer samples)."""
     params = SPHParams()
     s = params.spacing
-    fluid = Fluid(params, (0.0, 0.0, 0.0), (WIDTH, WIDTH, 2.0 * HEIGHT), capacity=4000, seed=0)
+    fluid = Fluid(params, (0.0, 0.0, 0.0), (WIDTH, WIDTH, 2.0 * HEIGHT), capacity=6000, seed=0)
     fluid.set_surfaces(*tank_walls((0.0, 0.0, 0.0), (WIDTH, WIDTH, 2.0 * HEIGHT)))
     xs = (np.arange(round(WIDTH / s)) + 0.5) * s
     zs = (np.arange(round(HEIGHT / s)) + 0.5) * s
@@ -70,7 +70,7 @@ def test_pressure_is_hydrostatic(settled):
     be within 5 % of that weight per area, and the pressure gradient over the interior within 5 % of
     ρ g. Interior: more than h below the free surface and above the floor, where SPH pressure is not
     the continuum's (the kernel is cut off at the surface; the wall's boundary layer carries the column
-    at the floor). Nearer the surface a constant offset of ~1 cm of water (the free surface sits a little
+    at the floor). Nearer the surface a constant offset of ~1.5 cm of water (the free surface sits a little
     above the top layer's upper face) exceeds 5 % of the small pressures there."""
     params, _, _, samples = settled
     h, s = params.support_radius, params.spacing

@@ -55,7 +55,7 @@ class BoundarySet:
     positions: np.ndarray
     normals: np.ndarray
     masses: np.ndarray
-    cell_start: np.ndarray  # (n_cells + 1,) int64, same grid as the fluid's
+    cell_start: np.ndarray  # (n_cells + 1,) int32, same grid as the fluid's
     #: (n_cells,) uint8: 1 where a boundary particle lies in the cell or one of its 26 neighbours, so the
     #: density pass can skip the wall search for the many particles nowhere near a wall.
     near: np.ndarray
@@ -205,7 +205,7 @@ def build_boundary(points, normals, rest_density, origin, dims, h, volume_scale)
     directions = np.ascontiguousarray(normals.T)
     keys = np.zeros(count, dtype=np.int64)
     order = np.zeros(count, dtype=np.int64)
-    cell_start = np.zeros(n_cells + 1, dtype=np.int64)
+    cell_start = np.zeros(n_cells + 1, dtype=np.int32)
     inverse_h = 1.0 / h
     assign_cells(positions[0], positions[1], positions[2], count, origin, inverse_h, dims, keys)
     counting_sort(keys, count, n_cells, cell_start, order)

@@ -33,7 +33,7 @@ from .boundary import (
 from .density import density_and_pressure, density_sums
 from .emitters import BoxEmitter, DiscEmitter, Emitter, checked_rate, finite_vector
 from .forces import pair_forces, surface_tension
-from .grid import assign_cells, counting_sort, gather_float, gather_int
+from .grid import assign_cells, compact, counting_sort, gather_float, gather_int
 from .integrate import symplectic_euler
 from .kernels import poly6
 from .ledger import Accounts, Ledger
@@ -145,7 +145,7 @@ class Fluid:
                 f"bounds_max - bounds_min spans {n_cells} grid cells of h = {h} m; at most {MAX_GRID_CELLS} allowed"
             )
         self._n_cells = n_cells
-        self._cell_start = np.zeros(n_cells + 1, dtype=np.int64)
+        self._cell_start = np.zeros(n_cells + 1, dtype=np.int32)  # indices < MAX_CAPACITY
 
         cap = self.capacity
         self._n = 0
@@ -166,6 +166,7 @@ class Fluid:
         self._kernel_sum = np.zeros(cap)
         self._fluid_moment = np.zeros(cap)
         self._boundary_density = np.zeros(cap)
+        self._water_density = np.zeros(cap)
         self._boundary_moment = np.zeros(cap)
         self._colour_gradient = np.zeros((3, cap))
         self._colour_laplacian = np.zeros(cap)
@@ -451,8 +452,12 @@ class Fluid:
         lap("forces")
 
         nx_, ny_, nz_ = self._new_pos
+        # Air drag fades with the water around a particle, not the walls: a drop falling past a pipe or
+        # onto the ground is still a drop (with the walls' share it would lose its drag and overshoot
+        # the terminal speed, and with it the CFL step).
+        np.subtract(self._density[:n], self._boundary_density[:n], out=self._water_density[:n])
         symplectic_euler(
-            x, y, z, vx, vy, vz, self._density, self._pressure_acc, self._viscosity_acc, self._surface_acc, n,
+            x, y, z, vx, vy, vz, self._water_density, self._pressure_acc, self._viscosity_acc, self._surface_acc, n,
             dt, p.gravity, p.terminal_speed, self._self_density, self._airborne_density, p.max_speed,
             nx_, ny_, nz_, self._acc_magnitude,
         )  # fmt: skip
@@ -511,9 +516,9 @@ class Fluid:
     def _account(self, n: int) -> None:
         """Book the particles the collisions removed, then compact the arrays to the live ones."""
         n_sinks, n_zones = len(self._sink_ids), len(self._zone_ids)
-        status = self._status[:n]
-        counts = np.bincount(status, minlength=2 + n_sinks + n_zones)
-        if counts[0] == n:
+        counts = np.zeros(2 + n_sinks + n_zones, dtype=np.int64)
+        m = compact(self._status, n, self._pos, self._vel, self._density, self._neighbour_count, self._ids, counts)
+        if m == n:
             return
         accounts = self._accounts
         for dense in np.flatnonzero(counts[1 : 1 + n_sinks]):
@@ -525,11 +530,6 @@ class Fluid:
             accounts.delivered[zone_id] += int(counts[1 + n_sinks + dense])
             accounts.undrained_zones[zone_id] += int(counts[1 + n_sinks + dense])
         accounts.out_of_bounds += int(counts[1 + n_sinks + n_zones])
-        keep = status == 0
-        m = int(counts[0])
-        for array in (self._pos, self._vel, self._density, self._neighbour_count):
-            array[..., :m] = array[..., :n][..., keep]
-        self._ids[:m] = self._ids[:n][keep]
         self._n = m
 
     def _max_speed(self) -> float:

@@ -47,21 +47,24 @@ def assign_cells(x, y, z, n, origin, inverse_cell_size, dims, keys):
 def counting_sort(keys, n, n_keys, cell_start, order):
     """Stable counting sort of keys[:n] in [0, n_keys): order[k] = index of the k-th particle in key order.
 
-    cell_start: (n_keys + 1,) int64 output; the particles of cell c are order[cell_start[c]:cell_start[c+1]].
+    cell_start: (n_keys + 1,) int32 or int64 output; the particles of cell c are
+    order[cell_start[c]:cell_start[c+1]]. Three passes over the cells (clear, count, running sum), one
+    over the particles, which walks backwards with cell_start[c] as the fill cursor from the end of
+    cell c down to its start. The passes over the cells dominate in a sparse world (410 000 cells
+    for 10 000 drops of rain), so the array is int32 where the caller allows it.
     """
     cell_start[:] = 0
     for i in range(n):
-        cell_start[keys[i] + 1] += 1
+        cell_start[keys[i]] += 1
+    running = 0
     for c in range(n_keys):
-        cell_start[c + 1] += cell_start[c]
-    # Scatter with cell_start[c] as the fill cursor of cell c; afterwards it holds the start of c + 1.
-    for i in range(n):
+        running += cell_start[c]
+        cell_start[c] = running
+    cell_start[n_keys] = n
+    for i in range(n - 1, -1, -1):
         k = keys[i]
+        cell_start[k] -= 1
         order[cell_start[k]] = i
-        cell_start[k] += 1
-    for c in range(n_keys, 0, -1):
-        cell_start[c] = cell_start[c - 1]
-    cell_start[0] = 0
 
 
 @njit(cache=True, parallel=True)
@@ -78,3 +81,30 @@ def gather_int(source, order, n, target):
     """target[k] = source[order[k]] for k < n; source, target: (≥n,) int64."""
     for k in prange(n):
         target[k] = source[order[k]]
+
+
+@njit(cache=True)
+def compact(status, n, positions, velocities, density, neighbour_count, ids, counts):
+    """Keep the particles with status 0, in order, at the front of the arrays; returns how many.
+
+    counts: (≥ max status + 1,) int64 output, the number of particles per status. In place and serial:
+    one pass that only reads ahead of where it writes (NumPy's masked copies of the same arrays cost
+    ~30x more, 0.3 ms per step at 10 000 particles). positions, velocities: (3, ≥n) float; density:
+    (≥n,) float; neighbour_count: (≥n,) int32; ids: (≥n,) int64.
+    """
+    counts[:] = 0
+    kept = 0
+    for i in range(n):
+        s = status[i]
+        counts[s] += 1
+        if s != 0:
+            continue
+        if kept != i:
+            for d in range(3):
+                positions[d, kept] = positions[d, i]
+                velocities[d, kept] = velocities[d, i]
+            density[kept] = density[i]
+            neighbour_count[kept] = neighbour_count[i]
+            ids[kept] = ids[i]
+        kept += 1
+    return kept
