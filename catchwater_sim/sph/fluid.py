@@ -195,7 +195,10 @@ class Fluid:
         self._zone_origin = np.zeros(2)
         self._inverse_zone_cell = 1.0
         self._surfaces = self._rebuild_surfaces()
+        #: The boundary particles follow the solid triangles and the ground; rebuilt at the next step
+        #: after either changes, so a caller that sets both pays once.
         self._boundary = self._rebuild_boundary()
+        self._boundary_stale = False
 
     # ------------------------------------------------------------------ surfaces, sinks, ground
     def set_surfaces(self, triangles, normals) -> None:
@@ -210,7 +213,7 @@ class Fluid:
         else:
             self._solid_rows, _ = pack_triangles(tris, normals, "triangles")
         self._surfaces = self._rebuild_surfaces()
-        self._boundary = self._rebuild_boundary()
+        self._boundary_stale = True
 
     def set_sinks(self, triangles, sink_ids) -> None:
         """Replace the sink surfaces: triangles (M, 3, 3) m that remove and count particles crossing
@@ -244,7 +247,7 @@ class Fluid:
         if zone_grid is None:
             self._zone_grid = np.full((0, 0), -1, dtype=np.int32)
             self._zone_ids = np.zeros(0, dtype=np.int64)
-            self._boundary = self._rebuild_boundary()
+            self._boundary_stale = True
             return
         grid = np.asarray(zone_grid)
         if grid.ndim != 2 or grid.size == 0 or not np.issubdtype(grid.dtype, np.integer):
@@ -258,7 +261,7 @@ class Fluid:
         dense_grid[delivering] = dense
         self._zone_grid = dense_grid
         self._inverse_zone_cell = 1.0 / float(cell_size)
-        self._boundary = self._rebuild_boundary()
+        self._boundary_stale = True
 
     def _rebuild_surfaces(self) -> SurfaceSet:
         rows = np.concatenate([self._solid_rows, self._sink_rows])
@@ -387,6 +390,9 @@ class Fluid:
         """Advance ``frame_dt`` s (0 < frame_dt ≤ 1) in equal substeps; returns what was done."""
         if not (isinstance(frame_dt, int | float) and math.isfinite(frame_dt) and 0.0 < frame_dt <= MAX_FRAME_DT):
             raise ValueError(f"frame_dt must be in (0, {MAX_FRAME_DT}] s, got {frame_dt!r}")
+        if self._boundary_stale:
+            self._boundary = self._rebuild_boundary()
+            self._boundary_stale = False
         substeps, dt = self.frame_time_step(frame_dt)
         stage_ms = dict.fromkeys(STAGES, 0.0)
         for _ in range(substeps):
