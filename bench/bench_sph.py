@@ -11,12 +11,13 @@ Reference point (the issue): a tuned numba SPH reaches ~1.7 M particle-steps/s o
 numbers taken while others run are pessimistic; the script prints the load average next to them.
 
     .venv/bin/python bench/bench_sph.py                 # N = 5 000, 20 000, 100 000
-    .venv/bin/python bench/bench_sph.py --sizes 2000 --steps 3 --warmup 0.01 --no-jit   # toy run
+    .venv/bin/python bench/bench_sph.py --sizes 2000 --steps 3 --repeats 1 --warmup 0.01 --no-jit   # toy run
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import math
 import os
 import subprocess
@@ -69,7 +70,7 @@ def time_steps(fluid, steps: int) -> tuple[float, dict[str, float], int]:
     return 1e3 * elapsed / substeps, {k: v / substeps for k, v in stage_totals.items()}, substeps
 
 
-def bench_size(count: int, steps: int, warmup: float, threads: list[int]) -> None:
+def bench_size(count: int, steps: int, warmup: float, threads: list[int], repeats: int) -> None:
     params = SPHParams()
     column = column_for(count, params.spacing)
     fluid = dam_break(column, params)
@@ -79,13 +80,21 @@ def bench_size(count: int, steps: int, warmup: float, threads: list[int]) -> Non
         fluid.step_frame(frame)
         warmup -= frame
     stats = fluid.step_frame(params.max_time_step)
+    # Every thread count and repeat starts from this same state: the collapsing column grows more
+    # neighbours every step (27 -> 33 in 0.15 s), so timing one after another would not compare alike.
+    snapshot = copy.deepcopy(fluid)
     print(f"\nN = {fluid.count} (column {column:.2f} m, warmed up to T = {big_t:.2f}), "
           f"mean neighbours {stats.mean_neighbours:.1f} (+ self), load average {os.getloadavg()[0]:.1f}")  # fmt: skip
+    print(f"median of {repeats} runs of {steps} steps from that state")
     print("threads  ms/step  M particle-steps/s  vs reference   " + "  ".join(f"{s:>9}" for s in STAGES))
     for thread_count in threads:
         numba.set_num_threads(thread_count)
-        time_steps(fluid, 1)
-        ms, stages, _ = time_steps(fluid, steps)
+        runs = []
+        for _ in range(repeats):
+            run = copy.deepcopy(snapshot)
+            time_steps(run, 1)
+            runs.append(time_steps(run, steps))
+        ms, stages, _ = sorted(runs, key=lambda r: r[0])[len(runs) // 2]
         rate = fluid.count / ms / 1e3
         versus = f"{rate / REFERENCE[thread_count]:6.2f}x" if thread_count in REFERENCE else "      "
         shares = "  ".join(f"{100.0 * stages[s] / ms:8.1f}%" for s in STAGES)
@@ -110,7 +119,8 @@ def bench_first_step() -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=list(DEFAULT_SIZES), help="particle counts")
-    parser.add_argument("--steps", type=int, default=20, help="timed steps per size and thread count")
+    parser.add_argument("--steps", type=int, default=5, help="timed steps per run")
+    parser.add_argument("--repeats", type=int, default=5, help="runs per size and thread count (the median is shown)")
     parser.add_argument("--warmup", type=float, default=0.15, help="simulated seconds before timing (s)")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="thread counts to time")
     parser.add_argument("--no-jit", action="store_true", help="skip the fresh-process first-step timing")
@@ -119,7 +129,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"numba {numba.__version__}, threading layer {numba.config.THREADING_LAYER}, "
           f"{numba.config.NUMBA_NUM_THREADS} threads available; shared machine: figures are pessimistic")  # fmt: skip
     for count in args.sizes:
-        bench_size(count, args.steps, args.warmup, threads)
+        bench_size(count, args.steps, args.warmup, threads, args.repeats)
     if not args.no_jit:
         bench_first_step()
 

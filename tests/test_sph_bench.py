@@ -12,7 +12,7 @@ def test_bench_runs_at_toy_size(capsys):
     spec = importlib.util.spec_from_file_location("bench_sph", BENCH)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    module.main(["--sizes", "500", "--steps", "2", "--warmup", "0.01", "--threads", "1", "--no-jit"])
+    module.main(["--sizes", "500", "--steps", "2", "--repeats", "2", "--warmup", "0.01", "--threads", "1", "--no-jit"])
     out = capsys.readouterr().out
     assert "M particle-steps/s" in out
     row = next(line for line in out.splitlines() if line.strip().startswith("1 "))
