@@ -239,6 +239,11 @@ class Watcher:
     def over(self) -> bool:
         return self.client.is_over()
 
+    def phase(self) -> int | None:
+        """The game's phase now (None before the first GameState)."""
+        state = self.client.game_state
+        return None if state is None else state.phase
+
     def progress(self, elapsed_s: float) -> str:
         c = self.client
         state = c.game_state
@@ -292,16 +297,20 @@ class Watcher:
 
 
 def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str) -> int:
-    """Run the launch until the game is over, a child dies or the time limit passes, printing progress."""
+    """Run the launch until the game is over, a child dies or the time limit passes, printing progress
+    every PROGRESS_PERIOD_S and at once when the phase changes (a short rain still gets its line)."""
     started = time.monotonic()
     next_line = started
+    shown_phase = None
 
     def until() -> bool:
-        nonlocal next_line
+        nonlocal next_line, shown_phase
         now = time.monotonic()
-        if now >= next_line:
+        phase = watcher.phase()
+        if now >= next_line or phase != shown_phase:
             launcher.say(label, watcher.progress(now - started))
             next_line = now + PROGRESS_PERIOD_S
+            shown_phase = phase
         return watcher.over() or now - started > time_limit_s
 
     return launcher.run(until=until)

@@ -118,7 +118,12 @@ def test_column_is_nearly_at_rest(settled):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="known noise floor: a few particles creep up to ~h/3 in 1 s (see the report)", strict=False)
+@pytest.mark.xfail(
+    reason="noise floor of the poly6-density / spiky-pressure pair: the pressure force is not the gradient of "
+    "the density's energy, so resting water is pumped (at μ = 1-2 Pa·s a column boils; with the poly6 gradient "
+    "it rests at 1.7 mm rms but clumps); a few particles still move up to ~h/3 in 1 s",
+    strict=False,
+)
 def test_no_particle_drifts_over_a_second(settled):
     params, fluid, start, _ = settled
     drift, limit = drifts(params, fluid, start)
