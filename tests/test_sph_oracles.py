@@ -13,6 +13,7 @@ from catchwater_sim.sph.fluid import MIN_GRADIENT_MOMENT
 from catchwater_sim.sph.forces import pair_forces, surface_tension
 from catchwater_sim.sph.grid import assign_cells, counting_sort, gather_float, gather_int
 from catchwater_sim.sph.integrate import symplectic_euler
+from catchwater_sim.sph.kernels import poly6
 from catchwater_sim.sph.params import SPHParams
 from catchwater_sim.sph.surfaces import SOLID, build_surface_set, pack_triangles
 
@@ -191,17 +192,17 @@ def test_symplectic_euler_matches_oracle():
     v = np.ascontiguousarray(rng.normal(0.0, 8.0, (3, n)))
     rho = rng.uniform(150.0, 1100.0, n)
     accelerations = [np.ascontiguousarray(rng.normal(0.0, 30.0, (3, n))) for _ in range(3)]
-    self_density, airborne = 196.0, 500.0
+    airborne, bulk = 600.0, 1000.0
     new = np.zeros((3, n))
     magnitude = np.zeros(n)
     v_kernel = v.copy()
     dt = 2.5e-3
     symplectic_euler(
-        *x, *v_kernel, rho, *accelerations, n, dt, P.gravity, P.terminal_speed, self_density, airborne,
+        *x, *v_kernel, rho, *accelerations, n, dt, P.gravity, P.terminal_speed, airborne, bulk,
         P.max_speed, *new, magnitude,
     )  # fmt: skip
     want_x, want_v, want_a = reference.symplectic_euler(
-        x.T, v.T, rho, sum(a.T for a in accelerations), dt, P.gravity, P.terminal_speed, self_density, airborne,
+        x.T, v.T, rho, sum(a.T for a in accelerations), dt, P.gravity, P.terminal_speed, airborne, bulk,
         P.max_speed,
     )  # fmt: skip
     np.testing.assert_allclose(new.T, want_x, rtol=1e-12)
@@ -210,17 +211,19 @@ def test_symplectic_euler_matches_oracle():
     assert np.linalg.norm(v_kernel, axis=0).max() <= P.max_speed * (1 + 1e-12)
 
 
-def test_free_fall_reaches_terminal_speed():
-    """A lone particle (ρ = its own kernel share) falls at the terminal speed once drag balances gravity."""
+@pytest.mark.parametrize("drops", [1, 3])
+def test_free_fall_reaches_terminal_speed(drops):
+    """A drop alone (ρ = its own kernel share, m W(0) = 196 kg/m³), or three merged into one spot, falls at
+    the terminal speed once drag balances gravity: merged rain does not speed up towards free fall."""
     x = np.zeros((3, 1))
     v = np.zeros((3, 1))
     zero = np.zeros((3, 1))
-    self_density = 196.0
-    rho = np.array([self_density])
+    rho = np.array([drops * P.particle_mass * poly6(0.0, P.support_radius)])
+    airborne = P.airborne_density_ratio * P.rest_density
     new, magnitude = np.zeros((3, 1)), np.zeros(1)
     for _ in range(4000):
-        symplectic_euler(*x, *v, rho, zero, zero, zero, 1, 2.5e-3, P.gravity, P.terminal_speed, self_density,
-                         500.0, P.max_speed, *new, magnitude)  # fmt: skip
+        symplectic_euler(*x, *v, rho, zero, zero, zero, 1, 2.5e-3, P.gravity, P.terminal_speed, airborne,
+                         P.rest_density, P.max_speed, *new, magnitude)  # fmt: skip
     assert -v[2, 0] == pytest.approx(P.terminal_speed, rel=1e-3)
 
 

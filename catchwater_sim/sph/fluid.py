@@ -35,7 +35,6 @@ from .emitters import BoxEmitter, DiscEmitter, Emitter, checked_rate, finite_vec
 from .forces import pair_forces, surface_tension
 from .grid import assign_cells, compact, counting_sort, gather_float, gather_int
 from .integrate import symplectic_euler
-from .kernels import poly6
 from .ledger import Accounts, Ledger
 from .params import SPHParams
 from .surfaces import SOLID, SurfaceSet, as_triangles, build_surface_set, pack_triangles
@@ -135,7 +134,6 @@ class Fluid:
         h = p.support_radius
         self._h = h
         self._mass = p.particle_mass
-        self._self_density = self._mass * poly6(0.0, h)
         self._airborne_density = p.airborne_density_ratio * p.rest_density
         self._boundary_scale = flat_wall_volume_scale(p.spacing, h)
         self._grid_dims = np.maximum(np.ceil((self.bounds_max - self.bounds_min) / h).astype(np.int64), 1)
@@ -464,7 +462,7 @@ class Fluid:
         np.subtract(self._density[:n], self._boundary_density[:n], out=self._water_density[:n])
         symplectic_euler(
             x, y, z, vx, vy, vz, self._water_density, self._pressure_acc, self._viscosity_acc, self._surface_acc, n,
-            dt, p.gravity, p.terminal_speed, self._self_density, self._airborne_density, p.max_speed,
+            dt, p.gravity, p.terminal_speed, self._airborne_density, p.rest_density, p.max_speed,
             nx_, ny_, nz_, self._acc_magnitude,
         )  # fmt: skip
         self._last_max_acceleration = float(self._acc_magnitude[:n].max()) if n else 0.0

@@ -13,23 +13,23 @@ from numba import njit, prange
 
 
 @njit(cache=True)
-def airborne_weight(density, self_density, airborne_density):
+def airborne_weight(density, airborne_density, bulk_density):
     """Share (0..1) of air drag felt by a particle of density ρ (kg/m³).
 
-    1 for a lone particle (ρ = m W(0), ``self_density``), falling linearly to 0
-    at ``airborne_density``: drag acts on drops and spray, not on bulk water.
+    1 up to ``airborne_density`` (drops, a few of them merged, spray), falling
+    linearly to 0 at ``bulk_density``: drag acts on drops, not on bulk water.
     """
-    if density >= airborne_density:
+    if density >= bulk_density:
         return 0.0
-    if density <= self_density:
+    if density <= airborne_density:
         return 1.0
-    return (airborne_density - density) / (airborne_density - self_density)
+    return (bulk_density - density) / (bulk_density - airborne_density)
 
 
 @njit(cache=True, parallel=True)
 def symplectic_euler(
     x, y, z, vx, vy, vz, density, pressure_acceleration, viscosity_acceleration, surface_acceleration, n,
-    dt, gravity, terminal_speed, self_density, airborne_density, max_speed,
+    dt, gravity, terminal_speed, airborne_density, bulk_density, max_speed,
     x_new, y_new, z_new, acceleration_magnitude,
 ):  # fmt: skip
     """Advance velocities in place and write the unconstrained new positions.
@@ -38,7 +38,7 @@ def symplectic_euler(
     |v| = v_t in free fall), v ← v + a dt, clamped to |v| ≤ max_speed, x_new = x + v dt.
 
     x, y, z, vx, vy, vz: (≥n,) m and m/s; density: (≥n,) kg/m³, the water's share only (walls excluded); the three accelerations (3, ≥n) m/s²;
-    dt (s), gravity (m/s²), terminal_speed (m/s), self_density and airborne_density (kg/m³, see
+    dt (s), gravity (m/s²), terminal_speed (m/s), airborne_density and bulk_density (kg/m³, see
     :func:`airborne_weight`), max_speed (m/s). Outputs x_new, y_new, z_new (≥n,) m, and
     acceleration_magnitude (≥n,) |a| in m/s², for the force time-step limit.
     """
@@ -49,7 +49,7 @@ def symplectic_euler(
         az = pressure_acceleration[2, i] + viscosity_acceleration[2, i] + surface_acceleration[2, i] - gravity
         ux, uy, uz = vx[i], vy[i], vz[i]
         speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-        drag = drag_coefficient * speed * airborne_weight(density[i], self_density, airborne_density)
+        drag = drag_coefficient * speed * airborne_weight(density[i], airborne_density, bulk_density)
         ax -= drag * ux
         ay -= drag * uy
         az -= drag * uz

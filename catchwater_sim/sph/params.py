@@ -37,7 +37,7 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "surface_threshold": (0.0, 1.0, True, True),
     "gravity": (0.0, 100.0, True, True),
     "terminal_speed": (0.1, 1.0e3, True, True),
-    "airborne_density_ratio": (0.2, 1.0, False, True),
+    "airborne_density_ratio": (0.2, 1.0, False, False),
     "max_speed": (0.1, 1.0e3, True, True),
     "cfl_number": (0.0, 1.0, False, True),
     "force_number": (0.0, 1.0, False, True),
@@ -86,10 +86,12 @@ class SPHParams:
     #: Speed at which air drag balances gravity on a free-falling particle (m/s); large raindrops
     #: fall at about 9 m/s.
     terminal_speed: float = 9.0
-    #: Density below which, as a fraction of ρ0, a particle counts as airborne (1): air drag is applied
-    #: in full to a lone particle and fades out linearly to none at this density, so bulk water falls
-    #: undragged (a dam break is not slowed by air).
-    airborne_density_ratio: float = 0.5
+    #: Density up to which, as a fraction of ρ0, a particle counts as airborne (1): it gets the full air
+    #: drag, which fades out linearly to none at ρ0, so bulk water falls undragged (a dam break is not
+    #: slowed by air). A drop alone reads 0.2 ρ0 (its own kernel share) and three merged drops 0.6 ρ0:
+    #: rain that merges on the way down still falls at the terminal speed, as real rain does (drops
+    #: beyond ~5 mm break up), instead of speeding up to free fall and shortening every time step.
+    airborne_density_ratio: float = 0.6
     #: Speed cap (m/s): velocities are clamped to it, which bounds the CFL step and every displacement.
     max_speed: float = 16.0
     #: CFL number λ (1): a step moves no particle, and no sound wave, more than λ·h.

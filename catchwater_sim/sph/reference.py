@@ -120,18 +120,18 @@ def pair_accelerations(positions, velocities, rho, term, volume, boundary_positi
     return a_pressure, a_viscosity, scale[:, None] * colour_gradient
 
 
-def airborne_weight(rho, self_density, airborne_density):
-    """Share of air drag (1) per particle: 1 alone, 0 from ``airborne_density`` up."""
-    return np.clip((airborne_density - rho) / (airborne_density - self_density), 0.0, 1.0)
+def airborne_weight(rho, airborne_density, bulk_density):
+    """Share of air drag (1) per particle: 1 up to ``airborne_density``, 0 from ``bulk_density`` up."""
+    return np.clip((bulk_density - rho) / (bulk_density - airborne_density), 0.0, 1.0)
 
 
-def symplectic_euler(positions, velocities, rho, accelerations, dt, gravity, terminal_speed, self_density,
-                     airborne_density, max_speed):  # fmt: skip
+def symplectic_euler(positions, velocities, rho, accelerations, dt, gravity, terminal_speed, airborne_density,
+                     bulk_density, max_speed):  # fmt: skip
     """(new positions, new velocities, |a|) of one semi-implicit Euler step; accelerations is a sum (N, 3)."""
     a = accelerations.copy()
     a[:, 2] -= gravity
     speed = np.linalg.norm(velocities, axis=1)
-    drag = gravity / terminal_speed**2 * speed * airborne_weight(rho, self_density, airborne_density)
+    drag = gravity / terminal_speed**2 * speed * airborne_weight(rho, airborne_density, bulk_density)
     a -= drag[:, None] * velocities
     v = velocities + a * dt
     v_speed = np.linalg.norm(v, axis=1)
