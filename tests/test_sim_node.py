@@ -9,8 +9,10 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from catchwater_game.parts import PIPE_RADIUS
 from catchwater_msgs_py import stamps, topics
 from catchwater_msgs_py.pointcloud import from_pointcloud2, xyz_of
 from catchwater_msgs_py.testing import python_module, wait_until
@@ -201,3 +203,108 @@ def test_in_real_processes_the_catcher_delivers_the_rain_on_its_rim_to_its_zone(
     for zone in (1, 2, 3):
         assert volume(final, zone) == pytest.approx(expected, rel=0.10), zone
     assert abs(residual(final)) < LEDGER_TOLERANCE
+
+
+def rain_for(probe, spec, duration_s: float, seed: int) -> None:
+    """Publish ``spec`` and a rain of ``duration_s`` simulated seconds, latched, as the game does."""
+    from catchwater_msgs.msg import RainControl, World
+
+    probe.publisher(World, topics.WORLD).publish(sim_worlds.world_msg(spec))
+    rain = RainControl(raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=duration_s, seed=seed)
+    rain.header = stamps.header(float(seed), frame_id="")
+    probe.publisher(RainControl, topics.RAIN).publish(rain)
+
+
+def part_at(spec, cell) -> int:
+    return next(p.id for p in spec.parts if p.cell == cell)
+
+
+def test_in_real_processes_a_tee_splits_the_catch_into_equal_halves(probe, spawn, tmp_path):
+    """The catcher over the tee: over the steady second of the rain each pipe under the tee's arms carries
+    half the catcher's transducer flow (FlowState), and the two mirror-image zones end up with equal water
+    (Scores: sky rain plus their half; all of the catch to one side would make them differ by 40 %)."""
+    from catchwater_msgs.msg import FlowState, Scores
+
+    duration_s = 4.0
+    spec = sim_worlds.tee_split()
+    catcher, left, right = (part_at(spec, c) for c in ((2, 0, 2), (1, 0, 0), (3, 0, 0)))
+    flows = probe.subscribe(FlowState, topics.FLOWS)
+    scores = probe.subscribe(Scores, topics.SCORES)
+    rain_for(probe, spec, duration_s, seed=5)
+    sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
+
+    def drained(m) -> bool:
+        return m.rain_over and m.fallen > 0 and m.in_flight + m.in_catchers + m.in_pipes < 0.005 * m.fallen
+
+    final = scores.wait_for(drained, FIRST_SCORES_S + 60, f"the rain over and drained (log: {sim.log_path})")
+    steady = [m for m in flows.messages if duration_s - 1.0 <= m.sim_time <= duration_s]
+    assert len(steady) >= 5, f"only {len(steady)} FlowState messages in the last second of rain"
+
+    def mean(part_id: int, field: str) -> float:
+        return sum(getattr(next(p for p in m.parts if p.part_id == part_id), field) for m in steady) / len(steady)
+
+    caught = mean(catcher, "transducer_rate")
+    halves = mean(left, "inflow"), mean(right, "inflow")
+    print(f"catcher {caught * 1e3:.3f} L/s; pipes under the arms {halves[0] * 1e3:.3f} and {halves[1] * 1e3:.3f} L/s")
+    assert caught > 0.0
+    for half in halves:
+        assert half == pytest.approx(0.5 * caught, rel=0.10)
+    assert volume(final, 1) == pytest.approx(volume(final, 3), rel=0.10)
+    assert abs(residual(final)) < LEDGER_TOLERANCE
+
+
+def test_in_real_processes_an_open_elbow_re_emits_its_flow_at_its_mouth(probe, spawn, tmp_path):
+    """The catcher over an elbow opening level towards +x at (2, 0.5, 1.5), sheltered from the rain: FlowState
+    shows the elbow emitting what it receives, and the clouds show water just outside its mouth moving
+    slower than any raindrop (the jet leaves at ~2 m/s, rain falls at 9 m/s)."""
+    from catchwater_msgs.msg import FlowState
+    from sensor_msgs.msg import PointCloud2
+
+    spec = sim_worlds.open_elbow()
+    elbow = part_at(spec, (1, 0, 1))
+    mouth = (2.0, 0.5, 1.5)
+    flows = probe.subscribe(FlowState, topics.FLOWS)
+    clouds = probe.subscribe(PointCloud2, topics.PARTICLES)
+    rain_for(probe, spec, 0.0, seed=6)
+    sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
+
+    def emitting(m) -> bool:
+        part = next((p for p in m.parts if p.part_id == elbow), None)
+        return part is not None and part.inflow > 0.0 and part.emission_rate == pytest.approx(part.inflow, rel=0.2)
+
+    flows.wait_for(emitting, FIRST_SCORES_S, f"the elbow emitting its inflow (log: {sim.log_path})")
+
+    def jet(msg) -> bool:
+        cloud = from_pointcloud2(msg)
+        p = xyz_of(cloud)
+        radial = [math.hypot(y - mouth[1], z - mouth[2]) for y, z in zip(p[:, 1], p[:, 2], strict=True)]
+        just_out = (p[:, 0] > mouth[0]) & (p[:, 0] < mouth[0] + 0.2) & (np.array(radial) < PIPE_RADIUS)
+        return bool(np.any(just_out & (cloud["speed"] < 5.0)))
+
+    clouds.wait_for(jet, 30.0, f"a cloud with water leaving the elbow's mouth (log: {sim.log_path})")
+
+
+def test_in_real_processes_no_particle_is_ever_inside_a_pipe_wall(probe, spawn, tmp_path):
+    """Straight pipes in the rain (one catching it through its open top): every cloud that arrives over two
+    simulated seconds of rain is checked (the stream is best effort; at least 90 % of the frames must
+    arrive), none holds a particle inside a wall, while plenty of water comes near the walls."""
+    from catchwater_msgs.msg import Scores
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import PointCloud2
+
+    spec = sim_worlds.pipes_in_the_rain()
+    # Best effort as published, with room to queue: the test's own spinning must not drop clouds.
+    keep_all = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
+    clouds = probe.subscribe(PointCloud2, topics.PARTICLES, qos=keep_all)
+    scores = probe.subscribe(Scores, topics.SCORES)
+    rain_for(probe, spec, 2.5, seed=7)
+    sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
+    scores.wait_for(lambda m: m.rain_over, FIRST_SCORES_S + 30, f"the rain over (log: {sim.log_path})")
+    window = [m for m in clouds.messages if 0.5 <= stamps.to_seconds(m.header.stamp) <= 2.5]
+    frames = {round(stamps.to_seconds(m.header.stamp) * FRAME_RATE_HZ) for m in window}
+    assert len(frames) >= 0.9 * 2.0 * FRAME_RATE_HZ, f"clouds of only {len(frames)} of 60 frames arrived"
+    inside = [sim_worlds.inside_a_pipe_wall(xyz_of(from_pointcloud2(m)), spec) for m in window]
+    near = sum(sim_worlds.near_a_pipe_wall(xyz_of(from_pointcloud2(m)), spec) for m in window)
+    assert sum(inside) == 0, f"particles inside a wall in {sum(1 for n in inside if n)} of {len(window)} frames"
+    print(f"{len(window)} clouds checked, {near} particle samples within 10 cm of a pipe wall, none inside one")
+    assert near > 100, "hardly any water came near a pipe wall: the check saw nothing to check"

@@ -17,8 +17,7 @@ import numba
 import numpy as np
 import pytest
 
-from catchwater_game.geometry import COLLISION_SECTIONS
-from catchwater_game.parts import PIPE_RADIUS, WALL_THICKNESS
+from catchwater_game.parts import PIPE_RADIUS
 from catchwater_game.world import World
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.state_file import SavedState, StateFileError
@@ -178,30 +177,12 @@ def test_a_full_catcher_spills_over_its_rim_outward_not_back_in():
     assert (outward > 0).all(), "spilt water moved inward"
 
 
-def _inside_a_wall(positions: np.ndarray, world: WorldSpec) -> int:
-    """Particles strictly inside the wall material of a straight pipe: between the inner skin's circle
-    (r) and the outer skin's inscribed polygon (faces at (r + wall)·cos(π/n)), within the pipe's length."""
-    outer_faces = (PIPE_RADIUS + WALL_THICKNESS) * math.cos(math.pi / COLLISION_SECTIONS)
-    from catchwater_game import orientation
-
-    bad = 0
-    for part in world.parts:
-        axis = np.array(orientation.rotate(part.orientation, (0, 0, 1)), dtype=float)
-        centre = np.array(part.cell, dtype=float) + 0.5
-        rel = positions - centre
-        along = rel @ axis
-        radial = np.linalg.norm(rel - along[:, None] * axis, axis=1)
-        within = np.abs(along) < 0.5
-        bad += int(np.count_nonzero(within & (radial > PIPE_RADIUS) & (radial < outer_faces)))
-    return bad
-
-
 def test_no_particle_is_ever_inside_a_pipe_wall():
     world = sim_worlds.pipes_in_the_rain()
     water = Water(config(), world)
     water.set_rain(True)
     found = []
-    run(water, 3.0, lambda w: found.append(_inside_a_wall(np.asarray(w.positions), world)))
+    run(water, 3.0, lambda w: found.append(sim_worlds.inside_a_pipe_wall(np.asarray(w.positions), world)))
     assert sum(found) == 0, f"particles inside a wall in {sum(1 for n in found if n)} of {len(found)} frames"
     piped = water.delivered_by_pipes()
     assert piped, "the open upright pipe caught no rain: the wall test saw no water inside a pipe"

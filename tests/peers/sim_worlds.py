@@ -6,8 +6,13 @@ Each builder returns a :class:`catchwater_sim.world_spec.WorldSpec`; :func:`worl
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from catchwater_game import orientation
-from catchwater_game.parts import by_name
+from catchwater_game.geometry import COLLISION_SECTIONS
+from catchwater_game.parts import PIPE_RADIUS, WALL_THICKNESS, by_name
 from catchwater_game.world import World, Zone
 from catchwater_sim.world_spec import WorldSpec, from_world
 
@@ -74,6 +79,39 @@ def pipes_in_the_rain() -> WorldSpec:
         ("straight", (2, 1, 0), 0),
     ]
     return build(size, parts, strips(size, [(1, 0, 2), (2, 2, 3)]))
+
+
+def _pipe_coordinates(positions: np.ndarray, part) -> tuple[np.ndarray, np.ndarray]:
+    """(distance along the axis from the cell's centre, distance from the axis) in m of each particle."""
+    axis = np.array(orientation.rotate(part.orientation, (0, 0, 1)), dtype=float)
+    rel = positions - (np.array(part.cell, dtype=float) + 0.5)
+    along = rel @ axis
+    return along, np.linalg.norm(rel - along[:, None] * axis, axis=1)
+
+
+def inside_a_pipe_wall(positions: np.ndarray, world: WorldSpec) -> int:
+    """Particles (N, 3) m strictly inside the wall material of a straight pipe of ``world``: between the inner
+    skin's circle (r) and the outer skin's inscribed polygon (faces at (r + wall)·cos(π/n)), within its length."""
+    outer_faces = (PIPE_RADIUS + WALL_THICKNESS) * math.cos(math.pi / COLLISION_SECTIONS)
+    bad = 0
+    for part in world.parts:
+        if part.type == "straight":
+            along, radial = _pipe_coordinates(positions, part)
+            bad += int(np.count_nonzero((np.abs(along) < 0.5) & (radial > PIPE_RADIUS) & (radial < outer_faces)))
+    return bad
+
+
+def near_a_pipe_wall(positions: np.ndarray, world: WorldSpec, margin: float = 0.1) -> int:
+    """Particles (N, 3) m within ``margin`` of a straight pipe's wall (either side), within its length: the ones
+    a wall check is about."""
+    outer = PIPE_RADIUS + WALL_THICKNESS
+    count = 0
+    for part in world.parts:
+        if part.type == "straight":
+            along, radial = _pipe_coordinates(positions, part)
+            near = (radial > PIPE_RADIUS - margin) & (radial < outer + margin)
+            count += int(np.count_nonzero((np.abs(along) < 0.5) & near))
+    return count
 
 
 def world_msg(spec: WorldSpec, revision: int | None = None):
