@@ -95,9 +95,9 @@ def run_density(positions, boundary, width=96, boundary_width=64, groups=3):
     )  # fmt: skip
     if width > 2:
         assert count.max() <= width and b_count.max() <= boundary_width, "lists too narrow for the test"
-    out = {name: np.zeros(n) for name in ("density", "pressure", "term", "volume")}
+    out = {name: np.zeros(n) for name in ("density", "pressure", "term", "volume", "water")}
     density_and_pressure(*sums, n, H, MASS, P.rest_density, P.stiffness, MIN_GRADIENT_MOMENT,
-                         out["density"], out["pressure"], out["term"], out["volume"])  # fmt: skip
+                         out["density"], out["pressure"], out["term"], out["volume"], out["water"])  # fmt: skip
     return out, neighbours, count, b_neighbours, b_count, cell_start
 
 
@@ -116,6 +116,11 @@ def test_density_pass_matches_oracle(seed):
     np.testing.assert_allclose(out["term"], term, rtol=1e-7, atol=1e-15)
     np.testing.assert_allclose(out["volume"], volume, rtol=RTOL)
     assert np.any(pressure > 0.0) and np.any(pressure == 0.0)
+    # The water's share alone (air drag reads it): the same sums without the floor.
+    no_walls = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+    water = reference.density(positions.T, *no_walls, H, MASS, P.rest_density, P.stiffness, MIN_GRADIENT_MOMENT)[0]
+    np.testing.assert_allclose(out["water"], water, rtol=RTOL)
+    assert np.any(out["water"] < out["density"])
     # Each pair is listed once, under its lower index.
     for i in range(positions.shape[1]):
         assert set(neighbours[i, : count[i]].tolist()) == {j for j in near[i] if j > i}

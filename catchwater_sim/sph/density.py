@@ -196,9 +196,9 @@ def density_sums(
 @njit(cache=True, parallel=True)
 def density_and_pressure(
     kernel_sum, fluid_moment, boundary_density, boundary_moment, n, h, mass, rest_density, stiffness,
-    min_gradient_moment, density, pressure, pressure_term, volume,
+    min_gradient_moment, density, pressure, pressure_term, volume, water_density,
 ):  # fmt: skip
-    """ρ_i = m W_poly6 sums + wall share (kg/m³), p_i = k max(ρ_i − ρ0, 0) (Pa), V_i = m / ρ_i (m³), and
+    """ρ_i = m W_poly6 sums + wall share (kg/m³), the water's share alone (kg/m³, for air drag), p_i = k max(ρ_i − ρ0, 0) (Pa), V_i = m / ρ_i (m³), and
     the pressure term P_i = p_i / (ρ_i² κ_i) (Pa·m⁶/kg²) of the pair force.
 
     κ_i = (15 / (π h⁶)) (V_i fluid_moment_i + boundary_moment_i / ρ0) = −(1/3) tr Σ_j V_j r_ij ⊗ ∇W_spiky
@@ -207,12 +207,14 @@ def density_and_pressure(
     field exact, which hydrostatic pressure needs (uncorrected, a column at rest carries ~8 % too
     much). It falls towards 0.5 at a free surface, where it is floored at ``min_gradient_moment``.
     Inputs: the (≥n,) sums of :func:`density_sums`; h (m), mass (kg), ρ0 (kg/m³), k (m²/s²).
-    Outputs (≥n,): density, pressure, pressure_term, volume.
+    Outputs (≥n,): density, pressure, pressure_term, volume, water_density.
     """
     poly6_norm = 315.0 / (64.0 * math.pi * h**9)
     spiky_moment = 15.0 / (math.pi * h**6)
     for i in prange(n):
-        rho = mass * poly6_norm * kernel_sum[i] + boundary_density[i]
+        water = mass * poly6_norm * kernel_sum[i]
+        rho = water + boundary_density[i]
+        water_density[i] = water
         p = equation_of_state(rho, rest_density, stiffness)
         v = mass / rho
         kappa = spiky_moment * (v * fluid_moment[i] + boundary_moment[i] / rest_density)

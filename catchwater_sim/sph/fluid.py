@@ -459,7 +459,6 @@ class Fluid:
         # Air drag fades with the water around a particle, not the walls: a drop falling past a pipe or
         # onto the ground is still a drop (with the walls' share it would lose its drag and overshoot
         # the terminal speed, and with it the CFL step).
-        np.subtract(self._density[:n], self._boundary_density[:n], out=self._water_density[:n])
         symplectic_euler(
             x, y, z, vx, vy, vz, self._water_density, self._pressure_acc, self._viscosity_acc, self._surface_acc, n,
             dt, p.gravity, p.terminal_speed, self._airborne_density, p.rest_density, p.max_speed,
@@ -514,7 +513,7 @@ class Fluid:
         density_and_pressure(
             self._kernel_sum, self._fluid_moment, self._boundary_density, self._boundary_moment, n, self._h,
             self._mass, p.rest_density, p.stiffness, MIN_GRADIENT_MOMENT,
-            self._density, self._pressure, self._pressure_term, self._volume,
+            self._density, self._pressure, self._pressure_term, self._volume, self._water_density,
         )  # fmt: skip
 
     def _account(self, n: int) -> None:
