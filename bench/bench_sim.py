@@ -95,16 +95,22 @@ def count(end_stamp_s: float, start_stamp_s: float) -> None:
         if t >= end_stamp_s:
             seen["done"] = True
 
-    node.create_subscription(PointCloud2, topics.PARTICLES, on_cloud, qos.for_topic(topics.PARTICLES))
+    subscription = node.create_subscription(PointCloud2, topics.PARTICLES, on_cloud, qos.for_topic(topics.PARTICLES))
+    # READY once this side has matched the publisher too: the stream is best effort, so a cloud sent
+    # before that is lost, and a short window could be lost whole.
+    deadline = time.monotonic() + SUBSCRIBER_TIMEOUT_S
+    while subscription.get_publisher_count() < 1 and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
     print("READY", flush=True)
     quiet_since = time.monotonic()
     heard = 0
-    # Until the window's last cloud, or DRAIN_S without any cloud once counting began (it may be dropped).
+    # Until the window's last cloud, or DRAIN_S without any cloud once counting began (it may be dropped),
+    # or SUBSCRIBER_TIMEOUT_S without any at all (a short window can be lost whole while DDS matches).
     while not seen["done"]:
         rclpy.spin_once(node, timeout_sec=0.1)
         if seen["count"] != heard:
             heard, quiet_since = seen["count"], time.monotonic()
-        elif heard and time.monotonic() - quiet_since > DRAIN_S:
+        elif time.monotonic() - quiet_since > (DRAIN_S if heard else SUBSCRIBER_TIMEOUT_S):
             break
     span = (seen["last"] - seen["first"]) if seen["count"] > 1 else 0.0
     print(json.dumps({"received": seen["count"], "wall_s": span}), flush=True)
@@ -182,7 +188,12 @@ def run(seconds: float, particles: int, intensity: float, threads: int) -> None:
         report, publish_ms = frame()
         rows.append((report.sph_ms, report.collision_ms, report.flow_ms, publish_ms, report.alive, report.substeps))
     wall = time.perf_counter() - clock
-    result = json.loads(counter.communicate(timeout=SUBSCRIBER_TIMEOUT_S)[0].strip().splitlines()[-1])
+    try:
+        result = json.loads(counter.communicate(timeout=2 * SUBSCRIBER_TIMEOUT_S)[0].strip().splitlines()[-1])
+    except subprocess.TimeoutExpired:
+        counter.kill()
+        counter.communicate()
+        result = {"received": 0, "wall_s": 0.0}
     node.destroy_node()
     rclpy.try_shutdown()
 
