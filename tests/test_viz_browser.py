@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from PIL import Image
 from test_viz_bridge import TIMEOUT_S, feeder, start_viz
-from test_viz_resilience import free_port
+from test_viz_resilience import free_ports
 
 from catchwater_msgs_py.testing import python_module, wait_until
 from viz import colours
@@ -165,7 +165,7 @@ def viewer_url(proc) -> str:
 
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is absent (scripts/ensure-browser.sh installs it)")
 def test_the_web_viewer_shows_the_particles_live_and_from_the_saved_recording(tmp_path, spawn, ros_env):
-    web_port, grpc_port = free_port(), free_port()
+    web_port, grpc_port = free_ports(2)
     rrd = tmp_path / "browser.rrd"
     viz = start_viz(spawn, ros_env, "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port),
                     "--save", str(rrd), "--ros-args", "-p", f"particle_radius:={PARTICLE_RADIUS_M}")  # fmt: skip
@@ -182,7 +182,7 @@ def test_the_web_viewer_shows_the_particles_live_and_from_the_saved_recording(tm
     source.proc.stop()
     assert viz.stop() == 0
 
-    web_port, grpc_port = free_port(), free_port()
+    web_port, grpc_port = free_ports(2)
     view = spawn(python_module("viz", "view", str(rrd), "--web", "--web-port", str(web_port),
                                "--grpc-port", str(grpc_port)), name="view")  # fmt: skip
     url = viewer_url(view)

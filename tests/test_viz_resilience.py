@@ -22,10 +22,21 @@ SINK_FAILED = "a Rerun sink failed"
 LONG_FRAMES = 75
 
 
+def free_ports(count: int) -> list[int]:
+    """``count`` distinct free loopback ports: all bound at once while they are picked (one at a time, the
+    system may hand out the same port twice, and two servers then fight over it)."""
+    sockets = [socket.socket() for _ in range(count)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
+
+
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_ports(1)[0]
 
 
 def port_open(port: int) -> bool:
