@@ -156,6 +156,8 @@ def test_catchwater_up_names_the_real_node_that_died_and_stops_the_others(probe,
     up = spawn(entry_point("catchwater", "catchwater_game.cli", "up", "--save", str(rrd)), name="up")
     for node in ("game", "sim", "viz"):
         probe.wait_for_node(node, timeout=60)
+    # The viz node joins the graph before it opens its outputs; a stop in between leaves no recording.
+    wait_until(lambda: "logging to Rerun" in up.output(), 60, "the viz bridge to open its recording")
     children = _descendants(up.pid)
     assert {"catchwater-game", "catchwater-sim", "catchwater-viz"} <= set(children), children
 
