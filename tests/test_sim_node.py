@@ -42,17 +42,24 @@ def start_sim(spawn, state_file: Path, name: str):
     return spawn(python_module("catchwater_sim.node", "--ros-args", *args), name=name)
 
 
-def feed(probe, spec):
-    """Publish the world and the rain as the game does: latched, once."""
+def feed(probe, spec, duration_s: float = 0.0, seed: int = 4):
+    """Publish the world and a rain of ``duration_s`` simulated seconds (0: until switched off) as the game
+    does: latched, once."""
     from catchwater_msgs.msg import RainControl, World
 
     world_pub = probe.publisher(World, topics.WORLD)
     rain_pub = probe.publisher(RainControl, topics.RAIN)
     world_pub.publish(sim_worlds.world_msg(spec))
-    rain = RainControl(raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=0.0, seed=4)
+    rain = RainControl(raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=duration_s, seed=seed)
     rain.header = stamps.header(12.5, frame_id="")
     rain_pub.publish(rain)
     return world_pub, rain_pub
+
+
+def drained(scores) -> bool:
+    """The rain is over and all but 0.5 % of what fell has reached the ground (or was lost)."""
+    still = scores.in_flight + scores.in_catchers + scores.in_pipes
+    return scores.rain_over and scores.fallen > 0 and still < 0.005 * scores.fallen
 
 
 def residual(scores) -> float:
@@ -174,25 +181,15 @@ def test_the_real_time_factor_is_frame_time_over_wall_time_between_frame_starts(
 def test_in_real_processes_the_catcher_delivers_the_rain_on_its_rim_to_its_zone(probe, spawn, tmp_path):
     """Rain for a fixed simulated time over the catcher world; once it has all drained, each 1 m² zone holds
     intensity × 1 m² × duration: zones 1 and 3 from the sky, zone 2 through the catcher and its pipe."""
-    from catchwater_msgs.msg import RainControl, Scores, World
+    from catchwater_msgs.msg import Scores
 
     from catchwater_sim.config import MM_PER_H_IN_M_PER_S
 
     duration_s = 3.0
     spec = sim_worlds.catcher_over_pipe()
     scores = probe.subscribe(Scores, topics.SCORES)
-    world_pub = probe.publisher(World, topics.WORLD)
-    rain_pub = probe.publisher(RainControl, topics.RAIN)
-    world_pub.publish(sim_worlds.world_msg(spec))
-    rain = RainControl(raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=duration_s, seed=9)
-    rain.header = stamps.header(3.0, frame_id="")
-    rain_pub.publish(rain)
+    feed(probe, spec, duration_s, seed=9)
     sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
-
-    def drained(m) -> bool:
-        still = m.in_flight + m.in_catchers + m.in_pipes
-        return m.rain_over and m.fallen > 0 and still < 0.005 * m.fallen
-
     final = scores.wait_for(drained, FIRST_SCORES_S + 60, f"the rain over and drained (log: {sim.log_path})")
     expected = INTENSITY_MM_H * MM_PER_H_IN_M_PER_S * 1.0 * duration_s
     assert final.fallen == pytest.approx(3 * expected, rel=0.02)
@@ -203,16 +200,6 @@ def test_in_real_processes_the_catcher_delivers_the_rain_on_its_rim_to_its_zone(
     for zone in (1, 2, 3):
         assert volume(final, zone) == pytest.approx(expected, rel=0.10), zone
     assert abs(residual(final)) < LEDGER_TOLERANCE
-
-
-def rain_for(probe, spec, duration_s: float, seed: int) -> None:
-    """Publish ``spec`` and a rain of ``duration_s`` simulated seconds, latched, as the game does."""
-    from catchwater_msgs.msg import RainControl, World
-
-    probe.publisher(World, topics.WORLD).publish(sim_worlds.world_msg(spec))
-    rain = RainControl(raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=duration_s, seed=seed)
-    rain.header = stamps.header(float(seed), frame_id="")
-    probe.publisher(RainControl, topics.RAIN).publish(rain)
 
 
 def part_at(spec, cell) -> int:
@@ -230,12 +217,8 @@ def test_in_real_processes_a_tee_splits_the_catch_into_equal_halves(probe, spawn
     catcher, left, right = (part_at(spec, c) for c in ((2, 0, 2), (1, 0, 0), (3, 0, 0)))
     flows = probe.subscribe(FlowState, topics.FLOWS)
     scores = probe.subscribe(Scores, topics.SCORES)
-    rain_for(probe, spec, duration_s, seed=5)
+    feed(probe, spec, duration_s, seed=5)
     sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
-
-    def drained(m) -> bool:
-        return m.rain_over and m.fallen > 0 and m.in_flight + m.in_catchers + m.in_pipes < 0.005 * m.fallen
-
     final = scores.wait_for(drained, FIRST_SCORES_S + 60, f"the rain over and drained (log: {sim.log_path})")
     steady = [m for m in flows.messages if duration_s - 1.0 <= m.sim_time <= duration_s]
     assert len(steady) >= 5, f"only {len(steady)} FlowState messages in the last second of rain"
@@ -265,7 +248,7 @@ def test_in_real_processes_an_open_elbow_re_emits_its_flow_at_its_mouth(probe, s
     mouth = (2.0, 0.5, 1.5)
     flows = probe.subscribe(FlowState, topics.FLOWS)
     clouds = probe.subscribe(PointCloud2, topics.PARTICLES)
-    rain_for(probe, spec, 0.0, seed=6)
+    feed(probe, spec, seed=6)
     sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
 
     def emitting(m) -> bool:
@@ -297,7 +280,7 @@ def test_in_real_processes_no_particle_is_ever_inside_a_pipe_wall(probe, spawn, 
     keep_all = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)
     clouds = probe.subscribe(PointCloud2, topics.PARTICLES, qos=keep_all)
     scores = probe.subscribe(Scores, topics.SCORES)
-    rain_for(probe, spec, 2.5, seed=7)
+    feed(probe, spec, 2.5, seed=7)
     sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
     scores.wait_for(lambda m: m.rain_over, FIRST_SCORES_S + 30, f"the rain over (log: {sim.log_path})")
     window = [m for m in clouds.messages if 0.5 <= stamps.to_seconds(m.header.stamp) <= 2.5]
