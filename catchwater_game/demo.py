@@ -316,6 +316,17 @@ def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str
     return launcher.run(until=until)
 
 
+def _play(launcher: Launcher, specs, time_limit_s: float, label: str) -> int:
+    """Start ``specs`` in order, watch the game to its end and print the final table; the exit status."""
+    watcher = Watcher()
+    try:
+        for spec in specs:
+            launcher.start(spec)
+        return _finish(launcher, watcher, _watch(launcher, watcher, time_limit_s, label), time_limit_s, label)
+    finally:
+        watcher.close()
+
+
 def _finish(launcher: Launcher, watcher: Watcher, status: int, time_limit_s: float, label: str) -> int:
     """Print the final table if the game ended; the demo's exit status."""
     if watcher.over():
@@ -360,15 +371,8 @@ def demo(args) -> int:
     label = "demo"
     launcher = Launcher(multi_host=args.multi_host)
     launcher.say(label, f"recording to {run_dir}/")
-    watcher = Watcher()
-    try:
-        for spec in node_specs(args, params):
-            launcher.start(spec)
-        for bot in bots:
-            launcher.start(bot_spec(bot, run_dir / "state", args.multi_host))
-        status = _finish(launcher, watcher, _watch(launcher, watcher, args.time_limit, label), args.time_limit, label)
-    finally:
-        watcher.close()
+    specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
+    status = _play(launcher, specs, args.time_limit, label)
     for path in (recording, journal):
         launcher.say(label, f"{'wrote' if path.exists() else 'MISSING'} {path}")
     launcher.say(label, f"open the recording: catchwater view {recording}")
@@ -397,12 +401,6 @@ def replay(args) -> int:
     label = "replay"
     launcher = Launcher(multi_host=args.multi_host)
     launcher.say(label, f"replaying {args.journal} into {run_dir}/")
-    watcher = Watcher()
-    try:
-        for spec in node_specs(args, params):
-            launcher.start(spec)
-        status = _finish(launcher, watcher, _watch(launcher, watcher, args.time_limit, label), args.time_limit, label)
-    finally:
-        watcher.close()
+    status = _play(launcher, node_specs(args, params), args.time_limit, label)
     launcher.say(label, f"open the recording: catchwater view {args.save}")
     return status
