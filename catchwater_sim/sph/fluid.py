@@ -519,7 +519,7 @@ class Fluid:
     def _account(self, n: int) -> None:
         """Book the particles the collisions removed, then compact the arrays to the live ones."""
         n_sinks, n_zones = len(self._sink_ids), len(self._zone_ids)
-        counts = np.zeros(2 + n_sinks + n_zones, dtype=np.int64)
+        counts = np.empty(2 + n_sinks + n_zones, dtype=np.int64)  # compact() fills it
         m = compact(self._status, n, self._pos, self._vel, self._density, self._neighbour_count, self._ids, counts)
         if m == n:
             return
