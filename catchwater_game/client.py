@@ -174,6 +174,7 @@ class GameClient:
         self._results: dict[int, object] = {}
         self._last_rejection = None
         self._latest: dict[str, object] = {}
+        self._listeners: dict[str, list[Callable[[object], None]]] = {}
         self._updates = 0
         self._stopped = threading.Event()
 
@@ -207,6 +208,12 @@ class GameClient:
         """Also keep the latest message of ``topic`` (read it with :meth:`latest`)."""
         self.node.create_subscription(msg_type, topic, self._keeper(topic), qos.for_topic(topic))
 
+    def listen(self, topic: str, callback: Callable[[object], None]) -> None:
+        """Also pass every message of the watched ``topic`` to ``callback``, under the client's lock and
+        before :meth:`wait_for` re-checks its predicate, so a predicate may read what the callback keeps."""
+        with self._changed:
+            self._listeners.setdefault(topic, []).append(callback)
+
     def wait_for_server(self, timeout: float) -> bool:
         """Whether the game server's join service appears within ``timeout`` s (no join is made)."""
         return self._join_client.wait_for_service(timeout_sec=timeout)
@@ -233,6 +240,8 @@ class GameClient:
         def keep(msg) -> None:
             with self._changed:
                 self._latest[topic] = msg
+                for callback in self._listeners.get(topic, ()):
+                    callback(msg)
                 self._updates += 1
                 self._changed.notify_all()
 

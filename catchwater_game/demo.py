@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
-import threading
 import time
 from dataclasses import dataclass
 from datetime import datetime
@@ -44,6 +43,8 @@ DEFAULT_STRATEGIES = ("greedy", "random")
 DEFAULT_RAIN_AFTER = 10
 #: Score reports the watcher keeps (10 Hz: the last minute of simulated time).
 SCORES_KEPT = 600
+#: Seconds the final table waits for the score report that decided the game to arrive.
+DECIDING_SCORES_WAIT_S = 5.0
 RECORDING_NAME = "game.rrd"
 JOURNAL_NAME = "journal.sqlite"
 PARAMS_NAME = "params.yaml"
@@ -211,30 +212,37 @@ class Watcher:
     """The demo's eyes: a GameClient that never joins, plus the simulation's stats."""
 
     def __init__(self):
-        from catchwater_msgs.msg import Scores, SimStats
+        from catchwater_msgs.msg import SimStats
 
         from catchwater_game.client import GameClient
-        from catchwater_msgs_py import qos
 
         self.client = GameClient("demo", node_prefix="watch")
         self.client.watch(topics.SIM_STATS, SimStats)
-        self._scores_lock = threading.Lock()
-        #: Scores by simulation time, so the final table is the report that decided the game.
+        #: Scores by simulation time, so the final table is the report that decided the game (kept under
+        #: the client's lock: :meth:`GameClient.listen`).
         self._scores_by_time: dict[float, object] = {}
-        self.client.node.create_subscription(Scores, topics.SCORES, self._keep_scores, qos.for_topic(topics.SCORES))
+        self.client.listen(topics.SCORES, self._keep_scores)
 
     def _keep_scores(self, msg) -> None:
-        with self._scores_lock:
-            self._scores_by_time[round(msg.sim_time, 6)] = msg
-            while len(self._scores_by_time) > SCORES_KEPT:
-                self._scores_by_time.pop(next(iter(self._scores_by_time)))
+        self._scores_by_time[round(msg.sim_time, 6)] = msg
+        while len(self._scores_by_time) > SCORES_KEPT:
+            self._scores_by_time.pop(next(iter(self._scores_by_time)))
 
-    def deciding_scores(self):
-        """The Scores that decided the game (GameState.decided_sim_time), else the latest."""
-        state = self.client.game_state
-        with self._scores_lock:
-            decided = self._scores_by_time.get(round(state.decided_sim_time, 6)) if state is not None else None
-        return decided if decided is not None else self.client.scores
+    def deciding_scores(self, timeout_s: float = DECIDING_SCORES_WAIT_S):
+        """The Scores that decided the game (GameState.decided_sim_time), else the latest.
+
+        The game's verdict and the report it judged reach the watcher on two topics, and either may come
+        first; taking the latest report when the verdict wins the race would print a neighbouring report
+        (one that differs in the last digit). So wait up to ``timeout_s`` for the deciding one."""
+
+        def decided():
+            state = self.client.game_state
+            if state is None or state.decided_sim_time <= 0:
+                return None
+            return self._scores_by_time.get(round(state.decided_sim_time, 6))
+
+        found = self.client.wait_for(decided, timeout_s)
+        return found if found is not None else self.client.scores
 
     def over(self) -> bool:
         return self.client.is_over()
