@@ -8,7 +8,7 @@ import pytest
 from catchwater_sim.sph import reference
 from catchwater_sim.sph.boundary import boundary_volumes, build_boundary
 from catchwater_sim.sph.collide import collide
-from catchwater_sim.sph.density import colour_groups, density_and_pressure, density_sums
+from catchwater_sim.sph.density import COLOURS, colour_units, density_and_pressure, density_sums
 from catchwater_sim.sph.fluid import MIN_GRADIENT_MOMENT
 from catchwater_sim.sph.forces import pair_forces, surface_tension
 from catchwater_sim.sph.grid import assign_cells, counting_sort, gather_float, gather_int
@@ -137,15 +137,28 @@ def test_density_does_not_depend_on_the_parallel_grouping(groups):
         np.testing.assert_array_equal(values, reference_out[name])
 
 
-def test_colour_groups_cover_every_layer_once():
+def test_colour_units_cover_every_particle_once_and_never_share_a_write():
+    """Every particle is in exactly one unit; within a colour, no two units write the same (layer, row):
+    a unit writes to its own layer and the next, its own rows and one row either side."""
     rng = np.random.default_rng(0)
-    layer_size, nz = 4, 11
-    cell_start = np.concatenate([[0], np.cumsum(rng.integers(0, 5, layer_size * nz))])
-    for colour in (0, 1):
-        for groups in (1, 3, 8):
-            bounds = colour_groups(cell_start, layer_size, nz, colour, groups)
-            assert bounds[0] == 0 and bounds[-1] == (nz - colour + 1) // 2
-            assert np.all(np.diff(bounds) >= 0)
+    nx, ny, nz = 3, 7, 6
+    cell_start = np.concatenate([[0], np.cumsum(rng.integers(0, 4, nx * ny * nz))])
+    for groups in (1, 3, 8):
+        covered = np.zeros(cell_start[-1], dtype=int)
+        for colour in range(COLOURS):
+            _, first, end, bounds = colour_units(cell_start, nx, ny, nz, colour, groups)
+            assert bounds[0] == 0 and bounds[-1] == len(first) and np.all(np.diff(bounds) >= 0)
+            writes = set()
+            for a, b in zip(first, end, strict=True):
+                covered[a:b] += 1
+                # The cells whose particles the unit holds, and where those particles may write.
+                cells = [k for k in range(nx * ny * nz) if a <= cell_start[k] < cell_start[k + 1] <= b]
+                footprint = {
+                    (k // (nx * ny) + dz, (k // nx) % ny + dy) for k in cells for dz in (0, 1) for dy in (-1, 0, 1)
+                }
+                assert not footprint & writes, f"colour {colour}: two units write the same row"
+                writes |= footprint
+        np.testing.assert_array_equal(covered, 1)
 
 
 def test_density_pass_reports_overflowing_lists():

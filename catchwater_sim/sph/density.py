@@ -4,10 +4,12 @@ The density pass is the one that scans the grid. Each pair is visited once:
 particle i looks only at the forward half of its 27 cells (its own cell after
 i, the cell at +x, the row at +y, the three rows at +z: 13.5 cells instead of
 27) and adds the pair's share to both i and j. To do this in parallel without
-races, z-layers of cells are processed in two colours: a particle in layer k
-writes only to layers k and k + 1, so all even layers can run at once, then
-all odd ones. The order in which every sum is accumulated is thereby fixed, so
-the result does not depend on the thread count.
+races, the grid is cut into units of two rows of one z-layer, in four colours
+(:func:`colour_units`): a particle in layer k, row m writes only to layers k
+and k + 1, rows m − 1 to m + 1, so all units of one colour can run at once.
+Units rather than whole layers keep both threads busy when the water is a
+shallow pool only a few layers deep. The order in which every sum is
+accumulated is fixed, so the result does not depend on the thread count.
 
 The pairs found (r < h) are kept in a half neighbour list (j after i) for the
 force pass, which visits each pair once in the same way.
@@ -49,30 +51,59 @@ def _row_span(cell_start, row, x_lo, x_hi):
     return first, np.uint64(cell_start[row + x_hi + 1]) - first
 
 
-@njit(cache=True)
-def colour_groups(cell_start, layer_size, nz, colour, n_groups):
-    """Split the z-layers of one colour (layers colour, colour + 2, ...) into n_groups runs of about equal
-    particle count: returns (n_groups + 1,) int64 bounds into that list of layers.
+#: Grid rows (along y) in one work unit of the pair passes. A unit writes to its own rows and to one row on
+#: either side, so units of one colour must lie two rows apart: 2 is the least that is race-free, and gives
+#: the most units to balance when the water is a shallow pool of few z-layers.
+SLAB_ROWS = 2
+#: Colours of the pair passes: z-layer parity × slab parity.
+COLOURS = 4
 
-    Water pools low in the world, so equal runs of layers would leave most threads idle. A layer is never
-    split, so every particle's sums are still added in the same order whatever the grouping.
+
+@njit(cache=True)
+def colour_units(cell_start, nx, ny, nz, colour, n_groups):
+    """The work units of one colour of the pair passes, and their split into n_groups runs of about equal
+    particle count.
+
+    A unit is a slab of SLAB_ROWS grid rows of one z-layer, so its particles are contiguous in grid order.
+    Colour c (0..3) holds the units of layer parity c // 2 and slab parity c % 2. A particle writes only to
+    its own layer and the next, and to its own row and the rows on either side, so no two units of one
+    colour write the same particle: they run in parallel without races. Units are never split, so every
+    sum is added in the same order whatever the grouping (and the thread count).
+
+    Returns (layer, first, end, bounds): per unit (U,) int64 its z-layer and its particle range
+    [first, end), and (n_groups + 1,) int64 bounds into the units, one run per group.
     """
-    layers = (nz - colour + 1) // 2
+    layer_parity, slab_parity = colour // 2, colour % 2
+    slabs = (ny + SLAB_ROWS - 1) // SLAB_ROWS
+    layers = (nz - layer_parity + 1) // 2
+    per_layer = (slabs - slab_parity + 1) // 2
+    units = layers * per_layer
+    layer = np.empty(units, dtype=np.int64)
+    first = np.empty(units, dtype=np.int64)
+    end = np.empty(units, dtype=np.int64)
+    u = 0
+    for a in range(layers):
+        iz = layer_parity + 2 * a
+        for b in range(per_layer):
+            y0 = (slab_parity + 2 * b) * SLAB_ROWS
+            y1 = min(y0 + SLAB_ROWS, ny)
+            layer[u] = iz
+            first[u] = cell_start[nx * (y0 + ny * iz)]
+            end[u] = cell_start[nx * (y1 + ny * iz)]
+            u += 1
     total = 0
-    for k in range(layers):
-        iz = colour + 2 * k
-        total += cell_start[(iz + 1) * layer_size] - cell_start[iz * layer_size]
-    bounds = np.full(n_groups + 1, layers, dtype=np.int64)
+    for u in range(units):
+        total += end[u] - first[u]
+    bounds = np.full(n_groups + 1, units, dtype=np.int64)
     bounds[0] = 0
     group = 1
     running = 0
-    for k in range(layers):
+    for u in range(units):
         while group < n_groups and running * n_groups >= group * total:
-            bounds[group] = k
+            bounds[group] = u
             group += 1
-        iz = colour + 2 * k
-        running += cell_start[(iz + 1) * layer_size] - cell_start[iz * layer_size]
-    return bounds
+        running += end[u] - first[u]
+    return layer, first, end, bounds
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -94,8 +125,8 @@ def density_sums(
     :func:`grid.counting_sort`; origin (3,) m, inverse_cell_size 1/m, dims (3,) int64: the grid; h (m).
     bx, by, bz, bnx, bny, bnz (B,): boundary positions (m) and unit normals, sorted in the same grid
     (boundary_cell_start), boundary_mass (B,) kg, boundary_near (n_cells,) uint8 (1 where a boundary
-    particle is within one cell; elsewhere the wall search is skipped). n_groups: layer groups per
-    colour run in parallel (:func:`colour_groups`; a few per thread; any value gives the same result).
+    particle is within one cell; elsewhere the wall search is skipped). n_groups: unit groups per
+    colour run in parallel (:func:`colour_units`; a few per thread; any value gives the same result).
     Outputs: neighbours (≥n, K) int32 holds, for each i, its neighbours j > i in grid order (the half
     list), neighbour_count (≥n,) int32 their true number, which may exceed K (the caller then widens
     the list and calls again); boundary_neighbours (≥n, Kb) int32, boundary_count (≥n,) int32 likewise
@@ -111,13 +142,13 @@ def density_sums(
     for i in prange(n):
         kernel_sum[i] = h2 * h2 * h2  # the particle's own share, r = 0
         fluid_moment[i] = 0.0
-    for colour in range(2):
-        bounds = colour_groups(cell_start, nx * ny, nz, colour, n_groups)
+    for colour in range(COLOURS):
+        unit_layer, unit_first, unit_end, bounds = colour_units(cell_start, nx, ny, nz, colour, n_groups)
         for group in prange(n_groups):
             r2_row = np.empty(_INITIAL_ROW_CAPACITY)
-            for layer_index in range(bounds[group], bounds[group + 1]):
-                iz = colour + 2 * layer_index
-                for i in range(cell_start[iz * nx * ny], cell_start[(iz + 1) * nx * ny]):
+            for unit in range(bounds[group], bounds[group + 1]):
+                iz = unit_layer[unit]
+                for i in range(unit_first[unit], unit_end[unit]):
                     xi, yi, zi = x[i], y[i], z[i]
                     ix = cell_coordinate(xi, origin[0], inverse_cell_size, nx)
                     iy = cell_coordinate(yi, origin[1], inverse_cell_size, ny)
@@ -147,19 +178,19 @@ def density_sums(
                             dx = xi - x[j]
                             dy = yi - y[j]
                             dz = zi - z[j]
-                            r2 = dx * dx + dy * dy + dz * dz
-                            r2_row[k] = r2
-                            q = max(h2 - r2, 0.0)
-                            share = q * q * q
-                            own_sum += share
-                            kernel_sum[j] += share
+                            r2_row[k] = dx * dx + dy * dy + dz * dz
                         for k in range(length):
-                            if r2_row[k] < h2:
+                            r2 = r2_row[k]
+                            if r2 < h2:
                                 j = first + k
+                                q = h2 - r2
+                                share = q * q * q
+                                own_sum += share
+                                kernel_sum[j] += share
                                 if count < width:
                                     neighbours[i, count] = j
                                 count += 1
-                                r = math.sqrt(r2_row[k])
+                                r = math.sqrt(r2)
                                 moment = (h - r) * (h - r) * r
                                 own_moment += moment
                                 fluid_moment[j] += moment

@@ -58,7 +58,7 @@ SURFACE_BIN_RATIO = 2.0
 #: Floor on the gradient moment κ_i by which the pressure term is divided (1): at a free surface κ
 #: falls to ~0.5, and the correction is not allowed to grow beyond 2× there.
 MIN_GRADIENT_MOMENT = 0.5
-#: Layer groups per thread in the pair passes (see :func:`density.colour_groups`).
+#: Work-unit groups per thread in the pair passes (see :func:`density.colour_units`).
 GROUPS_PER_THREAD = 4
 #: Largest emission rate (particles/s) an emitter accepts.
 MAX_EMISSION_RATE = 1.0e7
@@ -483,8 +483,8 @@ class Fluid:
 
     @staticmethod
     def _layer_groups() -> int:
-        """Layer groups per colour for the pair passes: a few per thread, so that threads stay busy when
-        layers hold unequal numbers of particles (the result does not depend on it)."""
+        """Unit groups per colour for the pair passes: a few per thread, so that threads stay busy when
+        units hold unequal numbers of particles (the result does not depend on it)."""
         return GROUPS_PER_THREAD * numba.get_num_threads()
 
     def _density_pass(self, n: int) -> None:

@@ -1,8 +1,8 @@
 """Pair forces: pressure, viscosity and the colour field, then colour-field surface tension (Müller 2003).
 
 :func:`pair_forces` visits each pair of the half neighbour list once and adds
-equal and opposite shares to both particles, in the two z-layer colours of
-:mod:`density` (race-free, and independent of the thread count). Forces are
+equal and opposite shares to both particles, in the four colours of work
+units of :mod:`density` (race-free, and independent of the thread count). Forces are
 per unit volume in the paper (f_i); here they are divided by ρ_i and stored
 as accelerations a_i = f_i / ρ_i, one array per term, so that each can be
 checked against its NumPy oracle; the integrator adds them.
@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .density import colour_groups
+from .density import COLOURS, colour_units
 
 #: r² (m²) below which a pair has no direction: the pair gets no pressure push and no colour gradient
 #: (both vanish or are undefined there) instead of a NaN.
@@ -47,7 +47,7 @@ def pair_forces(
 
     x, y, z, vx, vy, vz: (≥n,) positions (m) and velocities (m/s) sorted by grid key; density ρ (kg/m³),
     pressure_term P (Pa·m⁶/kg²), volume m/ρ (m³): (≥n,); neighbours (≥n, K) int32 half lists and
-    neighbour_count (≥n,) int32 (≤ K), cell_start, dims and n_groups: the grid and its parallel layer
+    neighbour_count (≥n,) int32 (≤ K), cell_start, dims and n_groups: the grid and its parallel unit
     groups, as for :func:`density.density_sums`;
     bx, by, bz (B,) boundary positions (m), boundary_mass (B,) kg, boundary_neighbours (≥n, Kb) int32,
     boundary_count (≥n,) int32 (≤ Kb), rest_density ρ0 (kg/m³); h (m), mass (kg), viscosity μ and
@@ -67,12 +67,11 @@ def pair_forces(
             viscosity_acceleration[d, i] = 0.0
             colour_gradient[d, i] = 0.0
         colour_laplacian[i] = volume[i] * self_laplacian
-    for colour in range(2):
-        bounds = colour_groups(cell_start, nx * ny, nz, colour, n_groups)
+    for colour in range(COLOURS):
+        _, unit_first, unit_end, bounds = colour_units(cell_start, nx, ny, nz, colour, n_groups)
         for group in prange(n_groups):
-            for layer_index in range(bounds[group], bounds[group + 1]):
-                iz = colour + 2 * layer_index
-                for i in range(cell_start[iz * nx * ny], cell_start[(iz + 1) * nx * ny]):
+            for unit in range(bounds[group], bounds[group + 1]):
+                for i in range(unit_first[unit], unit_end[unit]):
                     xi, yi, zi = x[i], y[i], z[i]
                     vxi, vyi, vzi = vx[i], vy[i], vz[i]
                     term_i = pressure_term[i]
