@@ -161,6 +161,35 @@ def test_colour_units_cover_every_particle_once_and_never_share_a_write():
         np.testing.assert_array_equal(covered, 1)
 
 
+def test_wall_search_cells_are_those_within_h_of_a_boundary_particle():
+    """A cell is searched for walls exactly when some boundary particle is closer than h to its box (border
+    boxes reach beyond the grid, where clamped particles live): checked against every particle of a dense
+    random cloud, so a skipped cell with a real wall neighbour would show."""
+    rng = np.random.default_rng(2)
+    points = LOW + rng.random((3, 3)) * (HIGH - LOW) * 1.1 - 0.02
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    near = build_boundary(points, normals, P.rest_density, LOW, DIMS, H, 0.62).near
+    cloud = LOW + rng.random((20_000, 3)) * (HIGH - LOW)
+    keys = np.zeros(len(cloud), dtype=np.int64)
+    assign_cells(*np.ascontiguousarray(cloud.T), len(cloud), LOW, 1.0 / H, DIMS, keys)
+    reached = np.zeros(N_CELLS, dtype=bool)
+    close = ((cloud[:, None, :] - points[None, :, :]) ** 2).sum(axis=2).min(axis=1) < H * H
+    reached[keys[close]] = True
+    assert np.all(near[reached] == 1), "a cell with a wall neighbour inside is skipped"
+    assert 0 < near.sum() < N_CELLS
+    # The criterion is the box's distance, finer than "a boundary particle in one of the 27 cells".
+    boundary_keys = np.zeros(len(points), dtype=np.int64)
+    assign_cells(*np.ascontiguousarray(points.T), len(points), LOW, 1.0 / H, DIMS, boundary_keys)
+    occupied = np.zeros(N_CELLS, dtype=bool)
+    occupied[boundary_keys] = True
+    padded = np.pad(occupied.reshape(DIMS[::-1]), 1)
+    neighbourhood = np.zeros(DIMS[::-1], dtype=bool)
+    for dz, dy, dx in np.ndindex(3, 3, 3):
+        neighbourhood |= padded[dz : dz + DIMS[2], dy : dy + DIMS[1], dx : dx + DIMS[0]]
+    assert near[occupied].all() and not near[~neighbourhood.ravel()].any()
+    assert near.sum() < neighbourhood.sum()
+
+
 def test_density_pass_reports_overflowing_lists():
     positions = sorted_cloud(150, 4)
     count = run_density(positions, floor_boundary(), width=2, boundary_width=1)[2]

@@ -56,8 +56,8 @@ class BoundarySet:
     normals: np.ndarray
     masses: np.ndarray
     cell_start: np.ndarray  # (n_cells + 1,) int32, same grid as the fluid's
-    #: (n_cells,) uint8: 1 where a boundary particle lies in the cell or one of its 26 neighbours, so the
-    #: density pass can skip the wall search for the many particles nowhere near a wall.
+    #: (n_cells,) uint8: 1 where a boundary particle is closer than h to the cell (:func:`mark_near_cells`),
+    #: so the density pass can skip the wall search for the many particles nowhere near a wall.
     near: np.ndarray
 
     @property
@@ -197,6 +197,38 @@ def flat_wall_volume_scale(spacing: float, h: float) -> float:
     return kernel_sum(mirror, layer) * spacing**3 / (kernel_sum(wall, layer) * wall_volume)
 
 
+@njit(cache=True)
+def mark_near_cells(x, y, z, count, origin, dims, h, near):
+    """near[c] = 1 where some boundary particle is closer than h to cell c's box, so that a fluid particle
+    anywhere in c may have it as a neighbour; elsewhere the density pass skips the wall search.
+
+    Only the 27 cells around each boundary particle can qualify (cells are h wide). A border cell's box
+    reaches to infinity on the outer side, as it holds the particles clamped into it. Per axis the
+    distance to a box is how far the point lies outside [lo, hi]. x, y, z (B,) m; near (n_cells,) uint8.
+    """
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    inverse_h = 1.0 / h
+    h2 = h * h
+    for b in range(count):
+        point = (x[b], y[b], z[b])
+        centre = (
+            cell_coordinate(x[b], origin[0], inverse_h, nx),
+            cell_coordinate(y[b], origin[1], inverse_h, ny),
+            cell_coordinate(z[b], origin[2], inverse_h, nz),
+        )
+        for cz in range(max(centre[2] - 1, 0), min(centre[2] + 2, nz)):
+            for cy in range(max(centre[1] - 1, 0), min(centre[1] + 2, ny)):
+                for cx in range(max(centre[0] - 1, 0), min(centre[0] + 2, nx)):
+                    r2 = 0.0
+                    for axis, (c, n_axis) in enumerate(((cx, nx), (cy, ny), (cz, nz))):
+                        lo = origin[axis] + c * h if c > 0 else -np.inf
+                        hi = origin[axis] + (c + 1) * h if c < n_axis - 1 else np.inf
+                        outside = max(lo - point[axis], point[axis] - hi, 0.0)
+                        r2 += outside * outside
+                    if r2 < h2:
+                        near[cx + nx * (cy + ny * cz)] = 1
+
+
 def build_boundary(points, normals, rest_density, origin, dims, h, volume_scale) -> BoundarySet:
     """Sort boundary points into the fluid grid and give each its mass ρ0 V_b · volume_scale."""
     count = len(points)
@@ -216,12 +248,7 @@ def build_boundary(points, normals, rest_density, origin, dims, h, volume_scale)
     volume = np.zeros(count)
     x, y, z = sorted_positions
     boundary_volumes(x, y, z, *sorted_normals, count, cell_start, origin, inverse_h, dims, h, volume)
-    occupied = (np.diff(cell_start) > 0).reshape(dims[2], dims[1], dims[0])
-    padded = np.pad(occupied, 1)
-    near = np.zeros_like(occupied)
-    for dz in range(3):
-        for dy in range(3):
-            for dx in range(3):
-                near |= padded[dz : dz + dims[2], dy : dy + dims[1], dx : dx + dims[0]]
+    near = np.zeros(n_cells, dtype=np.uint8)
+    mark_near_cells(x, y, z, count, origin, dims, h, near)
     masses = rest_density * volume_scale * volume
-    return BoundarySet(sorted_positions, sorted_normals, masses, cell_start, near.ravel().astype(np.uint8))
+    return BoundarySet(sorted_positions, sorted_normals, masses, cell_start, near)
