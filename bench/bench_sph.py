@@ -85,8 +85,9 @@ def bench_size(count: int, steps: int, warmup: float, threads: list[int], repeat
     snapshot = copy.deepcopy(fluid)
     print(f"\nN = {fluid.count} (column {column:.2f} m, warmed up to T = {big_t:.2f}), "
           f"mean neighbours {stats.mean_neighbours:.1f} (+ self), load average {os.getloadavg()[0]:.1f}")  # fmt: skip
-    print(f"median of {repeats} runs of {steps} steps from that state")
-    print("threads  ms/step  M particle-steps/s  vs reference   " + "  ".join(f"{s:>9}" for s in STAGES))
+    print(f"median (and best) of {repeats} runs of {steps} steps from that state; the best is what the code can do")
+    print("when no other tenant of the machine interferes (timings here vary by 10-30 % between identical runs)")
+    print("threads  ms/step  M particle-steps/s  (best)  vs reference   " + "  ".join(f"{s:>9}" for s in STAGES))
     for thread_count in threads:
         numba.set_num_threads(thread_count)
         runs = []
@@ -94,11 +95,12 @@ def bench_size(count: int, steps: int, warmup: float, threads: list[int], repeat
             run = copy.deepcopy(snapshot)
             time_steps(run, 1)
             runs.append(time_steps(run, steps))
-        ms, stages, _ = sorted(runs, key=lambda r: r[0])[len(runs) // 2]
-        rate = fluid.count / ms / 1e3
+        ordered = sorted(runs, key=lambda r: r[0])
+        ms, stages, _ = ordered[len(runs) // 2]
+        rate, best = fluid.count / ms / 1e3, fluid.count / ordered[0][0] / 1e3
         versus = f"{rate / REFERENCE[thread_count]:6.2f}x" if thread_count in REFERENCE else "      "
         shares = "  ".join(f"{100.0 * stages[s] / ms:8.1f}%" for s in STAGES)
-        print(f"{thread_count:7d}  {ms:7.2f}  {rate:18.2f}  {versus}       {shares}")
+        print(f"{thread_count:7d}  {ms:7.2f}  {rate:18.2f}  {best:6.2f}  {versus}       {shares}")
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
 
