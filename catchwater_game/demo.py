@@ -283,9 +283,10 @@ class Watcher:
             f"{names.get(p.player, p.player)} {p.volume * LITRES_PER_M3:.1f} L" for p in scores.players
         )
 
-    def final_table(self) -> list[str]:
+    def final_table(self, wait_s: float = DECIDING_SCORES_WAIT_S) -> list[str]:
+        """The table of the report that decided the game (waiting up to ``wait_s`` for it) and the verdict."""
         c = self.client
-        state, scores = c.game_state, self.deciding_scores()
+        state, scores = c.game_state, self.deciding_scores(wait_s)
         names = c.player_names()
         lines = ["Final scores (litres reaching each zone; fair share = all delivered x zone's share of the ground)"]
         lines.append(f"  {'player':<16} {'volume':>9} {'fair share':>11} {'ratio':>7}")
@@ -319,7 +320,10 @@ def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str
             launcher.say(label, watcher.progress(now - started))
             next_line = now + PROGRESS_PERIOD_S
             shown_phase = phase
-        return watcher.over() or now - started > time_limit_s
+        if watcher.over():
+            watcher.deciding_scores()  # let the deciding report arrive while the sim still runs
+            return True
+        return now - started > time_limit_s
 
     return launcher.run(until=until)
 
@@ -338,7 +342,7 @@ def _play(launcher: Launcher, specs, time_limit_s: float, label: str) -> int:
 def _finish(launcher: Launcher, watcher: Watcher, status: int, time_limit_s: float, label: str) -> int:
     """Print the final table if the game ended; the demo's exit status."""
     if watcher.over():
-        for line in watcher.final_table():
+        for line in watcher.final_table(wait_s=0.0):
             launcher.say(label, line)
         return status
     if status == 0 and not launcher.interrupted:
