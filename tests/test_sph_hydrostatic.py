@@ -120,8 +120,8 @@ def test_column_is_nearly_at_rest(settled):
 @pytest.mark.slow
 @pytest.mark.xfail(
     reason="noise floor of the poly6-density / spiky-pressure pair: the pressure force is not the gradient of "
-    "the density's energy, so resting water is pumped (at μ = 1-2 Pa·s a column boils; with the poly6 gradient "
-    "it rests at 1.7 mm rms but clumps); a few particles still move up to ~h/3 in 1 s",
+    "the density's energy, so resting water is pumped (without viscosity its noise doubles every ~0.9 s); the "
+    "worst particles move 25-40 mm in 1 s (docs/sph.md, 'Known limit', has what was measured and tried)",
     strict=False,
 )
 def test_no_particle_drifts_over_a_second(settled):
