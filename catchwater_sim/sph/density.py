@@ -146,6 +146,7 @@ def density_sums(
         unit_layer, unit_first, unit_end, bounds = colour_units(cell_start, nx, ny, nz, colour, n_groups)
         for group in prange(n_groups):
             r2_row = np.empty(_INITIAL_ROW_CAPACITY)
+            hit_row = np.empty(_INITIAL_ROW_CAPACITY, dtype=np.uint64)
             for unit in range(bounds[group], bounds[group + 1]):
                 iz = unit_layer[unit]
                 for i in range(unit_first[unit], unit_end[unit]):
@@ -173,27 +174,34 @@ def density_sums(
                             first, length = _row_span(cell_start, nx * (cy + ny * (iz + 1)), x_lo, x_hi)
                         if length > r2_row.shape[0]:
                             r2_row = np.empty(2 * np.int64(length))
+                            hit_row = np.empty(2 * np.int64(length), dtype=np.uint64)
                         for k in range(length):
                             j = first + k
                             dx = xi - x[j]
                             dy = yi - y[j]
                             dz = zi - z[j]
                             r2_row[k] = dx * dx + dy * dy + dz * dz
+                        # The hits, gathered without a branch: about one candidate in six is a neighbour, at
+                        # random, so a test per candidate would mispredict often.
+                        hits = 0
                         for k in range(length):
+                            hit_row[hits] = k
+                            hits += np.int64(r2_row[k] < h2)
+                        for m in range(hits):
+                            k = hit_row[m]
                             r2 = r2_row[k]
-                            if r2 < h2:
-                                j = first + k
-                                q = h2 - r2
-                                share = q * q * q
-                                own_sum += share
-                                kernel_sum[j] += share
-                                if count < width:
-                                    neighbours[i, count] = j
-                                count += 1
-                                r = math.sqrt(r2)
-                                moment = (h - r) * (h - r) * r
-                                own_moment += moment
-                                fluid_moment[j] += moment
+                            j = first + k
+                            q = h2 - r2
+                            share = q * q * q
+                            own_sum += share
+                            kernel_sum[j] += share
+                            if count < width:
+                                neighbours[i, count] = j
+                            count += 1
+                            r = math.sqrt(r2)
+                            moment = (h - r) * (h - r) * r
+                            own_moment += moment
+                            fluid_moment[j] += moment
                     neighbour_count[i] = count
                     kernel_sum[i] += own_sum
                     fluid_moment[i] += own_moment
