@@ -28,12 +28,12 @@ N_CELLS = int(np.prod(DIMS))
 RTOL = 1e-9
 
 
-def sorted_cloud(count: int, seed: int, height: float = 1.0) -> np.ndarray:
-    """(3, count) positions (m) in the box (its lowest ``height`` share), sorted into grid order as the
-    fluid holds them."""
+def sorted_cloud(count: int, seed: int, height: float = 1.0, overhang: float = 0.0) -> np.ndarray:
+    """(3, count) positions (m) in the box (its lowest ``height`` share, widened by ``overhang`` m on every
+    side: those beyond it are clamped into the border cells), sorted into grid order as the fluid holds them."""
     rng = np.random.default_rng(seed)
-    extent = (HIGH - LOW) * np.array([1.0, 1.0, height])
-    positions = np.ascontiguousarray((LOW + rng.random((count, 3)) * extent).T)
+    extent = (HIGH - LOW) * np.array([1.0, 1.0, height]) + 2.0 * overhang
+    positions = np.ascontiguousarray((LOW - overhang + rng.random((count, 3)) * extent).T)
     keys = np.zeros(count, dtype=np.int64)
     assign_cells(*positions, count, LOW, 1.0 / H, DIMS, keys)
     order = np.argsort(keys, kind="stable")
@@ -101,10 +101,11 @@ def run_density(positions, boundary, width=96, boundary_width=64, groups=3):
     return out, neighbours, count, b_neighbours, b_count, cell_start
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_density_pass_matches_oracle(seed):
-    # 150 particles in a 0.4 × 0.35 × 0.3 m box: ~ the rest density, so pressures are not all zero.
-    positions = sorted_cloud(150, seed, height=0.35)
+@pytest.mark.parametrize(("seed", "overhang"), [(1, 0.0), (2, 0.0), (3, 0.5 * H)])
+def test_density_pass_matches_oracle(seed, overhang):
+    # 150 particles in a 0.4 × 0.35 × 0.3 m box: ~ the rest density, so pressures are not all zero. With an
+    # overhang some lie beyond the grid, clamped into its border cells, which the search must still treat right.
+    positions = sorted_cloud(150, seed, height=0.35, overhang=overhang)
     boundary = floor_boundary()
     out, neighbours, count, b_neighbours, b_count, _ = run_density(positions, boundary)
     rho, pressure, term, volume, near, near_b = reference.density(

@@ -137,6 +137,7 @@ def density_sums(
     """
     nx, ny, nz = dims[0], dims[1], dims[2]
     h2 = h * h
+    cell_size = 1.0 / inverse_cell_size
     width = neighbours.shape[1]
     boundary_width = boundary_neighbours.shape[1]
     for i in prange(n):
@@ -171,6 +172,14 @@ def density_sums(
                             cy = iy + part - 3
                             if iz + 1 >= nz or cy < 0 or cy >= ny:
                                 continue
+                            if cy != iy:
+                                # A diagonal row whose nearest edge is h or more from i in (y, z) holds no
+                                # neighbour (about one in five). A particle clamped into a border cell lies
+                                # beyond that cell's outer face, so the gap it reads is a lower bound still.
+                                gap_y = origin[1] + (iy if cy < iy else iy + 1) * cell_size - yi
+                                gap_z = origin[2] + (iz + 1) * cell_size - zi
+                                if gap_y * gap_y + gap_z * gap_z >= h2:
+                                    continue
                             first, length = _row_span(cell_start, nx * (cy + ny * (iz + 1)), x_lo, x_hi)
                         if length > r2_row.shape[0]:
                             r2_row = np.empty(2 * np.int64(length))
