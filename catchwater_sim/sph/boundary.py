@@ -198,35 +198,48 @@ def flat_wall_volume_scale(spacing: float, h: float) -> float:
 
 
 @njit(cache=True)
+def _axis_gaps(p, origin, inverse_h, h, count, gaps):
+    """gaps[o] = squared distance (m²) from coordinate p to the slab of cell c + o − 1 along one axis, for
+    o = 0, 1, 2, where c is p's (clamped) cell; inf where that cell does not exist. A border cell's slab
+    reaches to infinity on the outer side. Returns c."""
+    c = cell_coordinate(p, origin, inverse_h, count)
+    for o in range(3):
+        cell = c + o - 1
+        if cell < 0 or cell >= count:
+            gaps[o] = np.inf
+            continue
+        lo = origin + cell * h if cell > 0 else -np.inf
+        hi = origin + (cell + 1) * h if cell < count - 1 else np.inf
+        outside = max(lo - p, p - hi, 0.0)
+        gaps[o] = outside * outside
+    return c
+
+
+@njit(cache=True)
 def mark_near_cells(x, y, z, count, origin, dims, h, near):
     """near[c] = 1 where some boundary particle is closer than h to cell c's box, so that a fluid particle
     anywhere in c may have it as a neighbour; elsewhere the density pass skips the wall search.
 
-    Only the 27 cells around each boundary particle can qualify (cells are h wide). A border cell's box
-    reaches to infinity on the outer side, as it holds the particles clamped into it. Per axis the
-    distance to a box is how far the point lies outside [lo, hi]. x, y, z (B,) m; near (n_cells,) uint8.
+    Only the 27 cells around each boundary particle can qualify (cells are h wide); the distance to a box
+    is summed from the distances to its slab along each axis. x, y, z (B,) m; near (n_cells,) uint8.
     """
     nx, ny, nz = dims[0], dims[1], dims[2]
     inverse_h = 1.0 / h
     h2 = h * h
+    gx, gy, gz = np.empty(3), np.empty(3), np.empty(3)
     for b in range(count):
-        point = (x[b], y[b], z[b])
-        centre = (
-            cell_coordinate(x[b], origin[0], inverse_h, nx),
-            cell_coordinate(y[b], origin[1], inverse_h, ny),
-            cell_coordinate(z[b], origin[2], inverse_h, nz),
-        )
-        for cz in range(max(centre[2] - 1, 0), min(centre[2] + 2, nz)):
-            for cy in range(max(centre[1] - 1, 0), min(centre[1] + 2, ny)):
-                for cx in range(max(centre[0] - 1, 0), min(centre[0] + 2, nx)):
-                    r2 = 0.0
-                    for axis, (c, n_axis) in enumerate(((cx, nx), (cy, ny), (cz, nz))):
-                        lo = origin[axis] + c * h if c > 0 else -np.inf
-                        hi = origin[axis] + (c + 1) * h if c < n_axis - 1 else np.inf
-                        outside = max(lo - point[axis], point[axis] - hi, 0.0)
-                        r2 += outside * outside
-                    if r2 < h2:
-                        near[cx + nx * (cy + ny * cz)] = 1
+        cx = _axis_gaps(x[b], origin[0], inverse_h, h, nx, gx)
+        cy = _axis_gaps(y[b], origin[1], inverse_h, h, ny, gy)
+        cz = _axis_gaps(z[b], origin[2], inverse_h, h, nz, gz)
+        for oz in range(3):
+            for oy in range(3):
+                yz = gy[oy] + gz[oz]
+                if yz >= h2:
+                    continue
+                row = nx * (cy + oy - 1 + ny * (cz + oz - 1))
+                for ox in range(3):
+                    if gx[ox] + yz < h2:
+                        near[row + cx + ox - 1] = 1
 
 
 def build_boundary(points, normals, rest_density, origin, dims, h, volume_scale) -> BoundarySet:
