@@ -2,7 +2,8 @@
 
 For each N it builds a dam break of about N particles (catchwater_sim.sph.scenes.dam_break), lets it
 run until the surge is under way, then times whole steps with 1 and with 2 threads and prints
-ms/step, million particle-steps per second, the mean neighbour count and each stage's share.
+ms/step, million particle-steps per second, the mean neighbour count and each stage's share. The
+largest N is then timed once more later in the collapse, at about the reference's neighbour count.
 Finally it times the first step of a fresh process twice with one numba cache directory: the
 first process compiles (cold cache), the second only loads (warm cache).
 
@@ -33,6 +34,9 @@ from catchwater_sim.sph.fluid import STAGES
 from catchwater_sim.sph.scenes import dam_break
 
 DEFAULT_SIZES = (5_000, 20_000, 100_000)
+#: Warm-up (simulated s) after which the largest dam break has spread flat on the floor with ~34
+#: neighbours, near the reference's ~36; the default warm-up times the column at ~27.
+REFERENCE_STATE_WARMUP = 0.5
 #: The issue's reference throughput at N = 100 000 (million particle-steps per second).
 REFERENCE = {1: 1.7, 2: 3.4}
 
@@ -126,12 +130,21 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--warmup", type=float, default=0.15, help="simulated seconds before timing (s)")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="thread counts to time")
     parser.add_argument("--no-jit", action="store_true", help="skip the fresh-process first-step timing")
+    parser.add_argument(
+        "--no-reference-state",
+        action="store_true",
+        help=f"skip the extra run of the largest size after {REFERENCE_STATE_WARMUP} s (~34 neighbours, like the reference)",
+    )
     args = parser.parse_args(argv)
     threads = [t for t in args.threads if 1 <= t <= numba.config.NUMBA_NUM_THREADS]
     print(f"numba {numba.__version__}, threading layer {numba.config.THREADING_LAYER}, "
           f"{numba.config.NUMBA_NUM_THREADS} threads available; shared machine: figures are pessimistic")  # fmt: skip
     for count in args.sizes:
         bench_size(count, args.steps, args.warmup, threads, args.repeats)
+    if not args.no_reference_state and args.warmup < REFERENCE_STATE_WARMUP:
+        print(f"\nthe largest size again, later in the collapse (warm-up {REFERENCE_STATE_WARMUP} s): at N = 100 000 "
+              "about 34 neighbours, near the reference's ~36")  # fmt: skip
+        bench_size(max(args.sizes), args.steps, REFERENCE_STATE_WARMUP, threads, args.repeats)
     if not args.no_jit:
         bench_first_step()
 
