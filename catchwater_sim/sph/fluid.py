@@ -444,7 +444,7 @@ class Fluid:
         b = self._boundary
         pair_forces(
             x, y, z, vx, vy, vz, self._density, self._pressure_term, self._volume,
-            self._neighbours, self._neighbour_count, n, self._cell_start, self._grid_dims, self._layer_groups(),
+            self._neighbours, self._neighbour_count, n, self._cell_start, self._grid_dims, self._unit_groups(),
             *b.positions, b.masses, self._boundary_neighbours, self._boundary_count, p.rest_density,
             self._h, self._mass, p.viscosity, p.wall_viscosity,
             self._pressure_acc, self._viscosity_acc, self._colour_gradient, self._colour_laplacian,
@@ -482,7 +482,7 @@ class Fluid:
         lap("account")
 
     @staticmethod
-    def _layer_groups() -> int:
+    def _unit_groups() -> int:
         """Unit groups per colour for the pair passes: a few per thread, so that threads stay busy when
         units hold unequal numbers of particles (the result does not depend on it)."""
         return GROUPS_PER_THREAD * numba.get_num_threads()
@@ -495,7 +495,7 @@ class Fluid:
         while True:
             density_sums(
                 x, y, z, n, self._cell_start, self.bounds_min, 1.0 / self._h, self._grid_dims, self._h,
-                *b.positions, *b.normals, b.masses, b.cell_start, b.near, self._layer_groups(),
+                *b.positions, *b.normals, b.masses, b.cell_start, b.near, self._unit_groups(),
                 self._neighbours, self._neighbour_count, self._boundary_neighbours, self._boundary_count,
                 self._kernel_sum, self._fluid_moment, self._boundary_density, self._boundary_moment,
             )  # fmt: skip
