@@ -336,6 +336,8 @@ class GameNode(Node):
             intensity_mm_per_h=self.rain_intensity,
             duration_s=self.config.rain_duration_s,
             seed=self.seed,
+            # The World of this revision is published just before (see _publish_all).
+            world_revision=self.game.world_revision,
         )
         # The stamp names the rain: its start time, the same after a restart of this node, so the
         # simulation knows a re-published RainControl for the rain it is already simulating.

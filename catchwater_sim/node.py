@@ -98,6 +98,8 @@ class SimNode(Node):
         self._state_path = Path(self.config.state_file) if self.config.state_file else None
         self._water: Water | None = None
         self._rain: dict | None = None
+        #: The world revision the latest rain falls on (RainControl.world_revision); 0: none needed.
+        self._rain_revision = 0
         self._status_every = max(1, round(self.config.frame_rate_hz / self.config.status_rate_hz))
         self._over_reported: str | None = None
         self._meter = RealTimeMeter(self.config.frame_period_s)
@@ -136,6 +138,7 @@ class SimNode(Node):
                 self.get_logger().error(f"keeping revision {water.world.revision}: {exc}")
                 return
             self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts")
+            self._apply_rain()
 
     def _start(self, spec: WorldSpec, carried: state_file.SavedState | None = None) -> None:
         restored = self._load_state() if carried is None else carried
@@ -149,8 +152,7 @@ class SimNode(Node):
         except ValueError as exc:  # InvalidWorld, or a world the SPH cannot hold (its grid too large)
             self.get_logger().error(f"cannot simulate world revision {spec.revision}: {exc}")
             return
-        if self._rain is not None:
-            self._water.set_rain(**self._rain)
+        self._apply_rain()
         how = "starting at sim time 0" if restored is None else f"carrying on from sim time {restored.sim_time:.3f} s"
         self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts, {how}")
 
@@ -178,9 +180,23 @@ class SimNode(Node):
             "seed": int(msg.seed),
             "key": key,
         }
-        if self._water is not None:
-            self._water.set_rain(**self._rain)
+        self._rain_revision = int(msg.world_revision) if msg.raining else 0
         self.get_logger().info(f"rain {'on' if msg.raining else 'off'} ({key})")
+        self._apply_rain()
+
+    def _apply_rain(self) -> None:
+        """Hand the latest RainControl to the water once it holds the world revision the rain falls on.
+
+        The game publishes the World before the rain, but a node busy with a long frame (a cold numba
+        cache takes seconds) may run frames before it reads that World; raining on the older world in
+        the meantime would make the scores depend on the node's timing (and a replay differ)."""
+        water = self._water
+        if water is None or self._rain is None:
+            return
+        if water.world.revision < self._rain_revision:
+            self.get_logger().info(f"rain waits for world revision {self._rain_revision}")
+            return
+        water.set_rain(**self._rain)
 
     # ------------------------------------------------------------------ the frame
     def _on_frame(self) -> None:

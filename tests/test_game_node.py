@@ -115,6 +115,7 @@ class RawPlayer:
 
 
 def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spawn, tmp_path, game_topics):
+    from catchwater_msgs.msg import RainControl
     from geometry_msgs.msg import Quaternion
 
     world, state, results = game_topics
@@ -210,6 +211,8 @@ def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spa
     # Rain: the first request starts it, the second is refused.
     assert bob.send(results, bob.command(CommandKind.REQUEST_RAIN)).accepted
     state.wait_for(lambda s: s.raining, what="raining")
+    rain = probe.subscribe(RainControl, topics.RAIN).wait_for(lambda m: m.raining, what="the latched RainControl")
+    assert rain.world_revision == world.last.revision == 1, "the rain names the world revision it falls on"
     got = alice.send(results, alice.command(CommandKind.REQUEST_RAIN))
     assert ResultCode(got.code) == ResultCode.RAIN_ALREADY, got.reason
     # Flood: the token bucket (40 deep, refilled at 0.5/s) runs dry.

@@ -42,15 +42,17 @@ def start_sim(spawn, state_file: Path, name: str):
     return spawn(python_module("catchwater_sim.node", "--ros-args", *args), name=name)
 
 
-def feed(probe, spec, duration_s: float = 0.0, seed: int = 4):
-    """Publish the world and a rain of ``duration_s`` simulated seconds (0: until switched off) as the game
-    does: latched, once."""
+def feed(probe, spec, duration_s: float = 0.0, seed: int = 4, rain_revision: int = 0):
+    """Publish the world and a rain of ``duration_s`` simulated seconds (0: until switched off) on world
+    revision ``rain_revision`` (0: any) as the game does: latched, once."""
     from catchwater_msgs.msg import RainControl, World
 
     world_pub = probe.publisher(World, topics.WORLD)
     rain_pub = probe.publisher(RainControl, topics.RAIN)
     world_pub.publish(sim_worlds.world_msg(spec))
-    rain = RainControl(raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=duration_s, seed=seed)
+    rain = RainControl(
+        raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=duration_s, seed=seed, world_revision=rain_revision
+    )
     rain.header = stamps.header(12.5, frame_id="")
     rain_pub.publish(rain)
     return world_pub, rain_pub
@@ -119,6 +121,24 @@ def test_sim_publishes_scores_with_an_exact_ledger_and_particles_at_its_frame_ra
     extent = spec.extent_m
     assert (xyz[:, 0] >= 0).all() and (xyz[:, 0] <= extent[0]).all() and (xyz[:, 2] >= 0).all()
     assert (fields["speed"] >= 0).all() and fields["speed"].max() > 1.0
+
+
+def test_a_rain_on_a_world_revision_the_sim_lacks_waits_for_it(probe, spawn, tmp_path):
+    """The game publishes the World before the rain, but a busy sim may read the rain first: it must not
+    rain on the older world meanwhile (the scores would depend on its timing), and must start once the
+    revision arrives."""
+    from catchwater_msgs.msg import Scores
+
+    spec = sim_worlds.catcher_over_pipe()
+    scores = probe.subscribe(Scores, topics.SCORES)
+    world_pub, _rain_pub = feed(probe, spec, rain_revision=spec.revision + 1)
+    sim = start_sim(spawn, tmp_path / "sim-state.json", "sim")
+    # Two simulated seconds on the older world: rain that fell then would have reached the ground.
+    scores.wait_for(lambda m: m.sim_time >= 2.0, FIRST_SCORES_S, f"2 s of sim time (log: {sim.log_path})")
+    assert all(m.fallen == 0 for m in scores.messages), "it rained on a world revision older than the rain's"
+    world_pub.publish(sim_worlds.world_msg(spec, revision=spec.revision + 1))
+    started = scores.wait_for(lambda m: m.fallen > 0, 30.0, f"rain once the revision arrived (log: {sim.log_path})")
+    assert started.sim_time > 2.0
 
 
 def test_sim_killed_during_rain_carries_on_and_its_scores_never_go_backwards(probe, spawn, tmp_path):

@@ -7,3 +7,6 @@ float64 intensity_mm_per_h
 float64 duration_s
 # Seed of the simulation's random source, so a game can be replayed bit for bit.
 uint32 seed
+# The world revision the rain falls on: the simulation starts the rain only once it holds that revision
+# (or a later one), so a simulation that is behind never rains on an older world. 0: no condition.
+uint64 world_revision
