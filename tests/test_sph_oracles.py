@@ -329,8 +329,44 @@ def test_boundary_volumes_match_oracle():
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     boundary = build_boundary(points, normals, P.rest_density, LOW, DIMS, H, 1.0)
     volume = np.zeros(boundary.count)
+    everywhere = np.ones(N_CELLS, dtype=np.uint8)
     boundary_volumes(*boundary.positions, *boundary.normals, boundary.count, boundary.cell_start, LOW, 1.0 / H,
-                     DIMS, H, volume)  # fmt: skip
+                     DIMS, H, everywhere, np.zeros(0), boundary.cell_start, volume)  # fmt: skip
     np.testing.assert_allclose(volume, reference.boundary_volumes(boundary.positions.T, boundary.normals.T, H),
                                rtol=1e-12)  # fmt: skip
     np.testing.assert_allclose(boundary.masses, P.rest_density * volume, rtol=1e-12)
+
+
+def test_a_surface_change_rebuilds_the_boundary_as_from_scratch():
+    """Adding, moving and removing plates over a floor recomputes V_b and the near cells only around the
+    cells that changed, and copies the rest from the previous set: every array must still equal a rebuild
+    from scratch, bit for bit. The low plate faces the floor's way, so floor particles in the cells beside
+    it get new volumes; the high one, two layers up, makes cells whose near mark comes from the floor two
+    cells from any change. A copy of either, where it is stale, would show."""
+    s, dims = P.spacing, np.array([10, 10, 6])
+    xs = np.arange(0.0, 1.0, s) + 0.01
+    gx, gy = np.meshgrid(xs, xs, indexing="ij")
+    floor = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, 0.02)], axis=1)
+
+    def plate(x0, y0, z):
+        ps = np.arange(0.0, 0.3, s)
+        px, py = np.meshgrid(x0 + ps, y0 + ps, indexing="ij")
+        return np.stack([px.ravel(), py.ravel(), np.full(px.size, z)], axis=1)
+
+    revisions = [
+        [floor],
+        [floor, plate(0.33, 0.27, 0.07)],
+        [floor, plate(0.33, 0.27, 0.07), plate(0.61, 0.52, 0.25)],
+        [floor, plate(0.33 + 1e-12, 0.27, 0.07), plate(0.61, 0.52, 0.25)],
+        [floor, plate(0.61, 0.52, 0.25)],
+        [floor],
+    ]
+    previous = None
+    for parts in revisions:
+        points = np.concatenate(parts)
+        normals = np.tile([0.0, 0.2, 1.0], (len(points), 1)) / np.hypot(0.2, 1.0)
+        fresh = build_boundary(points, normals, P.rest_density, LOW, dims, H, 0.62)
+        updated = build_boundary(points, normals, P.rest_density, LOW, dims, H, 0.62, previous)
+        for field in ("positions", "normals", "masses", "volumes", "cell_start", "near"):
+            np.testing.assert_array_equal(getattr(updated, field), getattr(fresh, field), err_msg=field)
+        previous = updated

@@ -27,7 +27,10 @@ rests on the collisions; one layer up the pressure is hydrostatic again.
 Walls are one-sided as the triangles are: b acts on i only when i is on
 b's water side, (x_i − x_b)·n_b ≥ 0, so the two faces of a thin pipe wall
 do not both act on the water inside. The boundary particles are sorted into
-the fluid's grid layout once per surface change, not every step.
+the fluid's grid layout once per surface change, not every step; a change
+recomputes V_b and the near cells only around the cells whose boundary
+particles changed (placing one part among a hundred touches a few per cent),
+with results identical to a rebuild from scratch.
 """
 
 from __future__ import annotations
@@ -55,6 +58,8 @@ class BoundarySet:
     positions: np.ndarray
     normals: np.ndarray
     masses: np.ndarray
+    #: (B,) m³: V_b before the flat-wall scale γ, kept so that the next surface change can reuse it.
+    volumes: np.ndarray
     cell_start: np.ndarray  # (n_cells + 1,) int32, same grid as the fluid's
     #: (n_cells,) uint8: 1 where a boundary particle is closer than h to the cell (:func:`mark_near_cells`),
     #: so the density pass can skip the wall search for the many particles nowhere near a wall.
@@ -146,11 +151,15 @@ def sample_ground(solid_cells: np.ndarray, cell_size: float, origin, low, high, 
 
 
 @njit(cache=True, parallel=True)
-def boundary_volumes(x, y, z, nx_, ny_, nz_, n, cell_start, origin, inverse_cell_size, dims, h, volume):
+def boundary_volumes(x, y, z, nx_, ny_, nz_, n, cell_start, origin, inverse_cell_size, dims, h, todo,
+                     previous_volume, previous_start, volume):  # fmt: skip
     """V_b = 1 / Σ_k W_poly6(|x_b − x_k|, h) over boundary particles k facing the same way (n_b·n_k > 0).
 
     x, y, z, nx_, ny_, nz_: (n,) sorted positions (m) and unit normals; cell_start (n_cells + 1,);
-    grid origin (3,) m, 1/h (1/m), dims (3,); output volume (n,) m³.
+    grid origin (3,) m, 1/h (1/m), dims (3,). todo (n_cells,) uint8: V_b is computed for the particles
+    of cells marked 1; the others copy it from previous_volume at the same place in their cell of the
+    previous set (previous_start), which must then hold the same particles in every cell around.
+    Output volume (n,) m³.
     """
     gx, gy, gz = dims[0], dims[1], dims[2]
     h2 = h * h
@@ -158,6 +167,10 @@ def boundary_volumes(x, y, z, nx_, ny_, nz_, n, cell_start, origin, inverse_cell
         ix = cell_coordinate(x[b], origin[0], inverse_cell_size, gx)
         iy = cell_coordinate(y[b], origin[1], inverse_cell_size, gy)
         iz = cell_coordinate(z[b], origin[2], inverse_cell_size, gz)
+        cell = ix + gx * (iy + gy * iz)
+        if todo[cell] == 0:
+            volume[b] = previous_volume[previous_start[cell] + b - cell_start[cell]]
+            continue
         x_lo, x_hi = max(ix - 1, 0), min(ix + 1, gx - 1)
         total = 0.0
         for cz in range(max(iz - 1, 0), min(iz + 2, gz)):
@@ -173,6 +186,39 @@ def boundary_volumes(x, y, z, nx_, ny_, nz_, n, cell_start, origin, inverse_cell
                     if r2 < h2:
                         total += poly6(r2, h)
         volume[b] = 1.0 / total
+
+
+@njit(cache=True, parallel=True)
+def changed_cells(old_x, old_y, old_z, old_nx, old_ny, old_nz, old_start, x, y, z, nx_, ny_, nz_, cell_start,
+                  changed):  # fmt: skip
+    """changed[c] = 1 where cell c does not hold the same boundary particles (positions and normals, in
+    order) as in the previous set (old_*); both sets sorted in one grid. Outputs (n_cells,) uint8."""
+    for c in prange(changed.shape[0]):
+        a, b = old_start[c], cell_start[c]
+        count = cell_start[c + 1] - b
+        same = old_start[c + 1] - a == count
+        k = 0
+        while same and k < count:
+            same = (
+                old_x[a + k] == x[b + k] and old_y[a + k] == y[b + k] and old_z[a + k] == z[b + k]
+                and old_nx[a + k] == nx_[b + k] and old_ny[a + k] == ny_[b + k] and old_nz[a + k] == nz_[b + k]
+            )  # fmt: skip
+            k += 1
+        changed[c] = 0 if same else 1
+
+
+@njit(cache=True)
+def dilate_cells(mask, dims, out):
+    """out[c] = 1 where mask is 1 in c or one of the cells around it (27 in all); (n_cells,) uint8."""
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    for c in range(mask.shape[0]):
+        if mask[c] == 0:
+            continue
+        ix, iy, iz = c % nx, (c // nx) % ny, c // (nx * ny)
+        for cz in range(max(iz - 1, 0), min(iz + 2, nz)):
+            for cy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                for cx in range(max(ix - 1, 0), min(ix + 2, nx)):
+                    out[cx + nx * (cy + ny * cz)] = 1
 
 
 def flat_wall_volume_scale(spacing: float, h: float) -> float:
@@ -216,34 +262,48 @@ def _axis_gaps(p, origin, inverse_h, h, count, gaps):
 
 
 @njit(cache=True)
-def mark_near_cells(x, y, z, count, origin, dims, h, near):
+def mark_near_cells(x, y, z, cell_start, origin, dims, h, todo, reach, near):
     """near[c] = 1 where some boundary particle is closer than h to cell c's box, so that a fluid particle
     anywhere in c may have it as a neighbour; elsewhere the density pass skips the wall search.
 
     Only the 27 cells around each boundary particle can qualify (cells are h wide); the distance to a box
-    is summed from the distances to its slab along each axis. x, y, z (B,) m; near (n_cells,) uint8.
+    is summed from the distances to its slab along each axis. x, y, z (B,) m sorted into the grid
+    (cell_start). Only cells marked in todo are written (near must be 0 there on entry), from the
+    particles of the cells marked in reach, which must cover the 27 cells around each todo cell.
+    near, todo, reach: (n_cells,) uint8.
     """
     nx, ny, nz = dims[0], dims[1], dims[2]
     inverse_h = 1.0 / h
     h2 = h * h
     gx, gy, gz = np.empty(3), np.empty(3), np.empty(3)
-    for b in range(count):
-        cx = _axis_gaps(x[b], origin[0], inverse_h, h, nx, gx)
-        cy = _axis_gaps(y[b], origin[1], inverse_h, h, ny, gy)
-        cz = _axis_gaps(z[b], origin[2], inverse_h, h, nz, gz)
-        for oz in range(3):
-            for oy in range(3):
-                yz = gy[oy] + gz[oz]
-                if yz >= h2:
-                    continue
-                row = nx * (cy + oy - 1 + ny * (cz + oz - 1))
-                for ox in range(3):
-                    if gx[ox] + yz < h2:
-                        near[row + cx + ox - 1] = 1
+    for c in range(reach.shape[0]):
+        if reach[c] == 0:
+            continue
+        for b in range(cell_start[c], cell_start[c + 1]):
+            cx = _axis_gaps(x[b], origin[0], inverse_h, h, nx, gx)
+            cy = _axis_gaps(y[b], origin[1], inverse_h, h, ny, gy)
+            cz = _axis_gaps(z[b], origin[2], inverse_h, h, nz, gz)
+            for oz in range(3):
+                for oy in range(3):
+                    yz = gy[oy] + gz[oz]
+                    if yz >= h2:
+                        continue
+                    row = nx * (cy + oy - 1 + ny * (cz + oz - 1))
+                    for ox in range(3):
+                        target = row + cx + ox - 1
+                        if gx[ox] + yz < h2 and todo[target] == 1:
+                            near[target] = 1
 
 
-def build_boundary(points, normals, rest_density, origin, dims, h, volume_scale) -> BoundarySet:
-    """Sort boundary points into the fluid grid and give each its mass ρ0 V_b · volume_scale."""
+def build_boundary(
+    points, normals, rest_density, origin, dims, h, volume_scale, previous: BoundarySet | None = None
+) -> BoundarySet:
+    """Sort boundary points into the fluid grid and give each its mass ρ0 V_b · volume_scale.
+
+    previous: the set this one replaces, in the same grid (origin, dims, h), or None. V_b and the near
+    cells are then recomputed only within a cell of the cells whose particles changed and copied
+    elsewhere: the result is the same as without it, bit for bit.
+    """
     count = len(points)
     n_cells = int(np.prod(dims))
     positions = np.ascontiguousarray(points.T)
@@ -258,10 +318,24 @@ def build_boundary(points, normals, rest_density, origin, dims, h, volume_scale)
     sorted_normals = np.zeros_like(directions)
     gather_float(positions, order, count, sorted_positions)
     gather_float(directions, order, count, sorted_normals)
-    volume = np.zeros(count)
     x, y, z = sorted_positions
-    boundary_volumes(x, y, z, *sorted_normals, count, cell_start, origin, inverse_h, dims, h, volume)
-    near = np.zeros(n_cells, dtype=np.uint8)
-    mark_near_cells(x, y, z, count, origin, dims, h, near)
+    if previous is None:
+        todo = reach = np.ones(n_cells, dtype=np.uint8)
+        previous_volume, previous_start = np.zeros(0), cell_start
+        near = np.zeros(n_cells, dtype=np.uint8)
+    else:
+        changed = np.zeros(n_cells, dtype=np.uint8)
+        changed_cells(*previous.positions, *previous.normals, previous.cell_start, x, y, z, *sorted_normals,
+                      cell_start, changed)  # fmt: skip
+        todo = np.zeros(n_cells, dtype=np.uint8)
+        dilate_cells(changed, dims, todo)
+        reach = np.zeros(n_cells, dtype=np.uint8)
+        dilate_cells(todo, dims, reach)
+        previous_volume, previous_start = previous.volumes, previous.cell_start
+        near = np.where(todo == 1, np.uint8(0), previous.near)
+    volume = np.zeros(count)
+    boundary_volumes(x, y, z, *sorted_normals, count, cell_start, origin, inverse_h, dims, h, todo,
+                     previous_volume, previous_start, volume)  # fmt: skip
+    mark_near_cells(x, y, z, cell_start, origin, dims, h, todo, reach, near)
     masses = rest_density * volume_scale * volume
-    return BoundarySet(sorted_positions, sorted_normals, masses, cell_start, near)
+    return BoundarySet(sorted_positions, sorted_normals, masses, volume, cell_start, near)

@@ -266,8 +266,9 @@ class Fluid:
         kinds = np.concatenate([np.full(len(self._solid_rows), SOLID, dtype=np.int32), self._sink_kinds])
         return build_surface_set(rows, kinds, self.bounds_min, self.bounds_max, self._bin_size)
 
-    def _rebuild_boundary(self) -> BoundarySet:
-        """Boundary particles on the solid triangles and the solid ground (see :mod:`boundary`)."""
+    def _rebuild_boundary(self, previous: BoundarySet | None = None) -> BoundarySet:
+        """Boundary particles on the solid triangles and the solid ground (see :mod:`boundary`); only
+        what changed since ``previous`` is recomputed."""
         spacing = self.params.spacing
         wall_points, wall_normals = sample_triangles(self._solid_rows, spacing)
         solid_cells = self._zone_grid < 0 if self._zone_grid.size else None
@@ -284,6 +285,7 @@ class Fluid:
             self._grid_dims,
             self._h,
             self._boundary_scale,
+            previous,
         )
 
     # ------------------------------------------------------------------ emitters
@@ -389,7 +391,7 @@ class Fluid:
         if not (isinstance(frame_dt, int | float) and math.isfinite(frame_dt) and 0.0 < frame_dt <= MAX_FRAME_DT):
             raise ValueError(f"frame_dt must be in (0, {MAX_FRAME_DT}] s, got {frame_dt!r}")
         if self._boundary_stale:
-            self._boundary = self._rebuild_boundary()
+            self._boundary = self._rebuild_boundary(self._boundary)
             self._boundary_stale = False
         substeps, dt = self.frame_time_step(frame_dt)
         stage_ms = dict.fromkeys(STAGES, 0.0)
