@@ -14,11 +14,12 @@ import os
 import sys
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 sys.path.insert(0, os.path.dirname(__file__))
 import samples  # noqa: E402
+
+from catchwater_msgs_py import node_main  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -62,26 +63,19 @@ def talk(node, topic):
     node.keep = (pub, node.create_timer(0.05, lambda: pub.publish(String(data=text))))
 
 
-def main():
+def main() -> int:
     mode = sys.argv[1]
-    rclpy.init()
-    node = rclpy.create_node(f"interface_peer_{mode}")
-    try:
-        if mode == "publish":
-            publish(node)
-        elif mode == "join":
-            join(node)
-        elif mode == "talk":
-            talk(node, sys.argv[2])
-        else:
-            raise SystemExit(f"unknown mode {mode}")
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    setups = {"publish": publish, "join": join, "talk": lambda node: talk(node, sys.argv[2])}
+    if mode not in setups:
+        raise SystemExit(f"unknown mode {mode}")
+
+    def make_node():
+        node = rclpy.create_node(f"interface_peer_{mode}")
+        setups[mode](node)
+        return node
+
+    return node_main.run(make_node, "interface_peer", argv=sys.argv[:1])
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
