@@ -30,16 +30,9 @@ import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 
-from catchwater_game.rules import (
-    Action,
-    Game,
-    GameConfig,
-    Join,
-    JoinOutcome,
-    Outcome,
-    action_from_dict,
-    action_to_dict,
-)
+from catchwater_game.actions import Action, Join, JoinOutcome, Outcome, action_from_dict, action_to_dict
+from catchwater_game.game_config import GameConfig
+from catchwater_game.rules import Game
 
 #: Bumped when the table layout or the row body changes.
 JOURNAL_FORMAT = 1

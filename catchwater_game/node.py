@@ -24,9 +24,11 @@ from pathlib import Path
 
 from rclpy.node import Node
 
-from catchwater_game import rules
-from catchwater_game.codes import CommandKind, ResultCode
+from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
+from catchwater_game.codes import CommandKind, JoinCode, ResultCode
+from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
+from catchwater_game.world import Zone as GroundZone
 from catchwater_msgs_py import auth, node_main, qos, stamps, topics
 from catchwater_msgs_py.convert import quaternion_msg
 
@@ -35,15 +37,17 @@ TICK_PERIOD_S = 0.2
 CURSOR_PERIOD_S = 0.5
 #: Server key file next to the journal: the X25519 key every player key was derived with.
 SERVER_KEY_SUFFIX = ".server-key"
+#: What GameState shows for a spectator's zone.
+NO_ZONE = GroundZone(0, (0, 0), (0, 0))
 
 
-def _config_from_parameters(node: Node) -> rules.GameConfig:
-    defaults = rules.GameConfig()
+def _config_from_parameters(node: Node) -> GameConfig:
+    defaults = GameConfig()
     values = {}
     for name, default in defaults.to_dict().items():
         value = node.declare_parameter(name, default).value
         values[name] = list(value) if name == "size" else value
-    return rules.GameConfig.from_dict(values)
+    return GameConfig.from_dict(values)
 
 
 def _load_server_key(path: Path) -> auth.KeyPair:
@@ -134,13 +138,9 @@ class GameNode(Node):
             return response
         returning = self._returning_player(request.name, client_key)
         if returning is not None:
-            outcome = rules.JoinOutcome(
-                True, rules.JoinCode.OK, "welcome back", returning.id, returning.seat, returning.zone
-            )
+            outcome = JoinOutcome(True, JoinCode.OK, "welcome back", returning.id, returning.seat, returning.zone)
         else:
-            outcome = self._apply(
-                rules.Join(request.name, bool(request.spectator), now), PlayerKeys(client_key, derived)
-            )
+            outcome = self._apply(Join(request.name, bool(request.spectator), now), PlayerKeys(client_key, derived))
             if outcome.accepted:
                 self.keys[outcome.player_id] = PlayerKeys(client_key, derived)
         response.accepted = outcome.accepted
@@ -171,7 +171,7 @@ class GameNode(Node):
         if cmd.seq <= self._seen_seq.get(cmd.player, -1):
             return self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")
         self._seen_seq[cmd.player] = cmd.seq
-        action = rules.Command(
+        action = Command(
             player=cmd.player,
             seq=int(cmd.seq),
             kind=int(cmd.kind),
@@ -215,7 +215,7 @@ class GameNode(Node):
     def _on_scores(self, msg):
         volumes = {int(p.player): float(p.volume) for p in msg.players}
         outcome = self._apply(
-            rules.ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over), float(msg.sim_time))
+            ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over), float(msg.sim_time))
         )
         if outcome.accepted:
             self._publish_all()
@@ -225,14 +225,14 @@ class GameNode(Node):
         while self._replay and self._replay[0][0] <= now:
             _, action = self._replay.pop(0)
             self._apply(action)
-        outcome = self._apply(rules.Tick(now))
+        outcome = self._apply(Tick(now))
         if outcome.accepted or self._replay:
             self._publish_all()
 
     def _load_replay(self, path: Path) -> list:
         """The recorded joins, commands and ticks, re-timed to start now (scores come from the live sim)."""
         with Journal(path) as recorded:
-            actions = [a for a, _keys in recorded.actions() if not isinstance(a, rules.ScoreReport)]
+            actions = [a for a, _keys in recorded.actions() if not isinstance(a, ScoreReport)]
         if not actions:
             return []
         offset = time.time() + 1.0 - actions[0].now
@@ -285,7 +285,7 @@ class GameNode(Node):
                 id=p.id,
                 name=p.name,
                 seat=255 if p.seat is None else p.seat,
-                zone=self._zone_msg(p.zone) if p.zone is not None else self._zone_msg(rules.Zone(0, (0, 0), (0, 0))),
+                zone=self._zone_msg(p.zone) if p.zone is not None else self._zone_msg(NO_ZONE),
                 active=p.active,
                 undos=p.undos,
             )
@@ -377,7 +377,7 @@ class GameNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main.run(GameNode, "catchwater-game", (rules.ConfigError,), argv)
+    return node_main.run(GameNode, "catchwater-game", (ConfigError,), argv)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ node's clock, one that does not go back across restarts (``time.time()``).
 The same actions applied to a fresh :class:`Game` give the same state, which
 is what the journal (:mod:`catchwater_game.journal`) relies on.
 
-Actions — the only way the state changes::
+Actions (:mod:`catchwater_game.actions`) — the only way the state changes::
 
     Join(name, spectator, now)                   -> JoinOutcome   (JoinGame.srv)
     Command(player, seq, kind, now, part_type=, delta=, axis=, turns=, cell=, orientation=)
@@ -31,8 +31,8 @@ Queries for the node: ``phase``, ``players``, ``player(id)``, ``seat_order``,
 ``world`` (read it, never change it), ``world_revision``, ``zones()``,
 ``cursors()`` (ghosts with legality and would-be links), ``check_commit(id)``,
 ``standings(volumes, delivered)``. Value semantics: ``to_dict()``,
-``Game.from_dict(d)``, ``clone()``, ``==``. Actions: ``action_to_dict``,
-``action_from_dict``.
+``Game.from_dict(d)``, ``clone()``, ``==``. Actions: ``actions.action_to_dict``,
+``actions.action_from_dict``. Parameters: :class:`catchwater_game.game_config.GameConfig`.
 
 Rules in brief:
 
@@ -76,17 +76,16 @@ Rules in brief:
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, fields, replace
-from enum import StrEnum
+from dataclasses import dataclass, replace
 
 from catchwater_game import orientation
+from catchwater_game.actions import Action, Command, Join, JoinOutcome, Outcome, ScoreReport, Tick
 from catchwater_game.codes import CommandKind, CursorMode, JoinCode, Phase, ResultCode
+from catchwater_game.game_config import GameConfig, RainRule, finite_number, integer
 from catchwater_game.parts import BY_CODE, CATALOGUE
 from catchwater_game.world import (
-    DEFAULT_SIZE,
     Cell,
     Link,
     PlacementError,
@@ -103,225 +102,16 @@ NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,32}")
 FIRST_PLAYER_ID = 1
 #: Seq is a uint64 in PlayerCommand.
 MAX_SEQ = 2**64 - 1
-#: Seats are uint8 with 255 reserved for spectators (Player.NO_SEAT).
-MAX_SEATS = 254
 #: Part a new cursor holds.
 DEFAULT_CURSOR_PART = CATALOGUE["straight"].code
 #: Serialisation format of Game.to_dict.
 STATE_FORMAT = 1
 
 
-class RainRule(StrEnum):
-    """Who may start the rain: any seated player, or all active seated players once each has asked."""
-
-    ANY = "any"
-    ALL = "all"
-
-
-class ConfigError(ValueError):
-    """A GameConfig value is out of range; the message names the field."""
-
-
-@dataclass(frozen=True)
-class GameConfig:
-    """Every rule parameter; volumes in m³, times in seconds. ``turn_timeout_s = 0`` means no timeout."""
-
-    #: Grid cells (nx, ny, nz); at most nx seats, as zones are strips along x.
-    size: tuple[int, int, int] = DEFAULT_SIZE
-    #: Seated players needed to start building, and seats at the table.
-    min_players: int = 2
-    max_players: int = 4
-    #: Wait after ``min_players`` are seated for more to join (0: start at once).
-    start_delay_s: float = 0.0
-    #: A turn with no part placed passes after this long (0: never).
-    turn_timeout_s: float = 30.0
-    rain_rule: RainRule = RainRule.ANY
-    #: How long it rains; the game is decided by the first score report after.
-    rain_duration_s: float = 120.0
-    #: Draw if no score report comes this long after the rain time.
-    score_wait_s: float = 10.0
-    #: Score lost per UNDO, m³ (keep it comparable to what a catcher collects).
-    undo_penalty_m3: float = 0.01
-    #: A win needs score > fair share × (1 + margin).
-    margin: float = 0.25
-    #: Total to the ground before anyone can win, m³.
-    min_delivered_m3: float = 0.05
-    #: Token bucket per player: refill rate and depth.
-    command_rate_per_s: float = 10.0
-    command_burst: int = 20
-
-    def __post_init__(self) -> None:
-        size = as_cell(self.size)
-        _require(size is not None and min(size) >= 1, f"size must be three positive integers, got {self.size!r}")
-        object.__setattr__(self, "size", size)
-        for name in ("min_players", "max_players", "command_burst"):
-            value = getattr(self, name)
-            _require(isinstance(value, int) and not isinstance(value, bool), f"{name} must be an integer")
-        _require(1 <= self.min_players <= self.max_players, "need 1 <= min_players <= max_players")
-        _require(self.max_players <= MAX_SEATS, f"max_players must be at most {MAX_SEATS}")
-        _require(
-            self.max_players <= size[0],
-            f"max_players {self.max_players} exceeds the {size[0]} columns of ground to divide into zones",
-        )
-        _require(self.command_burst >= 1, "command_burst must be at least 1")
-        for name in ("start_delay_s", "turn_timeout_s", "score_wait_s", "undo_penalty_m3", "margin"):
-            _require(_finite(getattr(self, name)) and getattr(self, name) >= 0, f"{name} must be a finite number >= 0")
-        for name in ("rain_duration_s", "min_delivered_m3", "command_rate_per_s"):
-            _require(_finite(getattr(self, name)) and getattr(self, name) > 0, f"{name} must be a finite number > 0")
-        try:
-            object.__setattr__(self, "rain_rule", RainRule(self.rain_rule))
-        except ValueError:
-            raise ConfigError(
-                f"rain_rule must be one of {[r.value for r in RainRule]}, got {self.rain_rule!r}"
-            ) from None
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["size"] = list(self.size)
-        d["rain_rule"] = self.rain_rule.value
-        return d
-
-    @classmethod
-    def from_dict(cls, data: Mapping) -> GameConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ConfigError(f"unknown GameConfig fields: {sorted(unknown)}")
-        return cls(**{k: tuple(v) if k == "size" else v for k, v in data.items()})
-
-
-def _require(condition: bool, message: str) -> None:
-    if not condition:
-        raise ConfigError(message)
-
-
-def _finite(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _is_int(value) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
 def _check_now(now) -> float:
-    if not _finite(now):
+    if not finite_number(now):
         raise ValueError(f"now must be a finite number of seconds, got {now!r}")
     return float(now)
-
-
-# --- actions ---------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Join:
-    """A JoinGame request the node decided to put to the rules (its key checks passed)."""
-
-    name: str
-    spectator: bool = False
-    now: float = 0.0
-
-
-@dataclass(frozen=True)
-class Command:
-    """A PlayerCommand whose MAC verified; fields as in the .msg. ``orientation`` may also be a quaternion (x, y, z, w)."""
-
-    player: int
-    seq: int
-    kind: int
-    now: float = 0.0
-    part_type: int = 0
-    delta: tuple[int, int, int] = (0, 0, 0)
-    axis: int = 0
-    turns: int = 0
-    cell: tuple[int, int, int] = (0, 0, 0)
-    orientation: int | tuple[float, float, float, float] = 0
-
-
-@dataclass(frozen=True)
-class Tick:
-    """Time has passed: turn timeouts, a delayed start, the end of rain without scores."""
-
-    now: float
-
-
-@dataclass(frozen=True)
-class ScoreReport:
-    """The simulation's Scores: m³ delivered to each player's zone and in total to the ground.
-
-    ``rain_over`` is the simulation's word that its rain time has passed *in
-    simulated time* (Scores.rain_over). When given it decides the end of the
-    rain, so a simulation slower than real time still gets its whole rain and
-    the verdict does not depend on wall-clock speed; None falls back to the
-    game's own clock.
-    """
-
-    now: float
-    volumes: Mapping[int, float]
-    delivered: float
-    rain_over: bool | None = None
-    #: The simulation's clock at this report (Scores.sim_time), s: names the report that decided the game.
-    sim_time: float = 0.0
-
-
-Action = Join | Command | Tick | ScoreReport
-_ACTION_TYPES = {"join": Join, "command": Command, "tick": Tick, "scores": ScoreReport}
-
-
-def action_to_dict(action: Action) -> dict:
-    """JSON-able form of an action (the journal's row body)."""
-    for tag, cls in _ACTION_TYPES.items():
-        if type(action) is cls:
-            body = asdict(action)
-            if cls is ScoreReport:
-                body["volumes"] = [[int(k), float(v)] for k, v in action.volumes.items()]
-            for key in ("delta", "cell", "orientation"):
-                if isinstance(body.get(key), tuple):
-                    body[key] = list(body[key])
-            return {"type": tag, **body}
-    raise TypeError(f"not a game action: {action!r}")
-
-
-def action_from_dict(data: Mapping) -> Action:
-    """Inverse of :func:`action_to_dict`; raises ValueError on anything else."""
-    try:
-        body = dict(data)
-        cls = _ACTION_TYPES[body.pop("type")]
-        if cls is ScoreReport:
-            body["volumes"] = {int(k): float(v) for k, v in body["volumes"]}
-        for key in ("delta", "cell", "orientation"):
-            if isinstance(body.get(key), list):
-                body[key] = tuple(body[key])
-        return cls(**body)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"not a serialised game action: {exc!r}") from None
-
-
-# --- outcomes and records --------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """The answer to a Command, Tick or ScoreReport; ``events`` are lines for the game's event log."""
-
-    accepted: bool
-    code: ResultCode
-    reason: str
-    world_revision: int
-    part_id: int = 0
-    events: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class JoinOutcome:
-    """The answer to a Join (JoinGame.srv response, less the keys)."""
-
-    accepted: bool
-    code: JoinCode
-    reason: str
-    player_id: int = 0
-    seat: int | None = None
-    zone: Zone | None = None
-    events: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -612,12 +402,12 @@ class Game:
 
     def _command(self, c: Command) -> Outcome:
         now = _check_now(c.now)
-        p = self._players.get(c.player) if _is_int(c.player) else None
+        p = self._players.get(c.player) if integer(c.player) else None
         events: list[str] = []
         try:
             if p is None:
                 raise _Rejected(ResultCode.UNKNOWN_PLAYER, f"no player with id {c.player!r}")
-            if not _is_int(c.seq) or not 0 <= c.seq <= MAX_SEQ:
+            if not integer(c.seq) or not 0 <= c.seq <= MAX_SEQ:
                 raise _Rejected(ResultCode.MALFORMED, f"seq must be an integer in 0..2^64-1, got {c.seq!r}")
             if p.last_seq is not None and c.seq <= p.last_seq:
                 raise _Rejected(ResultCode.STALE_SEQ, f"seq {c.seq} is not above the last accepted {p.last_seq}")
@@ -686,9 +476,9 @@ class Game:
         return 0
 
     def _rotate(self, p: Player, c: Command, now: float, events: list[str]) -> int:
-        if not _is_int(c.axis) or c.axis not in (0, 1, 2):
+        if not integer(c.axis) or c.axis not in (0, 1, 2):
             raise _Rejected(ResultCode.MALFORMED, f"ROTATE axis must be 0, 1 or 2, got {c.axis!r}")
-        if not _is_int(c.turns) or c.turns not in (-1, 1):
+        if not integer(c.turns) or c.turns not in (-1, 1):
             raise _Rejected(ResultCode.MALFORMED, f"ROTATE turns must be -1 or +1, got {c.turns!r}")
         self._need_building()
         self._set_cursor(p, orientation=orientation.turn(p.cursor.orientation, c.axis, c.turns))
@@ -840,11 +630,11 @@ class Game:
     def _scores(self, r: ScoreReport) -> Outcome:
         now = _check_now(r.now)
         volumes = r.volumes
-        if not isinstance(volumes, Mapping) or not _finite(r.delivered) or r.delivered < 0:
+        if not isinstance(volumes, Mapping) or not finite_number(r.delivered) or r.delivered < 0:
             return self._unchanged(ResultCode.MALFORMED, "scores need a mapping of volumes and a finite delivered >= 0")
         for pid, v in volumes.items():
             seated = pid in self._players and self._players[pid].seat is not None
-            if not seated or not _finite(v) or not 0 <= v <= r.delivered:
+            if not seated or not finite_number(v) or not 0 <= v <= r.delivered:
                 return self._unchanged(ResultCode.MALFORMED, f"bad volume {v!r} m³ for player {pid!r}")
         if self._phase is not Phase.RAINING:
             return self._unchanged(ResultCode.WRONG_PHASE, "scores only count while it rains")
@@ -867,7 +657,7 @@ class Game:
                 why = f"nobody beat their fair share by {self.config.margin:.0%}"
             self._finish(0, f"draw: {why}", events)
         if events:
-            self._decided_sim_time = float(r.sim_time) if _finite(r.sim_time) else 0.0
+            self._decided_sim_time = float(r.sim_time) if finite_number(r.sim_time) else 0.0
         return self._outcome(events) if events else self._unchanged()
 
     @staticmethod
@@ -937,14 +727,14 @@ class Game:
 
 
 def _part_code(value) -> int:
-    if _is_int(value) and value in BY_CODE:
+    if integer(value) and value in BY_CODE:
         return value
     raise _Rejected(ResultCode.UNKNOWN_PART, f"unknown part type code {value!r}; known: {sorted(BY_CODE)}")
 
 
 def _resolve_orientation(value) -> int:
     """An orientation index, or a quaternion (x, y, z, w) that is exactly one of the 24; raises InvalidOrientation."""
-    if _is_int(value):
+    if integer(value):
         return orientation.check_index(value)
     if isinstance(value, Sequence) and not isinstance(value, (str, bytes)) and len(value) == 4:
         return orientation.from_quaternion(value)
