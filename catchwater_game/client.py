@@ -21,7 +21,6 @@ before, which the server requires, without a counter file written per command.
 from __future__ import annotations
 
 import os
-import re
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -31,10 +30,9 @@ from pathlib import Path
 from catchwater_game import world as world_core
 from catchwater_game.codes import NO_SEAT, CommandKind, JoinCode, Phase, ResultCode
 from catchwater_game.parts import by_code, by_name
+from catchwater_game.rules import NAME_PATTERN
 from catchwater_msgs_py import auth, qos, topics
 
-#: Player names the server accepts (JoinGame.srv); also safe as file names.
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
 #: Where player keys live unless a state directory is given.
 STATE_DIR_VARIABLE = "CATCHWATER_STATE_DIR"
 KEY_FILE_SUFFIX = ".key"
@@ -72,7 +70,7 @@ def _code_name(enum, code: int) -> str:
 
 def check_name(name: str) -> str:
     """``name`` if it is a valid player name, else a ClientError saying what a name may hold."""
-    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
         raise ClientError(f"player name must be 1-32 letters, digits, '_' or '-', got {name!r}")
     return name
 

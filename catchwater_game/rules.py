@@ -96,7 +96,7 @@ from catchwater_game.world import (
     ground_zones,
 )
 
-#: Player names: what a terminal can show and a log can quote unambiguously.
+#: Player names: what a terminal can show, a log can quote unambiguously and a key file can be named after.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,32}")
 #: Player ids start here; 0 means "nobody" in GameState.
 FIRST_PLAYER_ID = 1

@@ -26,7 +26,7 @@ def test_a_corrupt_key_file_is_a_clear_error_not_a_new_identity(tmp_path):
         store.load_or_create("alice")
 
 
-@pytest.mark.parametrize("name", ["", "a" * 33, "../etc", "al ice", "é"])
+@pytest.mark.parametrize("name", ["", "a" * 33, "../etc", "al ice", "é", "alice\n"])
 def test_names_the_server_would_refuse_are_refused_before_touching_the_disk(tmp_path, name):
     with pytest.raises(ClientError, match="1-32 letters"):
         KeyStore(tmp_path).load_or_create(name)
