@@ -370,3 +370,9 @@ def test_a_surface_change_rebuilds_the_boundary_as_from_scratch():
         for field in ("positions", "normals", "masses", "volumes", "cell_start", "near"):
             np.testing.assert_array_equal(getattr(updated, field), getattr(fresh, field), err_msg=field)
         previous = updated
+    # A set on another grid of as many cells is not reused: its cells are not these cells (copied, the
+    # near marks of cells that hold the same particles in both would be wrong).
+    other = build_boundary(floor, normals, P.rest_density, LOW, np.array([10, 5, 12]), H, 0.62)
+    again = build_boundary(floor, normals, P.rest_density, LOW, dims, H, 0.62, other)
+    for field in ("volumes", "near"):
+        np.testing.assert_array_equal(getattr(again, field), getattr(fresh, field), err_msg=field)

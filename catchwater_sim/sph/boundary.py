@@ -64,6 +64,8 @@ class BoundarySet:
     #: (n_cells,) uint8: 1 where a boundary particle is closer than h to the cell (:func:`mark_near_cells`),
     #: so the density pass can skip the wall search for the many particles nowhere near a wall.
     near: np.ndarray
+    #: (origin, dims, h) of the grid it is sorted in: a later set reuses it only on the same grid.
+    grid: tuple
 
     @property
     def count(self) -> int:
@@ -319,6 +321,9 @@ def build_boundary(
     gather_float(positions, order, count, sorted_positions)
     gather_float(directions, order, count, sorted_normals)
     x, y, z = sorted_positions
+    grid = (tuple(float(v) for v in origin), tuple(int(v) for v in dims), float(h))
+    if previous is not None and previous.grid != grid:
+        previous = None  # another grid: its cells are not these cells
     if previous is None:
         todo = reach = np.ones(n_cells, dtype=np.uint8)
         previous_volume, previous_start = np.zeros(0), cell_start
@@ -338,4 +343,4 @@ def build_boundary(
                      previous_volume, previous_start, volume)  # fmt: skip
     mark_near_cells(x, y, z, cell_start, origin, dims, h, todo, reach, near)
     masses = rest_density * volume_scale * volume
-    return BoundarySet(sorted_positions, sorted_normals, masses, volume, cell_start, near)
+    return BoundarySet(sorted_positions, sorted_normals, masses, volume, cell_start, near, grid)
