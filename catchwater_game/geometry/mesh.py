@@ -51,11 +51,17 @@ class Mesh:
         return self.vertices[self.triangles]
 
     def normals(self) -> np.ndarray:
-        """(M, 3) unit normals (right-hand rule over the corner order); zero for a degenerate triangle."""
-        c = self.corners()
-        n = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
-        length = np.linalg.norm(n, axis=1, keepdims=True)
-        return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+        """(M, 3) unit normals (right-hand rule over the corner order), read-only; zero for a degenerate
+        triangle. Worked out once per mesh: the placed parts' meshes are asked at every world revision."""
+        cached = self.__dict__.get("_normals")
+        if cached is None:
+            c = self.corners()
+            n = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+            length = np.linalg.norm(n, axis=1, keepdims=True)
+            cached = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+            cached.setflags(write=False)
+            object.__setattr__(self, "_normals", cached)
+        return cached
 
     def volume(self) -> float:
         """Signed volume, m³ (divergence theorem); positive for a closed mesh whose normals point out."""

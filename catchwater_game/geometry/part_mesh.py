@@ -180,8 +180,23 @@ def cell_centre(cell, cell_size: float) -> np.ndarray:
 
 
 def placed_mesh(type_name, cell, orientation: int, cell_size: float = 1.0, n: int = DEFAULT_SECTIONS) -> PartMesh:
-    """The meshes of a part placed in ``cell`` with one of the 24 orientations, world coordinates in metres."""
-    mesh = part_mesh(type_name, n)
-    rotation = rotations.matrix(orientation).astype(np.float64)
-    size = check_cell_size(cell_size)
-    return mesh.transformed(rotation, cell_centre(cell, size), size)
+    """The meshes of a part placed in ``cell`` with one of the 24 orientations, world coordinates in metres.
+
+    A value, kept for the parts of a game: every world revision asks again for the parts that did not move.
+    """
+    return _placed_mesh(
+        part_type(type_name).name,
+        check_cell(cell),
+        rotations.check_index(orientation),
+        check_cell_size(cell_size),
+        check_sections(n),
+    )
+
+
+@lru_cache(maxsize=2048)
+def _placed_mesh(name: str, cell: tuple[int, int, int], orientation: int, size: float, n: int) -> PartMesh:
+    mesh = _build(name, n).transformed(rotations.matrix(orientation).astype(np.float64), cell_centre(cell, size), size)
+    for mouth in mesh.mouths:
+        mouth.centre.setflags(write=False)
+        mouth.direction.setflags(write=False)
+    return mesh

@@ -192,9 +192,11 @@ class Fluid:
         self._zone_ids = np.zeros(0, dtype=np.int64)
         self._zone_origin = np.zeros(2)
         self._inverse_zone_cell = 1.0
+        #: The binned surfaces follow the solid and the sink triangles, the boundary particles the solid
+        #: triangles and the ground; each is rebuilt at the next step after a change, so a caller that
+        #: sets several pays once.
         self._surfaces = self._rebuild_surfaces()
-        #: The boundary particles follow the solid triangles and the ground; rebuilt at the next step
-        #: after either changes, so a caller that sets both pays once.
+        self._surfaces_stale = False
         self._boundary = self._rebuild_boundary()
         self._boundary_stale = False
 
@@ -210,7 +212,7 @@ class Fluid:
             self._solid_rows = np.zeros((0, 16))
         else:
             self._solid_rows, _ = pack_triangles(tris, normals, "triangles")
-        self._surfaces = self._rebuild_surfaces()
+        self._surfaces_stale = True
         self._boundary_stale = True
 
     def set_sinks(self, triangles, sink_ids) -> None:
@@ -234,7 +236,7 @@ class Fluid:
             self._sink_ids, dense = np.unique(ids.astype(np.int64), return_inverse=True)
             self._sink_rows = rows
             self._sink_kinds = dense[kept].astype(np.int32)
-        self._surfaces = self._rebuild_surfaces()
+        self._surfaces_stale = True
 
     def set_ground_zones(self, zone_grid, cell_size: float, origin=(0.0, 0.0)) -> None:
         """Make the ground a sink by zone: zone_grid (gx, gy) ints, cell (i, j) covering
@@ -390,6 +392,9 @@ class Fluid:
         """Advance ``frame_dt`` s (0 < frame_dt ≤ 1) in equal substeps; returns what was done."""
         if not (isinstance(frame_dt, int | float) and math.isfinite(frame_dt) and 0.0 < frame_dt <= MAX_FRAME_DT):
             raise ValueError(f"frame_dt must be in (0, {MAX_FRAME_DT}] s, got {frame_dt!r}")
+        if self._surfaces_stale:
+            self._surfaces = self._rebuild_surfaces()
+            self._surfaces_stale = False
         if self._boundary_stale:
             self._boundary = self._rebuild_boundary(self._boundary)
             self._boundary_stale = False
