@@ -73,10 +73,10 @@ class BoundarySet:
 
 
 @njit(cache=True)
-def _lattice_steps(rows, t, spacing):
-    """Corner index c opposite the longest edge of triangle t, and the subdivisions n1, n2 of the two
-    edges that leave c, so that the lattice c + (i/n1) e1' + (j/n2) e2' is at most ``spacing`` apart."""
-    corners = np.empty((3, 3))
+def _lattice_steps(rows, t, spacing, corners, steps):
+    """Corner c opposite the longest edge of triangle t and the two edges that leave it, written to steps
+    (3, 3) as c, e1, e2, and their subdivisions n1, n2 (returned), so that the lattice
+    c + (i/n1) e1 + (j/n2) e2 is at most ``spacing`` apart. corners (3, 3) is scratch."""
     for d in range(3):
         corners[0, d] = rows[t, d]
         corners[1, d] = rows[t, d] + rows[t, 3 + d]
@@ -84,30 +84,43 @@ def _lattice_steps(rows, t, spacing):
     longest = -1.0
     apex = 0
     for c in range(3):
-        p, q = corners[(c + 1) % 3], corners[(c + 2) % 3]
-        length = math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
+        a, b = (c + 1) % 3, (c + 2) % 3
+        length = math.sqrt(
+            (corners[a, 0] - corners[b, 0]) ** 2 + (corners[a, 1] - corners[b, 1]) ** 2
+            + (corners[a, 2] - corners[b, 2]) ** 2
+        )  # fmt: skip
         if length > longest:
             longest = length
             apex = c
-    o, p, q = corners[apex], corners[(apex + 1) % 3], corners[(apex + 2) % 3]
-    n1 = max(1, int(math.ceil(math.sqrt(((p - o) ** 2).sum()) / spacing)))
-    n2 = max(1, int(math.ceil(math.sqrt(((q - o) ** 2).sum()) / spacing)))
-    return o, p - o, q - o, n1, n2
+    a, b = (apex + 1) % 3, (apex + 2) % 3
+    square1 = 0.0
+    square2 = 0.0
+    for d in range(3):
+        steps[0, d] = corners[apex, d]
+        steps[1, d] = corners[a, d] - corners[apex, d]
+        steps[2, d] = corners[b, d] - corners[apex, d]
+        square1 += steps[1, d] ** 2
+        square2 += steps[2, d] ** 2
+    n1 = max(1, int(math.ceil(math.sqrt(square1) / spacing)))
+    n2 = max(1, int(math.ceil(math.sqrt(square2) / spacing)))
+    return n1, n2
 
 
 @njit(cache=True)
 def _sample_triangles(rows, spacing, points, normals, fill):
     """Count (fill=False) or write (fill=True) the lattice points of every triangle; returns the total."""
+    corners = np.empty((3, 3))
+    steps = np.empty((3, 3))
     k = 0
     for t in range(rows.shape[0]):
-        o, e1, e2, n1, n2 = _lattice_steps(rows, t, spacing)
+        n1, n2 = _lattice_steps(rows, t, spacing, corners, steps)
         for i in range(n1 + 1):
             for j in range(n2 + 1):
                 if i * n2 + j * n1 > n1 * n2:
                     continue
                 if fill:
                     for d in range(3):
-                        points[k, d] = o[d] + (i / n1) * e1[d] + (j / n2) * e2[d]
+                        points[k, d] = steps[0, d] + (i / n1) * steps[1, d] + (j / n2) * steps[2, d]
                         normals[k, d] = rows[t, 9 + d]
                 k += 1
     return k
