@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from catchwater_sim.sph import reference
-from catchwater_sim.sph.boundary import boundary_volumes, build_boundary
+from catchwater_sim.sph.boundary import boundary_volumes, build_boundary, sample_triangles
 from catchwater_sim.sph.collide import collide
 from catchwater_sim.sph.density import COLOURS, colour_units, density_and_pressure, density_sums
 from catchwater_sim.sph.fluid import MIN_GRADIENT_MOMENT
@@ -376,3 +376,34 @@ def test_a_surface_change_rebuilds_the_boundary_as_from_scratch():
     again = build_boundary(floor, normals, P.rest_density, LOW, dims, H, 0.62, other)
     for field in ("volumes", "near"):
         np.testing.assert_array_equal(getattr(again, field), getattr(fresh, field), err_msg=field)
+
+
+def test_wall_samples_cover_every_triangle_within_a_spacing():
+    """Boundary particles on triangles of every shape and size from a millimetre to half a metre: every
+    corner is sampled, every sample lies on its triangle, and no point of any triangle is a spacing or more
+    from a sample (a gap would let water press into the wall there unopposed)."""
+    rng = np.random.default_rng(5)
+    s = P.spacing
+    count = 200
+    corners = rng.random((count, 3, 3)) * rng.choice([0.001, 0.05, 0.2, 0.5], size=(count, 1, 1))
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    keep = np.linalg.norm(normals, axis=1) > 1e-9
+    corners, normals = corners[keep], normals[keep]
+    rows, _ = pack_triangles(corners, normals, "triangles")
+    points, point_normals = sample_triangles(rows, s)
+    for t, (a, b, c) in enumerate(corners):
+        unit = normals[t] / np.linalg.norm(normals[t])
+        mine = points[np.all(point_normals == rows[t, 9:12], axis=1)]
+        mine = mine[np.abs((mine - a) @ unit) < 1e-12]
+        # Barycentric coordinates of the samples: all on the triangle (within rounding).
+        basis = np.stack([b - a, c - a], axis=1)
+        uv = np.linalg.lstsq(basis, (mine - a).T, rcond=None)[0]
+        assert uv.min() > -1e-9 and uv.sum(axis=0).max() < 1.0 + 1e-9, f"triangle {t}: a sample off it"
+        for corner in (a, b, c):
+            assert np.min(np.linalg.norm(mine - corner, axis=1)) < 1e-12, f"triangle {t}: a corner not sampled"
+        u, v = rng.random((2, 50))
+        flip = u + v > 1.0
+        u[flip], v[flip] = 1.0 - u[flip], 1.0 - v[flip]
+        probes = a + u[:, None] * (b - a) + v[:, None] * (c - a)
+        gaps = np.sqrt(((probes[:, None, :] - mine[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+        assert gaps.max() < s, f"triangle {t}: a point {gaps.max():.4f} m from the nearest sample"
