@@ -125,8 +125,9 @@ def density_sums(
     :func:`grid.counting_sort`; origin (3,) m, inverse_cell_size 1/m, dims (3,) int64: the grid; h (m).
     bx, by, bz, bnx, bny, bnz (B,): boundary positions (m) and unit normals, sorted in the same grid
     (boundary_cell_start), boundary_mass (B,) kg, boundary_near (n_cells,) uint8 (1 where a boundary
-    particle is within one cell; elsewhere the wall search is skipped). n_groups: unit groups per
-    colour run in parallel (:func:`colour_units`; a few per thread; any value gives the same result).
+    particle is closer than h to the cell, :func:`boundary.mark_near_cells`; elsewhere the wall search
+    is skipped). n_groups: unit groups per colour run in parallel (:func:`colour_units`; a few per thread;
+    any value gives the same result).
     Outputs: neighbours (≥n, K) int32 holds, for each i, its neighbours j > i in grid order (the half
     list), neighbour_count (≥n,) int32 their true number, which may exceed K (the caller then widens
     the list and calls again); boundary_neighbours (≥n, Kb) int32, boundary_count (≥n,) int32 likewise
@@ -246,8 +247,9 @@ def density_and_pressure(
     kernel_sum, fluid_moment, boundary_density, boundary_moment, n, h, mass, rest_density, stiffness,
     min_gradient_moment, density, pressure, pressure_term, volume, water_density,
 ):  # fmt: skip
-    """ρ_i = m W_poly6 sums + wall share (kg/m³), the water's share alone (kg/m³, for air drag), p_i = k max(ρ_i − ρ0, 0) (Pa), V_i = m / ρ_i (m³), and
-    the pressure term P_i = p_i / (ρ_i² κ_i) (Pa·m⁶/kg²) of the pair force.
+    """ρ_i = m W_poly6 sums + wall share (kg/m³), the water's share alone (kg/m³, for air drag),
+    p_i = k max(ρ_i − ρ0, 0) (Pa), V_i = m / ρ_i (m³), and the pressure term P_i = p_i / (ρ_i² κ_i)
+    (Pa·m⁶/kg²) of the pair force.
 
     κ_i = (15 / (π h⁶)) (V_i fluid_moment_i + boundary_moment_i / ρ0) = −(1/3) tr Σ_j V_j r_ij ⊗ ∇W_spiky
     is the discrete first moment of the spiky gradient: 1 in the continuum, 0.91–0.96 for settled

@@ -37,8 +37,8 @@ def symplectic_euler(
     a = a_pressure + a_viscosity + a_surface − g ẑ − w(ρ) g |v| v / v_t²   (quadratic drag: a = 0 at
     |v| = v_t in free fall), v ← v + a dt, clamped to |v| ≤ max_speed, x_new = x + v dt.
 
-    x, y, z, vx, vy, vz: (≥n,) m and m/s; density: (≥n,) kg/m³, the water's share only (walls excluded); the three accelerations (3, ≥n) m/s²;
-    dt (s), gravity (m/s²), terminal_speed (m/s), airborne_density and bulk_density (kg/m³, see
+    x, y, z, vx, vy, vz: (≥n,) m and m/s; density: (≥n,) kg/m³, the water's share only (walls
+    excluded); the three accelerations (3, ≥n) m/s²; dt (s), gravity (m/s²), terminal_speed (m/s), airborne_density and bulk_density (kg/m³, see
     :func:`airborne_weight`), max_speed (m/s). Outputs x_new, y_new, z_new (≥n,) m, and
     acceleration_magnitude (≥n,) |a| in m/s², for the force time-step limit.
     """
