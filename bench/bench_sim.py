@@ -1,4 +1,4 @@
-"""Can the simulation keep real time with 10 000 live particles at 30 published frames/s? (DESIGN §8)
+"""Can the simulation keep real time with 10 000 live particles at 30 published frames/s?
 
 A 40-part structure on the default 8 × 8 × 6 world under heavy rain: the simulation core
 (:class:`catchwater_sim.water.Water`) runs in this process and publishes what the ``sim`` node publishes

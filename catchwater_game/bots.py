@@ -10,7 +10,7 @@ through the same :class:`~catchwater_game.client.GameClient` people use, so
 bots obey the same rules and keys.
 
 ``greedy`` tries to win. Scoring counts water that reaches one's own ground
-(DESIGN.md §1), so it, in order:
+(docs/rules.md), so it, in order:
 
 1. extends its unfinished catcher networks by one pipe toward a cell of its
    own zone on the ground, ending in a connector pointing down at z = 0;
@@ -19,7 +19,7 @@ bots obey the same rules and keys.
 3. otherwise starts a horizontal catcher over a rival's zone, where the
    column above is open to the rain, with the shortest path home.
 
-Pipes only run sideways or down, so the seed's flow rule (all flow goes down
+Pipes only run sideways or down, so the game's flow rule (all flow goes down
 if a part can, else sideways) carries the water along them.
 """
 

@@ -1,7 +1,7 @@
-"""The one client interface that keyboard players and bots share (STYLE.md 7).
+"""The one client interface that keyboard players and bots share.
 
 A :class:`GameClient` is one player's connection to the game server: it joins
-(X25519 key agreement, DESIGN.md §3), signs every command it sends with the
+(X25519 key agreement, docs/architecture.md), signs every command it sends with the
 derived player key and a strictly increasing ``seq``, and keeps the latest
 World, GameState, Cursors, Scores and FlowState, plus the server's answer to
 each of its commands. Its ROS node spins on a background thread on a private

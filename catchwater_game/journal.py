@@ -1,6 +1,6 @@
 """The game journal: every accepted action, durably on disk before it is acknowledged.
 
-STYLE.md: the journal is a list of actions and replay is applying them again.
+The journal is a list of actions and replay is applying them again.
 The file is SQLite (stdlib ``sqlite3``) in WAL mode with ``synchronous=FULL``,
 one transaction per action, so an action :meth:`Journal.append` returned for
 survives a crash or power cut; the node appends and only then answers the

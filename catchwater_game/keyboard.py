@@ -1,7 +1,7 @@
-"""The keyboard player: a curses status screen over the shared GameClient (DESIGN.md §7, seed §3.3).
+"""The keyboard player: a curses status screen over the shared GameClient.
 
 The terminal holds no 3D view: the Rerun viewer is the view (the viz bridge
-draws this player's ghost there, its mouse camera is the seed's viewpoint
+draws this player's ghost there, its mouse camera is the game's default viewpoint
 control), and the screen says so. The terminal shows whose turn it is, the
 selected part, its cell, orientation and legality (from Cursors), the last
 refusal's reason and the scores; the key help for the current mode is

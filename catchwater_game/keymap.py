@@ -1,4 +1,4 @@
-"""The keyboard client's key map, defined once (seed §3.3, DESIGN.md §7).
+"""The keyboard client's key map, defined once (docs/players.md).
 
 The viewer stands at −x looking toward +x with z up, so the screen's right is
 −y. ESDF move the ghost in the screen plane (E up +z, D down −z, S left +y,

@@ -1,6 +1,6 @@
-"""Start the game's processes, prefix their logs, stop them all together (DESIGN.md §7).
+"""Start the game's processes, prefix their logs, stop them all together.
 
-There is no ``ros2 launch`` in the PyPI ROS 2 (PLATFORM.md), so this is the
+There is no ``ros2 launch`` in the PyPI ROS 2, so this is the
 project's own: every node is a separate OS process in its own session (so a
 terminal's Ctrl-C reaches the launcher only, which then stops the children in
 reverse start order: SIGINT, which rclpy turns into a clean shutdown, then

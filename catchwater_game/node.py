@@ -1,8 +1,8 @@
 """The ``game`` node: the single authority over the pipe structure, the players and the turns.
 
 A thin shell around the pure rules (:mod:`catchwater_game.rules`): it checks
-what the rules cannot — the command's HMAC under the player's key (DESIGN.md
-§3) — turns messages into actions, journals every accepted action to SQLite
+what the rules cannot — the command's HMAC under the player's key —
+turns messages into actions, journals every accepted action to SQLite
 *before* answering (:mod:`catchwater_game.journal`), and publishes the state.
 World, GameState and RainControl are latched (transient-local), so a node that
 starts or restarts late catches up at once. Killed with -9 and started again

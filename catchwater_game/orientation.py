@@ -1,7 +1,7 @@
 """The 24 grid-aligned orientations of a cube, as a group.
 
 A part's orientation is one of the 24 proper rotations that map the grid onto
-itself (seed §3.4: six faces may face the viewer, then four may face up). We
+itself (six faces may face the viewer, then four may face up). We
 hold it as an index 0–23 into a fixed table of integer rotation matrices; the
 unit quaternion (ROS order x, y, z, w) is derived from the matrix. Index 0 is
 the identity. Everything that is not exactly one of the 24 — a NaN, a

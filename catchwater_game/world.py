@@ -48,7 +48,7 @@ from catchwater_game.parts import PartType, UnknownPart, Vec, by_code, by_name
 
 Cell = tuple[int, int, int]
 
-#: Default grid size in cells (nx, ny, nz), DESIGN.md §1.
+#: Default grid size in cells (nx, ny, nz).
 DEFAULT_SIZE: Cell = (8, 8, 6)
 #: Cell edge, metres (the parts catalogue assumes 1 m cells).
 CELL_SIZE = 1.0

@@ -1,7 +1,7 @@
 """Who may act for a player: X25519 key agreement and HMAC-SHA256 on every command.
 
 The PyPI Fast DDS has no DDS security, so everything on the domain is
-readable by everyone (DESIGN.md §3). A secret is therefore never sent: at
+readable by everyone. A secret is therefore never sent: at
 JoinGame each side sends an X25519 public key, both derive the same 32-byte
 player key with HKDF-SHA256, and every PlayerCommand carries an HMAC over all
 its other fields under that key. The per-player ``seq`` in the MAC makes a

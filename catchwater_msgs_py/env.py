@@ -1,4 +1,4 @@
-"""The environment every Catchwater process runs ROS 2 in (DESIGN.md §2).
+"""The environment every Catchwater process runs ROS 2 in.
 
 Local-only by default: discovery limited to localhost and the loopback Fast
 DDS profile (dds/loopback.xml). Multi-host play is an explicit opt-in, by a

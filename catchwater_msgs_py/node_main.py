@@ -1,4 +1,4 @@
-"""The Jazzy ``main()`` every Catchwater node shares (STYLE.md), written once.
+"""The Jazzy ``main()`` every Catchwater node shares, written once.
 
 Project environment first (loopback DDS unless ``--multi-host``), then
 ``rclpy.init`` → node → spin until Ctrl-C or SIGTERM

@@ -1,4 +1,4 @@
-"""QoS profiles named by intent, one per topic (DESIGN.md §2), used by every node.
+"""QoS profiles named by intent, one per topic (docs/architecture.md), used by every node.
 
 Latched state (world, game state, rain) is reliable + transient-local depth 1
 so that a node that starts or restarts late gets the current value at once.

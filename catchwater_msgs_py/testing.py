@@ -36,7 +36,7 @@ _RUN_DIR = Path(tempfile.mkdtemp(prefix="catchwater-test-"))
 
 
 def _pick_domain_id() -> int:
-    # Fast DDS port arithmetic allows 0..232; PLATFORM.md measured 0..101 safe. Spread runs by pid.
+    # Fast DDS port arithmetic allows 0..232; 0..101 were measured safe. Spread runs by pid.
     return 1 + os.getpid() % 100
 
 

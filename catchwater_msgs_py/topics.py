@@ -1,4 +1,4 @@
-"""Every topic and service name of the game, defined once (DESIGN.md §2)."""
+"""Every topic and service name of the game, defined once (docs/architecture.md)."""
 
 NAMESPACE = "/catchwater"
 

@@ -49,7 +49,7 @@ class SimConfig:
     rain_intensity_mm_h: float = 10_000.0
     #: Published frames per second (particles, flows, scores); the physics substeps inside each frame.
     frame_rate_hz: float = 30.0
-    #: Hard cap on live particles: the 2-core budget of DESIGN §8 (10 000 at 30 frames/s).
+    #: Hard cap on live particles: the 2-core budget (docs/sim.md) (10 000 at 30 frames/s).
     particle_budget: int = 10_000
     #: Time constant τ (s) of the transducer averaging (:class:`catchwater_sim.flow.TransducerAverage`):
     #: a step change in the counted rate shows 63 % after τ. 1 s averages ~22 particles per catcher at

@@ -1,4 +1,4 @@
-"""The ``sim`` node: the only authority over water (DESIGN §2, §4).
+"""The ``sim`` node: the only authority over water (docs/architecture.md).
 
 A thin shell around :class:`catchwater_sim.water.Water`. It subscribes to the game's latched World and
 RainControl (transient-local, so a restarted node catches up at once), rebuilds the walls, sinks and

@@ -8,7 +8,7 @@ they cover in one frame, as if they had left their source at a random instant of
 makes a steady stream, not one sheet per frame.
 
 - :class:`Rain`: uniform over [0, X) × [0, Y) at the top of the fluid's box, falling at terminal speed.
-- :class:`ReEmitter`: per outlet (seed §3.5, DESIGN §1) a *jet* (a disc at an open connector's mouth,
+- :class:`ReEmitter`: per outlet (docs/rules.md) a *jet* (a disc at an open connector's mouth,
   moving out along it: :class:`catchwater_sim.sph.emitters.DiscEmitter`), a *spill* (over the edge of a
   catcher's rim or of an upward mouth that is full, moving outward so it does not fall back in) or a
   *drop* (the water of a removed part, released at rest where the part stood).

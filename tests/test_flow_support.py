@@ -35,7 +35,7 @@ def part(pid: int, type_name: str, cell, wanted: dict[int, tuple[int, int, int]]
 
 
 def links_by_rule(parts: list[PartSpec]) -> list[LinkSpec]:
-    """The game's own link rule (seed §3.4), from :class:`catchwater_game.world.World`."""
+    """The game's own link rule, from :class:`catchwater_game.world.World`."""
     placed = [PlacedPart(p.id, by_name(p.type), p.cell, p.orientation, owner=0) for p in parts]
     return [LinkSpec(*link) for link in World.from_parts(WORLD_SIZE_FOR_LINKS, placed).links()]
 

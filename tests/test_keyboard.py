@@ -1,4 +1,4 @@
-"""The keyboard client: the seed's key semantics, the status screen, and the real client in a terminal."""
+"""The keyboard client: the key semantics of docs/players.md, the status screen, and the real client in a terminal."""
 
 from __future__ import annotations
 

@@ -10,7 +10,7 @@ import numpy as np
 from catchwater_sim.sph.params import SPHParams
 from catchwater_sim.sph.scenes import dam_break
 
-DATA = Path("/work/shared/data/dam_break_surge_front.csv")
+DATA = Path(__file__).parent / "data" / "dam_break_surge_front.csv"
 COLUMN = 0.5  # m: 10 particles high and long at the game's 0.05 m spacing
 WIDTH = 0.25  # m: 5 particles across, between free-slip side walls (the experiment is 2-D)
 FRAME = 0.01  # s

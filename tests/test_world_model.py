@@ -30,7 +30,7 @@ ELBOW_DOWN_AND_BACK = o.quarter_turn(1, 2)
 
 
 def oracle_links(world: World) -> set[Link]:
-    """Links by brute force over all pairs, straight from the seed's rule."""
+    """Links by brute force over all pairs, straight from the link rule (docs/rules.md)."""
     parts = list(world.parts.values())
     found = set()
     for a in parts:

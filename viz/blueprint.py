@@ -10,7 +10,7 @@ from viz import paths
 _COLUMN_SHARES = (3, 1)
 #: Heights of scores, events and the simulation tabs in the side column.
 _ROW_SHARES = (2, 2, 1)
-#: The default world's extent, m (DESIGN.md §1: 8 × 8 × 6 cells of 1 m): the camera starts framed on it.
+#: The default world's extent, m (8 × 8 × 6 cells of 1 m): the camera starts framed on it.
 _WORLD_EXTENT_M = (8.0, 8.0, 6.0)
 #: Camera start: above and outside the front-left corner, looking at the lower middle where parts stand (m).
 _EYE_POSITION_M = (-0.35 * _WORLD_EXTENT_M[0], -0.5 * _WORLD_EXTENT_M[1], 1.25 * _WORLD_EXTENT_M[2])

@@ -41,7 +41,7 @@ SPEED_STOPS: tuple[tuple[float, RGB], ...] = (
     (1.0, (235, 250, 255)),
 )
 SLOW: RGB = SPEED_STOPS[0][1]
-#: Speed at the top of the ramp, m/s: a large raindrop's terminal speed (DESIGN.md §4).
+#: Speed at the top of the ramp, m/s: a large raindrop's terminal speed.
 SPEED_FULL_SCALE_M_PER_S = 9.0
 _LUT_SIZE = 256
 

@@ -33,7 +33,7 @@ from catchwater_msgs_py import pointcloud, stamps
 from viz import colours, meshes, paths
 from viz.events import Event, EventTracker
 
-#: Cell edge assumed until the first World arrives, metres (DESIGN.md §1).
+#: Cell edge assumed until the first World arrives, metres.
 DEFAULT_CELL_SIZE_M = 1.0
 #: Drawn radius of one SPH particle, metres.
 DEFAULT_PARTICLE_RADIUS_M = 0.03

@@ -1,7 +1,7 @@
 """Part geometry: every pipe part and catcher generated from sliced cylinders, and the water inside them.
 
 Pure numpy; the same meshes feed the viewer and the simulation's collision
-surfaces (DESIGN §5, seed §3.2 and §3.6). Lengths are metres in the world and
+surfaces. Lengths are metres in the world and
 cell units in a part's own frame (cell edge 1, centre at the origin, REP-103
 axes); a placed part is scaled by the cell size. Every mesh is a
 :class:`Mesh`: ``vertices`` (N, 3) float64, ``triangles`` (M, 3) int32,

@@ -1,4 +1,4 @@
-"""How a part is composed of sliced-cylinder arms (seed §3.6: link entry quaternion q, r = o·q).
+"""How a part is composed of sliced-cylinder arms (each arm's quaternion q in the part, r = o·q in the world).
 
 Each connector of a part gets one arm running from its mouth on the cell face
 to the part centre. The arm's rotation q (an index into the 24 grid
@@ -41,7 +41,7 @@ class Arm:
 
     @property
     def quaternion(self) -> tuple[float, float, float, float]:
-        """q as (x, y, z, w); the arm's rotation in the world is r = o·q (seed §3.6)."""
+        """q as (x, y, z, w); the arm's rotation in the world is r = o·q."""
         return orientation.quaternion(self.q)
 
     def cut(self, setback: float = 0.0) -> Cut:

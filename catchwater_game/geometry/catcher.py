@@ -1,4 +1,4 @@
-"""Catcher funnels: a square rim interpolated down to the round end of a pipe arm (seed §3.2).
+"""Catcher funnels: a square rim interpolated down to the round end of a pipe arm.
 
 At the top the rim is square so that it catches every drop falling in its
 cell column; at the bottom it must be round to join the pipe. Each of the
@@ -24,7 +24,7 @@ from ..parts import WALL_THICKNESS
 from .mesh import GeometryError, Mesh
 from .sliced_cylinder import strip_triangles
 
-#: Tiers each sloping strip is split into (seed §3.2).
+#: Tiers each sloping strip is split into.
 TIERS = 4
 #: Half the cell edge: the outer rim lies on the cell boundary, cell units.
 RIM_HALF_SIDE = 0.5

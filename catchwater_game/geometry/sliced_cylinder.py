@@ -1,4 +1,4 @@
-"""The sliced cylinder: the one building block of every pipe arm (seed §3.2, §3.6).
+"""The sliced cylinder: the one building block of every pipe arm.
 
 Every arm is modelled in one frame: its clean end (the connector mouth) in the
 plane y = −0.5, its cut end at y = cut(x, z) near the part centre, "down" at

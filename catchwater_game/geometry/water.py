@@ -1,4 +1,4 @@
-"""The water in a partly full part, as closed meshes (seed §3.6, "Seeing water inside the pipes").
+"""The water in a partly full part, as closed meshes.
 
 The water surface is one horizontal plane at height ``level`` (cell units
 above the part centre, world up), as in communicating vessels. Each arm's water is built

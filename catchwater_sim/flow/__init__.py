@@ -1,9 +1,9 @@
-"""The pipe flow network (seed §3.5, DESIGN §4): pure Python, no ROS, no SPH.
+"""The pipe flow network (docs/flow.md): pure Python, no ROS, no SPH.
 
 The SPH counts the water crossing each catcher's transducer and the rain falling into open upward
 connectors; this network carries it from part to part and says where it leaves: re-emitted as
 particles at open connectors and over full catchers' rims, or delivered to a zone's owner through a
-downward connector on the ground layer. The rules, and what we decided where the seed is silent:
+downward connector on the ground layer. The rules, and what we decided where the rule is silent:
 
 - Outlets (:mod:`.routing`): down first, else an even split among the level connectors; connectors
   with incoming flow, upward connectors and blocked (head-on) links are never outlets; a link carries

@@ -1,7 +1,7 @@
-"""Which way water runs this step: the seed's outlet rule turned into a directed graph, in bounded time.
+"""Which way water runs this step: the game's outlet rule (docs/rules.md) turned into a directed graph, in bounded time.
 
 Seed §3.5: a part with incoming flow sends it out of its downward connector if it has one, else splits
-it evenly among its level connectors; connectors with incoming flow are not outlets. The seed leaves
+it evenly among its level connectors; connectors with incoming flow are not outlets. The rule leaves
 open what makes this well defined on any graph; we decide:
 
 - Water never flows uphill: an upward connector is never an outlet. Hence a link between a down

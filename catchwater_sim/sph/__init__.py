@@ -1,6 +1,6 @@
 """SPH water for Catchwater: a pure library (no ROS, no Rerun), numba kernels on structure-of-arrays data.
 
-Physics after Müller, Charypar & Gross 2003 (DESIGN §4): poly6 density and colour field, spiky-gradient
+Physics after Müller, Charypar & Gross 2003: poly6 density and colour field, spiky-gradient
 pressure from p = k max(ρ − ρ0, 0) in Monaghan's symmetric form, viscosity-Laplacian viscosity,
 colour-field surface tension above a threshold, gravity and air drag on airborne particles; walls as
 boundary particles (Akinci 2012) plus continuous collisions against one-sided triangles and the ground.

@@ -1,4 +1,4 @@
-"""Continuous collisions of particle steps with triangles, sinks, the ground and the world bounds (seed §4.7.2).
+"""Continuous collisions of particle steps with triangles, sinks, the ground and the world bounds.
 
 Each particle's step is the segment from its old to its new position. The
 nearest surface the segment crosses is found (solid triangles: only from

@@ -1,6 +1,6 @@
 """SPH parameters: every value in SI units, with the reason it was chosen.
 
-The numbers follow from the game's world and its time budget (DESIGN §4):
+The numbers follow from the game's world and its time budget (docs/sph.md):
 the world is 8 × 8 × 6 m of 1 m cells, pipes have an inner radius of 0.2 m,
 and 10 000 live particles must advance 30 frames per second on 2 cores. The
 step is set by the CFL limit of the artificial sound speed, 0.4 h / c = 4 ms
