@@ -7,11 +7,18 @@ import pytest
 
 from catchwater_sim.sph import reference
 from catchwater_sim.sph.boundary import boundary_volumes, build_boundary, sample_triangles
-from catchwater_sim.sph.collide import collide
-from catchwater_sim.sph.density import COLOURS, colour_units, density_and_pressure, density_sums
+from catchwater_sim.sph.collide import GroundZones, collide
+from catchwater_sim.sph.density import (
+    COLOURS,
+    NeighbourLists,
+    PairSums,
+    colour_units,
+    density_and_pressure,
+    density_sums,
+)
 from catchwater_sim.sph.fluid import MIN_GRADIENT_MOMENT
 from catchwater_sim.sph.forces import pair_forces, surface_tension
-from catchwater_sim.sph.grid import assign_cells, counting_sort, gather_float, gather_int
+from catchwater_sim.sph.grid import Grid, assign_cells, counting_sort, gather_float, gather_int
 from catchwater_sim.sph.integrate import symplectic_euler
 from catchwater_sim.sph.kernels import poly6
 from catchwater_sim.sph.params import SPHParams
@@ -83,22 +90,33 @@ def run_density(positions, boundary, width=96, boundary_width=64, groups=3):
     assign_cells(*positions, n, LOW, 1.0 / H, DIMS, keys)
     counting_sort(keys, n, N_CELLS, cell_start, order)
     np.testing.assert_array_equal(order, np.arange(n))
-    sums = [np.zeros(n) for _ in range(4)]
-    neighbours = np.zeros((n, width), dtype=np.int32)
-    count = np.zeros(n, dtype=np.int32)
-    b_neighbours = np.zeros((n, boundary_width), dtype=np.int32)
-    b_count = np.zeros(n, dtype=np.int32)
-    density_sums(
-        *positions, n, cell_start, LOW, 1.0 / H, DIMS, H,
-        *boundary.positions, *boundary.normals, boundary.masses, boundary.cell_start, boundary.near, groups,
-        neighbours, count, b_neighbours, b_count, *sums,
-    )  # fmt: skip
+    sums = PairSums(*(np.zeros(n) for _ in range(4)))
+    lists = NeighbourLists(
+        np.zeros((n, width), dtype=np.int32),
+        np.zeros(n, dtype=np.int32),
+        np.zeros((n, boundary_width), dtype=np.int32),
+        np.zeros(n, dtype=np.int32),
+    )
+    grid = Grid(cell_start, LOW, 1.0 / H, DIMS)
+    density_sums(positions, n, H, grid, groups, boundary, lists, sums)
     if width > 2:
-        assert count.max() <= width and b_count.max() <= boundary_width, "lists too narrow for the test"
+        assert lists.fluid_count.max() <= width and lists.boundary_count.max() <= boundary_width, "lists too narrow"
     out = {name: np.zeros(n) for name in ("density", "pressure", "term", "volume", "water")}
-    density_and_pressure(*sums, n, H, MASS, P.rest_density, P.stiffness, MIN_GRADIENT_MOMENT,
-                         out["density"], out["pressure"], out["term"], out["volume"], out["water"])  # fmt: skip
-    return out, neighbours, count, b_neighbours, b_count, cell_start
+    density_and_pressure(
+        sums,
+        n,
+        H,
+        MASS,
+        P.rest_density,
+        P.stiffness,
+        MIN_GRADIENT_MOMENT,
+        out["density"],
+        out["pressure"],
+        out["term"],
+        out["volume"],
+        out["water"],
+    )
+    return out, lists, grid
 
 
 @pytest.mark.parametrize(("seed", "overhang"), [(1, 0.0), (2, 0.0), (3, 0.5 * H)])
@@ -107,7 +125,8 @@ def test_density_pass_matches_oracle(seed, overhang):
     # overhang some lie beyond the grid, clamped into its border cells, which the search must still treat right.
     positions = sorted_cloud(150, seed, height=0.35, overhang=overhang)
     boundary = floor_boundary()
-    out, neighbours, count, b_neighbours, b_count, _ = run_density(positions, boundary)
+    out, lists, _ = run_density(positions, boundary)
+    neighbours, count, b_neighbours, b_count = lists
     rho, pressure, term, volume, near, near_b = reference.density(
         positions.T, boundary.positions.T, boundary.normals.T, boundary.masses, H, MASS, P.rest_density,
         P.stiffness, MIN_GRADIENT_MOMENT,
@@ -193,8 +212,8 @@ def test_wall_search_cells_are_those_within_h_of_a_boundary_particle():
 
 def test_density_pass_reports_overflowing_lists():
     positions = sorted_cloud(150, 4)
-    count = run_density(positions, floor_boundary(), width=2, boundary_width=1)[2]
-    full_count = run_density(positions, floor_boundary())[2]
+    count = run_density(positions, floor_boundary(), width=2, boundary_width=1)[1].fluid_count
+    full_count = run_density(positions, floor_boundary())[1].fluid_count
     np.testing.assert_array_equal(count, full_count)
     assert count.max() > 2
 
@@ -203,7 +222,7 @@ def test_density_pass_reports_overflowing_lists():
 def test_pair_forces_and_surface_tension_match_oracle(seed):
     positions = sorted_cloud(150, seed, height=0.35)
     boundary = floor_boundary()
-    out, neighbours, count, b_neighbours, b_count, cell_start = run_density(positions, boundary)
+    out, lists, grid = run_density(positions, boundary)
     n = positions.shape[1]
     velocities = np.random.default_rng(seed).normal(0.0, 0.5, (3, n))
     pressure_acc, viscosity_acc, gradient, surface_acc = (np.zeros((3, n)) for _ in range(4))
@@ -212,15 +231,31 @@ def test_pair_forces_and_surface_tension_match_oracle(seed):
     surface_tension_coefficient = 50.0  # N/m, far above water's, so that the term is well above rounding
     wall_viscosity = 3.0  # Pa·s, so that wall friction is exercised
     pair_forces(
-        *positions, *velocities, out["density"], out["term"], out["volume"], neighbours, count, n,
-        cell_start, DIMS, 3, *boundary.positions, boundary.masses, b_neighbours, b_count, P.rest_density,
-        H, MASS, P.viscosity, wall_viscosity, pressure_acc, viscosity_acc, gradient, laplacian,
-    )  # fmt: skip
+        positions,
+        velocities,
+        out["density"],
+        out["term"],
+        out["volume"],
+        n,
+        H,
+        MASS,
+        P.rest_density,
+        P.viscosity,
+        wall_viscosity,
+        grid,
+        3,
+        boundary,
+        lists,
+        pressure_acc,
+        viscosity_acc,
+        gradient,
+        laplacian,
+    )
     surface_tension(gradient, laplacian, out["density"], n, surface_tension_coefficient, surface_threshold,
                     surface_acc)  # fmt: skip
     near_b = np.zeros((n, boundary.count), dtype=bool)
     for i in range(n):
-        near_b[i, b_neighbours[i, : b_count[i]]] = True
+        near_b[i, lists.boundary[i, : lists.boundary_count[i]]] = True
     expected = reference.pair_accelerations(
         positions.T, velocities.T, out["density"], out["term"], out["volume"], boundary.positions.T,
         boundary.masses, near_b, P.rest_density, H, MASS, P.viscosity, wall_viscosity,
@@ -246,9 +281,20 @@ def test_symplectic_euler_matches_oracle():
     v_kernel = v.copy()
     dt = 2.5e-3
     symplectic_euler(
-        *x, *v_kernel, rho, *accelerations, n, dt, P.gravity, P.terminal_speed, airborne, bulk,
-        P.max_speed, *new, magnitude,
-    )  # fmt: skip
+        x,
+        v_kernel,
+        rho,
+        *accelerations,
+        n,
+        dt,
+        P.gravity,
+        P.terminal_speed,
+        airborne,
+        bulk,
+        P.max_speed,
+        new,
+        magnitude,
+    )
     want_x, want_v, want_a = reference.symplectic_euler(
         x.T, v.T, rho, sum(a.T for a in accelerations), dt, P.gravity, P.terminal_speed, airborne, bulk,
         P.max_speed,
@@ -270,8 +316,23 @@ def test_free_fall_reaches_terminal_speed(drops):
     airborne = P.airborne_density_ratio * P.rest_density
     new, magnitude = np.zeros((3, 1)), np.zeros(1)
     for _ in range(4000):
-        symplectic_euler(*x, *v, rho, zero, zero, zero, 1, 2.5e-3, P.gravity, P.terminal_speed, airborne,
-                         P.rest_density, P.max_speed, *new, magnitude)  # fmt: skip
+        symplectic_euler(
+            x,
+            v,
+            rho,
+            zero,
+            zero,
+            zero,
+            1,
+            2.5e-3,
+            P.gravity,
+            P.terminal_speed,
+            airborne,
+            P.rest_density,
+            P.max_speed,
+            new,
+            magnitude,
+        )
     assert -v[2, 0] == pytest.approx(P.terminal_speed, rel=1e-3)
 
 
@@ -310,12 +371,24 @@ def test_collide_matches_oracle(seed):
         P.restitution, P.friction, P.collision_offset, P.max_bounces,
     )  # fmt: skip
     status = np.zeros(n, dtype=np.int32)
-    s = surfaces
+    ground = GroundZones(zone_grid, zone_origin, inverse_cell, 2)
     collide(
-        *x0, *x1, *v, n, dt, s.triangles, s.kinds, s.bin_origin, s.inverse_bin_size, s.bin_dims, s.bin_start,
-        s.bin_items, zone_grid, zone_origin, inverse_cell, 3, 2, lo, hi,
-        P.restitution, P.friction, P.collision_offset, P.max_bounces, status,
-    )  # fmt: skip
+        x0,
+        x1,
+        v,
+        n,
+        dt,
+        surfaces,
+        3,
+        ground,
+        lo,
+        hi,
+        P.restitution,
+        P.friction,
+        P.collision_offset,
+        P.max_bounces,
+        status,
+    )
     np.testing.assert_array_equal(status, want_status)
     np.testing.assert_allclose(x1.T, want_x, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(v.T, want_v, rtol=1e-9, atol=1e-12)
@@ -330,8 +403,18 @@ def test_boundary_volumes_match_oracle():
     boundary = build_boundary(points, normals, P.rest_density, LOW, DIMS, H, 1.0)
     volume = np.zeros(boundary.count)
     everywhere = np.ones(N_CELLS, dtype=np.uint8)
-    boundary_volumes(*boundary.positions, *boundary.normals, boundary.count, boundary.cell_start, LOW, 1.0 / H,
-                     DIMS, H, everywhere, np.zeros(0), boundary.cell_start, volume)  # fmt: skip
+    grid = Grid(boundary.cell_start, LOW, 1.0 / H, DIMS)
+    boundary_volumes(
+        boundary.positions,
+        boundary.normals,
+        boundary.count,
+        grid,
+        H,
+        everywhere,
+        np.zeros(0),
+        boundary.cell_start,
+        volume,
+    )
     np.testing.assert_allclose(volume, reference.boundary_volumes(boundary.positions.T, boundary.normals.T, H),
                                rtol=1e-12)  # fmt: skip
     np.testing.assert_allclose(boundary.masses, P.rest_density * volume, rtol=1e-12)

@@ -36,12 +36,12 @@ with results identical to a rebuild from scratch.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
-from .grid import assign_cells, cell_coordinate, counting_sort, gather_float
+from .grid import Grid, assign_cells, cell_coordinate, counting_sort, gather_float
 from .kernels import poly6
 
 #: Depth of the boundary layer behind the surface, in spacings (1). On the surface itself the wall's
@@ -51,9 +51,9 @@ from .kernels import poly6
 BOUNDARY_DEPTH = 0.5
 
 
-@dataclass(frozen=True)
-class BoundarySet:
-    """Boundary particles sorted by grid cell: positions and normals (3, B), masses ρ0 V_b (B,) kg."""
+class BoundarySet(NamedTuple):
+    """Boundary particles sorted by grid cell: positions and normals (3, B), masses ρ0 V_b (B,) kg (a
+    NamedTuple, so the pair kernels take it as one argument)."""
 
     positions: np.ndarray
     normals: np.ndarray
@@ -65,7 +65,7 @@ class BoundarySet:
     #: so the density pass can skip the wall search for the many particles nowhere near a wall.
     near: np.ndarray
     #: (origin, dims, h) of the grid it is sorted in: a later set reuses it only on the same grid.
-    grid: tuple
+    grid_key: tuple
 
     @property
     def count(self) -> int:
@@ -166,16 +166,17 @@ def sample_ground(solid_cells: np.ndarray, cell_size: float, origin, low, high, 
 
 
 @njit(cache=True, parallel=True)
-def boundary_volumes(x, y, z, nx_, ny_, nz_, n, cell_start, origin, inverse_cell_size, dims, h, todo,
-                     previous_volume, previous_start, volume):  # fmt: skip
+def boundary_volumes(positions, normals, n, grid, h, todo, previous_volume, previous_start, volume):
     """V_b = 1 / Σ_k W_poly6(|x_b − x_k|, h) over boundary particles k facing the same way (n_b·n_k > 0).
 
-    x, y, z, nx_, ny_, nz_: (n,) sorted positions (m) and unit normals; cell_start (n_cells + 1,);
-    grid origin (3,) m, 1/h (1/m), dims (3,). todo (n_cells,) uint8: V_b is computed for the particles
-    of cells marked 1; the others copy it from previous_volume at the same place in their cell of the
-    previous set (previous_start), which must then hold the same particles in every cell around.
-    Output volume (n,) m³.
+    positions, normals: (3, n) m and unit normals, sorted in ``grid`` (:class:`grid.Grid`, cells of edge h).
+    todo (n_cells,) uint8: V_b is computed for the particles of cells marked 1; the others copy it from
+    previous_volume at the same place in their cell of the previous set (previous_start), which must
+    then hold the same particles in every cell around. Output volume (n,) m³.
     """
+    x, y, z = positions[0], positions[1], positions[2]
+    nx_, ny_, nz_ = normals[0], normals[1], normals[2]
+    cell_start, origin, inverse_cell_size, dims = grid.cell_start, grid.origin, grid.inverse_cell_size, grid.dims
     gx, gy, gz = dims[0], dims[1], dims[2]
     h2 = h * h
     for b in prange(n):
@@ -204,10 +205,13 @@ def boundary_volumes(x, y, z, nx_, ny_, nz_, n, cell_start, origin, inverse_cell
 
 
 @njit(cache=True, parallel=True)
-def changed_cells(old_x, old_y, old_z, old_nx, old_ny, old_nz, old_start, x, y, z, nx_, ny_, nz_, cell_start,
-                  changed):  # fmt: skip
-    """changed[c] = 1 where cell c does not hold the same boundary particles (positions and normals, in
-    order) as in the previous set (old_*); both sets sorted in one grid. Outputs (n_cells,) uint8."""
+def changed_cells(old_positions, old_normals, old_start, positions, normals, cell_start, changed):
+    """changed[c] = 1 where cell c does not hold the same boundary particles (positions and normals (3, B),
+    in order) as in the previous set (old_*); both sets sorted in one grid. Outputs (n_cells,) uint8."""
+    old_x, old_y, old_z = old_positions[0], old_positions[1], old_positions[2]
+    old_nx, old_ny, old_nz = old_normals[0], old_normals[1], old_normals[2]
+    x, y, z = positions[0], positions[1], positions[2]
+    nx_, ny_, nz_ = normals[0], normals[1], normals[2]
     for c in prange(changed.shape[0]):
         a, b = old_start[c], cell_start[c]
         count = cell_start[c + 1] - b
@@ -334,8 +338,8 @@ def build_boundary(
     gather_float(positions, order, count, sorted_positions)
     gather_float(directions, order, count, sorted_normals)
     x, y, z = sorted_positions
-    grid = (tuple(float(v) for v in origin), tuple(int(v) for v in dims), float(h))
-    if previous is not None and previous.grid != grid:
+    grid_key = (tuple(float(v) for v in origin), tuple(int(v) for v in dims), float(h))
+    if previous is not None and previous.grid_key != grid_key:
         previous = None  # another grid: its cells are not these cells
     if previous is None:
         todo = reach = np.ones(n_cells, dtype=np.uint8)
@@ -343,8 +347,8 @@ def build_boundary(
         near = np.zeros(n_cells, dtype=np.uint8)
     else:
         changed = np.zeros(n_cells, dtype=np.uint8)
-        changed_cells(*previous.positions, *previous.normals, previous.cell_start, x, y, z, *sorted_normals,
-                      cell_start, changed)  # fmt: skip
+        old = previous
+        changed_cells(old.positions, old.normals, old.cell_start, sorted_positions, sorted_normals, cell_start, changed)
         todo = np.zeros(n_cells, dtype=np.uint8)
         dilate_cells(changed, dims, todo)
         reach = np.zeros(n_cells, dtype=np.uint8)
@@ -352,8 +356,8 @@ def build_boundary(
         previous_volume, previous_start = previous.volumes, previous.cell_start
         near = np.where(todo == 1, np.uint8(0), previous.near)
     volume = np.zeros(count)
-    boundary_volumes(x, y, z, *sorted_normals, count, cell_start, origin, inverse_h, dims, h, todo,
-                     previous_volume, previous_start, volume)  # fmt: skip
+    grid = Grid(cell_start, np.asarray(origin, dtype=np.float64), inverse_h, np.asarray(dims, dtype=np.int64))
+    boundary_volumes(sorted_positions, sorted_normals, count, grid, h, todo, previous_volume, previous_start, volume)
     mark_near_cells(x, y, z, cell_start, origin, dims, h, todo, reach, near)
     masses = rest_density * volume_scale * volume
-    return BoundarySet(sorted_positions, sorted_normals, masses, volume, cell_start, near, grid)
+    return BoundarySet(sorted_positions, sorted_normals, masses, volume, cell_start, near, grid_key)

@@ -21,7 +21,9 @@ behind a wall, not even by a rounding error.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 from numba import njit, prange
 
 from .surfaces import SOLID
@@ -36,6 +38,17 @@ ALIVE = 0
 #: No crossing found.
 _NO_HIT = 2.0
 _GROUND = -1
+
+
+class GroundZones(NamedTuple):
+    """The ground z = 0 by zone: cell (i, j) of ``cells`` covers [origin + (i, j) / inverse_cell_size, + 1 /
+    inverse_cell_size) in x and y (m) and holds a dense zone index in [0, count), or −1 where the ground
+    is solid (as is all ground off the grid)."""
+
+    cells: np.ndarray  # (gx, gy) int32
+    origin: np.ndarray  # (2,) m
+    inverse_cell_size: float  # 1/m
+    count: int
 
 
 @njit(cache=True)
@@ -68,22 +81,25 @@ def segment_triangle_crossing(row, is_sink, px, py, pz, qx, qy, qz):
 
 
 @njit(cache=True)
-def ground_zone(x, y, zone_grid, zone_origin, inverse_zone_cell):
+def ground_zone(x, y, ground):
     """Dense zone index of the ground under (x, y) (m), or −1 where the ground is solid (or off the grid)."""
-    if zone_grid.shape[0] == 0 or zone_grid.shape[1] == 0:
+    cells = ground.cells
+    if cells.shape[0] == 0 or cells.shape[1] == 0:
         return -1
-    ix = math.floor((x - zone_origin[0]) * inverse_zone_cell)
-    iy = math.floor((y - zone_origin[1]) * inverse_zone_cell)
-    if ix < 0 or iy < 0 or ix >= zone_grid.shape[0] or iy >= zone_grid.shape[1]:
+    ix = math.floor((x - ground.origin[0]) * ground.inverse_cell_size)
+    iy = math.floor((y - ground.origin[1]) * ground.inverse_cell_size)
+    if ix < 0 or iy < 0 or ix >= cells.shape[0] or iy >= cells.shape[1]:
         return -1
-    return zone_grid[ix, iy]
+    return cells[ix, iy]
 
 
 @njit(cache=True)
-def nearest_crossing(px, py, pz, qx, qy, qz, triangles, kinds, bin_origin, inverse_bin_size, bin_dims,
-                     bin_start, bin_items):  # fmt: skip
-    """(α, t) of the first crossing along p → q: t = −1 the ground (from above), t ≥ 0 a triangle,
-    t = −2 and α = 2.0 none. Ties go to the lowest t, so the answer does not depend on bin order."""
+def nearest_crossing(px, py, pz, qx, qy, qz, surfaces):
+    """(α, t) of the first crossing along p → q: t = −1 the ground (from above), t ≥ 0 a triangle of
+    ``surfaces`` (:class:`surfaces.SurfaceSet`), t = −2 and α = 2.0 none. Ties go to the lowest t, so the
+    answer does not depend on bin order."""
+    triangles, kinds, bin_start, bin_items = surfaces.triangles, surfaces.kinds, surfaces.bin_start, surfaces.bin_items
+    bin_origin, inverse_bin_size, bin_dims = surfaces.bin_origin, surfaces.inverse_bin_size, surfaces.bin_dims
     best_alpha = _NO_HIT
     best = -2
     if pz >= -PLANE_TOLERANCE and qz < 0.0:
@@ -117,21 +133,35 @@ def nearest_crossing(px, py, pz, qx, qy, qz, triangles, kinds, bin_origin, inver
 
 @njit(cache=True, parallel=True)
 def collide(
-    x0, y0, z0, x1, y1, z1, vx, vy, vz, n, dt,
-    triangles, kinds, bin_origin, inverse_bin_size, bin_dims, bin_start, bin_items,
-    zone_grid, zone_origin, inverse_zone_cell, n_sinks, n_zones, bounds_lo, bounds_hi,
-    restitution, friction, offset, max_bounces, status,
-):  # fmt: skip
-    """Resolve each particle's step x0 → x1 against every surface; x1 and v are updated in place.
+    start,
+    end,
+    velocities,
+    n,
+    dt,
+    surfaces,
+    n_sinks,
+    ground,
+    bounds_lo,
+    bounds_hi,
+    restitution,
+    friction,
+    offset,
+    max_bounces,
+    status,
+):
+    """Resolve each particle's step start → end against every surface; end and velocities are updated in place.
 
-    x0, y0, z0: (≥n,) positions before the step (m); x1, y1, z1: after it, unconstrained (m), replaced
-    by the resolved positions; vx, vy, vz (m/s) replaced by the bounced velocities; dt (s).
-    Surfaces: see :class:`surfaces.SurfaceSet`. Ground: zone_grid (gx, gy) int32 of dense zone
-    indices (−1 solid), its origin (2,) m and 1/cell (1/m). bounds_lo/hi (3,) m: the world box.
-    status (≥n,) int32 output: 0 alive, 1 + s absorbed by sink s, 1 + n_sinks + z delivered to
-    zone z, 1 + n_sinks + n_zones out of the world bounds.
+    start: (3, ≥n) positions before the step (m); end: after it, unconstrained (m), replaced by the
+    resolved positions; velocities (3, ≥n) m/s, replaced by the bounced ones; dt (s). surfaces: a
+    :class:`surfaces.SurfaceSet` of n_sinks sinks; ground: :class:`GroundZones`. bounds_lo/hi (3,) m: the
+    world box. status (≥n,) int32 output: 0 alive, 1 + s absorbed by sink s, 1 + n_sinks + z delivered
+    to zone z, 1 + n_sinks + ground.count out of the world bounds.
     """
-    out_of_bounds = 1 + n_sinks + n_zones
+    x0, y0, z0 = start[0], start[1], start[2]
+    x1, y1, z1 = end[0], end[1], end[2]
+    vx, vy, vz = velocities[0], velocities[1], velocities[2]
+    triangles, kinds = surfaces.triangles, surfaces.kinds
+    out_of_bounds = 1 + n_sinks + ground.count
     for i in prange(n):
         px, py, pz = x0[i], y0[i], z0[i]
         qx, qy, qz = x1[i], y1[i], z1[i]
@@ -139,8 +169,7 @@ def collide(
         time_left = dt
         result = ALIVE
         for bounce in range(max_bounces + 1):
-            alpha, hit = nearest_crossing(px, py, pz, qx, qy, qz, triangles, kinds, bin_origin,
-                                          inverse_bin_size, bin_dims, bin_start, bin_items)  # fmt: skip
+            alpha, hit = nearest_crossing(px, py, pz, qx, qy, qz, surfaces)
             if hit == -2:
                 break
             hx = px + alpha * (qx - px)
@@ -151,7 +180,7 @@ def collide(
                 qx, qy, qz = hx, hy, hz
                 break
             if hit == _GROUND:
-                zone = ground_zone(hx, hy, zone_grid, zone_origin, inverse_zone_cell)
+                zone = ground_zone(hx, hy, ground)
                 if zone >= 0:
                     result = 1 + n_sinks + zone
                     qx, qy, qz = hx, hy, 0.0

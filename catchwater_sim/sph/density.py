@@ -18,6 +18,7 @@ force pass, which visits each pair once in the same way.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -27,6 +28,26 @@ from .kernels import poly6
 
 #: Candidates per grid row the scratch buffer starts with; it grows when a row holds more.
 _INITIAL_ROW_CAPACITY = 256
+
+
+class NeighbourLists(NamedTuple):
+    """The pairs the density pass found, for the force pass: per particle i, its fluid neighbours j > i in
+    grid order (the half list) and its facing boundary particles, each with their true number, which may
+    exceed the list's width (the caller then widens the list and runs the pass again)."""
+
+    fluid: np.ndarray  # (≥n, K) int32
+    fluid_count: np.ndarray  # (≥n,) int32
+    boundary: np.ndarray  # (≥n, Kb) int32
+    boundary_count: np.ndarray  # (≥n,) int32
+
+
+class PairSums(NamedTuple):
+    """The density pass's sums per particle, (≥n,) float64 each (see :func:`density_sums`)."""
+
+    kernel_sum: np.ndarray  # m⁶
+    fluid_moment: np.ndarray  # m³
+    boundary_density: np.ndarray  # kg/m³
+    boundary_moment: np.ndarray  # kg
 
 
 @njit(cache=True)
@@ -107,12 +128,7 @@ def colour_units(cell_start, nx, ny, nz, colour, n_groups):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def density_sums(
-    x, y, z, n, cell_start, origin, inverse_cell_size, dims, h,
-    bx, by, bz, bnx, bny, bnz, boundary_mass, boundary_cell_start, boundary_near,
-    n_groups, neighbours, neighbour_count, boundary_neighbours, boundary_count,
-    kernel_sum, fluid_moment, boundary_density, boundary_moment,
-):  # fmt: skip
+def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
     """The pair sums behind ρ and the pressure-gradient correction, and the neighbour lists.
 
     kernel_sum_i   = Σ_j (h² − r_ij²)³ over fluid j with r_ij < h, self included (m⁶; ρ = m · 315/(64π h⁹) ·
@@ -121,21 +137,24 @@ def density_sums(
     boundary_density_i = Σ_b m_b W_poly6(r_ib) (kg/m³), boundary_moment_i = Σ_b m_b (h − r_ib)² r_ib (kg)
                      over boundary particles b within h that face i ((r_i − r_b)·n_b ≥ 0).
 
-    x, y, z: (≥n,) fluid positions (m) sorted by grid key; cell_start: (n_cells + 1,) int64 from
-    :func:`grid.counting_sort`; origin (3,) m, inverse_cell_size 1/m, dims (3,) int64: the grid; h (m).
-    bx, by, bz, bnx, bny, bnz (B,): boundary positions (m) and unit normals, sorted in the same grid
-    (boundary_cell_start), boundary_mass (B,) kg, boundary_near (n_cells,) uint8 (1 where a boundary
-    particle is closer than h to the cell, :func:`boundary.mark_near_cells`; elsewhere the wall search
-    is skipped). n_groups: unit groups per colour run in parallel (:func:`colour_units`; a few per thread;
-    any value gives the same result).
-    Outputs: neighbours (≥n, K) int32 holds, for each i, its neighbours j > i in grid order (the half
-    list), neighbour_count (≥n,) int32 their true number, which may exceed K (the caller then widens
-    the list and calls again); boundary_neighbours (≥n, Kb) int32, boundary_count (≥n,) int32 likewise
-    (all facing boundary particles); the four sums (≥n,) float64.
+    positions: (3, ≥n) fluid positions (m) sorted by grid key, in ``grid`` (:class:`grid.Grid`, cells of
+    edge h m). boundary: a :class:`boundary.BoundarySet` sorted in the same grid; its ``near`` cells are
+    the only ones searched for walls. n_groups: unit groups per colour run in parallel
+    (:func:`colour_units`; a few per thread; any value gives the same result).
+    Outputs: ``lists`` (:class:`NeighbourLists`) and ``sums`` (:class:`PairSums`).
 
     fastmath: positions are finite by construction, and reassociating the sums lets the distance loop
     over a row's candidates run in SIMD; the result is still the same for any thread count.
     """
+    x, y, z = positions[0], positions[1], positions[2]
+    cell_start, origin, inverse_cell_size, dims = grid.cell_start, grid.origin, grid.inverse_cell_size, grid.dims
+    bx, by, bz = boundary.positions[0], boundary.positions[1], boundary.positions[2]
+    bnx, bny, bnz = boundary.normals[0], boundary.normals[1], boundary.normals[2]
+    boundary_mass, boundary_cell_start, boundary_near = boundary.masses, boundary.cell_start, boundary.near
+    neighbours, neighbour_count = lists.fluid, lists.fluid_count
+    boundary_neighbours, boundary_count = lists.boundary, lists.boundary_count
+    kernel_sum, fluid_moment = sums.kernel_sum, sums.fluid_moment
+    boundary_density, boundary_moment = sums.boundary_density, sums.boundary_moment
     nx, ny, nz = dims[0], dims[1], dims[2]
     h2 = h * h
     cell_size = 1.0 / inverse_cell_size
@@ -244,9 +263,19 @@ def density_sums(
 
 @njit(cache=True, parallel=True)
 def density_and_pressure(
-    kernel_sum, fluid_moment, boundary_density, boundary_moment, n, h, mass, rest_density, stiffness,
-    min_gradient_moment, density, pressure, pressure_term, volume, water_density,
-):  # fmt: skip
+    sums,
+    n,
+    h,
+    mass,
+    rest_density,
+    stiffness,
+    min_gradient_moment,
+    density,
+    pressure,
+    pressure_term,
+    volume,
+    water_density,
+):
     """ρ_i = m W_poly6 sums + wall share (kg/m³), the water's share alone (kg/m³, for air drag),
     p_i = k max(ρ_i − ρ0, 0) (Pa), V_i = m / ρ_i (m³), and the pressure term P_i = p_i / (ρ_i² κ_i)
     (Pa·m⁶/kg²) of the pair force.
@@ -256,9 +285,11 @@ def density_and_pressure(
     packings at h = 2 spacings. Dividing by it makes the SPH pressure gradient of a linear pressure
     field exact, which hydrostatic pressure needs (uncorrected, a column at rest carries ~8 % too
     much). It falls towards 0.5 at a free surface, where it is floored at ``min_gradient_moment``.
-    Inputs: the (≥n,) sums of :func:`density_sums`; h (m), mass (kg), ρ0 (kg/m³), k (m²/s²).
+    Inputs: the :class:`PairSums` of :func:`density_sums`; h (m), mass (kg), ρ0 (kg/m³), k (m²/s²).
     Outputs (≥n,): density, pressure, pressure_term, volume, water_density.
     """
+    kernel_sum, fluid_moment = sums.kernel_sum, sums.fluid_moment
+    boundary_density, boundary_moment = sums.boundary_density, sums.boundary_moment
     poly6_norm = 315.0 / (64.0 * math.pi * h**9)
     spiky_moment = 15.0 / (math.pi * h**6)
     for i in prange(n):

@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from . import collide as collide_module
 from .boundary import (
     BOUNDARY_DEPTH,
     BoundarySet,
@@ -30,10 +29,11 @@ from .boundary import (
     sample_ground,
     sample_triangles,
 )
-from .density import density_and_pressure, density_sums
+from .collide import GroundZones, collide
+from .density import NeighbourLists, PairSums, density_and_pressure, density_sums
 from .emitters import BoxEmitter, DiscEmitter, Emitter, checked_rate, finite_vector
 from .forces import pair_forces, surface_tension
-from .grid import assign_cells, compact, counting_sort, gather_float, gather_int
+from .grid import Grid, assign_cells, compact, counting_sort, gather_float, gather_int
 from .integrate import symplectic_euler
 from .ledger import Accounts, Ledger
 from .params import SPHParams
@@ -68,6 +68,8 @@ SPEED_ROUNDING = 1.0e-12
 SUBSTEP_SLACK = 1.0e-9
 #: Names of the per-stage timings in :class:`FrameStats`, in step order.
 STAGES = ("emit", "grid", "density", "forces", "integrate", "collide", "account")
+#: Ground that delivers nowhere: solid everywhere.
+_SOLID_GROUND = GroundZones(np.full((0, 0), -1, dtype=np.int32), np.zeros(2), 1.0, 0)
 
 
 @dataclass(frozen=True)
@@ -143,7 +145,8 @@ class Fluid:
                 f"bounds_max - bounds_min spans {n_cells} grid cells of h = {h} m; at most {MAX_GRID_CELLS} allowed"
             )
         self._n_cells = n_cells
-        self._cell_start = np.zeros(n_cells + 1, dtype=np.int32)  # indices < MAX_CAPACITY
+        cell_start = np.zeros(n_cells + 1, dtype=np.int32)  # indices < MAX_CAPACITY
+        self._grid = Grid(cell_start, self.bounds_min, 1.0 / h, self._grid_dims)
 
         cap = self.capacity
         self._n = 0
@@ -161,11 +164,8 @@ class Fluid:
         self._pressure = np.zeros(cap)
         self._pressure_term = np.zeros(cap)
         self._volume = np.zeros(cap)
-        self._kernel_sum = np.zeros(cap)
-        self._fluid_moment = np.zeros(cap)
-        self._boundary_density = np.zeros(cap)
+        self._sums = PairSums(np.zeros(cap), np.zeros(cap), np.zeros(cap), np.zeros(cap))
         self._water_density = np.zeros(cap)
-        self._boundary_moment = np.zeros(cap)
         self._colour_gradient = np.zeros((3, cap))
         self._colour_laplacian = np.zeros(cap)
         self._pressure_acc = np.zeros((3, cap))
@@ -173,10 +173,12 @@ class Fluid:
         self._surface_acc = np.zeros((3, cap))
         self._acc_magnitude = np.zeros(cap)
         self._status = np.zeros(cap, dtype=np.int32)
-        self._neighbour_count = np.zeros(cap, dtype=np.int32)
-        self._neighbours = np.zeros((cap, INITIAL_NEIGHBOUR_WIDTH), dtype=np.int32)
-        self._boundary_count = np.zeros(cap, dtype=np.int32)
-        self._boundary_neighbours = np.zeros((cap, INITIAL_BOUNDARY_WIDTH), dtype=np.int32)
+        self._lists = NeighbourLists(
+            fluid=np.zeros((cap, INITIAL_NEIGHBOUR_WIDTH), dtype=np.int32),
+            fluid_count=np.zeros(cap, dtype=np.int32),
+            boundary=np.zeros((cap, INITIAL_BOUNDARY_WIDTH), dtype=np.int32),
+            boundary_count=np.zeros(cap, dtype=np.int32),
+        )
         self._last_max_acceleration = 0.0
 
         self._accounts = Accounts()
@@ -188,10 +190,8 @@ class Fluid:
         self._sink_kinds = np.zeros(0, dtype=np.int32)
         self._sink_ids = np.zeros(0, dtype=np.int64)
         self._bin_size = SURFACE_BIN_RATIO * h
-        self._zone_grid = np.full((0, 0), -1, dtype=np.int32)
+        self._ground = _SOLID_GROUND
         self._zone_ids = np.zeros(0, dtype=np.int64)
-        self._zone_origin = np.zeros(2)
-        self._inverse_zone_cell = 1.0
         #: The binned surfaces follow the solid and the sink triangles, the boundary particles the solid
         #: triangles and the ground; each is rebuilt at the next step after a change, so a caller that
         #: sets several pays once.
@@ -245,7 +245,7 @@ class Fluid:
         solid (the particle bounces). ``zone_grid=None`` makes the whole ground solid again.
         """
         if zone_grid is None:
-            self._zone_grid = np.full((0, 0), -1, dtype=np.int32)
+            self._ground = _SOLID_GROUND
             self._zone_ids = np.zeros(0, dtype=np.int64)
             self._boundary_stale = True
             return
@@ -254,13 +254,12 @@ class Fluid:
             raise ValueError(f"zone_grid must be a non-empty 2-D integer array, got shape {grid.shape} of {grid.dtype}")
         if not (isinstance(cell_size, int | float) and math.isfinite(cell_size) and cell_size > 0.0):
             raise ValueError(f"cell_size must be a finite number > 0 (m), got {cell_size!r}")
-        self._zone_origin = finite_vector(origin, "origin", size=2)
+        zone_origin = finite_vector(origin, "origin", size=2)
         delivering = grid >= 0
         self._zone_ids, dense = np.unique(grid[delivering].astype(np.int64), return_inverse=True)
         dense_grid = np.full(grid.shape, -1, dtype=np.int32)
         dense_grid[delivering] = dense
-        self._zone_grid = dense_grid
-        self._inverse_zone_cell = 1.0 / float(cell_size)
+        self._ground = GroundZones(dense_grid, zone_origin, 1.0 / float(cell_size), len(self._zone_ids))
         self._boundary_stale = True
 
     def _rebuild_surfaces(self) -> SurfaceSet:
@@ -273,10 +272,10 @@ class Fluid:
         what changed since ``previous`` is recomputed."""
         spacing = self.params.spacing
         wall_points, wall_normals = sample_triangles(self._solid_rows, spacing)
-        solid_cells = self._zone_grid < 0 if self._zone_grid.size else None
-        cell = 1.0 / self._inverse_zone_cell
+        ground = self._ground
+        solid_cells = ground.cells < 0 if ground.cells.size else None
         ground_points, ground_normals = sample_ground(
-            solid_cells, cell, self._zone_origin, self.bounds_min, self.bounds_max, spacing
+            solid_cells, 1.0 / ground.inverse_cell_size, ground.origin, self.bounds_min, self.bounds_max, spacing
         )
         normals = np.concatenate([wall_normals, ground_normals])
         return build_boundary(
@@ -410,7 +409,7 @@ class Fluid:
             stage_ms=stage_ms,
             max_speed=self._max_speed(),
             max_density_ratio=float(self._density[:n].max() / self.params.rest_density) if n else 0.0,
-            mean_neighbours=2.0 * float(self._neighbour_count[:n].mean()) if n else 0.0,
+            mean_neighbours=2.0 * float(self._lists.fluid_count[:n].mean()) if n else 0.0,
         )
 
     def _substep(self, dt: float, stage_ms: dict[str, float]) -> None:
@@ -434,7 +433,7 @@ class Fluid:
         x, y, z = self._pos
         inverse_h = 1.0 / self._h
         assign_cells(x, y, z, n, self.bounds_min, inverse_h, self._grid_dims, self._keys)
-        counting_sort(self._keys, n, self._n_cells, self._cell_start, self._order)
+        counting_sort(self._keys, n, self._n_cells, self._grid.cell_start, self._order)
         gather_float(self._pos, self._order, n, self._pos_spare)
         gather_float(self._vel, self._order, n, self._vel_spare)
         gather_int(self._ids, self._order, n, self._ids_spare)
@@ -443,45 +442,81 @@ class Fluid:
         self._ids, self._ids_spare = self._ids_spare, self._ids
         lap("grid")
 
-        x, y, z = self._pos
-        vx, vy, vz = self._vel
         self._density_pass(n)
         lap("density")
 
-        b = self._boundary
         pair_forces(
-            x, y, z, vx, vy, vz, self._density, self._pressure_term, self._volume,
-            self._neighbours, self._neighbour_count, n, self._cell_start, self._grid_dims, self._unit_groups(),
-            *b.positions, b.masses, self._boundary_neighbours, self._boundary_count, p.rest_density,
-            self._h, self._mass, p.viscosity, p.wall_viscosity,
-            self._pressure_acc, self._viscosity_acc, self._colour_gradient, self._colour_laplacian,
-        )  # fmt: skip
+            self._pos,
+            self._vel,
+            self._density,
+            self._pressure_term,
+            self._volume,
+            n,
+            self._h,
+            self._mass,
+            p.rest_density,
+            p.viscosity,
+            p.wall_viscosity,
+            self._grid,
+            self._unit_groups(),
+            self._boundary,
+            self._lists,
+            self._pressure_acc,
+            self._viscosity_acc,
+            self._colour_gradient,
+            self._colour_laplacian,
+        )
         surface_tension(
-            self._colour_gradient, self._colour_laplacian, self._density, n, p.surface_tension,
-            p.surface_threshold / self._h, self._surface_acc,
-        )  # fmt: skip
+            self._colour_gradient,
+            self._colour_laplacian,
+            self._density,
+            n,
+            p.surface_tension,
+            p.surface_threshold / self._h,
+            self._surface_acc,
+        )
         lap("forces")
 
-        nx_, ny_, nz_ = self._new_pos
         # Air drag fades with the water around a particle, not the walls: a drop falling past a pipe or
         # onto the ground is still a drop (with the walls' share it would lose its drag and overshoot
         # the terminal speed, and with it the CFL step).
         symplectic_euler(
-            x, y, z, vx, vy, vz, self._water_density, self._pressure_acc, self._viscosity_acc, self._surface_acc, n,
-            dt, p.gravity, p.terminal_speed, self._airborne_density, p.rest_density, p.max_speed,
-            nx_, ny_, nz_, self._acc_magnitude,
-        )  # fmt: skip
+            self._pos,
+            self._vel,
+            self._water_density,
+            self._pressure_acc,
+            self._viscosity_acc,
+            self._surface_acc,
+            n,
+            dt,
+            p.gravity,
+            p.terminal_speed,
+            self._airborne_density,
+            p.rest_density,
+            p.max_speed,
+            self._new_pos,
+            self._acc_magnitude,
+        )
         self._last_max_acceleration = float(self._acc_magnitude[:n].max()) if n else 0.0
         lap("integrate")
 
-        s = self._surfaces
-        collide_module.collide(
-            x, y, z, nx_, ny_, nz_, vx, vy, vz, n, dt,
-            s.triangles, s.kinds, s.bin_origin, s.inverse_bin_size, s.bin_dims, s.bin_start, s.bin_items,
-            self._zone_grid, self._zone_origin, self._inverse_zone_cell, len(self._sink_ids), len(self._zone_ids),
-            self.bounds_min, self.bounds_max, p.restitution, p.friction, p.collision_offset, p.max_bounces,
+        collide(
+            self._pos,
+            self._new_pos,
+            self._vel,
+            n,
+            dt,
+            self._surfaces,
+            len(self._sink_ids),
+            self._ground,
+            self.bounds_min,
+            self.bounds_max,
+            p.restitution,
+            p.friction,
+            p.collision_offset,
+            p.max_bounces,
             self._status,
-        )  # fmt: skip
+        )
         self._pos, self._new_pos = self._new_pos, self._pos
         lap("collide")
 
@@ -497,37 +532,38 @@ class Fluid:
     def _density_pass(self, n: int) -> None:
         """Density, pressure and the neighbour lists; widens the lists and repeats if one overflowed."""
         p = self.params
-        x, y, z = self._pos
-        b = self._boundary
         while True:
-            density_sums(
-                x, y, z, n, self._cell_start, self.bounds_min, 1.0 / self._h, self._grid_dims, self._h,
-                *b.positions, *b.normals, b.masses, b.cell_start, b.near, self._unit_groups(),
-                self._neighbours, self._neighbour_count, self._boundary_neighbours, self._boundary_count,
-                self._kernel_sum, self._fluid_moment, self._boundary_density, self._boundary_moment,
-            )  # fmt: skip
-            fluid_most = int(self._neighbour_count[:n].max()) if n else 0
-            boundary_most = int(self._boundary_count[:n].max()) if n else 0
-            fits = True
-            if fluid_most > self._neighbours.shape[1]:
-                self._neighbours = np.zeros((self.capacity, _widened(fluid_most)), dtype=np.int32)
-                fits = False
-            if boundary_most > self._boundary_neighbours.shape[1]:
-                self._boundary_neighbours = np.zeros((self.capacity, _widened(boundary_most)), dtype=np.int32)
-                fits = False
-            if fits:
+            lists = self._lists
+            density_sums(self._pos, n, self._h, self._grid, self._unit_groups(), self._boundary, lists, self._sums)
+            fluid_most = int(lists.fluid_count[:n].max()) if n else 0
+            boundary_most = int(lists.boundary_count[:n].max()) if n else 0
+            if fluid_most > lists.fluid.shape[1]:
+                lists = lists._replace(fluid=np.zeros((self.capacity, _widened(fluid_most)), dtype=np.int32))
+            if boundary_most > lists.boundary.shape[1]:
+                lists = lists._replace(boundary=np.zeros((self.capacity, _widened(boundary_most)), dtype=np.int32))
+            if lists is self._lists:
                 break
+            self._lists = lists
         density_and_pressure(
-            self._kernel_sum, self._fluid_moment, self._boundary_density, self._boundary_moment, n, self._h,
-            self._mass, p.rest_density, p.stiffness, MIN_GRADIENT_MOMENT,
-            self._density, self._pressure, self._pressure_term, self._volume, self._water_density,
-        )  # fmt: skip
+            self._sums,
+            n,
+            self._h,
+            self._mass,
+            p.rest_density,
+            p.stiffness,
+            MIN_GRADIENT_MOMENT,
+            self._density,
+            self._pressure,
+            self._pressure_term,
+            self._volume,
+            self._water_density,
+        )
 
     def _account(self, n: int) -> None:
         """Book the particles the collisions removed, then compact the arrays to the live ones."""
         n_sinks, n_zones = len(self._sink_ids), len(self._zone_ids)
         counts = np.empty(2 + n_sinks + n_zones, dtype=np.int64)  # compact() fills it
-        m = compact(self._status, n, self._pos, self._vel, self._density, self._neighbour_count, self._ids, counts)
+        m = compact(self._status, n, self._pos, self._vel, self._density, self._lists.fluid_count, self._ids, counts)
         if m == n:
             return
         accounts = self._accounts

@@ -30,11 +30,26 @@ _MIN_R2 = 1.0e-18
 
 @njit(cache=True, parallel=True, fastmath=True)
 def pair_forces(
-    x, y, z, vx, vy, vz, density, pressure_term, volume, neighbours, neighbour_count, n,
-    cell_start, dims, n_groups, bx, by, bz, boundary_mass, boundary_neighbours, boundary_count, rest_density,
-    h, mass, viscosity, wall_viscosity,
-    pressure_acceleration, viscosity_acceleration, colour_gradient, colour_laplacian,
-):  # fmt: skip
+    positions,
+    velocities,
+    density,
+    pressure_term,
+    volume,
+    n,
+    h,
+    mass,
+    rest_density,
+    viscosity,
+    wall_viscosity,
+    grid,
+    n_groups,
+    boundary,
+    lists,
+    pressure_acceleration,
+    viscosity_acceleration,
+    colour_gradient,
+    colour_laplacian,
+):
     """Accelerations (m/s²) of particle i from its neighbours j and boundary particles b, r = r_i − r_j:
 
     pressure   a_i = −Σ_j m (P_i + P_j) ∇W_spiky(r)                 (P = p/(ρ² κ), see density_and_pressure)
@@ -45,16 +60,20 @@ def pair_forces(
                self term m/ρ_i ∇²W_poly6(0); walls count as filled, so water touching a wall is not taken
                for a free surface.
 
-    x, y, z, vx, vy, vz: (≥n,) positions (m) and velocities (m/s) sorted by grid key; density ρ (kg/m³),
-    pressure_term P (Pa·m⁶/kg²), volume m/ρ (m³): (≥n,); neighbours (≥n, K) int32 half lists and
-    neighbour_count (≥n,) int32 (≤ K), cell_start, dims and n_groups: the grid and its parallel unit
-    groups, as for :func:`density.density_sums`;
-    bx, by, bz (B,) boundary positions (m), boundary_mass (B,) kg, boundary_neighbours (≥n, Kb) int32,
-    boundary_count (≥n,) int32 (≤ Kb), rest_density ρ0 (kg/m³); h (m), mass (kg), viscosity μ and
-    wall_viscosity μ_w (Pa·s).
+    positions, velocities: (3, ≥n) m and m/s sorted by grid key; density ρ (kg/m³), pressure_term P
+    (Pa·m⁶/kg²), volume m/ρ (m³): (≥n,); h (m), mass (kg), rest_density ρ0 (kg/m³), viscosity μ and
+    wall_viscosity μ_w (Pa·s). grid, n_groups, boundary and lists (every count within its list's width):
+    as :func:`density.density_sums` left them.
     Outputs: pressure_acceleration, viscosity_acceleration (3, ≥n) m/s²; colour_gradient (3, ≥n) 1/m
     and colour_laplacian (≥n,) 1/m², for :func:`surface_tension`.
     """
+    x, y, z = positions[0], positions[1], positions[2]
+    vx, vy, vz = velocities[0], velocities[1], velocities[2]
+    cell_start, dims = grid.cell_start, grid.dims
+    bx, by, bz = boundary.positions[0], boundary.positions[1], boundary.positions[2]
+    boundary_mass = boundary.masses
+    neighbours, neighbour_count = lists.fluid, lists.fluid_count
+    boundary_neighbours, boundary_count = lists.boundary, lists.boundary_count
     nx, ny, nz = dims[0], dims[1], dims[2]
     h2 = h * h
     spiky_gradient = -45.0 / (math.pi * h**6)  # ∇W_spiky = spiky_gradient (h − r)² r̂

@@ -12,8 +12,23 @@ bit for bit); computing keys and gathering the arrays run in parallel.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit, prange
+
+
+class Grid(NamedTuple):
+    """The neighbour grid as the pair kernels read it (a NamedTuple, so numba takes it as one argument)."""
+
+    #: (n_cells + 1,) int32 or int64: the particles of cell c are [cell_start[c], cell_start[c + 1]).
+    cell_start: np.ndarray
+    #: (3,) m: the corner of cell (0, 0, 0).
+    origin: np.ndarray
+    #: 1/h (1/m).
+    inverse_cell_size: float
+    #: (3,) int64 cell counts.
+    dims: np.ndarray
 
 
 @njit(cache=True)

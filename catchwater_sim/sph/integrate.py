@@ -28,20 +28,35 @@ def airborne_weight(density, airborne_density, bulk_density):
 
 @njit(cache=True, parallel=True)
 def symplectic_euler(
-    x, y, z, vx, vy, vz, density, pressure_acceleration, viscosity_acceleration, surface_acceleration, n,
-    dt, gravity, terminal_speed, airborne_density, bulk_density, max_speed,
-    x_new, y_new, z_new, acceleration_magnitude,
-):  # fmt: skip
+    positions,
+    velocities,
+    density,
+    pressure_acceleration,
+    viscosity_acceleration,
+    surface_acceleration,
+    n,
+    dt,
+    gravity,
+    terminal_speed,
+    airborne_density,
+    bulk_density,
+    max_speed,
+    new_positions,
+    acceleration_magnitude,
+):
     """Advance velocities in place and write the unconstrained new positions.
 
     a = a_pressure + a_viscosity + a_surface − g ẑ − w(ρ) g |v| v / v_t²   (quadratic drag: a = 0 at
     |v| = v_t in free fall), v ← v + a dt, clamped to |v| ≤ max_speed, x_new = x + v dt.
 
-    x, y, z, vx, vy, vz: (≥n,) m and m/s; density: (≥n,) kg/m³, the water's share only (walls
-    excluded); the three accelerations (3, ≥n) m/s²; dt (s), gravity (m/s²), terminal_speed (m/s), airborne_density and bulk_density (kg/m³, see
-    :func:`airborne_weight`), max_speed (m/s). Outputs x_new, y_new, z_new (≥n,) m, and
-    acceleration_magnitude (≥n,) |a| in m/s², for the force time-step limit.
+    positions, velocities: (3, ≥n) m and m/s; density: (≥n,) kg/m³, the water's share only (walls
+    excluded); the three accelerations (3, ≥n) m/s²; dt (s), gravity (m/s²), terminal_speed (m/s),
+    airborne_density and bulk_density (kg/m³, see :func:`airborne_weight`), max_speed (m/s). Outputs
+    new_positions (3, ≥n) m, and acceleration_magnitude (≥n,) |a| in m/s², for the force time-step limit.
     """
+    x, y, z = positions[0], positions[1], positions[2]
+    vx, vy, vz = velocities[0], velocities[1], velocities[2]
+    x_new, y_new, z_new = new_positions[0], new_positions[1], new_positions[2]
     drag_coefficient = gravity / (terminal_speed * terminal_speed)
     for i in prange(n):
         ax = pressure_acceleration[0, i] + viscosity_acceleration[0, i] + surface_acceleration[0, i]

@@ -11,7 +11,7 @@ grow with parts far away.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -30,9 +30,9 @@ MIN_NORMAL_COSINE = 0.1
 BIN_PADDING = 1.0e-6
 
 
-@dataclass(frozen=True)
-class SurfaceSet:
-    """Packed, binned triangles; ``kinds[t]`` is :data:`SOLID` or the sink index of triangle t."""
+class SurfaceSet(NamedTuple):
+    """Packed, binned triangles; ``kinds[t]`` is :data:`SOLID` or the sink index of triangle t (a NamedTuple,
+    so the collision kernel takes it as one argument)."""
 
     triangles: np.ndarray  # (M, TRIANGLE_WIDTH) float64
     kinds: np.ndarray  # (M,) int32
