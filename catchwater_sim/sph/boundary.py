@@ -1,36 +1,17 @@
 """Boundary particles: solid surfaces as a layer of static particles that carry density and pressure.
 
-Collisions alone keep water on the right side of a wall, but a fluid
-particle next to a wall then finds half its kernel empty: its density reads
-low, its pressure zero, and water packs against every wall and floor in a
-jittering layer (a 0.4 m wide column of water shrank by a third). Following
-Akinci et al. 2012 ("Versatile rigid-fluid coupling for incompressible SPH"),
-each solid triangle (and the solid part of the ground) is sampled with
-particles about one spacing apart, half a spacing behind the surface
-(:data:`BOUNDARY_DEPTH`); boundary particle b stands for the
-volume V_b = 1 / Σ_k W_poly6(x_b − x_k) of its boundary neighbours k, so a
-wall sampled unevenly still acts like one layer of fluid. Fluid i then gets
+Collisions alone keep water on the right side of a wall, but a particle beside it would find half its
+kernel empty and read too low a density. After Akinci et al. 2012, each solid triangle (and the solid
+ground) is sampled about one spacing apart, :data:`BOUNDARY_DEPTH` behind the surface; boundary particle
+b stands for the volume V_b = 1 / Σ_k W_poly6(x_b − x_k) of its neighbours on the wall (so an unevenly
+sampled wall still acts as one layer), scaled by γ (:func:`flat_wall_volume_scale`), and fluid i gets
 
     ρ_i += Σ_b m_b W_poly6(x_i − x_b),  m_b = γ ρ0 V_b            (density)
-    a_i −= Σ_b m_b P_i ∇W_spiky(x_i − x_b)                        (pressure, P_i as in the fluid)
+    a_i −= Σ_b m_b P_i ∇W_spiky(x_i − x_b)                        (pressure: P_i alone, see docs/sph.md)
 
-γ is fixed by a flat wall (:func:`flat_wall_volume_scale`, 0.62 for h = 2
-spacing): a fluid layer half a spacing off it then reads the interior's
-density. The wall force is the gradient of the wall's share of ρ_i (with the
-spiky gradient, as in the fluid), so it does no net work on a particle that
-moves about and back; the mirror-image force, twice that (p_b = p_i), was
-measured to pump energy into resting water (1.5× already makes a resting
-column boil). The price is that the layer on a wall is compressed more than
-hydrostatics asks (its pressure reads ~1.6× ρ0 g d on a floor) and partly
-rests on the collisions; one layer up the pressure is hydrostatic again.
-
-Walls are one-sided as the triangles are: b acts on i only when i is on
-b's water side, (x_i − x_b)·n_b ≥ 0, so the two faces of a thin pipe wall
-do not both act on the water inside. The boundary particles are sorted into
-the fluid's grid layout once per surface change, not every step; a change
-recomputes V_b and the near cells only around the cells whose boundary
-particles changed (placing one part among a hundred touches a few per cent),
-with results identical to a rebuild from scratch.
+b acts on i only from b's water side, so the two faces of a thin pipe wall do not both act on the water
+inside. A surface change re-sorts the set and recomputes V_b and the near cells only around the cells
+that changed, with the same result as a rebuild.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ step is set by the CFL limit of the artificial sound speed, 0.4 h / c = 4 ms
   (1 m × 1 m × 1 m) holds 8 000 particles, within the budget.
 * ``support_ratio`` 2.0: h = 0.1 m holds about 33 neighbours in a settled
   fluid (the usual 30–40 for Müller-style SPH).
-* ``stiffness`` k = c², see its field for the measured density error.
+* ``stiffness`` k = c², see its field; what each value gave when measured is in docs/sph.md.
 * ``max_speed`` bounds every particle's speed and so the CFL step; it is above
   free fall from the world's top (√(2 g · 6 m) ≈ 10.8 m/s), and rain is slowed
   by air drag to ``terminal_speed`` long before.
@@ -60,20 +60,15 @@ class SPHParams:
     support_ratio: float = 2.0
     #: Rest density of water (kg/m³).
     rest_density: float = 1000.0
-    #: k in p = k max(ρ − ρ0, 0) (Pa·m³/kg = m²/s²); the artificial sound speed is c = √k = 10 m/s. Real
-    #: water (c ≈ 1 500 m/s) would need a 0.007 ms step. At c = 10 m/s the step set by 0.4 h / c is 4 ms,
-    #: the game's step, and pooled water is compressed by g·d / c² ≈ 10 % per metre of depth
-    #: (measured +4.7 % at 0.48 m in tests/test_sph_hydrostatic.py), which a catcher 1 m deep tolerates.
-    #: Stiffer water was tried and rests less quietly at this time step.
+    #: k in p = k max(ρ − ρ0, 0) (Pa·m³/kg = m²/s²): the sound speed c = √k = 10 m/s sets the step 0.4 h / c
+    #: = 4 ms (real water's 1 500 m/s would need 0.007 ms) and compresses pooled water by g·d / c² ≈ 10 % per
+    #: metre of depth, which a catcher 1 m deep tolerates.
     stiffness: float = 100.0
-    #: Dynamic viscosity μ (Pa·s). Far above water's 1e-3: it is the artificial viscosity that damps
-    #: the pressure noise of weakly compressible SPH; μ/ρ0 = 0.005 m²/s ≈ α h c / 10 with α = 0.05.
-    #: The dam-break front is within 3 % of experiment at 5 and 15 Pa·s, 7 % slow at 50 Pa·s; more
-    #: viscosity barely quiets a resting pool (its noise is fed by the kernels, not under-damped).
+    #: Dynamic viscosity μ (Pa·s), far above water's 1e-3: the artificial viscosity that damps the pressure
+    #: noise of weakly compressible SPH (μ/ρ0 ≈ α h c / 10, α = 0.05) without slowing the dam break.
     viscosity: float = 5.0
-    #: Viscosity μ_w (Pa·s) between the water and the walls (at rest), through the boundary particles.
-    #: Off: walls are free-slip at this resolution (no-slip at 5 Pa·s slows the dam break by ~10 %), and
-    #: ``friction`` already takes a little tangential speed on each contact.
+    #: Viscosity μ_w (Pa·s) between the water and the walls (at rest), through the boundary particles. Off:
+    #: walls are free-slip at this resolution, and ``friction`` takes a little tangential speed on each contact.
     wall_viscosity: float = 0.0
     #: Surface tension coefficient σ (N/m): that of water at 20 °C. At h = 0.1 m it barely matters
     #: (Bond number ~10³) but keeps lone surface particles from drifting off.
@@ -98,8 +93,7 @@ class SPHParams:
     cfl_number: float = 0.4
     #: Force number (1): dt ≤ force_number · √(h / |a|max) (Monaghan 1992).
     force_number: float = 0.25
-    #: Upper bound on the time step (s), whatever the CFL allows: the sound CFL step 0.4 h / c. Down from
-    #: 2.5 ms, with the dam-break front still within 2.5 % of experiment and the column as still.
+    #: Upper bound on the time step (s), whatever the CFL allows: the sound CFL step 0.4 h / c.
     max_time_step: float = 4.0e-3
     #: Floor on the time step (s), so that one violent splash cannot stall the game with thousands of
     #: substeps; below the force limit, the speed cap and continuous collisions still keep every particle
