@@ -1,27 +1,60 @@
-"""The viewer layout every output gets as its default: the 3D world large, scores and events beside it."""
+"""The viewer layout every output gets as its default: the 3D world large, the game panel and events beside it.
+
+The camera is framed on the world that is played: the bridge sends the layout
+again, framed anew, when a World with another size arrives
+(:meth:`viz.scene.Scene.world`).
+"""
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import rerun.blueprint as rrb
 
 from viz import paths
 
 #: Width of the 3D view against the side column.
 _COLUMN_SHARES = (3, 1)
-#: Heights of scores, events and the simulation tabs in the side column.
-_ROW_SHARES = (2, 2, 1)
-#: The default world's extent, m (DESIGN.md §1: 8 × 8 × 6 cells of 1 m): the camera starts framed on it.
-_WORLD_EXTENT_M = (8.0, 8.0, 6.0)
-#: Camera start: above and outside the front-left corner, looking at the lower middle where parts stand (m).
-_EYE_POSITION_M = (-0.35 * _WORLD_EXTENT_M[0], -0.5 * _WORLD_EXTENT_M[1], 1.25 * _WORLD_EXTENT_M[2])
-_LOOK_TARGET_M = (0.5 * _WORLD_EXTENT_M[0], 0.5 * _WORLD_EXTENT_M[1], 0.25 * _WORLD_EXTENT_M[2])
+#: Heights of the game panel, the delivered-volume bars, the event log and the plots' tabs in the side column.
+_ROW_SHARES = (2, 2, 3, 2)
+#: The default world's extent, m (8 × 8 × 6 cells of 1 m), framed until the first World arrives.
+DEFAULT_WORLD_EXTENT_M = (8.0, 8.0, 6.0)
+#: The viewer's vertical field of view for a 3D view, radians (Rerun's default eye, 55°).
+FOV_Y_RAD = math.radians(55.0)
+#: How far the camera looks down, radians: "from above and in front".
+_PITCH_RAD = math.radians(35.0)
+#: Where the camera aims, as a fraction of the world's extent (centre in x and y, low, where parts stand).
+_TARGET_FRACTION = (0.5, 0.5, 0.35)
+#: Margin around the world's bounding sphere in the view (1 = the sphere just touches the top and bottom).
+_MARGIN = 1.1
 
 
-def default_blueprint() -> rrb.Blueprint:
+def camera(extent_m) -> tuple[np.ndarray, np.ndarray]:
+    """(eye position, look target), m, for a world of ``extent_m`` (x, y, z) with its corner at the origin.
+
+    The seed's viewpoint: in front of the world (on its −x side) and above it, looking along +x and
+    down, far enough back that the world's bounding sphere fits the vertical field of view.
+    """
+    extent = np.asarray(extent_m, dtype=np.float64)
+    if extent.shape != (3,) or not np.all(np.isfinite(extent)) or not np.all(extent > 0):
+        raise ValueError(f"world extent must be three positive lengths (m), got {extent_m!r}")
+    target = extent * np.asarray(_TARGET_FRACTION)
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)]) * extent
+    radius = float(np.max(np.linalg.norm(corners - target, axis=1)))
+    distance = _MARGIN * radius / math.sin(FOV_Y_RAD / 2)
+    back_and_up = np.array([-math.cos(_PITCH_RAD), 0.0, math.sin(_PITCH_RAD)])
+    return target + distance * back_and_up, target
+
+
+def default_blueprint(world_extent_m=DEFAULT_WORLD_EXTENT_M) -> rrb.Blueprint:
+    eye, target = camera(world_extent_m)
     side = rrb.Vertical(
-        rrb.TimeSeriesView(origin=paths.SCORES, name="Scores and fair shares (m³)"),
+        rrb.TextDocumentView(origin=paths.GAME_STATUS, name="Game"),
+        rrb.Spatial2DView(origin=paths.GAME_BARS, name="Delivered vs fair share"),
         rrb.TextLogView(origin=paths.EVENTS, name="Events"),
         rrb.Tabs(
+            rrb.TimeSeriesView(origin=paths.SCORES, name="Scores (m³)"),
             rrb.TimeSeriesView(origin=paths.SIM_WATER, name="Water ledger (m³)"),
             rrb.TimeSeriesView(origin=paths.SIM_FRAME_MS, name="Frame time (ms)"),
             rrb.TimeSeriesView(
@@ -35,7 +68,9 @@ def default_blueprint() -> rrb.Blueprint:
             rrb.Spatial3DView(
                 origin=paths.WORLD,
                 name="Catchwater",
-                eye_controls=rrb.EyeControls3D(position=_EYE_POSITION_M, look_target=_LOOK_TARGET_M, eye_up=(0, 0, 1)),
+                eye_controls=rrb.EyeControls3D(position=eye, look_target=target, eye_up=(0, 0, 1)),
+                # The raw particles are there for one click (the eye in the entity list); the surface is the view.
+                overrides={paths.PARTICLES: rrb.EntityBehavior(visible=False)},
             ),
             side,
             column_shares=list(_COLUMN_SHARES),

@@ -32,6 +32,8 @@ GHOST_ALPHA = 130
 GHOST_LEGAL: RGB = (40, 200, 60)
 GHOST_ILLEGAL: RGB = (230, 40, 40)
 WATER: RGBA = (30, 110, 230, 170)
+#: Drops in flight: the water's blue, nearly opaque (a drop is small, a see-through one would vanish).
+SPRAY: RGBA = (60, 140, 240, 230)
 BOUNDS: RGB = (140, 140, 150)
 
 #: Particle colour ramp, slow → fast: deep blue, cyan, near white (falling rain reads as bright streaks).

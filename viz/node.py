@@ -12,6 +12,7 @@ Run it as ``catchwater-viz`` / ``python -m viz`` with the flags of
 from __future__ import annotations
 
 import sys
+import time
 
 import rclpy
 import rerun as rr
@@ -22,7 +23,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from catchwater_msgs_py import env, qos, topics
-from viz import cli
+from viz import cli, surface
 from viz.blueprint import default_blueprint
 from viz.colours import SPEED_FULL_SCALE_M_PER_S
 from viz.outputs import DEFAULT_GRPC_PORT, DEFAULT_SERVER_MEMORY_LIMIT, DEFAULT_WEB_PORT, LiveOutputs, Outputs
@@ -38,6 +39,8 @@ WARN_THROTTLE_S = 5.0
 #: How long closing waits for the state thread to log what it still holds, seconds.
 DRAIN_TIMEOUT_S = 10.0
 #: Topics whose newest message replaces a pending older one (latched state, not a series).
+#: The surface worker's one job name (latest only: a newer frame replaces a pending one).
+SURFACE_JOB = "surface"
 LATEST_ONLY = frozenset({topics.WORLD, topics.GAME_STATE, topics.CURSORS, topics.FLOWS})
 
 #: name → (default, description). Read-only: outputs cannot change under a running recording.
@@ -53,7 +56,16 @@ PARAMETERS = {
     "recording_id": ("", "Rerun recording id to share with other processes (empty: a fresh one)"),
     "particle_radius": (DEFAULT_PARTICLE_RADIUS_M, "drawn particle radius, m"),
     "speed_full_scale": (SPEED_FULL_SCALE_M_PER_S, "particle speed at the top of the colour ramp, m/s"),
+    "surface": (True, "reconstruct the free water's surface from the particles (docs/viz.md)"),
+    "surface_particle_radius": (surface.DEFAULT_PARTICLE_RADIUS_M, "particle radius for the surface and spray, m"),
+    "surface_smoothing_length": (surface.DEFAULT_SMOOTHING_LENGTH, "surface kernel smoothing length, particle radii"),
+    "surface_iso_level": (surface.DEFAULT_ISO_LEVEL, "iso level of the surface, fraction of rest density"),
+    "surface_cube_size": (surface.DEFAULT_CUBE_SIZE, "marching-cubes cell edge, particle radii"),
+    "surface_spray_neighbours": (surface.DEFAULT_SPRAY_NEIGHBOURS, "fewer neighbours than this: drawn as spray"),
+    "surface_rate_hz": (surface.DEFAULT_RATE_HZ, "most surfaces per second; frames in between are skipped"),
 }
+#: Fields of SurfaceParams, each read from the parameter surface_<field>.
+_SURFACE_FIELDS = ("particle_radius", "smoothing_length", "iso_level", "cube_size", "spray_neighbours", "rate_hz")
 _OUTPUT_FIELDS = ("spawn", "web", "connect", "save", "grpc_port", "web_port", "multi_host", "server_memory_limit")
 
 
@@ -72,17 +84,24 @@ class VizNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
         value = {name: self.get_parameter(name).value for name in PARAMETERS}
         outputs = Outputs(**{name: value[name] for name in _OUTPUT_FIELDS})
+        surface_params = surface.SurfaceParams(**{f: value[f"surface_{f}"] for f in _SURFACE_FIELDS})
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=value["recording_id"] or None)
         self.scene = Scene(
             self._rec,
             particle_radius_m=value["particle_radius"],
             speed_full_scale_m_per_s=value["speed_full_scale"],
+            surface_params=surface_params,
             warn=self._warn,
         )
         self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
         self.scene.start()
         self.frames_received = 0
         self._worker = StateWorker(self._dropped)
+        #: Surfaces: one at most every 1/rate s (the frames between are skipped by rate), on their own thread.
+        self._surface_period_s = 1.0 / surface_params.rate_hz if value["surface"] else None
+        self._next_surface_at = 0.0
+        self.surfaces_skipped_by_rate = 0
+        self._surfaces = StateWorker(self._dropped, name="viz-surface")
         self._subscribe(World, topics.WORLD, self.scene.world)
         self._subscribe(GameState, topics.GAME_STATE, self.scene.game_state)
         self._subscribe(Cursors, topics.CURSORS, self.scene.cursors)
@@ -108,9 +127,24 @@ class VizNode(Node):
     def _particles(self, msg: PointCloud2) -> None:
         self.frames_received += 1
         try:
-            self.scene.particles(msg)
+            xyz = self.scene.particles(msg)
         except ValueError as exc:
             self._dropped(topics.PARTICLES, exc)
+            return
+        if self._surface_period_s is None:
+            return
+        now = time.monotonic()
+        if now < self._next_surface_at:
+            self.surfaces_skipped_by_rate += 1
+            return
+        self._next_surface_at = now + self._surface_period_s
+        frame = (xyz, self.scene.sim_time)
+        self._surfaces.submit(SURFACE_JOB, lambda f: self.scene.free_water(*f), frame, latest_only=True)
+
+    @property
+    def surfaces_skipped(self) -> int:
+        """Frames that got no surface: skipped by rate, or replaced while the last one was being built."""
+        return self.surfaces_skipped_by_rate + self._surfaces.skipped
 
     def _dropped(self, topic: str, exc: Exception) -> None:
         """A message that could not be logged: malformed content (a ValueError) is a warning, anything else a bug."""
@@ -127,6 +161,7 @@ class VizNode(Node):
     def destroy_node(self) -> None:
         """Log what the state thread still holds, flush and finalise the recording (a complete .rrd), stop the
         web viewer, then leave the graph."""
+        self._surfaces.close(DRAIN_TIMEOUT_S)
         if not self._worker.close(DRAIN_TIMEOUT_S):
             rclpy.logging.get_logger(topics.VIZ_NODE).error(
                 f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway"
@@ -135,7 +170,9 @@ class VizNode(Node):
         super().destroy_node()
         # After the node is gone (its rosout publisher too), so this also reports after a shutdown signal.
         rclpy.logging.get_logger(topics.VIZ_NODE).info(
-            f"recording closed: {self.frames_received} particle frames received, {self.scene.frames_logged} logged"
+            f"recording closed: {self.frames_received} particle frames received, {self.scene.frames_logged} logged; "
+            f"{self.scene.surfaces_logged} surfaces, {self.surfaces_skipped} frames without one "
+            f"({self.surfaces_skipped_by_rate} by rate, {self._surfaces.skipped} while busy)"
         )
 
 

@@ -20,11 +20,23 @@ BOUNDS = f"{WORLD}/bounds"
 PARTS = f"{WORLD}/parts"
 WATER = f"{WORLD}/water"
 PARTICLES = f"{WORLD}/particles"
+#: The free water reconstructed from the particles: its surface mesh and the spray drawn as drops.
+FREE_WATER = f"{WORLD}/free_water"
+SURFACE = f"{FREE_WATER}/surface"
+SPRAY = f"{FREE_WATER}/spray"
 CURSORS = f"{WORLD}/cursors"
 ZONES = f"{WORLD}/zones"
 
+#: The game panel: phase, turn and time left as a text document, delivered volume against fair share as bars.
+GAME = "/game"
+GAME_STATUS = f"{GAME}/status"
+GAME_BARS = f"{GAME}/delivered"
+
 SCORES = "/scores"
 EVENTS = "/events"
+
+#: The bridge's own figures (surface reconstruction time, frames skipped).
+VIZ = "/viz"
 
 SIM = "/sim"
 SIM_FRAME_MS = f"{SIM}/frame_ms"
@@ -90,3 +102,8 @@ def frame_ms(stage: str) -> str:
 def ledger(name: str) -> str:
     """One term of the water ledger (Scores totals), m³."""
     return f"{SIM_WATER}/{name}"
+
+
+def viz_stat(name: str) -> str:
+    """One of the bridge's own figures, e.g. ``/viz/surface_ms``."""
+    return f"{VIZ}/{name}"

@@ -15,13 +15,15 @@ Takes messages but imports no rclpy, so it runs (and is tested) without a ROS
 graph. A malformed message raises ValueError before anything of it is logged;
 a bad element inside a good message (one unknown part, an impossible fill) is
 reported through ``warn`` and skipped. The node calls :meth:`Scene.particles`
-from its ROS callback and everything else from its state thread
-(:mod:`viz.work`); the two share only the current simulation time and step.
+from its ROS callback, :meth:`Scene.free_water` from its surface thread and
+everything else from its state thread (:mod:`viz.work`); they share only the
+current simulation time and step (Rerun's time is per thread).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -30,7 +32,7 @@ import rerun as rr
 
 from catchwater_game import parts
 from catchwater_msgs_py import pointcloud, stamps
-from viz import colours, meshes, paths
+from viz import blueprint, colours, meshes, paths, surface
 from viz.events import Event, EventTracker
 
 #: Cell edge assumed until the first World arrives, metres (DESIGN.md §1).
@@ -75,6 +77,7 @@ class Scene:
         *,
         particle_radius_m: float = DEFAULT_PARTICLE_RADIUS_M,
         speed_full_scale_m_per_s: float = colours.SPEED_FULL_SCALE_M_PER_S,
+        surface_params: surface.SurfaceParams | None = None,
         warn: Callable[[str], None] = lambda text: None,
     ):
         if not particle_radius_m > 0:
@@ -84,11 +87,13 @@ class Scene:
         self._rec = rec
         self._radius = float(particle_radius_m)
         self._full_scale = float(speed_full_scale_m_per_s)
+        self._surface = surface_params or surface.SurfaceParams()
         self._warn = warn
         self._events = EventTracker()
         self.sim_time = 0.0
         self.step = 0
         self.frames_logged = 0
+        self.surfaces_logged = 0
         self._revision = -1
         self._grid: tuple | None = None
         self._cell_size = DEFAULT_CELL_SIZE_M
@@ -149,6 +154,7 @@ class Scene:
                 rr.Boxes3D(mins=[[0.0, 0.0, 0.0]], sizes=[size_m], colors=[colours.BOUNDS], radii=BOUNDS_LINE_RADIUS_M),
                 static=True,
             )
+            self._rec.send_blueprint(blueprint.default_blueprint(size_m))  # the camera framed on this world
         self._log_events(self._events.world(msg))
         current = {}
         for p in msg.parts:
@@ -284,8 +290,8 @@ class Scene:
 
     # -- simulation: particles, water, scores, stats -------------------------------------------
 
-    def particles(self, msg) -> None:
-        """One frame of the particle cloud (x, y, z, speed), coloured by speed."""
+    def particles(self, msg) -> np.ndarray:
+        """One frame of the particle cloud (x, y, z, speed), coloured by speed; returns the positions (N, 3)."""
         fields = pointcloud.from_pointcloud2(msg)
         xyz = pointcloud.xyz_of(fields)
         speed = fields.get("speed")
@@ -296,6 +302,22 @@ class Scene:
         self._at(stamps.to_seconds(msg.header.stamp))
         self._rec.log(paths.PARTICLES, rr.Points3D(xyz, colors=tint, radii=self._radius))
         self.frames_logged += 1
+        return xyz
+
+    def free_water(self, xyz: np.ndarray, sim_time: float) -> None:
+        """The surface of one particle frame and its spray, at the frame's time (the state thread's time
+        stays the game's). An empty cloud logs an empty mesh: the last surface does not linger."""
+        started = time.perf_counter()
+        found = surface.reconstruct(xyz, self._surface)
+        reconstruct_ms = 1e3 * (time.perf_counter() - started)
+        self._rec.set_time(paths.SIM_TIME, duration=sim_time)
+        self._rec.set_time(paths.STEP, sequence=self.step)
+        self._log_mesh(paths.SURFACE, found.mesh, colours.WATER)
+        self._rec.log(
+            paths.SPRAY, rr.Points3D(found.spray, colors=[colours.SPRAY], radii=self._surface.particle_radius)
+        )
+        self._rec.log(paths.viz_stat("surface_ms"), rr.Scalars(reconstruct_ms))
+        self.surfaces_logged += 1
 
     def flows(self, msg) -> None:
         """Water inside each part, from its fill level; re-logged only when the level moves a step."""

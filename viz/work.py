@@ -8,6 +8,11 @@ executor logs particles itself and hands every other message to one
 For latched state (World, Cursors, FlowState, GameState) only the newest
 pending message of a topic is kept: a worker that falls behind skips stale
 states instead of queueing them without bound.
+
+A second worker reconstructs the water surface (:mod:`viz.surface`) with one
+latest-only slot: a frame that arrives while the last is still being
+reconstructed replaces the pending one, and :attr:`StateWorker.skipped`
+counts the frames so skipped.
 """
 
 from __future__ import annotations
@@ -20,13 +25,15 @@ from collections.abc import Callable
 class StateWorker:
     """Runs ``handle(msg)`` jobs one at a time on a daemon thread; ``on_error(topic, exc)`` hears of failures."""
 
-    def __init__(self, on_error: Callable[[str, Exception], None]):
+    def __init__(self, on_error: Callable[[str, Exception], None], name: str = "viz-state"):
         self._on_error = on_error
+        #: Pending latest-only messages replaced by a newer one before they were handled.
+        self.skipped = 0
         self._ready = threading.Condition()
         self._pending: deque[list] = deque()
         self._newest: dict[str, list] = {}
         self._closed = False
-        self._thread = threading.Thread(target=self._run, name="viz-state", daemon=True)
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
     def submit(self, topic: str, handle: Callable, msg, *, latest_only: bool) -> None:
@@ -37,6 +44,7 @@ class StateWorker:
             slot = self._newest.get(topic) if latest_only else None
             if slot is not None:
                 slot[2] = msg  # keeps its place in the queue, carries the newer state
+                self.skipped += 1
                 return
             slot = [topic, handle, msg]
             self._pending.append(slot)
