@@ -35,6 +35,8 @@ WATER: RGBA = (30, 110, 230, 170)
 #: Drops in flight: the water's blue, nearly opaque (a drop is small, a see-through one would vanish).
 SPRAY: RGBA = (60, 140, 240, 230)
 BOUNDS: RGB = (140, 140, 150)
+#: The fair-share mark across a player's bar: light, to show over any player colour.
+FAIR_SHARE_MARK: RGB = (235, 235, 235)
 
 #: Particle colour ramp, slow → fast: deep blue, cyan, near white (falling rain reads as bright streaks).
 SPEED_STOPS: tuple[tuple[float, RGB], ...] = (

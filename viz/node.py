@@ -16,7 +16,7 @@ import time
 
 import rclpy
 import rerun as rr
-from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, Scores, SimStats, World
+from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, RainControl, Scores, SimStats, World
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -39,9 +39,15 @@ WARN_THROTTLE_S = 5.0
 #: How long closing waits for the state thread to log what it still holds, seconds.
 DRAIN_TIMEOUT_S = 10.0
 #: Topics whose newest message replaces a pending older one (latched state, not a series).
+#: A frame this share of the surface period early still gets its surface (frames arrive with jitter).
+RATE_SLACK = 0.25
 #: The surface worker's one job name (latest only: a newer frame replaces a pending one).
 SURFACE_JOB = "surface"
-LATEST_ONLY = frozenset({topics.WORLD, topics.GAME_STATE, topics.CURSORS, topics.FLOWS})
+LATEST_ONLY = frozenset({topics.WORLD, topics.GAME_STATE, topics.CURSORS, topics.FLOWS, topics.RAIN})
+#: How often the game panel is re-rendered for the clock (the turn's time left), seconds.
+PANEL_PERIOD_S = 1.0
+#: The state worker's job name for that re-rendering.
+PANEL_JOB = "panel"
 
 #: name → (default, description). Read-only: outputs cannot change under a running recording.
 PARAMETERS = {
@@ -110,7 +116,11 @@ class VizNode(Node):
         self._subscribe(Scores, topics.SCORES, self.scene.scores)
         self._subscribe(SimStats, topics.SIM_STATS, self.scene.sim_stats)
         self._subscribe(CommandResult, topics.COMMAND_RESULT, self.scene.command_result)
+        self._subscribe(RainControl, topics.RAIN, self.scene.rain)
         self._check_timer = self.create_timer(CHECK_PERIOD_S, self._check_outputs)
+        self._panel_timer = self.create_timer(
+            PANEL_PERIOD_S, lambda: self._worker.submit(PANEL_JOB, self.scene.refresh_panel, None, latest_only=True)
+        )
         self.get_logger().info(f"logging to Rerun: {_describe(outputs)}")
         if self.outputs.web_url:
             self.get_logger().info(f"web viewer: {self.outputs.web_url}")
@@ -133,11 +143,12 @@ class VizNode(Node):
             return
         if self._surface_period_s is None:
             return
-        now = time.monotonic()
-        if now < self._next_surface_at:
+        now, period = time.monotonic(), self._surface_period_s
+        if now < self._next_surface_at - RATE_SLACK * period:
             self.surfaces_skipped_by_rate += 1
             return
-        self._next_surface_at = now + self._surface_period_s
+        # On schedule (a frame a little late does not push the next one back), with no debt after a pause.
+        self._next_surface_at = max(self._next_surface_at, now - period) + period
         frame = (xyz, self.scene.sim_time)
         self._surfaces.submit(SURFACE_JOB, lambda f: self.scene.free_water(*f), frame, latest_only=True)
 

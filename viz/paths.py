@@ -31,6 +31,8 @@ ZONES = f"{WORLD}/zones"
 GAME = "/game"
 GAME_STATUS = f"{GAME}/status"
 GAME_BARS = f"{GAME}/delivered"
+GAME_VOLUME_BARS = f"{GAME_BARS}/volume"
+GAME_SHARE_MARKS = f"{GAME_BARS}/fair_share"
 
 SCORES = "/scores"
 EVENTS = "/events"

@@ -32,7 +32,7 @@ import rerun as rr
 
 from catchwater_game import parts
 from catchwater_msgs_py import pointcloud, stamps
-from viz import blueprint, colours, meshes, paths, surface
+from viz import blueprint, colours, meshes, panel, paths, surface
 from viz.events import Event, EventTracker
 
 #: Cell edge assumed until the first World arrives, metres (DESIGN.md §1).
@@ -103,6 +103,10 @@ class Scene:
         self._cursors: dict[int, tuple] = {}
         self._water: dict[int, int] = {}
         self._styled: dict[int, str] = {}
+        self._state = None
+        self._scores = None
+        self._rain_duration_s: float | None = None
+        self._panel_text: str | None = None
 
     # -- time and shared helpers ---------------------------------------------------------------
 
@@ -229,6 +233,52 @@ class Scene:
         for pid in self._styled:
             self._style_series(pid)
         self._log_zones()
+        self._state = msg
+        self._log_panel()
+
+    def rain(self, msg) -> None:
+        """The rain's duration, for the time left on the panel."""
+        duration = float(msg.duration_s)
+        if not (math.isfinite(duration) and duration >= 0):
+            self._warn(f"ignoring rain duration {duration!r} s (not finite and non-negative)")
+            return
+        self._at()
+        self._rain_duration_s = duration if duration > 0 else None
+        self._log_panel()
+
+    def refresh_panel(self, _tick=None) -> None:
+        """Re-render the panel for the clock (the turn's time left); logged only when its text changes."""
+        self._at()
+        self._log_panel()
+
+    def _log_panel(self) -> None:
+        text = panel.status_markdown(self._state, self._scores, self._rain_duration_s, self._events.names, time.time())
+        if text != self._panel_text:
+            self._panel_text = text
+            self._rec.log(paths.GAME_STATUS, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
+
+    def _log_bars(self) -> None:
+        found = panel.bars(self._scores, self._events.names)
+        if not found:
+            return
+        half = 0.5 * panel.BAR_WIDTH
+        self._rec.log(
+            paths.GAME_VOLUME_BARS,
+            rr.LineStrips2D(
+                [[(b.x, 0.0), (b.x, -b.volume)] for b in found],
+                radii=half,
+                colors=[colours.player_colour(b.player) for b in found],
+                labels=[b.label for b in found],
+            ),
+        )
+        self._rec.log(
+            paths.GAME_SHARE_MARKS,
+            rr.LineStrips2D(
+                [[(b.x - 1.2 * half, -b.fair_share), (b.x + 1.2 * half, -b.fair_share)] for b in found],
+                radii=0.05 * panel.BAR_WIDTH,
+                colors=[colours.FAIR_SHARE_MARK],
+            ),
+        )
 
     def command_result(self, msg) -> None:
         self._at()
@@ -366,6 +416,9 @@ class Scene:
             self._rec.log(paths.fair_share(player), rr.Scalars(float(score.fair_share)))
         for term in paths.LEDGER_TERMS:
             self._rec.log(paths.ledger(term), rr.Scalars(float(getattr(msg, term))))
+        self._scores = msg
+        self._log_panel()
+        self._log_bars()
 
     def sim_stats(self, msg) -> None:
         self.step = int(msg.step)

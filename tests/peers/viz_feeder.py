@@ -1,7 +1,7 @@
 """A scripted stand-in for the game and the simulation, publishing what the viz bridge subscribes to.
 
 Run as its own OS process: ``viz_feeder.py --epoch E [--frames N] [--rate HZ] [--points P] [--speed S]
-[--go FILE]``. It waits until the bridge is subscribed, publishes one
+[--pool F] [--go FILE]``. It waits until the bridge is subscribed, publishes one
 deterministic *epoch* of game state (World, GameState, Cursors, CommandResult
 rejections) and simulation output (particle frames, FlowState, Scores,
 SimStats), prints ``FEEDER DONE <epoch>`` after ``--frames`` frames with
@@ -108,13 +108,33 @@ def frame_time(epoch: int, k: int) -> float:
     return EPOCH_START_S[epoch] + k * FRAME_DT_S
 
 
-def frame_cloud(epoch: int, k: int, points: int, speed: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """(xyz (N, 3) float32 inside the world, speed (N,) float32 m/s) of frame k."""
+#: Particle spacing of the pool (``--pool``), m: the simulation's lattice.
+POOL_SPACING_M = 0.05
+#: Where the pool's lattice block starts, m (on the ground of the world's first quarter).
+POOL_CORNER_M = (2.0, 2.0, 0.0)
+
+
+def pool_block(count: int) -> np.ndarray:
+    """``count`` particles on the lattice filling a cube from :data:`POOL_CORNER_M` layer by layer: standing water."""
+    side = int(np.ceil(np.cbrt(count)))
+    g = (np.arange(side) + 0.5) * POOL_SPACING_M
+    z, y, x = np.meshgrid(g, g, g, indexing="ij")  # x fastest, z slowest: a partial last layer lies on top
+    lattice = np.stack([x, y, z], axis=-1).reshape(-1, 3)[:count]
+    return (lattice + np.array(POOL_CORNER_M)).astype(np.float32)
+
+
+def frame_cloud(
+    epoch: int, k: int, points: int, speed: float | None, pool: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """(xyz (N, 3) float32 inside the world, speed (N,) float32 m/s) of frame k; a ``pool`` fraction of them
+    stands as a block of water, the rest is scattered through the world (spray)."""
     rng = np.random.default_rng(1000 * epoch + k)
     n = frame_count(epoch, k, points)
     xyz = (rng.random((n, 3), dtype=np.float32) * np.array(WORLD_SIZE, np.float32) * np.float32(CELL_SIZE_M)).astype(
         np.float32
     )
+    pooled = int(round(pool * n))
+    xyz[:pooled] = pool_block(pooled)
     speeds = np.full(n, speed, np.float32) if speed is not None else rng.random(n, dtype=np.float32) * 9
     return xyz, speeds
 
@@ -220,7 +240,7 @@ def run(node, args) -> None:
         if not rclpy.ok():
             return
         t = frame_time(epoch, k)
-        xyz, speed = frame_cloud(epoch, k, args.points, args.speed)
+        xyz, speed = frame_cloud(epoch, k, args.points, args.speed, args.pool)
         p["particles"].publish(to_pointcloud2(xyz, {"speed": speed}, stamp=t))
         p["cursors"].publish(cursors)  # best-effort and repeated, as the game server does
         step = int(round(t / FRAME_DT_S)) * 10
@@ -256,6 +276,7 @@ def main() -> None:
     parser.add_argument("--rate", type=float, default=30.0, help="particle frames per second")
     parser.add_argument("--points", type=int, default=2000, help="points in frame 0 of epoch 1")
     parser.add_argument("--speed", type=float, default=None, help="one speed for every particle, m/s")
+    parser.add_argument("--pool", type=float, default=0.0, help="fraction of the particles standing as a block")
     parser.add_argument("--go", help="after the state, print FEEDER READY and start the frames once this file exists")
     args = parser.parse_args()
 

@@ -61,3 +61,26 @@ def texts(path: Path, *, live: bool = False) -> list[str]:
 
 def entities(path: Path, component: str, content: str = "/**", *, live: bool = False) -> set[str]:
     return {r.entity for r in rows(path, component, content, live=live)}
+
+
+def blueprint_eyes(path: Path) -> list[tuple[list[float], list[float]]]:
+    """(eye position, look target) of the 3D view of every blueprint in the file (not in the order sent)."""
+    reader = RrdReader(path)
+    found = []
+    for entry in reader.blueprints():
+        for chunk in reader.store(store=entry).stream().to_chunks():
+            batch = chunk.to_record_batch()
+            if "EyeControls3D:position" in batch.schema.names:
+                position = batch.column("EyeControls3D:position").to_pylist()[-1][0]
+                target = batch.column("EyeControls3D:look_target").to_pylist()[-1][0]
+                found.append((position, target))
+    return found
+
+
+def log_times(path: Path, component: str, content: str = "/**") -> list[float]:
+    """Wall-clock seconds (Rerun's own ``log_time``) of every logged row of ``component``, sorted."""
+    reader = RrdReader(path)
+    out = []
+    for chunk in reader.store().stream().filter(content=content, components=component).to_chunks():
+        out += [t / 1e9 for t in _column(chunk.to_record_batch(), "log_time", 0) or []]
+    return sorted(out)
