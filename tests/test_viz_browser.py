@@ -2,9 +2,10 @@
 
 Chromium is driven over its DevTools pipe (``--remote-debugging-pipe``: JSON
 messages on fds 3/4, no extra package): open the viewer URL the bridge
-printed, then take screenshots until the particles — all at rest, so all the
-slow colour of the ramp — fill a clear share of the 3D view, or fail at the
-deadline. The PNG is kept under test-artifacts/ and tmp_path.
+printed, then take screenshots until the water — a known block of particles
+at rest, drawn as the reconstructed surface — covers the block's projected
+area in the 3D view (projected with the camera the bridge framed), or fail at
+the deadline. The PNGs are kept under test-artifacts/ and tmp_path.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import re
 import select
 import shutil
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -24,10 +26,16 @@ import numpy as np
 import pytest
 from PIL import Image
 from test_viz_bridge import TIMEOUT_S, feeder, start_viz
+from test_viz_camera import project
 from test_viz_resilience import free_ports
 
 from catchwater_msgs_py.testing import python_module, wait_until
-from viz import colours
+from viz import paths
+from viz.blueprint import camera
+
+sys.path.insert(0, str(Path(__file__).parent / "peers"))
+import viz_feeder as feed  # noqa: E402
+import viz_recording as rec_read  # noqa: E402
 
 pytestmark = pytest.mark.browser
 
@@ -39,18 +47,19 @@ CHROMIUM_FLAGS = [
     "--ignore-gpu-blocklist", "--disable-background-networking", "--disable-component-update", "--disable-sync",
     "--no-first-run", "--window-size=1280,800", "--remote-debugging-pipe",
 ]  # fmt: skip
-#: Share of the 3D view's pixels that must show particle colour: far above noise, well below full cover.
-MIN_PARTICLE_SHARE = 0.05
-MAX_PARTICLE_SHARE = 0.9
-#: Particles per frame and their drawn radius (m): enough to cover a clear share of the view, not all of it.
+#: Particles per frame, all of them standing as one block of water (the feeder's pool).
 POINTS = 8000
-PARTICLE_RADIUS_M = 0.08
 #: Frames per second of the feeder here: the picture needs a few, the browser needs the CPU.
 FEED_RATE_HZ = 5
-#: Per-channel tolerance for a pixel to count as the particle colour (edge blending, shading).
-COLOUR_TOLERANCE = 40
-#: The 3D view's part of the default layout: left 3/4, between the top bar and the time panel (fractions).
-VIEW_BOX = (0.0, 0.08, 0.72, 0.85)
+#: The 3D view's part of the 1280 × 800 window (fractions): left of the side column, between the top bar and
+#: the time panel.
+VIEW_BOX = (0.0, 0.045, 0.75, 0.955)
+#: Of the block's projected area (shrunk to its central part, so an edge pixel or two of framing does not
+#: matter), at least this share must show water; outside it (grown), at most the other share may.
+MIN_WATER_OVER_BLOCK = 0.6
+MAX_WATER_ELSEWHERE = 0.02
+#: Shrink / growth of the projected block about its centre for the two measurements.
+INNER_SCALE, OUTER_SCALE = 0.6, 1.5
 RENDER_TIMEOUT_S = 120.0
 SCREENSHOT_INTERVAL_S = 1.0
 
@@ -113,14 +122,72 @@ class DevToolsPipe:
         self._log.close()
 
 
-def particle_share(png: bytes) -> float:
-    """Share of the 3D view's pixels within tolerance of the slow particle colour."""
-    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
-    h, w, _ = pixels.shape
+def water_pixels(pixels: np.ndarray) -> np.ndarray:
+    """Pixels of the water's blue, lit or in shade, over the dark background: blue well above red and green."""
+    r, g, b = (pixels[..., i].astype(np.int16) for i in range(3))
+    return (b >= 90) & (b - r >= 60) & (b - g >= 25)
+
+
+def block_masks(shape, extent_m, corner_m, size_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(view, inner, outer) pixel masks: the 3D view, the block's projection shrunk and grown about its centre."""
+    h, w = shape
     x0, y0, x1, y1 = VIEW_BOX
-    view = pixels[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
-    close = np.all(np.abs(view - np.array(colours.SLOW, np.int16)) <= COLOUR_TOLERANCE, axis=2)
-    return float(close.mean())
+    left, top, width, height = x0 * w, y0 * h, (x1 - x0) * w, (y1 - y0) * h
+    eye, target = camera(extent_m)
+    box = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * size_m + corner_m
+    ndc = project(box, eye, target, width / height)
+    px = np.stack([left + (ndc[:, 0] + 1) / 2 * width, top + (1 - ndc[:, 1]) / 2 * height], axis=1)
+    hull = px[_hull(px)]
+    yy, xx = np.mgrid[0:h, 0:w]
+    view = (xx >= left) & (xx < left + width) & (yy >= top) & (yy < top + height)
+    centre = hull.mean(axis=0)
+    return view, _inside(hull, centre, INNER_SCALE, xx, yy), _inside(hull, centre, OUTER_SCALE, xx, yy)
+
+
+def _hull(points: np.ndarray) -> list[int]:
+    """Indices of the convex hull of 2D points, counter-clockwise in pixel axes (monotone chain)."""
+    order = sorted(range(len(points)), key=lambda i: (points[i][0], points[i][1]))
+
+    def turn(o, a, b):
+        return (points[a][0] - points[o][0]) * (points[b][1] - points[o][1]) - (points[a][1] - points[o][1]) * (
+            points[b][0] - points[o][0]
+        )
+
+    lower, upper = [], []
+    for i in order:
+        while len(lower) >= 2 and turn(lower[-2], lower[-1], i) <= 0:
+            lower.pop()
+        lower.append(i)
+    for i in reversed(order):
+        while len(upper) >= 2 and turn(upper[-2], upper[-1], i) <= 0:
+            upper.pop()
+        upper.append(i)
+    return lower[:-1] + upper[:-1]
+
+
+def _inside(hull: np.ndarray, centre: np.ndarray, scale: float, xx: np.ndarray, yy: np.ndarray) -> np.ndarray:
+    poly = centre + scale * (hull - centre)
+    inside = np.ones(xx.shape, bool)
+    for a, b in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        inside &= (b[0] - a[0]) * (yy - a[1]) - (b[1] - a[1]) * (xx - a[0]) >= 0
+    return inside
+
+
+def water_shares(png: bytes) -> tuple[float, float]:
+    """(share of the block's inner projection showing water, share of the view outside its grown projection)."""
+    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+    water = water_pixels(pixels)
+    extent = np.array(feed.WORLD_SIZE, float) * feed.CELL_SIZE_M
+    block = feed.pool_block(POINTS)
+    size = block.max(axis=0) - block.min(axis=0) + feed.POOL_SPACING_M
+    view, inner, outer = block_masks(water.shape, extent, np.array(feed.POOL_CORNER_M), size)
+    elsewhere = view & ~outer
+    return float(water[inner].mean()), float(water[elsewhere].mean())
+
+
+def water_over_block(png: bytes) -> bool:
+    over, elsewhere = water_shares(png)
+    return over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE
 
 
 def listening_addresses(port: int) -> set[str]:
@@ -135,7 +202,8 @@ def listening_addresses(port: int) -> set[str]:
 
 
 def screenshot_when_rendered(url: str, tmp_path: Path, name: str) -> bytes:
-    """The first screenshot of ``url`` whose 3D view shows the particles (fails at the deadline); kept as PNG."""
+    """The first screenshot of ``url`` whose 3D view shows the water over the block (fails at the deadline);
+    the last one taken is kept as PNG."""
     browser = DevToolsPipe(tmp_path / f"{name}-profile", tmp_path / f"{name}-chromium.log")
     shots: list[bytes] = []
     try:
@@ -143,11 +211,10 @@ def screenshot_when_rendered(url: str, tmp_path: Path, name: str) -> bytes:
 
         def rendered():
             shots.append(browser.screenshot(tab))
-            return particle_share(shots[-1]) >= MIN_PARTICLE_SHARE
+            return water_over_block(shots[-1])
 
-        wait_until(
-            rendered, RENDER_TIMEOUT_S, f"the particles to appear in the browser ({name})", SCREENSHOT_INTERVAL_S
-        )
+        wait_until(rendered, RENDER_TIMEOUT_S, f"the water over the block in the browser ({name})",
+                   SCREENSHOT_INTERVAL_S)  # fmt: skip
     finally:
         browser.close()
         if shots:
@@ -164,23 +231,32 @@ def viewer_url(proc) -> str:
 
 
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is absent (scripts/ensure-browser.sh installs it)")
-def test_the_web_viewer_shows_the_particles_live_and_from_the_saved_recording(tmp_path, spawn, ros_env):
+def test_the_web_viewer_shows_the_water_and_the_game_live_and_from_the_saved_recording(tmp_path, spawn, ros_env):
     web_port, grpc_port = free_ports(2)
     rrd = tmp_path / "browser.rrd"
     viz = start_viz(spawn, ros_env, "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port),
-                    "--save", str(rrd), "--ros-args", "-p", f"particle_radius:={PARTICLE_RADIUS_M}")  # fmt: skip
+                    "--save", str(rrd))  # fmt: skip
     url = viewer_url(viz)
     assert f":{web_port}/" in url and f"%3A{grpc_port}%2Fproxy" in url
     assert listening_addresses(web_port) == {"127.0.0.1"}
     assert listening_addresses(grpc_port) == {"127.0.0.1"}
-    source = feeder(spawn, 1, 10, "--speed", "0", "--points", str(POINTS), "--rate", str(FEED_RATE_HZ))
+    source = feeder(spawn, 1, 10, "--speed", "0", "--points", str(POINTS), "--pool", "1", "--rate", str(FEED_RATE_HZ))
     wait_until(lambda: "FEEDER DONE 1" in source.proc.output(), TIMEOUT_S, "the feeder to publish")
 
-    live = particle_share(screenshot_when_rendered(url, tmp_path, "web_viewer_live"))
-    assert MIN_PARTICLE_SHARE <= live < MAX_PARTICLE_SHARE, f"particle colour covers {live:.1%} of the 3D view"
+    live = screenshot_when_rendered(url, tmp_path, "web_viewer_live")
+    over, elsewhere = water_shares(live)
+    assert over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE, (over, elsewhere)
     assert viz.alive()
     source.proc.stop()
     assert viz.stop() == 0
+
+    # The game panel's text is in the recording the viewer shows: phase, turn, whose turn, the score table.
+    panel = rec_read.rows(rrd, "TextDocument:text", paths.GAME_STATUS)
+    assert panel, "no game panel logged"
+    text = panel[-1].value[0]
+    assert "Building · turn 4" in text and f"**{feed.PLAYERS[2]}** to play" in text
+    assert all(f"| {name} |" in text for name in feed.PLAYERS.values()), text
+    assert rec_read.rows(rrd, "Mesh3D:vertex_positions", paths.SURFACE)
 
     web_port, grpc_port = free_ports(2)
     view = spawn(python_module("viz", "view", str(rrd), "--web", "--web-port", str(web_port),
@@ -188,5 +264,6 @@ def test_the_web_viewer_shows_the_particles_live_and_from_the_saved_recording(tm
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(grpc_port) and listening_addresses(web_port), TIMEOUT_S, "view's servers")
     assert listening_addresses(web_port) | listening_addresses(grpc_port) == {"127.0.0.1"}
-    saved = particle_share(screenshot_when_rendered(url, tmp_path, "web_viewer_saved"))
-    assert MIN_PARTICLE_SHARE <= saved < MAX_PARTICLE_SHARE, f"particle colour covers {saved:.1%} of the 3D view"
+    saved = screenshot_when_rendered(url, tmp_path, "web_viewer_saved")
+    over, elsewhere = water_shares(saved)
+    assert over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE, (over, elsewhere)

@@ -66,7 +66,7 @@ def test_bars_scale_the_tallest_to_the_bar_height_and_keep_the_ratios():
     assert found[0].volume == pytest.approx(panel.BAR_HEIGHT)
     assert found[1].volume == pytest.approx(panel.BAR_HEIGHT / 4)
     assert found[0].fair_share == pytest.approx(found[1].fair_share) == pytest.approx(panel.BAR_HEIGHT / 2)
-    assert found[0].label == "ada 20.0 / 10.0 L"
+    assert found[0].label == "ada"
     assert all(b.volume == 0 for b in panel.bars(_scores(p1=(0.0, 0.0)), NAMES))
 
 
@@ -89,7 +89,7 @@ def test_the_scene_logs_the_panel_when_its_text_changes_and_bars_in_player_colou
         int.from_bytes(bytes(colours.player_colour(p)), "big") for p in NAMES
     ]
     (labels,) = rec_read.rows(path, "LineStrips2D:labels", paths.GAME_VOLUME_BARS)
-    assert labels.value == ["ada 3.0 / 2.0 L", "bo 1.0 / 2.0 L"]
+    assert labels.value == ["ada", "bo"]
     assert any("nan" in w for w in recorded.warnings)
 
 

@@ -174,8 +174,10 @@ def test_water_is_relogged_only_when_the_fill_level_moves_a_step(recorded):
     assert any("1.5" in w for w in recorded.warnings)
 
 
-def test_cursor_ghost_is_green_when_legal_red_when_not_and_shows_its_links(recorded):
+def test_cursor_ghost_is_its_players_colour_tinted_by_legality_with_its_links_and_open_ends(recorded):
+    recorded.scene.game_state(GameState(players=[Player(id=1, name="ada", seat=0, active=True)]))
     recorded.scene.world(_world(1, [_part(7, cell=(2, 2, 2))]))
+    # A straight (connectors +z, -z) below part 7, joined to it by its +z end: only -z stays open.
     legal = Cursor(
         player=1,
         part_type=1,
@@ -190,16 +192,23 @@ def test_cursor_ghost_is_green_when_legal_red_when_not_and_shows_its_links(recor
     recorded.scene.cursors(Cursors(cursors=[legal]))  # player 2's cursor gone
     path = recorded.read()
     albedo = {r.entity: r.value[0] for r in rec_read.rows(path, ALBEDO, "/world/cursors/**")}
-    assert (albedo[paths.cursor(1)] >> 8) == int.from_bytes(bytes(colours.GHOST_LEGAL), "big")
-    assert (albedo[paths.cursor(2)] >> 8) == int.from_bytes(bytes(colours.GHOST_ILLEGAL), "big")
+    for player, is_legal in ((1, True), (2, False)):
+        assert albedo[paths.cursor(player)] == int.from_bytes(bytes(colours.ghost_colour(player, is_legal)), "big")
+    assert colours.ghost_colour(1, True) != colours.ghost_colour(1, False) != colours.ghost_colour(2, False)
     assert _count(rec_read.rows(path, MESH, "/world/cursors/**"), paths.cursor(1)) == 1
     (strip,) = rec_read.rows(path, "LineStrips3D:strips", paths.cursor_links(1))
     np.testing.assert_allclose(strip.value[0], [[2.5, 2.5, 1.5], [2.5, 2.5, 2.5]])  # ghost centre → part 7's centre
+    (vectors,) = rec_read.rows(path, "Arrows3D:vectors", paths.cursor_open(1))
+    (origins,) = rec_read.rows(path, "Arrows3D:origins", paths.cursor_open(1))
+    assert len(vectors.value) == 1 and vectors.value[0][2] < 0 and vectors.value[0][:2] == [0, 0]  # -z, short
+    assert 0 < -vectors.value[0][2] < 0.5 and origins.value[0][2] < 1.5
+    (elbow_ends,) = rec_read.rows(path, "Arrows3D:vectors", paths.cursor_open(2))
+    assert len(elbow_ends.value) == 2  # nothing joined: both of the elbow's connectors
     cleared = [(r.entity, r.value) for r in rec_read.rows(path, CLEAR, "/world/cursors/**")]
     assert (paths.cursor(2), [True]) in cleared  # the whole ghost, recursively
     assert all(entity != paths.cursor(1) for entity, _ in cleared)
-    labels = [r.value for r in rec_read.rows(path, "Boxes3D:labels", paths.cursor_cell(2))]
-    assert labels and "occupied" in labels[0][0]
+    labels = {r.entity: r.value for r in rec_read.rows(path, "Points3D:labels", "/world/cursors/**")}
+    assert labels == {paths.cursor_label(1): ["ada"], paths.cursor_label(2): ["player 2"]}  # names, no reasons
 
 
 def test_scores_are_series_per_player_on_the_sim_time_line(recorded):

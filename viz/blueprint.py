@@ -17,7 +17,7 @@ from viz import paths
 #: Width of the 3D view against the side column.
 _COLUMN_SHARES = (3, 1)
 #: Heights of the game panel, the delivered-volume bars, the event log and the plots' tabs in the side column.
-_ROW_SHARES = (2, 2, 3, 2)
+_ROW_SHARES = (4, 2, 3, 2)
 #: The default world's extent, m (8 × 8 × 6 cells of 1 m), framed until the first World arrives.
 DEFAULT_WORLD_EXTENT_M = (8.0, 8.0, 6.0)
 #: The viewer's vertical field of view for a 3D view, radians (Rerun's default eye, 55°).

@@ -3,7 +3,8 @@
 Players get stable colours by id (their parts, zone, cursor outline and score
 series share one). Particles are coloured by speed through a lookup table,
 so colouring 20 000 points is one integer gather, not per-point Python.
-Ghost parts use green / red for legal / illegal, which no player colour uses.
+Ghost parts are their player's colour tinted green / red for legal / illegal
+(no player colour is pure green or red), and so are their open-connector arrows.
 """
 
 from __future__ import annotations
@@ -27,16 +28,21 @@ PLAYER_PALETTE: tuple[RGB, ...] = (
 #: Parts are see-through so the water inside them shows (alpha out of 255).
 PART_ALPHA = 90
 INNER_ALPHA = 40
-ZONE_ALPHA = 70
+#: Ground zones are opaque pale paint (the owner's colour this far towards white): a see-through slab is sorted
+#: with the see-through water by distance alone and would be drawn over water standing on it.
+ZONE_PALENESS = 0.7
 GHOST_ALPHA = 130
 GHOST_LEGAL: RGB = (40, 200, 60)
 GHOST_ILLEGAL: RGB = (230, 40, 40)
-WATER: RGBA = (30, 110, 230, 170)
+#: How far a ghost's colour is pulled from the player's towards green (legal) or red (illegal).
+GHOST_LEGAL_TINT = 0.3
+GHOST_ILLEGAL_TINT = 0.6
+WATER: RGBA = (30, 110, 230, 200)
 #: Drops in flight: the water's blue, nearly opaque (a drop is small, a see-through one would vanish).
 SPRAY: RGBA = (60, 140, 240, 230)
 BOUNDS: RGB = (140, 140, 150)
-#: The fair-share mark across a player's bar: light, to show over any player colour.
-FAIR_SHARE_MARK: RGB = (235, 235, 235)
+#: The fair-share mark across a player's bar: dark, to show over any player colour and the light theme.
+FAIR_SHARE_MARK: RGB = (40, 40, 40)
 
 #: Particle colour ramp, slow → fast: deep blue, cyan, near white (falling rain reads as bright streaks).
 SPEED_STOPS: tuple[tuple[float, RGB], ...] = (
@@ -56,6 +62,22 @@ def player_colour(player: int) -> RGB:
 
 def with_alpha(rgb: RGB, alpha: int) -> RGBA:
     return (*rgb, alpha)
+
+
+def _mix(a: RGB, b: RGB, share_of_b: float) -> RGB:
+    return tuple(round(x + (y - x) * share_of_b) for x, y in zip(a, b, strict=True))
+
+
+def ghost_colour(player: int, legal: bool) -> RGBA:
+    """A player's ghost part: their colour, tinted green when it may be placed and red when not."""
+    if legal:
+        return with_alpha(_mix(player_colour(player), GHOST_LEGAL, GHOST_LEGAL_TINT), GHOST_ALPHA)
+    return with_alpha(_mix(player_colour(player), GHOST_ILLEGAL, GHOST_ILLEGAL_TINT), GHOST_ALPHA)
+
+
+def zone_colour(player: int) -> RGB:
+    """The owner's colour paled towards white by :data:`ZONE_PALENESS`, opaque."""
+    return _mix(player_colour(player), (255, 255, 255), ZONE_PALENESS)
 
 
 def _pack(rgb: np.ndarray) -> np.ndarray:

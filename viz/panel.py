@@ -27,7 +27,7 @@ BAR_HEIGHT = 2.0
 @dataclass(frozen=True)
 class Bar:
     """One player's bar: centre x, height of the delivered volume and of the fair-share mark (2D view units,
-    up is negative y in Rerun's 2D view), and its label."""
+    up is negative y in Rerun's 2D view), and its label (the name; the figures are in the text)."""
 
     player: int
     x: float
@@ -59,8 +59,8 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
         return names.get(int(pid), f"player {pid}")
 
     if state is None:
-        return "## Waiting for the game server"
-    lines = [f"## {_phase_name(int(state.phase)).capitalize()} · turn {state.turn}"]
+        return "### Waiting for the game server"
+    lines = [f"### {_phase_name(int(state.phase)).capitalize()} · turn {state.turn}"]
     if int(state.phase) == Phase.OVER:
         verdict = f"**{name(state.winner)} wins**" if state.winner else "**A draw**"
         lines.append(f"{verdict}: {state.result}" if state.result else verdict)
@@ -72,12 +72,13 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
         lines.append("Nobody to play")
     lines.append(_rain_line(state, scores, rain_duration_s))
     if scores is not None and scores.players:
-        lines += ["", "| player | delivered (L) | fair share (L) | ratio |", "|---|---:|---:|---:|"]
+        rows = ["| player | delivered (L) | fair share (L) | ratio |", "|---|---:|---:|---:|"]
         for p in scores.players:
             ratio = f"{p.volume / p.fair_share:.0%}" if p.fair_share > 0 else "–"
             litres, share = p.volume * LITRES_PER_M3, p.fair_share * LITRES_PER_M3
-            lines.append(f"| {name(p.player)} | {litres:.1f} | {share:.1f} | {ratio} |")
-    return "\n".join(lines)
+            rows.append(f"| {name(p.player)} | {litres:.1f} | {share:.1f} | {ratio} |")
+        lines.append("\n".join(rows))
+    return "\n\n".join(lines)
 
 
 def _rain_line(state, scores, rain_duration_s: float | None) -> str:
@@ -99,6 +100,5 @@ def bars(scores, names: dict[int, str]) -> list[Bar]:
     out = []
     for i, p in enumerate(scores.players):
         who = names.get(int(p.player), f"player {p.player}")
-        label = f"{who} {p.volume * LITRES_PER_M3:.1f} / {p.fair_share * LITRES_PER_M3:.1f} L"
-        out.append(Bar(int(p.player), float(i), p.volume * scale, p.fair_share * scale, label))
+        out.append(Bar(int(p.player), float(i), p.volume * scale, p.fair_share * scale, who))
     return out

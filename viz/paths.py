@@ -70,8 +70,14 @@ def cursor(player: int) -> str:
     return f"{CURSORS}/{int(player)}"
 
 
-def cursor_cell(player: int) -> str:
-    return f"{cursor(player)}/cell"
+def cursor_label(player: int) -> str:
+    """The player's name above the ghost."""
+    return f"{cursor(player)}/label"
+
+
+def cursor_open(player: int) -> str:
+    """Arrows out of the ghost's connectors that would stay open."""
+    return f"{cursor(player)}/open"
 
 
 def cursor_links(player: int) -> str:

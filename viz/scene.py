@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import rerun as rr
 
+from catchwater_game import orientation as rotations
 from catchwater_game import parts
 from catchwater_msgs_py import pointcloud, stamps
 from viz import blueprint, colours, meshes, panel, paths, surface
@@ -47,6 +48,13 @@ ZONE_THICKNESS_M = 0.01
 BOUNDS_LINE_RADIUS_M = 0.01
 #: Line radius of a cursor's would-be links, metres.
 LINK_LINE_RADIUS_M = 0.03
+#: A ghost's open-connector arrows: start and length as fractions of the cell (from its centre), shaft radius
+#: as a fraction of the cell; short, so they point the way without crossing into the next cell's part.
+OPEN_ARROW_START = 0.45
+OPEN_ARROW_LENGTH = 0.35
+OPEN_ARROW_RADIUS_M = 0.02
+#: Radius of the (nearly invisible) point that carries a cursor's name label, metres.
+LABEL_POINT_RADIUS_M = 0.01
 #: Width of a fair-share series against the player's own volume (px).
 FAIR_SHARE_LINE_WIDTH = 1.0
 VOLUME_LINE_WIDTH = 2.5
@@ -218,7 +226,7 @@ class Scene:
                     sizes=[sizes],
                     labels=[name],
                     fill_mode="solid",
-                    colors=[colours.with_alpha(colours.player_colour(owner), colours.ZONE_ALPHA)],
+                    colors=[colours.zone_colour(owner)],
                 ),
             )
         for owner in self._zones.keys() - wanted.keys():
@@ -285,47 +293,70 @@ class Scene:
         self._log_events(self._events.command_result(msg))
 
     def cursors(self, msg) -> None:
-        """Each player's ghost, cell box and would-be links; each of the three re-logged only when it changed."""
+        """Each player's ghost, name label, open connectors and would-be links; each re-logged only when it
+        changed. No sentences in the scene: why a placement is illegal is the client's line and the event log's."""
         self._at()
         seen = set()
         for c in msg.cursors:
             player = int(c.player)
             seen.add(player)
             cell = _cell(c.cell)
+            legal = bool(c.legal)
             links = tuple(b if a == 0 else a for a, b in ((int(k.part_a), int(k.part_b)) for k in c.links))
-            ghost = (int(c.part_type), cell, int(c.orientation), bool(c.legal), self._cell_size)
-            label = (cell, bool(c.legal), c.reason, self._events.name(player), self._cell_size)
-            linked = (cell, bool(c.legal), tuple(self._parts[o].cell if o in self._parts else None for o in links))
-            before = self._cursors.get(player, (None, None, None))
+            joined = frozenset(int(k.connector_a) if int(k.part_a) == 0 else int(k.connector_b) for k in c.links)
+            ghost = (int(c.part_type), cell, int(c.orientation), legal, self._cell_size)
+            label = (cell, self._events.name(player), self._cell_size)
+            ends = (int(c.part_type), cell, int(c.orientation), legal, joined, self._cell_size)
+            linked = (cell, legal, tuple(self._parts[o].cell if o in self._parts else None for o in links))
+            before = self._cursors.get(player, (None,) * 4)
             if before[0] != ghost:
                 self._log_ghost(player, *ghost)
             if before[1] != label:
-                self._log_cursor_cell(player, *label)
-            if before[2] != linked:
+                self._log_cursor_label(player, *label)
+            if before[2] != ends:
+                self._log_open_connectors(player, *ends)
+            if before[3] != linked:
                 self._log_cursor_links(player, *linked)
-            self._cursors[player] = (ghost, label, linked)
+            self._cursors[player] = (ghost, label, ends, linked)
         for player in self._cursors.keys() - seen:
             self._clear(paths.cursor(player))
             del self._cursors[player]
 
     def _log_ghost(self, player: int, part_type: int, cell, orientation_index: int, legal: bool, cell_size) -> None:
-        tint = colours.GHOST_LEGAL if legal else colours.GHOST_ILLEGAL
         try:
             ghost, _ = meshes.part_meshes(parts.by_code(part_type).name, cell, orientation_index, cell_size)
         except ValueError:
-            self._clear(paths.cursor(player), recursive=False)  # nothing (valid) selected: the cell box alone
+            self._clear(paths.cursor(player), recursive=False)  # nothing (valid) selected: the label alone
             return
-        self._log_mesh(paths.cursor(player), ghost, colours.with_alpha(tint, colours.GHOST_ALPHA))
+        self._log_mesh(paths.cursor(player), ghost, colours.ghost_colour(player, legal))
 
-    def _log_cursor_cell(self, player: int, cell, legal: bool, reason: str, name: str, cell_size: float) -> None:
-        label = name if legal or not reason else f"{name}: {reason}"
+    def _log_cursor_label(self, player: int, cell, name: str, cell_size: float) -> None:
+        top = meshes.cell_centre(cell, cell_size) + np.array([0.0, 0.0, 0.5 * cell_size])
         self._rec.log(
-            paths.cursor_cell(player),
-            rr.Boxes3D(
-                mins=[np.asarray(cell, dtype=np.float64) * cell_size],
-                sizes=[[cell_size] * 3],
-                colors=[colours.player_colour(player)],
-                labels=[label],
+            paths.cursor_label(player),
+            rr.Points3D([top], radii=LABEL_POINT_RADIUS_M, colors=[colours.player_colour(player)], labels=[name]),
+        )
+
+    def _log_open_connectors(self, player: int, part_type: int, cell, orientation_index: int, legal: bool,
+                             joined: frozenset, cell_size: float) -> None:  # fmt: skip
+        """A short arrow out of each connector of the ghost that would stay open (water leaves there)."""
+        try:
+            table = parts.by_code(part_type).connectors
+            ends = [rotations.rotate(orientation_index, v) for i, v in enumerate(table) if i not in joined]
+        except ValueError:
+            ends = []
+        if not ends:
+            self._clear(paths.cursor_open(player), recursive=False)
+            return
+        centre = meshes.cell_centre(cell, cell_size)
+        out = np.asarray(ends, dtype=np.float64) * cell_size
+        self._rec.log(
+            paths.cursor_open(player),
+            rr.Arrows3D(
+                origins=centre + OPEN_ARROW_START * out,
+                vectors=OPEN_ARROW_LENGTH * out,
+                colors=[colours.GHOST_LEGAL if legal else colours.GHOST_ILLEGAL],
+                radii=OPEN_ARROW_RADIUS_M * cell_size,
             ),
         )
 

@@ -110,8 +110,8 @@ def frame_time(epoch: int, k: int) -> float:
 
 #: Particle spacing of the pool (``--pool``), m: the simulation's lattice.
 POOL_SPACING_M = 0.05
-#: Where the pool's lattice block starts, m (on the ground of the world's first quarter).
-POOL_CORNER_M = (2.0, 2.0, 0.0)
+#: Where the pool's lattice block starts, m (on the ground, mid-way across, clear of the feeder's parts).
+POOL_CORNER_M = (2.5, 5.0, 0.0)
 
 
 def pool_block(count: int) -> np.ndarray:
