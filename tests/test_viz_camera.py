@@ -1,4 +1,5 @@
-"""The camera frames the world that is played, from the game's viewpoint (looking along +x, from above and in front), for small and large worlds.
+"""The camera frames the world that is played, for small and large worlds, from the game's
+viewpoint (looking along +x, from above and in front).
 
 The eye is projected as the viewer does (a perspective of Rerun's default
 55° vertical field of view, the 3D view's aspect), and the world's eight
