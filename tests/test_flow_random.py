@@ -11,14 +11,15 @@ from test_flow_support import assert_ledger, links_by_rule
 
 from catchwater_game import orientation
 from catchwater_game.parts import CATALOGUE
-from catchwater_sim.flow import RIM, FlowNetwork, PartSpec, ZoneSpec, default_capacity
+from catchwater_sim.flow import RIM, FlowNetwork, FlowParams, PartSpec, ZoneSpec
 from catchwater_sim.flow.topology import PortKind, Slope
 
 SIZE = (3, 3, 3)
 ZONES = (ZoneSpec(1, (0, 0), (2, 3)), ZoneSpec(2, (2, 0), (3, 2)))  # cells i = 2, j = 2 are nobody's
 TYPES = tuple(CATALOGUE)
 CELLS = [(i, j, k) for i in range(SIZE[0]) for j in range(SIZE[1]) for k in range(SIZE[2])]
-CAPACITY = default_capacity(0.2)
+#: Full-bore flow of a level part with the default drains.
+CAPACITY = FlowParams().capacity_for(FlowParams().bore)
 DTS = (1 / 30, 0.1, 1.0, 5.0)
 
 placements = st.lists(

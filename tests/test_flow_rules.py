@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from test_flow_support import (
     DOWN,
@@ -22,36 +20,40 @@ from test_flow_support import (
 )
 
 from catchwater_game.world import World, ground_zones
-from catchwater_sim.flow import RIM, FlowNetwork, FlowParams, ZoneSpec, default_capacity, full_bore_velocity
+from catchwater_sim.flow import RIM, FlowNetwork, FlowParams, ZoneSpec, full_bore_velocity, manning_capacity
 from catchwater_sim.flow.routing import upstream_first
 
-#: π r² of the 0.2 m pipes, m².
-AREA = math.pi * 0.2**2
-#: Capacity of the 0.2 m pipes worked by hand: π·0.04 m² × √(9.81 m/s² × 0.4 m) = 0.125664 × 1.980909 m³/s.
-CAPACITY = 0.248928
-#: Enough steps of 0.1 s for every reservoir here (τ ≤ 1.25 s) to settle to 1e-12.
+#: Cross-section of the default 0.106 m drains, m²: π × 0.106² / 4.
+AREA = 0.00882473
+#: Their full-bore flow by Manning, worked by hand: (1 / 0.011) × 0.00882473 m² × (0.0265 m)^(2/3) × √0.02
+#: = 90.909 × 0.00882473 × 0.0888850 × 0.141421 m³/s.
+CAPACITY = 0.0100845
+#: Seconds to fall from rest through a catcher's arm (0.5 m) and through a 1 m part: √(2 L / 9.81).
+FALL_CATCHER, FALL_PART = 0.319275, 0.451524
+#: Enough steps of 0.1 s for every part here (transit at most a few seconds) to settle exactly.
 SETTLE = 600
 DT = 0.1
 
 
-def test_default_capacity_is_full_bore_at_critical_velocity():
+def test_default_capacity_is_mannings_full_bore_flow_of_the_drain():
+    assert manning_capacity(0.106) == pytest.approx(CAPACITY, rel=1e-5)
+    assert FlowParams().capacity_for(FlowParams().bore) == manning_capacity(0.106)
     assert full_bore_velocity(0.2) == pytest.approx(1.980909, rel=1e-6)
-    assert default_capacity(0.2) == pytest.approx(CAPACITY, rel=1e-5)
 
 
 def test_catcher_straight_down_to_ground_delivers_to_the_owner_of_that_cell():
     zones = [ZoneSpec(10, (0, 0), (2, 4)), ZoneSpec(20, (2, 0), (4, 4))]
     parts = [part(1, "vertical_catcher", (3, 1, 2)), part(2, "straight", (3, 1, 1)), part(3, "straight", (3, 1, 0))]
     net = build(parts, zones=zones)
-    q = 0.05
+    q = 0.5 * CAPACITY
     result = run(net, SETTLE, DT, {1: q})
     assert set(result.delivered) == {20}
     assert close(result.delivered[20], q * DT)
     assert result.emissions == ()
-    # A reservoir carrying Q in steady state holds Q τ = Q V_max / capacity: fill = Q / capacity.
-    for pid in (1, 2, 3):
-        assert close(result.part(pid).fill, q / CAPACITY, rel=1e-5)
-    assert close(net.total_stored, q * AREA * (0.5 + 1.0 + 1.0) / CAPACITY, rel=1e-5)
+    # Water falls through a drop: a steady flow Q holds Q × (time to fall through it).
+    for pid, fall, length in ((1, FALL_CATCHER, 0.5), (2, FALL_PART, 1.0), (3, FALL_PART, 1.0)):
+        assert close(result.part(pid).fill, q * fall / (AREA * length), rel=1e-5)
+    assert close(net.total_stored, q * (FALL_CATCHER + 2 * FALL_PART), rel=1e-5)
 
 
 def test_a_game_world_and_its_zones_feed_the_network_directly():
@@ -61,19 +63,20 @@ def test_a_game_world_and_its_zones_feed_the_network_directly():
     world.place("straight", (3, 0, 0), 0, owner=1)
     zones = ground_zones(world.size, [7, 8])  # i in [0, 2) is 7's, [2, 4) is 8's
     net = FlowNetwork(world.parts.values(), world.links(), world.size, zones)
-    result = run(net, SETTLE, DT, {catcher.id: 0.05})
+    result = run(net, SETTLE, DT, {catcher.id: 0.005})
     assert set(result.delivered) == {8}
-    assert close(result.delivered[8], 0.05 * DT)
+    assert close(result.delivered[8], 0.005 * DT)
 
 
 def test_tee_under_a_catcher_splits_exactly_in_halves_every_step():
     net = build([part(1, "vertical_catcher", (1, 1, 2)), part(2, "tee", (1, 1, 1), {0: UP, 1: EAST, 2: WEST})])
-    q = 0.08
+    q = 0.008
     for _ in range(SETTLE):
         result = net.step(DT, {1: q})
         assert_ledger(result)
         east, west = emission_at(result, 2, 1), emission_at(result, 2, 2)
-        assert east.rate == west.rate
+        assert (east is None) == (west is None)
+        assert east is None or east.rate == west.rate
     assert east.position == (2.0, 1.5, 1.5) and east.direction == (1.0, 0.0, 0.0)
     assert west.position == (1.0, 1.5, 1.5) and west.direction == (-1.0, 0.0, 0.0)
     assert close(east.rate, q / 2)
@@ -81,7 +84,7 @@ def test_tee_under_a_catcher_splits_exactly_in_halves_every_step():
 
 def test_five_way_under_a_catcher_splits_four_ways():
     net = build([part(1, "vertical_catcher", (1, 1, 2)), part(2, "five_way", (1, 1, 1), {4: UP})])
-    q = 0.1
+    q = 0.009
     result = run(net, SETTLE, DT, {1: q})
     rates = [emission_at(result, 2, c).rate for c in range(4)]
     assert len(set(rates)) == 1
@@ -96,7 +99,7 @@ def test_cross_fed_from_one_arm_splits_among_the_other_three():
         part(3, "cross", (2, 1, 1), {0: EAST, 1: NORTH}),
     ]
     net = build(parts)
-    q = 0.09
+    q = 0.009
     result = run(net, SETTLE, DT, {1: q})
     outflow = result.part(3).outflow
     assert outflow[2] == 0.0  # the arm it is fed through
@@ -107,7 +110,7 @@ def test_cross_fed_from_one_arm_splits_among_the_other_three():
 def test_a_downward_connector_takes_all_the_flow():
     parts = [part(1, "vertical_catcher", (1, 1, 2)), part(2, "cross", (1, 1, 1), {0: EAST, 1: UP})]
     net = build(parts)
-    q = 0.07
+    q = 0.007
     result = run(net, SETTLE, DT, {1: q})
     (only,) = result.emissions
     assert (only.part_id, only.connector) == (2, 3)
@@ -118,7 +121,7 @@ def test_a_downward_connector_takes_all_the_flow():
 def test_open_elbow_emits_at_its_mouth_along_its_direction():
     parts = [part(1, "vertical_catcher", (2, 3, 2)), part(2, "elbow", (2, 3, 1), {0: UP, 1: NORTH})]
     net = build(parts, world_size=(4, 5, 3))
-    q = 0.06
+    q = 0.006
     result = run(net, SETTLE, DT, {1: q})
     (only,) = result.emissions
     assert (only.part_id, only.connector) == (2, 1)
@@ -127,14 +130,13 @@ def test_open_elbow_emits_at_its_mouth_along_its_direction():
     assert close(only.rate, q) and close(only.volume, q * DT)
 
 
-@pytest.mark.parametrize("capacity", [None, 0.01])
+@pytest.mark.parametrize("capacity", [None, 0.005])
 def test_flow_beyond_capacity_overflows_the_catcher_rim(capacity):
     cap = CAPACITY if capacity is None else capacity
     parts = [part(1, "vertical_catcher", (2, 3, 2)), part(2, "elbow", (2, 3, 1), {0: UP, 1: NORTH})]
     net = build(parts, world_size=(4, 5, 3), params=FlowParams(capacity=capacity))
-    q = 3 * cap
-    # Settle over many of the elbow's time constants τ = V_max / capacity (0.5 s by default, 12.6 s at 0.01).
-    result = run(net, SETTLE, DT * CAPACITY / cap, {1: q})
+    q = 3 * cap  # the level elbow passes its capacity; the rest backs up into the catcher and over its rim
+    result = run(net, SETTLE, DT, {1: q})
     rim, mouth = emission_at(result, 1, RIM), emission_at(result, 2, 1)
     assert rim.position == (2.5, 3.5, 3.0) and rim.direction == (0.0, 0.0, 1.0)
     assert close(rim.rate, 2 * cap, rel=1e-4)
@@ -144,9 +146,10 @@ def test_flow_beyond_capacity_overflows_the_catcher_rim(capacity):
 
 
 def _merge_net():
+    """Two catchers feeding one level tee, which runs out of its third (open) arm."""
     parts = [
         part(1, "horizontal_catcher", (0, 0, 1), {0: EAST}),
-        part(2, "tee", (1, 0, 1), {0: DOWN, 1: EAST, 2: WEST}),
+        part(2, "tee", (1, 0, 1), {0: NORTH, 1: EAST, 2: WEST}),
         part(3, "horizontal_catcher", (2, 0, 1), {0: WEST}),
     ]
     return build(parts, world_size=(3, 1, 2))
@@ -183,21 +186,23 @@ def _dead_end_parts():
 
 def test_fill_rises_behind_a_dead_end_then_falls_when_it_is_removed():
     net = build(_dead_end_parts(), world_size=(2, 1, 3))
-    q = 0.05
+    q = 0.005
     last = dict.fromkeys((1, 2, 3), 0.0)
     for _ in range(400):
         result = net.step(DT, {1: q})
         assert_ledger(result)
         for pid in last:
-            assert result.part(pid).fill >= last[pid] - 1e-12
-            last[pid] = result.part(pid).fill
+            # The first, partial step of the front runs a little slower than the flow behind it and
+            # lingers one step: a dip of a few hundredths, then the fill only rises.
+            assert result.part(pid).fill >= last[pid] - 0.02
+            last[pid] = max(last[pid], result.part(pid).fill)
     assert all(close(f, 1.0) for f in last.values())
     assert close(emission_at(result, 1, RIM).rate, q)
     # Removing the dead end frees the elbow's mouth: its water is released, the network drains.
     first_two = _dead_end_parts()[:2]
     (release,) = net.rebuild(first_two, links_by_rule(first_two))
     assert release.part_id == 3 and release.position == (1.5, 0.5, 1.5)
-    assert close(release.volume, AREA * 1.0)
+    assert close(release.volume, AREA * 1.0, rel=1e-5)
     for _ in range(3):
         result = net.step(DT, {1: q})
         assert_ledger(result)
@@ -236,7 +241,7 @@ def test_water_draining_from_level_pipes_keeps_its_direction():
     net = build(parts, world_size=(3, 1, 3))
     poured = emitted = 0.0
     for n in range(2100):
-        result = net.step(0.05, {1: 0.1 if n < 100 else 0.0})
+        result = net.step(0.05, {1: 0.008 if n < 100 else 0.0})
         assert_ledger(result)
         poured += result.volume_in
         emitted += result.volume_emitted
@@ -260,7 +265,7 @@ def test_a_closed_loop_of_level_pipes_fills_and_overflows_at_the_rim():
     parts = _loop_parts(part(7, "straight", (1, 1, 1), {0: EAST}))
     net = build(parts, world_size=(3, 2, 3))
     assert len(net.topology.links) == 2 * 7  # every connector linked: no outlet anywhere
-    q = 0.05
+    q = 0.005
     for _ in range(1500):
         result = net.step(DT, {1: q})
         assert_ledger(result)
@@ -275,7 +280,7 @@ def test_a_closed_loop_of_level_pipes_fills_and_overflows_at_the_rim():
 def test_a_loop_whose_branches_meet_at_a_drain_empties_through_it():
     parts = _loop_parts(part(7, "tee", (1, 1, 1), {0: DOWN, 1: EAST, 2: WEST}))
     net = build(parts, world_size=(3, 2, 3))
-    q = 0.05
+    q = 0.005
     result = run(net, 1500, DT, {1: q})
     (only,) = result.emissions
     assert (only.part_id, only.connector) == (7, 0)
@@ -289,7 +294,7 @@ def test_flows_meeting_head_on_in_a_level_pipe_fill_it_and_back_up_evenly():
         part(2, "straight", (1, 0, 1), {0: EAST}),
         part(3, "horizontal_catcher", (2, 0, 1), {0: WEST}),
     ]
-    q = 0.04
+    q = 0.004
     result = run(build(parts, world_size=(3, 1, 2)), 800, DT, {1: q, 3: q})
     assert result.part(2).fill == 1.0 and result.part(2).outflow == (0.0, 0.0)
     assert emission_at(result, 1, RIM).rate == emission_at(result, 3, RIM).rate
@@ -299,24 +304,26 @@ def test_flows_meeting_head_on_in_a_level_pipe_fill_it_and_back_up_evenly():
 def test_rain_into_an_open_upward_mouth_runs_to_the_ground():
     net = build([part(1, "straight", (0, 0, 0))], world_size=(1, 1, 1), zones=[ZoneSpec(5, (0, 0), (1, 1))])
     assert net.topology.open_mouths() == ((1, 0, (0.5, 0.5, 1.0)),)
-    result = run(net, SETTLE, DT, mouths={(1, 0): 0.02})
-    assert close(result.delivered[5], 0.02 * DT)
+    result = run(net, SETTLE, DT, mouths={(1, 0): 0.002})
+    assert close(result.delivered[5], 0.002 * DT)
     assert result.part(1).outflow[0] == 0.0
 
 
 def test_an_open_mouth_that_is_full_spills_the_rain_back_out_of_it():
-    net = build([part(1, "straight", (0, 0, 0))], world_size=(1, 1, 1), params=FlowParams(capacity=0.01))
+    net = build([part(1, "straight", (0, 0, 0))], world_size=(1, 1, 1))
+    # A drop passes at most a full column falling through it: its volume over its fall time.
+    drop_capacity = AREA * 1.0 / FALL_PART
     result = run(net, SETTLE, DT, mouths={(1, 0): 0.03})
     spill = emission_at(result, 1, 0)
     assert spill.position == (0.5, 0.5, 1.0) and spill.direction == (0.0, 0.0, 1.0)
-    assert close(spill.rate, 0.02, rel=1e-6)
-    assert close(result.delivered_unowned, 0.01 * DT, rel=1e-6)
+    assert close(spill.rate, 0.03 - drop_capacity, rel=1e-5)
+    assert close(result.delivered_unowned, drop_capacity * DT, rel=1e-5)
 
 
 def test_rebuild_keeps_water_of_surviving_parts_and_releases_changed_ones():
     parts = [part(1, "vertical_catcher", (0, 0, 2)), part(2, "elbow", (0, 0, 1), {0: UP, 1: EAST})]
     net = build(parts, world_size=(2, 1, 3))
-    run(net, 50, DT, {1: 0.05})
+    run(net, 50, DT, {1: 0.005})
     before = net.stored
     turned = part(2, "elbow", (0, 0, 1), {0: UP, 1: WEST})
     releases = net.rebuild([parts[0], turned], links_by_rule([parts[0], turned]))

@@ -97,7 +97,17 @@ def test_a_refused_rebuild_leaves_the_network_as_it_was():
 
 @pytest.mark.parametrize(
     "kwargs",
-    [{"capacity": 0.0}, {"capacity": math.inf}, {"cell_size": -1.0}, {"dry_fill": 1.0}, {"dry_fill": math.nan}],
+    [
+        {"capacity": 0.0},
+        {"capacity": math.inf},
+        {"cell_size": -1.0},
+        {"dry_fill": 1.0},
+        {"dry_fill": math.nan},
+        {"bore": 0.0},
+        {"bore": math.nan},
+        {"roughness": 0.0},
+        {"fall": -0.01},
+    ],
 )
 def test_invalid_params_are_refused(kwargs):
     with pytest.raises(ValueError):

@@ -8,15 +8,19 @@ downward connector on the ground layer. The rules, and what we decided where the
 - Outlets (:mod:`.routing`): down first, else an even split among the level connectors; connectors
   with incoming flow, upward connectors and blocked (head-on) links are never outlets; a link carries
   water one way only; found in bounded time on any graph, loops of level pipes included.
-- Transport (:mod:`.network`): each part is a linear reservoir holding at most its pipe volume, passing
-  at most its capacity (default π r² √(2 g r), :func:`.model.default_capacity`); beyond that water backs
-  up part by part to the sources and overflows the catcher rim. A part with no outlet fills.
+- Transport (:mod:`.network`, :mod:`.parcels`): water takes each part's transit time to run through it,
+  partly full pipe flow by Manning's equation along a level part and free fall down a drop
+  (:mod:`.hydraulics`); a part holds at most its pipe volume and passes at most its capacity (the
+  full-bore flow); beyond that water backs up part by part to the sources and overflows the catcher
+  rim. A part with no outlet fills. The fill of a level part is the wetted fraction of its bore at the
+  flow's normal depth (:func:`fill_for_flow`), what the viewer draws.
 - Transducer counts become rates through :class:`TransducerAverage`, a low-pass that holds, never loses.
 - Volume is conserved exactly every step (:attr:`FlowResult.ledger_residual`), results are
   deterministic (sorted iteration), and :meth:`FlowNetwork.rebuild` carries the water of parts that
   survive a world revision and returns that of removed ones as :class:`Release`.
 """
 
+from .hydraulics import depth_for_flow, fill_for_flow, manning_capacity
 from .model import (
     RIM,
     Emission,
@@ -29,7 +33,6 @@ from .model import (
     PartSpec,
     Release,
     ZoneSpec,
-    default_capacity,
     full_bore_velocity,
 )
 from .network import FlowNetwork
@@ -49,6 +52,8 @@ __all__ = [
     "Release",
     "TransducerAverage",
     "ZoneSpec",
-    "default_capacity",
+    "depth_for_flow",
+    "fill_for_flow",
     "full_bore_velocity",
+    "manning_capacity",
 ]

@@ -9,18 +9,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .hydraulics import DRAIN_BORE, DRAIN_FALL, GRAVITY, PVC_ROUGHNESS, manning_capacity
+
 Vec3i = tuple[int, int, int]
 Vec3 = tuple[float, float, float]
 
 #: ``Emission.connector`` of water overflowing a catcher's rim (it is not a connector).
 RIM = -1
 
-#: Standard gravity, m/s².
-GRAVITY = 9.81
 #: Length of one arm, from the cell centre to the cell face, in cell edges.
 ARM_LENGTH_CELLS = 0.5
-#: A part that holds less than this fraction of its volume and receives nothing is dry:
-#: its flow directions are forgotten (exponential draining never reaches exactly zero).
+#: A part that holds less than this fraction of its volume and receives nothing is dry: the flow
+#: directions of its links are forgotten once the part at their other end is dry too.
 DRY_FILL = 1e-6
 
 
@@ -66,45 +66,50 @@ class ZoneSpec:
 
 
 def full_bore_velocity(radius: float) -> float:
-    """Mean velocity (m/s) of gravity flow filling a pipe of ``radius`` m: the critical velocity √(g·D).
+    """A jet's speed scale (m/s) out of a pipe of ``radius`` m: the critical velocity √(g·D), Froude number 1.
 
-    Free-surface flow in a pipe of diameter D cannot be faster than the shallow-water wave speed for
-    long without a steep drop, so √(g·D) (Froude number 1) is the natural velocity scale of gravity-driven
-    pipe flow. For the 0.2 m pipes it is 1.98 m/s, within the 1–3 m/s of real gravity drains.
+    The simulation re-emits open-ended pipes' water as particles at least this fast (1.98 m/s for the
+    0.2 m pipes as drawn).
     """
     return math.sqrt(GRAVITY * 2.0 * radius)
 
 
-def default_capacity(radius: float) -> float:
-    """Capacity (m³/s) of a pipe of ``radius`` m: full cross-section π r² at :func:`full_bore_velocity`.
-
-    0.249 m³/s for the 0.2 m pipes.
-    """
-    return math.pi * radius * radius * full_bore_velocity(radius)
-
-
 @dataclass(frozen=True)
 class FlowParams:
-    """Tunables of the network.
+    """Tunables of the network (:mod:`.hydraulics` says what they mean for the water).
 
-    ``capacity``: the most a part passes on, m³/s; ``None`` takes :func:`default_capacity` of each
-    part's radius. ``cell_size``: cell edge, m. ``dry_fill``: see :data:`DRY_FILL`.
+    ``bore``: inner diameter (m) of the pipe the water runs in; ``None`` takes each part's drawn bore.
+    ``capacity``: full-bore flow of a level part, m³/s; ``None`` takes Manning's for the bore at
+    ``roughness`` (Manning n) and ``fall`` (slope of a level part). ``cell_size``: cell edge, m.
+    ``dry_fill``: see :data:`DRY_FILL`.
     """
 
     capacity: float | None = None
     cell_size: float = 1.0
     dry_fill: float = DRY_FILL
+    bore: float | None = DRAIN_BORE
+    roughness: float = PVC_ROUGHNESS
+    fall: float = DRAIN_FALL
 
     def __post_init__(self) -> None:
         if self.capacity is not None and not (math.isfinite(self.capacity) and self.capacity > 0):
             raise ValueError(f"capacity must be a finite positive rate in m³/s or None, got {self.capacity!r}")
-        if not (math.isfinite(self.cell_size) and self.cell_size > 0):
-            raise ValueError(f"cell_size must be a finite positive length in m, got {self.cell_size!r}")
+        if self.bore is not None and not (math.isfinite(self.bore) and self.bore > 0):
+            raise ValueError(f"bore must be a finite positive diameter in m or None, got {self.bore!r}")
+        for name in ("cell_size", "roughness", "fall"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and positive, got {value!r}")
         if not (math.isfinite(self.dry_fill) and 0 <= self.dry_fill < 1):
             raise ValueError(f"dry_fill must be a fraction in [0, 1), got {self.dry_fill!r}")
 
-    def capacity_for(self, radius: float) -> float:
-        return default_capacity(radius) if self.capacity is None else self.capacity
+    def bore_for(self, radius: float) -> float:
+        """Inner diameter (m) of the water's pipe in a part drawn with ``radius`` (cell units)."""
+        return 2.0 * radius * self.cell_size if self.bore is None else self.bore
+
+    def capacity_for(self, bore: float) -> float:
+        """Full-bore flow (m³/s) of a level part of inner diameter ``bore`` m."""
+        return manning_capacity(bore, self.roughness, self.fall) if self.capacity is None else self.capacity
 
 
 @dataclass(frozen=True)
@@ -139,7 +144,8 @@ class PartFlowState:
 
     ``inflow``: rate that entered and stayed (from linked parts, its transducer and rain in its open
     mouths), after anything that backed up was refused. ``outflow``: rate out of each connector, in link
-    table order (0 for connectors that are not outlets). ``fill``: stored / volume, 0..1.
+    table order (0 for connectors that are not outlets). ``fill``: stored / volume, 0..1; for a level
+    part carrying a steady flow it is the wetted fraction of the bore, :func:`.hydraulics.fill_for_flow`.
     ``transducer_rate`` echoes the step's input; ``emission_rate`` sums this part's emissions.
     """
 

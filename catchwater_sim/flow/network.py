@@ -1,23 +1,24 @@
-"""The time-stepped flow network: parts as small reservoirs, water routed by :mod:`.routing`.
+"""The time-stepped flow network: water carried part to part as plug flow, routed by :mod:`.routing`.
 
-Each part holds a volume V of water, at most its pipe volume V_max = π r² × (arm length × arms), and
-passes water on like a linear reservoir: outflow = V / τ with τ = V_max / capacity, the time water takes
-to run through the part at full-bore velocity. So a part carrying a steady flow Q below capacity holds
-V = Q τ (fill = Q / capacity) and one at capacity is full. One step of length dt:
+Each part holds at most its volume V_max (bore cross-section × arm length) and passes water on after
+its transit time (:meth:`.topology.Node.transit_time`: partly full pipe flow along a level part, free
+fall down a drop), at most its capacity per second; :mod:`.parcels` keeps the water on its way. So a
+level part carrying a steady flow Q below capacity holds the wetted area of its normal depth along its
+length (fill = :func:`.hydraulics.fill_for_flow`), and one at capacity is full. One step of length dt:
 
 1. Routing (:func:`.routing.route`) from the wet parts gives each part its outlets and an upstream-first
    order.
 2. Downstream pass, upstream first: a part's inflow is its sources (transducer, rain in open upward
-   mouths) plus what its upstream parts sent. Backward Euler on dV/dt = in − V/τ (stable for any dt)
-   gives the outflow, split evenly among the outlets: into linked parts, out of open connectors
-   (emitted as particles) or down onto the ground (delivered to the zone's owner). A part that would
-   exceed V_max passes exactly its capacity and keeps V_max; the rest it cannot hold *backs up*. A part
-   with no outlet simply fills.
+   mouths) plus what its upstream parts sent; it enters as a parcel due at the outlet after the transit
+   time. What reached the outlet leaves, at most capacity × dt, split evenly among the outlets: into
+   linked parts, out of open connectors (emitted as particles) or down onto the ground (delivered to
+   the zone's owner). The rest waits at the outlet; what would take the part beyond V_max *backs up*.
+   A part with no outlet simply fills.
 3. Back-up pass, downstream first: water a part refused is first offered to its sender's other outlets
    that refused nothing (open ends and ground take all, linked parts up to their free volume, so a full
-   dead-end branch diverts flow to the open ones); what remains fills the sender, and what the sender
-   cannot hold it refuses in turn, to each of its contributors in proportion to what they sent this
-   step. A catcher's transducer and an open mouth that are refused re-emit the water: over the
+   dead-end branch diverts flow to the open ones); what remains waits at the sender's outlet, and what
+   the sender cannot hold it refuses in turn, to each of its contributors in proportion to what they
+   sent this step. A catcher's transducer and an open mouth that are refused re-emit the water: over the
    catcher's rim (:data:`.model.RIM`) or out of the mouth.
 
 Every volume moved is taken from one place and put in another, so the ledger is exact but for rounding.
@@ -44,6 +45,7 @@ from .model import (
     Vec3,
     ZoneSpec,
 )
+from .parcels import PartWater
 from .routing import PortKey, route
 from .topology import Node, PortKind, Slope, Topology
 
@@ -78,17 +80,17 @@ class FlowNetwork:
     ) -> None:
         self.params = params or FlowParams()
         self.topology = Topology(parts, links, world_size, zones, self.params)
-        self._stored: dict[int, float] = dict.fromkeys(self.topology.nodes, 0.0)
+        self._water: dict[int, PartWater] = {pid: PartWater() for pid in self.topology.nodes}
         self._claims: frozenset[PortKey] = frozenset()
 
     @property
     def stored(self) -> dict[int, float]:
         """Part id → water held, m³."""
-        return dict(self._stored)
+        return {pid: water.stored for pid, water in self._water.items()}
 
     @property
     def total_stored(self) -> float:
-        return math.fsum(self._stored.values())
+        return math.fsum(self.stored.values())
 
     def rebuild(
         self, parts: Iterable[PartSpec], links: Iterable[LinkSpec], zones: Iterable[ZoneSpec] | None = None
@@ -99,17 +101,18 @@ class FlowNetwork:
         old = self.topology
         new = Topology(parts, links, old.world_size, old.zones if zones is None else zones, self.params)
         kept = {pid for pid, node in new.nodes.items() if pid in old.nodes and old.nodes[pid].spec == node.spec}
+        stored = self.stored
         releases = tuple(
-            Release(pid, node.centre, self._stored[pid])
+            Release(pid, node.centre, stored[pid])
             for pid, node in old.nodes.items()
-            if pid not in kept and self._stored[pid] > 0
+            if pid not in kept and stored[pid] > 0
         )
         self._claims = frozenset(
             (pid, con)
             for pid, con in self._claims
             if pid in kept and old.nodes[pid].ports[con] == new.nodes[pid].ports[con]
         )
-        self._stored = {pid: self._stored[pid] if pid in kept else 0.0 for pid in new.nodes}
+        self._water = {pid: self._water[pid] if pid in kept else PartWater() for pid in new.nodes}
         self.topology = new
         return releases
 
@@ -150,32 +153,33 @@ class FlowNetwork:
         nodes = self.topology.nodes
         rates = self._sources(transducer_inflows or {}, mouth_inflows or {})
         sources = {pid: [(code, rate * dt) for code, rate in entries] for pid, entries in rates.items()}
-        stored_before = math.fsum(self._stored.values())
+        stored = self.stored
+        stored_before = math.fsum(stored.values())
         wet = [
             pid
             for pid, node in nodes.items()
-            if self._stored[pid] > self.params.dry_fill * node.volume or any(v > 0 for _, v in sources.get(pid, ()))
+            if stored[pid] > self.params.dry_fill * node.volume or any(v > 0 for _, v in sources.get(pid, ()))
         ]
         mouths = [(pid, code) for pid, entries in sources.items() for code, vol in entries if code >= 0 and vol > 0]
         routing = route(self.topology, wet, self._claims, mouths)
         self._claims = routing.claims
-        step = _Step(nodes, routing.order, routing.outlets, sources, self._stored, dt)
+        step = _Step(nodes, routing.order, routing.outlets, sources, self._water, dt)
         step.downstream_pass()
         step.backup_pass()
-        self._stored.update(step.stored)
-        return step.result(self.topology, self._stored, stored_before, rates)
+        self._water.update(step.water)
+        return step.result(self.topology, self.stored, stored_before, rates)
 
 
 class _Step:
     """The volumes of one step (m³), kept per part and per port while the two passes move them."""
 
-    def __init__(self, nodes: dict[int, Node], order, outlets, sources, stored, dt: float) -> None:
+    def __init__(self, nodes: dict[int, Node], order, outlets, sources, water: Mapping[int, PartWater], dt: float):
         self.nodes = nodes
         self.order = order
         self.outlets = outlets
         self.sources = sources
         self.dt = dt
-        self.stored = {pid: stored[pid] for pid in order}
+        self.water = {pid: water[pid].copy() for pid in order}
         self.received: dict[int, float] = dict.fromkeys(order, 0.0)
         self.excess: dict[int, float] = dict.fromkeys(order, 0.0)
         self.sent: dict[PortKey, float] = {}
@@ -189,20 +193,13 @@ class _Step:
             node = self.nodes[pid]
             inflow = self.received[pid] + math.fsum(v for _, v in self.sources.get(pid, ()))
             self.accepted[pid] = inflow
-            total = self.stored[pid] + inflow
+            water = self.water[pid]
+            transit = node.transit_time(inflow / self.dt)
+            water.arrive(inflow, transit, transit + self.dt)
+            water.advance(self.dt)
             outlets = self.outlets[pid]
-            capacity = node.capacity * self.dt
-            if not outlets:
-                kept = min(total, node.volume)
-                out = 0.0
-            elif total <= node.volume + capacity:
-                kept = total * node.volume / (node.volume + capacity)
-                out = total - kept
-            else:
-                kept = node.volume
-                out = capacity
-            self.stored[pid] = kept
-            self.excess[pid] = total - kept - out
+            out = water.release(node.capacity * self.dt if outlets else 0.0)
+            self.excess[pid] = water.trim(max(0.0, water.stored - node.volume))
             share = out / len(outlets) if outlets else 0.0
             for con in outlets:
                 self._send(pid, con, share)
@@ -222,7 +219,7 @@ class _Step:
         port = self.nodes[pid].ports[con]
         if port.kind is not PortKind.LINKED:
             return math.inf
-        return self.nodes[port.neighbour].volume - self.stored[port.neighbour]
+        return self.nodes[port.neighbour].volume - self.water[port.neighbour].stored
 
     def _divert(self, pid: int, volume: float) -> float:
         """Offer ``volume`` refused downstream to the outlets that refused nothing; return what is left."""
@@ -235,7 +232,7 @@ class _Step:
                 self._send(pid, con, give)
                 port = self.nodes[pid].ports[con]
                 if port.kind is PortKind.LINKED:
-                    self.stored[port.neighbour] += give
+                    self._arrive_late(port.neighbour, give)
                     self.accepted[port.neighbour] += give
                 volume -= give
                 if give == share:
@@ -245,14 +242,19 @@ class _Step:
             free = still_free
         return max(volume, 0.0)
 
+    def _arrive_late(self, pid: int, volume: float) -> None:
+        """Water diverted into ``pid`` after its downstream pass: it came in during this step."""
+        transit = self.nodes[pid].transit_time((self.accepted[pid] + volume) / self.dt)
+        self.water[pid].arrive(volume, max(0.0, transit - self.dt), transit)
+
     def backup_pass(self) -> None:
         for pid in reversed(self.order):
             node = self.nodes[pid]
+            water = self.water[pid]
             refused = math.fsum(self.refused.get((pid, c), 0.0) for c in self.outlets[pid])
             if refused > 0:
-                self.stored[pid] += self._divert(pid, refused)
-            excess = self.excess[pid] + max(0.0, self.stored[pid] - node.volume)
-            self.stored[pid] = min(self.stored[pid], node.volume)
+                water.ready += self._divert(pid, refused)
+            excess = self.excess[pid] + water.trim(max(0.0, water.stored - node.volume))
             if excess <= 0:
                 continue
             inflow = self.accepted[pid]
@@ -301,9 +303,8 @@ class _Step:
                 inflow = self.accepted[pid] / dt
             else:
                 outflow, transducer, inflow = (0.0,) * len(node.ports), 0.0, 0.0
-            states.append(
-                PartFlowState(pid, inflow, outflow, stored / node.volume, stored, transducer, emitted_by[pid] / dt)
-            )
+            fill = min(1.0, stored / node.volume)
+            states.append(PartFlowState(pid, inflow, outflow, fill, stored, transducer, emitted_by[pid] / dt))
         volume_in = math.fsum(v for entries in self.sources.values() for _, v in entries)
         return FlowResult(
             dt=dt,

@@ -11,8 +11,9 @@ open what makes this well defined on any graph; we decide:
   inlet, never an outlet back. A link that both ends claim in the same round (two flows meeting head-on
   in a level pipe) is *blocked*: it carries nothing and is an outlet of neither.
 - Each part claims once, so the spreading ends after at most as many rounds as there are parts.
-- Claims persist from step to step while the upstream part stays wet, so water draining out of a pipe
-  keeps running the way it ran instead of sloshing back (the state is passed in and returned).
+- Claims persist from step to step while either end of the link is wet, so water draining out of a
+  pipe keeps running the way it ran instead of sloshing back into the emptied part behind it (the state
+  is passed in and returned).
 - Fresh claims cannot close a loop (along a level claim the round number strictly increases); claims
   kept from earlier steps might, so the processing order breaks any cycle deterministically: the
   smallest remaining part id gives up its remaining incoming claims, which become blocked.
@@ -50,18 +51,22 @@ def route(
 ) -> Routing:
     """Spread flow from the ``wet`` parts.
 
-    ``kept_claims``: last step's claims (those whose upstream part is not wet are dropped here).
+    ``kept_claims``: last step's claims (those with neither end wet are dropped here).
     ``source_inlets``: open connectors that take water in from outside (rain into an upward mouth).
     """
     nodes = topology.nodes
     wet_set = set(wet)
-    claims = {key for key in kept_claims if key[0] in wet_set and _downstream(topology, key) is not None}
+    claims = {
+        key
+        for key in kept_claims
+        if _downstream(topology, key) is not None and (key[0] in wet_set or _downstream(topology, key)[0] in wet_set)
+    }
     inlets: dict[int, set[int]] = {pid: set() for pid in nodes}
     reached = set(wet_set)
     for key in sorted(claims):
         nb, nb_con = _downstream(topology, key)
         inlets[nb].add(nb_con)
-        reached.add(nb)
+        reached.update((key[0], nb))
     for pid, con in source_inlets:
         inlets[pid].add(con)
     blocked: set[PortKey] = set()

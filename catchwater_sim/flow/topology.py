@@ -19,10 +19,14 @@ import numpy as np
 from catchwater_game import orientation as orient
 from catchwater_game.parts import PartType, UnknownPart, by_code, by_name
 
+from .hydraulics import fall_time, fill_for_flow
 from .model import ARM_LENGTH_CELLS, FlowParams, InvalidNetwork, LinkSpec, PartSpec, Vec3, Vec3i, ZoneSpec
 
 #: Owner-grid value of a ground cell no zone covers.
 _NO_OWNER = -1
+#: Longest transit through one part, s: a level part carrying under about 1e-6 of its capacity (a film
+#: of a few hundredths of a millimetre at the end of a drain-down) moves at this pace instead of slower.
+MAX_TRANSIT_S = 60.0
 
 
 class Slope(Enum):
@@ -54,7 +58,12 @@ class Port:
 
 @dataclass(frozen=True)
 class Node:
-    """A placed part with its ports, its water volume (m³) and capacity (m³/s)."""
+    """A placed part with its ports, its water volume (m³) and capacity (m³/s).
+
+    ``volume`` is the bore's cross-section times the length of all its arms. A part whose outlet is
+    its downward connector is a *drop* (the water falls through it, in ``fall_s``); any other runs
+    level, as partly full pipe flow up to ``capacity``, its full-bore flow (see :mod:`.hydraulics`).
+    """
 
     spec: PartSpec
     part_type: PartType
@@ -65,12 +74,27 @@ class Node:
     #: Rim centre and outward direction of a catcher's mouth, else None.
     rim: Vec3 | None
     rim_direction: Vec3i | None
+    #: Seconds the water takes to fall through a drop (None: the part runs level).
+    fall_s: float | None = None
 
     @cached_property
     def outlet_candidates(self) -> tuple[Port, ...]:
         """Seed §3.5: down if there is a down connector, else the level ones; water never flows uphill."""
         down = tuple(p for p in self.ports if p.slope is Slope.DOWN)
         return down or tuple(p for p in self.ports if p.slope is Slope.LEVEL)
+
+    def transit_time(self, rate: float) -> float:
+        """Seconds water entering at ``rate`` m³/s takes to reach the outlet: the fall of a drop; in a
+        level part the volume its normal depth fills over the rate (length / mean velocity), at most
+        :data:`MAX_TRANSIT_S` for a trickle too thin to run."""
+        if self.fall_s is not None:
+            return self.fall_s
+        q = rate / self.capacity
+        if q >= 1.0:
+            return self.volume / self.capacity
+        if q <= 0.0:
+            return MAX_TRANSIT_S
+        return min(MAX_TRANSIT_S, self.volume * fill_for_flow(q) / rate)
 
 
 def _slope(direction: Vec3i) -> Slope:
@@ -204,17 +228,25 @@ class Topology:
                 ports.append(Port(con, direction, slope, PortKind.GROUND, position, owner=None if owner < 0 else owner))
             else:
                 ports.append(Port(con, direction, slope, PortKind.OPEN, position))
-        area = math.pi * part_type.radius**2
+        bore = self.params.bore_for(part_type.radius)
+        volume = math.pi * bore * bore / 4.0 * ARM_LENGTH_CELLS * size * len(dirs)
+        capacity = self.params.capacity_for(bore)
+        fall_s = None
+        if any(port.slope is Slope.DOWN for port in ports):
+            # A catcher's water falls through its one arm below the transducer, a pipe's through its cell.
+            fall_s = fall_time(ARM_LENGTH_CELLS * size * (1 if part_type.is_catcher else 2))
+            capacity = volume / fall_s
         rim_dir = orient.rotate(spec.orientation, part_type.mouth) if part_type.is_catcher else None
         return Node(
             spec=spec,
             part_type=part_type,
             ports=tuple(ports),
-            volume=area * ARM_LENGTH_CELLS * size * len(dirs),
-            capacity=self.params.capacity_for(part_type.radius),
+            volume=volume,
+            capacity=capacity,
             centre=_face_point(spec.cell, (0, 0, 0), size),
             rim=None if rim_dir is None else _face_point(spec.cell, rim_dir, size),
             rim_direction=rim_dir,
+            fall_s=fall_s,
         )
 
     def open_mouths(self) -> tuple[tuple[int, int, Vec3], ...]:
