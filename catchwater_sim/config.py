@@ -19,6 +19,7 @@ import yaml
 
 from catchwater_msgs_py.topics import SIM_NODE
 from catchwater_sim.flow import FlowParams
+from catchwater_sim.flow.hydraulics import DRAIN_BORE
 from catchwater_sim.sph.params import SPHParams
 
 #: mm/h → m/s (m³ per m² of footprint per second).
@@ -30,6 +31,7 @@ MAX_RAIN_MM_H = 1.0e6
 MAX_FRAME_RATE_HZ = 240.0
 MAX_PARTICLES = 10_000_000
 MAX_TAU_S = 60.0
+MAX_BORE_M = 1.0
 MAX_SEED = 2**32 - 1
 MAX_THREADS = 1024
 
@@ -55,11 +57,17 @@ class SimConfig:
     #: a step change in the counted rate shows 63 % after τ. 1 s averages ~22 particles per catcher at
     #: the default rain, so the rate fluctuates by ~20 % (1/√22) rather than by whole particles per frame.
     transducer_tau_s: float = 1.0
-    #: The most a pipe part passes on (m³/s). The physical full-bore value of a 0.2 m pipe
-    #: (:func:`catchwater_sim.flow.default_capacity`, 0.249 m³/s) would take the rain of 90 catchers to
-    #: load one pipe, so backing up would never be seen; 0.01 m³/s is the rain of 3.6 catchers at the
-    #: default intensity, so a player who merges four catchers into one pipe sees it back up and spill.
+    #: The most a level pipe part passes on (m³/s), its full-bore flow. 0.01 m³/s is the rain of 3.6
+    #: catchers at the default intensity, so a player who merges four catchers into one pipe sees it back
+    #: up and spill, three not. It is Manning's full-bore flow of the ``pipe_bore_m`` drain (PVC, n = 0.011)
+    #: laid at a 2 % fall (:func:`catchwater_sim.flow.manning_capacity`: 0.0101 m³/s). A drop (a part whose
+    #: outlet points down) passes a full column falling through it instead, about twice as much.
     pipe_capacity_m3_s: float = 0.01
+    #: Inner diameter (m) of the drain the network's water runs in (docs/flow.md). With the capacity it
+    #: sets the speed: full bore 1.13 m/s, one catcher's rain 1.0 m/s, a third of the way up the bore. The
+    #: pipes are drawn at 0.4 m so that the SPH's particles fit their mouths; a 0.4 m drain at 1 m/s would
+    #: take the rain of 45 catchers before it backed up.
+    pipe_bore_m: float = DRAIN_BORE
     #: Seed of the simulation's random source when the game's RainControl gives none (seed 0).
     seed: int = 0
     #: Numba threads for the SPH kernels; 0 takes numba's default (one per core). 1 by default: the sim shares
@@ -81,6 +89,7 @@ class SimConfig:
         _integer(self, "particle_budget", 1, MAX_PARTICLES)
         _number(self, "transducer_tau_s", 0.0, MAX_TAU_S, low_open=False)
         _number(self, "pipe_capacity_m3_s", 0.0, math.inf, low_open=True)
+        _number(self, "pipe_bore_m", 0.0, MAX_BORE_M, low_open=True)
         _integer(self, "seed", 0, MAX_SEED)
         _integer(self, "threads", 0, MAX_THREADS)
         _number(self, "status_rate_hz", 0.0, self.frame_rate_hz, low_open=True)
@@ -102,7 +111,7 @@ class SimConfig:
         return SPHParams(**self.sph)
 
     def flow_params(self) -> FlowParams:
-        return FlowParams(capacity=self.pipe_capacity_m3_s)
+        return FlowParams(capacity=self.pipe_capacity_m3_s, bore=self.pipe_bore_m)
 
     @property
     def frame_period_s(self) -> float:

@@ -10,8 +10,10 @@ sim:
     particle_budget: 10000
     # Time constant of the transducer averaging, s (63 % of a step change after this long).
     transducer_tau_s: 1.0
-    # Most a pipe part passes on, m3/s (physical full-bore value of a 0.2 m pipe: 0.249).
+    # Most a level pipe part passes on, m3/s: the full-bore flow of the drain below (Manning, 2 % fall).
     pipe_capacity_m3_s: 0.01
+    # Inner diameter of the drain the network's water runs in, m (the pipes are drawn 0.4 m wide).
+    pipe_bore_m: 0.106
     # Random seed when the game's RainControl gives none.
     seed: 0
     # Numba threads for the SPH kernels; 0: numba's default (one per core). See config.py for why 1.

@@ -130,7 +130,7 @@ class Water:
             bounds_max=(extent[0], extent[1], extent[2] + headroom),
             capacity=config.particle_budget,
         )
-        flow_params = FlowParams(capacity=config.pipe_capacity_m3_s, cell_size=world.cell_size)
+        flow_params = FlowParams(capacity=config.pipe_capacity_m3_s, cell_size=world.cell_size, bore=config.pipe_bore_m)
         try:
             self.network = FlowNetwork(world.parts, world.links, world.size, world.zones, flow_params)
         except InvalidNetwork as exc:

@@ -310,14 +310,12 @@ def test_rain_into_an_open_upward_mouth_runs_to_the_ground():
 
 
 def test_an_open_mouth_that_is_full_spills_the_rain_back_out_of_it():
-    net = build([part(1, "straight", (0, 0, 0))], world_size=(1, 1, 1))
-    # A drop passes at most a full column falling through it: its volume over its fall time.
-    drop_capacity = AREA * 1.0 / FALL_PART
+    net = build([part(1, "straight", (0, 0, 0))], world_size=(1, 1, 1), params=FlowParams(capacity=0.01))
     result = run(net, SETTLE, DT, mouths={(1, 0): 0.03})
     spill = emission_at(result, 1, 0)
     assert spill.position == (0.5, 0.5, 1.0) and spill.direction == (0.0, 0.0, 1.0)
-    assert close(spill.rate, 0.03 - drop_capacity, rel=1e-5)
-    assert close(result.delivered_unowned, drop_capacity * DT, rel=1e-5)
+    assert close(spill.rate, 0.02, rel=1e-6)
+    assert close(result.delivered_unowned, 0.01 * DT, rel=1e-6)
 
 
 def test_rebuild_keeps_water_of_surviving_parts_and_releases_changed_ones():

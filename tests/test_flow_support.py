@@ -13,7 +13,7 @@ from catchwater_sim.flow import FlowNetwork, FlowResult, LinkSpec, PartSpec
 LEDGER_TOLERANCE = 1e-9
 
 #: Big enough for every test structure; links depend on the parts alone.
-WORLD_SIZE_FOR_LINKS = (8, 8, 6)
+WORLD_SIZE_FOR_LINKS = (16, 16, 12)
 
 EAST, WEST, NORTH, SOUTH, UP, DOWN = (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)
 

@@ -50,6 +50,8 @@ def test_a_file_without_a_sim_section_gives_the_defaults(tmp_path):
         ({"particle_budget": True}, "particle_budget"),
         ({"transducer_tau_s": -0.1}, "transducer_tau_s"),
         ({"pipe_capacity_m3_s": 0.0}, "pipe_capacity_m3_s"),
+        ({"pipe_bore_m": 0.0}, "pipe_bore_m"),
+        ({"pipe_bore_m": 2.0}, "pipe_bore_m"),
         ({"seed": -1}, "seed"),
         ({"rain": 5.0}, "unknown simulation parameter 'rain'"),
         ({"sph.smoothing": 0.1}, "smoothing"),

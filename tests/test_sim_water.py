@@ -1,9 +1,10 @@
 """The pure coupling of SPH, geometry and flow network (catchwater_sim.water), against hand-derived figures.
 
 Expected volumes come from the documented model, not from the code: rain of intensity q (m/s) over an
-area A gives Q = q·A; a chain of first-order stores (the transducer average, then each part as a linear
-reservoir of time constant τ = V/capacity, V = π r² × ½ cell × arms) delivers, once past its transient,
-Q·(T − t_fall − Σ lags), the lag of the transducer's discrete release being dt·e^(−dt/τ)/(1 − e^(−dt/τ)).
+area A gives Q = q·A; the transducer average (a first-order store) and then the parts (each delays the
+water by its transit: a fall from rest √(2 L / g) through a drop, volume × wetted fraction / flow along a
+level part) deliver, once past their transients, Q·(T − t_fall − Σ lags), the lag of the transducer's
+discrete release being dt·e^(−dt/τ)/(1 − e^(−dt/τ)).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import pytest
 from catchwater_game.parts import PIPE_RADIUS
 from catchwater_game.world import World
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
+from catchwater_sim.flow import fill_for_flow
 from catchwater_sim.state_file import SavedState, StateFileError
 from catchwater_sim.water import Water
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec, from_world
@@ -29,10 +31,12 @@ import sim_worlds  # noqa: E402
 
 #: Heavy rain: a 1 m² catcher counts ~440 particles/s, so a few seconds give percent statistics.
 INTENSITY_MM_H = 200_000.0
-#: Generous pipe capacity (m³/s): the parts' reservoir lags are then a few hundredths of a second.
+#: Generous pipe capacity (m³/s): nothing backs up, level parts run at a few hundredths of a second.
 CAPACITY = 1.0
 TAU_S = 0.25
 FRAME_RATE_HZ = 30.0
+#: The water runs in the bore the pipes are drawn with: at this rain it falls through a drop as a film.
+BORE = 2 * PIPE_RADIUS
 ARM_VOLUME = math.pi * PIPE_RADIUS**2 * 0.5
 #: Rain time of the delivery tests (s): long against the delays not modelled here (water sliding down a
 #: catcher's funnel takes a few tenths of a second), so that they stay well inside the 10 % tolerance.
@@ -54,6 +58,7 @@ def config(**overrides) -> SimConfig:
         "rain_intensity_mm_h": INTENSITY_MM_H,
         "transducer_tau_s": TAU_S,
         "pipe_capacity_m3_s": CAPACITY,
+        "pipe_bore_m": BORE,
         "frame_rate_hz": FRAME_RATE_HZ,
         "particle_budget": 4000,
         "seed": 11,
@@ -74,13 +79,23 @@ def transducer_lag(dt: float, tau: float) -> float:
     return dt * (1.0 - release) / release
 
 
-def chain_delay(water: Water, arms_per_part, drain_height_m: float) -> float:
-    """Fall from the rain slab's middle to the drain at terminal speed, plus the transducer and part lags."""
+def drop(length_m: float) -> float:
+    """Transit of a drop: a fall from rest through ``length_m``."""
+    return math.sqrt(2.0 * length_m / 9.81)
+
+
+def level(arms: int, flow: float) -> float:
+    """Transit of a level part of ``arms`` arms carrying ``flow`` m³/s: its wetted volume over the flow."""
+    return ARM_VOLUME * arms * fill_for_flow(flow / CAPACITY) / flow
+
+
+def chain_delay(water: Water, transits, drain_height_m: float) -> float:
+    """Fall from the rain slab's middle to the drain at terminal speed, plus the transducer lag and the
+    parts' ``transits``."""
     rain = water.rain
     start = rain.top_m - 0.5 * rain.speed_m_s * water.frame_dt
     fall = (start - drain_height_m) / rain.speed_m_s
-    reservoirs = sum(ARM_VOLUME * arms / CAPACITY for arms in arms_per_part)
-    return fall + transducer_lag(water.frame_dt, TAU_S) + reservoirs
+    return fall + transducer_lag(water.frame_dt, TAU_S) + sum(transits)
 
 
 def rain_rate() -> float:
@@ -92,7 +107,7 @@ def test_a_catcher_over_a_pipe_delivers_the_rain_on_its_rim_to_the_zone_below():
     water.set_rain(True)
     seconds = RAIN_S
     run(water, seconds)
-    delay = chain_delay(water, arms_per_part=(1, 2), drain_height_m=1.5)
+    delay = chain_delay(water, (drop(0.5), drop(1.0)), drain_height_m=1.5)
     expected = rain_rate() * 1.0 * (seconds - delay)  # the rim covers its whole 1 m × 1 m cell
     assert water.delivered_by_pipes()[2] == pytest.approx(expected, rel=0.10)
     assert water.scores().player(2).volume == pytest.approx(expected, rel=0.10)
@@ -103,7 +118,7 @@ def test_a_tee_splits_the_catch_into_equal_halves():
     water.set_rain(True)
     seconds = RAIN_S
     run(water, seconds)
-    delay = chain_delay(water, arms_per_part=(1, 3, 2, 2), drain_height_m=2.5)
+    delay = chain_delay(water, (drop(0.5), level(3, rain_rate()), drop(1.0), drop(1.0)), drain_height_m=2.5)
     half = 0.5 * rain_rate() * 1.0 * (seconds - delay)
     piped = water.delivered_by_pipes()
     assert piped[1] == pytest.approx(half, rel=0.10)
@@ -147,7 +162,7 @@ def test_an_open_upward_mouth_catches_the_rain_falling_into_it():
     rain = water.rain
     fall = (rain.top_m - 0.5 * rain.speed_m_s * water.frame_dt - 1.0) / rain.speed_m_s
     mouth_area = math.pi * PIPE_RADIUS**2
-    expected = intensity * MM_PER_H_IN_M_PER_S * mouth_area * (seconds - fall - 2 * ARM_VOLUME / CAPACITY)
+    expected = intensity * MM_PER_H_IN_M_PER_S * mouth_area * (seconds - fall - drop(1.0))
     assert water.delivered_by_pipes()[2] == pytest.approx(expected, rel=0.10)
 
 

@@ -15,8 +15,10 @@ A/A_full, and fill is exactly 1 at capacity Q_full.
 
 The mean velocity is U = Q / A; for the game's 0.106 m drains at 2 % fall it is 1.13 m/s full and
 1.0 m/s at one catcher's rain. A part whose outlet points down is a drop: the water falls freely
-through it from rest, taking √(2 L / g) (0.45 s for a 1 m part), and a full column falling at that
-pace is its capacity.
+through it from rest, taking √(2 L / g) (0.45 s for a 1 m part). It passes at most the capacity of
+the same pipe laid level: falling water runs as a film on the wall and chokes the pipe once it fills
+more than about a third of the bore, which at a fall speed of a few m/s is about the level full-bore
+flow.
 """
 
 from __future__ import annotations

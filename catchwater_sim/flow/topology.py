@@ -63,6 +63,7 @@ class Node:
     ``volume`` is the bore's cross-section times the length of all its arms. A part whose outlet is
     its downward connector is a *drop* (the water falls through it, in ``fall_s``); any other runs
     level, as partly full pipe flow up to ``capacity``, its full-bore flow (see :mod:`.hydraulics`).
+    A drop passes at most the same capacity.
     """
 
     spec: PartSpec
@@ -84,11 +85,12 @@ class Node:
         return down or tuple(p for p in self.ports if p.slope is Slope.LEVEL)
 
     def transit_time(self, rate: float) -> float:
-        """Seconds water entering at ``rate`` m³/s takes to reach the outlet: the fall of a drop; in a
-        level part the volume its normal depth fills over the rate (length / mean velocity), at most
-        :data:`MAX_TRANSIT_S` for a trickle too thin to run."""
+        """Seconds water entering at ``rate`` m³/s takes to reach the outlet: the fall of a drop (unless
+        that would fill it); in a level part the volume its normal depth fills over the rate (length /
+        mean velocity), at most :data:`MAX_TRANSIT_S` for a trickle too thin to run."""
         if self.fall_s is not None:
-            return self.fall_s
+            # More than fills the bore while falling runs full instead, at the flow's velocity.
+            return min(self.fall_s, self.volume / rate) if rate > 0.0 else self.fall_s
         q = rate / self.capacity
         if q >= 1.0:
             return self.volume / self.capacity
@@ -235,7 +237,6 @@ class Topology:
         if any(port.slope is Slope.DOWN for port in ports):
             # A catcher's water falls through its one arm below the transducer, a pipe's through its cell.
             fall_s = fall_time(ARM_LENGTH_CELLS * size * (1 if part_type.is_catcher else 2))
-            capacity = volume / fall_s
         rim_dir = orient.rotate(spec.orientation, part_type.mouth) if part_type.is_catcher else None
         return Node(
             spec=spec,
