@@ -61,7 +61,7 @@ class SimConfig:
     #: catchers at the default intensity, so a player who merges four catchers into one pipe sees it back
     #: up and spill, three not. It is Manning's full-bore flow of the ``pipe_bore_m`` drain (PVC, n = 0.011)
     #: laid at a 2 % fall (:func:`catchwater_sim.flow.manning_capacity`: 0.0101 m³/s). A drop (a part whose
-    #: outlet points down) passes a full column falling through it instead, about twice as much.
+    #: outlet points down) passes the same at most: falling water chokes a pipe about a third full.
     pipe_capacity_m3_s: float = 0.01
     #: Inner diameter (m) of the drain the network's water runs in (docs/flow.md). With the capacity it
     #: sets the speed: full bore 1.13 m/s, one catcher's rain 1.0 m/s, a third of the way up the bore. The

@@ -1,7 +1,7 @@
 """Scores and the water ledger (the fields of ``Scores.msg``), every volume in m³.
 
 A player's *volume* is the water delivered to their ground zone, by particles reaching the ground
-there and by pipes running down onto it. Their *fair share* is what uniform rain would have given
+there and by pipes running down onto it, counted the frame it gets there. Their *fair share* is what uniform rain would have given
 them: the total delivered to the ground (zones and unowned ground alike) times their zone's share of
 the ground area; *ratio* = volume / fair share (0 while nothing has been delivered).
 
@@ -36,7 +36,10 @@ class ScoreSheet:
     in_pipes: float
     delivered: float
     lost: float
-    #: Simulated seconds it has rained, and whether the rain's duration has passed in simulated time.
+    #: Simulated seconds it has rained, and whether the rain's duration has passed in simulated time and
+    #: the water it left on its way (in flight, in catchers, in pipes) has landed, all but 0.5 % of what
+    #: fell, or had 20 s to (:data:`catchwater_sim.water.SETTLED_FRACTION`): the game's tally then counts
+    #: the water a long network was still carrying when the rain stopped.
     rain_time: float = 0.0
     rain_over: bool = False
 

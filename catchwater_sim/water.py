@@ -65,6 +65,11 @@ UNOWNED = 2**32
 MOUTH_SECTIONS = 16
 #: Spacings of air kept above the rain slab at the top of the fluid's box.
 RAIN_MARGIN_SPACINGS = 2
+#: The game's tally waits, after the rain's duration, until all but this fraction of the rain that fell
+#: has landed (on the ground, or lost), so that water still running down a long network counts ...
+SETTLED_FRACTION = 0.005
+#: ... but no longer than this many simulated seconds (water standing in a dead end never lands).
+SETTLE_LIMIT_S = 20.0
 
 
 @dataclass(frozen=True)
@@ -151,6 +156,8 @@ class Water:
         self._frame_base = 0
         self._time_base = 0.0
         self.frame = 0
+        #: Sim time at which the rain's duration was first seen used up (None while it rains or never did).
+        self._rain_ended_at: float | None = None
         self.last_flow: FlowResult | None = None
         self._apply_surfaces(self._surfaces(world))
         if restored is not None:
@@ -247,6 +254,10 @@ class Water:
         self._flow_step(dt)
         flow_ms = 1e3 * (time.perf_counter() - clock)
         self.frame += 1
+        if not self.rain.over:
+            self._rain_ended_at = None
+        elif self._rain_ended_at is None:
+            self._rain_ended_at = self.sim_time
         collision_ms = stats.stage_ms.get("collide", 0.0)
         return FrameReport(
             frame=self.frame,
@@ -325,18 +336,28 @@ class Water:
         ledger = self.fluid.ledger
         volumes, unowned = self._delivered()
         delivered = math.fsum(volumes.values()) + unowned
+        fallen = self._carried_fallen + self.rain.count * volume
+        in_flight, in_catchers = ledger.alive * volume, self.transducers.total_held
+        in_pipes = self.network.total_stored + self.reemitter.total_pending
         return ScoreSheet(
             sim_time=self.sim_time,
             players=player_scores(volumes, delivered, self.world.zone_areas(), self.world.ground_cells),
-            fallen=self._carried_fallen + self.rain.count * volume,
-            in_flight=ledger.alive * volume,
-            in_catchers=self.transducers.total_held,
-            in_pipes=self.network.total_stored + self.reemitter.total_pending,
+            fallen=fallen,
+            in_flight=in_flight,
+            in_catchers=in_catchers,
+            in_pipes=in_pipes,
             delivered=delivered,
             lost=self._carried_lost + ledger.lost * volume,
             rain_time=self.rain.elapsed_s,
-            rain_over=self.rain.over,
+            rain_over=self._settled(fallen, in_flight + in_catchers + in_pipes),
         )
+
+    def _settled(self, fallen: float, on_its_way: float) -> bool:
+        """The rain's duration has passed and what it left on its way has landed (or had its time)."""
+        if not self.rain.over:
+            return False
+        ended = self.sim_time if self._rain_ended_at is None else self._rain_ended_at
+        return on_its_way <= SETTLED_FRACTION * fallen or self.sim_time - ended >= SETTLE_LIMIT_S
 
     # ------------------------------------------------------------------ persistence
     def saved_state(self) -> SavedState:

@@ -23,7 +23,7 @@ from catchwater_game.world import World
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.flow import fill_for_flow
 from catchwater_sim.state_file import SavedState, StateFileError
-from catchwater_sim.water import Water
+from catchwater_sim.water import SETTLE_LIMIT_S, Water
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec, from_world
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
@@ -268,6 +268,18 @@ def test_the_same_seed_and_world_give_the_same_scores_and_another_seed_does_not(
     assert not np.array_equal(first[1][: len(other[1])], other[1][: len(first[1])])
 
 
+def test_the_tally_waits_at_most_its_limit_for_water_that_never_lands():
+    size = (1, 1, 2)
+    world = sim_worlds.build(size, [("vertical_catcher", (0, 0, 1), 0), ("elbow", (0, 0, 0), 0)], [])
+    water = Water(config(pipe_capacity_m3_s=1e-4), world)  # the catcher drains next to nothing for minutes
+    water.set_rain(True, duration_s=1.0)
+    run(water, 3.0)
+    sheet = water.scores()
+    assert water.rain.over and not sheet.rain_over and sheet.in_pipes > 0.05 * sheet.fallen
+    run(water, SETTLE_LIMIT_S - 1.0)
+    assert water.scores().rain_over
+
+
 def test_rain_stops_once_its_duration_has_fallen():
     world = sim_worlds.build((2, 1, 1), [], sim_worlds.strips((2, 1, 1), [(1, 0, 2)]))
     water = Water(config(), world)
@@ -275,12 +287,16 @@ def test_rain_stops_once_its_duration_has_fallen():
     run(water, 0.5)
     assert not water.scores().rain_over and water.scores().rain_time == pytest.approx(0.5)
     run(water, 0.5)
-    assert water.scores().rain_over and water.scores().rain_time == pytest.approx(1.0)
+    assert water.rain.over and water.scores().rain_time == pytest.approx(1.0)
     expected = rain_rate() * 2.0 * 1.0 / water.particle_volume  # over the 2 m² footprint
     assert abs(water.rain.count - expected) <= 1
     fallen = water.scores().fallen
+    # The tally waits for the last drops, still falling, to land.
+    assert not water.scores().rain_over and water.scores().in_flight > 0.005 * fallen
     run(water, 0.5)
     assert water.scores().fallen == fallen
+    run(water, 2.0)
+    assert water.scores().rain_over and water.scores().in_flight <= 0.005 * fallen
     # A re-delivered command for the same rain neither restarts nor lengthens it.
     water.set_rain(True, duration_s=1.0)
     run(water, 0.2)
