@@ -43,7 +43,9 @@ def steal_world(size, pipe: int):
     world = World(size)
     h, y, top = size[0] // 2, 1, 3
     world.place("vertical_catcher", (h - 1, y, 0), 0, owner=V)
-    catcher = world.place("horizontal_catcher", (h - 1, y, top if pipe != 2 else 1), facing("horizontal_catcher", {0: EAST}), owner=T)
+    catcher = world.place(
+        "horizontal_catcher", (h - 1, y, top if pipe != 2 else 1), facing("horizontal_catcher", {0: EAST}), owner=T
+    )
     if pipe == 2:
         world.place("elbow", (h, y, 1), facing("elbow", {1: WEST, 0: DOWN}), owner=T)
         world.place("straight", (h, y, 0), 0, owner=T)
@@ -73,8 +75,10 @@ def main() -> None:
     water = Water(config, spec)
     water.set_rain(True, duration_s=args.rain_s)
     column = config.rain_intensity_mm_h * MM_PER_H_IN_M_PER_S * 1.0
-    print(f"world {size}, rain {config.rain_intensity_mm_h:.0f} mm/h for {args.rain_s:.0f} s "
-          f"({column * 1e3:.2f} L/s on T's 1 m² catcher), pipe of {args.pipe} parts")
+    print(
+        f"world {size}, rain {config.rain_intensity_mm_h:.0f} mm/h for {args.rain_s:.0f} s "
+        f"({column * 1e3:.2f} L/s on T's 1 m² catcher), pipe of {args.pipe} parts"
+    )
     collected = 0.0
     rows = []
     every = round(args.every / water.frame_dt)
@@ -88,8 +92,10 @@ def main() -> None:
         rows.append((water.sim_time, collected, piped))
         sheet = water.scores()
         if water.frame % every == 0:
-            print(f"  t {water.sim_time:6.1f} s  T collected {collected * 1e3:7.1f} L  T piped {piped * 1e3:7.1f} L  "
-                  f"V piped {water.delivered_by_pipes().get(V, 0.0) * 1e3:6.1f} L")
+            print(
+                f"  t {water.sim_time:6.1f} s  T collected {collected * 1e3:7.1f} L  T piped {piped * 1e3:7.1f} L  "
+                f"V piped {water.delivered_by_pipes().get(V, 0.0) * 1e3:6.1f} L"
+            )
         if at_rain_end is None and water.rain.over:
             at_rain_end = sheet
         if sheet.rain_over or water.sim_time > args.rain_s + 60:
@@ -101,15 +107,21 @@ def main() -> None:
     a = next(r for r in rows if r[0] >= t0)
     b = next(r for r in rows if r[0] >= args.rain_s)
     steady = (b[2] - a[2]) / (b[1] - a[1]) if b[1] > a[1] else float("nan")
-    print(f"T's catcher first releases at {start:.2f} s; T's pipe first delivers at {first:.2f} s "
-          f"({first - start:.2f} s later)")
-    print(f"steady ({t0:.0f}-{args.rain_s:.0f} s): T collects {(b[1] - a[1]) / (b[0] - a[0]) * 1e3:.2f} L/s, "
-          f"delivers {(b[2] - a[2]) / (b[0] - a[0]) * 1e3:.2f} L/s = {steady:.1%}")
+    print(
+        f"T's catcher first releases at {start:.2f} s; T's pipe first delivers at {first:.2f} s "
+        f"({first - start:.2f} s later)"
+    )
+    print(
+        f"steady ({t0:.0f}-{args.rain_s:.0f} s): T collects {(b[1] - a[1]) / (b[0] - a[0]) * 1e3:.2f} L/s, "
+        f"delivers {(b[2] - a[2]) / (b[0] - a[0]) * 1e3:.2f} L/s = {steady:.1%}"
+    )
     for name, s in (("rain end", at_rain_end), ("tally", sheet)):
-        print(f"{name:>8} t {s.sim_time:6.1f} s: V {s.player(V).volume:.3f} m³ ratio {s.player(V).ratio:.3f}, "
-              f"T {s.player(T).volume:.3f} m³ ratio {s.player(T).ratio:.3f}; "
-              f"T's pipe {water.delivered_by_pipes().get(T, 0.0) if s is sheet else float('nan'):.3f} m³, "
-              f"in pipes {s.in_pipes * 1e3:.1f} L, rain_over {s.rain_over}")
+        print(
+            f"{name:>8} t {s.sim_time:6.1f} s: V {s.player(V).volume:.3f} m³ ratio {s.player(V).ratio:.3f}, "
+            f"T {s.player(T).volume:.3f} m³ ratio {s.player(T).ratio:.3f}; "
+            f"T's pipe {water.delivered_by_pipes().get(T, 0.0) if s is sheet else float('nan'):.3f} m³, "
+            f"in pipes {s.in_pipes * 1e3:.1f} L, rain_over {s.rain_over}"
+        )
     print(f"wall {time.perf_counter() - clock:.0f} s")
 
 

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from players_support import start_game
-from test_flow_support import EAST, WEST, DOWN, orientation_for
+from test_flow_support import DOWN, EAST, WEST, orientation_for
 
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.testing import python_module
@@ -101,8 +101,10 @@ def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_pa
     received = sum(delivering(m) for m in steady) / len(steady)
     victims = sum(_part(m, v_catcher).transducer_rate for m in steady) / len(steady)
     rain = 10_000 * 1e-3 / 3600  # the game's default intensity on T's 1 m² catcher, m³/s
-    print(f"T collects {collected * 1e3:.2f} L/s (rain {rain * 1e3:.2f}), receives {received * 1e3:.2f} L/s; "
-          f"V's catcher {victims * 1e3:.3f} L/s; first delivery {delivered - caught:.2f} s after the catch")
+    print(
+        f"T collects {collected * 1e3:.2f} L/s (rain {rain * 1e3:.2f}), receives {received * 1e3:.2f} L/s; "
+        f"V's catcher {victims * 1e3:.3f} L/s; first delivery {delivered - caught:.2f} s after the catch"
+    )
     assert 0.7 * rain <= collected <= 1.3 * rain
     assert received >= 0.9 * collected
     assert victims <= 0.02 * collected
