@@ -1,6 +1,6 @@
 """A thief's catcher over a victim's, piped home: what it delivers, how soon, and what it does to the scores.
 
-    .venv/bin/python bench/bench_steal.py [--world demo|default] [--rain-s 40] [--pipe 4|2|7]
+    .venv/bin/python bench/bench_steal.py [--world demo|default] [--rain-s 40] [--pipe 4|2|7] [--flow-only]
 
 Victim V (zone x < half) has a vertical catcher on the ground; thief T puts a horizontal catcher right
 above it and pipes it home (T's zone x >= half): ``--pipe 4`` an elbow and three straights down, 2 an
@@ -62,16 +62,62 @@ def steal_world(size, pipe: int):
     return from_world(world, ground_zones(size, [V, T])), catcher.id
 
 
+def flow_only(spec, catcher: int, column: float, rain_s: float, tau_s: float, every: float) -> None:
+    """The same structure without the SPH: T's catcher counts ``column`` m³/s for ``rain_s``, then nothing.
+
+    Shows what the network alone does with the catch (the transducer average, then the pipe)."""
+    from catchwater_sim.flow import FlowNetwork, FlowParams, TransducerAverage
+
+    config = SimConfig()
+    dt = config.frame_period_s
+    params = FlowParams(capacity=config.pipe_capacity_m3_s, cell_size=spec.cell_size)
+    bore = getattr(config, "pipe_bore_m", None)
+    if bore is not None:
+        params = FlowParams(capacity=config.pipe_capacity_m3_s, cell_size=spec.cell_size, bore=bore)
+    net = FlowNetwork(spec.parts, spec.links, spec.size, spec.zones, params)
+    average = TransducerAverage(config.transducer_tau_s if tau_s < 0 else tau_s)
+    counted = delivered = 0.0
+    first = None
+    marks = {round(x / dt) for x in (rain_s / 2, rain_s)}
+    at = {}
+    for n in range(1, round((rain_s + 60) / dt) + 1):
+        t = n * dt
+        catch = column * dt if t <= rain_s + 1e-9 else 0.0
+        counted += catch
+        result = net.step(dt, average.step(dt, {catcher: catch}))
+        delivered += result.delivered.get(T, 0.0)
+        if first is None and delivered > 0:
+            first = t
+        if n in marks:
+            at[n] = (counted, delivered)
+        if n % round(every / dt) == 0 and t <= rain_s + 10:
+            print(f"  t {t:6.1f} s  T caught {counted * 1e3:7.1f} L  T's pipe delivered {delivered * 1e3:7.1f} L")
+    (c0, d0), (c1, d1) = (at[k] for k in sorted(at))
+    print(f"first delivery {first:.2f} s after the catch began")
+    print(
+        f"steady ({rain_s / 2:.0f}-{rain_s:.0f} s): caught {(c1 - c0) / (rain_s / 2) * 1e3:.2f} L/s, "
+        f"delivered {(d1 - d0) / (rain_s / 2) * 1e3:.2f} L/s = {(d1 - d0) / (c1 - c0):.1%}"
+    )
+    print(f"by the rain's end {d1 / c1:.1%} of the catch delivered; 60 s later {delivered / counted:.1%}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--world", choices=sorted(WORLDS), default="demo")
     parser.add_argument("--rain-s", type=float, default=40.0)
     parser.add_argument("--pipe", type=int, choices=(2, 4, 7), default=4)
     parser.add_argument("--every", type=float, default=2.0, help="print every this many simulated s")
+    parser.add_argument("--flow-only", action="store_true", help="no SPH: feed T's catcher its column's rain")
+    parser.add_argument("--tau", type=float, default=-1.0, help="--flow-only: transducer τ, s (<0: the default)")
     args = parser.parse_args()
     size, budget = WORLDS[args.world]
     config = SimConfig(particle_budget=budget)
     spec, catcher = steal_world(size, args.pipe)
+    if args.flow_only:
+        column = config.rain_intensity_mm_h * MM_PER_H_IN_M_PER_S * 1.0
+        print(f"flow only: {column * 1e3:.2f} L/s into T's catcher for {args.rain_s:.0f} s, pipe of {args.pipe} parts")
+        flow_only(spec, catcher, column, args.rain_s, args.tau, args.every)
+        return
     water = Water(config, spec)
     water.set_rain(True, duration_s=args.rain_s)
     column = config.rain_intensity_mm_h * MM_PER_H_IN_M_PER_S * 1.0

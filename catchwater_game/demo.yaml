@@ -6,9 +6,10 @@ game:
     size: [4, 4, 4]
     max_players: 2
     turn_timeout_s: 10.0
+    # 40 s: ~7 000 drops per zone (+-1.2 %); a stolen column piped home moves each player by 12.5 %.
     rain_duration_s: 40.0
     min_delivered_m3: 0.3
-    # A lead of a few stolen catchers is a few per cent of a fair share on this small ground.
+    # Four times the rain's noise, well under one steal: the bots' structures decide.
     margin: 0.05
 sim:
   ros__parameters:

@@ -15,8 +15,12 @@ game:
     rain_rule: any
     # Rain intensity, mm/h over the world footprint (0: the simulation's default). Game rain is
     # torrential on purpose: 10 000 mm/h gives ~0.18 m3/s over 8 x 8 m, so a game is decided in minutes.
+    # It also sets when pipes back up: a level pipe carries 3.6 catchers' rain (docs/flow.md).
     rain_intensity_mm_per_h: 10000.0
-    rain_duration_s: 120.0
+    # Simulated seconds of rain. Water reaches the ground through a pipe within seconds of landing in a
+    # catcher and the tally waits for what is still on its way, so the length only sets the noise: over
+    # 60 s each of two zones gets ~43 000 drops, +-0.5 %, far below one stolen column's 3 %.
+    rain_duration_s: 60.0
     # Draw when no score report arrives this long after the rain time.
     # The simulation may run slower than real time: it says when its rain is over in simulated time
     # (Scores.rain_over). Draw only if that final report has not come this long after the wall-clock rain end.
@@ -24,7 +28,9 @@ game:
     # Score lost per undo, m3 (about two seconds of one catcher's rain).
     undo_penalty_m3: 0.01
     # A win needs a score above fair share x (1 + margin), once min_delivered_m3 reached the ground.
-    margin: 0.25
+    # One column of rain stolen from a rival and piped home moves each of two players by 1/32 of a fair
+    # share (3.1 %; 6.3 % with four players): 2 % lets one steal decide, four times the rain's noise.
+    margin: 0.02
     min_delivered_m3: 0.5
     # Per-player command rate limit: token bucket refill per second and depth.
     command_rate_per_s: 10.0

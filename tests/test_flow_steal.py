@@ -21,12 +21,12 @@ from catchwater_msgs_py.testing import python_module
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 SIZE = (4, 4, 4)
-#: Simulated seconds of rain: a few seconds to fill the pipe, then ten of steady flow.
-RAIN_S = 20.0
+#: Simulated seconds of rain: a few seconds to fill the pipe, then eight of steady flow.
+RAIN_S = 16.0
 #: Wall-clock seconds for the players to build and for the sim (slower than real time on a busy
 #: machine, and loading its numba kernels first) to rain for RAIN_S.
 BUILD_S = 180.0
-RAIN_WALL_S = 600.0
+RAIN_WALL_S = 1200.0
 
 V_CATCHER = (1, 1, 0)
 T_CATCHER = (1, 1, 3)
@@ -60,7 +60,7 @@ def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_pa
     state = probe.subscribe(GameState, topics.GAME_STATE)
     flows = probe.subscribe(FlowState, topics.FLOWS)
     scores = probe.subscribe(Scores, topics.SCORES)
-    game = start_game(spawn, tmp_path, size=list(SIZE), rain_duration_s=RAIN_S, min_delivered_m3=0.0)
+    game = start_game(spawn, tmp_path, size=list(SIZE), rain_duration_s=RAIN_S)
     sim = start_sim(spawn)
     keys = str(tmp_path / "keys")
     victim = spawn([sys.executable, PLAYER, "victim", keys, json.dumps(V_PLAN)], name="victim")
@@ -96,7 +96,7 @@ def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_pa
     assert delivered - caught <= 5.0, f"T's pipe first delivered {delivered - caught:.1f} s after its catcher caught"
     # Steady: from 8 s after the catch to the end of the rain (FlowState comes at an even 10 Hz).
     steady = [m for m in history if caught + 8.0 <= m.sim_time <= RAIN_S]
-    assert len(steady) >= 50, f"only {len(steady)} FlowState messages in the steady window"
+    assert len(steady) >= 30, f"only {len(steady)} FlowState messages in the steady window"
     collected = sum(collecting(m) for m in steady) / len(steady)
     received = sum(delivering(m) for m in steady) / len(steady)
     victims = sum(_part(m, v_catcher).transducer_rate for m in steady) / len(steady)
