@@ -38,7 +38,7 @@ class ScoreSheet:
     lost: float
     #: Simulated seconds it has rained, and whether the rain's duration has passed in simulated time and
     #: the water it left on its way (in flight, in catchers, in pipes) has landed, all but 0.5 % of what
-    #: fell, or had 10 s to (:data:`catchwater_sim.water.SETTLED_FRACTION`): the game's tally then counts
+    #: fell, or had 6 s to (:data:`catchwater_sim.water.SETTLED_FRACTION`): the game's tally then counts
     #: the water a long network was still carrying when the rain stopped.
     rain_time: float = 0.0
     rain_over: bool = False

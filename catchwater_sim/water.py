@@ -69,7 +69,7 @@ RAIN_MARGIN_SPACINGS = 2
 #: has landed (on the ground, or lost), so that water still running down a long network counts ...
 SETTLED_FRACTION = 0.005
 #: ... but no longer than this many simulated seconds (water standing in a dead end never lands).
-SETTLE_LIMIT_S = 10.0
+SETTLE_LIMIT_S = 6.0
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,7 @@ std_msgs/Header header
 # Simulation time, seconds since the simulation started.
 float64 sim_time
 # Simulated seconds of rain so far, and whether the rain's duration (RainControl.duration_s) has
-# passed in simulated time and the water still on its way has landed (or had 10 s to): the game
+# passed in simulated time and the water still on its way has landed (or had 6 s to): the game
 # decides the end of the rain on this, not on its wall clock.
 float64 rain_time
 bool rain_over
