@@ -26,6 +26,7 @@ if a part can, else sideways) carries the water along them.
 from __future__ import annotations
 
 import random
+import time
 from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -237,6 +238,8 @@ STRATEGIES: dict[str, Strategy] = {"random": random_strategy, "greedy": greedy_s
 
 #: Seconds between re-checks while waiting for a turn (the wait also wakes on every message).
 POLL_S = 0.5
+#: A placement is not sent with less than this many seconds of the turn left (it would arrive too late).
+DEADLINE_MARGIN_S = 0.5
 #: Refusals in a row after which the bot plays a random placement instead (e.g. the strategy keeps hitting a rule).
 MAX_REFUSALS = 3
 #: Seconds to wait for a restarted game server before the next try.
@@ -271,13 +274,28 @@ class BotPlayer:
         self._refusals = 0
         self._asked_rain = False
         self._idle_reason = ""
+        #: GameState's ``turn`` when this bot last ended a turn: until a GameState counts past it, the one in
+        #: hand is from before the bot's own placement, and its "your turn" is stale.
+        self._acted_turn = -1
 
     def _world_current(self) -> bool:
         state, world = self.client.game_state, self.client.world
         return state is not None and world is not None and world.revision >= state.world_revision
 
+    def _turn_fresh(self) -> bool:
+        """The authoritative GameState says it is this bot's turn, and it is a turn the bot has not played."""
+        state = self.client.game_state
+        return self.client.is_my_turn() and state.turn > self._acted_turn and self._world_current()
+
+    def _time_left(self) -> float | None:
+        """Seconds until this turn times out on the server's clock (None: no timeout)."""
+        deadline = self.client.game_state.turn_deadline
+        if deadline.sec == 0 and deadline.nanosec == 0:
+            return None
+        return deadline.sec + deadline.nanosec * 1e-9 - time.time()
+
     def _ready(self) -> bool:
-        return self.client.is_over() or (self.client.is_my_turn() and self._world_current())
+        return self.client.is_over() or self._turn_fresh()
 
     def play(self, stop=None):
         """Take turns until the game is over; the final GameState, or None when stopped first (``stop``, a signal)."""
@@ -291,6 +309,12 @@ class BotPlayer:
             if self.client.is_over():
                 return self.client.game_state
             if self.think_s > 0 and self.client.wait_for(self.client.is_over, self.think_s):
+                continue
+            if not self._turn_fresh():
+                continue  # the turn passed while thinking (a timeout): nothing may be sent now
+            left = self._time_left()
+            if left is not None and left < DEADLINE_MARGIN_S:
+                self._idle(f"only {left:.1f} s of the turn left; letting it pass")
                 continue
             # Ask on one's own turn after the N-th part, so every rival has had its turn to build as well.
             self._maybe_rain(CommandKind.REQUEST_RAIN)
@@ -311,6 +335,7 @@ class BotPlayer:
             if placement is None:
                 self._idle("no free cell left; letting the turns pass")
                 continue
+            turn = self.client.game_state.turn
             try:
                 result = self.client.wait_result(
                     self.client.place(placement.part, placement.cell, placement.orientation)
@@ -323,6 +348,7 @@ class BotPlayer:
             if result.accepted:
                 self.placed += 1
                 self._refusals = 0
+                self._acted_turn = turn
                 self.log(f"placed {placement.part} at {placement.cell} orientation {placement.orientation}")
                 revision = result.world_revision
                 self.client.wait_for(lambda r=revision: self.client.world.revision >= r, POLL_S)

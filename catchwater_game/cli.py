@@ -39,7 +39,7 @@ def _add_player(p: argparse.ArgumentParser) -> None:
 
 
 def _stop_on_signals() -> None:
-    """Make SIGINT and SIGTERM raise KeyboardInterrupt, so the player leaves its loop and closes cleanly.
+    """Make SIGINT, SIGTERM and SIGHUP (a closed terminal) raise KeyboardInterrupt, so the player leaves its loop and closes cleanly.
 
     Set explicitly because a process started in the background by a shell inherits SIGINT ignored, and
     the client's private rclpy context installs no handler of its own.
@@ -50,12 +50,14 @@ def _stop_on_signals() -> None:
 
     signal.signal(signal.SIGINT, interrupt)
     signal.signal(signal.SIGTERM, interrupt)
+    signal.signal(signal.SIGHUP, interrupt)
 
 
 def _close_quietly(client) -> None:
     """Close the client; a second stop signal while it closes must not turn a clean exit into a traceback."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     client.close()
 
 
@@ -156,7 +158,10 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    return subprocess.call([sys.executable, "-m", "viz", "view", str(args.file), *args.rest])
+    from catchwater_game.launcher import run_foreground
+
+    # In its own group, stopped as one with this command: the viewer it starts (rerun --serve-web) too.
+    return run_foreground([sys.executable, "-m", "viz", "view", str(args.file), *args.rest])
 
 
 def _cmd_gallery(args) -> int:
@@ -190,6 +195,15 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_launch_args(p)
     _add_common(p)
     p.add_argument("--bot", action="append", default=[], metavar="NAME:STRATEGY", help="also start a bot (repeatable)")
+    p.add_argument(
+        "--bot-rain-after", type=int, default=None, metavar="N", help="each bot asks for rain after placing N parts"
+    )
+    p.add_argument(
+        "--runs-dir", type=Path, default=demo.DEFAULT_RUNS_DIR, help="where runs/<timestamp>/ of each game is made"
+    )
+    p.add_argument(
+        "--keep", action="store_true", help="after a game, start a new one (new run folder) instead of stopping"
+    )
     p.set_defaults(func=_cmd_up)
 
     p = sub.add_parser("demo", help="a whole game between two bots, recorded to runs/<timestamp>/")

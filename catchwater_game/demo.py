@@ -1,7 +1,10 @@
 """What ``catchwater up``, ``catchwater demo`` and ``catchwater replay`` start and watch.
 
 ``up`` starts the three nodes (game, sim, viz) with :class:`~catchwater_game.launcher.Launcher`
-and waits for Ctrl-C. ``demo`` adds two bots, one of which calls the rain,
+(and any bots) and runs one game: when it is over it prints the final table and the winner,
+stops everything (the viz bridge closes the recording) and leaves the parameters, the journal
+and the recording in ``runs/<timestamp>/``; ``--keep`` then starts a new game in a new folder
+(the servers start afresh: players join it again). ``demo`` adds two bots, one of which calls the rain,
 shows the game's progress while it runs, stops everything once there is a
 winner or a draw (or the time limit passes), prints the final scores and
 leaves the recording (``game.rrd``, viz ``--save``) and the journal
@@ -18,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from datetime import datetime
@@ -28,7 +30,7 @@ from pathlib import Path
 import yaml
 
 from catchwater_game.bots import STRATEGIES
-from catchwater_game.launcher import LAUNCHER_NAME, Launcher, ProcessSpec, entry_point, ros_args
+from catchwater_game.launcher import Launcher, ProcessSpec, entry_point, ros_args
 from catchwater_msgs_py import topics
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
@@ -190,33 +192,70 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
 
 
 def up(args) -> int:
-    """Start game, sim and viz (and any --bot NAME:STRATEGY); run until Ctrl-C or a death."""
+    """Start game, sim and viz (and any --bot NAME:STRATEGY) and run one game to its end (see the module
+    docstring); with ``--keep``, start the next game in a new run folder after each one that ended."""
     bots = []
     for index, entry in enumerate(args.bot):
         name, _, strategy = entry.partition(":")
         if strategy not in STRATEGIES:
             raise SystemExit(f"catchwater: --bot {entry!r}: the strategy must be one of {sorted(STRATEGIES)}")
-        bots.append(BotOptions(name, strategy, seed=index, think_s=DEFAULT_THINK_S, build_in_rain=True))
-    work = Path(tempfile.mkdtemp(prefix="catchwater-up-"))
-    params = write_params(merged_params(args.params), work / PARAMS_NAME)
+        rain_after = getattr(args, "bot_rain_after", None)
+        bots.append(BotOptions(name, strategy, index, DEFAULT_THINK_S, rain_after, build_in_rain=True))
+    save, games = args.save, 0
+    while True:
+        games += 1
+        run_dir = _new_run_dir(args.runs_dir)
+        args.save = _nth_recording(save, games) if save is not None else run_dir / RECORDING_NAME
+        status, launcher, over = _up_game(args, bots, run_dir)
+        written = [str(p) for p in (run_dir / PARAMS_NAME, run_dir / JOURNAL_NAME, Path(args.save)) if p.exists()]
+        launcher.say("up", f"the game's files are in {run_dir}/: {', '.join(written)}")
+        if not over:
+            return status
+        launcher.say("up", f"open the recording: catchwater view {args.save}")
+        if not getattr(args, "keep", False) or status != 0:
+            return status
+        launcher.say("up", "--keep: a new game starts; players join it again with `catchwater play --name NAME`")
+
+
+def _nth_recording(save: Path, n: int) -> Path:
+    """``--save X.rrd`` for game ``n`` of a ``--keep`` session: X.rrd, then X-2.rrd, ..."""
+    return save if n == 1 else save.with_name(f"{save.stem}-{n}{save.suffix}")
+
+
+def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher, bool]:
+    """One game of ``up`` into ``run_dir``: the exit status, the launcher, and whether the game ended."""
+    game = {"journal_path": str((run_dir / JOURNAL_NAME).resolve())}
+    sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
+    params = write_params(
+        merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME
+    )
     launcher = Launcher(multi_host=args.multi_host)
-    launcher.say(LAUNCHER_NAME, f"parameters: {params}")
-    for spec in node_specs(args, params):
-        launcher.start(spec)
-    for bot in bots:
-        launcher.start(bot_spec(bot, work / "state", args.multi_host))
-    return launcher.run()
+    launcher.say("up", f"this game's parameters, journal and recording go to {run_dir}/")
+    specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
+    watcher = Watcher("up")
+    try:
+        for spec in specs:
+            launcher.start(spec)
+        # Once over, let the report that decided it arrive while the simulation still runs.
+        status = launcher.run(until=lambda: watcher.over() and (watcher.deciding_scores() or True))
+        over = watcher.over()
+        if over:
+            for line in watcher.final_table(wait_s=0.0):
+                launcher.say("up", line)
+        return status, launcher, over
+    finally:
+        watcher.close()
 
 
 class Watcher:
     """The demo's eyes: a GameClient that never joins, plus the simulation's stats."""
 
-    def __init__(self):
+    def __init__(self, name: str = "demo"):
         from catchwater_msgs.msg import SimStats
 
         from catchwater_game.client import GameClient
 
-        self.client = GameClient("demo", node_prefix="watch")
+        self.client = GameClient(name, node_prefix="watch")
         self.client.watch(topics.SIM_STATS, SimStats)
         #: Scores by simulation time, so the final table is the report that decided the game (kept under
         #: the client's lock: :meth:`GameClient.listen`).

@@ -28,6 +28,17 @@ MODE_KEY = "\t"
 ENTER_KEYS = ("\n", "\r", "KEY_ENTER")
 ESCAPE = "\x1b"
 
+#: A world direction in the player's view words (the view looks along +x, z up, screen right is −y):
+#: what the screen says a connector faces.
+VIEW_WORDS: dict[Vec, str] = {
+    (0, 0, 1): "up",
+    (0, 0, -1): "down",
+    (0, 1, 0): "left",
+    (0, -1, 0): "right",
+    (1, 0, 0): "away",
+    (-1, 0, 0): "toward you",
+}
+
 #: Move mode: key → cell displacement (x, y, z).
 MOVES: dict[str, Vec] = {
     "e": (0, 0, 1),

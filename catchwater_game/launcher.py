@@ -4,13 +4,21 @@ There is no ``ros2 launch`` in the PyPI ROS 2 (PLATFORM.md), so this is the
 project's own: every node is a separate OS process in its own session (so a
 terminal's Ctrl-C reaches the launcher only, which then stops the children in
 reverse start order: SIGINT, which rclpy turns into a clean shutdown, then
-SIGTERM, then SIGKILL). Each output line is written as ``[name] line``.
+SIGTERM, then SIGKILL). SIGINT, SIGTERM and SIGHUP (a closed terminal) all
+stop the launch that way. Each output line is written as ``[name] line``.
 When a child exits that should have kept running, the launcher says which
 one and how, stops the others and returns non-zero.
+
+A launcher that dies without stopping its children (SIGKILL) must not leave
+them running: each child is started with a parent-death signal
+(``prctl(PR_SET_PDEATHSIG, SIGTERM)``, Linux), so the kernel stops it then.
+:func:`run_foreground` runs one child the same way for the commands that
+wrap a single program (``catchwater view``).
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -32,6 +40,65 @@ POLL_S = 0.1
 #: Exit status of the launcher when a child died.
 EXIT_CHILD_DIED = 1
 LAUNCHER_NAME = "catchwater"
+#: The signals that stop a launch (and a foreground child): Ctrl-C, a plain kill, a closed terminal.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: linux/prctl.h: deliver a signal to this process when the thread that forked it dies.
+PR_SET_PDEATHSIG = 1
+
+# Looked up once here: the function run between fork and exec must not import or load anything.
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: process groups alone stop the children
+    _prctl = None
+
+
+def die_with_parent() -> None:
+    """In a forked child before exec: have the kernel send SIGTERM when the parent dies (``preexec_fn``)."""
+    if _prctl is not None:
+        _prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+
+
+def run_foreground(argv: Sequence[str], *, grace_s: float = TERMINATE_GRACE_S) -> int:
+    """Run ``argv`` to its end in its own process group, stopping that whole group when this process gets
+    SIGINT, SIGTERM or SIGHUP (SIGTERM to the group, SIGKILL after ``grace_s``); the child's exit status.
+
+    The child also gets a parent-death signal, so it stops even if this process is killed outright; and
+    what the child starts in turn (a viewer it serves) stops with it, being in the same group."""
+    got: list[int] = []
+
+    def forward(signum, _frame) -> None:
+        got.append(signum)
+
+    previous = {sig: signal.signal(sig, forward) for sig in STOP_SIGNALS}
+    try:
+        proc = subprocess.Popen(list(argv), start_new_session=True, preexec_fn=die_with_parent)
+        while True:
+            try:
+                code = proc.wait(timeout=POLL_S)
+                _signal_group(proc.pid, signal.SIGKILL)  # what it left behind in its group
+                return code
+            except subprocess.TimeoutExpired:
+                pass
+            if got:
+                break
+        _signal_group(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            pass
+        _signal_group(proc.pid, signal.SIGKILL)
+        proc.wait()
+        return 128 + got[0]
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _signal_group(pgid: int, sig: int) -> None:
+    try:
+        os.killpg(pgid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
 
 
 @dataclass(frozen=True)
@@ -72,6 +139,7 @@ class _Child:
             stdin=subprocess.DEVNULL,
             env={**env, **spec.extra_env},
             start_new_session=True,
+            preexec_fn=die_with_parent,
         )
         self._reader = threading.Thread(target=self._pump, args=(sink,), name=f"log-{spec.name}", daemon=True)
         self._reader.start()
@@ -121,7 +189,7 @@ class Launcher:
         self._children: list[_Child] = []
         self._lock = threading.Lock()
         self.stopping = threading.Event()
-        #: Set when SIGINT or SIGTERM asked the launch to stop.
+        #: Set when SIGINT, SIGTERM or SIGHUP asked the launch to stop.
         self.interrupted = False
         self.failure: str | None = None
 
@@ -152,8 +220,8 @@ class Launcher:
         return None
 
     def run(self, until: Callable[[], bool] | None = None) -> int:
-        """Wait until a signal, ``until()`` or a child's death; stop everyone; 0, or EXIT_CHILD_DIED."""
-        previous = {sig: signal.signal(sig, self._on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+        """Wait until a stop signal, ``until()`` or a child's death; stop everyone; 0, or EXIT_CHILD_DIED."""
+        previous = {sig: signal.signal(sig, self._on_signal) for sig in STOP_SIGNALS}
         try:
             while not self.stopping.is_set():
                 self.failure = self.check()
@@ -188,6 +256,7 @@ class Launcher:
             if child.popen.poll() is None:
                 child.signal(signal.SIGKILL)
                 child.popen.wait()
+            _signal_group(child.popen.pid, signal.SIGKILL)  # a helper it started and left behind
             child.drain()
         self.stopping.set()
 

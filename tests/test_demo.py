@@ -126,6 +126,22 @@ def test_the_demo_plays_a_recorded_game_to_a_result(demo_run):
     assert {f"/scores/{pid}" for pid in joins.values()} <= scored
 
 
+def test_no_bot_command_was_refused_the_bots_wait_for_their_turn(demo_run):
+    # The game node logs every refusal ("rejected KIND from player N: CODE: reason"); the bots log theirs too.
+    lines = demo_run.out.splitlines()
+    refused = [line for line in lines if line.startswith("[game]") and "rejected " in line]
+    assert not refused, "\n".join(refused)
+    bot_lines = [line for line in lines if line.startswith(("[greedy-1]", "[random-2]"))]
+    assert bot_lines and not [line for line in bot_lines if "refused" in line]
+    assert any("asked for rain: it starts" in line for line in bot_lines)
+    # Every command of a bot in the journal was accepted, and each placement of theirs is there: they sent
+    # exactly their parts and the rain call, nothing that the server had to turn down.
+    rows = _journal_rows(demo_run.run_dir / "journal.sqlite")
+    placed = [line for line in bot_lines if ": placed " in line]
+    assert len(placed) == len(_placements(demo_run.run_dir / "journal.sqlite")) == 2 * PARTS_PER_BOT
+    assert any(r["type"] == "command" and r["kind"] == CommandKind.REQUEST_RAIN for r in rows)
+
+
 def test_replay_of_the_journal_makes_the_same_placements_and_ends(demo_run, tmp_path):
     original = demo_run.run_dir / "journal.sqlite"
     out = _catchwater(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -81,6 +82,140 @@ def test_every_other_key_means_the_same_in_both_modes_and_none_clash():
     assert sum(len(g) for g in groups) == len(set().union(*groups)), "a key has two meanings"
 
 
+def test_view_words_name_the_directions_the_move_keys_go():
+    said = {"e": "up", "d": "down", "s": "left", "f": "right", "r": "away", "w": "toward you"}
+    assert {keymap.VIEW_WORDS[keymap.MOVES[key]] for key in said} == set(said.values())
+    for key, word in said.items():
+        assert keymap.VIEW_WORDS[keymap.MOVES[key]] == word, key
+
+
+def _arms(name: str, orient: int) -> set:
+    return {orientation.rotate(orient, c) for c in CATALOGUE[name].connectors}
+
+
+def test_each_part_type_starts_in_a_useful_orientation_unless_the_player_turned_that_type():
+    from catchwater_game.ghost import DEFAULT_ORIENTATIONS, OrientationMemory
+
+    defaults = DEFAULT_ORIENTATIONS
+    for catcher in ("vertical_catcher", "horizontal_catcher"):  # upright: the mouth to the sky
+        assert orientation.rotate(defaults[catcher], CATALOGUE[catcher].mouth) == TOP
+    assert _arms("straight", defaults["straight"]) == {TOP, BOTTOM}  # vertical
+    elbow = _arms("elbow", defaults["elbow"])
+    assert TOP in elbow and len([a for a in elbow if a[2] == 0]) == 1  # takes water from above, turns it sideways
+
+    code = {name: part.code for name, part in CATALOGUE.items()}
+    memory = OrientationMemory()
+    # A fresh cursor holds an unturned straight; the elbow comes out in its default, not the straight's.
+    assert memory.select(code["straight"], orientation.IDENTITY, code["elbow"]) == defaults["elbow"]
+    memory.rotated()
+    turned = orientation.turn(defaults["elbow"], 0, 1)
+    # The player turned the elbow: the catcher still starts upright, and the elbow comes back as turned.
+    assert memory.select(code["elbow"], turned, code["vertical_catcher"]) == defaults["vertical_catcher"]
+    assert memory.select(code["vertical_catcher"], defaults["vertical_catcher"], code["elbow"]) == turned
+    # A type selected but never turned keeps its default, whatever orientation it was left in.
+    assert memory.select(code["elbow"], turned, code["vertical_catcher"]) == defaults["vertical_catcher"]
+    assert memory.select(code["vertical_catcher"], 7, code["tee"]) == defaults["tee"]
+    assert memory.select(code["tee"], defaults["tee"], code["vertical_catcher"]) == defaults["vertical_catcher"]
+
+
+def test_the_rotation_path_reaches_every_orientation_from_every_other_in_at_most_three_turns():
+    from catchwater_game.ghost import rotation_path
+
+    for start in range(orientation.COUNT):
+        for target in range(orientation.COUNT):
+            path = rotation_path(start, target)
+            reached = start
+            for axis, turns in path:
+                reached = orientation.turn(reached, axis, turns)
+            assert reached == target and len(path) <= 3 and all(t in (-1, 1) for _, t in path)
+
+
+def test_after_a_commit_the_ghost_goes_to_the_nearest_free_cell_that_links_to_the_part_just_placed():
+    from catchwater_game.ghost import DEFAULT_ORIENTATIONS, connector_report, move_path, next_cell
+    from catchwater_game.world import World
+
+    world = World((4, 8, 6))
+    catcher = world.place("vertical_catcher", (1, 3, 5), DEFAULT_ORIENTATIONS["vertical_catcher"], owner=1)
+    # A catcher's one connector points down: the ghost goes right below it.
+    assert next_cell(world, catcher, catcher.type, catcher.orientation) == (1, 3, 4)
+    elbow = world.place("elbow", (1, 3, 4), DEFAULT_ORIENTATIONS["elbow"], owner=1)
+    report = connector_report(world, CATALOGUE["elbow"], (1, 3, 4), DEFAULT_ORIENTATIONS["elbow"])
+    assert world.link_of(elbow.id, 0) is not None  # the default elbow links up into the catcher above
+    assert {v.word for v in report} == {"up", "right"}
+    # The elbow's open connector faces right (-y).
+    assert next_cell(world, elbow, elbow.type, elbow.orientation) == (1, 2, 4)
+
+    # Of two free cells an open connector faces, the one where the ghost would link wins over the order.
+    flat = World((6, 6, 6))
+    pipe = flat.place("straight", (2, 2, 2), orientation.quarter_turn(1, 1), owner=1)  # arms along x
+    assert _arms("straight", pipe.orientation) == {(1, 0, 0), (-1, 0, 0)}
+    assert next_cell(flat, pipe, CATALOGUE["straight"], pipe.orientation) == (3, 2, 2)  # both link: +x first
+    assert next_cell(flat, pipe, CATALOGUE["elbow"], orientation.IDENTITY) == (1, 2, 2)  # its +x arm links there
+    # With every faced cell taken, the nearest free cell, down first.
+    flat.place("cross", (3, 2, 2), 0, owner=2)
+    flat.place("cross", (1, 2, 2), 0, owner=2)
+    assert next_cell(flat, pipe, pipe.type, pipe.orientation) == (2, 2, 1)
+    full = World((1, 1, 1))
+    only = full.place("straight", (0, 0, 0), 0, owner=1)
+    assert next_cell(full, only, only.type, only.orientation) is None
+
+    for start, target in [((0, 0, 0), (3, 1, 2)), ((3, 5, 1), (0, 5, 4)), ((2, 2, 2), (2, 2, 2))]:
+        cell = start
+        for delta in move_path(start, target):
+            assert sorted(map(abs, delta)) == [0, 0, 1]
+            cell = tuple(c + d for c, d in zip(cell, delta, strict=True))
+        assert cell == target
+
+
+def test_the_layer_map_shows_parts_by_owner_and_the_ghost_as_the_viewer_faces_it():
+    from catchwater_game.ghost import layer_map
+    from catchwater_game.world import World
+
+    world = World((3, 4, 2))
+    world.place("straight", (0, 0, 1), 0, owner=7)  # nearest the viewer (x = 0), at the right edge (y = 0)
+    world.place("straight", (2, 3, 1), 0, owner=9)  # farthest away (x = 2), at the left edge (+y is left)
+    world.place("straight", (1, 1, 0), 0, owner=7)  # another layer
+    drawn = layer_map(world, 1, {7: 1, 9: 2}, ghost=(1, 0, 1))
+    assert drawn.rows == [
+        "2 . . .",  # x = 2 (away) on top; y = 3 (left) first
+        ". . . @",  # the ghost at y = 0, the right edge
+        ". . . 1",
+    ]
+    assert layer_map(world, 1, {7: 1}, ghost=(0, 0, 1)).rows[2] == ". . . X"  # the ghost over a part
+    assert layer_map(world, 1, {7: 1}, ghost=None).rows[0] == "* . . ."  # an owner without a seat
+
+
+def test_the_turn_alarm_rings_once_at_ten_and_once_at_three_seconds_each_turn():
+    from catchwater_game.keyboard import TurnAlarm
+
+    alarm = TurnAlarm()
+    rings = [alarm.update(4, left) for left in (25.0, 12.0, 10.0, 9.5, 4.0, 3.0, 2.0, 0.5)]
+    assert rings == [False, False, True, False, False, True, False, False]
+    assert alarm.update(5, None) is False  # the rival's turn
+    assert [alarm.update(6, left) for left in (2.0, 1.0)] == [True, False]  # both thresholds at once: one ring
+
+
+def test_a_turn_that_ends_at_its_deadline_without_a_commit_is_reported_as_timed_out():
+    from builtin_interfaces.msg import Time
+    from catchwater_msgs.msg import GameState
+
+    from catchwater_game.keyboard import TurnWatch
+
+    def state(turn, current, deadline):
+        return GameState(
+            phase=GameState.PHASE_BUILDING, turn=turn, current_player=current, turn_deadline=Time(sec=deadline)
+        )
+
+    watch = TurnWatch()
+    assert watch.update(state(3, 1, 100), me=1, now_s=80.0) is None
+    assert watch.update(state(4, 2, 130), me=1, now_s=100.2) == "Your turn 3 timed out: no part was committed in time."
+    assert watch.update(state(5, 1, 160), me=1, now_s=131.0) is None  # the rival's timeout is not ours
+    watch.played.add(5)
+    assert watch.update(state(6, 2, 190), me=1, now_s=135.0) is None  # committed
+    assert watch.update(state(7, 1, 220), me=1, now_s=191.0) is None
+    assert watch.update(state(8, 2, 250), me=1, now_s=205.0) is None  # ended early: not a timeout
+
+
 def _screen(**changes):
     from catchwater_msgs.msg import CommandResult, Cursor, GameState, Player, PlayerScore, Scores
 
@@ -114,7 +249,7 @@ def test_status_screen_shows_turn_part_legality_refusal_scores_and_the_help_line
     assert "bob's turn" in text and "turn 3" in text
     assert "Part elbow  cell (1, 2, 3)  orientation 5  mode rotate" in text
     assert "ILLEGAL: cell (1, 2, 3) holds #4" in text
-    assert "NOT_YOUR_TURN: it is bob's turn" in text
+    assert "Refused: NOT_YOUR_TURN: it is bob's turn" in text
     assert "alice" in text and "12.3" in text and "1.23" in text  # 0.0123 m³ shown as litres
     assert VIEW_NOTE in body
     (help_line,) = help_lines
@@ -126,6 +261,33 @@ def test_status_screen_shows_turn_part_legality_refusal_scores_and_the_help_line
     narrow, narrow_help = render(_screen(), now_s=0.0, width=90)
     assert len(narrow_help) == 2 and narrow_help[1].endswith("Q quit")  # wrapped, not cut, at 90 columns
     assert all(len(line) <= 90 for line in [*narrow, *narrow_help])
+
+
+def test_the_screen_shows_the_ghosts_connectors_in_view_words_its_lowest_cell_the_layer_and_the_last_part():
+    from catchwater_msgs.msg import Cursor, Zone
+
+    from catchwater_game.ghost import DEFAULT_ORIENTATIONS
+    from catchwater_game.keyboard import render
+    from catchwater_game.world import World
+
+    world = World((4, 8, 6))
+    world.place("vertical_catcher", (1, 2, 4), 0, owner=1)
+    world.place("straight", (3, 5, 3), 0, owner=2)
+    elbow = DEFAULT_ORIENTATIONS["elbow"]
+    cursor = Cursor(player=1, part_type=CATALOGUE["elbow"].code, cell=[1, 2, 3], orientation=elbow, legal=True)
+    screen = _screen(cursor=cursor, world=world, rejection=None)
+    screen.state.players[0].zone = Zone(owner=1, min_cell=[0, 0], max_cell=[2, 8])
+    screen.state.players[1].zone = Zone(owner=2, min_cell=[2, 0], max_cell=[4, 8])
+    body, _ = render(screen, now_s=0.0, width=200)
+    text = "\n".join(body)
+    assert "Connectors: open: up (links #1), right  | would link: up to #1" in text
+    assert "Lowest connector: right -> cell (1, 1, 3): free, above alice's ground, 3 cell(s) up" in text
+    assert "Your last part: vertical_catcher #1 at (1, 2, 4) -- linked: nothing; open: down" in text
+    assert "Refused" not in text
+    head = next(i for i, line in enumerate(body) if line.startswith("Layer k=3 from above"))
+    assert "1=alice  2=bob" in body[head]
+    rows = body[head + 1 : head + 5]
+    assert rows == ["  x3  . . 2 . . . . .", "  x2  . . . . . . . .", "  x1  . . . . . @ . .", "  x0  . . . . . . . ."]
 
 
 class Terminal:
@@ -145,6 +307,11 @@ class Terminal:
 
     def screen(self) -> str:
         out = subprocess.run([*self._tmux, "capture-pane", "-p", "-t", "play"], capture_output=True, text=True)
+        return out.stdout
+
+    def styled_screen(self) -> str:
+        """The screen with its colours and attributes as escape sequences."""
+        out = subprocess.run([*self._tmux, "capture-pane", "-e", "-p", "-t", "play"], capture_output=True, text=True)
         return out.stdout
 
     def wait_screen(self, text: str, timeout: float = 30.0) -> str:
@@ -179,7 +346,7 @@ def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_
         alice = next(pid for pid, name in bob.player_names().items() if name == "alice")
 
         term.keys("e", literal=True)  # up, but the ghost starts on the top layer
-        term.wait_screen("Last refusal: OUT_OF_BOUNDS")
+        term.wait_screen("Refused: OUT_OF_BOUNDS")
         term.keys("2dfr", literal=True)  # elbow; down, right (-y), away (+x)
         term.keys("Tab")
         term.keys("fe", literal=True)  # rotate: front connector to the right, then to the top
@@ -191,10 +358,12 @@ def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_
         mine = lambda: [m for m in commands.messages if m.player == alice]  # noqa: E731
         wait_until(lambda: any(m.kind == CommandKind.COMMIT for m in mine()), what="alice's commit on the topic")
         sent = [(m.kind, tuple(m.delta), m.axis, m.turns, m.part_type) for m in mine()]
+        sent = sent[: [s[0] for s in sent].index(CommandKind.COMMIT) + 1]
         move, rotate = CommandKind.MOVE, CommandKind.ROTATE
         assert sent == [
             (move, (0, 0, 1), 0, 0, 0),
             (CommandKind.SELECT_PART, (0, 0, 0), 0, 0, CATALOGUE["elbow"].code),
+            (rotate, (0, 0, 0), 2, -1, 0),  # from the straight's orientation to the elbow's default
             (move, (0, 0, -1), 0, 0, 0),
             (move, (0, -1, 0), 0, 0, 0),
             (move, (1, 0, 0), 0, 0, 0),
@@ -208,14 +377,102 @@ def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_
         world = bob.wait_for(lambda: bob.world is not None and bob.world.parts and bob.world, 10)
         (part,) = world.parts
         # Home is above the middle of alice's zone (x 0-3, y 0-7 of 8 x 8 x 6) on the top layer: (1, 3, 5);
-        # down, right, away -> (2, 2, 4). The elbow's +z, +x arms: F (z +90°) makes them +z, +y; E (y +90°) +x, +y.
+        # down, right, away -> (2, 2, 4). The elbow starts with arms up and right (+z, -y); F (z +90°) makes
+        # them +z, +x; E (y +90°) +x, -z.
         assert (part.type, tuple(part.cell), part.owner) == (CATALOGUE["elbow"].code, (2, 2, 4), alice)
         arms = {orientation.rotate(part.orientation, c) for c in CATALOGUE["elbow"].connectors}
-        assert arms == {(1, 0, 0), (0, 1, 0)}
+        assert arms == {(1, 0, 0), (0, 0, -1)}
+        # After the commit the ghost went to the lower of the cells its open arms face.
+        term.wait_screen("cell (2, 2, 3)")
 
         term.keys("q", literal=True)
         wait_until(term.dead, what="the client to quit on Q")
         assert commands.wait_for(lambda m: m.player == alice and m.kind == CommandKind.LEAVE)
+    finally:
+        if bob is not None:
+            bob.close()
+        term.close()
+
+
+def _cell_on(screen: str, label: str = "cell ") -> tuple[int, ...]:
+    """The first cell '(i, j, k)' after ``label`` on the cursor line of a screen."""
+    line = next(line for line in screen.splitlines() if line.startswith("Part "))
+    found = re.search(re.escape(label) + r"\((\d+), (\d+), (\d+)\)", line)
+    return tuple(int(v) for v in found.groups())
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+def test_a_person_plays_a_catcher_then_an_elbow_into_it_reading_only_the_screen(probe, spawn, tmp_path, ros_env):
+    """Only the screen is read for alice: the directions her ghost opens to, where it went, the link, a refusal."""
+    from catchwater_game.keyboard import REFUSAL_SHOW_S
+    from catchwater_game.launcher import entry_point
+
+    start_game(spawn, tmp_path)
+    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    term = Terminal(play, ros_env, tmp_path / "play.stderr")
+    bob = None
+    try:
+        term.wait_screen("Catchwater -- alice (player")
+        bob = joined("bob", tmp_path / "bob")
+        screen = term.wait_screen("YOUR TURN")
+        # The ghost starts as a vertical straight: its connectors in the view's words.
+        term.wait_screen("Connectors: open: up, down")
+
+        term.keys("6", literal=True)  # the vertical catcher
+        screen = term.wait_screen("Connectors: open: down  |")
+        assert "Part vertical_catcher" in screen
+        catcher_cell = _cell_on(screen)
+        term.keys("Enter")
+        screen = term.wait_screen("Your last part: vertical_catcher #1")
+        assert "linked: nothing; open: down" in screen
+        below = (catcher_cell[0], catcher_cell[1], catcher_cell[2] - 1)
+        screen = term.wait_screen(f"cell {below}")  # the ghost went right below it
+        assert "bob's turn" in screen
+
+        # Off turn, a commit is refused: the refusal shows, then clears by itself.
+        term.keys("Enter")
+        term.wait_screen("Refused: NOT_YOUR_TURN")
+        wait_until(lambda: "Refused" not in term.screen(), REFUSAL_SHOW_S + 10, "the refusal to clear")
+
+        bob_zone = next(z for z in bob.zones() if z.owner == bob.seat.player_id)
+        assert bob.request(CommandKind.PLACE, part_type=CATALOGUE["straight"].code,
+                           cell=(bob_zone.min_cell[0], 0, 0), orientation=0).accepted  # fmt: skip
+
+        term.wait_screen("YOUR TURN")
+        term.keys("2", literal=True)  # an elbow: it starts turning water from above to the side
+        screen = term.wait_screen("would link: up to #1")
+        assert "Part elbow" in screen and _cell_on(screen) == below
+        term.keys("Enter")
+        screen = term.wait_screen("Your last part: elbow #3")
+        assert f"elbow #3 at {below} -- linked: up to #1 (vertical_catcher)" in screen
+
+        term.keys("q", literal=True)
+        wait_until(term.dead, what="the client to quit on Q")
+    finally:
+        if bob is not None:
+            bob.close()
+        term.close()
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+def test_the_screen_counts_the_turn_down_warns_and_reports_a_timed_out_turn(probe, spawn, tmp_path, ros_env):
+    from catchwater_game.launcher import entry_point
+
+    start_game(spawn, tmp_path, turn_timeout_s=6.0)
+    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    term = Terminal(play, ros_env, tmp_path / "play.stderr")
+    bob = None
+    try:
+        term.wait_screen("Catchwater -- alice (player")
+        bob = joined("bob", tmp_path / "bob")
+        screen = term.wait_screen("YOUR TURN (")
+        assert re.search(r"YOUR TURN \(\d s left\)  HURRY", screen), screen
+        # The warning line is drawn highlighted (reverse video).
+        styled = term.styled_screen()
+        turn_line = next(line for line in styled.splitlines() if "YOUR TURN" in line)
+        assert re.search(r"\x1b\[[0-9;]*7m[^\x1b]*YOUR TURN", turn_line), repr(turn_line)
+        screen = term.wait_screen("timed out", timeout=30)
+        assert "Your turn 0 timed out: no part was committed in time." in screen and "bob's turn" in screen
     finally:
         if bob is not None:
             bob.close()

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
+import time
+from pathlib import Path
 
 from catchwater_game.launcher import EXIT_CHILD_DIED, Launcher, ProcessSpec
 from catchwater_msgs_py.testing import wait_until
@@ -180,3 +184,149 @@ def test_view_hands_the_file_and_its_flags_to_the_viz_view_command(tmp_path, ros
         entry_point("catchwater", "catchwater_game.cli", "up", "--bogus"), env=ros_env, capture_output=True, text=True
     )
     assert bad.returncode == 2 and "unrecognized arguments: --bogus" in bad.stderr
+
+
+def _free_ports(count: int) -> list[int]:
+    """``count`` distinct free loopback ports, all bound at once while picked."""
+    sockets = [socket.socket() for _ in range(count)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
+
+
+def _tree(pid: int) -> dict[int, int]:
+    """``pid`` and every process below it: pid -> process group, from /proc."""
+    parent_of, group_of = {}, {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            parent_of[int(entry)], group_of[int(entry)] = int(fields[1]), int(fields[2])
+        except (OSError, ValueError, IndexError):
+            continue
+    below, frontier = {pid}, {pid}
+    while frontier:
+        frontier = {p for p, parent in parent_of.items() if parent in frontier} - below
+        below |= frontier
+    return {p: group_of[p] for p in below if p in group_of}
+
+
+def _live_in(pids: set[int], groups: set[int]) -> list[str]:
+    """Processes still running (not zombies) among ``pids`` or in ``groups``: 'pid command' each."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                command = f.read().replace(b"\0", b" ").decode(errors="replace")[:120]
+        except (OSError, ValueError, IndexError):
+            continue
+        if fields[0] != "Z" and (int(entry) in pids or int(fields[2]) in groups):
+            out.append(f"{entry} {command}")
+    return out
+
+
+def _sigterm_leaves_nothing(proc, within_s: float = 5.0) -> None:
+    """SIGTERM to ``proc`` alone: it and every process it started (or their groups) are gone within ``within_s``."""
+    tree = _tree(proc.pid)
+    pids, groups = set(tree), set(tree.values())
+    os.kill(proc.pid, signal.SIGTERM)
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline and _live_in(pids, groups):
+        proc.alive()  # reap it once it exits, so that it does not linger as a zombie
+        time.sleep(0.05)
+    assert not _live_in(pids, groups), f"alive {within_s} s after SIGTERM: {_live_in(pids, groups)}"
+
+
+def _small_recording(path: Path) -> Path:
+    import rerun as rr
+
+    rec = rr.RecordingStream("catchwater_test")
+    rec.save(str(path))
+    rec.log("points", rr.Points3D([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]))
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+def test_sigterm_to_catchwater_view_web_stops_the_viewer_it_started(spawn, tmp_path):
+    from catchwater_game.launcher import entry_point
+
+    rrd = _small_recording(tmp_path / "small.rrd")
+    web_port, grpc_port = _free_ports(2)
+    argv = ["view", str(rrd), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
+    view = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="view")
+
+    def serving() -> bool:
+        with socket.socket() as s:
+            return s.connect_ex(("127.0.0.1", web_port)) == 0
+
+    wait_until(serving, 60, "the web viewer to serve")
+    commands = " ".join(_live_in(set(_tree(view.pid)), set()))
+    assert "--serve-web" in commands, commands  # the rerun web server is below the command
+    _sigterm_leaves_nothing(view)
+    assert view.wait_exit(5) != 0
+
+
+def test_sigterm_to_catchwater_up_stops_every_process_it_started(probe, spawn, tmp_path):
+    from catchwater_game.launcher import entry_point
+
+    web_port, grpc_port = _free_ports(2)
+    params = tmp_path / "ports.yaml"
+    params.write_text(f"viz:\n  ros__parameters:\n    web_port: {web_port}\n    grpc_port: {grpc_port}\n")
+    argv = ["up", "--web", "--params", str(params), "--runs-dir", str(tmp_path / "runs")]
+    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    for node in ("game", "sim", "viz"):
+        probe.wait_for_node(node, timeout=60)
+    wait_until(lambda: "Open the Catchwater viewer in a browser" in up.output(), 60, "the web viewer to serve")
+    assert "--serve-web" in " ".join(_live_in(set(_tree(up.pid)), set()))
+    _sigterm_leaves_nothing(up)
+    assert "[catchwater] SIGTERM: stopping" in up.output()
+
+
+#: `catchwater up`'s reduced game: two bots on 4 x 4 x 3 cells, 12 s of rain, a low bar for a decision.
+REDUCED_UP = {
+    "game": {
+        "size": [4, 4, 3],
+        "max_players": 2,
+        "turn_timeout_s": 5.0,
+        "rain_duration_s": 12.0,
+        "score_wait_s": 60.0,
+        "min_delivered_m3": 0.03,
+    },
+    "sim": {"particle_budget": 1500},
+}
+
+
+def test_catchwater_up_with_two_bots_ends_with_the_game_and_leaves_it_in_its_run_folder(spawn, tmp_path):
+    import yaml
+
+    from catchwater_game.launcher import entry_point
+
+    sys.path.insert(0, str(Path(__file__).parent / "peers"))
+    import viz_recording
+
+    params = tmp_path / "reduced.yaml"
+    params.write_text(yaml.safe_dump({node: {"ros__parameters": v} for node, v in REDUCED_UP.items()}))
+    runs = tmp_path / "runs"
+    argv = ["up", "--params", str(params), "--runs-dir", str(runs), "--bot", "ann:greedy", "--bot", "ben:random"]
+    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv, "--bot-rain-after", "4"), name="up")
+    assert up.wait_exit(240) == 0, up.output()[-4000:]
+    out = up.output()
+    assert "Final scores" in out and re.search(r"\[up\] (Winner: (ann|ben)|Draw) \(", out), out[-4000:]
+    (run_dir,) = runs.iterdir()
+    assert f"the game's files are in {run_dir}/" in out
+    for name in ("params.yaml", "journal.sqlite", "game.rrd"):
+        assert (run_dir / name).is_file(), name
+    assert yaml.safe_load((run_dir / "params.yaml").read_text())["game"]["ros__parameters"]["size"] == [4, 4, 3]
+    # The recording was closed (readable to its end) and holds the parts that stood.
+    assert viz_recording.entities(run_dir / "game.rrd", "Mesh3D:vertex_positions", "/world/parts/**")
