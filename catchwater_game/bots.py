@@ -312,10 +312,6 @@ class BotPlayer:
                 continue
             if not self._turn_fresh():
                 continue  # the turn passed while thinking (a timeout): nothing may be sent now
-            left = self._time_left()
-            if left is not None and left < DEADLINE_MARGIN_S:
-                self._idle(f"only {left:.1f} s of the turn left; letting it pass")
-                continue
             # Ask on one's own turn after the N-th part, so every rival has had its turn to build as well.
             self._maybe_rain(CommandKind.REQUEST_RAIN)
             if self.max_parts is not None and self.placed >= self.max_parts:
@@ -334,6 +330,10 @@ class BotPlayer:
             placement = strategy(world_from_msg(world_msg), mine, rivals, self.rng)
             if placement is None:
                 self._idle("no free cell left; letting the turns pass")
+                continue
+            left = self._time_left()
+            if left is not None and left < DEADLINE_MARGIN_S:
+                self._idle(f"only {left:.1f} s of the turn left; letting it pass")
                 continue
             turn = self.client.game_state.turn
             try:
@@ -360,12 +360,12 @@ class BotPlayer:
         return None
 
     def _idle(self, why: str) -> None:
-        """Stay silent on this turn (it times out); say why once."""
+        """Stay silent on this turn (it times out); say why once. The turn counts as played, so the bot
+        waits for the next one instead of thinking again."""
         if why != self._idle_reason:
             self.log(why)
             self._idle_reason = why
-        turn = self.client.game_state.turn
-        self.client.wait_for(lambda: self.client.game_state.turn != turn or self.client.is_over(), POLL_S)
+        self._acted_turn = self.client.game_state.turn
 
     def _maybe_rain(self, request_rain) -> None:
         from catchwater_game.client import ClientError

@@ -137,7 +137,7 @@ def test_no_bot_command_was_refused_the_bots_wait_for_their_turn(demo_run):
     # Every command of a bot in the journal was accepted, and each placement of theirs is there: they sent
     # exactly their parts and the rain call, nothing that the server had to turn down.
     rows = _journal_rows(demo_run.run_dir / "journal.sqlite")
-    placed = [line for line in bot_lines if ": placed " in line]
+    placed = [line for line in bot_lines if re.search(r": placed \w+ at \(", line)]
     assert len(placed) == len(_placements(demo_run.run_dir / "journal.sqlite")) == 2 * PARTS_PER_BOT
     assert any(r["type"] == "command" and r["kind"] == CommandKind.REQUEST_RAIN for r in rows)
 
