@@ -130,6 +130,40 @@ def test_sigterm_to_the_launcher_stops_every_child_and_exits_cleanly(tmp_path, r
     assert not _alive(int(ready.read_text()))
 
 
+def test_a_launcher_killed_outright_takes_its_children_with_it(tmp_path, ros_env):
+    """SIGKILL leaves the launcher no chance to stop anyone: the parent-death signal does it."""
+    ready = tmp_path / "steady.pid"
+    script = textwrap.dedent(
+        f"""
+        import sys
+        from catchwater_game.launcher import Launcher, ProcessSpec
+        launcher = Launcher()
+        launcher.start(ProcessSpec("steady", [sys.executable, "-c", {STEADY!r}, {str(ready)!r}]))
+        sys.exit(launcher.run())
+        """
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], env=ros_env, stdout=subprocess.DEVNULL)
+    try:
+        wait_until(ready.exists, what="the launched child to be up")
+        child = int(ready.read_text())
+        proc.kill()
+        proc.wait(timeout=30)
+        wait_until(lambda: not _alive(child) or _zombie(child), 5, "the child to stop with its launcher")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        if ready.exists() and _alive(int(ready.read_text())):
+            os.kill(int(ready.read_text()), signal.SIGKILL)
+
+
+def _zombie(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return True
+
+
 def _descendants(pid: int) -> dict[str, int]:
     """Processes below ``pid`` whose command line runs one of our console scripts: script name -> pid.
 
