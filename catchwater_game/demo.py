@@ -233,6 +233,7 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
     launcher.say("up", f"this game's parameters, journal and recording go to {run_dir}/")
     specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
     watcher = Watcher("up")
+    launcher.on_stop(watcher.close)
     try:
         for spec in specs:
             launcher.start(spec)
@@ -260,6 +261,7 @@ class Watcher:
         #: Scores by simulation time, so the final table is the report that decided the game (kept under
         #: the client's lock: :meth:`GameClient.listen`).
         self._scores_by_time: dict[float, object] = {}
+        self._closed = False
         self.client.listen(topics.SCORES, self._keep_scores)
 
     def _keep_scores(self, msg) -> None:
@@ -341,7 +343,10 @@ class Watcher:
         return lines
 
     def close(self) -> None:
-        self.client.close()
+        """Close the client (once; what it last received stays readable)."""
+        if not self._closed:
+            self._closed = True
+            self.client.close()
 
 
 def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str) -> int:

@@ -2,9 +2,9 @@
 
 There is no ``ros2 launch`` in the PyPI ROS 2 (PLATFORM.md), so this is the
 project's own: every node is a separate OS process in its own session (so a
-terminal's Ctrl-C reaches the launcher only, which then stops the children in
-reverse start order: SIGINT, which rclpy turns into a clean shutdown, then
-SIGTERM, then SIGKILL). SIGINT, SIGTERM and SIGHUP (a closed terminal) all
+terminal's Ctrl-C reaches the launcher only, which then stops the children:
+SIGINT, which rclpy turns into a clean shutdown, then SIGTERM, then SIGKILL,
+each signal to all of them at once, newest first). SIGINT, SIGTERM and SIGHUP (a closed terminal) all
 stop the launch that way. Each output line is written as ``[name] line``.
 When a child exits that should have kept running, the launcher says which
 one and how, stops the others and returns non-zero.
@@ -192,6 +192,7 @@ class Launcher:
         #: Set when SIGINT, SIGTERM or SIGHUP asked the launch to stop.
         self.interrupted = False
         self.failure: str | None = None
+        self._on_stop: list[Callable[[], None]] = []
 
     def say(self, name: str, line: str) -> None:
         with self._lock:
@@ -243,22 +244,40 @@ class Launcher:
         self.stopping.set()
 
     def stop(self) -> None:
-        """Stop every child that still runs, newest first, and wait for each."""
-        for child in reversed(self._children):
-            for sig, grace in self.graces:
-                if child.popen.poll() is not None:
-                    break
+        """Stop every child that still runs: each signal goes to all of them at once (newest first), then
+        the launcher waits for all, so stopping takes as long as the slowest child, not their sum."""
+        for index, (sig, grace) in enumerate(self.graces):
+            running = [c for c in reversed(self._children) if c.popen.poll() is None]
+            if not running:
+                break
+            for child in running:
                 child.signal(sig)
+            if index == 0:
+                self._run_on_stop()
+            deadline = time.monotonic() + grace
+            for child in running:
                 try:
-                    child.popen.wait(timeout=grace)
+                    child.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
                     self.say(LAUNCHER_NAME, f"{child.spec.name} ignored {signal.Signals(sig).name}")
+        for child in reversed(self._children):
             if child.popen.poll() is None:
                 child.signal(signal.SIGKILL)
                 child.popen.wait()
             _signal_group(child.popen.pid, signal.SIGKILL)  # a helper it started and left behind
             child.drain()
+        self._run_on_stop()
         self.stopping.set()
+
+    def on_stop(self, callback: Callable[[], None]) -> None:
+        """Also run ``callback`` once when stopping, while the children shut down (the caller's own ROS
+        client closes in that time instead of after it)."""
+        self._on_stop.append(callback)
+
+    def _run_on_stop(self) -> None:
+        callbacks, self._on_stop = self._on_stop, []
+        for callback in callbacks:
+            callback()
 
     def wait_started(self, ready: Callable[[], bool], timeout: float, what: str) -> bool:
         """Wait for ``ready()`` while watching the children; False (with ``failure`` set) if one dies or time runs out."""

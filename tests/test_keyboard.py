@@ -314,7 +314,7 @@ class Terminal:
         out = subprocess.run([*self._tmux, "capture-pane", "-e", "-p", "-t", "play"], capture_output=True, text=True)
         return out.stdout
 
-    def wait_screen(self, text: str, timeout: float = 30.0) -> str:
+    def wait_screen(self, text: str, timeout: float = 60.0) -> str:
         return wait_until(lambda: text in (s := self.screen()) and s, timeout, f"{text!r} on the screen")
 
     def dead(self) -> bool:

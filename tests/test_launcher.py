@@ -24,10 +24,10 @@ STEADY = textwrap.dedent(
         print("steady: interrupted", flush=True)
         sys.exit(0)
     signal.signal(signal.SIGINT, stop)
+    print("steady: up", flush=True)  # before the ready file: a stop signal must not cut this line in two
     with open(sys.argv[1] + ".tmp", "w") as f:
         f.write(str(os.getpid()))
     os.replace(sys.argv[1] + ".tmp", sys.argv[1])
-    print("steady: up", flush=True)
     while True:
         signal.pause()
     """
@@ -323,7 +323,11 @@ def test_sigterm_to_catchwater_up_stops_every_process_it_started(probe, spawn, t
         probe.wait_for_node(node, timeout=60)
     wait_until(lambda: "Open the Catchwater viewer in a browser" in up.output(), 60, "the web viewer to serve")
     assert "--serve-web" in " ".join(_live_in(set(_tree(up.pid)), set()))
-    _sigterm_leaves_nothing(up)
+    # Each node first finishes the callback it is in (a simulation step), then shuts down cleanly (the viz
+    # bridge closes its recording), all at once: 5 s on a machine with a core per runnable process; on an
+    # overloaded one (the load average above the core count) the bound stretches with the load.
+    load = os.getloadavg()[0] / (os.cpu_count() or 1)
+    _sigterm_leaves_nothing(up, within_s=5.0 * max(1.0, load))
     assert "[catchwater] SIGTERM: stopping" in up.output()
 
 
