@@ -4,16 +4,18 @@ There is no ``ros2 launch`` in the PyPI ROS 2 (PLATFORM.md), so this is the
 project's own: every node is a separate OS process in its own session (so a
 terminal's Ctrl-C reaches the launcher only, which then stops the children:
 SIGINT, which rclpy turns into a clean shutdown, then SIGTERM, then SIGKILL,
-each signal to all of them at once, newest first). SIGINT, SIGTERM and SIGHUP (a closed terminal) all
-stop the launch that way. Each output line is written as ``[name] line``.
-When a child exits that should have kept running, the launcher says which
-one and how, stops the others and returns non-zero.
+each signal to all of them at once, newest first). SIGINT, SIGTERM and
+SIGHUP (a closed terminal) all stop the launch that way. Each output line is
+written as ``[name] line``. When a child exits that should have kept running,
+the launcher says which one and how, stops the others and returns non-zero.
 
 A launcher that dies without stopping its children (SIGKILL) must not leave
 them running: each child is started with a parent-death signal
 (``prctl(PR_SET_PDEATHSIG, SIGTERM)``, Linux), so the kernel stops it then.
-:func:`run_foreground` runs one child the same way for the commands that
-wrap a single program (``catchwater view``).
+The kernel sends it when the *thread* that started the child ends, so
+children are started from the launcher's main thread. :func:`run_foreground`
+runs one child the same way for the commands that wrap a single program
+(``catchwater view``).
 """
 
 from __future__ import annotations
