@@ -207,7 +207,8 @@ def up(args) -> int:
         run_dir = _new_run_dir(args.runs_dir)
         args.save = _nth_recording(save, games) if save is not None else run_dir / RECORDING_NAME
         status, launcher, over = _up_game(args, bots, run_dir)
-        written = [str(p) for p in (run_dir / PARAMS_NAME, run_dir / JOURNAL_NAME, Path(args.save)) if p.exists()]
+        files = (run_dir / PARAMS_NAME, run_dir / JOURNAL_NAME, Path(args.save))
+        written = [p.name if p.parent == run_dir else str(p) for p in files if p.exists()]
         launcher.say("up", f"the game's files are in {run_dir}/: {', '.join(written)}")
         if not over:
             return status

@@ -368,3 +368,33 @@ def test_catchwater_up_with_two_bots_ends_with_the_game_and_leaves_it_in_its_run
     assert yaml.safe_load((run_dir / "params.yaml").read_text())["game"]["ros__parameters"]["size"] == [4, 4, 3]
     # The recording was closed (readable to its end) and holds the parts that stood.
     assert viz_recording.entities(run_dir / "game.rrd", "Mesh3D:vertex_positions", "/world/parts/**")
+
+
+def test_catchwater_up_keep_starts_a_new_game_in_a_new_run_folder_after_one_ends(probe, spawn, tmp_path):
+    import yaml
+
+    from catchwater_game.journal import Journal
+    from catchwater_game.launcher import entry_point
+
+    params = tmp_path / "reduced.yaml"
+    params.write_text(yaml.safe_dump({node: {"ros__parameters": v} for node, v in REDUCED_UP.items()}))
+    runs = tmp_path / "runs"
+    argv = ["up", "--keep", "--no-viz", "--params", str(params), "--runs-dir", str(runs)]
+    argv += ["--bot", "ann:greedy", "--bot", "ben:random", "--bot-rain-after", "4"]
+    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    wait_until(lambda: "--keep: a new game starts" in up.output(), 240, "the first game to end")
+    assert "Final scores" in up.output()
+
+    def second_game_seated():
+        folders = sorted(runs.iterdir())
+        if len(folders) != 2 or not (folders[1] / "journal.sqlite").is_file():
+            return False
+        with Journal(folders[1] / "journal.sqlite") as journal:
+            return len(journal.replay().game.seat_order) == 2
+
+    wait_until(second_game_seated, 120, "both bots seated in a second game, in a second run folder")
+    first, second = sorted(runs.iterdir())
+    with Journal(first / "journal.sqlite") as journal:
+        assert journal.replay().game.phase.name == "OVER"
+    os.kill(up.pid, signal.SIGINT)
+    assert up.wait_exit(60) == 0
