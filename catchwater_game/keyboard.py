@@ -160,7 +160,7 @@ def _ghost_lines(screen: Screen, names: dict[int, str]) -> list[str]:
     else:
         there = world.part_at(target)
         held = "free" if there is None else f"holds {there.type.name} #{there.id}"
-        what = f"{held}, {_ground_of(world, target, screen.state)}, {target[2]} cell(s) up"
+        what = f"{held}, {_ground_of(world, target, screen.state)}, {target[2]} cell(s) above the ground"
     return [*lines, f"Lowest connector: {keymap.VIEW_WORDS[d]} -> cell {target}: {what}"]
 
 
@@ -193,7 +193,11 @@ def _map_lines(screen: Screen) -> list[str]:
     legend = "  ".join(f"{mark}={p.name}" for p in (state.players if state else ()) if (mark := seats.get(p.id)))
     layer = ghost.layer_map(world, cell[2], seats, cell)
     nx = world.size[0]
-    head = f"Layer k={layer.k} from above (away is up, right is right): @ ghost  X ghost on a part  . free  {legend}"
+    ny = world.size[1]
+    head = (
+        f"Layer k={layer.k} from above (away is up; columns y {ny - 1}..0 left to right):"
+        f" @ ghost  X ghost on a part  . free  {legend}"
+    )
     return [head, *(f"  x{nx - 1 - row:<2} {line}" for row, line in enumerate(layer.rows))]
 
 
@@ -222,16 +226,17 @@ def render(screen: Screen, now_s: float, width: int) -> tuple[list[str], list[st
             zone = me.zone
             who += f"  zone x {zone.min_cell[0]}-{zone.max_cell[0] - 1}, y {zone.min_cell[1]}-{zone.max_cell[1] - 1}"
     refusal = "Refused: " + describe_result(screen.rejection) if screen.rejection is not None else ""
+    # One row for a refusal and a notice when there is at most one (the rows below do not jump), two for both.
+    messages = [m for m in (refusal, screen.notice) if m] or [""]
     body = [
         f"Catchwater -- {who}",
         _turn_line(screen, names, now_s),
         _cursor_line(screen),
         *_ghost_lines(screen, names),
         _last_part_line(screen, names),
-        refusal,
-        screen.notice,
-        *_map_lines(screen),
+        *messages,
         *_score_lines(screen, names),
+        *_map_lines(screen),
         "Parts: " + keymap.part_legend(),
         VIEW_NOTE,
     ]

@@ -281,7 +281,7 @@ def test_the_screen_shows_the_ghosts_connectors_in_view_words_its_lowest_cell_th
     body, _ = render(screen, now_s=0.0, width=200)
     text = "\n".join(body)
     assert "Connectors: open: up (links #1), right  | would link: up to #1" in text
-    assert "Lowest connector: right -> cell (1, 1, 3): free, above alice's ground, 3 cell(s) up" in text
+    assert "Lowest connector: right -> cell (1, 1, 3): free, above alice's ground, 3 cell(s) above the ground" in text
     assert "Your last part: vertical_catcher #1 at (1, 2, 4) -- linked: nothing; open: down" in text
     assert "Refused" not in text
     head = next(i for i, line in enumerate(body) if line.startswith("Layer k=3 from above"))
