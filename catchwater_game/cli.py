@@ -13,7 +13,6 @@ import argparse
 import os
 import random
 import signal
-import subprocess
 import sys
 from pathlib import Path
 
@@ -165,7 +164,9 @@ def _cmd_view(args) -> int:
 
 
 def _cmd_gallery(args) -> int:
-    return subprocess.call([sys.executable, "-m", "catchwater_game.geometry.gallery", *args.rest])
+    from catchwater_game.launcher import run_foreground
+
+    return run_foreground([sys.executable, "-m", "catchwater_game.geometry.gallery", *args.rest])
 
 
 def build_parser() -> argparse.ArgumentParser:
