@@ -1,4 +1,4 @@
-"""``catchwater``: the umbrella command (play, bot, up, demo, replay, view, gallery).
+"""``catchwater``: the umbrella command (play, bot, up, demo, replay, record, bag, view, gallery).
 
 Each subcommand is a thin shell: argument parsing here, the work in
 :mod:`~catchwater_game.keyboard`, :mod:`~catchwater_game.bots`,
@@ -156,7 +156,38 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    return subprocess.call([sys.executable, "-m", "viz", "view", str(args.file), *args.rest])
+    target = args.file
+    if target.is_dir() or target.suffix == ".mcap":  # a bag: Rerun opens its MCAP file directly
+        from catchwater_bag.bag import BagError, find_mcap
+
+        try:
+            target = find_mcap(target)
+        except BagError as exc:
+            print(f"catchwater view: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+    return subprocess.call([sys.executable, "-m", "viz", "view", str(target), *args.rest])
+
+
+def _cmd_record(args) -> int:
+    from catchwater_bag import recorder
+
+    argv = [] if args.output is None else ["--output", str(args.output)]
+    return recorder.main(argv + (["--multi-host"] if args.multi_host else []))
+
+
+def _cmd_bag(args) -> int:
+    from catchwater_bag import bag, player
+
+    if args.bag_command == "play":
+        argv = [str(args.bag), "--rate", str(args.rate), "--start-delay", str(args.start_delay)]
+        return player.main(argv + (["--multi-host"] if args.multi_host else []))
+    try:
+        counts = bag.recover(args.damaged, args.output)
+    except bag.BagError as exc:
+        print(f"catchwater bag recover: {exc}", file=sys.stderr)
+        return EXIT_REFUSED
+    print(f"recovered {sum(counts.values())} messages on {len(counts)} topics into {args.output}/")
+    return 0
 
 
 def _cmd_gallery(args) -> int:
@@ -190,6 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_launch_args(p)
     _add_common(p)
     p.add_argument("--bot", action="append", default=[], metavar="NAME:STRATEGY", help="also start a bot (repeatable)")
+    p.add_argument("--record", action="store_true", help="also record every topic to a bag (runs/<time>/bag)")
     p.set_defaults(func=_cmd_up)
 
     p = sub.add_parser("demo", help="a whole game between two bots, recorded to runs/<timestamp>/")
@@ -208,7 +240,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_cmd_replay)
 
-    p = sub.add_parser("view", help="open a recording (.rrd) in the Rerun viewer (other flags go to viz view)")
+    p = sub.add_parser("record", help="record every /catchwater topic to a rosbag2-compatible MCAP bag")
+    p.add_argument("--output", type=Path, default=None, help="bag directory to create (default runs/<time>/bag)")
+    _add_common(p)
+    p.set_defaults(func=_cmd_record)
+
+    p = sub.add_parser("bag", help="play a recorded bag onto the topics, or recover a killed recorder's bag")
+    bag_sub = p.add_subparsers(dest="bag_command", required=True)
+    q = bag_sub.add_parser("play", help="re-publish a bag with its original timing")
+    q.add_argument("bag", type=Path, help="bag directory (or its .mcap file)")
+    q.add_argument("--rate", type=float, default=1.0, help="playback speed (2: twice as fast)")
+    q.add_argument("--start-delay", type=float, default=1.0, help="seconds for subscribers to match first")
+    _add_common(q)
+    q = bag_sub.add_parser("recover", help="make a complete bag from the file of a recorder that was killed")
+    q.add_argument("damaged", type=Path, help="the killed recorder's bag directory or .mcap file")
+    q.add_argument("output", type=Path, help="new bag directory to write")
+    p.set_defaults(func=_cmd_bag)
+
+    p = sub.add_parser("view", help="open a recording (.rrd) or a bag in the Rerun viewer (other flags go to viz view)")
     p.add_argument("file", type=Path)
     p.set_defaults(func=_cmd_view, passes_on=True)
 

@@ -1,0 +1,114 @@
+"""``catchwater record`` as its own process: it finds topics as they appear, records them exactly, closes
+the bag cleanly on SIGTERM, and a kill -9 leaves a file that ``catchwater bag recover`` makes whole."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+
+from catchwater_bag import bag
+from catchwater_game.launcher import entry_point
+from catchwater_msgs_py import topics
+from catchwater_msgs_py.testing import wait_until
+
+TIMEOUT_S = 60.0
+
+
+def rclpy_duration(seconds: float):
+    from rclpy.duration import Duration
+
+    return Duration(seconds=seconds)
+
+
+def _record(spawn, output):
+    proc = spawn(entry_point("catchwater", "catchwater_game.cli", "record", "--output", str(output)), name="record")
+    wait_until(lambda: "recording every" in proc.output(), TIMEOUT_S, f"the recorder to start ({proc.log_path})")
+    return proc
+
+
+def _scores(i: int):
+    from catchwater_msgs.msg import PlayerScore, Scores
+
+    msg = Scores(sim_time=0.1 * i, rain_time=0.1 * i, delivered=0.001 * i, fallen=0.002 * i)
+    msg.players = [PlayerScore(player=1, volume=0.0005 * i, fair_share=0.0004 * i, ratio=1.25)]
+    msg.header.stamp.sec, msg.header.stamp.nanosec = i, 1000 + i
+    return msg
+
+
+def _publish_until_recorded(probe, proc, output, count: int, first: int = 0):
+    """Publish Scores ``first`` .. ``first + count - 1`` once the recorder has subscribed to the topic."""
+    from catchwater_msgs.msg import Scores
+
+    pub = probe.publisher(Scores, topics.SCORES)
+    wait_until(lambda: f"recording {topics.SCORES}" in proc.output(), TIMEOUT_S, "the recorder to find the topic")
+    probe.wait_for_subscribers(pub)
+    for i in range(first, first + count):
+        pub.publish(_scores(i))
+        time.sleep(0.01)
+    return pub
+
+
+def _recorded(directory) -> list:
+    return [msg for _, msg in bag.decoded(directory, {topics.SCORES})]
+
+
+def test_sigterm_closes_a_complete_bag_with_every_message(spawn, probe, tmp_path):
+    from catchwater_msgs.msg import World
+
+    output = tmp_path / "bag"
+    proc = _record(spawn, output)
+    world = probe.publisher(World, topics.WORLD)
+    world.publish(World(revision=7, size=[4, 4, 3], cell_size=1.0))  # latched: recorded though published first
+    pub = _publish_until_recorded(probe, proc, output, 50)
+    wait_until(lambda: f"recording {topics.WORLD}" in proc.output(), TIMEOUT_S, "the recorder to find the world")
+    assert pub.wait_for_all_acked(rclpy_duration(TIMEOUT_S))
+    proc.kill(signal.SIGTERM)
+    assert proc.wait_exit(TIMEOUT_S) == 0, proc.output()[-3000:]
+    assert (output / bag.METADATA_NAME).is_file()
+    recorded = _recorded(output)
+    assert [m.header.stamp.sec for m in recorded] == list(range(50))
+    assert recorded[7].players[0].volume == _scores(7).players[0].volume
+    assert recorded[7].delivered == _scores(7).delivered
+    (w,) = [m for _, m in bag.decoded(output, {topics.WORLD})]
+    assert w.revision == 7 and list(w.size) == [4, 4, 3]
+    info = bag.topics(output)
+    assert info[topics.SCORES]["count"] == 50 and info[topics.SCORES]["qos"][0]["reliability"] == "reliable"
+
+
+def test_a_recorder_killed_with_9_leaves_a_bag_that_recover_restores(spawn, probe, tmp_path):
+    output = tmp_path / "bag"
+    proc = _record(spawn, output)
+    _publish_until_recorded(probe, proc, output, 100)
+    # Past one flush period after the last message, the writer has closed a chunk holding all of them.
+    published_at = time.monotonic()
+    wait_until(lambda: time.monotonic() - published_at > bag.FLUSH_PERIOD_S + 1.0, 10, "a flush period")
+    _publish_until_recorded(probe, proc, output, 5, first=100)  # the flush happens on the next message
+    wait_until(lambda: bag.mcap_path(output).stat().st_size > 2000, TIMEOUT_S, "the recorder to write a chunk")
+    proc.kill(signal.SIGKILL)
+    proc.wait_exit(TIMEOUT_S)
+    assert not (output / bag.METADATA_NAME).exists()
+    with pytest.raises(bag.BagError):
+        bag.topics(output)
+
+    fixed = tmp_path / "fixed"
+    cli = entry_point("catchwater", "catchwater_game.cli", "bag", "recover", str(output), str(fixed))
+    recover = spawn(cli, name="recover")
+    assert recover.wait_exit(TIMEOUT_S) == 0, recover.output()
+    assert "recovered" in recover.output()
+    recorded = _recorded(fixed)
+    stamps = [m.header.stamp.sec for m in recorded]
+    assert stamps[:100] == list(range(100)), stamps[:10]
+    assert recorded[42].players[0].fair_share == _scores(42).players[0].fair_share
+    assert (fixed / bag.METADATA_NAME).is_file()
+    assert bag.topics(fixed)[topics.SCORES]["count"] == len(recorded)
+
+
+def test_record_refuses_a_directory_in_use(spawn, tmp_path):
+    output = tmp_path / "bag"
+    output.mkdir()
+    (output / "something").write_text("x")
+    proc = spawn(entry_point("catchwater", "catchwater_game.cli", "record", "--output", str(output)), name="record")
+    assert proc.wait_exit(TIMEOUT_S) == 2
+    assert "not empty" in proc.output()
