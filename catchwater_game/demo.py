@@ -46,6 +46,8 @@ SCORES_KEPT = 600
 #: Seconds the final table waits for the score report that decided the game to arrive.
 DECIDING_SCORES_WAIT_S = 5.0
 RECORDING_NAME = "game.rrd"
+#: The bag of every topic (``catchwater record``) beside the recording.
+BAG_NAME = "bag"
 JOURNAL_NAME = "journal.sqlite"
 PARAMS_NAME = "params.yaml"
 LITRES_PER_M3 = 1000.0
@@ -55,6 +57,8 @@ DEFAULT_THINK_S = 0.5
 #: (which rebuilds its walls on every new world) spends the rain simulating water, not rebuilding.
 DEFAULT_MAX_PARTS = 20
 SIM_STATE_NAME = "sim-state.json"
+#: The rain time each world revision took effect at (the sim's ``revision_log``): a replay's schedule.
+REVISIONS_NAME = "revisions.jsonl"
 #: Runs started within one second get numbered folders, up to this many.
 MAX_SAME_SECOND_RUNS = 100
 #: Exit status when the game reached no result within the time limit.
@@ -132,6 +136,7 @@ def add_demo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--think", type=float, default=DEFAULT_THINK_S, help="seconds each bot waits before placing")
     p.add_argument("--max-parts", type=int, default=DEFAULT_MAX_PARTS, help="parts each bot builds, then it waits")
     p.add_argument("--headless", action="store_true", help="never open the viewer, even with a display")
+    p.add_argument("--build-in-rain", action="store_true", help="the bots go on building while it rains")
 
 
 def _viz_flags(args) -> list[str]:
@@ -189,6 +194,12 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
     return ProcessSpec(bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True)
 
 
+def recorder_spec(output: Path, multi_host: bool) -> ProcessSpec:
+    """``catchwater record --output OUTPUT``: every topic into a bag; started first, so stopped last."""
+    argv = ["record", "--output", str(output), *(["--multi-host"] if multi_host else [])]
+    return ProcessSpec("record", entry_point("catchwater", "catchwater_game.cli", *argv))
+
+
 def up(args) -> int:
     """Start game, sim and viz (and any --bot NAME:STRATEGY); run until Ctrl-C or a death."""
     bots = []
@@ -201,6 +212,10 @@ def up(args) -> int:
     params = write_params(merged_params(args.params), work / PARAMS_NAME)
     launcher = Launcher(multi_host=args.multi_host)
     launcher.say(LAUNCHER_NAME, f"parameters: {params}")
+    if getattr(args, "record", False):
+        bag_dir = _new_run_dir(DEFAULT_RUNS_DIR) / BAG_NAME
+        launcher.say(LAUNCHER_NAME, f"recording every topic to {bag_dir}/")
+        launcher.start(recorder_spec(bag_dir, args.multi_host))
     for spec in node_specs(args, params):
         launcher.start(spec)
     for bot in bots:
@@ -369,26 +384,36 @@ def demo(args) -> int:
     run_dir = _new_run_dir(args.runs_dir)
     recording, journal = run_dir / RECORDING_NAME, run_dir / JOURNAL_NAME
     game = {"journal_path": str(journal.resolve())}
-    sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
+    sim = {
+        "state_file": str((run_dir / SIM_STATE_NAME).resolve()),
+        "revision_log": str((run_dir / REVISIONS_NAME).resolve()),
+    }
     user = args.params if args.params is not None else demo_params_file()
     params = write_params(merged_params(user, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME)
     args.save = recording = args.save or recording
     if os.environ.get("DISPLAY") and not args.headless:
         args.spawn = True
     first, second = args.strategies
+    in_rain = getattr(args, "build_in_rain", False)
     bots = [
-        BotOptions(f"{first}-1", first, args.seed + 1, args.think, args.rain_after, args.max_parts),
-        BotOptions(f"{second}-2", second, args.seed + 2, args.think, max_parts=args.max_parts),
+        BotOptions(f"{first}-1", first, args.seed + 1, args.think, args.rain_after, args.max_parts, in_rain),
+        BotOptions(f"{second}-2", second, args.seed + 2, args.think, max_parts=args.max_parts, build_in_rain=in_rain),
     ]
     label = "demo"
     launcher = Launcher(multi_host=args.multi_host)
     launcher.say(label, f"recording to {run_dir}/")
-    specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
+    bag_dir = run_dir / BAG_NAME
+    specs = [
+        recorder_spec(bag_dir, args.multi_host),
+        *node_specs(args, params),
+        *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots),
+    ]
     status = _play(launcher, specs, args.time_limit, label)
-    for path in (recording, journal):
+    for path in (recording, journal, bag_dir):
         launcher.say(label, f"{'wrote' if path.exists() else 'MISSING'} {path}")
     launcher.say(label, f"open the recording: catchwater view {recording}")
     launcher.say(label, f"or in a browser:    catchwater view {recording} --web")
+    launcher.say(label, f"the topics (a rosbag2 MCAP bag): catchwater bag play {bag_dir}")
     return status
 
 
@@ -407,12 +432,19 @@ def replay(args) -> int:
     recorded = args.journal.parent / PARAMS_NAME
     source = args.params if args.params is not None or not recorded.is_file() else recorded
     game = {"replay_journal": str(args.journal.resolve()), "journal_path": str((run_dir / JOURNAL_NAME).resolve())}
-    sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
+    sim = {
+        "state_file": str((run_dir / SIM_STATE_NAME).resolve()),
+        "revision_log": str((run_dir / REVISIONS_NAME).resolve()),
+    }
+    schedule = args.journal.parent / REVISIONS_NAME
+    # The recorded game's revision switches, so parts placed in its rain land at the same rain time.
+    sim["revision_schedule"] = str(schedule.resolve()) if schedule.is_file() else ""
     overrides = {topics.GAME_NODE: game, topics.SIM_NODE: sim}
     params = write_params(merged_params(source, overrides), run_dir / PARAMS_NAME)
     label = "replay"
     launcher = Launcher(multi_host=args.multi_host)
     launcher.say(label, f"replaying {args.journal} into {run_dir}/")
-    status = _play(launcher, node_specs(args, params), args.time_limit, label)
+    specs = [recorder_spec(run_dir / BAG_NAME, args.multi_host), *node_specs(args, params)]
+    status = _play(launcher, specs, args.time_limit, label)
     launcher.say(label, f"open the recording: catchwater view {args.save}")
     return status

@@ -224,7 +224,10 @@ class GameNode(Node):
         now = time.time()
         while self._replay and self._replay[0][0] <= now:
             _, action = self._replay.pop(0)
-            self._apply(action)
+            # Published after each action, as live: a rain request and the part placed right after it must
+            # go out as two states (the rain names the revision it falls on), not one.
+            if self._apply(action).accepted:
+                self._publish_all()
         outcome = self._apply(Tick(now))
         if outcome.accepted or self._replay:
             self._publish_all()

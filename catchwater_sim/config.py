@@ -72,6 +72,12 @@ class SimConfig:
     #: Where the node keeps its scores across a restart (JSON, rewritten before every Scores message so
     #: that a restarted node never reports less than was published); empty: no persistence.
     state_file: str = ""
+    #: Where the node logs the rain time at which each world revision took effect during the rain (JSON
+    #: lines, :mod:`catchwater_sim.revisions`); empty: no log.
+    revision_log: str = ""
+    #: A revision log of an earlier game to replay exactly: each revision it names takes effect at its
+    #: logged rain time, not when it arrives; empty: every revision takes effect at once.
+    revision_schedule: str = ""
     #: Overrides of :class:`catchwater_sim.sph.params.SPHParams` fields, by field name.
     sph: Mapping[str, float] = field(default_factory=dict)
 
@@ -84,8 +90,9 @@ class SimConfig:
         _integer(self, "seed", 0, MAX_SEED)
         _integer(self, "threads", 0, MAX_THREADS)
         _number(self, "status_rate_hz", 0.0, self.frame_rate_hz, low_open=True)
-        if not isinstance(self.state_file, str):
-            raise SimConfigError(f"state_file must be a path (a string, empty for none), got {self.state_file!r}")
+        for name in ("state_file", "revision_log", "revision_schedule"):
+            if not isinstance(getattr(self, name), str):
+                raise SimConfigError(f"{name} must be a path (a string, empty for none), got {getattr(self, name)!r}")
         if not isinstance(self.sph, Mapping):
             raise SimConfigError(f"sph must be a mapping of SPHParams field → value, got {self.sph!r}")
         known = {f.name for f in fields(SPHParams)}

@@ -15,6 +15,11 @@ Restart: with ``state_file`` set, scores, totals, sim time and the rain's progre
 (atomically) before every Scores message, and read back at start (see :mod:`catchwater_sim.state_file`),
 so a node killed with -9 and started again carries on and its scores never go backwards.
 
+Exact replays: a revision that arrives while it rains is logged with the rain time it took effect at
+(``revision_log``); given an earlier game's log (``revision_schedule``), the node makes each revision it
+names take effect at that same rain time, holding an early World and running no frames until a late one
+arrives (:mod:`catchwater_sim.revisions`).
+
 Parameters: every :class:`catchwater_sim.config.SimConfig` field, and ``sph.<field>`` for every
 :class:`catchwater_sim.sph.SPHParams` field; defaults in ``catchwater_sim/sim.yaml``. They are read
 once at start; changing one at run time is refused (restart the node).
@@ -35,7 +40,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
 from catchwater_msgs_py import node_main, qos, topics
-from catchwater_sim import messages, state_file
+from catchwater_sim import messages, revisions, state_file
 from catchwater_sim.config import SPH_PREFIX, SimConfig, SimConfigError
 from catchwater_sim.sph import SPHParams
 from catchwater_sim.water import Water
@@ -43,6 +48,8 @@ from catchwater_sim.world_spec import InvalidWorld, WorldSpec
 
 #: Frames over which the real-time factor is measured (about one second at the default rate).
 RTF_WINDOW_FRAMES = 30
+#: Wall seconds a replay waits for a scheduled world revision before it gives up on exactness.
+SCHEDULE_WAIT_S = 30.0
 
 
 def _declare_config(node: Node) -> SimConfig:
@@ -105,6 +112,17 @@ class SimNode(Node):
         self._meter = RealTimeMeter(self.config.frame_period_s)
         self.create_timer(self.config.frame_period_s, self._on_frame)
         self._save_failed = False
+        self._revision_log = Path(self.config.revision_log) if self.config.revision_log else None
+        #: revision → rain time it must take effect at (a replay's schedule); revisions held until then.
+        self._schedule: dict[int, float] = {}
+        if self.config.revision_schedule:
+            try:
+                switches = revisions.load(self.config.revision_schedule)
+            except revisions.ScheduleError as exc:
+                raise SimConfigError(str(exc)) from None
+            self._schedule = {s.revision: s.rain_elapsed_s for s in switches}
+        self._held: dict[int, WorldSpec] = {}
+        self._waiting_since: float | None = None
         c = self.config
         persist = f"state file {self._state_path}" if self._state_path else "no state file (scores restart at 0)"
         self.get_logger().info(
@@ -131,14 +149,59 @@ class SimNode(Node):
         elif spec.size != water.world.size or spec.cell_size != water.world.cell_size:
             self.get_logger().warning(f"world revision {spec.revision} has a new grid: restarting the water")
             self._start(spec, water.saved_state())
+        elif spec.revision in self._schedule and spec.revision > water.world.revision:
+            self._held[spec.revision] = spec
+            when = self._schedule[spec.revision]
+            self.get_logger().info(f"world revision {spec.revision} held until rain time {when:.3f} s (schedule)")
+        elif self._schedule and water.rain.raining and water.world.revision < spec.revision < max(self._schedule):
+            # The recorded game went past this revision in its rain without simulating it (a newer World came
+            # before it was read): skipping it here too is what makes the replay's water the same.
+            self.get_logger().info(f"world revision {spec.revision} skipped: the recorded game never simulated it")
         else:
+            self._switch(water, spec)
+
+    def _switch(self, water: Water, spec: WorldSpec) -> None:
+        """Take revision ``spec`` into the water now (and log when, if it rains)."""
+        try:
+            water.set_world(spec)
+        except InvalidWorld as exc:
+            self.get_logger().error(f"keeping revision {water.world.revision}: {exc}")
+            return
+        self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts")
+        if self._revision_log is not None and water.rain.raining:
             try:
-                water.set_world(spec)
-            except InvalidWorld as exc:
-                self.get_logger().error(f"keeping revision {water.world.revision}: {exc}")
-                return
-            self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts")
-            self._apply_rain()
+                revisions.append(self._revision_log, spec.revision, water.rain.elapsed_s)
+            except OSError as exc:
+                self.get_logger().error(f"cannot log revision {spec.revision} to {self._revision_log}: {exc}")
+        self._apply_rain()
+
+    def _scheduled_switches(self, water: Water) -> bool:
+        """Switch to every scheduled revision whose rain time has come; False while one has not arrived yet
+        (the water then waits: no frame is run)."""
+        rain = water.rain
+        for revision in sorted(self._schedule):
+            if revision <= water.world.revision:
+                del self._schedule[revision]
+                self._held.pop(revision, None)
+                continue
+            if not rain.raining or rain.elapsed_s < self._schedule[revision] - water.frame_dt / 2:
+                return True
+            spec = self._held.pop(revision, None)
+            if spec is None:
+                now = time.monotonic()
+                if self._waiting_since is None:
+                    self._waiting_since = now
+                    self.get_logger().info(f"waiting for world revision {revision} (replay schedule)")
+                if now - self._waiting_since < SCHEDULE_WAIT_S:
+                    return False
+                self.get_logger().warning(f"world revision {revision} did not come in {SCHEDULE_WAIT_S:g} s; going on")
+                del self._schedule[revision]
+                self._waiting_since = None
+                continue
+            del self._schedule[revision]
+            self._waiting_since = None
+            self._switch(water, spec)
+        return True
 
     def _start(self, spec: WorldSpec, carried: state_file.SavedState | None = None) -> None:
         restored = self._load_state() if carried is None else carried
@@ -194,14 +257,21 @@ class SimNode(Node):
         if water is None or self._rain is None:
             return
         if water.world.revision < self._rain_revision:
-            self.get_logger().info(f"rain waits for world revision {self._rain_revision}")
+            ready = sorted(r for r in self._held if r >= self._rain_revision)
+            if not ready:
+                self.get_logger().info(f"rain waits for world revision {self._rain_revision}")
+                return
+            # The schedule holds the revision this rain falls on: the replay has parted from the recording.
+            self.get_logger().warning(f"rain falls on world revision {ready[0]}, held by the schedule; not exact")
+            self._schedule.pop(ready[0], None)
+            self._switch(water, self._held.pop(ready[0]))
             return
         water.set_rain(**self._rain)
 
     # ------------------------------------------------------------------ the frame
     def _on_frame(self) -> None:
         water = self._water
-        if water is None:
+        if water is None or not self._scheduled_switches(water):
             return
         start = time.perf_counter()
         self._meter.frame_started(start)

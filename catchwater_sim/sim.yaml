@@ -20,4 +20,8 @@ sim:
     status_rate_hz: 10.0
     # State file that carries the scores across a restart; empty for none.
     state_file: ""
+    # Log of the rain time each world revision took effect at (JSON lines); empty for none.
+    revision_log: ""
+    # An earlier game's revision log: replay its revisions at the same rain times; empty for none.
+    revision_schedule: ""
     # SPH overrides, one per SPHParams field, e.g.:  sph.spacing: 0.05

@@ -25,8 +25,15 @@ from catchwater_msgs_py import env, qos, topics
 from viz import cli
 from viz.blueprint import default_blueprint
 from viz.colours import SPEED_FULL_SCALE_M_PER_S
-from viz.outputs import DEFAULT_GRPC_PORT, DEFAULT_SERVER_MEMORY_LIMIT, DEFAULT_WEB_PORT, LiveOutputs, Outputs
-from viz.scene import DEFAULT_PARTICLE_RADIUS_M, Scene
+from viz.outputs import (
+    DEFAULT_GRPC_PORT,
+    DEFAULT_SERVER_MEMORY_LIMIT,
+    DEFAULT_WEB_PORT,
+    LiveOutputs,
+    Outputs,
+    batcher_config,
+)
+from viz.scene import DEFAULT_PARTICLE_RADIUS_M, DEFAULT_PARTICLE_RATE_HZ, Scene
 from viz.work import StateWorker
 
 #: Rerun application id: recordings of one game from several processes share it.
@@ -53,6 +60,7 @@ PARAMETERS = {
     "recording_id": ("", "Rerun recording id to share with other processes (empty: a fresh one)"),
     "particle_radius": (DEFAULT_PARTICLE_RADIUS_M, "drawn particle radius, m"),
     "speed_full_scale": (SPEED_FULL_SCALE_M_PER_S, "particle speed at the top of the colour ramp, m/s"),
+    "particle_rate_hz": (DEFAULT_PARTICLE_RATE_HZ, "particle frames logged per second of simulated time"),
 }
 _OUTPUT_FIELDS = ("spawn", "web", "connect", "save", "grpc_port", "web_port", "multi_host", "server_memory_limit")
 
@@ -72,12 +80,15 @@ class VizNode(Node):
             self.declare_parameter(name, default, ParameterDescriptor(description=description, read_only=True))
         value = {name: self.get_parameter(name).value for name in PARAMETERS}
         outputs = Outputs(**{name: value[name] for name in _OUTPUT_FIELDS})
-        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=value["recording_id"] or None)
+        self._rec = rr.RecordingStream(
+            APPLICATION_ID, recording_id=value["recording_id"] or None, batcher_config=batcher_config()
+        )
         self.scene = Scene(
             self._rec,
             particle_radius_m=value["particle_radius"],
             speed_full_scale_m_per_s=value["speed_full_scale"],
             warn=self._warn,
+            particle_rate_hz=value["particle_rate_hz"],
         )
         self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
         self.scene.start()
@@ -131,7 +142,8 @@ class VizNode(Node):
             rclpy.logging.get_logger(topics.VIZ_NODE).error(
                 f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway"
             )
-        self.outputs.close()
+        for note in self.outputs.close():
+            rclpy.logging.get_logger(topics.VIZ_NODE).info(note)
         super().destroy_node()
         # After the node is gone (its rosout publisher too), so this also reports after a shutdown signal.
         rclpy.logging.get_logger(topics.VIZ_NODE).info(

@@ -7,6 +7,16 @@ it (the SDK's own ``spawn`` and ``serve_web_viewer`` bind every interface,
 so they are not used). ``--connect`` streams to a server someone else runs;
 ``--save`` writes a file that is finalised when the bridge closes.
 
+Chunks: the SDK batches what is logged into chunks on a background thread.
+With a gRPC sink it flushes every 8 ms by default, which left a four-minute
+game as 13 840 tiny chunks; the bridge's stream flushes every
+:data:`BATCHER_FLUSH_TICK_S` instead (still well under a frame of latency for
+a live viewer), and when it closes, the saved file is rewritten by ``rerun rrd
+optimize`` into chunks of up to :data:`CHUNK_MAX_BYTES` /
+:data:`CHUNK_MAX_ROWS`, so the file a viewer opens later is a few hundred
+chunks that it loads and plays at speed. A bridge killed before it closes
+leaves the unoptimised file, which still opens.
+
 A sink can die under the bridge (a server killed, a viewer closed): the
 periodic :meth:`LiveOutputs.check` notices it through ``flush`` and says so
 once, and logging to the other sinks goes on.
@@ -20,6 +30,7 @@ import subprocess
 import time
 import urllib.parse
 from dataclasses import dataclass
+from datetime import timedelta
 from pathlib import Path
 
 import rerun as rr
@@ -38,6 +49,42 @@ CLOSE_FLUSH_TIMEOUT_S = 10.0
 VIEWER_START_TIMEOUT_S = 15.0
 VIEWER_STOP_TIMEOUT_S = 5.0
 _PORT_POLL_S = 0.05
+#: The SDK's batcher: a chunk per entity at most this often while live, seconds.
+BATCHER_FLUSH_TICK_S = 0.1
+#: Sizes the saved file's chunks are compacted to when the recording closes.
+CHUNK_MAX_BYTES = "4MiB"
+CHUNK_MAX_ROWS = 4096
+#: How long compacting the saved file may take before the unoptimised file is kept, seconds.
+OPTIMIZE_TIMEOUT_S = 120.0
+
+
+def batcher_config() -> rr.ChunkBatcherConfig:
+    """How the bridge's recording stream batches rows into chunks (see the module docstring)."""
+    return rr.ChunkBatcherConfig(flush_tick=timedelta(seconds=BATCHER_FLUSH_TICK_S))
+
+
+def optimize_file(path: Path, timeout_s: float = OPTIMIZE_TIMEOUT_S) -> str:
+    """Compact the chunks of the finished recording ``path`` in place; what happened, in words.
+
+    Written to a temporary file beside it and moved over it only when ``rerun rrd optimize`` succeeded,
+    so a failure (or a timeout) keeps the original, which is complete and opens, only in more chunks."""
+    path = Path(path)
+    if not path.is_file():
+        return f"no recording at {path} to optimise"
+    partial = path.with_name(path.name + ".optimizing")
+    argv = [rerun_executable(), "rrd", "optimize", str(path), "-o", str(partial)]
+    argv += ["--max-size", CHUNK_MAX_BYTES, "--max-rows", str(CHUNK_MAX_ROWS)]
+    before = path.stat().st_size
+    try:
+        done = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s, stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        partial.unlink(missing_ok=True)
+        return f"optimising {path} took over {timeout_s:.0f} s; kept the unoptimised file"
+    if done.returncode != 0 or not partial.is_file():
+        partial.unlink(missing_ok=True)
+        return f"rerun rrd optimize failed on {path} ({done.stderr.strip()[-300:]}); kept the unoptimised file"
+    os.replace(partial, path)
+    return f"optimised {path}: {before / 1e6:.1f} MB -> {path.stat().st_size / 1e6:.1f} MB"
 
 
 class OutputError(ValueError):
@@ -215,10 +262,11 @@ class LiveOutputs:
         self._reported.update(found)
         return fresh
 
-    def close(self) -> None:
-        """Flush everything (the .rrd gets its footer) and stop the web viewer; the native window stays."""
+    def close(self) -> list[str]:
+        """Flush everything (the .rrd gets its footer, then its chunks compacted) and stop the web viewer; the
+        native window stays. Returns what was done to the saved file, in words."""
         if self._closed:
-            return
+            return []
         self._closed = True
         try:
             self._rec.flush(timeout_sec=CLOSE_FLUSH_TIMEOUT_S)
@@ -233,3 +281,4 @@ class LiveOutputs:
             except subprocess.TimeoutExpired:
                 web.kill()
                 web.wait()
+        return [optimize_file(Path(self.outputs.save))] if self.outputs.save else []

@@ -37,6 +37,9 @@ from viz.events import Event, EventTracker
 DEFAULT_CELL_SIZE_M = 1.0
 #: Drawn radius of one SPH particle, metres.
 DEFAULT_PARTICLE_RADIUS_M = 0.03
+#: Particle frames logged per second of simulated time: smooth to the eye, half the sim's 30 Hz, so a
+#: recording holds half the bytes. Positions stay float32, colours packed RGBA (16 bytes a particle).
+DEFAULT_PARTICLE_RATE_HZ = 15.0
 #: Water meshes are re-logged only when the fill level crosses one of this many steps (0..1).
 WATER_LEVELS = 25
 #: Thickness of a ground zone's slab, metres (thin, so it reads as paint on the ground).
@@ -76,12 +79,17 @@ class Scene:
         particle_radius_m: float = DEFAULT_PARTICLE_RADIUS_M,
         speed_full_scale_m_per_s: float = colours.SPEED_FULL_SCALE_M_PER_S,
         warn: Callable[[str], None] = lambda text: None,
+        particle_rate_hz: float = DEFAULT_PARTICLE_RATE_HZ,
     ):
         if not particle_radius_m > 0:
             raise ValueError(f"particle radius must be positive, got {particle_radius_m!r} m")
         if not speed_full_scale_m_per_s > 0:
             raise ValueError(f"speed full scale must be positive, got {speed_full_scale_m_per_s!r} m/s")
+        if not particle_rate_hz > 0:
+            raise ValueError(f"particle rate must be positive, got {particle_rate_hz!r} Hz")
         self._rec = rec
+        self._particle_period = 1.0 / float(particle_rate_hz)
+        self._particles_at: float | None = None
         self._radius = float(particle_radius_m)
         self._full_scale = float(speed_full_scale_m_per_s)
         self._warn = warn
@@ -285,16 +293,22 @@ class Scene:
     # -- simulation: particles, water, scores, stats -------------------------------------------
 
     def particles(self, msg) -> None:
-        """One frame of the particle cloud (x, y, z, speed), coloured by speed."""
+        """One frame of the particle cloud (x, y, z, speed), coloured by speed; a frame closer than the
+        particle period (in simulated time) to the last one logged is skipped."""
+        stamp = stamps.to_seconds(msg.header.stamp)
+        last = self._particles_at
+        if last is not None and 0.0 <= stamp - last < self._particle_period * (1.0 - 1e-6):
+            return
         fields = pointcloud.from_pointcloud2(msg)
         xyz = pointcloud.xyz_of(fields)
+        self._particles_at = stamp
         speed = fields.get("speed")
         if speed is None:
             tint = colours.speed_colours(np.zeros(1), self._full_scale)
         else:
             tint = colours.speed_colours(speed, self._full_scale)
-        self._at(stamps.to_seconds(msg.header.stamp))
-        self._rec.log(paths.PARTICLES, rr.Points3D(xyz, colors=tint, radii=self._radius))
+        self._at(stamp)
+        self._rec.log(paths.PARTICLES, rr.Points3D(xyz.astype(np.float32, copy=False), colors=tint, radii=self._radius))
         self.frames_logged += 1
 
     def flows(self, msg) -> None:

@@ -1,0 +1,405 @@
+"""Recordings of a real game, read back: the compacted .rrd, the rosbag2 MCAP bag, bag play and exact replay.
+
+One reduced ``catchwater demo`` (every process real; the bots go on building while it rains) is played
+while a probe in this process listens to the same topics, so what the bag holds can be compared with what
+was published. The same game is then played back from its bag into a fresh viz bridge, and replayed from
+its journal, and each result is compared with the original.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rerun.chunk import RrdReader
+
+from catchwater_bag import bag
+from catchwater_game.launcher import entry_point
+from catchwater_msgs_py import pointcloud, topics
+from catchwater_msgs_py.testing import Probe, wait_until
+from viz import outputs, paths
+
+sys.path.insert(0, str(Path(__file__).parent / "peers"))
+import viz_recording  # noqa: E402
+
+#: The reduced game: small grid, 15 s of rain, parts placed during it.
+REDUCED = {
+    "game": {
+        "size": [4, 4, 3],
+        "max_players": 2,
+        "turn_timeout_s": 5.0,
+        "rain_duration_s": 15.0,
+        "score_wait_s": 60.0,
+        "min_delivered_m3": 0.03,
+        "margin": 10.0,  # nobody wins early: the whole rain is played, with its placements
+    },
+    "sim": {"particle_budget": 1500},
+}
+TIME_LIMIT_S = 180
+RAIN_AFTER = 4
+MAX_PARTS = 8
+#: Bounds stated for the demo's .rrd: chunks, bytes per minute of rain (particles at 15 Hz, 1 500 at most).
+MAX_PARTICLE_CHUNKS_PER_100_ROWS = 1.0
+MAX_CHUNKS = 400
+MAX_MB_PER_RAIN_MINUTE = 60.0
+GAME_TOPICS = {
+    topics.WORLD, topics.GAME_STATE, topics.RAIN, topics.CURSORS, topics.COMMAND, topics.COMMAND_RESULT,
+    topics.PARTICLES, topics.FLOWS, topics.SCORES, topics.SIM_STATS,
+}  # fmt: skip
+RELATIVE = 1e-9
+
+
+def _catchwater_argv(*args: str) -> list[str]:
+    return entry_point("catchwater", "catchwater_game.cli", *args)
+
+
+@dataclass
+class Game:
+    out: str
+    run_dir: Path
+    heard: dict[str, list]
+
+    @property
+    def bag_dir(self) -> Path:
+        return self.run_dir / "bag"
+
+    @property
+    def rrd(self) -> Path:
+        return self.run_dir / "game.rrd"
+
+
+@pytest.fixture(scope="module")
+def game(tmp_path_factory) -> Game:
+    """One reduced demo with building in the rain, heard by a probe on the same topics."""
+    from catchwater_msgs.msg import FlowState, GameState, Scores, World
+    from sensor_msgs.msg import PointCloud2
+
+    tmp = tmp_path_factory.mktemp("recorded")
+    params = tmp / "reduced.yaml"
+    params.write_text(yaml.safe_dump({node: {"ros__parameters": v} for node, v in REDUCED.items()}))
+    probe = Probe("recordings_probe")
+    heard = {
+        topics.SCORES: probe.subscribe(Scores, topics.SCORES),
+        topics.WORLD: probe.subscribe(World, topics.WORLD),
+        topics.GAME_STATE: probe.subscribe(GameState, topics.GAME_STATE),
+        topics.FLOWS: probe.subscribe(FlowState, topics.FLOWS),
+        topics.PARTICLES: probe.subscribe(PointCloud2, topics.PARTICLES),
+    }
+    try:
+        argv = _catchwater_argv(
+            "demo", "--params", str(params), "--runs-dir", str(tmp / "runs"), "--headless", "--build-in-rain",
+            "--time-limit", str(TIME_LIMIT_S), "--think", "1.5", "--rain-after", str(RAIN_AFTER),
+            "--max-parts", str(MAX_PARTS),
+        )  # fmt: skip
+        done = subprocess.run(argv, env=dict(os.environ), capture_output=True, text=True, timeout=TIME_LIMIT_S + 90)
+        out = done.stdout + done.stderr
+        (tmp / "demo.log").write_text(out)
+        assert done.returncode == 0, out[-4000:]
+    finally:
+        messages = {name: c.messages for name, c in heard.items()}
+        probe.close()
+    (run_dir,) = (tmp / "runs").iterdir()
+    return Game(out, run_dir, messages)
+
+
+def _stamp_ns(msg) -> int:
+    """A header stamp in integer nanoseconds (the same for a ROS message and a decoded bag message)."""
+    return msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+
+
+def _bag_messages(bag_dir: Path, topic: str) -> list:
+    return [msg for _, msg in bag.decoded(bag_dir, {topic})]
+
+
+def _rain_scores(bag_dir: Path) -> dict[float, object]:
+    """Scores while it rains, by rain time (ms, rounded), from a bag."""
+    return {round(m.rain_time * 1e3): m for m in _bag_messages(bag_dir, topics.SCORES) if m.rain_time > 0}
+
+
+# -- the bag ------------------------------------------------------------------------------------------
+
+
+def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
+    info = bag.topics(game.bag_dir)
+    assert set(info) >= GAME_TOPICS, sorted(info)
+    assert info[topics.PARTICLES]["type"] == "sensor_msgs/msg/PointCloud2"
+    assert info[topics.SCORES]["type"] == "catchwater_msgs/msg/Scores"
+    # Every message decodes from the embedded schemas alone (mcap + mcap-ros2-support).
+    decoded_count = sum(1 for _ in bag.decoded(game.bag_dir))
+    assert decoded_count == sum(t["count"] for t in info.values())
+
+    # Reliable topics: over the time both listened, the same messages with the same stamps.
+    for topic in (topics.SCORES, topics.FLOWS, topics.GAME_STATE):
+        recorded = [_stamp_ns(m) for m in _bag_messages(game.bag_dir, topic)]
+        probed = [_stamp_ns(m) for m in game.heard[topic]]
+        assert recorded and probed, topic
+        lo, hi = max(recorded[0], probed[0]), min(recorded[-1], probed[-1])
+        both = [s for s in recorded if lo <= s <= hi]
+        assert both == [s for s in probed if lo <= s <= hi], topic
+        assert len(both) >= 0.9 * len(probed), f"{topic}: {len(both)} shared of {len(probed)} heard"
+    worlds = {m.revision: m for m in _bag_messages(game.bag_dir, topics.WORLD)}
+    assert set(worlds) == {m.revision for m in game.heard[topics.WORLD]}
+    assert info[topics.SCORES]["count"] >= 0.9 * len(game.heard[topics.SCORES])
+
+    # Contents of samples: the last Scores field by field, the last World's parts, a particle frame byte for byte.
+    last = game.heard[topics.SCORES][-1]
+    (twin,) = [m for m in _bag_messages(game.bag_dir, topics.SCORES) if _stamp_ns(m) == _stamp_ns(last)]
+    assert twin.sim_time == last.sim_time and twin.delivered == last.delivered and twin.fallen == last.fallen
+    assert [(p.player, p.volume, p.fair_share) for p in twin.players] == [
+        (p.player, p.volume, p.fair_share) for p in last.players
+    ]
+    final = game.heard[topics.WORLD][-1]
+    assert [(p.id, p.type, list(p.cell), p.owner) for p in worlds[final.revision].parts] == [
+        (p.id, p.type, list(p.cell), p.owner) for p in final.parts
+    ]
+    clouds = {_stamp_ns(m): m for m in _bag_messages(game.bag_dir, topics.PARTICLES)}
+    heard = [m for m in game.heard[topics.PARTICLES] if _stamp_ns(m) in clouds and m.width > 0]
+    assert heard, "no particle frame both heard and recorded"
+    sample = heard[-1]
+    assert bytes(clouds[_stamp_ns(sample)].data) == bytes(sample.data)
+    assert clouds[_stamp_ns(sample)].width == sample.width
+    assert len(clouds) >= 0.8 * len(game.heard[topics.PARTICLES])
+
+
+def test_rerun_opens_the_bag_and_draws_the_point_clouds_as_points(game, tmp_path):
+    mcap = bag.find_mcap(game.bag_dir)
+    converted = tmp_path / "bag.rrd"
+    done = subprocess.run(
+        [outputs.rerun_executable(), "mcap", "convert", str(mcap), "-o", str(converted)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    points = viz_recording.rows(converted, "Points3D:positions", topics.PARTICLES)
+    assert points, "Rerun drew no points from the bag's PointCloud2"
+    clouds = [m for m in _bag_messages(game.bag_dir, topics.PARTICLES) if m.width > 0]
+    drawn = [r for r in points if len(r.value) > 0]
+    assert len(drawn) >= 0.9 * len(clouds)
+    # One frame, point for point: Rerun's positions are the cloud's x, y, z (float32, exact).
+    row = drawn[len(drawn) // 2]
+    wanted = np.asarray(row.value, np.float32)
+    assert any(m.width == len(wanted) and np.array_equal(_xyz(m), wanted) for m in clouds)
+
+
+def _xyz(cloud) -> np.ndarray:
+    """x, y, z of a decoded (ROS-free) PointCloud2 with float32 fields x, y, z at their offsets."""
+    offsets = {f.name: f.offset for f in cloud.fields}
+    raw = np.frombuffer(bytes(cloud.data), np.uint8).reshape(cloud.width * cloud.height, cloud.point_step)
+    return np.stack([raw[:, offsets[c] : offsets[c] + 4].copy().view(np.float32)[:, 0] for c in "xyz"], axis=1)
+
+
+# -- the .rrd -------------------------------------------------------------------------------------------
+
+
+def _chunks(path: Path) -> list:
+    return RrdReader(path).stream().to_chunks()
+
+
+def test_the_demo_recording_is_compact_and_complete(game):
+    chunks = _chunks(game.rrd)
+    particle_chunks = [c for c in chunks if str(c.entity_path) == paths.PARTICLES]
+    particle_rows = viz_recording.rows(game.rrd, "Points3D:positions", paths.PARTICLES)
+    assert particle_rows
+    per_100 = 100 * len(particle_chunks) / len(particle_rows)
+    assert per_100 <= MAX_PARTICLE_CHUNKS_PER_100_ROWS, f"{len(particle_chunks)} chunks for {len(particle_rows)} rows"
+    assert len(chunks) <= MAX_CHUNKS, f"{len(chunks)} chunks"
+    rain_s = REDUCED["game"]["rain_duration_s"]
+    mb_per_min = game.rrd.stat().st_size / 1e6 / (rain_s / 60.0)
+    assert mb_per_min <= MAX_MB_PER_RAIN_MINUTE, f"{mb_per_min:.1f} MB per minute of rain"
+    stats = subprocess.run([outputs.rerun_executable(), "rrd", "stats", str(game.rrd)], capture_output=True,
+                           text=True, timeout=120)  # fmt: skip
+    assert stats.returncode == 0, stats.stderr
+    assert "unoptimized" not in (stats.stdout + stats.stderr).lower()
+
+    # Every entity and timeline the bridge logs is still there.
+    entities = {str(c.entity_path) for c in chunks}
+    for wanted in (paths.WORLD, paths.BOUNDS, paths.PARTICLES, paths.EVENTS, paths.sim_stat("particles")):
+        assert wanted in entities, wanted
+    assert any(e.startswith("/world/parts/") for e in entities)
+    assert any(e.startswith("/scores/") for e in entities)
+    timelines = set()
+    for c in chunks:
+        timelines |= set(c.to_record_batch().schema.names)
+    assert {paths.SIM_TIME, paths.STEP, "log_time"} <= timelines, sorted(timelines)[:20]
+
+    # Particle positions read back equal what the sim published (float32, exact), frame by frame.
+    published = {_stamp_ns(m): m for m in game.heard[topics.PARTICLES]}
+    compared = 0
+    for row in particle_rows:
+        cloud = published.get(round(row.sim_time * 1e9)) if row.sim_time is not None else None
+        if cloud is None:
+            continue
+        xyz = pointcloud.xyz_of(pointcloud.from_pointcloud2(cloud))
+        np.testing.assert_array_equal(np.asarray(row.value, np.float32).reshape(-1, 3), xyz)
+        compared += 1
+    assert compared >= 0.5 * len(particle_rows), f"{compared} of {len(particle_rows)} frames matched a published one"
+
+
+# -- bag play ---------------------------------------------------------------------------------------------
+
+
+_PLACEMENT = re.compile(r"(\S+) #(\d+) at (\([^)]*\))")
+
+
+def _placements(rrd: Path) -> list[tuple]:
+    """Every part placed and removed, in order, from the event log (the owner's name left out: whether it is
+    known yet depends on which of World and GameState came first)."""
+    found = [(t, _PLACEMENT.search(t)) for t in viz_recording.texts(rrd) if " placed " in t or " removed" in t]
+    return [("removed" if " removed" in t else "placed", *m.groups()) for t, m in found if m]
+
+
+def _score_series(rrd: Path, t0: float) -> dict[str, dict[float, float]]:
+    series: dict[str, dict[float, float]] = {}
+    for r in viz_recording.rows(rrd, "Scalars:scalars", "/scores/**"):
+        if r.sim_time is not None and r.sim_time >= t0:
+            series.setdefault(r.entity, {})[round(r.sim_time, 6)] = r.value[0]
+    return series
+
+
+def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn, ros_env, tmp_path):
+    from test_viz_bridge import start_viz
+
+    rrd = tmp_path / "played.rrd"
+    viz = start_viz(spawn, ros_env, "--save", str(rrd))
+    player = spawn(_catchwater_argv("bag", "play", str(game.bag_dir), "--rate", "3"), name="bag-play")
+    assert player.wait_exit(timeout=300) == 0, player.output()[-3000:]
+    assert "played" in player.output()
+    assert viz.stop(timeout=60) == 0
+    assert _placements(rrd) == _placements(game.rrd)
+    rain_start = min(m.sim_time - m.rain_time for m in _bag_messages(game.bag_dir, topics.SCORES) if m.rain_time > 0)
+    original, played = _score_series(game.rrd, rain_start), _score_series(rrd, rain_start)
+    assert set(played) == set(original) and played
+    for entity, values in original.items():
+        # The original bridge stopped before the recorder, so the played one holds a few reports more.
+        assert values and {t: v for t, v in played[entity].items() if t <= max(values)} == values, entity
+
+
+# -- exact replay -----------------------------------------------------------------------------------------
+
+
+def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revisions(game, tmp_path):
+    journal = game.run_dir / "journal.sqlite"
+    revisions = game.run_dir / "revisions.jsonl"
+    assert revisions.is_file() and revisions.read_text().strip(), "no part was placed during the rain"
+    done = subprocess.run(
+        _catchwater_argv("replay", str(journal), "--runs-dir", str(tmp_path), "--time-limit", str(TIME_LIMIT_S)),
+        env=dict(os.environ), capture_output=True, text=True, timeout=TIME_LIMIT_S + 90,
+    )  # fmt: skip
+    out = done.stdout + done.stderr
+    (tmp_path / "replay.log").write_text(out)
+    assert done.returncode == 0, out[-4000:]
+    (run_dir,) = tmp_path.glob("*-replay")
+    assert (run_dir / "revisions.jsonl").read_text() == revisions.read_text()
+
+    original, replayed = _rain_scores(game.bag_dir), _rain_scores(run_dir / "bag")
+    decided = max(original)
+    common = sorted(set(original) & set(replayed))
+    assert common and max(common) >= decided * 0.95, (len(original), len(replayed))
+    for key in common:
+        a, b = original[key], replayed[key]
+        assert b.delivered == pytest.approx(a.delivered, rel=RELATIVE, abs=1e-15), key
+        for pa, pb in zip(a.players, b.players, strict=True):
+            assert pb.volume == pytest.approx(pa.volume, rel=RELATIVE, abs=1e-15), key
+
+    def revisions_at(bag_dir: Path) -> dict[int, int]:
+        return {round(m.sim_time * 1e3): m.world_revision for m in _bag_messages(bag_dir, topics.FLOWS)}
+
+    def rain_revisions(bag_dir: Path, scores: dict) -> dict[int, int]:
+        flows = revisions_at(bag_dir)
+        return {key: flows.get(round(s.sim_time * 1e3)) for key, s in scores.items()}
+
+    a, b = rain_revisions(game.bag_dir, original), rain_revisions(run_dir / "bag", replayed)
+    assert [a[k] for k in common] == [b[k] for k in common]
+    assert len(set(a.values())) > 1, "the world did not change during the rain"
+    table = re.compile(r"\[(?:demo|replay)\] ((?:Winner|Draw).*)")
+    assert table.findall(out) == table.findall(game.out)
+
+
+def test_view_serves_a_bag_to_the_web_viewer(game, spawn):
+    from test_viz_browser import listening_addresses
+    from test_viz_resilience import free_ports
+
+    web_port, grpc_port = free_ports(2)
+    argv = ["view", str(game.bag_dir), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
+    view = spawn(_catchwater_argv(*argv), name="view-bag")
+    wait_until(lambda: listening_addresses(web_port) and listening_addresses(grpc_port), 60, "the viewer's servers")
+    assert view.alive(), view.output()[-2000:]
+    assert bag.find_mcap(game.bag_dir).name in " ".join(Path(f"/proc/{pid}/cmdline").read_text() for pid in
+                                                         _children(view.pid))  # fmt: skip
+
+
+def _children(pid: int) -> list[int]:
+    """``pid`` and every process below it."""
+    found, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        found.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            children = (task / "children").read_text().split() if (task / "children").exists() else []
+            todo.extend(int(c) for c in children)
+    return found
+
+
+# -- the web viewer -------------------------------------------------------------------------------------
+
+#: The issue's bound: the demo's recording shows its final state within this long of opening it.
+FINAL_STATE_DEADLINE_S = 30.0
+#: Share of the 3D view in saturated colour (the players' parts and zones, the water) once drawn; the blank
+#: page before the viewer has drawn is grey throughout.
+MIN_SCENE_SHARE = 0.03
+
+
+def _scene_share(png: bytes) -> float:
+    import io
+
+    from PIL import Image
+    from test_viz_browser import VIEW_BOX
+
+    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+    h, w, _ = pixels.shape
+    x0, y0, x1, y1 = VIEW_BOX
+    view = pixels[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
+    saturation = view.max(axis=2) - view.min(axis=2)
+    return float((saturation >= 60).mean())
+
+
+@pytest.mark.browser
+def test_the_web_viewer_shows_the_demo_recordings_final_state_within_30_s(game, spawn, tmp_path):
+    import time
+
+    from test_viz_browser import ARTIFACTS, CHROMIUM, DevToolsPipe, listening_addresses, viewer_url
+    from test_viz_resilience import free_ports
+
+    if not CHROMIUM.exists():
+        pytest.skip("Debian's chromium is absent (scripts/ensure-browser.sh installs it)")
+    web_port, grpc_port = free_ports(2)
+    argv = ["view", str(game.rrd), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
+    view = spawn(_catchwater_argv(*argv), name="view-rrd")
+    url = viewer_url(view)
+    wait_until(lambda: listening_addresses(web_port) and listening_addresses(grpc_port), 60, "the viewer's servers")
+    browser = DevToolsPipe(tmp_path / "profile", tmp_path / "chromium.log")
+    shots: list[bytes] = []
+    try:
+        opened = time.monotonic()
+        tab = browser.open(url + "&renderer=webgl")
+
+        def drawn():
+            shots.append(browser.screenshot(tab))
+            return _scene_share(shots[-1]) >= MIN_SCENE_SHARE
+
+        wait_until(drawn, FINAL_STATE_DEADLINE_S, "the demo's recording to be drawn", 1.0)
+        took = time.monotonic() - opened
+    finally:
+        browser.close()
+        if shots:
+            ARTIFACTS.mkdir(exist_ok=True)
+            (ARTIFACTS / "demo_recording_final.png").write_bytes(shots[-1])
+    # A file opens with the time cursor at its end: the picture is the final state (every part standing, the
+    # result in the event log; test-artifacts/demo_recording_final.png).
+    assert took <= FINAL_STATE_DEADLINE_S, f"drawn after {took:.1f} s"
