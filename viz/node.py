@@ -26,8 +26,15 @@ from catchwater_msgs_py import env, qos, topics
 from viz import cli, surface
 from viz.blueprint import default_blueprint
 from viz.colours import SPEED_FULL_SCALE_M_PER_S
-from viz.outputs import DEFAULT_GRPC_PORT, DEFAULT_SERVER_MEMORY_LIMIT, DEFAULT_WEB_PORT, LiveOutputs, Outputs
-from viz.scene import DEFAULT_PARTICLE_RADIUS_M, Scene
+from viz.outputs import (
+    DEFAULT_GRPC_PORT,
+    DEFAULT_SERVER_MEMORY_LIMIT,
+    DEFAULT_WEB_PORT,
+    LiveOutputs,
+    Outputs,
+    batcher_config,
+)
+from viz.scene import DEFAULT_PARTICLE_RADIUS_M, DEFAULT_PARTICLE_RATE_HZ, Scene
 from viz.work import StateWorker
 
 #: Rerun application id: recordings of one game from several processes share it.
@@ -69,6 +76,7 @@ PARAMETERS = {
     "surface_cube_size": (surface.DEFAULT_CUBE_SIZE, "marching-cubes cell edge, particle radii"),
     "surface_spray_neighbours": (surface.DEFAULT_SPRAY_NEIGHBOURS, "fewer neighbours than this: drawn as spray"),
     "surface_rate_hz": (surface.DEFAULT_RATE_HZ, "most surfaces per second; frames in between are skipped"),
+    "particle_rate_hz": (DEFAULT_PARTICLE_RATE_HZ, "particle frames logged per second of simulated time"),
 }
 #: Fields of SurfaceParams, each read from the parameter surface_<field>.
 _SURFACE_FIELDS = ("particle_radius", "smoothing_length", "iso_level", "cube_size", "spray_neighbours", "rate_hz")
@@ -91,13 +99,16 @@ class VizNode(Node):
         value = {name: self.get_parameter(name).value for name in PARAMETERS}
         outputs = Outputs(**{name: value[name] for name in _OUTPUT_FIELDS})
         surface_params = surface.SurfaceParams(**{f: value[f"surface_{f}"] for f in _SURFACE_FIELDS})
-        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=value["recording_id"] or None)
+        self._rec = rr.RecordingStream(
+            APPLICATION_ID, recording_id=value["recording_id"] or None, batcher_config=batcher_config()
+        )
         self.scene = Scene(
             self._rec,
             particle_radius_m=value["particle_radius"],
             speed_full_scale_m_per_s=value["speed_full_scale"],
             surface_params=surface_params,
             warn=self._warn,
+            particle_rate_hz=value["particle_rate_hz"],
         )
         self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
         self.scene.start()
@@ -143,6 +154,9 @@ class VizNode(Node):
             return
         if self._surface_period_s is None:
             return
+        if xyz is None:  # skipped by the particle rate (simulated time): no surface either
+            self.surfaces_skipped_by_rate += 1
+            return
         now, period = time.monotonic(), self._surface_period_s
         if now < self._next_surface_at - RATE_SLACK * period:
             self.surfaces_skipped_by_rate += 1
@@ -177,7 +191,8 @@ class VizNode(Node):
             rclpy.logging.get_logger(topics.VIZ_NODE).error(
                 f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway"
             )
-        self.outputs.close()
+        for note in self.outputs.close():
+            rclpy.logging.get_logger(topics.VIZ_NODE).info(note)
         super().destroy_node()
         # After the node is gone (its rosout publisher too), so this also reports after a shutdown signal.
         rclpy.logging.get_logger(topics.VIZ_NODE).info(
