@@ -1,4 +1,4 @@
-"""The keyboard player: a curses status screen over the shared GameClient (DESIGN.md §7, seed §3.3).
+"""The keyboard player: a curses status screen over the shared GameClient.
 
 The terminal holds no 3D view: the Rerun viewer is the view (the viz bridge
 draws this player's ghost there, its mouse camera is the game's default viewpoint

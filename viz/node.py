@@ -196,7 +196,8 @@ class VizNode(Node):
         super().destroy_node()
         # After the node is gone (its rosout publisher too), so this also reports after a shutdown signal.
         rclpy.logging.get_logger(topics.VIZ_NODE).info(
-            f"recording closed: {self.frames_received} particle frames received, {self.scene.frames_logged} logged; "
+            f"recording closed: {self.frames_received} particle frames received, {self.scene.frames_logged} logged, "
+            f"{self.scene.frames_skipped_by_rate} skipped by the particle rate; "
             f"{self.scene.surfaces_logged} surfaces, {self.surfaces_skipped} frames without one "
             f"({self.surfaces_skipped_by_rate} by rate, {self._surfaces.skipped} while busy)"
         )

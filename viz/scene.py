@@ -101,6 +101,8 @@ class Scene:
         self._rec = rec
         self._particle_period = 1.0 / float(particle_rate_hz)
         self._particles_at: float | None = None
+        #: Frames not logged because they came sooner than the particle period after the last one.
+        self.frames_skipped_by_rate = 0
         self._radius = float(particle_radius_m)
         self._full_scale = float(speed_full_scale_m_per_s)
         self._surface = surface_params or surface.SurfaceParams()
@@ -386,6 +388,7 @@ class Scene:
         stamp = stamps.to_seconds(msg.header.stamp)
         last = self._particles_at
         if last is not None and 0.0 <= stamp - last < self._particle_period * (1.0 - 1e-6):
+            self.frames_skipped_by_rate += 1
             return None
         fields = pointcloud.from_pointcloud2(msg)
         xyz = pointcloud.xyz_of(fields)
