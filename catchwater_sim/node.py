@@ -37,6 +37,7 @@ from rclpy.node import Node
 from catchwater_msgs_py import node_main, qos, topics
 from catchwater_sim import messages, state_file
 from catchwater_sim.config import SPH_PREFIX, SimConfig, SimConfigError
+from catchwater_sim.policy import RainRequest, StatusClock, WorldChange, world_change
 from catchwater_sim.sph import SPHParams
 from catchwater_sim.water import Water
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec
@@ -97,11 +98,8 @@ class SimNode(Node):
         self.create_subscription(RainControl, topics.RAIN, self._on_rain, qos.for_topic(topics.RAIN))
         self._state_path = Path(self.config.state_file) if self.config.state_file else None
         self._water: Water | None = None
-        self._rain: dict | None = None
-        #: The world revision the latest rain falls on (RainControl.world_revision); 0: none needed.
-        self._rain_revision = 0
-        self._status_every = max(1, round(self.config.frame_rate_hz / self.config.status_rate_hz))
-        self._over_reported: str | None = None
+        self._rain: RainRequest | None = None
+        self._status_clock = StatusClock(self.config.frame_rate_hz, self.config.status_rate_hz)
         self._meter = RealTimeMeter(self.config.frame_period_s)
         self.create_timer(self.config.frame_period_s, self._on_frame)
         self._save_failed = False
@@ -124,11 +122,12 @@ class SimNode(Node):
             self.get_logger().error(f"ignoring World revision {msg.revision}: {exc}")
             return
         water = self._water
-        if water is None:
+        change = world_change(None if water is None else water.world, spec)
+        if change is WorldChange.START:
             self._start(spec)
-        elif spec.revision == water.world.revision:
+        elif change is WorldChange.SAME:
             return
-        elif spec.size != water.world.size or spec.cell_size != water.world.cell_size:
+        elif change is WorldChange.RESTART:
             self.get_logger().warning(f"world revision {spec.revision} has a new grid: restarting the water")
             self._start(spec, water.saved_state())
         else:
@@ -173,30 +172,20 @@ class SimNode(Node):
                 f"ignoring RainControl {key}: intensity {intensity} mm/h and duration {duration} s must be finite >= 0"
             )
             return
-        self._rain = {
-            "raining": bool(msg.raining),
-            "intensity_mm_h": intensity,
-            "duration_s": duration,
-            "seed": int(msg.seed),
-            "key": key,
-        }
-        self._rain_revision = int(msg.world_revision) if msg.raining else 0
+        self._rain = RainRequest(bool(msg.raining), intensity, duration, int(msg.seed), key, int(msg.world_revision))
         self.get_logger().info(f"rain {'on' if msg.raining else 'off'} ({key})")
         self._apply_rain()
 
     def _apply_rain(self) -> None:
-        """Hand the latest RainControl to the water once it holds the world revision the rain falls on.
-
-        The game publishes the World before the rain, but a node busy with a long frame (a cold numba
-        cache takes seconds) may run frames before it reads that World; raining on the older world in
-        the meantime would make the scores depend on the node's timing (and a replay differ)."""
-        water = self._water
-        if water is None or self._rain is None:
+        """Hand the latest RainControl to the water once it holds the world revision the rain falls on
+        (:meth:`RainRequest.ready`)."""
+        water, rain = self._water, self._rain
+        if water is None or rain is None:
             return
-        if water.world.revision < self._rain_revision:
-            self.get_logger().info(f"rain waits for world revision {self._rain_revision}")
+        if not rain.ready(water.world):
+            self.get_logger().info(f"rain waits for world revision {rain.world_revision}")
             return
-        water.set_rain(**self._rain)
+        rain.apply(water)
 
     # ------------------------------------------------------------------ the frame
     def _on_frame(self) -> None:
@@ -211,19 +200,8 @@ class SimNode(Node):
         publish_start = time.perf_counter()
         positions = np.asarray(water.positions, dtype=np.float32)
         self._particles_pub.publish(messages.particles(positions, water.speeds, report.sim_time))
-        if self._status_due(water, report.frame):
+        if self._status_clock.due(water.rain, report.frame, water.frame_dt):
             self._publish_status(water, report, start, publish_start)
-
-    def _status_due(self, water: Water, frame: int) -> bool:
-        """Every ``_status_every`` frames — counted from the rain's start while it rains, so that a replay's
-        score reports fall at the same moments of its rain — and at once on the frame the rain ends."""
-        rain = water.rain
-        if rain.over and self._over_reported != rain.key:
-            self._over_reported = rain.key
-            return True
-        if rain.raining and not rain.over:
-            return round(rain.elapsed_s / water.frame_dt) % self._status_every == 0
-        return frame % self._status_every == 0
 
     def _save(self, water: Water) -> None:
         """Write the state file; a failure is reported (once) but does not stop the water."""

@@ -175,7 +175,7 @@ class Water:
 
     def set_world(self, world: WorldSpec) -> None:
         """Switch to a new world revision (between frames); on invalid input nothing changes."""
-        if world.size != self.world.size or world.cell_size != self.world.cell_size:
+        if not world.same_grid(self.world):
             raise InvalidWorld(
                 f"world revision {world.revision} changes the grid from {self.world.size} × {self.world.cell_size} m "
                 f"to {world.size} × {world.cell_size} m; a new grid needs a new simulation"

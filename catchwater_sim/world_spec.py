@@ -66,6 +66,10 @@ class WorldSpec:
             areas[z.owner] = areas.get(z.owner, 0) + cells
         return areas
 
+    def same_grid(self, other: WorldSpec) -> bool:
+        """Whether both revisions have the same grid (size and cell size): the fluid's box is the same."""
+        return self.size == other.size and self.cell_size == other.cell_size
+
     def same_ground(self, other: WorldSpec) -> bool:
         """Whether both revisions share the grid and the zones (so scores carry over between them)."""
         return self.size == other.size and self.cell_size == other.cell_size and self.zones == other.zones
