@@ -166,7 +166,6 @@ class FlowNetwork:
         step = _Step(nodes, routing.order, routing.outlets, sources, self._water, dt)
         step.downstream_pass()
         step.backup_pass()
-        self._water.update(step.water)
         return step.result(self.topology, self.stored, stored_before, rates)
 
 
@@ -179,7 +178,7 @@ class _Step:
         self.outlets = outlets
         self.sources = sources
         self.dt = dt
-        self.water = {pid: water[pid].copy() for pid in order}
+        self.water = {pid: water[pid] for pid in order}  # changed in place: nothing below refuses input
         self.received: dict[int, float] = dict.fromkeys(order, 0.0)
         self.excess: dict[int, float] = dict.fromkeys(order, 0.0)
         self.sent: dict[PortKey, float] = {}
@@ -253,7 +252,7 @@ class _Step:
             water = self.water[pid]
             refused = math.fsum(self.refused.get((pid, c), 0.0) for c in self.outlets[pid])
             if refused > 0:
-                water.ready += self._divert(pid, refused)
+                water.add_ready(self._divert(pid, refused))
             excess = self.excess[pid] + water.trim(max(0.0, water.stored - node.volume))
             if excess <= 0:
                 continue

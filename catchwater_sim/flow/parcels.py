@@ -11,35 +11,35 @@ nothing is created or lost; the number of parcels is bounded by :data:`MAX_PARCE
 
 from __future__ import annotations
 
-import math
-
 #: Parcels one part keeps; beyond, a new parcel is merged into the newest (slow trickles, long transits).
 MAX_PARCELS = 96
 
 
 class PartWater:
-    """Volumes (m³) in one part: ``parcels`` as [volume, window start, window end] in seconds from now."""
+    """Volumes (m³) in one part: ``parcels`` as [volume, window start, window end] in seconds of the
+    part's own ``clock``, ``ready`` at the outlet, and their running total ``stored`` (exactly what was
+    added minus what was taken, so the network's ledger closes on it)."""
 
-    __slots__ = ("parcels", "ready")
+    __slots__ = ("clock", "parcels", "ready", "stored")
 
     def __init__(self) -> None:
+        self.clock = 0.0
         self.parcels: list[list[float]] = []
         self.ready = 0.0
+        self.stored = 0.0
 
-    def copy(self) -> PartWater:
-        other = PartWater()
-        other.parcels = [list(p) for p in self.parcels]
-        other.ready = self.ready
-        return other
-
-    @property
-    def stored(self) -> float:
-        return math.fsum([self.ready, *(p[0] for p in self.parcels)])
+    def add_ready(self, volume: float) -> None:
+        """Water put back at the outlet (it was refused downstream)."""
+        self.ready += volume
+        self.stored += volume
 
     def arrive(self, volume: float, start: float, end: float) -> None:
         """Add ``volume`` due at the outlet over [start, end] s from now."""
         if volume <= 0.0:
             return
+        self.stored += volume
+        start += self.clock
+        end += self.clock
         if len(self.parcels) < MAX_PARCELS:
             self.parcels.append([volume, start, end])
             return
@@ -50,27 +50,36 @@ class PartWater:
 
     def advance(self, dt: float) -> None:
         """Let ``dt`` s pass: what reaches the outlet joins ``ready``."""
-        kept = []
+        horizon = self.clock + dt
+        done = False
         for parcel in self.parcels:
             volume, start, end = parcel
-            if end <= dt:
-                self.ready += volume
+            if start >= horizon:
                 continue
-            if start < dt:
-                out = volume * (dt - start) / (end - start)
-                self.ready += out
-                parcel[0] = volume - out
-                start = dt
-            parcel[1] = start - dt
-            parcel[2] = end - dt
-            kept.append(parcel)
-        self.parcels = kept
+            if end <= horizon:
+                self.ready += volume
+                parcel[0] = 0.0
+                done = True
+                continue
+            out = volume * (horizon - start) / (end - start)
+            self.ready += out
+            parcel[0] = volume - out
+            parcel[1] = horizon
+        if done:
+            self.parcels = [p for p in self.parcels if p[0] > 0.0]
+        self.clock = horizon
 
     def release(self, limit: float) -> float:
         """Take up to ``limit`` m³ of the water at the outlet."""
         out = min(self.ready, limit)
         self.ready -= out
+        self._take(out)
         return out
+
+    def _take(self, volume: float) -> None:
+        self.stored -= volume
+        if not self.parcels and self.ready <= 0.0:
+            self.ready = self.stored = 0.0
 
     def trim(self, volume: float) -> float:
         """Remove ``volume`` m³, the newest water first; return what was removed (at most what is held)."""
@@ -84,4 +93,5 @@ class PartWater:
                 self.parcels.pop()
         take = min(self.ready, volume - removed)
         self.ready -= take
+        self._take(removed + take)
         return removed + take
