@@ -13,6 +13,7 @@ import json
 import sys
 from pathlib import Path
 
+import pytest
 from players_support import start_game
 from test_flow_support import DOWN, EAST, WEST, orientation_for
 
@@ -26,7 +27,7 @@ RAIN_S = 16.0
 #: Wall-clock seconds for the players to build and for the sim (slower than real time on a busy
 #: machine, and loading its numba kernels first) to rain for RAIN_S.
 BUILD_S = 180.0
-RAIN_WALL_S = 1200.0
+RAIN_WALL_S = 600.0
 
 V_CATCHER = (1, 1, 0)
 T_CATCHER = (1, 1, 3)
@@ -53,6 +54,7 @@ def _part(msg, pid: int):
     return next((p for p in msg.parts if p.part_id == pid), None)
 
 
+@pytest.mark.timeout(BUILD_S * 2 + RAIN_WALL_S + 120)
 def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_path, ros_env):
     from catchwater_msgs.msg import FlowState, GameState, Scores, World
 
