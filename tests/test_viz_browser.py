@@ -242,12 +242,12 @@ def test_the_web_viewer_shows_the_water_and_the_game_live_and_from_the_saved_rec
     assert listening_addresses(grpc_port) == {"127.0.0.1"}
     source = feeder(spawn, 1, 10, "--speed", "0", "--points", str(POINTS), "--pool", "1", "--rate", str(FEED_RATE_HZ))
     wait_until(lambda: "FEEDER DONE 1" in source.proc.output(), TIMEOUT_S, "the feeder to publish")
+    source.proc.stop()  # the bridge's server holds what it logged; the browser gets the CPU
 
     live = screenshot_when_rendered(url, tmp_path, "web_viewer_live")
     over, elsewhere = water_shares(live)
     assert over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE, (over, elsewhere)
     assert viz.alive()
-    source.proc.stop()
     assert viz.stop() == 0
 
     # The game panel's text is in the recording the viewer shows: phase, turn, whose turn, the score table.
