@@ -245,3 +245,18 @@ def test_world_axes_are_z_up(recorded):
     right, forward, up = 3, 5, 1  # rerun ViewDir codes: RIGHT_HAND_Z_UP is x right, y forward, z up
     assert row.value == [[right, forward, up]]
     assert row.sim_time is None  # static: holds on every timeline
+
+
+def test_a_catcher_holding_water_shows_it_in_its_bowl(recorded):
+    catcher = _part(1, code=6, cell=(2, 3, 4))  # vertical catcher: bowl on top, outlet down
+    recorded.scene.world(_world(1, [catcher]))
+    recorded.scene.flows(_flows(1.0, p1=0.0))  # dry: nothing drawn
+    recorded.scene.flows(_flows(2.0, p1=0.3))
+    recorded.scene.flows(_flows(3.0, p1=0.9))
+    path = recorded.read()
+    rows = rec_read.rows(path, MESH, paths.water(1))
+    assert [r.sim_time for r in rows] == [pytest.approx(2.0), pytest.approx(3.0)]
+    low, high = (np.array(r.value) for r in rows)
+    for v in (low, high):  # inside the catcher's cell
+        assert np.all(v >= np.array([2, 3, 4]) - 1e-6) and np.all(v <= np.array([3, 4, 5]) + 1e-6)
+    assert high[:, 2].max() > low[:, 2].max()  # fuller: the water stands higher in the bowl

@@ -72,6 +72,15 @@ def _cell(values) -> tuple[int, ...]:
     return tuple(int(c) for c in values)
 
 
+def drawn_fill(flow) -> float:
+    """How full a part is drawn, 0..1 of its bore, from its PartFlow: the flow model's ``fill``.
+
+    The one place the drawing reads the flow state, so that when the flow model's depth relation
+    changes the drawing follows by changing this alone.
+    """
+    return float(flow.fill)
+
+
 def _finite_time(seconds: float) -> float | None:
     return float(seconds) if math.isfinite(seconds) and seconds >= 0 else None
 
@@ -406,7 +415,7 @@ class Scene:
         for flow in msg.parts:
             pid = int(flow.part_id)
             view = self._parts.get(pid)
-            fill = float(flow.fill)
+            fill = drawn_fill(flow)
             if view is None:
                 continue
             if not 0.0 <= fill <= 1.0:

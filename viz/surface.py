@@ -33,6 +33,9 @@ DEFAULT_SPRAY_NEIGHBOURS = 6
 DEFAULT_RATE_HZ = 10.0
 #: Rest density handed to the library, kg/m³ (only the ratio to the particle mass matters).
 _REST_DENSITY = 1000.0
+#: One thread: the bridge shares its cores with the simulation, and splashsurf's thread pool measured
+#: ~10 % more CPU per surface here for a wall-time gain only on idle cores.
+_THREADED = False
 
 
 @dataclass(frozen=True)
@@ -128,6 +131,7 @@ def reconstruct(xyz: np.ndarray, params: SurfaceParams | None = None) -> Surface
         cube_size=params.cube_size,
         iso_surface_threshold=params.iso_level,
         compute_normals=True,
+        multi_threading=_THREADED,
     )
     vertices = np.asarray(mesh.mesh.vertices, np.float32)
     if len(vertices) == 0:
