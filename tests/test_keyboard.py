@@ -317,6 +317,13 @@ class Terminal:
     def wait_screen(self, text: str, timeout: float = 60.0) -> str:
         return wait_until(lambda: text in (s := self.screen()) and s, timeout, f"{text!r} on the screen")
 
+    def rang(self) -> bool:
+        """Whether the program in the pane rang the terminal bell (tmux's bell flag)."""
+        out = subprocess.run(
+            [*self._tmux, "display", "-p", "-t", "play", "#{window_bell_flag}"], capture_output=True, text=True
+        )
+        return out.stdout.strip() == "1"
+
     def dead(self) -> bool:
         out = subprocess.run(
             [*self._tmux, "display", "-p", "-t", "play", "#{pane_dead}"], capture_output=True, text=True
@@ -464,6 +471,7 @@ def test_the_screen_counts_the_turn_down_warns_and_reports_a_timed_out_turn(prob
     bob = None
     try:
         term.wait_screen("Catchwater -- alice (player")
+        assert not term.rang()  # in the lobby, nothing to warn about
         bob = joined("bob", tmp_path / "bob")
         screen = term.wait_screen("YOUR TURN (")
         assert re.search(r"YOUR TURN \(\d s left\)  HURRY", screen), screen
@@ -471,6 +479,7 @@ def test_the_screen_counts_the_turn_down_warns_and_reports_a_timed_out_turn(prob
         styled = term.styled_screen()
         turn_line = next(line for line in styled.splitlines() if "YOUR TURN" in line)
         assert re.search(r"\x1b\[[0-9;]*7m[^\x1b]*YOUR TURN", turn_line), repr(turn_line)
+        wait_until(term.rang, 10, "the terminal bell with 10 s or less left")
         screen = term.wait_screen("timed out", timeout=30)
         assert "Your turn 0 timed out: no part was committed in time." in screen and "bob's turn" in screen
     finally:
