@@ -38,7 +38,8 @@ def _add_player(p: argparse.ArgumentParser) -> None:
 
 
 def _stop_on_signals() -> None:
-    """Make SIGINT, SIGTERM and SIGHUP (a closed terminal) raise KeyboardInterrupt, so the player leaves its loop and closes cleanly.
+    """Make SIGINT, SIGTERM and SIGHUP (a closed terminal) raise KeyboardInterrupt, so the player leaves its
+    loop and closes cleanly.
 
     Set explicitly because a process started in the background by a shell inherits SIGINT ignored, and
     the client's private rclpy context installs no handler of its own.

@@ -4,8 +4,8 @@
 (and any bots) and runs one game: when it is over it prints the final table and the winner,
 stops everything (the viz bridge closes the recording) and leaves the parameters, the journal
 and the recording in ``runs/<timestamp>/``; ``--keep`` then starts a new game in a new folder
-(the servers start afresh: players join it again). ``demo`` adds two bots, one of which calls the rain,
-shows the game's progress while it runs, stops everything once there is a
+(the servers start afresh: players join it again). ``demo`` adds two bots, one of which calls
+the rain, shows the game's progress while it runs, stops everything once there is a
 winner or a draw (or the time limit passes), prints the final scores and
 leaves the recording (``game.rrd``, viz ``--save``) and the journal
 (``journal.sqlite``, game parameter ``journal_path``) in ``runs/<timestamp>/``.
@@ -376,6 +376,7 @@ def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str
 def _play(launcher: Launcher, specs, time_limit_s: float, label: str) -> int:
     """Start ``specs`` in order, watch the game to its end and print the final table; the exit status."""
     watcher = Watcher()
+    launcher.on_stop(watcher.close)
     try:
         for spec in specs:
             launcher.start(spec)
