@@ -379,6 +379,7 @@ def _scene_share(png: bytes) -> float:
 
 @pytest.mark.browser
 def test_the_web_viewer_shows_the_demo_recordings_final_state_within_30_s(game, spawn, tmp_path):
+    import base64
     import time
 
     from test_viz_browser import ARTIFACTS, CHROMIUM, DevToolsPipe, listening_addresses, viewer_url
@@ -400,7 +401,9 @@ def test_the_web_viewer_shows_the_demo_recordings_final_state_within_30_s(game, 
         tab = browser.open(url + "&renderer=webgl")
 
         def drawn():
-            shots.append(browser.screenshot(tab))
+            left = max(1.0, deadline - (time.monotonic() - opened))
+            reply = browser.call("Page.captureScreenshot", {"format": "png"}, session=tab, timeout=left)
+            shots.append(base64.b64decode(reply["data"]))
             return _scene_share(shots[-1]) >= MIN_SCENE_SHARE
 
         wait_until(drawn, deadline, "the demo's recording to be drawn", 1.0)
