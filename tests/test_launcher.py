@@ -7,10 +7,12 @@ import os
 import re
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
 import textwrap
 import time
+from contextlib import closing
 from pathlib import Path
 
 from catchwater_game.launcher import EXIT_CHILD_DIED, Launcher, ProcessSpec
@@ -385,12 +387,17 @@ def test_catchwater_up_keep_starts_a_new_game_in_a_new_run_folder_after_one_ends
     wait_until(lambda: "--keep: a new game starts" in up.output(), 240, "the first game to end")
     assert "Final scores" in up.output()
 
+    def joins(journal: Path) -> int:
+        """Joins in a journal the game node is writing (read-only: a reader must not write its metadata)."""
+        try:
+            with closing(sqlite3.connect(f"file:{journal}?mode=ro", uri=True)) as db:
+                return sum(1 for (body,) in db.execute("SELECT body FROM actions") if '"type": "join"' in body)
+        except sqlite3.Error:
+            return 0  # not created yet
+
     def second_game_seated():
         folders = sorted(runs.iterdir())
-        if len(folders) != 2 or not (folders[1] / "journal.sqlite").is_file():
-            return False
-        with Journal(folders[1] / "journal.sqlite") as journal:
-            return len(journal.replay().game.seat_order) == 2
+        return len(folders) >= 2 and joins(folders[1] / "journal.sqlite") == 2
 
     wait_until(second_game_seated, 120, "both bots seated in a second game, in a second run folder")
     first, second = sorted(runs.iterdir())
