@@ -25,7 +25,7 @@ from catchwater_game.parts import BY_CODE, CATALOGUE, PartType
 from catchwater_game.world import Cell, PlacedPart, Vec, World
 
 DOWN: Vec = (0, 0, -1)
-#: The six unit steps, down first: water looks for a way down before sideways (seed §3.4's flow rule).
+#: The six unit steps, down first: water looks for a way down before it goes sideways (the flow rule).
 STEPS: tuple[Vec, ...] = (DOWN, (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1))
 
 #: Orientation each part type starts in, by name. Catchers upright (mouth to the sky); a straight vertical;

@@ -193,7 +193,8 @@ def test_catchwater_up_names_the_real_node_that_died_and_stops_the_others(probe,
     from catchwater_game.launcher import entry_point
 
     rrd = tmp_path / "up.rrd"
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", "up", "--save", str(rrd)), name="up")
+    argv = ["up", "--save", str(rrd), "--runs-dir", str(tmp_path / "runs")]
+    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
     for node in ("game", "sim", "viz"):
         probe.wait_for_node(node, timeout=60)
     # The viz node joins the graph before it opens its outputs; a stop in between leaves no recording.
