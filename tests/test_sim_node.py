@@ -34,6 +34,8 @@ def start_sim(spawn, state_file: Path, name: str):
         "threads": 1,
         "state_file": str(state_file),
         "pipe_capacity_m3_s": 1.0,
+        # The drawn bore: at this heavy rain the water then falls through a drop as a film, not a full column.
+        "pipe_bore_m": 2 * PIPE_RADIUS,
         "transducer_tau_s": 0.25,
         "particle_budget": 3000,
         "frame_rate_hz": FRAME_RATE_HZ,
