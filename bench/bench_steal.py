@@ -112,6 +112,9 @@ def main() -> None:
     args = parser.parse_args()
     size, budget = WORLDS[args.world]
     config = SimConfig(particle_budget=budget)
+    import numba
+
+    numba.set_num_threads(max(1, config.threads))  # as the sim node does: one thread on a shared machine
     spec, catcher = steal_world(size, args.pipe)
     if args.flow_only:
         column = config.rain_intensity_mm_h * MM_PER_H_IN_M_PER_S * 1.0
