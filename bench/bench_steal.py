@@ -146,7 +146,7 @@ def main() -> None:
                 f"V piped {water.delivered_by_pipes().get(V, 0.0) * 1e3:6.1f} L"
             )
         if at_rain_end is None and water.rain.over:
-            at_rain_end = sheet
+            at_rain_end, piped_at_rain_end = sheet, piped
         if sheet.rain_over or water.sim_time > args.rain_s + 60:
             break
     first = next((t for t, _, p in rows if p > 0), None)
@@ -168,7 +168,7 @@ def main() -> None:
         print(
             f"{name:>8} t {s.sim_time:6.1f} s: V {s.player(V).volume:.3f} m³ ratio {s.player(V).ratio:.3f}, "
             f"T {s.player(T).volume:.3f} m³ ratio {s.player(T).ratio:.3f}; "
-            f"T's pipe {water.delivered_by_pipes().get(T, 0.0) if s is sheet else float('nan'):.3f} m³, "
+            f"T's pipe {water.delivered_by_pipes().get(T, 0.0) if s is sheet else piped_at_rain_end:.3f} m³, "
             f"in pipes {s.in_pipes * 1e3:.1f} L, rain_over {s.rain_over}"
         )
     print(f"wall {time.perf_counter() - clock:.0f} s")
