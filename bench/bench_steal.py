@@ -4,7 +4,7 @@
 
 Victim V (zone x < half) has a vertical catcher on the ground; thief T puts a horizontal catcher right
 above it and pipes it home (T's zone x >= half): ``--pipe 4`` an elbow and three straights down, 2 an
-elbow and one straight, 7 a longer way round. The SPH and the flow network run as the sim node runs
+elbow and one straight, 7 a seven-part network counting the catcher, the long way round. The SPH and the flow network run as the sim node runs
 them (default SimConfig, the demo's particle budget), no ROS. Prints, every few seconds, what T's
 catcher has collected (released into the network) and what T's pipe has delivered, then the steady
 fraction and both players' ratios at the end of the rain and at the tally (``Scores.rain_over``).
