@@ -4,7 +4,7 @@
 
 Victim V (zone x < half) has a vertical catcher on the ground; thief T puts a horizontal catcher right
 above it and pipes it home (T's zone x >= half): ``--pipe 4`` an elbow and three straights down, 2 an
-elbow and one straight, 7 a longer way round. The SPH and the flow network run as the sim node runs
+elbow and one straight, 7 a seven-part network counting the catcher, the long way round. The SPH and the flow network run as the sim node runs
 them (default SimConfig, the demo's particle budget), no ROS. Prints, every few seconds, what T's
 catcher has collected (released into the network) and what T's pipe has delivered, then the steady
 fraction and both players' ratios at the end of the rain and at the tally (``Scores.rain_over``).
@@ -112,6 +112,9 @@ def main() -> None:
     args = parser.parse_args()
     size, budget = WORLDS[args.world]
     config = SimConfig(particle_budget=budget)
+    import numba
+
+    numba.set_num_threads(max(1, config.threads))  # as the sim node does: one thread on a shared machine
     spec, catcher = steal_world(size, args.pipe)
     if args.flow_only:
         column = config.rain_intensity_mm_h * MM_PER_H_IN_M_PER_S * 1.0
@@ -143,7 +146,7 @@ def main() -> None:
                 f"V piped {water.delivered_by_pipes().get(V, 0.0) * 1e3:6.1f} L"
             )
         if at_rain_end is None and water.rain.over:
-            at_rain_end = sheet
+            at_rain_end, piped_at_rain_end = sheet, piped
         if sheet.rain_over or water.sim_time > args.rain_s + 60:
             break
     first = next((t for t, _, p in rows if p > 0), None)
@@ -165,7 +168,7 @@ def main() -> None:
         print(
             f"{name:>8} t {s.sim_time:6.1f} s: V {s.player(V).volume:.3f} m³ ratio {s.player(V).ratio:.3f}, "
             f"T {s.player(T).volume:.3f} m³ ratio {s.player(T).ratio:.3f}; "
-            f"T's pipe {water.delivered_by_pipes().get(T, 0.0) if s is sheet else float('nan'):.3f} m³, "
+            f"T's pipe {water.delivered_by_pipes().get(T, 0.0) if s is sheet else piped_at_rain_end:.3f} m³, "
             f"in pipes {s.in_pipes * 1e3:.1f} L, rain_over {s.rain_over}"
         )
     print(f"wall {time.perf_counter() - clock:.0f} s")
