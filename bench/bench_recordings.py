@@ -28,6 +28,18 @@ from catchwater_game.launcher import entry_point
 from catchwater_msgs_py import topics
 from viz import paths
 
+#: Runs the viz node of the ``viz`` package in the directory given first (ahead of this checkout's editable
+#: install, whose import hook would otherwise win over sys.path).
+COMPARE_VIZ = """
+import importlib.machinery, sys
+sys.path.insert(0, sys.argv.pop(1))
+sys.meta_path.sort(key=lambda finder: finder is not importlib.machinery.PathFinder)
+import viz
+assert viz.__file__.startswith(sys.path[0]), viz.__file__
+from viz.node import main
+sys.exit(main(["viz", *sys.argv[1:]]))
+"""
+
 
 def rrd_figures(path: Path, rain_min: float) -> str:
     chunks = RrdReader(path).stream().to_chunks()
@@ -58,10 +70,9 @@ def main() -> int:
     started = time.monotonic()
     compare = None
     if args.compare_viz is not None:
-        compare_env = {**env, "PYTHONPATH": str(args.compare_viz)}
         compare = subprocess.Popen(
-            [sys.executable, "-m", "viz", "--save", str(out / "compare.rrd")],
-            env=compare_env,
+            [sys.executable, "-c", COMPARE_VIZ, str(args.compare_viz), "--save", str(out / "compare.rrd")],
+            env=env,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )

@@ -200,6 +200,15 @@ def recorder_spec(output: Path, multi_host: bool) -> ProcessSpec:
     return ProcessSpec("record", entry_point("catchwater", "catchwater_game.cli", *argv))
 
 
+def _new_bag_dir(parent: Path) -> Path:
+    """``parent/bag``, or ``bag-2``, ``bag-3``, ... when an earlier bag is there."""
+    for n in range(1, MAX_SAME_SECOND_RUNS + 1):
+        candidate = parent / (BAG_NAME if n == 1 else f"{BAG_NAME}-{n}")
+        if not candidate.exists():
+            return candidate
+    raise SystemExit(f"catchwater: {parent} already holds {MAX_SAME_SECOND_RUNS} bags")
+
+
 def up(args) -> int:
     """Start game, sim and viz (and any --bot NAME:STRATEGY); run until Ctrl-C or a death."""
     bots = []
@@ -213,7 +222,8 @@ def up(args) -> int:
     launcher = Launcher(multi_host=args.multi_host)
     launcher.say(LAUNCHER_NAME, f"parameters: {params}")
     if getattr(args, "record", False):
-        bag_dir = _new_run_dir(DEFAULT_RUNS_DIR) / BAG_NAME
+        # Beside the .rrd when there is one, else in a run folder of its own.
+        bag_dir = _new_bag_dir(Path(args.save).parent if args.save else _new_run_dir(DEFAULT_RUNS_DIR))
         launcher.say(LAUNCHER_NAME, f"recording every topic to {bag_dir}/")
         launcher.start(recorder_spec(bag_dir, args.multi_host))
     for spec in node_specs(args, params):

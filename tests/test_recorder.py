@@ -112,3 +112,18 @@ def test_record_refuses_a_directory_in_use(spawn, tmp_path):
     proc = spawn(entry_point("catchwater", "catchwater_game.cli", "record", "--output", str(output)), name="record")
     assert proc.wait_exit(TIMEOUT_S) == 2
     assert "not empty" in proc.output()
+
+
+def test_up_with_record_leaves_a_bag_beside_the_recording(spawn, tmp_path):
+    rrd = tmp_path / "game.rrd"
+    up = spawn(entry_point("catchwater", "catchwater_game.cli", "up", "--save", str(rrd), "--record"), name="up")
+
+    def started() -> bool:
+        out = up.output()
+        return f"recording {topics.SIM_STATS}" in out and "logging to Rerun" in out
+
+    wait_until(started, 120, f"the bag to get the sim's topics and the bridge to log ({up.log_path})")
+    assert up.stop(timeout=60) == 0, up.output()[-3000:]
+    info = bag.topics(tmp_path / "bag")
+    assert {topics.WORLD, topics.GAME_STATE, topics.RAIN, topics.SIM_STATS} <= set(info), sorted(info)
+    assert info[topics.WORLD]["count"] >= 1 and rrd.is_file()
