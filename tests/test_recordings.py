@@ -46,10 +46,12 @@ REDUCED = {
 TIME_LIMIT_S = 180
 RAIN_AFTER = 4
 MAX_PARTS = 8
-#: Bounds stated for the demo's .rrd: chunks, bytes per minute of rain (particles at 15 Hz, 1 500 at most).
+#: Bounds stated for the demo's .rrd: chunks, bytes per minute of rain (particles at 15 Hz, 1 500 at most;
+#: the per-100-rows bound holds while a frame is under 40 kB, about 2 600 particles: 4 MiB chunks then hold
+#: fewer rows). Measured here: about 1 chunk for 350 particle rows, 90 chunks, 5 MB per minute of rain.
 MAX_PARTICLE_CHUNKS_PER_100_ROWS = 1.0
 MAX_CHUNKS = 400
-MAX_MB_PER_RAIN_MINUTE = 60.0
+MAX_MB_PER_RAIN_MINUTE = 20.0
 GAME_TOPICS = {
     topics.WORLD, topics.GAME_STATE, topics.RAIN, topics.CURSORS, topics.COMMAND, topics.COMMAND_RESULT,
     topics.PARTICLES, topics.FLOWS, topics.SCORES, topics.SIM_STATS,
