@@ -202,6 +202,15 @@ def recorder_spec(output: Path, multi_host: bool) -> ProcessSpec:
     return ProcessSpec("record", entry_point("catchwater", "catchwater_game.cli", *argv))
 
 
+def _new_bag_dir(parent: Path) -> Path:
+    """``parent/bag``, or ``bag-2``, ``bag-3``, ... when an earlier bag is there."""
+    for n in range(1, MAX_SAME_SECOND_RUNS + 1):
+        candidate = parent / (BAG_NAME if n == 1 else f"{BAG_NAME}-{n}")
+        if not candidate.exists():
+            return candidate
+    raise SystemExit(f"catchwater: {parent} already holds {MAX_SAME_SECOND_RUNS} bags")
+
+
 def up(args) -> int:
     """Start game, sim and viz (and any --bot NAME:STRATEGY) and run one game to its end (see the module
     docstring); with ``--keep``, start the next game in a new run folder after each one that ended."""
@@ -244,7 +253,8 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
     launcher = Launcher(multi_host=args.multi_host)
     launcher.say("up", f"this game's parameters, journal and recording go to {run_dir}/")
     if getattr(args, "record", False):
-        bag_dir = run_dir / BAG_NAME
+        # Beside the .rrd (in the run folder unless --save put it elsewhere).
+        bag_dir = _new_bag_dir(Path(args.save).parent if args.save else run_dir)
         launcher.say("up", f"recording every topic to {bag_dir}/")
         launcher.start(recorder_spec(bag_dir, args.multi_host))
     specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
