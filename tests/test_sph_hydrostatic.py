@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -19,7 +20,17 @@ DRIFT_LIMIT_RATIO = 0.1  # of h: the rms drift over one second a settled column 
 
 
 @pytest.fixture(scope="module")
-def settled():
+def one_numba_thread():
+    """6 400 particles: on a machine shared with other work one thread is far faster than two (each parallel
+    kernel launch waits for every thread to be scheduled), and the result does not depend on it."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def settled(one_numba_thread):
     """The settled column, then one more second: (params, fluid, start positions by id, layer samples)."""
     params = SPHParams()
     s = params.spacing
