@@ -18,7 +18,6 @@ from types import MappingProxyType
 import yaml
 
 from catchwater_msgs_py.topics import SIM_NODE
-from catchwater_sim.flow import FlowParams
 from catchwater_sim.sph.params import SPHParams
 
 #: mm/h → m/s (m³ per m² of footprint per second).
@@ -101,17 +100,9 @@ class SimConfig:
     def sph_params(self) -> SPHParams:
         return SPHParams(**self.sph)
 
-    def flow_params(self) -> FlowParams:
-        return FlowParams(capacity=self.pipe_capacity_m3_s)
-
     @property
     def frame_period_s(self) -> float:
         return 1.0 / self.frame_rate_hz
-
-    @property
-    def rain_rate_m_s(self) -> float:
-        """Default rain as m³ per m² of footprint per second."""
-        return self.rain_intensity_mm_h * MM_PER_H_IN_M_PER_S
 
     def to_parameters(self) -> dict[str, object]:
         """Flat ROS 2 parameter names and values (``sph.<field>`` for the overrides)."""

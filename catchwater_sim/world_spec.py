@@ -70,10 +70,6 @@ class WorldSpec:
         """Whether both revisions have the same grid (size and cell size): the fluid's box is the same."""
         return self.size == other.size and self.cell_size == other.cell_size
 
-    def same_ground(self, other: WorldSpec) -> bool:
-        """Whether both revisions share the grid and the zones (so scores carry over between them)."""
-        return self.size == other.size and self.cell_size == other.cell_size and self.zones == other.zones
-
 
 def part_name(kind) -> str:
     """Catalogue name of a part type given as a name or a ``Part.msg`` code; InvalidWorld otherwise."""

@@ -7,7 +7,7 @@ import math
 import pytest
 from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
 
-from catchwater_sim.config import SimConfig, SimConfigError, default_file
+from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig, SimConfigError, default_file
 
 
 def test_the_packaged_file_holds_the_defaults_and_ros_reads_it():
@@ -19,10 +19,9 @@ def test_the_packaged_file_holds_the_defaults_and_ros_reads_it():
 
 
 def test_derived_values():
-    config = SimConfig(rain_intensity_mm_h=3600.0, frame_rate_hz=25.0, pipe_capacity_m3_s=0.02)
-    assert config.rain_rate_m_s == pytest.approx(1e-3)  # 3 600 mm/h is 1 mm/s
-    assert config.frame_period_s == pytest.approx(0.04)
-    assert config.flow_params().capacity == 0.02
+    rate_m_s = 3600.0 * MM_PER_H_IN_M_PER_S
+    assert rate_m_s == pytest.approx(1e-3)  # 3 600 mm/h is 1 mm/s
+    assert SimConfig(frame_rate_hz=25.0).frame_period_s == pytest.approx(0.04)
 
 
 def test_sph_overrides_flat_or_nested():

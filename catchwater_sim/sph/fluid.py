@@ -626,7 +626,7 @@ class Fluid:
     @property
     def ledger(self) -> Ledger:
         """Exact particle accounts now (see :class:`Ledger`)."""
-        return self._accounts.snapshot(self._n, self.params.particle_volume)
+        return self._accounts.snapshot(self._n)
 
     def drain_sink_counts(self) -> dict[int, int]:
         """Particles absorbed per sink id since the last call."""
