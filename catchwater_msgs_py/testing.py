@@ -18,6 +18,8 @@ synchronise.
 
 from __future__ import annotations
 
+import atexit
+import fcntl
 import os
 import signal
 import subprocess
@@ -35,12 +37,34 @@ from catchwater_msgs_py import env as cw_env
 _RUN_DIR = Path(tempfile.mkdtemp(prefix="catchwater-test-"))
 
 
-def _pick_domain_id() -> int:
-    # Fast DDS port arithmetic allows 0..232; 0..101 were measured safe. Spread runs by pid.
-    return 1 + os.getpid() % 100
+#: Domain ids a test run may take: Fast DDS port arithmetic allows 0..232; 0..101 were measured safe.
+_DOMAIN_IDS = range(1, 101)
+#: The lock held for this run's domain id, kept open (and so held) until the process exits.
+_domain_lock = None
 
 
-os.environ["ROS_DOMAIN_ID"] = os.environ.get("CATCHWATER_TEST_DOMAIN_ID", str(_pick_domain_id()))
+def _pick_domain_id(first: int | None = None) -> int:
+    """A domain id no other test run on this machine holds: each run takes an exclusive lock on a file
+    named after its id (released by the OS when the run ends, however it ends), starting from one spread
+    by pid (or at ``first``), so that concurrent runs never see each other's nodes."""
+    global _domain_lock
+    start = os.getpid() % len(_DOMAIN_IDS) if first is None else _DOMAIN_IDS.index(first)
+    lock_dir = Path(tempfile.gettempdir())
+    for step in range(len(_DOMAIN_IDS)):
+        domain = _DOMAIN_IDS[(start + step) % len(_DOMAIN_IDS)]
+        handle = open(lock_dir / f"catchwater-test-domain-{domain}.lock", "a")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.close()
+            continue
+        _domain_lock = handle
+        atexit.register(handle.close)
+        return domain
+    raise RuntimeError(f"every test domain id {_DOMAIN_IDS.start}..{_DOMAIN_IDS.stop - 1} is held by another run")
+
+
+os.environ["ROS_DOMAIN_ID"] = os.environ.get("CATCHWATER_TEST_DOMAIN_ID") or str(_pick_domain_id())
 os.environ["ROS_LOG_DIR"] = str(_RUN_DIR / "ros_log")
 os.environ["HOME"] = str(_RUN_DIR / "home")
 os.environ["XDG_CONFIG_HOME"] = str(_RUN_DIR / "home" / ".config")

@@ -15,7 +15,7 @@ from test_flow_support import DOWN, EAST, NORTH, SOUTH, UP, assert_ledger, build
 
 from catchwater_game.geometry.water import level_for_fill
 from catchwater_game.parts import PIPE_RADIUS
-from catchwater_sim.config import SimConfig
+from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.flow import RIM, FlowParams, depth_for_flow, fill_for_flow
 from catchwater_sim.flow.hydraulics import DRAIN_BORE, DRAIN_FALL, PVC_ROUGHNESS
 
@@ -23,7 +23,7 @@ DT = 1 / 30
 #: A level part's full-bore flow with the default drains, m³/s.
 CAPACITY = FlowParams().capacity_for(DRAIN_BORE)
 #: One 1 m² catcher's rain at the game's default intensity, m³/s.
-CATCHER_RAIN = SimConfig().rain_rate_m_s * 1.0
+CATCHER_RAIN = SimConfig().rain_intensity_mm_h * MM_PER_H_IN_M_PER_S * 1.0
 
 #: Hydraulic elements of a circular pipe at constant n, as published in sewer design tables:
 #: depth d/D → (area A/A_full, flow Q/Q_full), to three places.

@@ -6,6 +6,7 @@ import os
 import sys
 from pathlib import Path
 
+import pytest
 from std_msgs.msg import String
 
 from catchwater_msgs_py.testing import wait_until
@@ -25,3 +26,18 @@ def test_other_domain_is_invisible(probe, spawn, ros_env):
     # Keep listening until well after the foreign talker has had time to be discovered.
     wait_until(lambda: len(heard.messages) >= 40, what="40 messages from our own talker")
     assert {m.data for m in heard.messages} == {f"domain {own}"}
+
+
+def test_a_concurrent_test_run_takes_another_domain_id():
+    """Two test runs on one machine at once never share a domain: another run that starts its search at
+    our id finds it locked and takes the next free one."""
+    import subprocess
+
+    if "CATCHWATER_TEST_DOMAIN_ID" in os.environ:
+        pytest.skip("this run's domain id was given, not picked (and locked)")
+    own = int(os.environ["ROS_DOMAIN_ID"])
+    code = f"from catchwater_msgs_py import testing; print(testing._pick_domain_id(first={own}))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    other = int(out.stdout.strip().splitlines()[-1])
+    assert other != own, f"a concurrent run took our domain {own}"
+    assert 1 <= other <= 100
