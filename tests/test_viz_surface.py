@@ -127,3 +127,13 @@ def test_the_scene_logs_the_surface_in_water_colour_and_an_empty_cloud_clears_it
     (radius, *_) = rec_read.rows(path, "Points3D:radii", paths.SPRAY)
     assert radius.value == [pytest.approx(SurfaceParams().particle_radius)]
     assert recorded.scene.surfaces_logged == 3
+
+
+def test_a_far_flung_drop_is_spray_and_changes_nobody_elses_count():
+    near = np.concatenate([lattice_block(8), np.array([[3.0, 3.0, 3.0]], np.float32)])
+    far = np.concatenate([near, np.array([[5e3, -5e3, 5e3]], np.float32)])  # too far for a dense count grid
+    params = SurfaceParams()
+    a = spray_mask(near, params.support_m, params.spray_neighbours)
+    b = spray_mask(far, params.support_m, params.spray_neighbours)
+    np.testing.assert_array_equal(b[:-1], a)
+    assert b[-1] and a[-1] and not a[:-1].any()

@@ -92,14 +92,21 @@ class VizNode(Node):
         outputs = Outputs(**{name: value[name] for name in _OUTPUT_FIELDS})
         surface_params = surface.SurfaceParams(**{f: value[f"surface_{f}"] for f in _SURFACE_FIELDS})
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=value["recording_id"] or None)
+        self._reconstructor = surface.SurfaceProcess(surface_params) if value["surface"] else None
         self.scene = Scene(
             self._rec,
             particle_radius_m=value["particle_radius"],
             speed_full_scale_m_per_s=value["speed_full_scale"],
             surface_params=surface_params,
+            reconstruct=self._reconstructor,
             warn=self._warn,
         )
-        self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
+        try:
+            self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
+        except BaseException:
+            if self._reconstructor is not None:
+                self._reconstructor.close()
+            raise
         self.scene.start()
         self.frames_received = 0
         self._worker = StateWorker(self._dropped)
@@ -173,6 +180,8 @@ class VizNode(Node):
         """Log what the state thread still holds, flush and finalise the recording (a complete .rrd), stop the
         web viewer, then leave the graph."""
         self._surfaces.close(DRAIN_TIMEOUT_S)
+        if self._reconstructor is not None:
+            self._reconstructor.close()
         if not self._worker.close(DRAIN_TIMEOUT_S):
             rclpy.logging.get_logger(topics.VIZ_NODE).error(
                 f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway"

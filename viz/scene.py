@@ -95,6 +95,7 @@ class Scene:
         particle_radius_m: float = DEFAULT_PARTICLE_RADIUS_M,
         speed_full_scale_m_per_s: float = colours.SPEED_FULL_SCALE_M_PER_S,
         surface_params: surface.SurfaceParams | None = None,
+        reconstruct: Callable[[np.ndarray], surface.Surface] | None = None,
         warn: Callable[[str], None] = lambda text: None,
     ):
         if not particle_radius_m > 0:
@@ -105,6 +106,8 @@ class Scene:
         self._radius = float(particle_radius_m)
         self._full_scale = float(speed_full_scale_m_per_s)
         self._surface = surface_params or surface.SurfaceParams()
+        #: The surface of a cloud: in this thread by default; the node passes a SurfaceProcess.
+        self._reconstruct = reconstruct or (lambda xyz: surface.reconstruct(xyz, self._surface))
         self._warn = warn
         self._events = EventTracker()
         self.sim_time = 0.0
@@ -398,7 +401,7 @@ class Scene:
         """The surface of one particle frame and its spray, at the frame's time (the state thread's time
         stays the game's). An empty cloud logs an empty mesh: the last surface does not linger."""
         started = time.perf_counter()
-        found = surface.reconstruct(xyz, self._surface)
+        found = self._reconstruct(xyz)
         reconstruct_ms = 1e3 * (time.perf_counter() - started)
         self._rec.set_time(paths.SIM_TIME, duration=sim_time)
         self._rec.set_time(paths.STEP, sequence=self.step)

@@ -7,12 +7,18 @@ body of water. A particle with too few neighbours to take part in a surface
 (a drop in flight, the rain) is *spray*: it is left out of the reconstruction
 and drawn as a drop of the particle's own size instead.
 
-Pure: takes positions, returns arrays; imports neither rclpy nor rerun.
+Pure: takes positions, returns arrays; imports neither rclpy nor rerun. The
+bridge reconstructs in a child process (:class:`SurfaceProcess`): the library
+holds the GIL for the whole call, which in the bridge's own process would
+stall the ROS callback and lose particle frames.
 """
 
 from __future__ import annotations
 
 import math
+import multiprocessing
+import signal
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -31,6 +37,9 @@ DEFAULT_CUBE_SIZE = 1.5
 DEFAULT_SPRAY_NEIGHBOURS = 6
 #: Most surfaces reconstructed per second; frames in between are skipped (counted, not queued).
 DEFAULT_RATE_HZ = 10.0
+#: The spray count uses a dense grid up to this many cells per particle (plus a floor); sparser, a sorted one.
+_DENSE_CELLS_PER_PARTICLE = 200
+_DENSE_CELLS_MIN = 1_000_000
 #: Rest density handed to the library, kg/m³ (only the ratio to the particle mass matters).
 _REST_DENSITY = 1000.0
 #: One thread: the bridge shares its cores with the simulation, and splashsurf's thread pool measured
@@ -91,7 +100,7 @@ def spray_mask(xyz: np.ndarray, support_m: float, min_neighbours: int) -> np.nda
     """True for particles with fewer than ``min_neighbours`` others in their 3 × 3 × 3 block of grid cells.
 
     The grid's cells are ``support_m`` wide, so every particle within the kernel's support is counted
-    (and some up to twice as far): a counting rule that costs a sort, not a neighbour search.
+    (and some up to twice as far): a counting rule that costs a histogram, not a neighbour search.
     """
     n = len(xyz)
     if n == 0 or min_neighbours == 0:
@@ -100,14 +109,16 @@ def spray_mask(xyz: np.ndarray, support_m: float, min_neighbours: int) -> np.nda
     cell -= cell.min(axis=0) - 1  # every cell and its neighbours have non-negative indices
     dims = cell.max(axis=0) + 2
     key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-    keys, counts = np.unique(key, return_counts=True)
-    around = np.zeros(n, np.int64)
-    for dx in (-1, 0, 1):
-        for dy in (-1, 0, 1):
-            for dz in (-1, 0, 1):
-                near = key + (dx * dims[1] + dy) * dims[2] + dz
-                at = np.minimum(np.searchsorted(keys, near), len(keys) - 1)
-                around += np.where(keys[at] == near, counts[at], 0)
+    offsets = [(dx * dims[1] + dy) * dims[2] + dz for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)]
+    if int(np.prod(dims)) <= _DENSE_CELLS_PER_PARTICLE * n + _DENSE_CELLS_MIN:
+        counts = np.bincount(key, minlength=int(np.prod(dims)))  # a dense grid: one gather per neighbour cell
+        around = sum(counts[key + o] for o in offsets)
+    else:  # far-flung particles: count over the occupied cells only
+        keys, occupied = np.unique(key, return_counts=True)
+        around = np.zeros(n, np.int64)
+        for o in offsets:
+            at = np.minimum(np.searchsorted(keys, key + o), len(keys) - 1)
+            around += np.where(keys[at] == key + o, occupied[at], 0)
     return around - 1 < min_neighbours
 
 
@@ -139,3 +150,31 @@ def reconstruct(xyz: np.ndarray, params: SurfaceParams | None = None) -> Surface
     normals = np.asarray(mesh.point_attributes["normals"], np.float32)
     triangles = np.asarray(mesh.mesh.triangles).astype(np.uint32)
     return Surface(WaterMesh(vertices, triangles, normals), xyz[spray])
+
+
+def _leave_interrupts_to_the_parent() -> None:
+    """Ctrl-C reaches the whole process group: the bridge stops, and closes the child itself."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class SurfaceProcess:
+    """:func:`reconstruct` in a child process, called from one thread at a time.
+
+    splashsurf keeps the GIL through a reconstruction (measured here: a 560 ms call let no other Python
+    thread run for 560 ms), so in the bridge's process it would hold up the particle callback; waiting on
+    a child releases it. The child is started with ``spawn`` (the bridge has threads; forking it is
+    unsafe) when this is made, not at the first frame.
+    """
+
+    def __init__(self, params: SurfaceParams | None = None):
+        self._params = params or SurfaceParams()
+        self._pool = ProcessPoolExecutor(
+            max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_leave_interrupts_to_the_parent
+        )
+        self._pool.submit(reconstruct, np.zeros((0, 3), np.float32), self._params)
+
+    def __call__(self, xyz: np.ndarray) -> Surface:
+        return self._pool.submit(reconstruct, np.ascontiguousarray(xyz, dtype=np.float32), self._params).result()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
