@@ -102,15 +102,22 @@ class VizNode(Node):
         self._rec = rr.RecordingStream(
             APPLICATION_ID, recording_id=value["recording_id"] or None, batcher_config=batcher_config()
         )
+        self._reconstructor = surface.SurfaceProcess(surface_params) if value["surface"] else None
         self.scene = Scene(
             self._rec,
             particle_radius_m=value["particle_radius"],
             speed_full_scale_m_per_s=value["speed_full_scale"],
             surface_params=surface_params,
+            reconstruct=self._reconstructor,
             warn=self._warn,
             particle_rate_hz=value["particle_rate_hz"],
         )
-        self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
+        try:
+            self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
+        except BaseException:
+            if self._reconstructor is not None:
+                self._reconstructor.close()
+            raise
         self.scene.start()
         self.frames_received = 0
         self._worker = StateWorker(self._dropped)
@@ -187,6 +194,8 @@ class VizNode(Node):
         """Log what the state thread still holds, flush and finalise the recording (a complete .rrd), stop the
         web viewer, then leave the graph."""
         self._surfaces.close(DRAIN_TIMEOUT_S)
+        if self._reconstructor is not None:
+            self._reconstructor.close()
         if not self._worker.close(DRAIN_TIMEOUT_S):
             rclpy.logging.get_logger(topics.VIZ_NODE).error(
                 f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway"
