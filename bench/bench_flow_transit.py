@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import argparse
 
-from catchwater_game import orientation
-from catchwater_game.parts import by_name
-from catchwater_game.world import World
+from catchwater_model import orientation
+from catchwater_model.parts import by_name
+from catchwater_model.world import World
 from catchwater_sim.flow import FlowNetwork, FlowParams
 
 EAST, UP, DOWN = (1, 0, 0), (0, 0, 1), (0, 0, -1)

@@ -41,9 +41,9 @@ TOWER_HEIGHT = 4
 def structure():
     """40 parts: six catcher towers (a catcher on four straights to the ground), a catcher over a tee whose
     arms turn down through elbows and pipes, and two level pipes high up catching nothing but splashes."""
-    from catchwater_game import orientation
-    from catchwater_game.parts import by_name
-    from catchwater_game.world import World, ground_zones
+    from catchwater_model import orientation
+    from catchwater_model.parts import by_name
+    from catchwater_model.world import World, ground_zones
     from catchwater_sim.world_spec import from_world
 
     def facing(part, directions):

@@ -16,9 +16,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from catchwater_game import orientation
-from catchwater_game.parts import by_name
-from catchwater_game.world import World, ground_zones
+from catchwater_model import orientation
+from catchwater_model.parts import by_name
+from catchwater_model.world import World, ground_zones
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.water import Water
 from catchwater_sim.world_spec import from_world

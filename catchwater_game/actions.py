@@ -9,8 +9,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
-from catchwater_game.codes import JoinCode, ResultCode
-from catchwater_game.world import Zone
+from catchwater_model.world import Zone
+from catchwater_msgs_py.codes import JoinCode, ResultCode
 
 
 @dataclass(frozen=True)

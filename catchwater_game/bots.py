@@ -1,7 +1,7 @@
 """Scripted players: strategies as pure functions, and the loop that plays one through the client.
 
 A strategy is ``strategy(world, mine, rivals, rng) -> Placement | None``: the
-pure :class:`~catchwater_game.world.World`, this bot's ground zone (its
+pure :class:`~catchwater_model.world.World`, this bot's ground zone (its
 ``owner`` is the bot's player id), the rivals' zones, and an injected
 ``random.Random`` (open_spiel's bots take their randomness the same way). It
 returns one absolute placement, or None when no free cell is left. It reads
@@ -32,9 +32,9 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from functools import cache
 
-from catchwater_game import orientation
-from catchwater_game.parts import CATALOGUE, UP
-from catchwater_game.world import Cell, Vec, World, Zone
+from catchwater_model import orientation
+from catchwater_model.parts import CATALOGUE, UP
+from catchwater_model.world import Cell, Vec, World, Zone
 
 DOWN: Vec = (0, 0, -1)
 HORIZONTAL: tuple[Vec, ...] = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))
@@ -300,7 +300,7 @@ class BotPlayer:
     def play(self, stop=None):
         """Take turns until the game is over; the final GameState, or None when stopped first (``stop``, a signal)."""
         from catchwater_game.client import ClientError, world_from_msg
-        from catchwater_game.codes import CommandKind
+        from catchwater_msgs_py.codes import CommandKind
 
         me = self.client.seat.player_id
         while not self.client.stopped and (stop is None or not stop.is_set()):

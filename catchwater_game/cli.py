@@ -198,7 +198,7 @@ def _cmd_bag(args) -> int:
 def _cmd_gallery(args) -> int:
     from catchwater_game.launcher import run_foreground
 
-    return run_foreground([sys.executable, "-m", "catchwater_game.geometry.gallery", *args.rest])
+    return run_foreground([sys.executable, "-m", "catchwater_model.geometry.gallery", *args.rest])
 
 
 def build_parser() -> argparse.ArgumentParser:

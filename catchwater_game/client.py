@@ -27,11 +27,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from catchwater_game import world as world_core
-from catchwater_game.codes import NO_SEAT, CommandKind, JoinCode, Phase, ResultCode
-from catchwater_game.parts import by_code, by_name
 from catchwater_game.rules import NAME_PATTERN
+from catchwater_model import world as world_core
+from catchwater_model.parts import by_code, by_name
 from catchwater_msgs_py import auth, qos, topics
+from catchwater_msgs_py.codes import NO_SEAT, CommandKind, JoinCode, Phase, ResultCode
 
 #: Where player keys live unless a state directory is given.
 STATE_DIR_VARIABLE = "CATCHWATER_STATE_DIR"
@@ -127,7 +127,7 @@ def zone_from_msg(msg) -> world_core.Zone:
 
 
 def world_from_msg(msg) -> world_core.World:
-    """The pure :class:`~catchwater_game.world.World` a World message describes (links recomputed)."""
+    """The pure :class:`~catchwater_model.world.World` a World message describes (links recomputed)."""
     size = tuple(int(v) for v in msg.size)
     parts = [
         world_core.PlacedPart(
@@ -211,10 +211,6 @@ class GameClient:
         before :meth:`wait_for` re-checks its predicate, so a predicate may read what the callback keeps."""
         with self._changed:
             self._listeners.setdefault(topic, []).append(callback)
-
-    def wait_for_server(self, timeout: float) -> bool:
-        """Whether the game server's join service appears within ``timeout`` s (no join is made)."""
-        return self._join_client.wait_for_service(timeout_sec=timeout)
 
     def _spin(self) -> None:
         from rclpy.executors import ExternalShutdownException, ShutdownException
@@ -380,9 +376,6 @@ class GameClient:
         if got is None:
             raise ClientError(f"no answer from the game server to command seq {seq} within {timeout:.0f} s")
         return got
-
-    def select_part(self, part: str) -> int:
-        return self.send(CommandKind.SELECT_PART, part_type=by_name(part).code)
 
     def move(self, delta: Sequence[int]) -> int:
         return self.send(CommandKind.MOVE, delta=delta)

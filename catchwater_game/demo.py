@@ -314,7 +314,7 @@ class Watcher:
         state = c.game_state
         if state is None:
             return f"{elapsed_s:6.1f} s  waiting for the game server"
-        from catchwater_game.codes import Phase
+        from catchwater_msgs_py.codes import Phase
 
         names = c.player_names()
         whose = names.get(state.current_player, "-")

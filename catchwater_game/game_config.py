@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from enum import StrEnum
 
-from catchwater_game.world import DEFAULT_SIZE, as_cell
+from catchwater_model.world import DEFAULT_SIZE, as_cell
 
 #: Seats are uint8 with 255 reserved for spectators (Player.NO_SEAT).
 MAX_SEATS = 254

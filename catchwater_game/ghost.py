@@ -20,12 +20,13 @@ from collections import deque
 from dataclasses import dataclass, field
 from functools import cache
 
-from catchwater_game import keymap, orientation
-from catchwater_game.parts import BY_CODE, CATALOGUE, PartType
-from catchwater_game.world import Cell, PlacedPart, Vec, World
+from catchwater_game import keymap
+from catchwater_model import orientation
+from catchwater_model.parts import BY_CODE, CATALOGUE, PartType
+from catchwater_model.world import Cell, PlacedPart, Vec, World
 
 DOWN: Vec = (0, 0, -1)
-#: The six unit steps, down first: water looks for a way down before sideways (seed §3.4's flow rule).
+#: The six unit steps, down first: water looks for a way down before sideways (docs/rules.md, Rain and water).
 STEPS: tuple[Vec, ...] = (DOWN, (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1))
 
 #: Orientation each part type starts in, by name. Catchers upright (mouth to the sky); a straight vertical;

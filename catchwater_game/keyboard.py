@@ -29,10 +29,10 @@ from dataclasses import dataclass
 
 from catchwater_game import ghost, keymap
 from catchwater_game.client import GameClient, describe_result, world_from_msg
-from catchwater_game.codes import NO_SEAT, CommandKind, CursorMode, Phase
-from catchwater_game.parts import BY_CODE, by_name
-from catchwater_game.world import World
+from catchwater_model.parts import BY_CODE, by_name
+from catchwater_model.world import World
 from catchwater_msgs_py import topics
+from catchwater_msgs_py.codes import NO_SEAT, CommandKind, CursorMode, Phase
 
 #: Screen refresh period while no key is pressed, milliseconds.
 REFRESH_MS = 100
@@ -125,10 +125,6 @@ def _cursor_line(screen: Screen) -> str:
     cell = tuple(int(v) for v in cursor.cell)
     legality = f"legal, {len(cursor.links)} link(s)" if cursor.legal else f"ILLEGAL: {cursor.reason}"
     return f"Part {part}  cell {cell}  orientation {cursor.orientation}  mode {screen.mode.name.lower()}  -- {legality}"
-
-
-def _owner_name(owner: int, names: dict[int, str], me: int | None) -> str:
-    return "your" if owner == me else f"{names.get(owner, f'player {owner}')}'s"
 
 
 def _ground_of(world: World, cell, state) -> str:

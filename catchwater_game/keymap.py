@@ -18,8 +18,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from catchwater_game.codes import CommandKind, CursorMode
-from catchwater_game.parts import CATALOGUE
+from catchwater_model.parts import CATALOGUE
+from catchwater_msgs_py.codes import CommandKind, CursorMode
 
 Vec = tuple[int, int, int]
 

@@ -280,18 +280,3 @@ class Launcher:
         callbacks, self._on_stop = self._on_stop, []
         for callback in callbacks:
             callback()
-
-    def wait_started(self, ready: Callable[[], bool], timeout: float, what: str) -> bool:
-        """Wait for ``ready()`` while watching the children; False (with ``failure`` set) if one dies or time runs out."""
-        deadline = time.monotonic() + timeout
-        while not self.stopping.is_set():
-            self.failure = self.check()
-            if self.failure is not None:
-                return False
-            if ready():
-                return True
-            if time.monotonic() > deadline:
-                self.failure = f"timed out after {timeout:.0f} s waiting for {what}"
-                return False
-            self.stopping.wait(POLL_S)
-        return False

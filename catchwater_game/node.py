@@ -25,11 +25,12 @@ from pathlib import Path
 from rclpy.node import Node
 
 from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
-from catchwater_game.codes import CommandKind, JoinCode, ResultCode
 from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
-from catchwater_game.world import Zone as GroundZone
+from catchwater_model import orientation
+from catchwater_model.world import Zone as GroundZone
 from catchwater_msgs_py import auth, node_main, qos, stamps, topics
+from catchwater_msgs_py.codes import CommandKind, JoinCode, ResultCode
 from catchwater_msgs_py.convert import quaternion_msg
 
 #: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.
@@ -269,7 +270,7 @@ class GameNode(Node):
                 type=p.type.code,
                 cell=list(p.cell),
                 orientation=p.orientation,
-                rotation=quaternion_msg(p.orientation),
+                rotation=quaternion_msg(orientation.quaternion(p.orientation)),
                 owner=p.owner,
             )
             for p in sorted(world.parts.values(), key=lambda p: p.id)

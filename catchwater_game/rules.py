@@ -40,7 +40,7 @@ Rules in brief:
   case. Seats are given in join order up to ``max_players``, only in the
   lobby; spectators may join any time and get no seat, zone or turn. At each
   seated join or lobby leave the ground is re-divided among the seated
-  (:func:`catchwater_game.world.ground_zones`), so the zone a JoinOutcome
+  (:func:`catchwater_model.world.ground_zones`), so the zone a JoinOutcome
   gives is provisional until building starts (then read ``zones()``). A
   full table answers TABLE_FULL, a started one GAME_STARTED. Player ids
   start at 1 and are never reused; a player who leaves a lobby is removed.
@@ -80,12 +80,11 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
-from catchwater_game import orientation
 from catchwater_game.actions import Action, Command, Join, JoinOutcome, Outcome, ScoreReport, Tick
-from catchwater_game.codes import CommandKind, CursorMode, JoinCode, Phase, ResultCode
 from catchwater_game.game_config import GameConfig, RainRule, finite_number, integer
-from catchwater_game.parts import BY_CODE, CATALOGUE
-from catchwater_game.world import (
+from catchwater_model import orientation
+from catchwater_model.parts import BY_CODE, CATALOGUE
+from catchwater_model.world import (
     Cell,
     Link,
     PlacementError,
@@ -95,6 +94,7 @@ from catchwater_game.world import (
     as_cell,
     ground_zones,
 )
+from catchwater_msgs_py.codes import CommandKind, CursorMode, JoinCode, Phase, ResultCode
 
 #: Player names: what a terminal can show, a log can quote unambiguously and a key file can be named after.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,32}")

@@ -1,17 +1,12 @@
-"""Orientation index ↔ geometry_msgs/Quaternion, on top of catchwater_game.orientation."""
+"""Unit quaternion (x, y, z, w) → geometry_msgs/Quaternion (the orientation table lives in catchwater_model)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from geometry_msgs.msg import Quaternion
 
-from catchwater_game import orientation
 
-
-def quaternion_msg(index: int) -> Quaternion:
-    x, y, z, w = orientation.quaternion(index)
+def quaternion_msg(q: Sequence[float]) -> Quaternion:
+    x, y, z, w = q
     return Quaternion(x=x, y=y, z=z, w=w)
-
-
-def index_from_quaternion_msg(q: Quaternion) -> int:
-    """The orientation index of ``q``; raises InvalidOrientation unless it is one of the 24."""
-    return orientation.from_quaternion((q.x, q.y, q.z, q.w))

@@ -32,7 +32,8 @@ def run(
     multi_host = MULTI_HOST_FLAG in args
     if multi_host:
         args.remove(MULTI_HOST_FLAG)
-    env.apply(multi_host=multi_host)
+    # None, not False, without the flag: then CATCHWATER_DDS_PROFILE=multihost in the environment is honoured.
+    env.apply(multi_host=True if multi_host else None)
     rclpy.init(args=args)
     node = None
     try:

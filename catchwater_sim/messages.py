@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 from catchwater_msgs.msg import FlowState, PartFlow, PlayerScore, Scores, SimStats
 
+from catchwater_model.world import Link, Zone
 from catchwater_msgs_py import stamps
 from catchwater_msgs_py.pointcloud import to_pointcloud2
-from catchwater_sim.flow import FlowResult, LinkSpec, PartSpec, ZoneSpec
+from catchwater_sim.flow import FlowResult, PartSpec
 from catchwater_sim.scoring import ScoreSheet
 from catchwater_sim.water import FrameReport
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec, part_name
@@ -23,9 +24,9 @@ def world_spec(msg) -> WorldSpec:
         PartSpec(int(p.id), part_name(int(p.type)), tuple(int(c) for c in p.cell), int(p.orientation))
         for p in msg.parts
     )
-    links = tuple(LinkSpec(int(k.part_a), int(k.connector_a), int(k.part_b), int(k.connector_b)) for k in msg.links)
+    links = tuple(Link(int(k.part_a), int(k.connector_a), int(k.part_b), int(k.connector_b)) for k in msg.links)
     zones = tuple(
-        ZoneSpec(int(z.owner), tuple(int(c) for c in z.min_cell), tuple(int(c) for c in z.max_cell)) for z in msg.zones
+        Zone(int(z.owner), tuple(int(c) for c in z.min_cell), tuple(int(c) for c in z.max_cell)) for z in msg.zones
     )
     try:
         size = tuple(int(n) for n in msg.size)

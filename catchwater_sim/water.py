@@ -32,9 +32,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from catchwater_game.geometry import GeometryError, Surfaces, collision_surfaces, transducers
-from catchwater_game.geometry.catcher import RIM_HALF_SIDE
-from catchwater_game.parts import WALL_THICKNESS
+from catchwater_model.geometry import GeometryError, Surfaces, collision_surfaces, transducers
+from catchwater_model.geometry.catcher import RIM_HALF_SIDE
+from catchwater_model.parts import WALL_THICKNESS
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.flow import (
     RIM,
@@ -90,7 +90,7 @@ class FrameReport:
 
 class _Surfaces(NamedTuple):
     """What the SPH needs from one world revision's geometry: wall triangles, transducer discs (both
-    :class:`catchwater_game.geometry.Surfaces`) and the ground-zone grid (nx, ny) of zone ids."""
+    :class:`catchwater_model.geometry.Surfaces`) and the ground-zone grid (nx, ny) of zone ids."""
 
     walls: Surfaces
     drains: Surfaces
@@ -208,7 +208,7 @@ class Water:
 
     def _surfaces(self, world: WorldSpec) -> _Surfaces:
         """Walls, transducer discs and the ground-zone grid of ``world``; InvalidWorld if its geometry fails."""
-        placed = world.placed_parts()
+        placed = world.parts
         try:
             walls = collision_surfaces(placed, world.cell_size)
             drains = transducers(placed, world.cell_size)

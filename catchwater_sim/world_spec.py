@@ -1,8 +1,8 @@
 """One world revision as plain data: what the simulation needs from the game's World message.
 
 The node converts each ``World`` message into a :class:`WorldSpec`; tests and benchmarks build one
-from a :class:`catchwater_game.world.World`. Parts carry their catalogue name, so the same spec feeds
-the flow network (:class:`catchwater_sim.flow.PartSpec`) and the geometry (placed-part tuples).
+from a :class:`catchwater_model.world.World`. Parts carry their catalogue name, so the same spec feeds
+the flow network (:class:`catchwater_sim.flow.PartSpec`) and the geometry (which reads the same four attributes).
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from catchwater_game.parts import UnknownPart, by_code, by_name
-from catchwater_game.world import World, Zone
-from catchwater_sim.flow import LinkSpec, PartSpec, ZoneSpec
+from catchwater_model.parts import UnknownPart, by_code, by_name
+from catchwater_model.world import Link, World, Zone
+from catchwater_sim.flow import PartSpec
 
 
 class InvalidWorld(ValueError):
@@ -28,8 +28,8 @@ class WorldSpec:
     size: tuple[int, int, int]
     cell_size: float
     parts: tuple[PartSpec, ...] = ()
-    links: tuple[LinkSpec, ...] = ()
-    zones: tuple[ZoneSpec, ...] = ()
+    links: tuple[Link, ...] = ()
+    zones: tuple[Zone, ...] = ()
 
     def __post_init__(self) -> None:
         if isinstance(self.revision, bool) or not isinstance(self.revision, int) or self.revision < 0:
@@ -54,10 +54,6 @@ class WorldSpec:
     def ground_cells(self) -> int:
         return self.size[0] * self.size[1]
 
-    def placed_parts(self) -> list[tuple[int, str, tuple[int, int, int], int]]:
-        """``(part_id, type_name, cell, orientation)`` tuples, as the geometry takes them."""
-        return [(p.id, p.type, p.cell, p.orientation) for p in self.parts]
-
     def zone_areas(self) -> dict[int, int]:
         """Owner → ground cells of their zone(s)."""
         areas: dict[int, int] = {}
@@ -69,10 +65,6 @@ class WorldSpec:
     def same_grid(self, other: WorldSpec) -> bool:
         """Whether both revisions have the same grid (size and cell size): the fluid's box is the same."""
         return self.size == other.size and self.cell_size == other.cell_size
-
-    def same_ground(self, other: WorldSpec) -> bool:
-        """Whether both revisions share the grid and the zones (so scores carry over between them)."""
-        return self.size == other.size and self.cell_size == other.cell_size and self.zones == other.zones
 
 
 def part_name(kind) -> str:
@@ -88,12 +80,12 @@ def from_world(world: World, zones: Iterable[Zone] = (), cell_size: float = 1.0)
     parts = tuple(
         PartSpec(p.id, p.type.name, p.cell, p.orientation) for p in sorted(world.parts.values(), key=lambda p: p.id)
     )
-    links = tuple(LinkSpec(*link) for link in world.links())
+    links = tuple(world.links())
     return WorldSpec(
         revision=world.revision,
         size=tuple(world.size),
         cell_size=cell_size,
         parts=parts,
         links=links,
-        zones=tuple(ZoneSpec(z.owner, tuple(z.min_cell), tuple(z.max_cell)) for z in zones),
+        zones=tuple(Zone(z.owner, tuple(z.min_cell), tuple(z.max_cell)) for z in zones),
     )

@@ -1,3 +1,3 @@
-"""Test isolation for every run: see catchwater_msgs_py.testing for the helpers."""
+"""Test isolation for every run: see tests/ros_fixtures.py for the helpers."""
 
-pytest_plugins = ["catchwater_msgs_py.testing"]
+pytest_plugins = ["ros_fixtures"]

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from catchwater_game.client import GameClient
-from catchwater_game.codes import Phase
 from catchwater_game.launcher import entry_point, ros_args
+from catchwater_msgs_py.codes import Phase
 
 #: Seconds for the game node to start and answer the join service (first start imports rclpy and rosidl).
 SERVER_START_S = 30.0

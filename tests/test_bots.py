@@ -8,10 +8,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from catchwater_game import orientation
 from catchwater_game.bots import STRATEGIES, greedy_strategy, random_strategy
-from catchwater_game.parts import CATALOGUE
-from catchwater_game.world import World, ground_zones
+from catchwater_model import orientation
+from catchwater_model.parts import CATALOGUE
+from catchwater_model.world import World, ground_zones
 
 UP, DOWN = (0, 0, 1), (0, 0, -1)
 

@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 from catchwater_game.client import ClientError, GameClient, JoinRefused
-from catchwater_game.codes import CommandKind, JoinCode, Phase, ResultCode
-from catchwater_game.parts import CATALOGUE
+from catchwater_model.parts import CATALOGUE
 from catchwater_msgs_py import topics
+from catchwater_msgs_py.codes import CommandKind, JoinCode, Phase, ResultCode
 
 sys.path.insert(0, str(Path(__file__).parent))
 from players_support import joined, start_game, wait_phase  # noqa: E402

@@ -7,7 +7,7 @@ import stat
 import pytest
 
 from catchwater_game.client import ClientError, KeyStore, check_name, node_name_for, world_from_msg
-from catchwater_game.parts import CATALOGUE
+from catchwater_model.parts import CATALOGUE
 
 
 def test_a_player_key_is_created_once_private_and_read_back_the_same(tmp_path):

@@ -19,9 +19,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from catchwater_game.codes import CommandKind
 from catchwater_game.journal import Journal
 from catchwater_game.launcher import entry_point
+from catchwater_msgs_py.codes import CommandKind
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
 import viz_recording  # noqa: E402

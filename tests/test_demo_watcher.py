@@ -10,10 +10,10 @@ from __future__ import annotations
 import threading
 
 import pytest
+from ros_fixtures import wait_until
 
 from catchwater_game.demo import Watcher
 from catchwater_msgs_py import topics
-from catchwater_msgs_py.testing import wait_until
 
 DECIDED_AT_S = 12.0
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from test_flow_support import DOWN, EAST, NORTH, SOUTH, UP, assert_ledger, build, emission_at, part
 
-from catchwater_game.geometry.water import level_for_fill
-from catchwater_game.parts import PIPE_RADIUS
+from catchwater_model.geometry.water import level_for_fill
+from catchwater_model.parts import PIPE_RADIUS
 from catchwater_sim.config import SimConfig
 from catchwater_sim.flow import RIM, FlowParams, depth_for_flow, fill_for_flow
 from catchwater_sim.flow.hydraulics import DRAIN_BORE, DRAIN_FALL, PVC_ROUGHNESS

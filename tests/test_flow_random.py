@@ -9,13 +9,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_flow_support import assert_ledger, links_by_rule
 
-from catchwater_game import orientation
-from catchwater_game.parts import CATALOGUE
-from catchwater_sim.flow import RIM, FlowNetwork, FlowParams, PartSpec, ZoneSpec
+from catchwater_model import orientation
+from catchwater_model.parts import CATALOGUE
+from catchwater_model.world import Zone
+from catchwater_sim.flow import RIM, FlowNetwork, FlowParams, PartSpec
 from catchwater_sim.flow.topology import PortKind, Slope
 
 SIZE = (3, 3, 3)
-ZONES = (ZoneSpec(1, (0, 0), (2, 3)), ZoneSpec(2, (2, 0), (3, 2)))  # cells i = 2, j = 2 are nobody's
+ZONES = (Zone(1, (0, 0), (2, 3)), Zone(2, (2, 0), (3, 2)))  # cells i = 2, j = 2 are nobody's
 TYPES = tuple(CATALOGUE)
 CELLS = [(i, j, k) for i in range(SIZE[0]) for j in range(SIZE[1]) for k in range(SIZE[2])]
 #: Full-bore flow of a level part with the default drains.
@@ -104,7 +105,7 @@ def test_a_full_world_of_random_parts_steps_to_the_end():
     size = (8, 8, 6)
     cells = [(i, j, k) for i in range(size[0]) for j in range(size[1]) for k in range(size[2])]
     parts = [PartSpec(n, TYPES[rng.integers(len(TYPES))], c, int(rng.integers(24))) for n, c in enumerate(cells, 1)]
-    net = FlowNetwork(parts, links_by_rule(parts), size, [ZoneSpec(0, (0, 0), (8, 8))])
+    net = FlowNetwork(parts, links_by_rule(parts), size, [Zone(0, (0, 0), (8, 8))])
     for _ in range(30):
         transducers, mouths = _inflows(net, rng)
         result = net.step(1 / 30, transducers, mouths)

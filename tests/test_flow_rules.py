@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from test_flow_support import (
     DOWN,
@@ -19,9 +20,13 @@ from test_flow_support import (
     run,
 )
 
-from catchwater_game.world import World, ground_zones
-from catchwater_sim.flow import RIM, FlowNetwork, FlowParams, ZoneSpec, full_bore_velocity, manning_capacity
+from catchwater_model import orientation
+from catchwater_model.geometry import placed_mesh
+from catchwater_model.world import World, Zone, ground_zones
+from catchwater_sim.flow import RIM, FlowNetwork, FlowParams, full_bore_velocity, manning_capacity
 from catchwater_sim.flow.routing import upstream_first
+from catchwater_sim.flow.topology import PortKind
+from catchwater_sim.world_spec import from_world
 
 #: Cross-section of the default 0.106 m drains, m²: π × 0.106² / 4.
 AREA = 0.00882473
@@ -42,7 +47,7 @@ def test_default_capacity_is_mannings_full_bore_flow_of_the_drain():
 
 
 def test_catcher_straight_down_to_ground_delivers_to_the_owner_of_that_cell():
-    zones = [ZoneSpec(10, (0, 0), (2, 4)), ZoneSpec(20, (2, 0), (4, 4))]
+    zones = [Zone(10, (0, 0), (2, 4)), Zone(20, (2, 0), (4, 4))]
     parts = [part(1, "vertical_catcher", (3, 1, 2)), part(2, "straight", (3, 1, 1)), part(3, "straight", (3, 1, 0))]
     net = build(parts, zones=zones)
     q = 0.5 * CAPACITY
@@ -302,7 +307,7 @@ def test_flows_meeting_head_on_in_a_level_pipe_fill_it_and_back_up_evenly():
 
 
 def test_rain_into_an_open_upward_mouth_runs_to_the_ground():
-    net = build([part(1, "straight", (0, 0, 0))], world_size=(1, 1, 1), zones=[ZoneSpec(5, (0, 0), (1, 1))])
+    net = build([part(1, "straight", (0, 0, 0))], world_size=(1, 1, 1), zones=[Zone(5, (0, 0), (1, 1))])
     assert net.topology.open_mouths() == ((1, 0, (0.5, 0.5, 1.0)),)
     result = run(net, SETTLE, DT, mouths={(1, 0): 0.002})
     assert close(result.delivered[5], 0.002 * DT)
@@ -334,3 +339,24 @@ def test_upstream_first_breaks_a_cycle_at_the_smallest_id():
     order, dropped = upstream_first([1, 2, 3, 4], edges)
     assert order == [4, 1, 2, 3]
     assert dropped == {(3, 0)}
+
+
+def test_open_ports_sit_where_the_geometry_draws_the_mouths():
+    """The network's connectors (one computation of the open mouths) agree with the drawn part meshes."""
+    size = 0.5
+    world = World(size=(4, 4, 3))
+    world.place("tee", (1, 1, 1), orientation.quarter_turn(0), owner=1)
+    along_x = next(o for o in range(orientation.COUNT) if world.can_place("straight", (2, 1, 1), o).links)
+    world.place("straight", (2, 1, 1), along_x, owner=1)
+    spec = from_world(world, cell_size=size)
+    net = FlowNetwork(spec.parts, spec.links, spec.size, params=FlowParams(cell_size=size))
+    linked = 0
+    for p in world.parts.values():
+        mouths = placed_mesh(p.type, p.cell, p.orientation, size).mouths
+        ports = net.topology.nodes[p.id].ports
+        assert [m.connector for m in mouths] == [port.connector for port in ports]
+        for port, mouth in zip(ports, mouths, strict=True):
+            assert np.allclose(port.position, mouth.centre) and np.allclose(port.direction, mouth.direction)
+            assert (port.kind is PortKind.LINKED) == (world.link_of(p.id, port.connector) is not None)
+            linked += port.kind is PortKind.LINKED
+    assert linked == 2  # the one link, seen from both ends

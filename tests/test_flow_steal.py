@@ -15,10 +15,10 @@ from pathlib import Path
 
 import pytest
 from players_support import start_game
+from ros_fixtures import python_module
 from test_flow_support import DOWN, EAST, WEST, orientation_for
 
 from catchwater_msgs_py import topics
-from catchwater_msgs_py.testing import python_module
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 SIZE = (4, 4, 4)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 
-from catchwater_game import orientation
-from catchwater_game.parts import by_name
-from catchwater_game.world import PlacedPart, World
-from catchwater_sim.flow import FlowNetwork, FlowResult, LinkSpec, PartSpec
+from catchwater_model import orientation
+from catchwater_model.parts import by_name
+from catchwater_model.world import Link, PlacedPart, World
+from catchwater_sim.flow import FlowNetwork, FlowResult, PartSpec
 
 #: Relative tolerance of the water ledger, per the flow network's contract.
 LEDGER_TOLERANCE = 1e-9
@@ -34,10 +34,10 @@ def part(pid: int, type_name: str, cell, wanted: dict[int, tuple[int, int, int]]
     return PartSpec(pid, type_name, tuple(cell), orientation_for(type_name, wanted or {}))
 
 
-def links_by_rule(parts: list[PartSpec]) -> list[LinkSpec]:
-    """The game's own link rule, from :class:`catchwater_game.world.World`."""
+def links_by_rule(parts: list[PartSpec]) -> list[Link]:
+    """The game's own link rule, from :class:`catchwater_model.world.World`."""
     placed = [PlacedPart(p.id, by_name(p.type), p.cell, p.orientation, owner=0) for p in parts]
-    return [LinkSpec(*link) for link in World.from_parts(WORLD_SIZE_FOR_LINKS, placed).links()]
+    return [Link(*link) for link in World.from_parts(WORLD_SIZE_FOR_LINKS, placed).links()]
 
 
 def build(parts: list[PartSpec], world_size=(4, 4, 3), zones=(), params=None) -> FlowNetwork:

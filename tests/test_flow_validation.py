@@ -7,7 +7,8 @@ import math
 import pytest
 from test_flow_support import EAST, UP, links_by_rule, part
 
-from catchwater_sim.flow import FlowNetwork, FlowParams, InvalidInflow, InvalidNetwork, LinkSpec, PartSpec, ZoneSpec
+from catchwater_model.world import Link, Zone
+from catchwater_sim.flow import FlowNetwork, FlowParams, InvalidInflow, InvalidNetwork, PartSpec
 
 SIZE = (3, 3, 3)
 
@@ -27,10 +28,10 @@ def _pair():
         ([PartSpec(1, "straight", (0, 0, 0), 0), PartSpec(2, "tee", (0, 0, 0), 0)], [], "both in cell"),
         ([PartSpec(1, "straight", (0, 0, 0), 0), PartSpec(1, "tee", (1, 0, 0), 0)], [], "used twice"),
         ([PartSpec(True, "straight", (0, 0, 0), 0)], [], "integer"),
-        (_pair(), [LinkSpec(1, 0, 3, 0)], "not in the world"),
-        (_pair(), [LinkSpec(1, 0, 2, 5)], "no connector 5"),
-        (_pair(), [LinkSpec(1, 0, 2, 1)], "do not face"),
-        (_pair(), [LinkSpec(1, 0, 2, 0), LinkSpec(2, 0, 1, 0)], "linked twice"),
+        (_pair(), [Link(1, 0, 3, 0)], "not in the world"),
+        (_pair(), [Link(1, 0, 2, 5)], "no connector 5"),
+        (_pair(), [Link(1, 0, 2, 1)], "do not face"),
+        (_pair(), [Link(1, 0, 2, 0), Link(2, 0, 1, 0)], "linked twice"),
     ],
 )
 def test_invalid_structures_are_refused(parts, links, match):
@@ -43,10 +44,10 @@ def test_invalid_structures_are_refused(parts, links, match):
     [
         ((3, 0, 3), [], "positive"),
         ((3, 3), [], "three"),
-        (SIZE, [ZoneSpec(1, (0, 0), (2, 3)), ZoneSpec(2, (1, 0), (3, 3))], "overlaps"),
-        (SIZE, [ZoneSpec(1, (0, 0), (4, 3))], "rectangle"),
-        (SIZE, [ZoneSpec(1, (1, 0), (1, 3))], "rectangle"),
-        (SIZE, [ZoneSpec(-1, (0, 0), (1, 1))], "player id"),
+        (SIZE, [Zone(1, (0, 0), (2, 3)), Zone(2, (1, 0), (3, 3))], "overlaps"),
+        (SIZE, [Zone(1, (0, 0), (4, 3))], "rectangle"),
+        (SIZE, [Zone(1, (1, 0), (1, 3))], "rectangle"),
+        (SIZE, [Zone(-1, (0, 0), (1, 1))], "player id"),
     ],
 )
 def test_invalid_worlds_and_zones_are_refused(size, zones, match):
@@ -90,7 +91,7 @@ def test_a_refused_rebuild_leaves_the_network_as_it_was():
         net.step(0.1, {1: 0.05})
     stored, topology = net.stored, net.topology
     with pytest.raises(InvalidNetwork):
-        net.rebuild(_pair(), [LinkSpec(1, 0, 2, 1)])
+        net.rebuild(_pair(), [Link(1, 0, 2, 1)])
     assert net.stored == stored and net.topology is topology
     assert net.step(0.1, {1: 0.05}).part(1).stored > 0
 

@@ -9,11 +9,11 @@ import sys
 from pathlib import Path
 
 import pytest
+from ros_fixtures import python_module
 
-from catchwater_game import orientation
-from catchwater_game.codes import CommandKind, Phase, ResultCode
+from catchwater_model import orientation
 from catchwater_msgs_py import auth, topics
-from catchwater_msgs_py.testing import python_module
+from catchwater_msgs_py.codes import CommandKind, Phase, ResultCode
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 Y90 = orientation.quarter_turn(1, 1)  # straight: ±z → ±x

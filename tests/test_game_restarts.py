@@ -6,10 +6,11 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
+from ros_fixtures import python_module
+
 from catchwater_game.client import GameClient
-from catchwater_game.codes import CommandKind, Phase
 from catchwater_msgs_py import topics
-from catchwater_msgs_py.testing import python_module
+from catchwater_msgs_py.codes import CommandKind, Phase
 
 RAIN_S = 6.0
 STARTUP_S = 90.0

@@ -5,8 +5,8 @@ import pytest
 import rerun as rr
 import rerun.chunk
 
-from catchwater_game.geometry import gallery
-from catchwater_game.parts import CATALOGUE
+from catchwater_model.geometry import gallery
+from catchwater_model.parts import CATALOGUE
 
 POSITIONS = "Mesh3D:vertex_positions"
 TRIANGLES = "Mesh3D:triangle_indices"

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from catchwater_game.geometry.mesh import (
+from catchwater_model.geometry.mesh import (
     GeometryError,
     Mesh,
     boundary_edges,

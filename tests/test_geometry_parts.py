@@ -5,16 +5,16 @@ import math
 import numpy as np
 import pytest
 
-from catchwater_game import orientation
-from catchwater_game.geometry import GeometryError, part_mesh, placed_mesh
-from catchwater_game.geometry.arms import arms_of
-from catchwater_game.geometry.mesh import (
+from catchwater_model import orientation
+from catchwater_model.geometry import GeometryError, part_mesh, placed_mesh
+from catchwater_model.geometry.arms import arms_of
+from catchwater_model.geometry.mesh import (
     Mesh,
     boundary_edges,
     euler_characteristic,
     is_closed_and_oriented,
 )
-from catchwater_game.geometry.sliced_cylinder import (
+from catchwater_model.geometry.sliced_cylinder import (
     CUT_X,
     CUT_X_MINUS_X,
     CUT_X_Z,
@@ -23,7 +23,7 @@ from catchwater_game.geometry.sliced_cylinder import (
     rings,
     wall,
 )
-from catchwater_game.parts import CATALOGUE, PIPE_RADIUS, WALL_THICKNESS, UnknownPart
+from catchwater_model.parts import CATALOGUE, PIPE_RADIUS, WALL_THICKNESS, UnknownPart
 
 R = PIPE_RADIUS
 OUTER = PIPE_RADIUS + WALL_THICKNESS

@@ -1,20 +1,14 @@
-"""The simulation's view of the parts: wall triangles with water-side normals, transducers, open mouths."""
+"""The simulation's view of the parts: wall triangles with water-side normals, transducers."""
 
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from catchwater_game import orientation
-from catchwater_game.geometry import (
-    GeometryError,
-    PlacedPart,
-    collision_surfaces,
-    open_mouths,
-    transducers,
-)
-from catchwater_game.parts import PIPE_RADIUS, WALL_THICKNESS
+from catchwater_model import orientation
+from catchwater_model.geometry import GeometryError, collision_surfaces, transducers
+from catchwater_model.parts import PIPE_RADIUS, WALL_THICKNESS, by_name
+from catchwater_model.world import PlacedPart
 
 R = PIPE_RADIUS
 SIZE = 0.5
@@ -50,7 +44,7 @@ def test_straight_pipe_walls_face_the_bore_inside_and_the_air_outside():
 
 
 def test_catcher_inside_faces_into_the_funnel():
-    s = collision_surfaces([PlacedPart(3, "vertical_catcher", (0, 0, 0), 0)], cell_size=1.0)
+    s = collision_surfaces([PlacedPart(3, by_name("vertical_catcher"), (0, 0, 0), 0, owner=1)], cell_size=1.0)
     centroids = s.triangles.mean(axis=1) - 0.5
     funnel = centroids[:, 2] > 0.05
     horizontal = np.linalg.norm(centroids[:, :2], axis=1)
@@ -75,27 +69,9 @@ def test_transducers_only_for_catchers_tagged_and_facing_down_the_drain():
     assert np.linalg.norm(disk[:, :2] - centre[:2], axis=1).max() == pytest.approx(R * SIZE)
 
 
-def test_open_mouths_leave_out_linked_connectors_and_lie_on_the_cell_faces():
-    o = orientation.quarter_turn(0)  # a quarter turn about x: the tee's branch points to −y
-    part = SimpleNamespace(part_id=4, type_name="tee", cell=(1, 1, 1), orientation=o)
-    mouths = open_mouths([part, (9, "straight", (1, 1, 2), 0)], linked={(4, 1), (9, 1)}, cell_size=SIZE)
-    got = sorted(zip(mouths.part_ids.tolist(), mouths.connectors.tolist(), strict=True))
-    assert got == [(4, 0), (4, 2), (9, 0)]
-    for pid, connector, c, d, r in zip(
-        mouths.part_ids, mouths.connectors, mouths.centres, mouths.directions, mouths.radii, strict=True
-    ):
-        cell = np.array((1, 1, 1) if pid == 4 else (1, 1, 2))
-        expected = orientation.rotate(o if pid == 4 else 0, ((0, 0, 1), (1, 0, 0), (-1, 0, 0))[connector])
-        assert np.array_equal(d, expected)
-        assert np.allclose(c, (cell + 0.5) * SIZE + 0.5 * SIZE * d)
-        assert r == pytest.approx(R * SIZE)
-    # The tee's branch now points along −y.
-    assert np.array_equal(mouths.directions[(mouths.part_ids == 4) & (mouths.connectors == 0)][0], (0, -1, 0))
-
-
 def test_nothing_placed_gives_empty_arrays():
     assert collision_surfaces([]).triangles.shape == (0, 3, 3)
-    assert open_mouths([]).centres.shape == (0, 3)
+    assert transducers([]).triangles.shape == (0, 3, 3)
 
 
 @pytest.mark.parametrize(

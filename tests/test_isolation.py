@@ -6,9 +6,8 @@ import os
 import sys
 from pathlib import Path
 
+from ros_fixtures import wait_until
 from std_msgs.msg import String
-
-from catchwater_msgs_py.testing import wait_until
 
 PEER = str(Path(__file__).parent / "peers" / "interface_peer.py")
 

@@ -10,10 +10,10 @@ from pathlib import Path
 import pytest
 
 from catchwater_game.actions import Command, Join, ScoreReport, Tick
-from catchwater_game.codes import CommandKind, Phase
 from catchwater_game.game_config import GameConfig
 from catchwater_game.journal import Journal, JournalError, PlayerKeys
 from catchwater_game.rules import Game
+from catchwater_msgs_py.codes import CommandKind, Phase
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_rules import play_random_game  # noqa: E402

@@ -12,12 +12,13 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from ros_fixtures import wait_until
 
-from catchwater_game import keymap, orientation
-from catchwater_game.codes import CommandKind, CursorMode
-from catchwater_game.parts import CATALOGUE
+from catchwater_game import keymap
+from catchwater_model import orientation
+from catchwater_model.parts import CATALOGUE
 from catchwater_msgs_py import topics
-from catchwater_msgs_py.testing import wait_until
+from catchwater_msgs_py.codes import CommandKind, CursorMode
 
 sys.path.insert(0, str(Path(__file__).parent))
 from players_support import joined, start_game  # noqa: E402
@@ -132,7 +133,7 @@ def test_the_rotation_path_reaches_every_orientation_from_every_other_in_at_most
 
 def test_after_a_commit_the_ghost_goes_to_the_nearest_free_cell_that_links_to_the_part_just_placed():
     from catchwater_game.ghost import DEFAULT_ORIENTATIONS, connector_report, move_path, next_cell
-    from catchwater_game.world import World
+    from catchwater_model.world import World
 
     world = World((4, 8, 6))
     catcher = world.place("vertical_catcher", (1, 3, 5), DEFAULT_ORIENTATIONS["vertical_catcher"], owner=1)
@@ -169,7 +170,7 @@ def test_after_a_commit_the_ghost_goes_to_the_nearest_free_cell_that_links_to_th
 
 def test_the_layer_map_shows_parts_by_owner_and_the_ghost_as_the_viewer_faces_it():
     from catchwater_game.ghost import layer_map
-    from catchwater_game.world import World
+    from catchwater_model.world import World
 
     world = World((3, 4, 2))
     world.place("straight", (0, 0, 1), 0, owner=7)  # nearest the viewer (x = 0), at the right edge (y = 0)
@@ -221,7 +222,7 @@ def _screen(**changes):
 
     from catchwater_game.client import Seat
     from catchwater_game.keyboard import Screen
-    from catchwater_game.world import Zone
+    from catchwater_model.world import Zone
 
     state = GameState(phase=GameState.PHASE_BUILDING, seat_order=[1, 2], current_player=2, turn=3)
     state.players = [Player(id=1, name="alice", seat=0), Player(id=2, name="bob", seat=1)]
@@ -268,7 +269,7 @@ def test_the_screen_shows_the_ghosts_connectors_in_view_words_its_lowest_cell_th
 
     from catchwater_game.ghost import DEFAULT_ORIENTATIONS
     from catchwater_game.keyboard import render
-    from catchwater_game.world import World
+    from catchwater_model.world import World
 
     world = World((4, 8, 6))
     world.place("vertical_catcher", (1, 2, 4), 0, owner=1)

@@ -13,8 +13,9 @@ import textwrap
 import time
 from pathlib import Path
 
+from ros_fixtures import wait_until
+
 from catchwater_game.launcher import EXIT_CHILD_DIED, Launcher, ProcessSpec
-from catchwater_msgs_py.testing import wait_until
 
 # A child that runs until SIGINT (then says so and exits 0), after writing its pid to a ready file.
 STEADY = textwrap.dedent(

@@ -13,8 +13,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-
-from catchwater_msgs_py.testing import python_module
+from ros_fixtures import python_module
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 #: Private addresses on the test's own link; nothing else is ever addressed.

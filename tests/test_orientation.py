@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from catchwater_game import orientation as o
+from catchwater_model import orientation as o
 
 ALL = range(o.COUNT)
 index = st.integers(min_value=0, max_value=o.COUNT - 1)

@@ -7,11 +7,11 @@ import signal
 import time
 
 import pytest
+from ros_fixtures import wait_until
 
 from catchwater_bag import bag
 from catchwater_game.launcher import entry_point
 from catchwater_msgs_py import topics
-from catchwater_msgs_py.testing import wait_until
 
 TIMEOUT_S = 60.0
 

@@ -19,12 +19,12 @@ import numpy as np
 import pytest
 import yaml
 from rerun.chunk import RrdReader
+from ros_fixtures import Probe, wait_until
 
 from catchwater_bag import bag
 from catchwater_bag.recorder import recording_qos
 from catchwater_game.launcher import entry_point
 from catchwater_msgs_py import pointcloud, topics
-from catchwater_msgs_py.testing import Probe, wait_until
 from viz import outputs, paths
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))

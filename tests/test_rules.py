@@ -11,13 +11,13 @@ from pathlib import Path
 
 import pytest
 
-from catchwater_game import orientation as o
 from catchwater_game.actions import Command, Join, ScoreReport, Tick, action_from_dict, action_to_dict
-from catchwater_game.codes import NO_SEAT, CommandKind, CursorMode, JoinCode, Phase, ResultCode
 from catchwater_game.game_config import ConfigError, GameConfig, RainRule
-from catchwater_game.parts import CATALOGUE
 from catchwater_game.rules import Game
-from catchwater_game.world import GHOST_ID, Link, Zone
+from catchwater_model import orientation as o
+from catchwater_model.parts import CATALOGUE
+from catchwater_model.world import GHOST_ID, Link, Zone
+from catchwater_msgs_py.codes import NO_SEAT, CommandKind, CursorMode, JoinCode, Phase, ResultCode
 
 K = CommandKind
 R = ResultCode

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ros_fixtures import python_module, wait_until
 
-from catchwater_game.parts import PIPE_RADIUS
+from catchwater_model.parts import PIPE_RADIUS
 from catchwater_msgs_py import stamps, topics
 from catchwater_msgs_py.pointcloud import from_pointcloud2, xyz_of
-from catchwater_msgs_py.testing import python_module, wait_until
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
 import sim_worlds  # noqa: E402

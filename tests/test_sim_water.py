@@ -18,8 +18,8 @@ import numba
 import numpy as np
 import pytest
 
-from catchwater_game.parts import PIPE_RADIUS
-from catchwater_game.world import World
+from catchwater_model.parts import PIPE_RADIUS
+from catchwater_model.world import World
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.flow import fill_for_flow
 from catchwater_sim.state_file import SavedState, StateFileError

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from catchwater_sim.sph import Fluid, SPHParams
 from catchwater_sim.sph.scenes import quad
@@ -18,7 +17,7 @@ def check(fluid: Fluid) -> None:
     assert ledger.imbalance == 0
     assert ledger.alive == fluid.count == len(fluid.positions)
     accounted = ledger.alive + sum(ledger.absorbed.values()) + sum(ledger.delivered.values()) + ledger.lost
-    assert ledger.emitted_volume == pytest.approx(ledger.volume(accounted), rel=1e-12)
+    assert ledger.emitted == accounted
     assert np.all(np.isfinite(fluid.positions)) and np.all(np.isfinite(fluid.velocities))
 
 

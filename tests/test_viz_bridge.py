@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ros_fixtures import Proc, python_module, wait_until
 
-from catchwater_msgs_py.testing import Proc, python_module, wait_until
 from viz import paths
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))

@@ -7,9 +7,9 @@ import socket
 import sys
 from pathlib import Path
 
+from ros_fixtures import wait_until
 from test_viz_bridge import TIMEOUT_S, check_epoch, feeder, start_viz, wait_for_epoch
 
-from catchwater_msgs_py.testing import wait_until
 from viz import outputs, paths
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import threading
 
-from catchwater_msgs_py.testing import wait_until
+from ros_fixtures import wait_until
+
 from viz.work import StateWorker
 
 

@@ -9,10 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from catchwater_game import orientation as o
-from catchwater_game.codes import ResultCode
-from catchwater_game.parts import CATALOGUE
-from catchwater_game.world import (
+from catchwater_model import orientation as o
+from catchwater_model.parts import CATALOGUE
+from catchwater_model.world import (
     GHOST_ID,
     Link,
     LinkEnd,
@@ -23,6 +22,7 @@ from catchwater_game.world import (
     Zone,
     ground_zones,
 )
+from catchwater_msgs_py.codes import ResultCode
 
 DOWN = (0, 0, -1)
 #: Half a turn about y: the elbow's +z arm points down, its +x arm points -x.

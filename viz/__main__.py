@@ -2,6 +2,11 @@
 
 import sys
 
-from viz.cli import main
+if len(sys.argv) > 1 and sys.argv[1] == "view":
+    from viz.cli import view_main
+
+    sys.exit(view_main(sys.argv[2:]))
+
+from viz.node import main
 
 sys.exit(main())

@@ -1,4 +1,4 @@
-"""Command lines of the bridge: ``python -m viz [flags]`` runs the node, ``python -m viz view FILE`` opens a recording.
+"""Command lines of the bridge: the node's flags (``python -m viz [flags]``) and ``python -m viz view FILE``.
 
 Every node flag has a ROS parameter of the same name (``--web-port`` is
 ``web_port``); a flag given on the command line overrides the parameter.
@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import subprocess
-import sys
 from pathlib import Path
 
 from rclpy.parameter import Parameter
@@ -114,7 +113,8 @@ def view(
         return viewer.wait()
 
 
-def _view_main(argv: list[str]) -> int:
+def view_main(argv: list[str]) -> int:
+    """``python -m viz view FILE [flags]``: the exit status."""
     p = argparse.ArgumentParser(prog="python -m viz view", description="Open a saved Catchwater recording.")
     p.add_argument("file", help="the .rrd recording")
     p.add_argument("--web", action="store_true", help="serve it to a browser instead of the native viewer")
@@ -128,13 +128,3 @@ def _view_main(argv: list[str]) -> int:
         )
     except outputs.OutputError as exc:
         p.error(str(exc))
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m viz view FILE …`` or ``python -m viz [node flags]``."""
-    argv = list(sys.argv if argv is None else argv)
-    if len(argv) > 1 and argv[1] == "view":
-        return _view_main(argv[2:])
-    from viz import node
-
-    return node.main(argv)

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from catchwater_game import parts
-from catchwater_game.codes import NO_SEAT, CommandKind, Phase, ResultCode
+from catchwater_model import parts
+from catchwater_msgs_py.codes import NO_SEAT, CommandKind, Phase, ResultCode
 
 INFO = "INFO"
 WARN = "WARN"

@@ -1,6 +1,6 @@
 """Triangle meshes for parts, ghosts and the water inside parts, in world coordinates (metres).
 
-The geometry itself is ``catchwater_game.geometry`` (the same surfaces the
+The geometry itself is ``catchwater_model.geometry`` (the same surfaces the
 simulation collides with, so what is drawn is what the water meets); this
 module adapts it to what Rerun's Mesh3D takes: float32 vertices, uint32
 triangles and per-vertex normals for shading.
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catchwater_game import geometry, parts
+from catchwater_model import geometry, parts
 
 
 @dataclass(frozen=True)
@@ -54,13 +54,13 @@ def warm_up() -> None:
         geometry.part_mesh(name)
 
 
-def part_meshes(type_name: str, cell, orientation_index: int, cell_size: float) -> tuple[TriMesh, TriMesh]:
+def part_meshes(type_name, cell, orientation_index: int, cell_size: float) -> tuple[TriMesh, TriMesh]:
     """(outer, inner) skins of part ``type_name`` placed at ``cell`` with ``orientation_index``, world metres."""
     placed = geometry.placed_mesh(type_name, cell, orientation_index, cell_size)
     return _tri(placed.outer), _tri(placed.inner)
 
 
-def water_mesh(type_name: str, orientation_index: int, fill: float, cell, cell_size: float) -> TriMesh | None:
+def water_mesh(type_name, orientation_index: int, fill: float, cell, cell_size: float) -> TriMesh | None:
     """The water inside a part ``fill`` (0..1 of its bore) full; None when dry."""
     if not 0.0 <= fill <= 1.0:
         raise ValueError(f"fill must be in [0, 1], got {fill!r}")

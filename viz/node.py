@@ -18,11 +18,10 @@ import rclpy
 import rerun as rr
 from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, RainControl, Scores, SimStats, World
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
-from catchwater_msgs_py import env, qos, topics
+from catchwater_msgs_py import node_main, qos, topics
 from viz import cli, surface
 from viz.blueprint import default_blueprint
 from viz.colours import SPEED_FULL_SCALE_M_PER_S
@@ -215,24 +214,10 @@ def _describe(outputs: Outputs) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The node's flags become parameter overrides; the rest is every node's ``main`` (bad value → exit 2)."""
     argv = list(sys.argv if argv is None else argv)
-    args, overrides = cli.node_arguments(argv)
-    env.apply(multi_host=True if args.multi_host else None)
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = VizNode(parameter_overrides=overrides)
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:  # OutputError and bad parameter values: say why, no traceback
-        print(f"catchwater-viz: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    _, overrides = cli.node_arguments(argv)
+    return node_main.run(lambda: VizNode(parameter_overrides=overrides), "catchwater-viz", (ValueError,), argv)
 
 
 if __name__ == "__main__":

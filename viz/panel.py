@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from catchwater_game.codes import Phase
+from catchwater_msgs_py.codes import Phase
 
 #: Litres per cubic metre (volumes are shown in litres, as the keyboard client does).
 LITRES_PER_M3 = 1000.0

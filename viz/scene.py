@@ -25,13 +25,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 
-from catchwater_game import orientation as rotations
-from catchwater_game import parts
+from catchwater_model import orientation as rotations
+from catchwater_model import parts
+from catchwater_model.world import PlacedPart
 from catchwater_msgs_py import pointcloud, stamps
 from viz import blueprint, colours, meshes, panel, paths, surface
 from viz.events import Event, EventTracker
@@ -61,14 +61,6 @@ LABEL_POINT_RADIUS_M = 0.01
 #: Width of a fair-share series against the player's own volume (px).
 FAIR_SHARE_LINE_WIDTH = 1.0
 VOLUME_LINE_WIDTH = 2.5
-
-
-@dataclass(frozen=True)
-class _PartView:
-    type_name: str
-    cell: tuple[int, int, int]
-    orientation: int
-    owner: int
 
 
 def _cell(values) -> tuple[int, ...]:
@@ -124,7 +116,7 @@ class Scene:
         self._revision = -1
         self._grid: tuple | None = None
         self._cell_size = DEFAULT_CELL_SIZE_M
-        self._parts: dict[int, _PartView] = {}
+        self._parts: dict[int, PlacedPart] = {}
         self._zones: dict[int, tuple] = {}
         self._zone_cells: dict[int, tuple] = {}
         self._cursors: dict[int, tuple] = {}
@@ -190,8 +182,8 @@ class Scene:
         current = {}
         for p in msg.parts:
             try:
-                view = _PartView(parts.by_code(p.type).name, _cell(p.cell), int(p.orientation), int(p.owner))
-            except parts.UnknownPart as exc:
+                view = PlacedPart(int(p.id), parts.by_code(p.type), _cell(p.cell), int(p.orientation), int(p.owner))
+            except (parts.UnknownPart, rotations.InvalidOrientation) as exc:
                 self._warn(f"part #{p.id} not drawn: {exc}")
                 continue
             current[int(p.id)] = view
@@ -217,9 +209,9 @@ class Scene:
             ),
         )
 
-    def _log_part(self, pid: int, view: _PartView) -> None:
+    def _log_part(self, pid: int, view: PlacedPart) -> None:
         try:
-            outer, inner = meshes.part_meshes(view.type_name, view.cell, view.orientation, self._cell_size)
+            outer, inner = meshes.part_meshes(view.type, view.cell, view.orientation, self._cell_size)
         except ValueError as exc:
             self._warn(f"part #{pid} not drawn: {exc}")
             return
@@ -443,7 +435,7 @@ class Scene:
             if self._water.get(pid, 0) == level:
                 continue
             self._water[pid] = level
-            body = meshes.water_mesh(view.type_name, view.orientation, level / WATER_LEVELS, view.cell, self._cell_size)
+            body = meshes.water_mesh(view.type, view.orientation, level / WATER_LEVELS, view.cell, self._cell_size)
             if body is None:
                 self._clear(paths.water(pid))
             else:

@@ -34,9 +34,9 @@ class InvalidInflow(ValueError):
 
 @dataclass(frozen=True)
 class PartSpec:
-    """One placed part: ``type`` is a name in :data:`catchwater_game.parts.CATALOGUE`, ``cell`` is (i, j, k).
+    """One placed part: ``type`` is a name in :data:`catchwater_model.parts.CATALOGUE`, ``cell`` is (i, j, k).
 
-    The network reads only these four attributes, so a :class:`catchwater_game.world.PlacedPart` (whose
+    The network reads only these four attributes, so a :class:`catchwater_model.world.PlacedPart` (whose
     ``type`` is a ``PartType``) or a part with a ``Part.msg`` type code does as well.
     """
 
@@ -44,25 +44,6 @@ class PartSpec:
     type: str
     cell: Vec3i
     orientation: int
-
-
-@dataclass(frozen=True)
-class LinkSpec:
-    """Connector ``connector_a`` of part ``part_a`` is joined to ``connector_b`` of ``part_b`` (indices into link tables)."""
-
-    part_a: int
-    connector_a: int
-    part_b: int
-    connector_b: int
-
-
-@dataclass(frozen=True)
-class ZoneSpec:
-    """Ground cells i in [min_cell[0], max_cell[0]), j in [min_cell[1], max_cell[1]) belong to ``owner``."""
-
-    owner: int
-    min_cell: tuple[int, int]
-    max_cell: tuple[int, int]
 
 
 def full_bore_velocity(radius: float) -> float:

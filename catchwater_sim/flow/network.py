@@ -32,18 +32,18 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
+from catchwater_model.world import Link, Zone
+
 from .model import (
     RIM,
     Emission,
     FlowParams,
     FlowResult,
     InvalidInflow,
-    LinkSpec,
     PartFlowState,
     PartSpec,
     Release,
     Vec3,
-    ZoneSpec,
 )
 from .parcels import PartWater
 from .routing import PortKey, route
@@ -73,9 +73,9 @@ class FlowNetwork:
     def __init__(
         self,
         parts: Iterable[PartSpec],
-        links: Iterable[LinkSpec],
+        links: Iterable[Link],
         world_size,
-        zones: Iterable[ZoneSpec] = (),
+        zones: Iterable[Zone] = (),
         params: FlowParams | None = None,
     ) -> None:
         self.params = params or FlowParams()
@@ -93,7 +93,7 @@ class FlowNetwork:
         return math.fsum(self.stored.values())
 
     def rebuild(
-        self, parts: Iterable[PartSpec], links: Iterable[LinkSpec], zones: Iterable[ZoneSpec] | None = None
+        self, parts: Iterable[PartSpec], links: Iterable[Link], zones: Iterable[Zone] | None = None
     ) -> tuple[Release, ...]:
         """Switch to a new world revision. Parts that still exist (same id, type, cell and orientation)
         keep their water and flow directions; the water of every other old part is returned to be

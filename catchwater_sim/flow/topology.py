@@ -16,11 +16,12 @@ from functools import cached_property
 
 import numpy as np
 
-from catchwater_game import orientation as orient
-from catchwater_game.parts import PartType, UnknownPart, by_code, by_name
+from catchwater_model import orientation as orient
+from catchwater_model.parts import PartType, UnknownPart, by_code, by_name
+from catchwater_model.world import Link, Zone
 
 from .hydraulics import fall_time, fill_for_flow
-from .model import ARM_LENGTH_CELLS, FlowParams, InvalidNetwork, LinkSpec, PartSpec, Vec3, Vec3i, ZoneSpec
+from .model import ARM_LENGTH_CELLS, FlowParams, InvalidNetwork, PartSpec, Vec3, Vec3i
 
 #: Owner-grid value of a ground cell no zone covers.
 _NO_OWNER = -1
@@ -134,7 +135,7 @@ def _check_world_size(world_size) -> Vec3i:
     return size  # type: ignore[return-value]
 
 
-def _owner_grid(zones: Iterable[ZoneSpec], size: Vec3i) -> np.ndarray:
+def _owner_grid(zones: Iterable[Zone], size: Vec3i) -> np.ndarray:
     grid = np.full(size[:2], _NO_OWNER, dtype=np.int64)
     for zone in zones:
         owner = _check_int(zone.owner, "zone owner")
@@ -159,9 +160,9 @@ class Topology:
     def __init__(
         self,
         parts: Iterable[PartSpec],
-        links: Iterable[LinkSpec],
+        links: Iterable[Link],
         world_size,
-        zones: Iterable[ZoneSpec],
+        zones: Iterable[Zone],
         params: FlowParams,
     ) -> None:
         self.world_size = _check_world_size(world_size)
@@ -195,7 +196,7 @@ class Topology:
         return specs
 
     @staticmethod
-    def _check_links(links: Iterable[LinkSpec], specs) -> dict[tuple[int, int], tuple[int, int]]:
+    def _check_links(links: Iterable[Link], specs) -> dict[tuple[int, int], tuple[int, int]]:
         partners: dict[tuple[int, int], tuple[int, int]] = {}
         for link in links:
             ends = ((link.part_a, link.connector_a), (link.part_b, link.connector_b))

@@ -25,7 +25,7 @@ Public API (SI units throughout; arrays are float64 unless stated)::
     fluid.positions, fluid.velocities           # (N, 3) read-only views of the live particles
     fluid.ids, fluid.densities, fluid.pressures # (N,) int64 ids stable for a particle's life; kg/m³; Pa
     fluid.ledger                                # Ledger: emitted, alive, absorbed{sink id}, delivered{zone id},
-                                                #   out_of_bounds, refused (counts; *_volume in m³)
+                                                #   out_of_bounds, refused (counts)
     fluid.drain_sink_counts()                   # {sink id: particles absorbed since the last call}
     fluid.drain_zone_counts()                   # {zone id: particles delivered since the last call}
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 @dataclass(frozen=True)
 class Ledger:
-    """A snapshot of the particle accounts; counts are ints, ``*_volume`` in m³."""
+    """A snapshot of the particle accounts, in particles; ``particle_volume`` (m³) turns a count into a volume."""
 
     particle_volume: float
     emitted: int
@@ -37,30 +37,6 @@ class Ledger:
     def imbalance(self) -> int:
         """emitted − (alive + absorbed + delivered + lost); 0 in an exact ledger."""
         return self.emitted - (self.alive + sum(self.absorbed.values()) + sum(self.delivered.values()) + self.lost)
-
-    def volume(self, count: int) -> float:
-        """Volume (m³) of ``count`` particles."""
-        return count * self.particle_volume
-
-    @property
-    def emitted_volume(self) -> float:
-        return self.volume(self.emitted)
-
-    @property
-    def alive_volume(self) -> float:
-        return self.volume(self.alive)
-
-    @property
-    def absorbed_volume(self) -> dict[int, float]:
-        return {k: self.volume(v) for k, v in self.absorbed.items()}
-
-    @property
-    def delivered_volume(self) -> dict[int, float]:
-        return {k: self.volume(v) for k, v in self.delivered.items()}
-
-    @property
-    def lost_volume(self) -> float:
-        return self.volume(self.lost)
 
 
 @dataclass

@@ -16,8 +16,8 @@ import os
 import sys
 
 from catchwater_game.client import GameClient
-from catchwater_game.codes import CommandKind
 from catchwater_msgs_py import env
+from catchwater_msgs_py.codes import CommandKind
 
 TIMEOUT_S = 60.0
 

@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from catchwater_game import orientation
-from catchwater_game.geometry import COLLISION_SECTIONS
-from catchwater_game.parts import PIPE_RADIUS, WALL_THICKNESS, by_name
-from catchwater_game.world import World, Zone
+from catchwater_model import orientation
+from catchwater_model.geometry import COLLISION_SECTIONS
+from catchwater_model.parts import PIPE_RADIUS, WALL_THICKNESS, by_name
+from catchwater_model.world import World, Zone
 from catchwater_sim.world_spec import WorldSpec, from_world
 
 
@@ -130,7 +130,7 @@ def world_msg(spec: WorldSpec, revision: int | None = None):
             type=by_name(p.type).code,
             cell=list(p.cell),
             orientation=p.orientation,
-            rotation=quaternion_msg(p.orientation),
+            rotation=quaternion_msg(orientation.quaternion(p.orientation)),
             owner=1,
         )
         for p in spec.parts

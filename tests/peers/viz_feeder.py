@@ -48,6 +48,7 @@ from catchwater_msgs.msg import (
 from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import PointCloud2
 
+from catchwater_model import orientation
 from catchwater_msgs_py import env, qos, topics
 from catchwater_msgs_py.convert import quaternion_msg
 from catchwater_msgs_py.pointcloud import to_pointcloud2
@@ -147,7 +148,14 @@ def score_values(epoch: int, k: int, player: int) -> tuple[float, float]:
 def _messages(epoch: int):
     world = World(header=header(0.0), revision=10 * epoch, size=list(WORLD_SIZE), cell_size=CELL_SIZE_M)
     world.parts = [
-        Part(id=pid, type=code, cell=list(cell), orientation=o, rotation=quaternion_msg(o), owner=owner)
+        Part(
+            id=pid,
+            type=code,
+            cell=list(cell),
+            orientation=o,
+            rotation=quaternion_msg(orientation.quaternion(o)),
+            owner=owner,
+        )
         for pid, code, cell, o, owner in world_parts(epoch)
     ]
     half = WORLD_SIZE[0] // 2

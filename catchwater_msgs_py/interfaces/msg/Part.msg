@@ -1,5 +1,5 @@
 # One placed part of the pipe structure.
-# Part type codes (one per entry of catchwater_game.parts.CATALOGUE).
+# Part type codes (one per entry of catchwater_model.parts.CATALOGUE).
 uint8 TYPE_STRAIGHT=1
 uint8 TYPE_ELBOW=2
 uint8 TYPE_TEE=3
@@ -14,7 +14,7 @@ uint32 id
 uint8 type
 # Grid cell (i, j, k); the cell spans [i, i+1) x [j, j+1) x [k, k+1) cell edges, k = 0 on the ground.
 int32[3] cell
-# Index 0..23 into the table of grid-aligned rotations (catchwater_game.orientation).
+# Index 0..23 into the table of grid-aligned rotations (catchwater_model.orientation).
 uint8 orientation
 # The same rotation as a unit quaternion (part frame -> world frame), for standard tools.
 geometry_msgs/Quaternion rotation

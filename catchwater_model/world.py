@@ -42,9 +42,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from catchwater_game import orientation
-from catchwater_game.codes import ResultCode
-from catchwater_game.parts import PartType, UnknownPart, Vec, by_code, by_name
+from catchwater_model import orientation
+from catchwater_model.parts import PartType, UnknownPart, Vec, by_code, by_name
+from catchwater_msgs_py.codes import ResultCode
 
 Cell = tuple[int, int, int]
 

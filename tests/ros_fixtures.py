@@ -1,10 +1,11 @@
 """pytest plugin: isolate each test run's ROS 2 graph, logs and Rerun home.
 
-Loaded from tests/conftest.py. At import — before any test imports rclpy — it
-gives the run its own ROS_DOMAIN_ID, keeps discovery on loopback with the
-project's Fast DDS profile, and points ROS_LOG_DIR and HOME at a temporary
-folder, so concurrent runs on one machine never see each other and nothing is
-written to the user's home.
+Loaded from tests/conftest.py; test support, so it lives with the tests, not in
+a runtime package. At import — before any test imports rclpy — it gives the
+run its own ROS_DOMAIN_ID, keeps discovery on loopback with the project's
+Fast DDS profile, and points ROS_LOG_DIR and HOME at a temporary folder, so
+concurrent runs on one machine never see each other and nothing is written to
+the user's home.
 
 Fixtures:
 - ``ros_env``: the environment dict for child processes.

@@ -3,7 +3,7 @@
 Seed §3.4: each class of part stores a canonical *link table*, one unit vector
 per connector in the part's own frame (REP-103 axes: x forward, y left, z up;
 the part sits centred in its 1 m cell). Placing the part rotates those vectors
-by its orientation (:mod:`catchwater_game.orientation`); ``cell + direction``
+by its orientation (:mod:`catchwater_model.orientation`); ``cell + direction``
 is the neighbour cell that connector faces.
 
 Catchers also have a *mouth*: the square top that collects rain. It is not a

@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 
 from .. import orientation as rotations
-from ..parts import WALL_THICKNESS, by_code, by_name
+from ..parts import WALL_THICKNESS, PartType, by_code, by_name
 from . import catcher
 from .arms import Arm, arms_of
 from .mesh import GeometryError, Mesh, concat, weld
@@ -80,7 +80,9 @@ class PartMesh:
 
 
 def part_type(type_name):
-    """The catalogue entry for a part name (str) or message type code (int)."""
+    """The catalogue entry for a part name (str), a message type code (int) or a ``PartType`` itself."""
+    if isinstance(type_name, PartType):
+        return type_name
     if isinstance(type_name, str):
         return by_name(type_name)
     return by_code(type_name)

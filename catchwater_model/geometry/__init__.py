@@ -24,29 +24,22 @@ Public API
 ``transducers(placed_parts, cell_size=1.0, n=16) -> Surfaces``
     Each catcher's drain disk, normals down the drain: particles crossing it
     along the normal are counted and removed.
-``open_mouths(placed_parts, linked=(), cell_size=1.0) -> Mouths``
-    Connectors not in ``linked`` (a set of (part_id, connector_index)):
-    ``part_ids``, ``connectors``, ``centres`` (K, 3), ``directions`` (K, 3),
-    ``radii`` (K,).
 ``water_mesh(type_name, orientation, fill, cell=(0, 0, 0), cell_size=1.0, n=32) -> Mesh``
     The closed water body of a part whose bore is ``fill`` (0..1 of its
     volume) full, in world coordinates; ``level_for_fill`` gives the water
     level it implies and ``part_water`` the body for a given level.
 
-``placed_parts`` is an iterable of ``(part_id, type_name, cell, orientation)``
-tuples, :class:`PlacedPart` or objects with those attributes.
+``placed_parts`` is an iterable of objects with ``id``, ``type``, ``cell`` and
+``orientation`` (a :class:`catchwater_model.world.PlacedPart`, the
+simulation's parts) or of 4-tuples in that order.
 """
 
 from .mesh import GeometryError, Mesh
 from .part_mesh import DEFAULT_SECTIONS, Mouth, PartMesh, cell_centre, part_mesh, placed_mesh
 from .surfaces import (
     COLLISION_SECTIONS,
-    Mouths,
-    PlacedPart,
     Surfaces,
     collision_surfaces,
-    open_mouths,
-    part_meshes,
     transducers,
 )
 from .water import level_for_fill, level_range, part_water, water_mesh
@@ -57,17 +50,13 @@ __all__ = [
     "GeometryError",
     "Mesh",
     "Mouth",
-    "Mouths",
     "PartMesh",
-    "PlacedPart",
     "Surfaces",
     "cell_centre",
     "collision_surfaces",
     "level_for_fill",
     "level_range",
-    "open_mouths",
     "part_mesh",
-    "part_meshes",
     "part_water",
     "placed_mesh",
     "transducers",

@@ -1,7 +1,7 @@
 """Gallery: every part, and the water in it at a few fills, logged to Rerun for a look.
 
-    python -m catchwater_game.geometry.gallery --save gallery.rrd
-    python -m catchwater_game.geometry.gallery            # opens the native viewer
+    python -m catchwater_model.geometry.gallery --save gallery.rrd
+    python -m catchwater_model.geometry.gallery            # opens the native viewer
 
 Parts stand in a row along x, each drawn as its transparent wall so the inner
 skin shows through; behind each part, one copy per fill level holds the water.

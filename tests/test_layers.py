@@ -1,0 +1,165 @@
+"""The runtime packages form layers: no import goes up a layer or across to a peer, and no modules import each other.
+
+The layers are written down in docs/architecture.md ("Layers"). Every import
+counts, function-local ones too: an import deferred into a function to dodge
+a cycle is still a cycle. The walk reads the source with :mod:`ast`; nothing
+is imported.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: package → layer. A module may import its own package and any package of a lower layer, nothing else.
+LAYERS = {
+    "catchwater_msgs_py": 0,
+    "catchwater_model": 1,
+    "catchwater_sim": 2,
+    "viz": 2,
+    "catchwater_bag": 2,
+    "catchwater_game": 3,
+}
+#: Imports the pure part model must not make: it runs anywhere, without a ROS installation.
+ROS_MODULES = ("rclpy", "rcl_interfaces", "catchwater_msgs", "geometry_msgs", "sensor_msgs", "std_msgs")
+#: Generated code (the ROS interface package's sources), not written by hand.
+SKIPPED = ("catchwater_msgs_py/interfaces",)
+
+
+def module_files(root: Path, packages) -> dict[str, Path]:
+    """Dotted module name → source file, for every module of ``packages`` under ``root``."""
+    found = {}
+    for package in packages:
+        for path in sorted((root / package).rglob("*.py")):
+            rel = path.relative_to(root)
+            if any(rel.as_posix().startswith(s) for s in SKIPPED):
+                continue
+            parts = list(rel.with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts.pop()
+            found[".".join(parts)] = path
+    return found
+
+
+def imports_of(name: str, path: Path, modules) -> set[str]:
+    """Every module ``name`` imports (absolute names); ``from pkg import sub`` counts as importing ``pkg.sub``."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    here = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = here[: len(here) - (node.level - 1)]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module
+            for alias in node.names:
+                sub = f"{source}.{alias.name}"
+                out.add(sub if sub in modules else source)
+    out.discard(name)
+    return out
+
+
+def import_graph(root: Path, packages) -> dict[str, set[str]]:
+    modules = module_files(root, packages)
+    return {name: imports_of(name, path, modules) for name, path in modules.items()}
+
+
+def layer_violations(graph, layers) -> list[str]:
+    """``importer -> imported`` for each import of a package from the same or a higher layer than the importer's."""
+    bad = []
+    for name, targets in sorted(graph.items()):
+        own = name.split(".")[0]
+        for target in sorted(targets):
+            top = target.split(".")[0]
+            if top in layers and top != own and layers[top] >= layers[own]:
+                bad.append(f"{name} (layer {layers[own]}) -> {target} (layer {layers[top]})")
+    return bad
+
+
+def cycles(graph) -> list[list[str]]:
+    """The strongly connected components of more than one module among the project's own modules (Tarjan)."""
+    index, low, on_stack, stack, found = {}, {}, set(), [], []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v] & graph.keys()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_no_import_goes_up_a_layer_or_across_to_a_peer():
+    graph = import_graph(ROOT, LAYERS)
+    assert len(graph) > 50, "the walk found too few modules to be looking at the project"
+    assert layer_violations(graph, LAYERS) == []
+
+
+def test_no_import_cycle_between_modules():
+    assert cycles(import_graph(ROOT, LAYERS)) == []
+
+
+def test_the_part_model_imports_no_ros():
+    graph = import_graph(ROOT, ["catchwater_model"])
+    ros = [f"{m} -> {t}" for m, ts in sorted(graph.items()) for t in sorted(ts) if t.split(".")[0] in ROS_MODULES]
+    assert ros == []
+
+
+def test_every_runtime_package_has_a_layer():
+    packaged = {p.parent.name for p in ROOT.glob("*/__init__.py")}
+    assert packaged == set(LAYERS)
+
+
+def _write(root: Path, files: dict[str, str]) -> None:
+    for rel, text in files.items():
+        path = root / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+
+
+def test_the_walk_catches_an_upward_import_a_peer_import_and_a_cycle(tmp_path):
+    _write(
+        tmp_path,
+        {
+            "low/__init__.py": "",
+            "low/a.py": "def f():\n    from high import c\n",  # deferred, still upward
+            "mid1/__init__.py": "",
+            "mid1/b.py": "from mid2 import d\nfrom low import a\n",
+            "mid2/__init__.py": "",
+            "mid2/d.py": "from . import e\n",
+            "mid2/e.py": "from .d import thing\n",
+            "high/__init__.py": "",
+            "high/c.py": "import low.a\n",
+        },
+    )
+    layers = {"low": 0, "mid1": 1, "mid2": 1, "high": 2}
+    graph = import_graph(tmp_path, layers)
+    assert graph["mid2.d"] == {"mid2.e"} and graph["mid2.e"] == {"mid2.d"}
+    assert layer_violations(graph, layers) == [
+        "low.a (layer 0) -> high.c (layer 2)",
+        "mid1.b (layer 1) -> mid2.d (layer 1)",
+    ]
+    assert cycles(graph) == [["high.c", "low.a"], ["mid2.d", "mid2.e"]]
