@@ -9,7 +9,6 @@ discrete release being dt·e^(−dt/τ)/(1 − e^(−dt/τ)).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -355,7 +354,7 @@ def test_bad_worlds_are_refused_and_change_nothing():
         world.size,
         1.0,
         world.parts,
-        (dataclasses.replace(world.links[0], connector_b=1),),
+        (world.links[0]._replace(connector_b=1),),
         world.zones,
     )
     with pytest.raises(InvalidWorld, match="revision"):
