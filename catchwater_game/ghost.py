@@ -20,9 +20,10 @@ from collections import deque
 from dataclasses import dataclass, field
 from functools import cache
 
-from catchwater_game import keymap, orientation
-from catchwater_game.parts import BY_CODE, CATALOGUE, PartType
-from catchwater_game.world import Cell, PlacedPart, Vec, World
+from catchwater_game import keymap
+from catchwater_model import orientation
+from catchwater_model.parts import BY_CODE, CATALOGUE, PartType
+from catchwater_model.world import Cell, PlacedPart, Vec, World
 
 DOWN: Vec = (0, 0, -1)
 #: The six unit steps, down first: water looks for a way down before it goes sideways (the flow rule).

@@ -7,9 +7,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from ros_fixtures import wait_until
 from std_msgs.msg import String
-
-from catchwater_msgs_py.testing import wait_until
 
 PEER = str(Path(__file__).parent / "peers" / "interface_peer.py")
 
@@ -36,7 +35,8 @@ def test_a_concurrent_test_run_takes_another_domain_id():
     if "CATCHWATER_TEST_DOMAIN_ID" in os.environ:
         pytest.skip("this run's domain id was given, not picked (and locked)")
     own = int(os.environ["ROS_DOMAIN_ID"])
-    code = f"from catchwater_msgs_py import testing; print(testing._pick_domain_id(first={own}))"
+    here = str(Path(__file__).parent)
+    code = f"import sys; sys.path.insert(0, {here!r}); import ros_fixtures; print(ros_fixtures._pick_domain_id(first={own}))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
     other = int(out.stdout.strip().splitlines()[-1])
     assert other != own, f"a concurrent run took our domain {own}"

@@ -9,7 +9,6 @@ discrete release being dt·e^(−dt/τ)/(1 − e^(−dt/τ)).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -18,8 +17,8 @@ import numba
 import numpy as np
 import pytest
 
-from catchwater_game.parts import PIPE_RADIUS
-from catchwater_game.world import World
+from catchwater_model.parts import PIPE_RADIUS
+from catchwater_model.world import World
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.flow import fill_for_flow
 from catchwater_sim.state_file import SavedState, StateFileError
@@ -355,7 +354,7 @@ def test_bad_worlds_are_refused_and_change_nothing():
         world.size,
         1.0,
         world.parts,
-        (dataclasses.replace(world.links[0], connector_b=1),),
+        (world.links[0]._replace(connector_b=1),),
         world.zones,
     )
     with pytest.raises(InvalidWorld, match="revision"):
