@@ -31,6 +31,7 @@ from catchwater_game import world as world_core
 from catchwater_game.codes import NO_SEAT, CommandKind, JoinCode, Phase, ResultCode
 from catchwater_game.parts import by_code, by_name
 from catchwater_game.rules import NAME_PATTERN
+from catchwater_game.trust import Gate
 from catchwater_msgs_py import auth, qos, topics
 
 #: Where player keys live unless a state directory is given.
@@ -182,6 +183,8 @@ class GameClient:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(node_name_for(name, node_prefix), context=self.context)
+        #: Only the game's and the sim's signed, well-formed, fresh state is kept (docs/security.md).
+        self.gate = Gate(self.node.get_logger().warning)
         self._commands = self.node.create_publisher(PlayerCommand, topics.COMMAND, qos.for_topic(topics.COMMAND))
         self._result_sub = self.node.create_subscription(
             CommandResult, topics.COMMAND_RESULT, self._on_result, qos.for_topic(topics.COMMAND_RESULT)
@@ -236,6 +239,8 @@ class GameClient:
 
     def _keeper(self, topic: str) -> Callable[[object], None]:
         def keep(msg) -> None:
+            if not self.gate.admit(topic, msg):
+                return
             with self._changed:
                 self._latest[topic] = msg
                 for callback in self._listeners.get(topic, ()):
@@ -247,6 +252,8 @@ class GameClient:
 
     def _on_result(self, msg) -> None:
         if self.seat is None or msg.player != self.seat.player_id:
+            return
+        if not self.gate.admit(topics.COMMAND_RESULT, msg):
             return
         with self._changed:
             self._results[int(msg.seq)] = msg

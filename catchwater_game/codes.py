@@ -49,6 +49,7 @@ class JoinCode(IntEnum):
     GAME_STARTED = 3
     BAD_NAME = 4
     BAD_KEY = 5
+    RATE_LIMITED = 6
 
 
 class CommandKind(IntEnum):

@@ -29,7 +29,7 @@ import yaml
 
 from catchwater_game.bots import STRATEGIES
 from catchwater_game.launcher import LAUNCHER_NAME, Launcher, ProcessSpec, entry_point, ros_args
-from catchwater_msgs_py import topics
+from catchwater_msgs_py import signing, topics
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
 DEFAULT_TIME_LIMIT_S = 300.0
@@ -189,6 +189,12 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
     return ProcessSpec(bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True)
 
 
+def _signing_keys(launcher: Launcher, label: str) -> None:
+    """Create the game's and the sim's signing keys before anything starts, so every receiver finds them."""
+    folder = signing.ensure_keys()
+    launcher.say(label, f"signing keys: {folder} (other hosts need game.pub and sim.pub: docs/security.md)")
+
+
 def up(args) -> int:
     """Start game, sim and viz (and any --bot NAME:STRATEGY); run until Ctrl-C or a death."""
     bots = []
@@ -200,6 +206,7 @@ def up(args) -> int:
     work = Path(tempfile.mkdtemp(prefix="catchwater-up-"))
     params = write_params(merged_params(args.params), work / PARAMS_NAME)
     launcher = Launcher(multi_host=args.multi_host)
+    _signing_keys(launcher, LAUNCHER_NAME)
     launcher.say(LAUNCHER_NAME, f"parameters: {params}")
     for spec in node_specs(args, params):
         launcher.start(spec)
@@ -382,6 +389,7 @@ def demo(args) -> int:
     ]
     label = "demo"
     launcher = Launcher(multi_host=args.multi_host)
+    _signing_keys(launcher, label)
     launcher.say(label, f"recording to {run_dir}/")
     specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
     status = _play(launcher, specs, args.time_limit, label)
@@ -412,6 +420,7 @@ def replay(args) -> int:
     params = write_params(merged_params(source, overrides), run_dir / PARAMS_NAME)
     label = "replay"
     launcher = Launcher(multi_host=args.multi_host)
+    _signing_keys(launcher, label)
     launcher.say(label, f"replaying {args.journal} into {run_dir}/")
     status = _play(launcher, node_specs(args, params), args.time_limit, label)
     launcher.say(label, f"open the recording: catchwater view {args.save}")

@@ -16,10 +16,18 @@ Public API::
     journal.append(action, keys=None)        # -> row number; durable when it returns
     replay = journal.replay()                # Replay(game, keys: {player_id: PlayerKeys})
     journal.actions()                        # [(action, PlayerKeys | None), ...] in order
+    journal.spend_seq(player, seq)           # a verified command's seq, used up even if refused
+    journal.spent_seqs()                     # {player: highest seq spent}
     journal.config, journal.close(), with Journal(...) as journal: ...
 
 If appending raises, the in-memory game is ahead of the file: the node must
-stop rather than acknowledge (a restart replays what was written).
+stop rather than acknowledge (a restart replays what was written). That is for
+the disk failing, never for input: :meth:`Journal.apply` serialises an action
+*before* the rules see it and refuses (MALFORMED) one it could not write.
+
+The spent-seq table is the replay guard: every seq whose MAC verified, also
+of a command the rules refused, is spent (durably, before the answer), so a
+recorded command played back after the node restarts is still STALE_SEQ.
 """
 
 from __future__ import annotations
@@ -31,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from catchwater_game.actions import Action, Join, JoinOutcome, Outcome, action_from_dict, action_to_dict
+from catchwater_game.codes import JoinCode, ResultCode
 from catchwater_game.game_config import GameConfig
 from catchwater_game.rules import Game
 
@@ -47,7 +56,12 @@ CREATE TABLE IF NOT EXISTS actions (
     client_public_key BLOB,
     player_key BLOB
 );
+CREATE TABLE IF NOT EXISTS spent_seq (player INTEGER PRIMARY KEY, seq TEXT NOT NULL);
 """
+
+
+def _body(action: Action) -> str:
+    return json.dumps(action_to_dict(action), allow_nan=False, ensure_ascii=False)
 
 
 class JournalError(RuntimeError):
@@ -118,7 +132,7 @@ class Journal:
         """Write one accepted action (and, for a Join, the player's keys); durable when this returns."""
         if keys is not None and not isinstance(action, Join):
             raise ValueError("only a Join carries player keys")
-        body = json.dumps(action_to_dict(action), allow_nan=False, ensure_ascii=False)
+        body = _body(action)
         public, key = (None, None) if keys is None else (keys.client_public_key, keys.key)
         cursor = self._db.execute(
             "INSERT INTO actions (body, client_public_key, player_key) VALUES (?, ?, ?)", (body, public, key)
@@ -126,11 +140,38 @@ class Journal:
         return cursor.lastrowid
 
     def apply(self, game: Game, action: Action, keys: PlayerKeys | None = None) -> Outcome | JoinOutcome:
-        """Apply ``action`` to ``game`` and, if accepted, append it before returning the outcome."""
+        """Apply ``action`` to ``game`` and, if accepted, append it before returning the outcome.
+
+        An action that cannot be written (a NaN, a value JSON cannot hold) never changes ``game``: it
+        gets the rules' refusal (tried on a copy), or MALFORMED (BAD_NAME for a join) if they would take it."""
+        try:
+            _body(action)
+        except (TypeError, ValueError) as exc:
+            refused = game.clone().apply(action)  # the rules' own, more specific code, if they refuse it too
+            if not refused.accepted:
+                return refused
+            why = f"cannot be journalled: {exc}"
+            if isinstance(action, Join):
+                return JoinOutcome(False, JoinCode.BAD_NAME, why)
+            return Outcome(False, ResultCode.MALFORMED, why, game.world_revision)
         outcome = game.apply(action)
         if outcome.accepted:
             self.append(action, keys)
         return outcome
+
+    def spend_seq(self, player: int, seq: int) -> None:
+        """Record that ``player``'s ``seq`` is used; durable when this returns (never lowers the mark)."""
+        row = self._db.execute("SELECT seq FROM spent_seq WHERE player = ?", (int(player),)).fetchone()
+        if row is not None and int(row[0]) >= seq:
+            return
+        self._db.execute(
+            "INSERT INTO spent_seq VALUES (?, ?) ON CONFLICT(player) DO UPDATE SET seq = excluded.seq",
+            (int(player), str(int(seq))),
+        )
+
+    def spent_seqs(self) -> dict[int, int]:
+        """The highest seq spent per player (uint64 values, stored as text: SQLite integers are signed)."""
+        return {int(p): int(s) for p, s in self._db.execute("SELECT player, seq FROM spent_seq")}
 
     def actions(self) -> list[tuple[Action, PlayerKeys | None]]:
         """Every stored action with its keys, in the order written."""

@@ -24,12 +24,14 @@ from pathlib import Path
 
 from rclpy.node import Node
 
+from catchwater_game import wire
 from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
 from catchwater_game.codes import CommandKind, JoinCode, ResultCode
 from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
+from catchwater_game.trust import Gate, RateLimitedWarnings
 from catchwater_game.world import Zone as GroundZone
-from catchwater_msgs_py import auth, node_main, qos, stamps, topics
+from catchwater_msgs_py import auth, node_main, qos, signing, stamps, topics
 from catchwater_msgs_py.convert import quaternion_msg
 
 #: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.
@@ -39,6 +41,59 @@ CURSOR_PERIOD_S = 0.5
 SERVER_KEY_SUFFIX = ".server-key"
 #: What GameState shows for a spectator's zone.
 NO_ZONE = GroundZone(0, (0, 0), (0, 0))
+#: Answers to commands that fail authentication (unknown player, bad MAC, malformed before the MAC):
+#: at most this many per second overall and per claimed player id; the rest are dropped unanswered,
+#: so a flood of forgeries costs the node a MAC check each and nothing more (docs/security.md).
+UNAUTHENTICATED_ANSWERS_PER_S = 20.0
+UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S = 5.0
+#: Node parameters that are not game rules (so not part of the journal's config): name → (default, why).
+PARAMETERS = {
+    "max_spectators": (32, "spectators admitted at once; a join beyond answers TABLE_FULL"),
+    "join_rate_per_s": (2.0, "new players (seated or spectators) admitted per second, sustained"),
+    "join_burst": (16, "new players admitted in a burst; a join beyond answers RATE_LIMITED"),
+}
+
+
+class TokenBucket:
+    """``rate`` tokens per second up to ``burst``; :meth:`take` spends one if there is one."""
+
+    def __init__(self, rate: float, burst: float, clock=time.monotonic):
+        self.rate, self.burst, self._clock = rate, burst, clock
+        self._tokens, self._at = burst, clock()
+
+    def take(self) -> bool:
+        now = self._clock()
+        self._tokens = min(self.burst, self._tokens + (now - self._at) * self.rate)
+        self._at = now
+        if self._tokens < 1:
+            return False
+        self._tokens -= 1
+        return True
+
+
+class FloodGuard:
+    """Budgets the answers to unauthenticated commands, overall and per sender (bounded memory)."""
+
+    MAX_SENDERS = 1024
+
+    def __init__(
+        self, rate: float = UNAUTHENTICATED_ANSWERS_PER_S, per_sender: float = UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S
+    ):
+        self._overall = TokenBucket(rate, rate)
+        self._per_sender_rate = per_sender
+        self._senders: dict[int, TokenBucket] = {}
+        self.dropped = 0
+
+    def allow(self, sender: int) -> bool:
+        bucket = self._senders.get(sender)
+        if bucket is None:
+            if len(self._senders) >= self.MAX_SENDERS:
+                self._senders.clear()
+            bucket = self._senders[sender] = TokenBucket(self._per_sender_rate, self._per_sender_rate)
+        if bucket.take() and self._overall.take():
+            return True
+        self.dropped += 1
+        return False
 
 
 def _config_from_parameters(node: Node) -> GameConfig:
@@ -76,7 +131,18 @@ class GameNode(Node):
         self.game = restored.game
         self.keys: dict[int, PlayerKeys] = dict(restored.keys)
         self.server_key = _load_server_key(Path(journal_path + SERVER_KEY_SUFFIX))
-        self._seen_seq: dict[int, int] = {}
+        # Every verified seq is spent, persisted with the journal (refused commands' seqs too).
+        self._seen_seq: dict[int, int] = self.journal.spent_seqs()
+        for p in self.game.players:
+            if p.last_seq is not None:
+                self._seen_seq[p.id] = max(self._seen_seq.get(p.id, -1), p.last_seq)
+        self.limits = {name: self.declare_parameter(name, default).value for name, (default, _) in PARAMETERS.items()}
+        self._joins = TokenBucket(float(self.limits["join_rate_per_s"]), float(self.limits["join_burst"]))
+        self._flood = FloodGuard()
+        self.warnings = RateLimitedWarnings(self.get_logger().warning)
+        self._rejections = RateLimitedWarnings(self.get_logger().info, period=1.0)
+        self.signer = signing.Signer(signing.GAME)
+        self.gate = Gate(self.get_logger().warning)
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         self.get_logger().info(
             f"journal {journal_path}: {len(self.journal.actions())} actions, world revision "
@@ -98,6 +164,7 @@ class GameNode(Node):
         else:
             self.create_service(JoinGame, topics.JOIN, self._on_join)
             self.create_subscription(PlayerCommand, topics.COMMAND, self._on_command, qos.for_topic(topics.COMMAND))
+        self.get_logger().info(f"signing as {signing.GAME} with the key in {signing.key_dir()}")
         self.create_subscription(Scores, topics.SCORES, self._on_scores, qos.for_topic(topics.SCORES))
         self.create_timer(TICK_PERIOD_S, self._on_tick)
         self.create_timer(CURSOR_PERIOD_S, lambda: self._publish_cursors(force=True))
@@ -139,6 +206,8 @@ class GameNode(Node):
         returning = self._returning_player(request.name, client_key)
         if returning is not None:
             outcome = JoinOutcome(True, JoinCode.OK, "welcome back", returning.id, returning.seat, returning.zone)
+        elif refused := self._join_limit(bool(request.spectator)):
+            outcome = refused
         else:
             outcome = self._apply(Join(request.name, bool(request.spectator), now), PlayerKeys(client_key, derived))
             if outcome.accepted:
@@ -153,6 +222,18 @@ class GameNode(Node):
         self._publish_all()
         return response
 
+    def _join_limit(self, spectator: bool) -> JoinOutcome | None:
+        """TABLE_FULL when the spectator gallery is full, RATE_LIMITED beyond the join budget, else None."""
+        watching = sum(1 for p in self.game.players if p.spectator and p.active)
+        if spectator and watching >= int(self.limits["max_spectators"]):
+            return JoinOutcome(
+                False, JoinCode.TABLE_FULL, f"all {self.limits['max_spectators']} spectator places are taken"
+            )
+        if not self._joins.take():
+            self.warnings.warn("join", "joins arrive faster than join_rate_per_s: refusing with RATE_LIMITED")
+            return JoinOutcome(False, JoinCode.RATE_LIMITED, "too many joins just now; try again in a few seconds")
+        return None
+
     def _returning_player(self, name: str, client_key: bytes):
         for player in self.game.players:
             keys = self.keys.get(player.id)
@@ -162,12 +243,19 @@ class GameNode(Node):
 
     def _on_command(self, cmd):
         now = time.time()
+        # DDS tells a subscriber nothing unforgeable about the writer: the claimed player id is the sender.
+        sender = int(cmd.player)
         keys = self.keys.get(cmd.player)
+        if len(cmd.header.frame_id) > wire.MAX_FRAME_ID_BYTES:
+            return self._refuse_unauthenticated(cmd, sender, ResultCode.MALFORMED, "header.frame_id is too long")
         if keys is None or self.game.player(cmd.player) is None:
-            return self._answer(cmd, ResultCode.UNKNOWN_PLAYER, f"no player with id {cmd.player}")
+            return self._refuse_unauthenticated(
+                cmd, sender, ResultCode.UNKNOWN_PLAYER, f"no player with id {cmd.player}"
+            )
         if not auth.verify(cmd, keys.key):
-            return self._answer(cmd, ResultCode.BAD_MAC, "the command's MAC does not verify under this player's key")
-        # Replay protection beyond the rules' accepted-seq mark: every verified seq is spent.
+            why = "the command's MAC does not verify under this player's key"
+            return self._refuse_unauthenticated(cmd, sender, ResultCode.BAD_MAC, why)
+        # Replay protection beyond the rules' accepted-seq mark: every verified seq is spent, durably.
         if cmd.seq <= self._seen_seq.get(cmd.player, -1):
             return self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")
         self._seen_seq[cmd.player] = cmd.seq
@@ -186,9 +274,29 @@ class GameNode(Node):
             else int(cmd.orientation),
         )
         outcome = self._apply(action)
+        if not outcome.accepted:
+            self._spend(cmd)
         self._answer(cmd, outcome.code, outcome.reason, outcome.part_id)
         if outcome.accepted:
             self._publish_all()
+
+    def _spend(self, cmd) -> None:
+        """Persist a refused verified command's seq before answering (an accepted one is in the journal)."""
+        try:
+            self.journal.spend_seq(int(cmd.player), int(cmd.seq))
+        except Exception as exc:
+            self.get_logger().fatal(f"journal write failed, stopping without acknowledging: {exc}")
+            raise SystemExit(1) from exc
+
+    def _refuse_unauthenticated(self, cmd, sender: int, code: ResultCode, reason: str) -> None:
+        """Answer within the flood budget; beyond it, count and drop (one warning per period)."""
+        if self._flood.allow(sender):
+            return self._answer(cmd, code, reason)
+        self.warnings.warn(
+            "flood",
+            f"unauthenticated commands beyond {UNAUTHENTICATED_ANSWERS_PER_S:g}/s: dropping them unanswered "
+            f"({self._flood.dropped} so far; latest {ResultCode(code).name} for player {cmd.player})",
+        )
 
     def _answer(self, cmd, code: ResultCode, reason: str, part_id: int = 0) -> None:
         from catchwater_msgs.msg import CommandResult
@@ -204,15 +312,21 @@ class GameNode(Node):
             part_id=part_id,
         )
         result.header = stamps.header(stamps.now(self), frame_id="")
-        self.result_pub.publish(result)
+        self.result_pub.publish(self.signer.sign(result, topics.COMMAND_RESULT))
         if code != ResultCode.OK:
             try:
                 kind = CommandKind(cmd.kind).name
             except ValueError:
                 kind = str(cmd.kind)
-            self.get_logger().info(f"rejected {kind} from player {cmd.player}: {ResultCode(code).name}: {reason}")
+            self._rejections.warn(
+                f"{cmd.player} {int(code)}",
+                f"rejected {kind} from player {cmd.player}: {ResultCode(code).name}: {reason}",
+            )
 
     def _on_scores(self, msg):
+        # Only the simulation's signed word may end the game (anyone on the domain can publish Scores).
+        if not self.gate.admit(topics.SCORES, msg):
+            return
         volumes = {int(p.player): float(p.volume) for p in msg.players}
         outcome = self._apply(
             ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over), float(msg.sim_time))
@@ -273,7 +387,7 @@ class GameNode(Node):
         ]
         msg.links = [Link(part_a=a, connector_a=ca, part_b=b, connector_b=cb) for a, ca, b, cb in world.links()]
         msg.zones = [self._zone_msg(z) for z in self.game.zones()]
-        self.world_pub.publish(msg)
+        self.world_pub.publish(self.signer.sign(msg, topics.WORLD))
         self._last["world"] = (self.game.world_revision, tuple(self.game.zones()))
 
     def _publish_state(self) -> None:
@@ -322,7 +436,7 @@ class GameNode(Node):
         msg.header = stamps.header(stamps.now(self), frame_id="")
         if g.turn_deadline is not None:
             msg.turn_deadline = stamps.to_time(g.turn_deadline)
-        self.state_pub.publish(msg)
+        self.state_pub.publish(self.signer.sign(msg, topics.GAME_STATE))
         self._last["state"] = key
 
     def _publish_rain(self) -> None:
@@ -343,7 +457,7 @@ class GameNode(Node):
         # simulation knows a re-published RainControl for the rain it is already simulating.
         started = self.game.rain_ends_at - self.config.rain_duration_s if raining else time.time()
         msg.header = stamps.header(started, frame_id="")
-        self.rain_pub.publish(msg)
+        self.rain_pub.publish(self.signer.sign(msg, topics.RAIN))
         self._last["rain"] = raining
 
     def _publish_cursors(self, force: bool = False) -> None:

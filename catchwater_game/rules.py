@@ -76,7 +76,9 @@ Rules in brief:
 
 from __future__ import annotations
 
+import math
 import re
+import unicodedata
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
@@ -98,6 +100,32 @@ from catchwater_game.world import (
 
 #: Player names: what a terminal can show, a log can quote unambiguously and a key file can be named after.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_-]{1,32}")
+#: Characters (after NFKC and case folding) that look alike in a terminal font, mapped to one of them;
+#: then two-letter look-alikes. Two names with the same skeleton are the same name (NAME_TAKEN).
+_LOOK_ALIKE = str.maketrans({"1": "l", "i": "l", "|": "l", "!": "l", "0": "o", "5": "s", "2": "z", "8": "b", "-": "_"})
+_LOOK_ALIKE_PAIRS = (("rn", "m"), ("vv", "w"))
+
+
+def name_skeleton(name: str) -> str:
+    """What ``name`` looks like: NFKC, case folded, look-alike characters folded to one (``aIice``,
+    ``a1ice`` and ``alice`` share a skeleton)."""
+    folded = unicodedata.normalize("NFKC", name).casefold().translate(_LOOK_ALIKE)
+    for pair, single in _LOOK_ALIKE_PAIRS:
+        folded = folded.replace(pair, single)
+    return folded
+
+
+def name_problem(name) -> str | None:
+    """Why ``name`` cannot be a player name, or None."""
+    if not isinstance(name, str):
+        return f"a name is text, got {type(name).__name__}"
+    if any(unicodedata.category(ch).startswith("C") for ch in name):
+        return f"the name {name!r} holds a control or unassigned character"
+    if not NAME_PATTERN.fullmatch(name):
+        return "a name is 1-32 letters, digits, '_' or '-'"
+    return None
+
+
 #: Player ids start here; 0 means "nobody" in GameState.
 FIRST_PLAYER_ID = 1
 #: Seq is a uint64 in PlayerCommand.
@@ -345,10 +373,13 @@ class Game:
         now = _check_now(j.now)
         if not isinstance(j.spectator, bool):
             raise ValueError(f"spectator must be a bool, got {j.spectator!r}")
-        if not isinstance(j.name, str) or not NAME_PATTERN.fullmatch(j.name):
-            return JoinOutcome(False, JoinCode.BAD_NAME, "a name is 1-32 letters, digits, '_' or '-'")
-        if any(p.name.casefold() == j.name.casefold() for p in self._players.values()):
-            return JoinOutcome(False, JoinCode.NAME_TAKEN, f"the name {j.name!r} is taken")
+        if why := name_problem(j.name):
+            return JoinOutcome(False, JoinCode.BAD_NAME, why)
+        skeleton = name_skeleton(j.name)
+        taken = next((p.name for p in self._players.values() if name_skeleton(p.name) == skeleton), None)
+        if taken is not None:
+            alike = "" if taken.casefold() == j.name.casefold() else f" (it looks like {taken!r})"
+            return JoinOutcome(False, JoinCode.NAME_TAKEN, f"the name {j.name!r} is taken{alike}")
         seated = self.seat_order
         if not j.spectator:
             if len(seated) >= self.config.max_players:
@@ -417,6 +448,8 @@ class Game:
                 kind = CommandKind(c.kind)
             except ValueError:
                 raise _Rejected(ResultCode.MALFORMED, f"unknown command kind {c.kind!r}") from None
+            if unstorable := _unstorable(c):
+                raise _Rejected(*unstorable)
             self._need_seated(p, kind)
             tokens = self._tokens(p, now)
             if tokens < 1:
@@ -632,6 +665,8 @@ class Game:
         volumes = r.volumes
         if not isinstance(volumes, Mapping) or not finite_number(r.delivered) or r.delivered < 0:
             return self._unchanged(ResultCode.MALFORMED, "scores need a mapping of volumes and a finite delivered >= 0")
+        if not finite_number(r.sim_time) or r.sim_time < 0 or r.rain_over not in (None, True, False):
+            return self._unchanged(ResultCode.MALFORMED, f"scores need a finite sim_time >= 0, got {r.sim_time!r}")
         for pid, v in volumes.items():
             seated = pid in self._players and self._players[pid].seat is not None
             if not seated or not finite_number(v) or not 0 <= v <= r.delivered:
@@ -724,6 +759,19 @@ class Game:
         return isinstance(other, Game) and self.to_dict() == other.to_dict()
 
     __hash__ = None  # mutable value
+
+
+def _unstorable(c: Command) -> tuple[ResultCode, str] | None:
+    """Why a command could not be journalled exactly — a float that is not finite in any field, whatever
+    the kind (JSON holds no NaN, and every field is stored) — or None: what the rules accept can be written.
+    A non-finite quaternion is INVALID_ORIENTATION, anything else MALFORMED."""
+    for name in ("part_type", "axis", "turns", "delta", "cell", "orientation"):
+        value = getattr(c, name)
+        values = value if isinstance(value, (tuple, list)) else (value,)
+        if any(isinstance(v, float) and not math.isfinite(v) for v in values):
+            code = ResultCode.INVALID_ORIENTATION if name == "orientation" else ResultCode.MALFORMED
+            return code, f"{name} holds a number that is not finite: {value!r}"
+    return None
 
 
 def _part_code(value) -> int:

@@ -21,6 +21,38 @@ from cryptography.hazmat.primitives.kdf.hkdf import HKDF
 KEY_BYTES = 32
 MAC_BYTES = 32
 _HKDF_INFO = b"catchwater player key v1"
+#: The field prime of Curve25519: a u-coordinate at or above it is a non-canonical encoding.
+_P = 2**255 - 19
+#: u-coordinates of the points of small order (RFC 7748 §6.1; the others are non-canonical): a key
+#: agreement with one of them gives a shared secret an eavesdropper can compute too.
+_LOW_ORDER_U = frozenset(
+    {
+        0,
+        1,
+        325606250916557431795983626356110631294008115727848805560023387167927233504,
+        39382357235489614581723060781553021112529911719440698176882885853963445705823,
+        _P - 1,
+    }
+)
+
+
+def check_public_key(raw: bytes) -> bytes:
+    """``raw`` if it is a usable X25519 public key; ValueError naming why not.
+
+    Refused: a wrong length, a non-canonical encoding (top bit set or u >= p, e.g. 0xff..ff) and the
+    points of small order, whose shared secret does not depend on the other side's private key.
+    """
+    key = bytes(raw)
+    if len(key) != KEY_BYTES:
+        raise ValueError(f"public key must be {KEY_BYTES} bytes, got {len(key)}")
+    u = int.from_bytes(key, "little")
+    if u >> 255:
+        raise ValueError("public key is not canonical (top bit set)")
+    if u >= _P:
+        raise ValueError("public key is not canonical (u >= 2^255 - 19)")
+    if u in _LOW_ORDER_U:
+        raise ValueError("public key is a point of small order")
+    return key
 
 
 class KeyPair:
@@ -43,9 +75,7 @@ class KeyPair:
 
     def derive(self, peer_public: bytes, player_name: str) -> bytes:
         """The shared player key; raises ValueError for a malformed or degenerate peer key."""
-        peer = bytes(peer_public)
-        if len(peer) != KEY_BYTES:
-            raise ValueError(f"public key must be {KEY_BYTES} bytes, got {len(peer)}")
+        peer = check_public_key(peer_public)
         shared = self._private.exchange(X25519PublicKey.from_public_bytes(peer))
         return HKDF(
             algorithm=hashes.SHA256(), length=KEY_BYTES, salt=None, info=_HKDF_INFO + player_name.encode()
@@ -53,12 +83,13 @@ class KeyPair:
 
 
 def command_bytes(cmd) -> bytes:
-    """Canonical bytes of every PlayerCommand field except ``mac``."""
-    frame = cmd.header.frame_id.encode()
+    """Canonical bytes of every PlayerCommand field except ``mac``; defined for every message that
+    deserialised (a frame_id of any length, any float), so that computing a MAC never raises."""
+    frame = cmd.header.frame_id.encode("utf-8", "surrogatepass")
     return b"".join(
         (
             struct.pack("<iI", cmd.header.stamp.sec, cmd.header.stamp.nanosec),
-            struct.pack("<H", len(frame)),
+            struct.pack("<I", len(frame)),
             frame,
             struct.pack("<IQBB", cmd.player, cmd.seq, cmd.kind, cmd.part_type),
             struct.pack("<3i", *(int(v) for v in cmd.delta)),

@@ -34,7 +34,8 @@ import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
-from catchwater_msgs_py import node_main, qos, topics
+from catchwater_game.trust import Gate
+from catchwater_msgs_py import node_main, qos, signing, topics
 from catchwater_sim import messages, state_file
 from catchwater_sim.config import SPH_PREFIX, SimConfig, SimConfigError
 from catchwater_sim.sph import SPHParams
@@ -95,6 +96,9 @@ class SimNode(Node):
         self._stats_pub = self.create_publisher(SimStats, topics.SIM_STATS, qos.for_topic(topics.SIM_STATS))
         self.create_subscription(World, topics.WORLD, self._on_world, qos.for_topic(topics.WORLD))
         self.create_subscription(RainControl, topics.RAIN, self._on_rain, qos.for_topic(topics.RAIN))
+        #: World and RainControl are believed only when the game signed them (docs/security.md).
+        self._gate = Gate(self.get_logger().warning)
+        self._signer = signing.Signer(signing.SIM)
         self._state_path = Path(self.config.state_file) if self.config.state_file else None
         self._water: Water | None = None
         self._rain: dict | None = None
@@ -118,6 +122,8 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ inputs
     def _on_world(self, msg) -> None:
+        if not self._gate.admit(topics.WORLD, msg):
+            return
         try:
             spec = messages.world_spec(msg)
         except InvalidWorld as exc:
@@ -166,6 +172,8 @@ class SimNode(Node):
             return None
 
     def _on_rain(self, msg) -> None:
+        if not self._gate.admit(topics.RAIN, msg):
+            return
         key = f"{msg.header.stamp.sec}.{msg.header.stamp.nanosec:09d}"
         intensity, duration = float(msg.intensity_mm_per_h), float(msg.duration_s)
         if not (math.isfinite(intensity) and intensity >= 0 and math.isfinite(duration) and duration >= 0):
@@ -239,8 +247,9 @@ class SimNode(Node):
         sheet = water.scores()
         if self._state_path is not None:
             self._save(water)
-        self._scores_pub.publish(messages.scores(sheet))
-        self._flows_pub.publish(messages.flow_state(water.last_flow, water.world.revision, report.sim_time))
+        self._scores_pub.publish(self._signer.sign(messages.scores(sheet), topics.SCORES))
+        flows = messages.flow_state(water.last_flow, water.world.revision, report.sim_time)
+        self._flows_pub.publish(self._signer.sign(flows, topics.FLOWS))
         now = time.perf_counter()
         stats = messages.sim_stats(
             report,

@@ -21,6 +21,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
+from catchwater_game.trust import Gate
 from catchwater_msgs_py import env, qos, topics
 from viz import cli
 from viz.blueprint import default_blueprint
@@ -83,6 +84,8 @@ class VizNode(Node):
         self.scene.start()
         self.frames_received = 0
         self._worker = StateWorker(self._dropped)
+        #: Signatures, freshness and content checked before anything reaches the scene (docs/security.md).
+        self._gate = Gate(self.get_logger().warning)
         self._subscribe(World, topics.WORLD, self.scene.world)
         self._subscribe(GameState, topics.GAME_STATE, self.scene.game_state)
         self._subscribe(Cursors, topics.CURSORS, self.scene.cursors)
@@ -101,7 +104,8 @@ class VizNode(Node):
         latest_only = topic in LATEST_ONLY
 
         def callback(msg):
-            self._worker.submit(topic, handle, msg, latest_only=latest_only)
+            if self._gate.admit(topic, msg):
+                self._worker.submit(topic, handle, msg, latest_only=latest_only)
 
         self.create_subscription(msg_type, topic, callback, qos.for_topic(topic))
 

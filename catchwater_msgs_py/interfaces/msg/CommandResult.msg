@@ -31,3 +31,5 @@ string reason
 uint64 world_revision
 # The part placed or removed, 0 if none.
 uint32 part_id
+# Ed25519 signature by the game server over the message with this field zeroed (catchwater_msgs_py.signing).
+uint8[64] signature

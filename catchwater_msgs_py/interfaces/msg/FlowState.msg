@@ -5,3 +5,5 @@ uint64 world_revision
 # Simulation time, seconds.
 float64 sim_time
 PartFlow[] parts
+# Ed25519 signature by the sim over the message with this field zeroed (catchwater_msgs_py.signing).
+uint8[64] signature

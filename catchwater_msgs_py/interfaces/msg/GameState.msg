@@ -27,3 +27,5 @@ string result
 # Simulation time of the Scores message that decided the game (0 when no score report ended it):
 # the final scores are that message's, whatever the simulation reports after.
 float64 decided_sim_time
+# Ed25519 signature by the game server over the message with this field zeroed (catchwater_msgs_py.signing).
+uint8[64] signature

@@ -10,3 +10,5 @@ uint32 seed
 # The world revision the rain falls on: the simulation starts the rain only once it holds that revision
 # (or a later one), so a simulation that is behind never rains on an older world. 0: no condition.
 uint64 world_revision
+# Ed25519 signature by the game server over the message with this field zeroed (catchwater_msgs_py.signing).
+uint8[64] signature

@@ -14,3 +14,5 @@ float64 in_catchers
 float64 in_pipes
 float64 delivered
 float64 lost
+# Ed25519 signature by the sim over the message with this field zeroed (catchwater_msgs_py.signing).
+uint8[64] signature

@@ -9,3 +9,5 @@ float64 cell_size
 Part[] parts
 Link[] links
 Zone[] zones
+# Ed25519 signature by the game server over the message with this field zeroed (catchwater_msgs_py.signing).
+uint8[64] signature

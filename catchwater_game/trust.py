@@ -1,0 +1,97 @@
+"""The receiving side of the trust boundary: is this message the rightful node's, well formed and fresh?
+
+Every node and client that acts on the game's state passes each message
+through one :class:`Gate` before it keeps it: the signature of the node that
+owns the topic (:data:`catchwater_msgs_py.signing.SIGNER_OF`), the content
+checks of :mod:`catchwater_game.wire`, and — for the latched state — that it
+is not older than the one already held (a recorded, validly signed World or
+GameState replayed later would otherwise turn the game back). A refused
+message is dropped with a warning naming the topic, at most one per topic
+every :data:`WARN_PERIOD_S` (with a count of what was dropped since), so a
+flood of forgeries cannot flood the log either.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from catchwater_game import wire
+from catchwater_msgs_py import signing, topics
+
+WARN_PERIOD_S = 5.0
+#: topic → content check.
+CHECKS: dict[str, Callable[[object], str | None]] = {
+    topics.WORLD: wire.check_world,
+    topics.GAME_STATE: wire.check_game_state,
+    topics.RAIN: wire.check_rain,
+    topics.COMMAND_RESULT: wire.check_command_result,
+    topics.SCORES: wire.check_scores,
+    topics.FLOWS: wire.check_flow_state,
+    topics.CURSORS: wire.check_cursors,
+}
+#: Latched state: a message stamped before the last one accepted is a replay.
+MONOTONIC = frozenset({topics.WORLD, topics.GAME_STATE, topics.RAIN})
+
+
+class RateLimitedWarnings:
+    """At most one line per key every ``period`` s; the next line says how many were held back."""
+
+    def __init__(self, emit: Callable[[str], None], period: float = WARN_PERIOD_S, clock=time.monotonic):
+        self._emit, self._period, self._clock = emit, period, clock
+        self._next: dict[str, float] = {}
+        self._held: dict[str, int] = {}
+
+    def warn(self, key: str, text: str) -> None:
+        now = self._clock()
+        if now < self._next.get(key, 0.0):
+            self._held[key] = self._held.get(key, 0) + 1
+            return
+        held = self._held.pop(key, 0)
+        self._emit(text + (f" ({held} more since the last warning)" if held else ""))
+        self._next[key] = now + self._period
+
+
+class Gate:
+    """Admits a received message when it passes every check; see the module docstring."""
+
+    def __init__(self, warn: Callable[[str], None], directory: Path | None = None, verifiers=None):
+        self.warnings = RateLimitedWarnings(warn)
+        self._verifiers = verifiers or {role: signing.Verifier(role, directory) for role in signing.ROLES}
+        self._last_stamp: dict[str, tuple[int, int]] = {}
+        self._last_revision = 0
+        #: Messages dropped so far, by topic (tests and benchmarks read it).
+        self.dropped: dict[str, int] = {}
+
+    def problem(self, topic: str, msg) -> str | None:
+        """Why ``msg`` on ``topic`` must be dropped, or None (nothing is remembered: see :meth:`admit`)."""
+        role = signing.SIGNER_OF.get(topic)
+        if role is not None and (why := self._verifiers[role].problem(msg, topic)):
+            return why
+        check = CHECKS.get(topic)
+        if check is not None and (why := check(msg)):
+            return why
+        if topic in MONOTONIC:
+            stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
+            if stamp < self._last_stamp.get(topic, (0, 0)):
+                return "stamped before the one already held (a replay)"
+        if topic == topics.WORLD and msg.revision < self._last_revision:
+            return f"revision {msg.revision} is older than the {self._last_revision} already held"
+        return None
+
+    def admit(self, topic: str, msg) -> bool:
+        """True to act on ``msg``; False after a rate-limited warning naming the topic and the reason."""
+        try:
+            why = self.problem(topic, msg)
+        except (AttributeError, TypeError, ValueError, OverflowError) as exc:
+            why = f"unreadable: {type(exc).__name__}: {exc}"
+        if why is not None:
+            self.dropped[topic] = self.dropped.get(topic, 0) + 1
+            self.warnings.warn(topic, f"dropped a message on {topic}: {why}")
+            return False
+        if topic in MONOTONIC:
+            self._last_stamp[topic] = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
+        if topic == topics.WORLD:
+            self._last_revision = int(msg.revision)
+        return True

@@ -1,0 +1,196 @@
+"""Who may publish the game's state: Ed25519 signatures on the messages one node sends to many.
+
+Without DDS security anything on the domain can publish on any topic, so a
+message is believed only when it carries the signature of its rightful node:
+World, GameState, RainControl and CommandResult of the ``game`` node, Scores
+and FlowState of the ``sim`` node (:data:`SIGNER_OF`). The signature (the
+message's ``signature`` field) is over a canonical encoding of every other
+field, prefixed with the topic name, so a message cannot be replayed onto
+another topic and every bit of it is covered.
+
+Keys live in one directory (:func:`key_dir`): ``<role>.key`` (the private key,
+hex, mode 0600, only on the host that runs that node) and ``<role>.pub`` (the
+public key, hex, to copy to every host that runs a receiver). ``catchwater
+up`` and ``catchwater demo`` create both pairs before they start anything; a
+node started by hand creates its own pair on first start. A receiver reads a
+public key once and keeps it (pinned) for its lifetime. See docs/security.md.
+"""
+
+from __future__ import annotations
+
+import array
+import os
+import struct
+import time
+from pathlib import Path
+
+import numpy as np
+from cryptography.exceptions import InvalidSignature
+from cryptography.hazmat.primitives import serialization
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
+
+from catchwater_msgs_py import topics
+
+#: The directory of the signing keys, when not the default (see :func:`key_dir`).
+KEYS_VARIABLE = "CATCHWATER_KEYS"
+SIGNATURE_BYTES = 64
+KEY_FILE_MODE = 0o600
+GAME, SIM = "game", "sim"
+ROLES = (GAME, SIM)
+#: topic → the role whose key signs it.
+SIGNER_OF = {
+    topics.WORLD: GAME,
+    topics.GAME_STATE: GAME,
+    topics.RAIN: GAME,
+    topics.COMMAND_RESULT: GAME,
+    topics.SCORES: SIM,
+    topics.FLOWS: SIM,
+}
+_CONTEXT = b"catchwater state v1\0"
+#: A receiver that has no public key yet looks for the file again at most this often, s.
+_RELOAD_PERIOD_S = 1.0
+
+
+def key_dir() -> Path:
+    """``$CATCHWATER_KEYS``, else ``keys/`` in the player state directory (``$CATCHWATER_STATE_DIR``,
+    ``$XDG_STATE_HOME/catchwater`` or ``~/.local/state/catchwater``): every process of one user on one
+    host finds the same keys without being told."""
+    if os.environ.get(KEYS_VARIABLE):
+        return Path(os.environ[KEYS_VARIABLE])
+    if os.environ.get("CATCHWATER_STATE_DIR"):
+        return Path(os.environ["CATCHWATER_STATE_DIR"]) / "keys"
+    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(base) / "catchwater" / "keys"
+
+
+def _raw_public(key: Ed25519PrivateKey) -> bytes:
+    return key.public_key().public_bytes(serialization.Encoding.Raw, serialization.PublicFormat.Raw)
+
+
+def _write_new(path: Path, text: str, mode: int) -> bool:
+    """Create ``path`` holding ``text`` unless it exists (atomically: a racing writer's file wins)."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, mode)
+    with os.fdopen(fd, "w") as f:
+        f.write(text + "\n")
+    try:
+        os.link(tmp, path)
+        return True
+    except FileExistsError:
+        return False
+    finally:
+        tmp.unlink()
+
+
+def load_or_create_private(role: str, directory: Path | None = None) -> Ed25519PrivateKey:
+    """The private key of ``role`` from the key directory, created (with its .pub) when absent."""
+    if role not in ROLES:
+        raise ValueError(f"unknown signing role {role!r}; known: {ROLES}")
+    folder = directory or key_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{role}.key"
+    if not path.exists():
+        _write_new(path, Ed25519PrivateKey.generate().private_bytes_raw().hex(), KEY_FILE_MODE)
+    try:
+        key = Ed25519PrivateKey.from_private_bytes(bytes.fromhex(path.read_text().strip()))
+    except ValueError as exc:
+        raise ValueError(f"signing key {path} is corrupt ({exc}); delete it and its .pub to start afresh") from None
+    public = folder / f"{role}.pub"
+    if not public.exists():
+        _write_new(public, _raw_public(key).hex(), 0o644)
+    return key
+
+
+def ensure_keys(directory: Path | None = None) -> Path:
+    """Create every role's key pair that is missing; the key directory (what ``catchwater up`` does first)."""
+    folder = directory or key_dir()
+    for role in ROLES:
+        load_or_create_private(role, folder)
+    return folder
+
+
+def _encode(value, out: list[bytes]) -> None:
+    """Append a canonical, unambiguous encoding of a message field (nested messages field by field)."""
+    fields = getattr(value, "get_fields_and_field_types", None)
+    if fields is not None:
+        for name in fields():
+            _encode(getattr(value, name), out)
+    elif isinstance(value, bool):
+        out.append(b"\x01" if value else b"\x00")
+    elif isinstance(value, int):
+        out.append(value.to_bytes(9, "little", signed=True))
+    elif isinstance(value, float):
+        out.append(struct.pack("<d", value))
+    elif isinstance(value, str):
+        raw = value.encode("utf-8", "surrogatepass")
+        out.append(struct.pack("<I", len(raw)) + raw)
+    elif isinstance(value, (bytes, bytearray)):
+        out.append(struct.pack("<I", len(value)) + bytes(value))
+    elif isinstance(value, (np.ndarray, array.array)):
+        raw = value.tobytes()
+        kind = value.dtype.str if isinstance(value, np.ndarray) else value.typecode
+        out.append(kind.encode() + struct.pack("<I", len(raw)) + raw)
+    elif isinstance(value, (list, tuple)):
+        out.append(struct.pack("<I", len(value)))
+        for item in value:
+            _encode(item, out)
+    else:
+        raise TypeError(f"cannot sign a field of type {type(value).__name__}")
+
+
+def signed_bytes(msg, topic: str) -> bytes:
+    """What a signature covers: the topic, the message type and every field but ``signature``, encoded
+    canonically (CDR itself will not do: its padding bytes are not defined, so the same message can
+    serialise differently twice)."""
+    out = [_CONTEXT, topic.encode(), b"\0", type(msg).__name__.encode(), b"\0"]
+    for name in msg.get_fields_and_field_types():
+        if name != "signature":
+            _encode(getattr(msg, name), out)
+    return b"".join(out)
+
+
+class Signer:
+    """Signs the messages of one role (the node that owns that role's private key)."""
+
+    def __init__(self, role: str, directory: Path | None = None):
+        self.role = role
+        self._key = load_or_create_private(role, directory)
+        self.public = _raw_public(self._key)
+
+    def sign(self, msg, topic: str):
+        """Set ``msg.signature`` for ``topic``; the message, for chaining."""
+        if SIGNER_OF.get(topic) != self.role:
+            raise ValueError(f"{topic} is not signed by {self.role}")
+        msg.signature = list(self._key.sign(signed_bytes(msg, topic)))
+        return msg
+
+
+class Verifier:
+    """Checks one role's signatures with its public key, read from the key directory on first need."""
+
+    def __init__(self, role: str, directory: Path | None = None, public: bytes | None = None):
+        self.role = role
+        self.path = (directory or key_dir()) / f"{role}.pub"
+        self._key = None if public is None else Ed25519PublicKey.from_public_bytes(public)
+        self._next_look = 0.0
+
+    def _load(self) -> None:
+        now = time.monotonic()
+        if self._key is not None or now < self._next_look:
+            return
+        self._next_look = now + _RELOAD_PERIOD_S
+        try:
+            self._key = Ed25519PublicKey.from_public_bytes(bytes.fromhex(self.path.read_text().strip()))
+        except (OSError, ValueError):
+            self._key = None
+
+    def problem(self, msg, topic: str) -> str | None:
+        """None when ``msg`` carries a valid signature of this role for ``topic``, else why not."""
+        self._load()
+        if self._key is None:
+            return f"no public key of the {self.role} node to check it with ({self.path})"
+        try:
+            self._key.verify(bytes(bytearray(msg.signature)), signed_bytes(msg, topic))
+        except InvalidSignature:
+            return f"not signed by the {self.role} node"
+        return None
