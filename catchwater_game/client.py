@@ -184,7 +184,7 @@ class GameClient:
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(node_name_for(name, node_prefix), context=self.context)
         #: Only the game's and the sim's signed, well-formed, fresh state is kept (docs/security.md).
-        self.gate = Gate(self.node.get_logger().warning)
+        self.gate = Gate(lambda text: self.node.get_logger().warning(text))
         self._commands = self.node.create_publisher(PlayerCommand, topics.COMMAND, qos.for_topic(topics.COMMAND))
         self._result_sub = self.node.create_subscription(
             CommandResult, topics.COMMAND_RESULT, self._on_result, qos.for_topic(topics.COMMAND_RESULT)
@@ -207,7 +207,7 @@ class GameClient:
 
     def watch(self, topic: str, msg_type) -> None:
         """Also keep the latest message of ``topic`` (read it with :meth:`latest`)."""
-        self.node.create_subscription(msg_type, topic, self._keeper(topic), qos.for_topic(topic))
+        self.node.create_subscription(msg_type, topic, self._keeper(topic), qos.reader(topic))
 
     def listen(self, topic: str, callback: Callable[[object], None]) -> None:
         """Also pass every message of the watched ``topic`` to ``callback``, under the client's lock and

@@ -46,6 +46,9 @@ NO_ZONE = GroundZone(0, (0, 0), (0, 0))
 #: so a flood of forgeries costs the node a MAC check each and nothing more (docs/security.md).
 UNAUTHENTICATED_ANSWERS_PER_S = 20.0
 UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S = 5.0
+#: How many of those may come at once (a player whose key got lost still hears why a few times).
+UNAUTHENTICATED_BURST = 40
+UNAUTHENTICATED_BURST_PER_SENDER = 10
 #: Node parameters that are not game rules (so not part of the journal's config): name → (default, why).
 PARAMETERS = {
     "max_spectators": (32, "spectators admitted at once; a join beyond answers TABLE_FULL"),
@@ -79,7 +82,7 @@ class FloodGuard:
     def __init__(
         self, rate: float = UNAUTHENTICATED_ANSWERS_PER_S, per_sender: float = UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S
     ):
-        self._overall = TokenBucket(rate, rate)
+        self._overall = TokenBucket(rate, UNAUTHENTICATED_BURST)
         self._per_sender_rate = per_sender
         self._senders: dict[int, TokenBucket] = {}
         self.dropped = 0
@@ -89,7 +92,7 @@ class FloodGuard:
         if bucket is None:
             if len(self._senders) >= self.MAX_SENDERS:
                 self._senders.clear()
-            bucket = self._senders[sender] = TokenBucket(self._per_sender_rate, self._per_sender_rate)
+            bucket = self._senders[sender] = TokenBucket(self._per_sender_rate, UNAUTHENTICATED_BURST_PER_SENDER)
         if bucket.take() and self._overall.take():
             return True
         self.dropped += 1
@@ -139,10 +142,11 @@ class GameNode(Node):
         self.limits = {name: self.declare_parameter(name, default).value for name, (default, _) in PARAMETERS.items()}
         self._joins = TokenBucket(float(self.limits["join_rate_per_s"]), float(self.limits["join_burst"]))
         self._flood = FloodGuard()
-        self.warnings = RateLimitedWarnings(self.get_logger().warning)
-        self._rejections = RateLimitedWarnings(self.get_logger().info, period=1.0)
+        # rclpy pins one severity per logging call site: each of these logs from its own line.
+        self.warnings = RateLimitedWarnings(lambda text: self.get_logger().warning(text))
+        self._rejections = RateLimitedWarnings(lambda text: self.get_logger().info(text), period=1.0)
         self.signer = signing.Signer(signing.GAME)
-        self.gate = Gate(self.get_logger().warning)
+        self.gate = Gate(lambda text: self.get_logger().warning(text))
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         self.get_logger().info(
             f"journal {journal_path}: {len(self.journal.actions())} actions, world revision "
@@ -162,10 +166,11 @@ class GameNode(Node):
         if replay_path:
             self._replay = self._load_replay(Path(replay_path))
         else:
-            self.create_service(JoinGame, topics.JOIN, self._on_join)
-            self.create_subscription(PlayerCommand, topics.COMMAND, self._on_command, qos.for_topic(topics.COMMAND))
+            self.create_service(JoinGame, topics.JOIN, self._input(self._on_join))
+            command = self._input(self._on_command)
+            self.create_subscription(PlayerCommand, topics.COMMAND, command, qos.for_topic(topics.COMMAND))
         self.get_logger().info(f"signing as {signing.GAME} with the key in {signing.key_dir()}")
-        self.create_subscription(Scores, topics.SCORES, self._on_scores, qos.for_topic(topics.SCORES))
+        self.create_subscription(Scores, topics.SCORES, self._input(self._on_scores), qos.for_topic(topics.SCORES))
         self.create_timer(TICK_PERIOD_S, self._on_tick)
         self.create_timer(CURSOR_PERIOD_S, lambda: self._publish_cursors(force=True))
         self._publish_all()
@@ -176,6 +181,21 @@ class GameNode(Node):
         return self.create_publisher(getattr(msgs, type_name), topic, qos.for_topic(topic))
 
     # --- actions in -----------------------------------------------------------
+
+    def _input(self, handler):
+        """``handler`` for messages from the domain: a bug it meets is logged (rate-limited) and the message
+        dropped, never the node stopped; only a failed journal write (SystemExit) still stops it."""
+
+        def guarded(*args):
+            try:
+                return handler(*args)
+            except Exception as exc:
+                self.warnings.warn(
+                    f"bug {handler.__name__}", f"dropped input in {handler.__name__}: {type(exc).__name__}: {exc}"
+                )
+                return args[-1] if handler is self._on_join else None
+
+        return guarded
 
     def _apply(self, action, keys: PlayerKeys | None = None):
         """Apply through the journal: durable before it returns. A failed write stops the node."""

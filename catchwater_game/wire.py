@@ -38,8 +38,8 @@ MAX_FRAME_ID_BYTES = 256
 #: A world revision above this is no revision the game server could have reached (and would lose
 #: precision as a float): a receiver that took it would ignore every real World after it.
 MAX_REVISION = 1 << 53
-#: Rain the simulation is prepared to make: intensity mm/h, duration s.
-MAX_RAIN_MM_PER_H = 10_000.0
+#: Rain the simulation is prepared to make: intensity mm/h (tests drive 200 000), duration s.
+MAX_RAIN_MM_PER_H = 1e6
 MAX_RAIN_DURATION_S = 1e6
 #: The one seat number a spectator shows (Player.NO_SEAT).
 NO_SEAT = 255

@@ -43,6 +43,26 @@ BY_TOPIC: dict[str, QoSProfile] = {
 }
 
 
+#: A subscriber's history on latched topics. A late joiner gets the one latched sample of *every* writer
+#: on the topic; with a history of one, an impostor's sample (an old World, replayed and latched) could
+#: overwrite the rightful node's before the subscriber reads it, and the receiver would never see the real
+#: one. A deeper history lets the receiver's checks see them all and keep the right one.
+LATCHED_READER_DEPTH = 16
+
+
+def reader(name: str) -> QoSProfile:
+    """The QoS a subscriber of ``name`` uses: the topic's, with a deeper history on latched topics."""
+    profile = for_topic(name)
+    if profile is not LATCHED:
+        return profile
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=LATCHED_READER_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
 def for_topic(name: str) -> QoSProfile:
     """The project's QoS for ``name``; a KeyError names a topic that has none."""
     try:

@@ -18,7 +18,6 @@ public key once and keeps it (pinned) for its lifetime. See docs/security.md.
 
 from __future__ import annotations
 
-import array
 import os
 import struct
 import time
@@ -109,33 +108,49 @@ def ensure_keys(directory: Path | None = None) -> Path:
     return folder
 
 
-def _encode(value, out: list[bytes]) -> None:
-    """Append a canonical, unambiguous encoding of a message field (nested messages field by field)."""
-    fields = getattr(value, "get_fields_and_field_types", None)
-    if fields is not None:
-        for name in fields():
-            _encode(getattr(value, name), out)
-    elif isinstance(value, bool):
-        out.append(b"\x01" if value else b"\x00")
-    elif isinstance(value, int):
-        out.append(value.to_bytes(9, "little", signed=True))
-    elif isinstance(value, float):
-        out.append(struct.pack("<d", value))
-    elif isinstance(value, str):
+#: IDL primitive type → little-endian numpy dtype, as the field is put on the wire.
+_DTYPES = {
+    "boolean": "?",
+    "octet": "u1",
+    "uint8": "u1",
+    "int8": "i1",
+    "uint16": "<u2",
+    "int16": "<i2",
+    "uint32": "<u4",
+    "int32": "<i4",
+    "uint64": "<u8",
+    "int64": "<i8",
+    "float": "<f4",
+    "double": "<f8",
+}
+
+
+_STRUCT = {
+    kind: struct.Struct("<" + code)
+    for kind, code in zip(_DTYPES, ("?", "B", "B", "b", "H", "h", "I", "i", "Q", "q", "f", "d"), strict=True)
+}
+
+
+def _encode(value, kind: str, out: list[bytes]) -> None:
+    """Append the canonical encoding of a field of IDL type ``kind``: by the declared type, not the Python
+    value's (a sender may hold a numpy float32 in a double field; the receiver gets a Python float)."""
+    if kind.startswith("sequence<") or kind.endswith("]"):
+        inner = kind[len("sequence<") : -1].split(",")[0] if kind.startswith("sequence<") else kind[: kind.rindex("[")]
+        if inner in _DTYPES:
+            raw = np.asarray(value, dtype=_DTYPES[inner]).tobytes()
+            out.append(struct.pack("<I", len(raw)) + raw)
+        else:
+            out.append(struct.pack("<I", len(value)))
+            for item in value:
+                _encode(item, inner, out)
+    elif kind in _STRUCT:
+        out.append(_STRUCT[kind].pack(value))
+    elif kind.startswith("string") or kind.startswith("wstring"):
         raw = value.encode("utf-8", "surrogatepass")
         out.append(struct.pack("<I", len(raw)) + raw)
-    elif isinstance(value, (bytes, bytearray)):
-        out.append(struct.pack("<I", len(value)) + bytes(value))
-    elif isinstance(value, (np.ndarray, array.array)):
-        raw = value.tobytes()
-        kind = value.dtype.str if isinstance(value, np.ndarray) else value.typecode
-        out.append(kind.encode() + struct.pack("<I", len(raw)) + raw)
-    elif isinstance(value, (list, tuple)):
-        out.append(struct.pack("<I", len(value)))
-        for item in value:
-            _encode(item, out)
-    else:
-        raise TypeError(f"cannot sign a field of type {type(value).__name__}")
+    else:  # a nested message
+        for name, field_kind in value.get_fields_and_field_types().items():
+            _encode(getattr(value, name), field_kind, out)
 
 
 def signed_bytes(msg, topic: str) -> bytes:
@@ -143,9 +158,9 @@ def signed_bytes(msg, topic: str) -> bytes:
     canonically (CDR itself will not do: its padding bytes are not defined, so the same message can
     serialise differently twice)."""
     out = [_CONTEXT, topic.encode(), b"\0", type(msg).__name__.encode(), b"\0"]
-    for name in msg.get_fields_and_field_types():
+    for name, kind in msg.get_fields_and_field_types().items():
         if name != "signature":
-            _encode(getattr(msg, name), out)
+            _encode(getattr(msg, name), kind, out)
     return b"".join(out)
 
 
@@ -158,10 +173,16 @@ class Signer:
         self.public = _raw_public(self._key)
 
     def sign(self, msg, topic: str):
-        """Set ``msg.signature`` for ``topic``; the message, for chaining."""
+        """Set ``msg.signature`` for ``topic``; the message, for chaining.
+
+        What is signed is the message as it will arrive: serialised and read back, because the wire is
+        what the receiver checks (a numpy float32 in a float64 field, say, does not travel as it reads)."""
+        from rclpy.serialization import deserialize_message, serialize_message
+
         if SIGNER_OF.get(topic) != self.role:
             raise ValueError(f"{topic} is not signed by {self.role}")
-        msg.signature = list(self._key.sign(signed_bytes(msg, topic)))
+        as_sent = deserialize_message(serialize_message(msg), type(msg))
+        msg.signature = list(self._key.sign(signed_bytes(as_sent, topic)))
         return msg
 
 

@@ -12,6 +12,8 @@ Fixtures:
   with helpers to subscribe, publish, call services and wait for nodes.
 - ``spawn``: start a command in its own OS process (logs captured), stopped
   with SIGTERM → SIGKILL at the end of the test.
+- ``signed(msg, topic)``: a message signed with the key of the node that owns
+  the topic, for tests that play that node.
 Every wait is on an observed condition with a deadline; nothing sleeps to
 synchronise.
 """
@@ -223,6 +225,23 @@ class Proc:
                 self.popen.wait(timeout=5)
         self._log.close()
         return self.popen.returncode
+
+
+_SIGNERS: dict = {}
+
+
+def signed(msg, topic: str):
+    """``msg`` signed as the node that owns ``topic`` would sign it, with this run's keys (the key
+    directory under the run's HOME, shared by every process of the run): for a test that plays the
+    game or the simulation. Unsigned topics pass through."""
+    from catchwater_msgs_py import signing
+
+    role = signing.SIGNER_OF.get(topic)
+    if role is None:
+        return msg
+    if role not in _SIGNERS:
+        _SIGNERS[role] = signing.Signer(role)
+    return _SIGNERS[role].sign(msg, topic)
 
 
 def python_module(module: str, *args: str) -> list[str]:

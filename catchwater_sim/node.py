@@ -94,10 +94,10 @@ class SimNode(Node):
         self._flows_pub = self.create_publisher(FlowState, topics.FLOWS, qos.for_topic(topics.FLOWS))
         self._scores_pub = self.create_publisher(Scores, topics.SCORES, qos.for_topic(topics.SCORES))
         self._stats_pub = self.create_publisher(SimStats, topics.SIM_STATS, qos.for_topic(topics.SIM_STATS))
-        self.create_subscription(World, topics.WORLD, self._on_world, qos.for_topic(topics.WORLD))
-        self.create_subscription(RainControl, topics.RAIN, self._on_rain, qos.for_topic(topics.RAIN))
+        self.create_subscription(World, topics.WORLD, self._on_world, qos.reader(topics.WORLD))
+        self.create_subscription(RainControl, topics.RAIN, self._on_rain, qos.reader(topics.RAIN))
         #: World and RainControl are believed only when the game signed them (docs/security.md).
-        self._gate = Gate(self.get_logger().warning)
+        self._gate = Gate(lambda text: self.get_logger().warning(text))
         self._signer = signing.Signer(signing.SIM)
         self._state_path = Path(self.config.state_file) if self.config.state_file else None
         self._water: Water | None = None

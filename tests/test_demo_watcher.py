@@ -13,7 +13,7 @@ import pytest
 
 from catchwater_game.demo import Watcher
 from catchwater_msgs_py import topics
-from catchwater_msgs_py.testing import wait_until
+from catchwater_msgs_py.testing import signed, wait_until
 
 DECIDED_AT_S = 12.0
 
@@ -37,16 +37,16 @@ def test_the_final_table_waits_for_the_report_that_decided_the_game(probe, watch
     scores_pub = probe.publisher(type(_scores(0.0, 0.0)), topics.SCORES)
     state_pub = probe.publisher(GameState, topics.GAME_STATE)
     probe.wait_for_subscribers(scores_pub)
-    scores_pub.publish(_scores(DECIDED_AT_S - 0.1, 0.2087))
+    scores_pub.publish(signed(_scores(DECIDED_AT_S - 0.1, 0.2087), topics.SCORES))
     wait_until(lambda: watcher.client.scores is not None, what="the first report at the watcher")
 
     verdict = GameState(phase=GameState.PHASE_OVER, draw=True, result="draw", decided_sim_time=DECIDED_AT_S)
-    state_pub.publish(verdict)
+    state_pub.publish(signed(verdict, topics.GAME_STATE))
     wait_until(watcher.over, what="the verdict at the watcher")
 
     def late_reports():
-        scores_pub.publish(_scores(DECIDED_AT_S, 0.2088))
-        scores_pub.publish(_scores(DECIDED_AT_S + 0.1, 0.2089))
+        scores_pub.publish(signed(_scores(DECIDED_AT_S, 0.2088), topics.SCORES))
+        scores_pub.publish(signed(_scores(DECIDED_AT_S + 0.1, 0.2089), topics.SCORES))
 
     threading.Timer(0.3, late_reports).start()
     deciding = watcher.deciding_scores()

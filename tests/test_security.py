@@ -236,4 +236,3 @@ def test_rate_limited_warnings_count_what_they_hold_back():
     now[0] = 6.0
     warnings.warn("a", "x")
     assert lines == ["x", "x (9 more since the last warning)"]
-

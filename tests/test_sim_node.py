@@ -15,7 +15,7 @@ import pytest
 from catchwater_game.parts import PIPE_RADIUS
 from catchwater_msgs_py import stamps, topics
 from catchwater_msgs_py.pointcloud import from_pointcloud2, xyz_of
-from catchwater_msgs_py.testing import python_module, wait_until
+from catchwater_msgs_py.testing import python_module, signed, wait_until
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
 import sim_worlds  # noqa: E402
@@ -49,12 +49,12 @@ def feed(probe, spec, duration_s: float = 0.0, seed: int = 4, rain_revision: int
 
     world_pub = probe.publisher(World, topics.WORLD)
     rain_pub = probe.publisher(RainControl, topics.RAIN)
-    world_pub.publish(sim_worlds.world_msg(spec))
+    world_pub.publish(signed(sim_worlds.world_msg(spec), topics.WORLD))
     rain = RainControl(
         raining=True, intensity_mm_per_h=INTENSITY_MM_H, duration_s=duration_s, seed=seed, world_revision=rain_revision
     )
     rain.header = stamps.header(12.5, frame_id="")
-    rain_pub.publish(rain)
+    rain_pub.publish(signed(rain, topics.RAIN))
     return world_pub, rain_pub
 
 
@@ -136,7 +136,7 @@ def test_a_rain_on_a_world_revision_the_sim_lacks_waits_for_it(probe, spawn, tmp
     # Two simulated seconds on the older world: rain that fell then would have reached the ground.
     scores.wait_for(lambda m: m.sim_time >= 2.0, FIRST_SCORES_S, f"2 s of sim time (log: {sim.log_path})")
     assert all(m.fallen == 0 for m in scores.messages), "it rained on a world revision older than the rain's"
-    world_pub.publish(sim_worlds.world_msg(spec, revision=spec.revision + 1))
+    world_pub.publish(signed(sim_worlds.world_msg(spec, revision=spec.revision + 1), topics.WORLD))
     started = scores.wait_for(lambda m: m.fallen > 0, 30.0, f"rain once the revision arrived (log: {sim.log_path})")
     assert started.sim_time > 2.0
 

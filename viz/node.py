@@ -85,7 +85,7 @@ class VizNode(Node):
         self.frames_received = 0
         self._worker = StateWorker(self._dropped)
         #: Signatures, freshness and content checked before anything reaches the scene (docs/security.md).
-        self._gate = Gate(self.get_logger().warning)
+        self._gate = Gate(lambda text: self.get_logger().warning(text))
         self._subscribe(World, topics.WORLD, self.scene.world)
         self._subscribe(GameState, topics.GAME_STATE, self.scene.game_state)
         self._subscribe(Cursors, topics.CURSORS, self.scene.cursors)
@@ -107,7 +107,7 @@ class VizNode(Node):
             if self._gate.admit(topic, msg):
                 self._worker.submit(topic, handle, msg, latest_only=latest_only)
 
-        self.create_subscription(msg_type, topic, callback, qos.for_topic(topic))
+        self.create_subscription(msg_type, topic, callback, qos.reader(topic))
 
     def _particles(self, msg: PointCloud2) -> None:
         self.frames_received += 1

@@ -51,6 +51,8 @@ STATE_TOPICS = {
     topics.FLOWS: FlowState,
 }
 WAIT_S = 120.0
+#: Pause after each forged state message.
+PACE_S = 0.2
 
 
 class Attacker:
@@ -99,6 +101,8 @@ class Attacker:
 
     def publish(self, topic, msg):
         self.pubs[topic].publish(msg)
+        if topic != topics.COMMAND:
+            time.sleep(PACE_S)  # latched topics keep one sample per reader: give each forgery its turn
 
     # --- phases ---------------------------------------------------------------------------------------
 
@@ -235,7 +239,8 @@ def main() -> int:
     attacker = Attacker(work)
     executor = SingleThreadedExecutor()
     executor.add_node(attacker.node)
-    threading.Thread(target=executor.spin, daemon=True).start()
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
     (work / "attacker.ready").write_text("ready\n")
     for phase in ("building", "raining"):
         deadline = time.monotonic() + 300
@@ -246,8 +251,8 @@ def main() -> int:
         attacker.attempts = []
         getattr(attacker, phase)()
         (work / f"{phase}.done").write_text(json.dumps(attacker.attempts))
-    executor.shutdown()
-    rclpy.try_shutdown()
+    rclpy.try_shutdown()  # wakes the spinning thread: it returns before the interpreter exits
+    spinner.join(timeout=10)
     return 0
 
 

@@ -48,7 +48,7 @@ from catchwater_msgs.msg import (
 from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import PointCloud2
 
-from catchwater_msgs_py import env, qos, topics
+from catchwater_msgs_py import env, qos, signing, topics
 from catchwater_msgs_py.convert import quaternion_msg
 from catchwater_msgs_py.pointcloud import to_pointcloud2
 from catchwater_msgs_py.stamps import header
@@ -178,8 +178,27 @@ def _hold(node, go: Path, repeat) -> None:
 
 
 def run(node, args) -> None:
+    signers = {role: signing.Signer(role) for role in signing.ROLES}
+
+    class Signed:
+        """A publisher that signs as the game or the sim does (the feeder plays both)."""
+
+        def __init__(self, msg_type, topic):
+            self.topic, self.inner = topic, node.create_publisher(msg_type, topic, qos.for_topic(topic))
+
+        def publish(self, msg):
+            role = signing.SIGNER_OF.get(self.topic)
+            self.inner.publish(msg if role is None else signers[role].sign(msg, self.topic))
+
+        def get_subscription_count(self):
+            return self.inner.get_subscription_count()
+
+        @property
+        def topic_name(self):
+            return self.inner.topic_name
+
     def pub(msg_type, topic):
-        return node.create_publisher(msg_type, topic, qos.for_topic(topic))
+        return Signed(msg_type, topic)
 
     p = {
         "world": pub(World, topics.WORLD),
