@@ -23,15 +23,15 @@ import time
 from pathlib import Path
 
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from catchwater_game import wire
 from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
 from catchwater_game.codes import CommandKind, JoinCode, ResultCode
 from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
 from catchwater_game.trust import Gate, RateLimitedWarnings
 from catchwater_game.world import Zone as GroundZone
-from catchwater_msgs_py import auth, node_main, qos, signing, stamps, topics
+from catchwater_msgs_py import auth, command_cdr, node_main, qos, signing, stamps, topics
 from catchwater_msgs_py.convert import quaternion_msg
 
 #: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.
@@ -49,6 +49,13 @@ UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S = 5.0
 #: How many of those may come at once (a player whose key got lost still hears why a few times).
 UNAUTHENTICATED_BURST = 40
 UNAUTHENTICATED_BURST_PER_SENDER = 10
+#: A serialised PlayerCommand is about 150 bytes plus its frame id: anything longer is refused (MALFORMED).
+MAX_COMMAND_BYTES = 1024
+#: The game's own history of incoming commands: a second of a 1 kHz flood, so that a burst of forgeries
+#: (or a pause of this process) does not push a player's command out before the node takes it.
+COMMAND_QUEUE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Commands taken from the queue per executor wake-up (the rest wait for the next; timers run between).
+COMMANDS_PER_WAKE = 256
 #: Node parameters that are not game rules (so not part of the journal's config): name → (default, why).
 PARAMETERS = {
     "max_spectators": (32, "spectators admitted at once; a join beyond answers TABLE_FULL"),
@@ -97,6 +104,10 @@ class FloodGuard:
             return True
         self.dropped += 1
         return False
+
+    def count_unreadable(self) -> None:
+        """A message on the command topic that is no command (or far too long): dropped unanswered."""
+        self.dropped += 1
 
 
 def _config_from_parameters(node: Node) -> GameConfig:
@@ -168,7 +179,9 @@ class GameNode(Node):
         else:
             self.create_service(JoinGame, topics.JOIN, self._input(self._on_join))
             command = self._input(self._on_command)
-            self.create_subscription(PlayerCommand, topics.COMMAND, command, qos.for_topic(topics.COMMAND))
+            self._command_sub = self.create_subscription(
+                PlayerCommand, topics.COMMAND, lambda raw: self._drain(raw, command), COMMAND_QUEUE, raw=True,
+            )  # fmt: skip
         self.get_logger().info(f"signing as {signing.GAME} with the key in {signing.key_dir()}")
         self.create_subscription(Scores, topics.SCORES, self._input(self._on_scores), qos.for_topic(topics.SCORES))
         self.create_timer(TICK_PERIOD_S, self._on_tick)
@@ -261,20 +274,47 @@ class GameNode(Node):
                 return player
         return None
 
-    def _on_command(self, cmd):
-        now = time.time()
+    def _drain(self, first, handle) -> None:
+        """Handle ``first`` and then up to COMMANDS_PER_WAKE - 1 more queued commands in one go.
+
+        The executor's per-message overhead, not the MAC check, is what bounds how many commands a second
+        the node can take; under a flood the command queue (keep-last) would overwrite a player's command
+        before its turn came. Taking a batch per wake-up keeps the queue short."""
+        handle(first)
+        sub = self._command_sub
+        for _ in range(COMMANDS_PER_WAKE - 1):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            handle(taken[0])
+
+    def _on_command(self, raw: bytes):
+        """One command as CDR bytes: read and MAC-checked without building the message (command_cdr), so a
+        forgery costs the node little; only a command that verified becomes a PlayerCommand."""
+        from catchwater_msgs.msg import PlayerCommand
+        from rclpy.serialization import deserialize_message
+
+        head = command_cdr.parse(raw)
+        if head is None:
+            return self._flood.count_unreadable()
         # DDS tells a subscriber nothing unforgeable about the writer: the claimed player id is the sender.
-        sender = int(cmd.player)
-        keys = self.keys.get(cmd.player)
-        if len(cmd.header.frame_id) > wire.MAX_FRAME_ID_BYTES:
-            return self._refuse_unauthenticated(cmd, sender, ResultCode.MALFORMED, "header.frame_id is too long")
-        if keys is None or self.game.player(cmd.player) is None:
+        sender = head.player
+        keys = self.keys.get(head.player)
+        if len(raw) > MAX_COMMAND_BYTES:
+            why = f"the command is {len(raw)} bytes, more than {MAX_COMMAND_BYTES} (header.frame_id too long)"
+            return self._refuse_unauthenticated(head, sender, ResultCode.MALFORMED, why)
+        if keys is None or self.game.player(head.player) is None:
             return self._refuse_unauthenticated(
-                cmd, sender, ResultCode.UNKNOWN_PLAYER, f"no player with id {cmd.player}"
+                head, sender, ResultCode.UNKNOWN_PLAYER, f"no player with id {head.player}"
             )
-        if not auth.verify(cmd, keys.key):
+        if not auth.verify_bytes(head.signed, head.mac, keys.key):
             why = "the command's MAC does not verify under this player's key"
-            return self._refuse_unauthenticated(cmd, sender, ResultCode.BAD_MAC, why)
+            return self._refuse_unauthenticated(head, sender, ResultCode.BAD_MAC, why)
+        self._on_verified(deserialize_message(raw, PlayerCommand))
+
+    def _on_verified(self, cmd) -> None:
+        now = time.time()
         # Replay protection beyond the rules' accepted-seq mark: every verified seq is spent, durably.
         if cmd.seq <= self._seen_seq.get(cmd.player, -1):
             return self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")

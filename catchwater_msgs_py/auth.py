@@ -82,22 +82,50 @@ class KeyPair:
         ).derive(shared)
 
 
+_FIELDS = struct.Struct("<IQBB3iBb3iB?4d")
+
+
+def canonical_command_bytes(
+    sec, nanosec, frame: bytes, player, seq, kind, part_type, delta, axis, turns, cell, orientation, use_rotation,
+    rotation,
+) -> bytes:  # fmt: skip
+    """The bytes a command's MAC is over, from its field values (frame_id already encoded)."""
+    return b"".join(
+        (
+            struct.pack("<iII", sec, nanosec, len(frame)),
+            frame,
+            _FIELDS.pack(
+                player, seq, kind, part_type, *delta, axis, turns, *cell, orientation, use_rotation, *rotation
+            ),
+        )
+    )
+
+
 def command_bytes(cmd) -> bytes:
     """Canonical bytes of every PlayerCommand field except ``mac``; defined for every message that
     deserialised (a frame_id of any length, any float), so that computing a MAC never raises."""
-    frame = cmd.header.frame_id.encode("utf-8", "surrogatepass")
-    return b"".join(
-        (
-            struct.pack("<iI", cmd.header.stamp.sec, cmd.header.stamp.nanosec),
-            struct.pack("<I", len(frame)),
-            frame,
-            struct.pack("<IQBB", cmd.player, cmd.seq, cmd.kind, cmd.part_type),
-            struct.pack("<3i", *(int(v) for v in cmd.delta)),
-            struct.pack("<Bb", cmd.axis, cmd.turns),
-            struct.pack("<3iB", *(int(v) for v in cmd.cell), cmd.orientation),
-            struct.pack("<?4d", cmd.use_rotation, cmd.rotation.x, cmd.rotation.y, cmd.rotation.z, cmd.rotation.w),
-        )
+    r = cmd.rotation
+    return canonical_command_bytes(
+        cmd.header.stamp.sec,
+        cmd.header.stamp.nanosec,
+        cmd.header.frame_id.encode("utf-8", "surrogatepass"),
+        cmd.player,
+        cmd.seq,
+        cmd.kind,
+        cmd.part_type,
+        [int(v) for v in cmd.delta],
+        cmd.axis,
+        cmd.turns,
+        [int(v) for v in cmd.cell],
+        cmd.orientation,
+        bool(cmd.use_rotation),
+        (r.x, r.y, r.z, r.w),
     )
+
+
+def verify_bytes(signed: bytes, mac: bytes, key: bytes) -> bool:
+    """True when ``mac`` is the HMAC of ``signed`` under ``key`` (constant-time compare)."""
+    return hmac.compare_digest(hmac.new(key, signed, hashlib.sha256).digest(), mac)
 
 
 def sign(cmd, key: bytes) -> None:

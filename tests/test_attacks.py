@@ -83,6 +83,8 @@ def test_every_attack_is_refused_or_ignored_and_the_game_reaches_its_end(probe, 
     wait_until(lambda: alice.world is not None and alice.world.revision == 2, what="world revision 2 at alice")
     world_before, state_before = _plain(alice.world), alice.game_state
 
+    # The sim must be listening before the forgeries (a late joiner sees only each writer's last sample).
+    wait_until(lambda: "world revision 2" in sim.output(), SIM_START_S, "the sim holding world revision 2")
     results.clear()  # from here on, an answer for a (player, seq) is the answer to an attack
     attempts = _run_phase(work, "building")
     answers = {}

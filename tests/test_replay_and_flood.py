@@ -1,0 +1,114 @@
+"""Replay protection across a restart of the game node, and players answered through a flood, over real DDS."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from catchwater_game.client import GameClient
+from catchwater_game.codes import JoinCode, Phase, ResultCode
+from catchwater_msgs_py import auth, signing, topics
+from catchwater_msgs_py.testing import wait_until
+
+sys.path.insert(0, str(Path(__file__).parent))
+from players_support import joined, start_game, wait_phase  # noqa: E402
+
+FLOODER = str(Path(__file__).parent / "peers" / "flooder.py")
+
+
+@pytest.fixture
+def clients():
+    made: list[GameClient] = []
+    yield made
+    for client in made:
+        client.close()
+
+
+def _signed_answer(results, cmd, after: int = 0):
+    key = signing.Verifier(signing.GAME)
+
+    def find():
+        mine = [
+            r
+            for r in results.messages[after:]
+            if (r.player, r.seq) == (cmd.player, cmd.seq) and key.problem(r, topics.COMMAND_RESULT) is None
+        ]
+        return mine[0] if mine else None
+
+    return wait_until(find, what=f"the game's answer to seq {cmd.seq}")
+
+
+def test_a_refused_but_verified_command_replayed_after_a_game_restart_is_stale(probe, spawn, tmp_path, clients):
+    from catchwater_msgs.msg import CommandResult, PlayerCommand
+
+    seen = probe.subscribe(PlayerCommand, topics.COMMAND)
+    results = probe.subscribe(CommandResult, topics.COMMAND_RESULT)
+    server = start_game(spawn, tmp_path, name="game-first")
+    alice, bob = joined("alice", tmp_path / "state"), joined("bob", tmp_path / "state")
+    clients += [alice, bob]
+    wait_phase(alice, Phase.BUILDING)
+    # Bob's off-turn PLACE: signed, verified, refused (what a bot sends routinely just after its move).
+    off_turn = bob.wait_result(bob.place("straight", (3, 3, 0), 0))
+    assert off_turn.code == ResultCode.NOT_YOUR_TURN
+    moved = alice.wait_result(alice.move((0, 0, -1)))  # and one accepted command, for comparison
+    assert moved.accepted
+    recorded = [
+        seen.wait_for(lambda m, s=s: m.seq == s, what="the command on the topic") for s in (off_turn.seq, moved.seq)
+    ]
+
+    server.kill(signal.SIGKILL)
+    server.wait_exit()
+    stale_state = alice.game_state
+    start_game(spawn, tmp_path, name="game-again")
+    assert alice.wait_for(lambda: alice.game_state is not stale_state and alice.connected(), 60), "no restarted server"
+
+    replayer = probe.publisher(PlayerCommand, topics.COMMAND)
+    probe.wait_for_subscribers(replayer)
+    for cmd in recorded:
+        before = len(results.messages)
+        replayer.publish(cmd)
+        answer = _signed_answer(results, cmd, after=before)
+        assert (answer.accepted, answer.code) == (False, ResultCode.STALE_SEQ), answer.reason
+    # Nothing changed, and the players go on.
+    assert alice.game_state.current_player == alice.seat.player_id and alice.world.revision == 0
+    assert alice.wait_result(alice.place("straight", (0, 0, 0), 0)).accepted
+    assert bob.wait_result(bob.place("straight", (6, 6, 0), 0)).accepted
+
+
+def test_players_are_all_answered_through_a_keyless_flood_and_joins_are_limited(probe, spawn, tmp_path, clients):
+    from catchwater_msgs.srv import JoinGame
+
+    start_game(spawn, tmp_path, max_spectators=3, join_burst=6, join_rate_per_s=0.001)
+    alice, bob = joined("alice", tmp_path / "state"), joined("bob", tmp_path / "state")
+    clients += [alice, bob]
+    wait_phase(alice, Phase.BUILDING)
+    ready = tmp_path / "flooding"
+    flooder = spawn([sys.executable, FLOODER, str(alice.seat.player_id), "1000", "12", str(ready)], name="flooder")
+    wait_until(ready.exists, 60, "the flood to start")
+
+    answered = 0
+    for turn in range(6):
+        player = alice if turn % 2 == 0 else bob
+        assert player.wait_result(player.move((0, 0, -1))).accepted
+        column = (0, 0, turn // 2) if player is alice else (6, 6, turn // 2)
+        assert player.wait_result(player.place("straight", column, 0)).accepted
+        answered += 2
+    assert flooder.wait_exit(120) == 0, flooder.output()
+    sent = json.loads(flooder.output().strip().splitlines()[-1])
+    print(f"flood {sent}; legitimate commands answered {answered}/{answered}")
+
+    # Spectators: the cap answers TABLE_FULL; joins beyond join_burst (6, two of them the players') RATE_LIMITED.
+    def join(name, spectator=True):
+        request = JoinGame.Request(name=name, spectator=spectator, client_public_key=list(auth.KeyPair().public))
+        return JoinCode(probe.call(JoinGame, topics.JOIN, request).code).name
+
+    codes = [join(f"watcher{n}") for n in range(12)]
+    print("spectator joins:", codes)
+    assert codes == ["OK"] * 3 + ["TABLE_FULL"] * 9
+    assert sum(1 for p in alice.game_state.players if p.seat == 255) == 3
+    # The sixth join of the burst reaches the rules (the table is full), the seventh is over the rate.
+    assert [join("late1", spectator=False), join("late2", spectator=False)] == ["TABLE_FULL", "RATE_LIMITED"]
