@@ -32,7 +32,7 @@ from catchwater_game.codes import NO_SEAT, CommandKind, JoinCode, Phase, ResultC
 from catchwater_game.parts import by_code, by_name
 from catchwater_game.rules import NAME_PATTERN
 from catchwater_game.trust import Gate
-from catchwater_msgs_py import auth, qos, topics
+from catchwater_msgs_py import auth, qos, signing, topics
 
 #: Where player keys live unless a state directory is given.
 STATE_DIR_VARIABLE = "CATCHWATER_STATE_DIR"
@@ -308,6 +308,10 @@ class GameClient:
         if not done.wait(max(0.0, deadline - time.monotonic())):
             raise ClientError(f"the game server did not answer the join within {timeout:.0f} s")
         reply = future.result()
+        pinned = signing.pinned_server_key()
+        if pinned is not None and bytes(bytearray(reply.server_public_key)) != pinned:
+            # Anyone can offer a JoinGame service: an answer with another key is not the game's.
+            raise ClientError(f"the join was answered with a server key that is not the game's ({signing.key_dir()})")
         if not reply.accepted:
             raise JoinRefused(reply.code, reply.reason)
         try:

@@ -145,6 +145,7 @@ class GameNode(Node):
         self.game = restored.game
         self.keys: dict[int, PlayerKeys] = dict(restored.keys)
         self.server_key = _load_server_key(Path(journal_path + SERVER_KEY_SUFFIX))
+        signing.publish_server_key(self.server_key.public)
         # Every verified seq is spent, persisted with the journal (refused commands' seqs too).
         self._seen_seq: dict[int, int] = self.journal.spent_seqs()
         for p in self.game.players:

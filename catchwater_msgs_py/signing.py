@@ -100,6 +100,30 @@ def load_or_create_private(role: str, directory: Path | None = None) -> Ed25519P
     return key
 
 
+#: The game server's X25519 public key (the one JoinGame answers with), published beside the signing keys so
+#: that a client can tell the real game's answer from a second JoinGame server's.
+SERVER_KEY_FILE = "game-x25519.pub"
+
+
+def publish_server_key(public: bytes, directory: Path | None = None) -> Path:
+    """Write the game's X25519 public key to the key directory (replacing an older game's)."""
+    folder = directory or key_dir()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / SERVER_KEY_FILE
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(public.hex() + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def pinned_server_key(directory: Path | None = None) -> bytes | None:
+    """The game's X25519 public key from the key directory, or None when there is none to check against."""
+    try:
+        return bytes.fromhex(((directory or key_dir()) / SERVER_KEY_FILE).read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
 def ensure_keys(directory: Path | None = None) -> Path:
     """Create every role's key pair that is missing; the key directory (what ``catchwater up`` does first)."""
     folder = directory or key_dir()
