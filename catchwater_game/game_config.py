@@ -16,6 +16,9 @@ from catchwater_game.world import DEFAULT_SIZE, as_cell
 
 #: Seats are uint8 with 255 reserved for spectators (Player.NO_SEAT).
 MAX_SEATS = 254
+#: The largest grid every receiver is prepared to build (catchwater_game.wire refuses a World beyond it).
+MAX_AXIS_CELLS = 1024
+MAX_GRID_CELLS = 1 << 22
 
 
 class RainRule(StrEnum):
@@ -61,6 +64,10 @@ class GameConfig:
         size = as_cell(self.size)
         _require(size is not None and min(size) >= 1, f"size must be three positive integers, got {self.size!r}")
         object.__setattr__(self, "size", size)
+        _require(
+            max(size) <= MAX_AXIS_CELLS and size[0] * size[1] * size[2] <= MAX_GRID_CELLS,
+            f"size {size} is beyond {MAX_AXIS_CELLS} cells an axis or {MAX_GRID_CELLS} cells in all",
+        )
         for name in ("min_players", "max_players", "command_burst"):
             value = getattr(self, name)
             _require(isinstance(value, int) and not isinstance(value, bool), f"{name} must be an integer")

@@ -18,14 +18,13 @@ from __future__ import annotations
 import math
 
 from catchwater_game.codes import CursorMode, Phase, ResultCode
-from catchwater_game.game_config import MAX_SEATS
+from catchwater_game.game_config import MAX_AXIS_CELLS, MAX_GRID_CELLS, MAX_SEATS
 from catchwater_game.orientation import COUNT as ORIENTATIONS
 from catchwater_game.parts import BY_CODE
 from catchwater_game.rules import NAME_PATTERN
 
-#: Cells along one axis of the grid, and in the whole grid: what a receiver is prepared to allocate for.
-MAX_AXIS_CELLS = 1024
-MAX_GRID_CELLS = 1 << 22
+#: Cells along one axis of the grid and in the whole grid (MAX_AXIS_CELLS, MAX_GRID_CELLS, from the game's
+#: config checks): what a receiver is prepared to allocate for.
 #: Cell edge, m.
 MAX_CELL_SIZE_M = 100.0
 #: Parts in one World (never more than cells either), links per part, players (seated and spectators).

@@ -236,3 +236,65 @@ def test_rate_limited_warnings_count_what_they_hold_back():
     now[0] = 6.0
     warnings.warn("a", "x")
     assert lines == ["x", "x (9 more since the last warning)"]
+
+
+# --- content checks at the receivers --------------------------------------------------------------------
+
+
+def _world_msg(**fields):
+    from catchwater_msgs.msg import Part, World
+
+    msg = World(revision=2, size=[4, 4, 4], cell_size=1.0)
+    msg.parts = [Part(id=1, type=1, cell=[0, 0, 0])]
+    msg.parts[0].rotation.w = 1.0
+    for name, value in fields.items():
+        setattr(msg, name, value)
+    return msg
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        ({"size": [1 << 20] * 3}, "grid size"),
+        ({"size": [1024, 1024, 1024]}, "more than"),
+        ({"cell_size": math.nan}, "cell_size"),
+        ({"revision": 2**64 - 1}, "revision"),
+    ],
+)
+def test_a_world_no_game_could_send_is_refused_before_anything_is_built(change, words):
+    from catchwater_game import wire
+
+    assert wire.check_world(_world_msg()) is None
+    assert words in wire.check_world(_world_msg(**change))
+
+
+def test_a_world_with_an_unknown_part_type_is_refused_and_clients_never_see_it():
+    from catchwater_game import wire
+
+    msg = _world_msg()
+    msg.parts[0].type = 99
+    assert "unknown type code 99" in wire.check_world(msg)
+
+
+def test_a_game_config_beyond_what_receivers_build_is_refused():
+    from catchwater_game.game_config import ConfigError
+
+    with pytest.raises(ConfigError, match="beyond"):
+        GameConfig(size=(2048, 4, 4))
+    with pytest.raises(ConfigError, match="beyond"):
+        GameConfig(size=(1024, 1024, 8))
+
+
+def test_the_flood_budget_answers_a_burst_then_a_rate_per_sender_and_overall():
+    from catchwater_game.node import FloodGuard, TokenBucket
+
+    now = [0.0]
+    bucket = TokenBucket(2.0, 3.0, clock=lambda: now[0])
+    assert [bucket.take() for _ in range(4)] == [True, True, True, False]
+    now[0] = 1.0
+    assert [bucket.take() for _ in range(3)] == [True, True, False]
+    guard = FloodGuard()
+    answered = sum(guard.allow(7) for _ in range(1000))  # one claimed id, at once
+    assert answered == 10 and guard.dropped == 990
+    answered = sum(guard.allow(sender) for sender in range(100, 1100))  # many ids: the overall budget
+    assert answered <= 40
