@@ -2,8 +2,10 @@
 
 A thin shell around the pure rules (:mod:`catchwater_game.rules`): it checks
 what the rules cannot — the command's HMAC under the player's key (DESIGN.md
-§3) — turns messages into actions, journals every accepted action to SQLite
-*before* answering (:mod:`catchwater_game.journal`), and publishes the state.
+§3), read from the raw bytes so that a flood of forgeries costs little, the
+seq guard persisted with the journal, the join limits, the sim's signature on
+Scores (docs/security.md) — turns messages into actions, journals every accepted action to SQLite
+*before* answering (:mod:`catchwater_game.journal`), and publishes the state, signed.
 World, GameState and RainControl are latched (transient-local), so a node that
 starts or restarts late catches up at once. Killed with -9 and started again
 on the same journal, it comes back with the same world, revision, turn,
@@ -22,6 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -29,6 +32,7 @@ from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tic
 from catchwater_game.codes import CommandKind, JoinCode, ResultCode
 from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
+from catchwater_game.rules import name_problem
 from catchwater_game.trust import Gate, RateLimitedWarnings
 from catchwater_game.world import Zone as GroundZone
 from catchwater_msgs_py import auth, command_cdr, node_main, qos, signing, stamps, topics
@@ -151,7 +155,10 @@ class GameNode(Node):
         for p in self.game.players:
             if p.last_seq is not None:
                 self._seen_seq[p.id] = max(self._seen_seq.get(p.id, -1), p.last_seq)
-        self.limits = {name: self.declare_parameter(name, default).value for name, (default, _) in PARAMETERS.items()}
+        self.limits = {
+            name: self.declare_parameter(name, default, ParameterDescriptor(description=why)).value
+            for name, (default, why) in PARAMETERS.items()
+        }
         self._joins = TokenBucket(float(self.limits["join_rate_per_s"]), float(self.limits["join_burst"]))
         self._flood = FloodGuard()
         # rclpy pins one severity per logging call site: each of these logs from its own line.
@@ -228,6 +235,9 @@ class GameNode(Node):
         now = time.time()
         client_key = bytes(bytearray(request.client_public_key))
         response.server_public_key = list(self.server_key.public)
+        if why := name_problem(request.name):  # before any work on it (a name may be megabytes long)
+            response.accepted, response.code, response.reason = False, JoinGame.Response.BAD_NAME, why[:200]
+            return response
         try:
             derived = self.server_key.derive(client_key, request.name)
         except ValueError as exc:

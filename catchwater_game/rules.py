@@ -119,6 +119,8 @@ def name_problem(name) -> str | None:
     """Why ``name`` cannot be a player name, or None."""
     if not isinstance(name, str):
         return f"a name is text, got {type(name).__name__}"
+    if len(name) > 32:
+        return f"a name is at most 32 characters, got {len(name)}"
     if any(unicodedata.category(ch).startswith("C") for ch in name):
         return f"the name {name!r} holds a control or unassigned character"
     if not NAME_PATTERN.fullmatch(name):
