@@ -31,6 +31,7 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="catchwater-bench-"))
     os.environ.setdefault("ROS_DOMAIN_ID", str(90 + os.getpid() % 10))
     os.environ["ROS_LOG_DIR"] = str(tmp / "log")
+    os.environ["CATCHWATER_KEYS"] = str(tmp / "keys")  # this run's signing keys, not the user's
     env.apply()
     game = subprocess.Popen(
         [
