@@ -1,4 +1,4 @@
-"""``catchwater``: the umbrella command (play, bot, up, demo, replay, view, gallery).
+"""``catchwater``: the umbrella command (play, bot, up, demo, replay, record, bag, view, gallery).
 
 Each subcommand is a thin shell: argument parsing here, the work in
 :mod:`~catchwater_game.keyboard`, :mod:`~catchwater_game.bots`,
@@ -13,7 +13,6 @@ import argparse
 import os
 import random
 import signal
-import subprocess
 import sys
 from pathlib import Path
 
@@ -39,7 +38,8 @@ def _add_player(p: argparse.ArgumentParser) -> None:
 
 
 def _stop_on_signals() -> None:
-    """Make SIGINT and SIGTERM raise KeyboardInterrupt, so the player leaves its loop and closes cleanly.
+    """Make SIGINT, SIGTERM and SIGHUP (a closed terminal) raise KeyboardInterrupt, so the player leaves its
+    loop and closes cleanly.
 
     Set explicitly because a process started in the background by a shell inherits SIGINT ignored, and
     the client's private rclpy context installs no handler of its own.
@@ -50,12 +50,14 @@ def _stop_on_signals() -> None:
 
     signal.signal(signal.SIGINT, interrupt)
     signal.signal(signal.SIGTERM, interrupt)
+    signal.signal(signal.SIGHUP, interrupt)
 
 
 def _close_quietly(client) -> None:
     """Close the client; a second stop signal while it closes must not turn a clean exit into a traceback."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     client.close()
 
 
@@ -156,11 +158,47 @@ def _cmd_replay(args) -> int:
 
 
 def _cmd_view(args) -> int:
-    return subprocess.call([sys.executable, "-m", "viz", "view", str(args.file), *args.rest])
+    target = args.file
+    if target.is_dir() or target.suffix == ".mcap":  # a bag: Rerun opens its MCAP file directly
+        from catchwater_bag.bag import BagError, find_mcap
+
+        try:
+            target = find_mcap(target)
+        except BagError as exc:
+            print(f"catchwater view: {exc}", file=sys.stderr)
+            return EXIT_REFUSED
+    from catchwater_game.launcher import run_foreground
+
+    # In its own group, stopped as one with this command: the viewer it starts (rerun --serve-web) too.
+    return run_foreground([sys.executable, "-m", "viz", "view", str(target), *args.rest])
+
+
+def _cmd_record(args) -> int:
+    from catchwater_bag import recorder
+
+    argv = [] if args.output is None else ["--output", str(args.output)]
+    return recorder.main(argv + (["--multi-host"] if args.multi_host else []))
+
+
+def _cmd_bag(args) -> int:
+    from catchwater_bag import bag, player
+
+    if args.bag_command == "play":
+        argv = [str(args.bag), "--rate", str(args.rate), "--start-delay", str(args.start_delay)]
+        return player.main(argv + (["--multi-host"] if args.multi_host else []))
+    try:
+        counts = bag.recover(args.damaged, args.output)
+    except bag.BagError as exc:
+        print(f"catchwater bag recover: {exc}", file=sys.stderr)
+        return EXIT_REFUSED
+    print(f"recovered {sum(counts.values())} messages on {len(counts)} topics into {args.output}/")
+    return 0
 
 
 def _cmd_gallery(args) -> int:
-    return subprocess.call([sys.executable, "-m", "catchwater_game.geometry.gallery", *args.rest])
+    from catchwater_game.launcher import run_foreground
+
+    return run_foreground([sys.executable, "-m", "catchwater_game.geometry.gallery", *args.rest])
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -190,6 +228,16 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_launch_args(p)
     _add_common(p)
     p.add_argument("--bot", action="append", default=[], metavar="NAME:STRATEGY", help="also start a bot (repeatable)")
+    p.add_argument(
+        "--bot-rain-after", type=int, default=None, metavar="N", help="each bot asks for rain after placing N parts"
+    )
+    p.add_argument(
+        "--runs-dir", type=Path, default=demo.DEFAULT_RUNS_DIR, help="where runs/<timestamp>/ of each game is made"
+    )
+    p.add_argument(
+        "--keep", action="store_true", help="after a game, start a new one (new run folder) instead of stopping"
+    )
+    p.add_argument("--record", action="store_true", help="also record every topic to a bag (runs/<time>/bag)")
     p.set_defaults(func=_cmd_up)
 
     p = sub.add_parser("demo", help="a whole game between two bots, recorded to runs/<timestamp>/")
@@ -208,7 +256,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=_cmd_replay)
 
-    p = sub.add_parser("view", help="open a recording (.rrd) in the Rerun viewer (other flags go to viz view)")
+    p = sub.add_parser("record", help="record every /catchwater topic to a rosbag2-compatible MCAP bag")
+    p.add_argument("--output", type=Path, default=None, help="bag directory to create (default runs/<time>/bag)")
+    _add_common(p)
+    p.set_defaults(func=_cmd_record)
+
+    p = sub.add_parser("bag", help="play a recorded bag onto the topics, or recover a killed recorder's bag")
+    bag_sub = p.add_subparsers(dest="bag_command", required=True)
+    q = bag_sub.add_parser("play", help="re-publish a bag with its original timing")
+    q.add_argument("bag", type=Path, help="bag directory (or its .mcap file)")
+    q.add_argument("--rate", type=float, default=1.0, help="playback speed (2: twice as fast)")
+    q.add_argument("--start-delay", type=float, default=1.0, help="seconds for subscribers to match first")
+    _add_common(q)
+    q = bag_sub.add_parser("recover", help="make a complete bag from the file of a recorder that was killed")
+    q.add_argument("damaged", type=Path, help="the killed recorder's bag directory or .mcap file")
+    q.add_argument("output", type=Path, help="new bag directory to write")
+    p.set_defaults(func=_cmd_bag)
+
+    p = sub.add_parser("view", help="open a recording (.rrd) or a bag in the Rerun viewer (other flags go to viz view)")
     p.add_argument("file", type=Path)
     p.set_defaults(func=_cmd_view, passes_on=True)
 

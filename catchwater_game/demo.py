@@ -1,8 +1,11 @@
 """What ``catchwater up``, ``catchwater demo`` and ``catchwater replay`` start and watch.
 
 ``up`` starts the three nodes (game, sim, viz) with :class:`~catchwater_game.launcher.Launcher`
-and waits for Ctrl-C. ``demo`` adds two bots, one of which calls the rain,
-shows the game's progress while it runs, stops everything once there is a
+(and any bots) and runs one game: when it is over it prints the final table and the winner,
+stops everything (the viz bridge closes the recording) and leaves the parameters, the journal
+and the recording in ``runs/<timestamp>/``; ``--keep`` then starts a new game in a new folder
+(the servers start afresh: players join it again). ``demo`` adds two bots, one of which calls
+the rain, shows the game's progress while it runs, stops everything once there is a
 winner or a draw (or the time limit passes), prints the final scores and
 leaves the recording (``game.rrd``, viz ``--save``) and the journal
 (``journal.sqlite``, game parameter ``journal_path``) in ``runs/<timestamp>/``.
@@ -18,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import tempfile
 import time
 from dataclasses import dataclass
 from datetime import datetime
@@ -28,7 +30,7 @@ from pathlib import Path
 import yaml
 
 from catchwater_game.bots import STRATEGIES
-from catchwater_game.launcher import LAUNCHER_NAME, Launcher, ProcessSpec, entry_point, ros_args
+from catchwater_game.launcher import Launcher, ProcessSpec, entry_point, ros_args
 from catchwater_msgs_py import signing, topics
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
@@ -46,6 +48,8 @@ SCORES_KEPT = 600
 #: Seconds the final table waits for the score report that decided the game to arrive.
 DECIDING_SCORES_WAIT_S = 5.0
 RECORDING_NAME = "game.rrd"
+#: The bag of every topic (``catchwater record``) beside the recording.
+BAG_NAME = "bag"
 JOURNAL_NAME = "journal.sqlite"
 PARAMS_NAME = "params.yaml"
 LITRES_PER_M3 = 1000.0
@@ -55,6 +59,8 @@ DEFAULT_THINK_S = 0.5
 #: (which rebuilds its walls on every new world) spends the rain simulating water, not rebuilding.
 DEFAULT_MAX_PARTS = 20
 SIM_STATE_NAME = "sim-state.json"
+#: The rain time each world revision took effect at (the sim's ``revision_log``): a replay's schedule.
+REVISIONS_NAME = "revisions.jsonl"
 #: Runs started within one second get numbered folders, up to this many.
 MAX_SAME_SECOND_RUNS = 100
 #: Exit status when the game reached no result within the time limit.
@@ -132,6 +138,7 @@ def add_demo_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--think", type=float, default=DEFAULT_THINK_S, help="seconds each bot waits before placing")
     p.add_argument("--max-parts", type=int, default=DEFAULT_MAX_PARTS, help="parts each bot builds, then it waits")
     p.add_argument("--headless", action="store_true", help="never open the viewer, even with a display")
+    p.add_argument("--build-in-rain", action="store_true", help="the bots go on building while it rains")
 
 
 def _viz_flags(args) -> list[str]:
@@ -195,39 +202,89 @@ def _signing_keys(launcher: Launcher, label: str) -> None:
     launcher.say(label, f"signing keys: {folder} (other hosts need game.pub and sim.pub: docs/security.md)")
 
 
+def recorder_spec(output: Path, multi_host: bool) -> ProcessSpec:
+    """``catchwater record --output OUTPUT``: every topic into a bag; started first, so stopped last."""
+    argv = ["record", "--output", str(output), *(["--multi-host"] if multi_host else [])]
+    return ProcessSpec("record", entry_point("catchwater", "catchwater_game.cli", *argv))
+
+
 def up(args) -> int:
-    """Start game, sim and viz (and any --bot NAME:STRATEGY); run until Ctrl-C or a death."""
+    """Start game, sim and viz (and any --bot NAME:STRATEGY) and run one game to its end (see the module
+    docstring); with ``--keep``, start the next game in a new run folder after each one that ended."""
     bots = []
     for index, entry in enumerate(args.bot):
         name, _, strategy = entry.partition(":")
         if strategy not in STRATEGIES:
             raise SystemExit(f"catchwater: --bot {entry!r}: the strategy must be one of {sorted(STRATEGIES)}")
-        bots.append(BotOptions(name, strategy, seed=index, think_s=DEFAULT_THINK_S, build_in_rain=True))
-    work = Path(tempfile.mkdtemp(prefix="catchwater-up-"))
-    params = write_params(merged_params(args.params), work / PARAMS_NAME)
+        rain_after = getattr(args, "bot_rain_after", None)
+        bots.append(BotOptions(name, strategy, index, DEFAULT_THINK_S, rain_after, build_in_rain=True))
+    save, games = args.save, 0
+    while True:
+        games += 1
+        run_dir = _new_run_dir(args.runs_dir)
+        args.save = _nth_recording(save, games) if save is not None else run_dir / RECORDING_NAME
+        status, launcher, over = _up_game(args, bots, run_dir)
+        files = (run_dir / PARAMS_NAME, run_dir / JOURNAL_NAME, Path(args.save))
+        written = [p.name if p.parent == run_dir else str(p) for p in files if p.exists()]
+        launcher.say("up", f"the game's files are in {run_dir}/: {', '.join(written)}")
+        if not over:
+            return status
+        launcher.say("up", f"open the recording: catchwater view {args.save}")
+        if not getattr(args, "keep", False) or status != 0:
+            return status
+        launcher.say("up", "--keep: a new game starts; players join it again with `catchwater play --name NAME`")
+
+
+def _nth_recording(save: Path, n: int) -> Path:
+    """``--save X.rrd`` for game ``n`` of a ``--keep`` session: X.rrd, then X-2.rrd, ..."""
+    return save if n == 1 else save.with_name(f"{save.stem}-{n}{save.suffix}")
+
+
+def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher, bool]:
+    """One game of ``up`` into ``run_dir``: the exit status, the launcher, and whether the game ended."""
+    game = {"journal_path": str((run_dir / JOURNAL_NAME).resolve())}
+    sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
+    params = write_params(
+        merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME
+    )
     launcher = Launcher(multi_host=args.multi_host)
-    _signing_keys(launcher, LAUNCHER_NAME)
-    launcher.say(LAUNCHER_NAME, f"parameters: {params}")
-    for spec in node_specs(args, params):
-        launcher.start(spec)
-    for bot in bots:
-        launcher.start(bot_spec(bot, work / "state", args.multi_host))
-    return launcher.run()
+    _signing_keys(launcher, "up")
+    launcher.say("up", f"this game's parameters, journal and recording go to {run_dir}/")
+    if getattr(args, "record", False):
+        bag_dir = run_dir / BAG_NAME
+        launcher.say("up", f"recording every topic to {bag_dir}/")
+        launcher.start(recorder_spec(bag_dir, args.multi_host))
+    specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
+    watcher = Watcher("up")
+    launcher.on_stop(watcher.close)
+    try:
+        for spec in specs:
+            launcher.start(spec)
+        # Once over, let the report that decided it arrive while the simulation still runs.
+        status = launcher.run(until=lambda: watcher.over() and (watcher.deciding_scores() or True))
+        over = watcher.over()
+        if over:
+            for line in watcher.final_table(wait_s=0.0):
+                launcher.say("up", line)
+        return status, launcher, over
+    finally:
+        watcher.close()
 
 
 class Watcher:
     """The demo's eyes: a GameClient that never joins, plus the simulation's stats."""
 
-    def __init__(self):
+    def __init__(self, name: str = "demo"):
         from catchwater_msgs.msg import SimStats
 
         from catchwater_game.client import GameClient
 
-        self.client = GameClient("demo", node_prefix="watch")
+        self.client = GameClient(name, node_prefix="watch")
         self.client.watch(topics.SIM_STATS, SimStats)
         #: Scores by simulation time, so the final table is the report that decided the game (kept under
         #: the client's lock: :meth:`GameClient.listen`).
         self._scores_by_time: dict[float, object] = {}
+        self._closed = False
         self.client.listen(topics.SCORES, self._keep_scores)
 
     def _keep_scores(self, msg) -> None:
@@ -309,7 +366,10 @@ class Watcher:
         return lines
 
     def close(self) -> None:
-        self.client.close()
+        """Close the client (once; what it last received stays readable)."""
+        if not self._closed:
+            self._closed = True
+            self.client.close()
 
 
 def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str) -> int:
@@ -338,6 +398,7 @@ def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str
 def _play(launcher: Launcher, specs, time_limit_s: float, label: str) -> int:
     """Start ``specs`` in order, watch the game to its end and print the final table; the exit status."""
     watcher = Watcher()
+    launcher.on_stop(watcher.close)
     try:
         for spec in specs:
             launcher.start(spec)
@@ -376,27 +437,37 @@ def demo(args) -> int:
     run_dir = _new_run_dir(args.runs_dir)
     recording, journal = run_dir / RECORDING_NAME, run_dir / JOURNAL_NAME
     game = {"journal_path": str(journal.resolve())}
-    sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
+    sim = {
+        "state_file": str((run_dir / SIM_STATE_NAME).resolve()),
+        "revision_log": str((run_dir / REVISIONS_NAME).resolve()),
+    }
     user = args.params if args.params is not None else demo_params_file()
     params = write_params(merged_params(user, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME)
     args.save = recording = args.save or recording
     if os.environ.get("DISPLAY") and not args.headless:
         args.spawn = True
     first, second = args.strategies
+    in_rain = getattr(args, "build_in_rain", False)
     bots = [
-        BotOptions(f"{first}-1", first, args.seed + 1, args.think, args.rain_after, args.max_parts),
-        BotOptions(f"{second}-2", second, args.seed + 2, args.think, max_parts=args.max_parts),
+        BotOptions(f"{first}-1", first, args.seed + 1, args.think, args.rain_after, args.max_parts, in_rain),
+        BotOptions(f"{second}-2", second, args.seed + 2, args.think, max_parts=args.max_parts, build_in_rain=in_rain),
     ]
     label = "demo"
     launcher = Launcher(multi_host=args.multi_host)
     _signing_keys(launcher, label)
     launcher.say(label, f"recording to {run_dir}/")
-    specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
+    bag_dir = run_dir / BAG_NAME
+    specs = [
+        recorder_spec(bag_dir, args.multi_host),
+        *node_specs(args, params),
+        *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots),
+    ]
     status = _play(launcher, specs, args.time_limit, label)
-    for path in (recording, journal):
+    for path in (recording, journal, bag_dir):
         launcher.say(label, f"{'wrote' if path.exists() else 'MISSING'} {path}")
     launcher.say(label, f"open the recording: catchwater view {recording}")
     launcher.say(label, f"or in a browser:    catchwater view {recording} --web")
+    launcher.say(label, f"the topics (a rosbag2 MCAP bag): catchwater bag play {bag_dir}")
     return status
 
 
@@ -415,13 +486,20 @@ def replay(args) -> int:
     recorded = args.journal.parent / PARAMS_NAME
     source = args.params if args.params is not None or not recorded.is_file() else recorded
     game = {"replay_journal": str(args.journal.resolve()), "journal_path": str((run_dir / JOURNAL_NAME).resolve())}
-    sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
+    sim = {
+        "state_file": str((run_dir / SIM_STATE_NAME).resolve()),
+        "revision_log": str((run_dir / REVISIONS_NAME).resolve()),
+    }
+    schedule = args.journal.parent / REVISIONS_NAME
+    # The recorded game's revision switches, so parts placed in its rain land at the same rain time.
+    sim["revision_schedule"] = str(schedule.resolve()) if schedule.is_file() else ""
     overrides = {topics.GAME_NODE: game, topics.SIM_NODE: sim}
     params = write_params(merged_params(source, overrides), run_dir / PARAMS_NAME)
     label = "replay"
     launcher = Launcher(multi_host=args.multi_host)
     _signing_keys(launcher, label)
     launcher.say(label, f"replaying {args.journal} into {run_dir}/")
-    status = _play(launcher, node_specs(args, params), args.time_limit, label)
+    specs = [recorder_spec(run_dir / BAG_NAME, args.multi_host), *node_specs(args, params)]
+    status = _play(launcher, specs, args.time_limit, label)
     launcher.say(label, f"open the recording: catchwater view {args.save}")
     return status

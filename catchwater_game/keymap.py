@@ -1,4 +1,4 @@
-"""The keyboard client's key map, defined once (seed §3.3, DESIGN.md §7).
+"""The keyboard client's key map, defined once (docs/players.md).
 
 The viewer stands at −x looking toward +x with z up, so the screen's right is
 −y. ESDF move the ghost in the screen plane (E up +z, D down −z, S left +y,
@@ -27,6 +27,17 @@ Vec = tuple[int, int, int]
 MODE_KEY = "\t"
 ENTER_KEYS = ("\n", "\r", "KEY_ENTER")
 ESCAPE = "\x1b"
+
+#: A world direction in the player's view words (the view looks along +x, z up, screen right is −y):
+#: what the screen says a connector faces.
+VIEW_WORDS: dict[Vec, str] = {
+    (0, 0, 1): "up",
+    (0, 0, -1): "down",
+    (0, 1, 0): "left",
+    (0, -1, 0): "right",
+    (1, 0, 0): "away",
+    (-1, 0, 0): "toward you",
+}
 
 #: Move mode: key → cell displacement (x, y, z).
 MOVES: dict[str, Vec] = {

@@ -1,11 +1,12 @@
 """The ``game`` node: the single authority over the pipe structure, the players and the turns.
 
 A thin shell around the pure rules (:mod:`catchwater_game.rules`): it checks
-what the rules cannot — the command's HMAC under the player's key (DESIGN.md
-§3), read from the raw bytes so that a flood of forgeries costs little, the
-seq guard persisted with the journal, the join limits, the sim's signature on
-Scores (docs/security.md) — turns messages into actions, journals every accepted action to SQLite
-*before* answering (:mod:`catchwater_game.journal`), and publishes the state, signed.
+what the rules cannot — the command's HMAC under the player's key, read from
+the raw bytes so that a flood of forgeries costs little, the seq guard
+persisted with the journal, the join limits, the sim's signature on Scores
+(docs/security.md) — turns messages into actions, journals every accepted
+action to SQLite *before* answering (:mod:`catchwater_game.journal`), and
+publishes the state, signed.
 World, GameState and RainControl are latched (transient-local), so a node that
 starts or restarts late catches up at once. Killed with -9 and started again
 on the same journal, it comes back with the same world, revision, turn,
@@ -409,7 +410,10 @@ class GameNode(Node):
         now = time.time()
         while self._replay and self._replay[0][0] <= now:
             _, action = self._replay.pop(0)
-            self._apply(action)
+            # Published after each action, as live: a rain request and the part placed right after it must
+            # go out as two states (the rain names the revision it falls on), not one.
+            if self._apply(action).accepted:
+                self._publish_all()
         outcome = self._apply(Tick(now))
         if outcome.accepted or self._replay:
             self._publish_all()

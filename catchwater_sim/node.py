@@ -1,4 +1,4 @@
-"""The ``sim`` node: the only authority over water (DESIGN §2, §4).
+"""The ``sim`` node: the only authority over water (docs/architecture.md).
 
 A thin shell around :class:`catchwater_sim.water.Water`. It subscribes to the game's latched World and
 RainControl (transient-local, so a restarted node catches up at once), rebuilds the walls, sinks and
@@ -14,6 +14,11 @@ skipping physics or stretching its time step.
 Restart: with ``state_file`` set, scores, totals, sim time and the rain's progress are written there
 (atomically) before every Scores message, and read back at start (see :mod:`catchwater_sim.state_file`),
 so a node killed with -9 and started again carries on and its scores never go backwards.
+
+Exact replays: a revision that arrives while it rains is logged with the rain time it took effect at
+(``revision_log``); given an earlier game's log (``revision_schedule``), the node makes each revision it
+names take effect at that same rain time, holding an early World and running no frames until a late one
+arrives (:mod:`catchwater_sim.revisions`).
 
 Parameters: every :class:`catchwater_sim.config.SimConfig` field, and ``sph.<field>`` for every
 :class:`catchwater_sim.sph.SPHParams` field; defaults in ``catchwater_sim/sim.yaml``. They are read
@@ -36,14 +41,17 @@ from rclpy.node import Node
 
 from catchwater_game.trust import Gate
 from catchwater_msgs_py import node_main, qos, signing, topics
-from catchwater_sim import messages, state_file
+from catchwater_sim import messages, revisions, state_file
 from catchwater_sim.config import SPH_PREFIX, SimConfig, SimConfigError
+from catchwater_sim.policy import RainRequest, StatusClock, WorldChange, world_change
 from catchwater_sim.sph import SPHParams
 from catchwater_sim.water import Water
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec
 
 #: Frames over which the real-time factor is measured (about one second at the default rate).
 RTF_WINDOW_FRAMES = 30
+#: Wall seconds a replay waits for a scheduled world revision before it gives up on exactness.
+SCHEDULE_WAIT_S = 30.0
 
 
 def _declare_config(node: Node) -> SimConfig:
@@ -101,14 +109,22 @@ class SimNode(Node):
         self._signer = signing.Signer(signing.SIM)
         self._state_path = Path(self.config.state_file) if self.config.state_file else None
         self._water: Water | None = None
-        self._rain: dict | None = None
-        #: The world revision the latest rain falls on (RainControl.world_revision); 0: none needed.
-        self._rain_revision = 0
-        self._status_every = max(1, round(self.config.frame_rate_hz / self.config.status_rate_hz))
-        self._over_reported: str | None = None
+        self._rain: RainRequest | None = None
+        self._status_clock = StatusClock(self.config.frame_rate_hz, self.config.status_rate_hz)
         self._meter = RealTimeMeter(self.config.frame_period_s)
         self.create_timer(self.config.frame_period_s, self._on_frame)
         self._save_failed = False
+        self._revision_log = Path(self.config.revision_log) if self.config.revision_log else None
+        #: revision → rain time it must take effect at (a replay's schedule); revisions held until then.
+        self._schedule: dict[int, float] = {}
+        if self.config.revision_schedule:
+            try:
+                switches = revisions.load(self.config.revision_schedule)
+            except revisions.ScheduleError as exc:
+                raise SimConfigError(str(exc)) from None
+            self._schedule = {s.revision: s.rain_elapsed_s for s in switches}
+        self._held: dict[int, WorldSpec] = {}
+        self._waiting_since: float | None = None
         c = self.config
         persist = f"state file {self._state_path}" if self._state_path else "no state file (scores restart at 0)"
         self.get_logger().info(
@@ -130,21 +146,67 @@ class SimNode(Node):
             self.get_logger().error(f"ignoring World revision {msg.revision}: {exc}")
             return
         water = self._water
-        if water is None:
+        change = world_change(None if water is None else water.world, spec)
+        if change is WorldChange.START:
             self._start(spec)
-        elif spec.revision == water.world.revision:
+        elif change is WorldChange.SAME:
             return
-        elif spec.size != water.world.size or spec.cell_size != water.world.cell_size:
+        elif change is WorldChange.RESTART:
             self.get_logger().warning(f"world revision {spec.revision} has a new grid: restarting the water")
             self._start(spec, water.saved_state())
+        elif spec.revision in self._schedule and spec.revision > water.world.revision:
+            self._held[spec.revision] = spec
+            when = self._schedule[spec.revision]
+            self.get_logger().info(f"world revision {spec.revision} held until rain time {when:.3f} s (schedule)")
+        elif self._schedule and water.rain.raining and water.world.revision < spec.revision < max(self._schedule):
+            # The recorded game went past this revision in its rain without simulating it (a newer World came
+            # before it was read): skipping it here too is what makes the replay's water the same.
+            self.get_logger().info(f"world revision {spec.revision} skipped: the recorded game never simulated it")
         else:
+            self._switch(water, spec)
+
+    def _switch(self, water: Water, spec: WorldSpec) -> None:
+        """Take revision ``spec`` into the water now (and log when, if it rains)."""
+        try:
+            water.set_world(spec)
+        except InvalidWorld as exc:
+            self.get_logger().error(f"keeping revision {water.world.revision}: {exc}")
+            return
+        self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts")
+        if self._revision_log is not None and water.rain.raining:
             try:
-                water.set_world(spec)
-            except InvalidWorld as exc:
-                self.get_logger().error(f"keeping revision {water.world.revision}: {exc}")
-                return
-            self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts")
-            self._apply_rain()
+                revisions.append(self._revision_log, spec.revision, water.rain.elapsed_s)
+            except OSError as exc:
+                self.get_logger().error(f"cannot log revision {spec.revision} to {self._revision_log}: {exc}")
+        self._apply_rain()
+
+    def _scheduled_switches(self, water: Water) -> bool:
+        """Switch to every scheduled revision whose rain time has come; False while one has not arrived yet
+        (the water then waits: no frame is run)."""
+        rain = water.rain
+        for revision in sorted(self._schedule):
+            if revision <= water.world.revision:
+                del self._schedule[revision]
+                self._held.pop(revision, None)
+                continue
+            if not rain.raining or rain.elapsed_s < self._schedule[revision] - water.frame_dt / 2:
+                return True
+            spec = self._held.pop(revision, None)
+            if spec is None:
+                now = time.monotonic()
+                if self._waiting_since is None:
+                    self._waiting_since = now
+                    self.get_logger().info(f"waiting for world revision {revision} (replay schedule)")
+                if now - self._waiting_since < SCHEDULE_WAIT_S:
+                    return False
+                self.get_logger().warning(f"world revision {revision} did not come in {SCHEDULE_WAIT_S:g} s; going on")
+                del self._schedule[revision]
+                self._waiting_since = None
+                continue
+            del self._schedule[revision]
+            self._waiting_since = None
+            self._switch(water, spec)
+        return True
 
     def _start(self, spec: WorldSpec, carried: state_file.SavedState | None = None) -> None:
         restored = self._load_state() if carried is None else carried
@@ -181,35 +243,32 @@ class SimNode(Node):
                 f"ignoring RainControl {key}: intensity {intensity} mm/h and duration {duration} s must be finite >= 0"
             )
             return
-        self._rain = {
-            "raining": bool(msg.raining),
-            "intensity_mm_h": intensity,
-            "duration_s": duration,
-            "seed": int(msg.seed),
-            "key": key,
-        }
-        self._rain_revision = int(msg.world_revision) if msg.raining else 0
+        self._rain = RainRequest(bool(msg.raining), intensity, duration, int(msg.seed), key, int(msg.world_revision))
         self.get_logger().info(f"rain {'on' if msg.raining else 'off'} ({key})")
         self._apply_rain()
 
     def _apply_rain(self) -> None:
-        """Hand the latest RainControl to the water once it holds the world revision the rain falls on.
-
-        The game publishes the World before the rain, but a node busy with a long frame (a cold numba
-        cache takes seconds) may run frames before it reads that World; raining on the older world in
-        the meantime would make the scores depend on the node's timing (and a replay differ)."""
-        water = self._water
-        if water is None or self._rain is None:
+        """Hand the latest RainControl to the water once it holds the world revision the rain falls on
+        (:meth:`RainRequest.ready`)."""
+        water, rain = self._water, self._rain
+        if water is None or rain is None:
             return
-        if water.world.revision < self._rain_revision:
-            self.get_logger().info(f"rain waits for world revision {self._rain_revision}")
+        if not rain.ready(water.world):
+            ready = sorted(r for r in self._held if r >= rain.world_revision)
+            if not ready:
+                self.get_logger().info(f"rain waits for world revision {rain.world_revision}")
+                return
+            # The schedule holds the revision this rain falls on: the replay has parted from the recording.
+            self.get_logger().warning(f"rain falls on world revision {ready[0]}, held by the schedule; not exact")
+            self._schedule.pop(ready[0], None)
+            self._switch(water, self._held.pop(ready[0]))
             return
-        water.set_rain(**self._rain)
+        rain.apply(water)
 
     # ------------------------------------------------------------------ the frame
     def _on_frame(self) -> None:
         water = self._water
-        if water is None:
+        if water is None or not self._scheduled_switches(water):
             return
         start = time.perf_counter()
         self._meter.frame_started(start)
@@ -219,19 +278,8 @@ class SimNode(Node):
         publish_start = time.perf_counter()
         positions = np.asarray(water.positions, dtype=np.float32)
         self._particles_pub.publish(messages.particles(positions, water.speeds, report.sim_time))
-        if self._status_due(water, report.frame):
+        if self._status_clock.due(water.rain, report.frame, water.frame_dt):
             self._publish_status(water, report, start, publish_start)
-
-    def _status_due(self, water: Water, frame: int) -> bool:
-        """Every ``_status_every`` frames — counted from the rain's start while it rains, so that a replay's
-        score reports fall at the same moments of its rain — and at once on the frame the rain ends."""
-        rain = water.rain
-        if rain.over and self._over_reported != rain.key:
-            self._over_reported = rain.key
-            return True
-        if rain.raining and not rain.over:
-            return round(rain.elapsed_s / water.frame_dt) % self._status_every == 0
-        return frame % self._status_every == 0
 
     def _save(self, water: Water) -> None:
         """Write the state file; a failure is reported (once) but does not stop the water."""

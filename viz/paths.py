@@ -20,11 +20,25 @@ BOUNDS = f"{WORLD}/bounds"
 PARTS = f"{WORLD}/parts"
 WATER = f"{WORLD}/water"
 PARTICLES = f"{WORLD}/particles"
+#: The free water reconstructed from the particles: its surface mesh and the spray drawn as drops.
+FREE_WATER = f"{WORLD}/free_water"
+SURFACE = f"{FREE_WATER}/surface"
+SPRAY = f"{FREE_WATER}/spray"
 CURSORS = f"{WORLD}/cursors"
 ZONES = f"{WORLD}/zones"
 
+#: The game panel: phase, turn and time left as a text document, delivered volume against fair share as bars.
+GAME = "/game"
+GAME_STATUS = f"{GAME}/status"
+GAME_BARS = f"{GAME}/delivered"
+GAME_VOLUME_BARS = f"{GAME_BARS}/volume"
+GAME_SHARE_MARKS = f"{GAME_BARS}/fair_share"
+
 SCORES = "/scores"
 EVENTS = "/events"
+
+#: The bridge's own figures (surface reconstruction time, frames skipped).
+VIZ = "/viz"
 
 SIM = "/sim"
 SIM_FRAME_MS = f"{SIM}/frame_ms"
@@ -56,8 +70,14 @@ def cursor(player: int) -> str:
     return f"{CURSORS}/{int(player)}"
 
 
-def cursor_cell(player: int) -> str:
-    return f"{cursor(player)}/cell"
+def cursor_label(player: int) -> str:
+    """The player's name above the ghost."""
+    return f"{cursor(player)}/label"
+
+
+def cursor_open(player: int) -> str:
+    """Arrows out of the ghost's connectors that would stay open."""
+    return f"{cursor(player)}/open"
 
 
 def cursor_links(player: int) -> str:
@@ -90,3 +110,8 @@ def frame_ms(stage: str) -> str:
 def ledger(name: str) -> str:
     """One term of the water ledger (Scores totals), m³."""
     return f"{SIM_WATER}/{name}"
+
+
+def viz_stat(name: str) -> str:
+    """One of the bridge's own figures, e.g. ``/viz/surface_ms``."""
+    return f"{VIZ}/{name}"

@@ -15,28 +15,34 @@ Takes messages but imports no rclpy, so it runs (and is tested) without a ROS
 graph. A malformed message raises ValueError before anything of it is logged;
 a bad element inside a good message (one unknown part, an impossible fill) is
 reported through ``warn`` and skipped. The node calls :meth:`Scene.particles`
-from its ROS callback and everything else from its state thread
-(:mod:`viz.work`); the two share only the current simulation time and step.
+from its ROS callback, :meth:`Scene.free_water` from its surface thread and
+everything else from its state thread (:mod:`viz.work`); they share only the
+current simulation time and step (Rerun's time is per thread).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 
+from catchwater_game import orientation as rotations
 from catchwater_game import parts
 from catchwater_msgs_py import pointcloud, stamps
-from viz import colours, meshes, paths
+from viz import blueprint, colours, meshes, panel, paths, surface
 from viz.events import Event, EventTracker
 
-#: Cell edge assumed until the first World arrives, metres (DESIGN.md §1).
+#: Cell edge assumed until the first World arrives, metres.
 DEFAULT_CELL_SIZE_M = 1.0
 #: Drawn radius of one SPH particle, metres.
 DEFAULT_PARTICLE_RADIUS_M = 0.03
+#: Particle frames logged per second of simulated time: smooth to the eye, half the sim's 30 Hz, so a
+#: recording holds half the bytes. Positions stay float32, colours packed RGBA (16 bytes a particle).
+DEFAULT_PARTICLE_RATE_HZ = 15.0
 #: Water meshes are re-logged only when the fill level crosses one of this many steps (0..1).
 WATER_LEVELS = 25
 #: Thickness of a ground zone's slab, metres (thin, so it reads as paint on the ground).
@@ -45,6 +51,13 @@ ZONE_THICKNESS_M = 0.01
 BOUNDS_LINE_RADIUS_M = 0.01
 #: Line radius of a cursor's would-be links, metres.
 LINK_LINE_RADIUS_M = 0.03
+#: A ghost's open-connector arrows: start and length as fractions of the cell (from its centre), shaft radius
+#: as a fraction of the cell; short, so they point the way without crossing into the next cell's part.
+OPEN_ARROW_START = 0.45
+OPEN_ARROW_LENGTH = 0.35
+OPEN_ARROW_RADIUS_M = 0.02
+#: Radius of the (nearly invisible) point that carries a cursor's name label, metres.
+LABEL_POINT_RADIUS_M = 0.01
 #: Width of a fair-share series against the player's own volume (px).
 FAIR_SHARE_LINE_WIDTH = 1.0
 VOLUME_LINE_WIDTH = 2.5
@@ -62,6 +75,15 @@ def _cell(values) -> tuple[int, ...]:
     return tuple(int(c) for c in values)
 
 
+def drawn_fill(flow) -> float:
+    """How full a part is drawn, 0..1 of its bore, from its PartFlow: the flow model's ``fill``.
+
+    The one place the drawing reads the flow state, so that when the flow model's depth relation
+    changes the drawing follows by changing this alone.
+    """
+    return float(flow.fill)
+
+
 def _finite_time(seconds: float) -> float | None:
     return float(seconds) if math.isfinite(seconds) and seconds >= 0 else None
 
@@ -75,20 +97,30 @@ class Scene:
         *,
         particle_radius_m: float = DEFAULT_PARTICLE_RADIUS_M,
         speed_full_scale_m_per_s: float = colours.SPEED_FULL_SCALE_M_PER_S,
+        surface_params: surface.SurfaceParams | None = None,
         warn: Callable[[str], None] = lambda text: None,
+        particle_rate_hz: float = DEFAULT_PARTICLE_RATE_HZ,
     ):
         if not particle_radius_m > 0:
             raise ValueError(f"particle radius must be positive, got {particle_radius_m!r} m")
         if not speed_full_scale_m_per_s > 0:
             raise ValueError(f"speed full scale must be positive, got {speed_full_scale_m_per_s!r} m/s")
+        if not particle_rate_hz > 0:
+            raise ValueError(f"particle rate must be positive, got {particle_rate_hz!r} Hz")
         self._rec = rec
+        self._particle_period = 1.0 / float(particle_rate_hz)
+        self._particles_at: float | None = None
+        #: Frames not logged because they came sooner than the particle period after the last one.
+        self.frames_skipped_by_rate = 0
         self._radius = float(particle_radius_m)
         self._full_scale = float(speed_full_scale_m_per_s)
+        self._surface = surface_params or surface.SurfaceParams()
         self._warn = warn
         self._events = EventTracker()
         self.sim_time = 0.0
         self.step = 0
         self.frames_logged = 0
+        self.surfaces_logged = 0
         self._revision = -1
         self._grid: tuple | None = None
         self._cell_size = DEFAULT_CELL_SIZE_M
@@ -98,6 +130,10 @@ class Scene:
         self._cursors: dict[int, tuple] = {}
         self._water: dict[int, int] = {}
         self._styled: dict[int, str] = {}
+        self._state = None
+        self._scores = None
+        self._rain_duration_s: float | None = None
+        self._panel_text: str | None = None
 
     # -- time and shared helpers ---------------------------------------------------------------
 
@@ -149,6 +185,7 @@ class Scene:
                 rr.Boxes3D(mins=[[0.0, 0.0, 0.0]], sizes=[size_m], colors=[colours.BOUNDS], radii=BOUNDS_LINE_RADIUS_M),
                 static=True,
             )
+            self._rec.send_blueprint(blueprint.default_blueprint(size_m))  # the camera framed on this world
         self._log_events(self._events.world(msg))
         current = {}
         for p in msg.parts:
@@ -208,7 +245,7 @@ class Scene:
                     sizes=[sizes],
                     labels=[name],
                     fill_mode="solid",
-                    colors=[colours.with_alpha(colours.player_colour(owner), colours.ZONE_ALPHA)],
+                    colors=[colours.zone_colour(owner)],
                 ),
             )
         for owner in self._zones.keys() - wanted.keys():
@@ -223,53 +260,122 @@ class Scene:
         for pid in self._styled:
             self._style_series(pid)
         self._log_zones()
+        self._state = msg
+        self._log_panel()
+
+    def rain(self, msg) -> None:
+        """The rain's duration, for the time left on the panel."""
+        duration = float(msg.duration_s)
+        if not (math.isfinite(duration) and duration >= 0):
+            self._warn(f"ignoring rain duration {duration!r} s (not finite and non-negative)")
+            return
+        self._at()
+        self._rain_duration_s = duration if duration > 0 else None
+        self._log_panel()
+
+    def refresh_panel(self, _tick=None) -> None:
+        """Re-render the panel for the clock (the turn's time left); logged only when its text changes."""
+        self._at()
+        self._log_panel()
+
+    def _log_panel(self) -> None:
+        text = panel.status_markdown(self._state, self._scores, self._rain_duration_s, self._events.names, time.time())
+        if text != self._panel_text:
+            self._panel_text = text
+            self._rec.log(paths.GAME_STATUS, rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN))
+
+    def _log_bars(self) -> None:
+        found = panel.bars(self._scores, self._events.names)
+        if not found:
+            return
+        half = 0.5 * panel.BAR_WIDTH
+        self._rec.log(
+            paths.GAME_VOLUME_BARS,
+            rr.LineStrips2D(
+                [[(b.x, 0.0), (b.x, -b.volume)] for b in found],
+                radii=half,
+                colors=[colours.player_colour(b.player) for b in found],
+                labels=[b.label for b in found],
+            ),
+        )
+        self._rec.log(
+            paths.GAME_SHARE_MARKS,
+            rr.LineStrips2D(
+                [[(b.x - 1.2 * half, -b.fair_share), (b.x + 1.2 * half, -b.fair_share)] for b in found],
+                radii=0.05 * panel.BAR_WIDTH,
+                colors=[colours.FAIR_SHARE_MARK],
+            ),
+        )
 
     def command_result(self, msg) -> None:
         self._at()
         self._log_events(self._events.command_result(msg))
 
     def cursors(self, msg) -> None:
-        """Each player's ghost, cell box and would-be links; each of the three re-logged only when it changed."""
+        """Each player's ghost, name label, open connectors and would-be links; each re-logged only when it
+        changed. No sentences in the scene: why a placement is illegal is the client's line and the event log's."""
         self._at()
         seen = set()
         for c in msg.cursors:
             player = int(c.player)
             seen.add(player)
             cell = _cell(c.cell)
+            legal = bool(c.legal)
             links = tuple(b if a == 0 else a for a, b in ((int(k.part_a), int(k.part_b)) for k in c.links))
-            ghost = (int(c.part_type), cell, int(c.orientation), bool(c.legal), self._cell_size)
-            label = (cell, bool(c.legal), c.reason, self._events.name(player), self._cell_size)
-            linked = (cell, bool(c.legal), tuple(self._parts[o].cell if o in self._parts else None for o in links))
-            before = self._cursors.get(player, (None, None, None))
+            joined = frozenset(int(k.connector_a) if int(k.part_a) == 0 else int(k.connector_b) for k in c.links)
+            ghost = (int(c.part_type), cell, int(c.orientation), legal, self._cell_size)
+            label = (cell, self._events.name(player), self._cell_size)
+            ends = (int(c.part_type), cell, int(c.orientation), legal, joined, self._cell_size)
+            linked = (cell, legal, tuple(self._parts[o].cell if o in self._parts else None for o in links))
+            before = self._cursors.get(player, (None,) * 4)
             if before[0] != ghost:
                 self._log_ghost(player, *ghost)
             if before[1] != label:
-                self._log_cursor_cell(player, *label)
-            if before[2] != linked:
+                self._log_cursor_label(player, *label)
+            if before[2] != ends:
+                self._log_open_connectors(player, *ends)
+            if before[3] != linked:
                 self._log_cursor_links(player, *linked)
-            self._cursors[player] = (ghost, label, linked)
+            self._cursors[player] = (ghost, label, ends, linked)
         for player in self._cursors.keys() - seen:
             self._clear(paths.cursor(player))
             del self._cursors[player]
 
     def _log_ghost(self, player: int, part_type: int, cell, orientation_index: int, legal: bool, cell_size) -> None:
-        tint = colours.GHOST_LEGAL if legal else colours.GHOST_ILLEGAL
         try:
             ghost, _ = meshes.part_meshes(parts.by_code(part_type).name, cell, orientation_index, cell_size)
         except ValueError:
-            self._clear(paths.cursor(player), recursive=False)  # nothing (valid) selected: the cell box alone
+            self._clear(paths.cursor(player), recursive=False)  # nothing (valid) selected: the label alone
             return
-        self._log_mesh(paths.cursor(player), ghost, colours.with_alpha(tint, colours.GHOST_ALPHA))
+        self._log_mesh(paths.cursor(player), ghost, colours.ghost_colour(player, legal))
 
-    def _log_cursor_cell(self, player: int, cell, legal: bool, reason: str, name: str, cell_size: float) -> None:
-        label = name if legal or not reason else f"{name}: {reason}"
+    def _log_cursor_label(self, player: int, cell, name: str, cell_size: float) -> None:
+        top = meshes.cell_centre(cell, cell_size) + np.array([0.0, 0.0, 0.5 * cell_size])
         self._rec.log(
-            paths.cursor_cell(player),
-            rr.Boxes3D(
-                mins=[np.asarray(cell, dtype=np.float64) * cell_size],
-                sizes=[[cell_size] * 3],
-                colors=[colours.player_colour(player)],
-                labels=[label],
+            paths.cursor_label(player),
+            rr.Points3D([top], radii=LABEL_POINT_RADIUS_M, colors=[colours.player_colour(player)], labels=[name]),
+        )
+
+    def _log_open_connectors(self, player: int, part_type: int, cell, orientation_index: int, legal: bool,
+                             joined: frozenset, cell_size: float) -> None:  # fmt: skip
+        """A short arrow out of each connector of the ghost that would stay open (water leaves there)."""
+        try:
+            table = parts.by_code(part_type).connectors
+            ends = [rotations.rotate(orientation_index, v) for i, v in enumerate(table) if i not in joined]
+        except ValueError:
+            ends = []
+        if not ends:
+            self._clear(paths.cursor_open(player), recursive=False)
+            return
+        centre = meshes.cell_centre(cell, cell_size)
+        out = np.asarray(ends, dtype=np.float64) * cell_size
+        self._rec.log(
+            paths.cursor_open(player),
+            rr.Arrows3D(
+                origins=centre + OPEN_ARROW_START * out,
+                vectors=OPEN_ARROW_LENGTH * out,
+                colors=[colours.GHOST_LEGAL if legal else colours.GHOST_ILLEGAL],
+                radii=OPEN_ARROW_RADIUS_M * cell_size,
             ),
         )
 
@@ -284,18 +390,42 @@ class Scene:
 
     # -- simulation: particles, water, scores, stats -------------------------------------------
 
-    def particles(self, msg) -> None:
-        """One frame of the particle cloud (x, y, z, speed), coloured by speed."""
+    def particles(self, msg) -> np.ndarray | None:
+        """One frame of the particle cloud (x, y, z, speed), coloured by speed; returns the positions (N, 3).
+        A frame closer than the particle period (in simulated time) to the last one logged is skipped
+        (returns None)."""
+        stamp = stamps.to_seconds(msg.header.stamp)
+        last = self._particles_at
+        if last is not None and 0.0 <= stamp - last < self._particle_period * (1.0 - 1e-6):
+            self.frames_skipped_by_rate += 1
+            return None
         fields = pointcloud.from_pointcloud2(msg)
         xyz = pointcloud.xyz_of(fields)
+        self._particles_at = stamp
         speed = fields.get("speed")
         if speed is None:
             tint = colours.speed_colours(np.zeros(1), self._full_scale)
         else:
             tint = colours.speed_colours(speed, self._full_scale)
-        self._at(stamps.to_seconds(msg.header.stamp))
-        self._rec.log(paths.PARTICLES, rr.Points3D(xyz, colors=tint, radii=self._radius))
+        self._at(stamp)
+        self._rec.log(paths.PARTICLES, rr.Points3D(xyz.astype(np.float32, copy=False), colors=tint, radii=self._radius))
         self.frames_logged += 1
+        return xyz
+
+    def free_water(self, xyz: np.ndarray, sim_time: float) -> None:
+        """The surface of one particle frame and its spray, at the frame's time (the state thread's time
+        stays the game's). An empty cloud logs an empty mesh: the last surface does not linger."""
+        started = time.perf_counter()
+        found = surface.reconstruct(xyz, self._surface)
+        reconstruct_ms = 1e3 * (time.perf_counter() - started)
+        self._rec.set_time(paths.SIM_TIME, duration=sim_time)
+        self._rec.set_time(paths.STEP, sequence=self.step)
+        self._log_mesh(paths.SURFACE, found.mesh, colours.WATER)
+        self._rec.log(
+            paths.SPRAY, rr.Points3D(found.spray, colors=[colours.SPRAY], radii=self._surface.particle_radius)
+        )
+        self._rec.log(paths.viz_stat("surface_ms"), rr.Scalars(reconstruct_ms))
+        self.surfaces_logged += 1
 
     def flows(self, msg) -> None:
         """Water inside each part, from its fill level; re-logged only when the level moves a step."""
@@ -303,7 +433,7 @@ class Scene:
         for flow in msg.parts:
             pid = int(flow.part_id)
             view = self._parts.get(pid)
-            fill = float(flow.fill)
+            fill = drawn_fill(flow)
             if view is None:
                 continue
             if not 0.0 <= fill <= 1.0:
@@ -344,6 +474,9 @@ class Scene:
             self._rec.log(paths.fair_share(player), rr.Scalars(float(score.fair_share)))
         for term in paths.LEDGER_TERMS:
             self._rec.log(paths.ledger(term), rr.Scalars(float(getattr(msg, term))))
+        self._scores = msg
+        self._log_panel()
+        self._log_bars()
 
     def sim_stats(self, msg) -> None:
         self.step = int(msg.step)
