@@ -137,6 +137,7 @@ def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spa
     ok = alice.send(results, alice.command(CommandKind.PLACE, part_type=1, cell=[0, 0, 0], orientation=0))
     assert ok.accepted, ok.reason
     world.wait_for(lambda w: w.revision == 1)
+    state.wait_for(lambda s: s.world_revision == 1, what="the GameState of revision 1")  # published after World
     # Now it is bob's turn; alice's part stands at (0, 0, 0).
     q = orientation.quaternion(5)
     cases = [
