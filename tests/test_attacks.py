@@ -174,3 +174,28 @@ def test_every_attack_is_refused_or_ignored_and_the_game_reaches_its_end(probe, 
     # one forgery: the sim's own messages all verify.
     assert alice.gate.dropped.get(topics.SCORES, 0) == 3, alice.gate.dropped
     assert alice.gate.dropped.get(topics.FLOWS, 0) <= 1, alice.gate.dropped
+
+
+def test_a_join_answered_by_an_impostor_service_is_refused_by_the_client(probe, tmp_path):
+    """Anyone can offer the join service; the client believes only an answer with the game's published key."""
+    from catchwater_msgs.srv import JoinGame
+
+    from catchwater_game.client import ClientError
+    from catchwater_msgs_py import auth
+
+    signing.publish_server_key(auth.KeyPair().public)  # the (real) game's key, as a game node writes it
+    impostor = auth.KeyPair()
+
+    def answer(request, response):
+        response.accepted, response.player_id, response.seat = True, 1, 0
+        response.server_public_key = list(impostor.public)
+        return response
+
+    probe.node.create_service(JoinGame, topics.JOIN, answer)
+    client = GameClient("alice", state_dir=tmp_path / "state")
+    try:
+        with pytest.raises(ClientError, match="not the game's"):
+            client.join(30.0)
+        assert client.seat is None
+    finally:
+        client.close()
