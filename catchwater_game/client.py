@@ -27,11 +27,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from catchwater_game.rules import NAME_PATTERN
 from catchwater_model import world as world_core
 from catchwater_model.parts import by_code, by_name
-from catchwater_msgs_py import auth, qos, topics
+from catchwater_msgs_py import auth, qos, signing, topics
 from catchwater_msgs_py.codes import NO_SEAT, CommandKind, JoinCode, Phase, ResultCode
+from catchwater_trust.gate import Gate
+from catchwater_trust.wire import NAME_PATTERN
 
 #: Where player keys live unless a state directory is given.
 STATE_DIR_VARIABLE = "CATCHWATER_STATE_DIR"
@@ -182,6 +183,8 @@ class GameClient:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(node_name_for(name, node_prefix), context=self.context)
+        #: Only the game's and the sim's signed, well-formed, fresh state is kept (docs/security.md).
+        self.gate = Gate(lambda text: self.node.get_logger().warning(text))
         self._commands = self.node.create_publisher(PlayerCommand, topics.COMMAND, qos.for_topic(topics.COMMAND))
         self._result_sub = self.node.create_subscription(
             CommandResult, topics.COMMAND_RESULT, self._on_result, qos.for_topic(topics.COMMAND_RESULT)
@@ -204,7 +207,7 @@ class GameClient:
 
     def watch(self, topic: str, msg_type) -> None:
         """Also keep the latest message of ``topic`` (read it with :meth:`latest`)."""
-        self.node.create_subscription(msg_type, topic, self._keeper(topic), qos.for_topic(topic))
+        self.node.create_subscription(msg_type, topic, self._keeper(topic), qos.reader(topic))
 
     def listen(self, topic: str, callback: Callable[[object], None]) -> None:
         """Also pass every message of the watched ``topic`` to ``callback``, under the client's lock and
@@ -232,6 +235,8 @@ class GameClient:
 
     def _keeper(self, topic: str) -> Callable[[object], None]:
         def keep(msg) -> None:
+            if not self.gate.admit(topic, msg):
+                return
             with self._changed:
                 self._latest[topic] = msg
                 for callback in self._listeners.get(topic, ()):
@@ -243,6 +248,8 @@ class GameClient:
 
     def _on_result(self, msg) -> None:
         if self.seat is None or msg.player != self.seat.player_id:
+            return
+        if not self.gate.admit(topics.COMMAND_RESULT, msg):
             return
         with self._changed:
             self._results[int(msg.seq)] = msg
@@ -297,6 +304,10 @@ class GameClient:
         if not done.wait(max(0.0, deadline - time.monotonic())):
             raise ClientError(f"the game server did not answer the join within {timeout:.0f} s")
         reply = future.result()
+        pinned = signing.pinned_server_key()
+        if pinned is not None and bytes(bytearray(reply.server_public_key)) != pinned:
+            # Anyone can offer a JoinGame service: an answer with another key is not the game's.
+            raise ClientError(f"the join was answered with a server key that is not the game's ({signing.key_dir()})")
         if not reply.accepted:
             raise JoinRefused(reply.code, reply.reason)
         try:

@@ -31,7 +31,7 @@ import yaml
 
 from catchwater_game.bots import STRATEGIES
 from catchwater_game.launcher import Launcher, ProcessSpec, entry_point, ros_args
-from catchwater_msgs_py import topics
+from catchwater_msgs_py import signing, topics
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
 DEFAULT_TIME_LIMIT_S = 300.0
@@ -196,6 +196,12 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
     return ProcessSpec(bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True)
 
 
+def _signing_keys(launcher: Launcher, label: str) -> None:
+    """Create the game's and the sim's signing keys before anything starts, so every receiver finds them."""
+    folder = signing.ensure_keys()
+    launcher.say(label, f"signing keys: {folder} (other hosts need game.pub and sim.pub: docs/security.md)")
+
+
 def recorder_spec(output: Path, multi_host: bool) -> ProcessSpec:
     """``catchwater record --output OUTPUT``: every topic into a bag; started first, so stopped last."""
     argv = ["record", "--output", str(output), *(["--multi-host"] if multi_host else [])]
@@ -251,6 +257,7 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
         merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME
     )
     launcher = Launcher(multi_host=args.multi_host)
+    _signing_keys(launcher, "up")
     launcher.say("up", f"this game's parameters, journal and recording go to {run_dir}/")
     if getattr(args, "record", False):
         # Beside the .rrd (in the run folder unless --save put it elsewhere).
@@ -457,6 +464,7 @@ def demo(args) -> int:
     ]
     label = "demo"
     launcher = Launcher(multi_host=args.multi_host)
+    _signing_keys(launcher, label)
     launcher.say(label, f"recording to {run_dir}/")
     bag_dir = run_dir / BAG_NAME
     specs = [
@@ -499,6 +507,7 @@ def replay(args) -> int:
     params = write_params(merged_params(source, overrides), run_dir / PARAMS_NAME)
     label = "replay"
     launcher = Launcher(multi_host=args.multi_host)
+    _signing_keys(launcher, label)
     launcher.say(label, f"replaying {args.journal} into {run_dir}/")
     specs = [recorder_spec(run_dir / BAG_NAME, args.multi_host), *node_specs(args, params)]
     status = _play(launcher, specs, args.time_limit, label)

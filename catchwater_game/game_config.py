@@ -13,9 +13,7 @@ from dataclasses import asdict, dataclass, fields
 from enum import StrEnum
 
 from catchwater_model.world import DEFAULT_SIZE, as_cell
-
-#: Seats are uint8 with 255 reserved for spectators (Player.NO_SEAT).
-MAX_SEATS = 254
+from catchwater_trust.wire import MAX_AXIS_CELLS, MAX_GRID_CELLS, MAX_SEATS
 
 
 class RainRule(StrEnum):
@@ -61,6 +59,10 @@ class GameConfig:
         size = as_cell(self.size)
         _require(size is not None and min(size) >= 1, f"size must be three positive integers, got {self.size!r}")
         object.__setattr__(self, "size", size)
+        _require(
+            max(size) <= MAX_AXIS_CELLS and size[0] * size[1] * size[2] <= MAX_GRID_CELLS,
+            f"size {size} is beyond {MAX_AXIS_CELLS} cells an axis or {MAX_GRID_CELLS} cells in all",
+        )
         for name in ("min_players", "max_players", "command_burst"):
             value = getattr(self, name)
             _require(isinstance(value, int) and not isinstance(value, bool), f"{name} must be an integer")

@@ -1,9 +1,12 @@
 """The ``game`` node: the single authority over the pipe structure, the players and the turns.
 
 A thin shell around the pure rules (:mod:`catchwater_game.rules`): it checks
-what the rules cannot — the command's HMAC under the player's key —
-turns messages into actions, journals every accepted action to SQLite
-*before* answering (:mod:`catchwater_game.journal`), and publishes the state.
+what the rules cannot — the command's HMAC under the player's key, read from
+the raw bytes so that a flood of forgeries costs little, the seq guard
+persisted with the journal, the join limits, the sim's signature on Scores
+(docs/security.md) — turns messages into actions, journals every accepted
+action to SQLite *before* answering (:mod:`catchwater_game.journal`), and
+publishes the state, signed.
 World, GameState and RainControl are latched (transient-local), so a node that
 starts or restarts late catches up at once. Killed with -9 and started again
 on the same journal, it comes back with the same world, revision, turn,
@@ -22,16 +25,20 @@ import tempfile
 import time
 from pathlib import Path
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
 from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
+from catchwater_game.rules import name_problem
 from catchwater_model import orientation
 from catchwater_model.world import Zone as GroundZone
-from catchwater_msgs_py import auth, node_main, qos, stamps, topics
+from catchwater_msgs_py import auth, command_cdr, node_main, qos, signing, stamps, topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, ResultCode
 from catchwater_msgs_py.convert import quaternion_msg
+from catchwater_trust.gate import Gate, RateLimitedWarnings
 
 #: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.
 TICK_PERIOD_S = 0.2
@@ -40,6 +47,73 @@ CURSOR_PERIOD_S = 0.5
 SERVER_KEY_SUFFIX = ".server-key"
 #: What GameState shows for a spectator's zone.
 NO_ZONE = GroundZone(0, (0, 0), (0, 0))
+#: Answers to commands that fail authentication (unknown player, bad MAC, malformed before the MAC):
+#: at most this many per second overall and per claimed player id; the rest are dropped unanswered,
+#: so a flood of forgeries costs the node a MAC check each and nothing more (docs/security.md).
+UNAUTHENTICATED_ANSWERS_PER_S = 20.0
+UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S = 5.0
+#: How many of those may come at once (a player whose key got lost still hears why a few times).
+UNAUTHENTICATED_BURST = 40
+UNAUTHENTICATED_BURST_PER_SENDER = 10
+#: A serialised PlayerCommand is about 150 bytes plus its frame id: anything longer is refused (MALFORMED).
+MAX_COMMAND_BYTES = 1024
+#: The game's own history of incoming commands: a second of a 1 kHz flood, so that a burst of forgeries
+#: (or a pause of this process) does not push a player's command out before the node takes it.
+COMMAND_QUEUE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: Commands taken from the queue per executor wake-up (the rest wait for the next; timers run between).
+COMMANDS_PER_WAKE = 256
+#: Node parameters that are not game rules (so not part of the journal's config): name → (default, why).
+PARAMETERS = {
+    "max_spectators": (32, "spectators admitted at once; a join beyond answers TABLE_FULL"),
+    "join_rate_per_s": (2.0, "new players (seated or spectators) admitted per second, sustained"),
+    "join_burst": (16, "new players admitted in a burst; a join beyond answers RATE_LIMITED"),
+}
+
+
+class TokenBucket:
+    """``rate`` tokens per second up to ``burst``; :meth:`take` spends one if there is one."""
+
+    def __init__(self, rate: float, burst: float, clock=time.monotonic):
+        self.rate, self.burst, self._clock = rate, burst, clock
+        self._tokens, self._at = burst, clock()
+
+    def take(self) -> bool:
+        now = self._clock()
+        self._tokens = min(self.burst, self._tokens + (now - self._at) * self.rate)
+        self._at = now
+        if self._tokens < 1:
+            return False
+        self._tokens -= 1
+        return True
+
+
+class FloodGuard:
+    """Budgets the answers to unauthenticated commands, overall and per sender (bounded memory)."""
+
+    MAX_SENDERS = 1024
+
+    def __init__(
+        self, rate: float = UNAUTHENTICATED_ANSWERS_PER_S, per_sender: float = UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S
+    ):
+        self._overall = TokenBucket(rate, UNAUTHENTICATED_BURST)
+        self._per_sender_rate = per_sender
+        self._senders: dict[int, TokenBucket] = {}
+        self.dropped = 0
+
+    def allow(self, sender: int) -> bool:
+        bucket = self._senders.get(sender)
+        if bucket is None:
+            if len(self._senders) >= self.MAX_SENDERS:
+                self._senders.clear()
+            bucket = self._senders[sender] = TokenBucket(self._per_sender_rate, UNAUTHENTICATED_BURST_PER_SENDER)
+        if bucket.take() and self._overall.take():
+            return True
+        self.dropped += 1
+        return False
+
+    def count_unreadable(self) -> None:
+        """A message on the command topic that is no command (or far too long): dropped unanswered."""
+        self.dropped += 1
 
 
 def _config_from_parameters(node: Node) -> GameConfig:
@@ -77,7 +151,23 @@ class GameNode(Node):
         self.game = restored.game
         self.keys: dict[int, PlayerKeys] = dict(restored.keys)
         self.server_key = _load_server_key(Path(journal_path + SERVER_KEY_SUFFIX))
-        self._seen_seq: dict[int, int] = {}
+        signing.publish_server_key(self.server_key.public)
+        # Every verified seq is spent, persisted with the journal (refused commands' seqs too).
+        self._seen_seq: dict[int, int] = self.journal.spent_seqs()
+        for p in self.game.players:
+            if p.last_seq is not None:
+                self._seen_seq[p.id] = max(self._seen_seq.get(p.id, -1), p.last_seq)
+        self.limits = {
+            name: self.declare_parameter(name, default, ParameterDescriptor(description=why)).value
+            for name, (default, why) in PARAMETERS.items()
+        }
+        self._joins = TokenBucket(float(self.limits["join_rate_per_s"]), float(self.limits["join_burst"]))
+        self._flood = FloodGuard()
+        # rclpy pins one severity per logging call site: each of these logs from its own line.
+        self.warnings = RateLimitedWarnings(lambda text: self.get_logger().warning(text))
+        self._rejections = RateLimitedWarnings(lambda text: self.get_logger().info(text), period=1.0)
+        self.signer = signing.Signer(signing.GAME)
+        self.gate = Gate(lambda text: self.get_logger().warning(text))
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         self.get_logger().info(
             f"journal {journal_path}: {len(self.journal.actions())} actions, world revision "
@@ -97,9 +187,13 @@ class GameNode(Node):
         if replay_path:
             self._replay = self._load_replay(Path(replay_path))
         else:
-            self.create_service(JoinGame, topics.JOIN, self._on_join)
-            self.create_subscription(PlayerCommand, topics.COMMAND, self._on_command, qos.for_topic(topics.COMMAND))
-        self.create_subscription(Scores, topics.SCORES, self._on_scores, qos.for_topic(topics.SCORES))
+            self.create_service(JoinGame, topics.JOIN, self._input(self._on_join))
+            command = self._input(self._on_command)
+            self._command_sub = self.create_subscription(
+                PlayerCommand, topics.COMMAND, lambda raw: self._drain(raw, command), COMMAND_QUEUE, raw=True,
+            )  # fmt: skip
+        self.get_logger().info(f"signing as {signing.GAME} with the key in {signing.key_dir()}")
+        self.create_subscription(Scores, topics.SCORES, self._input(self._on_scores), qos.for_topic(topics.SCORES))
         self.create_timer(TICK_PERIOD_S, self._on_tick)
         self.create_timer(CURSOR_PERIOD_S, lambda: self._publish_cursors(force=True))
         self._publish_all()
@@ -110,6 +204,21 @@ class GameNode(Node):
         return self.create_publisher(getattr(msgs, type_name), topic, qos.for_topic(topic))
 
     # --- actions in -----------------------------------------------------------
+
+    def _input(self, handler):
+        """``handler`` for messages from the domain: a bug it meets is logged (rate-limited) and the message
+        dropped, never the node stopped; only a failed journal write (SystemExit) still stops it."""
+
+        def guarded(*args):
+            try:
+                return handler(*args)
+            except Exception as exc:
+                self.warnings.warn(
+                    f"bug {handler.__name__}", f"dropped input in {handler.__name__}: {type(exc).__name__}: {exc}"
+                )
+                return args[-1] if handler is self._on_join else None
+
+        return guarded
 
     def _apply(self, action, keys: PlayerKeys | None = None):
         """Apply through the journal: durable before it returns. A failed write stops the node."""
@@ -128,6 +237,9 @@ class GameNode(Node):
         now = time.time()
         client_key = bytes(bytearray(request.client_public_key))
         response.server_public_key = list(self.server_key.public)
+        if why := name_problem(request.name):  # before any work on it (a name may be megabytes long)
+            response.accepted, response.code, response.reason = False, JoinGame.Response.BAD_NAME, why[:200]
+            return response
         try:
             derived = self.server_key.derive(client_key, request.name)
         except ValueError as exc:
@@ -140,6 +252,8 @@ class GameNode(Node):
         returning = self._returning_player(request.name, client_key)
         if returning is not None:
             outcome = JoinOutcome(True, JoinCode.OK, "welcome back", returning.id, returning.seat, returning.zone)
+        elif refused := self._join_limit(bool(request.spectator)):
+            outcome = refused
         else:
             outcome = self._apply(Join(request.name, bool(request.spectator), now), PlayerKeys(client_key, derived))
             if outcome.accepted:
@@ -154,6 +268,18 @@ class GameNode(Node):
         self._publish_all()
         return response
 
+    def _join_limit(self, spectator: bool) -> JoinOutcome | None:
+        """TABLE_FULL when the spectator gallery is full, RATE_LIMITED beyond the join budget, else None."""
+        watching = sum(1 for p in self.game.players if p.spectator and p.active)
+        if spectator and watching >= int(self.limits["max_spectators"]):
+            return JoinOutcome(
+                False, JoinCode.TABLE_FULL, f"all {self.limits['max_spectators']} spectator places are taken"
+            )
+        if not self._joins.take():
+            self.warnings.warn("join", "joins arrive faster than join_rate_per_s: refusing with RATE_LIMITED")
+            return JoinOutcome(False, JoinCode.RATE_LIMITED, "too many joins just now; try again in a few seconds")
+        return None
+
     def _returning_player(self, name: str, client_key: bytes):
         for player in self.game.players:
             keys = self.keys.get(player.id)
@@ -161,14 +287,48 @@ class GameNode(Node):
                 return player
         return None
 
-    def _on_command(self, cmd):
+    def _drain(self, first, handle) -> None:
+        """Handle ``first`` and then up to COMMANDS_PER_WAKE - 1 more queued commands in one go.
+
+        The executor's per-message overhead, not the MAC check, is what bounds how many commands a second
+        the node can take; under a flood the command queue (keep-last) would overwrite a player's command
+        before its turn came. Taking a batch per wake-up keeps the queue short."""
+        handle(first)
+        sub = self._command_sub
+        for _ in range(COMMANDS_PER_WAKE - 1):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            handle(taken[0])
+
+    def _on_command(self, raw: bytes):
+        """One command as CDR bytes: read and MAC-checked without building the message (command_cdr), so a
+        forgery costs the node little; only a command that verified becomes a PlayerCommand."""
+        from catchwater_msgs.msg import PlayerCommand
+        from rclpy.serialization import deserialize_message
+
+        head = command_cdr.parse(raw)
+        if head is None:
+            return self._flood.count_unreadable()
+        # DDS tells a subscriber nothing unforgeable about the writer: the claimed player id is the sender.
+        sender = head.player
+        keys = self.keys.get(head.player)
+        if len(raw) > MAX_COMMAND_BYTES:
+            why = f"the command is {len(raw)} bytes, more than {MAX_COMMAND_BYTES} (header.frame_id too long)"
+            return self._refuse_unauthenticated(head, sender, ResultCode.MALFORMED, why)
+        if keys is None or self.game.player(head.player) is None:
+            return self._refuse_unauthenticated(
+                head, sender, ResultCode.UNKNOWN_PLAYER, f"no player with id {head.player}"
+            )
+        if not auth.verify_bytes(head.signed, head.mac, keys.key):
+            why = "the command's MAC does not verify under this player's key"
+            return self._refuse_unauthenticated(head, sender, ResultCode.BAD_MAC, why)
+        self._on_verified(deserialize_message(raw, PlayerCommand))
+
+    def _on_verified(self, cmd) -> None:
         now = time.time()
-        keys = self.keys.get(cmd.player)
-        if keys is None or self.game.player(cmd.player) is None:
-            return self._answer(cmd, ResultCode.UNKNOWN_PLAYER, f"no player with id {cmd.player}")
-        if not auth.verify(cmd, keys.key):
-            return self._answer(cmd, ResultCode.BAD_MAC, "the command's MAC does not verify under this player's key")
-        # Replay protection beyond the rules' accepted-seq mark: every verified seq is spent.
+        # Replay protection beyond the rules' accepted-seq mark: every verified seq is spent, durably.
         if cmd.seq <= self._seen_seq.get(cmd.player, -1):
             return self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")
         self._seen_seq[cmd.player] = cmd.seq
@@ -187,9 +347,29 @@ class GameNode(Node):
             else int(cmd.orientation),
         )
         outcome = self._apply(action)
+        if not outcome.accepted:
+            self._spend(cmd)
         self._answer(cmd, outcome.code, outcome.reason, outcome.part_id)
         if outcome.accepted:
             self._publish_all()
+
+    def _spend(self, cmd) -> None:
+        """Persist a refused verified command's seq before answering (an accepted one is in the journal)."""
+        try:
+            self.journal.spend_seq(int(cmd.player), int(cmd.seq))
+        except Exception as exc:
+            self.get_logger().fatal(f"journal write failed, stopping without acknowledging: {exc}")
+            raise SystemExit(1) from exc
+
+    def _refuse_unauthenticated(self, cmd, sender: int, code: ResultCode, reason: str) -> None:
+        """Answer within the flood budget; beyond it, count and drop (one warning per period)."""
+        if self._flood.allow(sender):
+            return self._answer(cmd, code, reason)
+        self.warnings.warn(
+            "flood",
+            f"unauthenticated commands beyond {UNAUTHENTICATED_ANSWERS_PER_S:g}/s: dropping them unanswered "
+            f"({self._flood.dropped} so far; latest {ResultCode(code).name} for player {cmd.player})",
+        )
 
     def _answer(self, cmd, code: ResultCode, reason: str, part_id: int = 0) -> None:
         from catchwater_msgs.msg import CommandResult
@@ -205,15 +385,21 @@ class GameNode(Node):
             part_id=part_id,
         )
         result.header = stamps.header(stamps.now(self), frame_id="")
-        self.result_pub.publish(result)
+        self.result_pub.publish(self.signer.sign(result, topics.COMMAND_RESULT))
         if code != ResultCode.OK:
             try:
                 kind = CommandKind(cmd.kind).name
             except ValueError:
                 kind = str(cmd.kind)
-            self.get_logger().info(f"rejected {kind} from player {cmd.player}: {ResultCode(code).name}: {reason}")
+            self._rejections.warn(
+                f"{cmd.player} {int(code)}",
+                f"rejected {kind} from player {cmd.player}: {ResultCode(code).name}: {reason}",
+            )
 
     def _on_scores(self, msg):
+        # Only the simulation's signed word may end the game (anyone on the domain can publish Scores).
+        if not self.gate.admit(topics.SCORES, msg):
+            return
         volumes = {int(p.player): float(p.volume) for p in msg.players}
         outcome = self._apply(
             ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over), float(msg.sim_time))
@@ -277,7 +463,7 @@ class GameNode(Node):
         ]
         msg.links = [Link(part_a=a, connector_a=ca, part_b=b, connector_b=cb) for a, ca, b, cb in world.links()]
         msg.zones = [self._zone_msg(z) for z in self.game.zones()]
-        self.world_pub.publish(msg)
+        self.world_pub.publish(self.signer.sign(msg, topics.WORLD))
         self._last["world"] = (self.game.world_revision, tuple(self.game.zones()))
 
     def _publish_state(self) -> None:
@@ -326,7 +512,7 @@ class GameNode(Node):
         msg.header = stamps.header(stamps.now(self), frame_id="")
         if g.turn_deadline is not None:
             msg.turn_deadline = stamps.to_time(g.turn_deadline)
-        self.state_pub.publish(msg)
+        self.state_pub.publish(self.signer.sign(msg, topics.GAME_STATE))
         self._last["state"] = key
 
     def _publish_rain(self) -> None:
@@ -347,7 +533,7 @@ class GameNode(Node):
         # simulation knows a re-published RainControl for the rain it is already simulating.
         started = self.game.rain_ends_at - self.config.rain_duration_s if raining else time.time()
         msg.header = stamps.header(started, frame_id="")
-        self.rain_pub.publish(msg)
+        self.rain_pub.publish(self.signer.sign(msg, topics.RAIN))
         self._last["rain"] = raining
 
     def _publish_cursors(self, force: bool = False) -> None:

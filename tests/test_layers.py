@@ -17,10 +17,11 @@ ROOT = Path(__file__).resolve().parent.parent
 LAYERS = {
     "catchwater_msgs_py": 0,
     "catchwater_model": 1,
-    "catchwater_sim": 2,
-    "viz": 2,
-    "catchwater_bag": 2,
-    "catchwater_game": 3,
+    "catchwater_trust": 2,
+    "catchwater_sim": 3,
+    "viz": 3,
+    "catchwater_bag": 3,
+    "catchwater_game": 4,
 }
 #: Imports the pure part model must not make: it runs anywhere, without a ROS installation.
 ROS_MODULES = ("rclpy", "rcl_interfaces", "catchwater_msgs", "geometry_msgs", "sensor_msgs", "std_msgs")

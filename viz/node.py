@@ -22,6 +22,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
 
 from catchwater_msgs_py import node_main, qos, topics
+from catchwater_trust.gate import Gate
 from viz import cli, surface
 from viz.blueprint import default_blueprint
 from viz.colours import SPEED_FULL_SCALE_M_PER_S
@@ -120,6 +121,8 @@ class VizNode(Node):
         self.scene.start()
         self.frames_received = 0
         self._worker = StateWorker(self._dropped)
+        #: Signatures, freshness and content checked before anything reaches the scene (docs/security.md).
+        self._gate = Gate(lambda text: self.get_logger().warning(text))
         #: Surfaces: one at most every 1/rate s (the frames between are skipped by rate), on their own thread.
         self._surface_period_s = 1.0 / surface_params.rate_hz if value["surface"] else None
         self._next_surface_at = 0.0
@@ -147,9 +150,10 @@ class VizNode(Node):
         latest_only = topic in LATEST_ONLY
 
         def callback(msg):
-            self._worker.submit(topic, handle, msg, latest_only=latest_only)
+            if self._gate.admit(topic, msg):
+                self._worker.submit(topic, handle, msg, latest_only=latest_only)
 
-        self.create_subscription(msg_type, topic, callback, qos.for_topic(topic))
+        self.create_subscription(msg_type, topic, callback, qos.reader(topic))
 
     def _particles(self, msg: PointCloud2) -> None:
         self.frames_received += 1
