@@ -26,15 +26,16 @@ FOV_Y_RAD = math.radians(55.0)
 _PITCH_RAD = math.radians(35.0)
 #: Where the camera aims, as a fraction of the world's extent (centre in x and y, low, where parts stand).
 _TARGET_FRACTION = (0.5, 0.5, 0.35)
-#: Margin around the world's bounding sphere in the view (1 = the sphere just touches the top and bottom).
-_MARGIN = 1.1
+#: Distance as a multiple of the one at which the world's bounding sphere just fills the view's height: below 1,
+#: because the sphere overstates the box (tests/test_viz_camera.py projects the box's corners, square view up).
+_MARGIN = 0.9
 
 
 def camera(extent_m) -> tuple[np.ndarray, np.ndarray]:
     """(eye position, look target), m, for a world of ``extent_m`` (x, y, z) with its corner at the origin.
 
     The seed's viewpoint: in front of the world (on its −x side) and above it, looking along +x and
-    down, far enough back that the world's bounding sphere fits the vertical field of view.
+    down, far enough back that the world's box fits the view (see :data:`_MARGIN`).
     """
     extent = np.asarray(extent_m, dtype=np.float64)
     if extent.shape != (3,) or not np.all(np.isfinite(extent)) or not np.all(extent > 0):
