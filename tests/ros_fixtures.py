@@ -35,6 +35,7 @@ from pathlib import Path
 
 import pytest
 
+from catchwater_game.launcher import die_with_parent
 from catchwater_msgs_py import env as cw_env
 
 _RUN_DIR = Path(tempfile.mkdtemp(prefix="catchwater-test-"))
@@ -209,8 +210,16 @@ class Proc:
         self.argv = argv
         self.log_path = log_path
         self._log = open(log_path, "wb")
+        # Its own session (a test stops the whole group), and stopped by the kernel if the test run itself
+        # dies: a run killed from outside must not leave nodes publishing into a domain a later run takes.
         self.popen = subprocess.Popen(
-            argv, stdout=self._log, stderr=subprocess.STDOUT, env=env, cwd=cwd, start_new_session=True
+            argv,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=env,
+            cwd=cwd,
+            start_new_session=True,
+            preexec_fn=die_with_parent,
         )
 
     @property

@@ -41,3 +41,29 @@ def test_a_concurrent_test_run_takes_another_domain_id():
     other = int(out.stdout.strip().splitlines()[-1])
     assert other != own, f"a concurrent run took our domain {own}"
     assert 1 <= other <= 100
+
+
+def test_a_test_run_that_is_killed_takes_its_child_processes_with_it(tmp_path):
+    """A run killed from outside (a CI time-out, kill -9) must not leave nodes running into a domain that a
+    later run may take: the children a test spawns get a parent-death signal."""
+    import signal
+    import subprocess
+
+    here = str(Path(__file__).parent)
+    code = (
+        f"import os, signal, sys; sys.path.insert(0, {here!r}); import ros_fixtures; "
+        f"p = ros_fixtures.Proc(['sleep', '120'], __import__('pathlib').Path({str(tmp_path / 'log')!r}), dict(os.environ)); "
+        "print(p.popen.pid, flush=True); os.kill(os.getpid(), signal.SIGKILL)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == -signal.SIGKILL, out.stderr
+    child = int(out.stdout.split()[0])
+
+    def gone() -> bool:
+        try:
+            with open(f"/proc/{child}/stat") as f:
+                return f.read().split(")")[-1].split()[0] == "Z"  # a zombie waiting for init to reap it
+        except FileNotFoundError:
+            return True
+
+    wait_until(gone, 10, "the killed run's child to stop")
