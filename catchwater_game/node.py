@@ -19,25 +19,27 @@ taking live players, and lets the live simulation's scores decide the end.
 
 from __future__ import annotations
 
+import copy
 import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from catchwater_msgs.msg import CommandResult, Cursors, GameState, PlayerCommand, RainControl, Scores, World
+from catchwater_msgs.srv import JoinGame
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 
+from catchwater_game import messages
 from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
 from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
 from catchwater_game.rules import name_problem
-from catchwater_model import orientation
-from catchwater_model.world import Zone as GroundZone
 from catchwater_msgs_py import auth, command_cdr, node_main, qos, signing, stamps, topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, ResultCode
-from catchwater_msgs_py.convert import quaternion_msg
 from catchwater_trust.gate import Gate, RateLimitedWarnings
 
 #: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.
@@ -45,8 +47,6 @@ TICK_PERIOD_S = 0.2
 CURSOR_PERIOD_S = 0.5
 #: Server key file next to the journal: the X25519 key every player key was derived with.
 SERVER_KEY_SUFFIX = ".server-key"
-#: What GameState shows for a spectator's zone.
-NO_ZONE = GroundZone(0, (0, 0), (0, 0))
 #: Answers to commands that fail authentication (unknown player, bad MAC, malformed before the MAC):
 #: at most this many per second overall and per claimed player id; the rest are dropped unanswered,
 #: so a flood of forgeries costs the node a MAC check each and nothing more (docs/security.md).
@@ -175,13 +175,11 @@ class GameNode(Node):
         )
 
         pub = self._publisher
-        self.world_pub = pub(topics.WORLD, "World")
-        self.state_pub = pub(topics.GAME_STATE, "GameState")
-        self.rain_pub = pub(topics.RAIN, "RainControl")
-        self.cursor_pub = pub(topics.CURSORS, "Cursors")
-        self.result_pub = pub(topics.COMMAND_RESULT, "CommandResult")
-        from catchwater_msgs.msg import PlayerCommand, Scores
-        from catchwater_msgs.srv import JoinGame
+        self.world_pub = pub(topics.WORLD, World)
+        self.state_pub = pub(topics.GAME_STATE, GameState)
+        self.rain_pub = pub(topics.RAIN, RainControl)
+        self.cursor_pub = pub(topics.CURSORS, Cursors)
+        self.result_pub = pub(topics.COMMAND_RESULT, CommandResult)
 
         self._replay: list = []
         if replay_path:
@@ -198,10 +196,8 @@ class GameNode(Node):
         self.create_timer(CURSOR_PERIOD_S, lambda: self._publish_cursors(force=True))
         self._publish_all()
 
-    def _publisher(self, topic: str, type_name: str):
-        import catchwater_msgs.msg as msgs
-
-        return self.create_publisher(getattr(msgs, type_name), topic, qos.for_topic(topic))
+    def _publisher(self, topic: str, msg_type):
+        return self.create_publisher(msg_type, topic, qos.for_topic(topic))
 
     # --- actions in -----------------------------------------------------------
 
@@ -232,8 +228,6 @@ class GameNode(Node):
         return outcome
 
     def _on_join(self, request, response):
-        from catchwater_msgs.srv import JoinGame
-
         now = time.time()
         client_key = bytes(bytearray(request.client_public_key))
         response.server_public_key = list(self.server_key.public)
@@ -262,9 +256,9 @@ class GameNode(Node):
         response.code = int(outcome.code)
         response.reason = outcome.reason
         response.player_id = outcome.player_id
-        response.seat = 255 if outcome.seat is None else outcome.seat
+        response.seat = messages.seat(outcome.seat)
         if outcome.zone is not None:
-            response.zone = self._zone_msg(outcome.zone)
+            response.zone = messages.zone(outcome.zone)
         self._publish_all()
         return response
 
@@ -305,8 +299,6 @@ class GameNode(Node):
     def _on_command(self, raw: bytes):
         """One command as CDR bytes: read and MAC-checked without building the message (command_cdr), so a
         forgery costs the node little; only a command that verified becomes a PlayerCommand."""
-        from catchwater_msgs.msg import PlayerCommand
-        from rclpy.serialization import deserialize_message
 
         head = command_cdr.parse(raw)
         if head is None:
@@ -372,18 +364,7 @@ class GameNode(Node):
         )
 
     def _answer(self, cmd, code: ResultCode, reason: str, part_id: int = 0) -> None:
-        from catchwater_msgs.msg import CommandResult
-
-        result = CommandResult(
-            player=cmd.player,
-            seq=cmd.seq,
-            kind=cmd.kind,
-            accepted=code == ResultCode.OK,
-            code=int(code),
-            reason=reason,
-            world_revision=self.game.world_revision,
-            part_id=part_id,
-        )
+        result = messages.command_result(cmd, code, reason, self.game.world_revision, part_id)
         result.header = stamps.header(stamps.now(self), frame_id="")
         self.result_pub.publish(self.signer.sign(result, topics.COMMAND_RESULT))
         if code != ResultCode.OK:
@@ -431,11 +412,6 @@ class GameNode(Node):
 
     # --- state out ------------------------------------------------------------
 
-    def _zone_msg(self, zone):
-        from catchwater_msgs.msg import Zone
-
-        return Zone(owner=zone.owner, min_cell=list(zone.min_cell), max_cell=list(zone.max_cell))
-
     def _publish_all(self) -> None:
         # Zones are part of World too: they are re-divided as players join the lobby.
         if (self.game.world_revision, tuple(self.game.zones())) != self._last["world"]:
@@ -445,89 +421,27 @@ class GameNode(Node):
         self._publish_cursors()
 
     def _publish_world(self) -> None:
-        from catchwater_msgs.msg import Link, Part, World
-
-        world = self.game.world
-        msg = World(revision=self.game.world_revision, size=list(self.config.size), cell_size=self.cell_size)
+        msg = messages.world(self.game, self.config.size, self.cell_size)
         msg.header = stamps.header(stamps.now(self))
-        msg.parts = [
-            Part(
-                id=p.id,
-                type=p.type.code,
-                cell=list(p.cell),
-                orientation=p.orientation,
-                rotation=quaternion_msg(orientation.quaternion(p.orientation)),
-                owner=p.owner,
-            )
-            for p in sorted(world.parts.values(), key=lambda p: p.id)
-        ]
-        msg.links = [Link(part_a=a, connector_a=ca, part_b=b, connector_b=cb) for a, ca, b, cb in world.links()]
-        msg.zones = [self._zone_msg(z) for z in self.game.zones()]
         self.world_pub.publish(self.signer.sign(msg, topics.WORLD))
         self._last["world"] = (self.game.world_revision, tuple(self.game.zones()))
 
     def _publish_state(self) -> None:
-        from catchwater_msgs.msg import GameState, Player
-
-        g = self.game
-        players = [
-            Player(
-                id=p.id,
-                name=p.name,
-                seat=255 if p.seat is None else p.seat,
-                zone=self._zone_msg(p.zone) if p.zone is not None else self._zone_msg(NO_ZONE),
-                active=p.active,
-                undos=p.undos,
-            )
-            for p in g.players
-        ]
-        key = (
-            g.phase,
-            g.turn,
-            g.current_player,
-            g.raining,
-            g.winner,
-            g.draw,
-            g.world_revision,
-            len(players),
-            tuple((p.active, p.undos) for p in g.players),
-            g.turn_deadline,
-        )
-        if key == self._last["state"]:
+        content = messages.game_state(self.game)
+        if content == self._last["state"]:  # the content, not the moment it is sent
             return
-        msg = GameState(
-            phase=int(g.phase),
-            players=players,
-            seat_order=list(g.seat_order),
-            current_player=g.current_player,
-            turn=g.turn,
-            raining=g.raining,
-            winner=g.winner,
-            draw=g.draw,
-            margin=g.margin,
-            world_revision=g.world_revision,
-            result=g.result,
-            decided_sim_time=g.decided_sim_time,
-        )
+        self._last["state"] = content
+        msg = copy.deepcopy(content)
         msg.header = stamps.header(stamps.now(self), frame_id="")
-        if g.turn_deadline is not None:
-            msg.turn_deadline = stamps.to_time(g.turn_deadline)
         self.state_pub.publish(self.signer.sign(msg, topics.GAME_STATE))
-        self._last["state"] = key
 
     def _publish_rain(self) -> None:
-        from catchwater_msgs.msg import RainControl
-
         raining = self.game.raining
         if raining == self._last["rain"]:
             return
-        msg = RainControl(
-            raining=raining,
-            intensity_mm_per_h=self.rain_intensity,
-            duration_s=self.config.rain_duration_s,
-            seed=self.seed,
-            # The World of this revision is published just before (see _publish_all).
-            world_revision=self.game.world_revision,
+        # The World of this revision is published just before (see _publish_all).
+        msg = messages.rain(
+            raining, self.rain_intensity, self.config.rain_duration_s, self.seed, self.game.world_revision
         )
         # The stamp names the rain: its start time, the same after a restart of this node, so the
         # simulation knows a re-published RainControl for the rain it is already simulating.
@@ -537,26 +451,10 @@ class GameNode(Node):
         self._last["rain"] = raining
 
     def _publish_cursors(self, force: bool = False) -> None:
-        from catchwater_msgs.msg import Cursor, Cursors, Link
-
         views = self.game.cursors()
         if not force and views == self._last["cursors"]:
             return
-        msg = Cursors(
-            cursors=[
-                Cursor(
-                    player=v.player,
-                    part_type=v.part_type,
-                    cell=list(v.cell),
-                    orientation=v.orientation,
-                    mode=int(v.mode),
-                    legal=v.legal,
-                    reason=v.reason,
-                    links=[Link(part_a=a, connector_a=ca, part_b=b, connector_b=cb) for a, ca, b, cb in v.links],
-                )
-                for v in views
-            ]
-        )
+        msg = messages.cursors(views)
         msg.header = stamps.header(stamps.now(self))
         self.cursor_pub.publish(msg)
         self._last["cursors"] = views
