@@ -36,7 +36,7 @@ DEFAULT_CUBE_SIZE = 1.5
 #: A particle with fewer other particles than this around it is spray (see :func:`spray_mask`).
 DEFAULT_SPRAY_NEIGHBOURS = 6
 #: Most surfaces reconstructed per second; frames in between are skipped (counted, not queued).
-DEFAULT_RATE_HZ = 10.0
+DEFAULT_RATE_HZ = 15.0
 #: The spray count uses a dense grid up to this many cells per particle (plus a floor); sparser, a sorted one.
 _DENSE_CELLS_PER_PARTICLE = 200
 _DENSE_CELLS_MIN = 1_000_000
