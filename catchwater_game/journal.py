@@ -11,7 +11,8 @@ so it is created readable by its owner only (mode 0600).
 
 Public API::
 
-    journal = Journal(path, config)          # create, or reopen (config must then match or be None)
+    journal = Journal(path, config)          # create, or reopen (config must then match)
+    journal = Journal(path)                  # open an existing journal to read; never creates or binds one
     outcome = journal.apply(game, action, keys=None)   # game.apply, and append if accepted
     journal.append(action, keys=None)        # -> row number; durable when it returns
     replay = journal.replay()                # Replay(game, keys: {player_id: PlayerKeys})
@@ -94,6 +95,8 @@ class Journal:
 
     def __init__(self, path: str | os.PathLike, config: GameConfig | None = None) -> None:
         self.path = Path(path)
+        if config is None and not self.path.exists():
+            raise JournalError(f"{self.path}: no such journal (a new one needs the game's config)")
         if not self.path.exists():
             os.close(os.open(self.path, os.O_CREAT | os.O_WRONLY | os.O_EXCL, FILE_MODE))
         self._db = sqlite3.connect(self.path, isolation_level=None)
@@ -112,7 +115,9 @@ class Journal:
     def _bind_config(self, config: GameConfig | None) -> GameConfig:
         rows = dict(self._db.execute("SELECT key, value FROM meta"))
         if not rows:
-            config = GameConfig() if config is None else config
+            if config is None:
+                # Opened to be read, perhaps while its game is still creating it: never bind a default config.
+                raise JournalError(f"{self.path} holds no game yet (a new journal needs the game's config)")
             with self._db:
                 self._db.execute("BEGIN IMMEDIATE")
                 self._db.execute("INSERT INTO meta VALUES ('format', ?)", (str(JOURNAL_FORMAT),))

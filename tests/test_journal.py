@@ -122,6 +122,20 @@ def test_another_config_or_a_foreign_file_is_refused(tmp_path):
         Journal(junk)
 
 
+def test_opening_to_read_never_creates_a_journal_or_binds_a_default_config(tmp_path):
+    missing = tmp_path / "missing.sqlite"
+    with pytest.raises(JournalError, match="no such journal"):
+        Journal(missing)
+    assert not missing.exists()
+    # A file its game has created but not yet bound (a reader racing the writer) stays unbound.
+    fresh = tmp_path / "fresh.sqlite"
+    sqlite3.connect(fresh).close()
+    with pytest.raises(JournalError, match="holds no game yet"):
+        Journal(fresh)
+    with Journal(fresh, CONFIG) as journal:
+        assert journal.config == CONFIG
+
+
 def test_an_action_that_no_longer_replays_is_reported(tmp_path):
     path = tmp_path / "game.sqlite"
     with Journal(path, CONFIG) as journal:
