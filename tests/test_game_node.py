@@ -123,7 +123,7 @@ def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spa
         game_argv(
             tmp_path / "j.sqlite",
             command_burst=40,
-            command_rate_per_s=0.5,
+            command_rate_per_s=0.01,
             rain_duration_s=1.0,
             score_wait_s=0.5,
             size="[4,4,4]",
@@ -209,16 +209,17 @@ def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spa
         ResultCode(bob.send(results, bob.command(CommandKind.MOVE, delta=[1, 0, 0], seq=1)).code)
         == ResultCode.STALE_SEQ
     )
+    # Flood: the token bucket (40 deep, refilled at 0.01/s, so a slow machine's sends do not refill it) runs dry,
+    # while building (once the short rain is over, commands are refused as GAME_OVER first).
+    codes = [ResultCode(alice.send(results, alice.command(CommandKind.TOGGLE_MODE)).code) for _ in range(45)]
+    assert ResultCode.RATE_LIMITED in codes and codes[0] == ResultCode.OK
     # Rain: the first request starts it, the second is refused.
     assert bob.send(results, bob.command(CommandKind.REQUEST_RAIN)).accepted
     state.wait_for(lambda s: s.raining, what="raining")
     rain = probe.subscribe(RainControl, topics.RAIN).wait_for(lambda m: m.raining, what="the latched RainControl")
     assert rain.world_revision == world.last.revision == 1, "the rain names the world revision it falls on"
-    got = alice.send(results, alice.command(CommandKind.REQUEST_RAIN))
+    got = bob.send(results, bob.command(CommandKind.REQUEST_RAIN))  # alice has spent her tokens
     assert ResultCode(got.code) == ResultCode.RAIN_ALREADY, got.reason
-    # Flood: the token bucket (40 deep, refilled at 0.5/s) runs dry.
-    codes = [ResultCode(alice.send(results, alice.command(CommandKind.TOGGLE_MODE)).code) for _ in range(45)]
-    assert ResultCode.RATE_LIMITED in codes and codes[0] == ResultCode.OK
     # The rain ends with no scores: the game is over (a draw), and says so to commands.
     state.wait_for(lambda s: s.phase == Phase.OVER, what="game over", timeout=30)
     got = bob.send(results, bob.command(CommandKind.PLACE, part_type=1, cell=[2, 2, 2]))
