@@ -22,13 +22,7 @@ EAST, UP, DOWN = (1, 0, 0), (0, 0, 1), (0, 0, -1)
 
 
 def _orientation(type_name: str, wanted: dict[int, tuple[int, int, int]]) -> int:
-    part = by_name(type_name)
-    for index in range(orientation.COUNT):
-        if part.is_catcher and orientation.rotate(index, part.mouth) != UP:
-            continue
-        if all(orientation.rotate(index, part.connectors[k]) == d for k, d in wanted.items()):
-            return index
-    raise ValueError(type_name)
+    return orientation.pointing(by_name(type_name), wanted)
 
 
 def chain(n: int, level: bool) -> World:

@@ -29,13 +29,7 @@ WORLDS = {"demo": ((4, 4, 4), 6000), "default": ((8, 8, 6), 10_000)}
 
 
 def facing(type_name: str, wanted: dict[int, tuple[int, int, int]]) -> int:
-    part = by_name(type_name)
-    for index in range(orientation.COUNT):
-        if part.is_catcher and orientation.rotate(index, part.mouth) != UP:
-            continue
-        if all(orientation.rotate(index, part.connectors[k]) == d for k, d in wanted.items()):
-            return index
-    raise ValueError(type_name)
+    return orientation.pointing(by_name(type_name), wanted)
 
 
 def steal_world(size, pipe: int):

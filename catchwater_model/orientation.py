@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
@@ -169,6 +170,21 @@ def quarter_turn(axis: int, turns: int = 1) -> int:
 def turn(index: int, axis: int, turns: int = 1) -> int:
     """Turn a placed orientation about a *world* axis (what a player's key does)."""
     return compose(quarter_turn(axis, turns), index)
+
+
+def pointing(part, wanted: Mapping[int, Sequence[int]]) -> int:
+    """The first orientation that turns connector ``k`` of ``part`` to ``wanted[k]`` for every ``k``, and a
+    catcher's mouth up: how a builder names a part's orientation by where its pipes go.
+
+    ``part`` is a :class:`catchwater_model.parts.PartType` (anything with ``connectors`` and ``mouth``);
+    raises :class:`InvalidOrientation` when no orientation does it.
+    """
+    for index in range(COUNT):
+        if part.mouth is not None and rotate(index, part.mouth) != (0, 0, 1):
+            continue
+        if all(rotate(index, part.connectors[k]) == tuple(d) for k, d in wanted.items()):
+            return index
+    raise InvalidOrientation(f"no orientation of {getattr(part, 'name', part)!r} turns its connectors to {wanted}")
 
 
 def rotate(index: int, vector) -> tuple[int, int, int]:

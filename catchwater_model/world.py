@@ -176,7 +176,7 @@ def resolve_part(part: PartType | str | int) -> PartType:
         return by_name(part)
     if _is_int(part):
         return by_code(part)
-    raise UnknownPart(f"a part is named by a PartType, name or code, not {part!r}")
+    raise UnknownPart(f"a part type is a PartType, a catalogue name or a Part.msg code, not {part!r}")
 
 
 def ground_zones(size: Sequence[int], owners: Sequence[int]) -> list[Zone]:

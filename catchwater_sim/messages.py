@@ -9,29 +9,30 @@ from __future__ import annotations
 import numpy as np
 from catchwater_msgs.msg import FlowState, PartFlow, PlayerScore, Scores, SimStats
 
-from catchwater_model.world import Link, Zone
+from catchwater_model.parts import by_code
+from catchwater_model.world import Link, PlacedPart, Zone
 from catchwater_msgs_py import stamps
 from catchwater_msgs_py.pointcloud import to_pointcloud2
-from catchwater_sim.flow import FlowResult, PartSpec
+from catchwater_sim.flow import FlowResult
 from catchwater_sim.scoring import ScoreSheet
 from catchwater_sim.water import FrameReport
-from catchwater_sim.world_spec import InvalidWorld, WorldSpec, part_name
+from catchwater_sim.world_spec import InvalidWorld, WorldSpec
 
 
 def world_spec(msg) -> WorldSpec:
     """The :class:`WorldSpec` of a ``World`` message; InvalidWorld names what is wrong with it."""
-    parts = tuple(
-        PartSpec(int(p.id), part_name(int(p.type)), tuple(int(c) for c in p.cell), int(p.orientation))
-        for p in msg.parts
-    )
     links = tuple(Link(int(k.part_a), int(k.connector_a), int(k.part_b), int(k.connector_b)) for k in msg.links)
     zones = tuple(
         Zone(int(z.owner), tuple(int(c) for c in z.min_cell), tuple(int(c) for c in z.max_cell)) for z in msg.zones
     )
     try:
+        parts = tuple(
+            PlacedPart(int(p.id), by_code(p.type), tuple(int(c) for c in p.cell), int(p.orientation), int(p.owner))
+            for p in msg.parts
+        )
         size = tuple(int(n) for n in msg.size)
         return WorldSpec(int(msg.revision), size, float(msg.cell_size), parts, links, zones)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError) as exc:  # InvalidWorld, UnknownPart and InvalidOrientation among them
         if isinstance(exc, InvalidWorld):
             raise
         raise InvalidWorld(f"World message: {exc}") from None

@@ -1,8 +1,8 @@
 """One world revision as plain data: what the simulation needs from the game's World message.
 
 The node converts each ``World`` message into a :class:`WorldSpec`; tests and benchmarks build one
-from a :class:`catchwater_model.world.World`. Parts carry their catalogue name, so the same spec feeds
-the flow network (:class:`catchwater_sim.flow.PartSpec`) and the geometry (which reads the same four attributes).
+from a :class:`catchwater_model.world.World`. Its parts, links and zones are the world's own
+(:class:`~catchwater_model.world.PlacedPart`, ``Link``, ``Zone``), read alike by the flow network and the geometry.
 """
 
 from __future__ import annotations
@@ -11,9 +11,7 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from catchwater_model.parts import UnknownPart, by_code, by_name
-from catchwater_model.world import Link, World, Zone
-from catchwater_sim.flow import PartSpec
+from catchwater_model.world import Link, PlacedPart, World, Zone
 
 
 class InvalidWorld(ValueError):
@@ -27,7 +25,7 @@ class WorldSpec:
     revision: int
     size: tuple[int, int, int]
     cell_size: float
-    parts: tuple[PartSpec, ...] = ()
+    parts: tuple[PlacedPart, ...] = ()
     links: tuple[Link, ...] = ()
     zones: tuple[Zone, ...] = ()
 
@@ -67,25 +65,13 @@ class WorldSpec:
         return self.size == other.size and self.cell_size == other.cell_size
 
 
-def part_name(kind) -> str:
-    """Catalogue name of a part type given as a name or a ``Part.msg`` code; InvalidWorld otherwise."""
-    try:
-        return by_name(kind).name if isinstance(kind, str) else by_code(kind).name
-    except UnknownPart as exc:
-        raise InvalidWorld(str(exc)) from None
-
-
 def from_world(world: World, zones: Iterable[Zone] = (), cell_size: float = 1.0) -> WorldSpec:
     """The spec of a game :class:`World` (its current revision) with the given ground zones."""
-    parts = tuple(
-        PartSpec(p.id, p.type.name, p.cell, p.orientation) for p in sorted(world.parts.values(), key=lambda p: p.id)
-    )
-    links = tuple(world.links())
     return WorldSpec(
         revision=world.revision,
         size=tuple(world.size),
         cell_size=cell_size,
-        parts=parts,
-        links=links,
+        parts=tuple(sorted(world.parts.values(), key=lambda p: p.id)),
+        links=tuple(world.links()),
         zones=tuple(Zone(z.owner, tuple(z.min_cell), tuple(z.max_cell)) for z in zones),
     )

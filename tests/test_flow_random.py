@@ -11,8 +11,8 @@ from test_flow_support import assert_ledger, links_by_rule
 
 from catchwater_model import orientation
 from catchwater_model.parts import CATALOGUE
-from catchwater_model.world import Zone
-from catchwater_sim.flow import RIM, FlowNetwork, FlowParams, PartSpec
+from catchwater_model.world import PlacedPart, Zone
+from catchwater_sim.flow import RIM, FlowNetwork, FlowParams
 from catchwater_sim.flow.topology import PortKind, Slope
 
 SIZE = (3, 3, 3)
@@ -31,8 +31,8 @@ placements = st.lists(
 )
 
 
-def _parts(placed) -> list[PartSpec]:
-    return [PartSpec(10 + n, t, cell, o) for n, (cell, t, o) in enumerate(placed)]
+def _parts(placed) -> list[PlacedPart]:
+    return [PlacedPart(10 + n, CATALOGUE[t], cell, o, owner=1) for n, (cell, t, o) in enumerate(placed)]
 
 
 def _inflows(net: FlowNetwork, rng: np.random.Generator):
@@ -104,7 +104,10 @@ def test_a_full_world_of_random_parts_steps_to_the_end():
     rng = np.random.default_rng(7)
     size = (8, 8, 6)
     cells = [(i, j, k) for i in range(size[0]) for j in range(size[1]) for k in range(size[2])]
-    parts = [PartSpec(n, TYPES[rng.integers(len(TYPES))], c, int(rng.integers(24))) for n, c in enumerate(cells, 1)]
+    parts = [
+        PlacedPart(n, CATALOGUE[TYPES[rng.integers(len(TYPES))]], c, int(rng.integers(24)), owner=1)
+        for n, c in enumerate(cells, 1)
+    ]
     net = FlowNetwork(parts, links_by_rule(parts), size, [Zone(0, (0, 0), (8, 8))])
     for _ in range(30):
         transducers, mouths = _inflows(net, rng)

@@ -7,7 +7,7 @@ import math
 from catchwater_model import orientation
 from catchwater_model.parts import by_name
 from catchwater_model.world import Link, PlacedPart, World
-from catchwater_sim.flow import FlowNetwork, FlowResult, PartSpec
+from catchwater_sim.flow import FlowNetwork, FlowResult
 
 #: Relative tolerance of the water ledger, per the flow network's contract.
 LEDGER_TOLERANCE = 1e-9
@@ -15,32 +15,27 @@ LEDGER_TOLERANCE = 1e-9
 #: Big enough for every test structure; links depend on the parts alone.
 WORLD_SIZE_FOR_LINKS = (16, 16, 12)
 
+#: Who placed the test parts (the network does not read it).
+OWNER = 1
+
 EAST, WEST, NORTH, SOUTH, UP, DOWN = (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)
 
 
 def orientation_for(type_name: str, wanted: dict[int, tuple[int, int, int]]) -> int:
-    """The first of the 24 orientations that turns connector k of the part to ``wanted[k]`` for every k
-    (and a catcher's mouth up)."""
-    part_type = by_name(type_name)
-    for index in range(orientation.COUNT):
-        if part_type.is_catcher and orientation.rotate(index, part_type.mouth) != UP:
-            continue
-        if all(orientation.rotate(index, part_type.connectors[k]) == d for k, d in wanted.items()):
-            return index
-    raise ValueError(f"no orientation of {type_name} gives {wanted}")
+    """The first orientation that turns connector k of the part to ``wanted[k]`` (and a catcher's mouth up)."""
+    return orientation.pointing(by_name(type_name), wanted)
 
 
-def part(pid: int, type_name: str, cell, wanted: dict[int, tuple[int, int, int]] | None = None) -> PartSpec:
-    return PartSpec(pid, type_name, tuple(cell), orientation_for(type_name, wanted or {}))
+def part(pid: int, type_name: str, cell, wanted: dict[int, tuple[int, int, int]] | None = None) -> PlacedPart:
+    return PlacedPart(pid, by_name(type_name), tuple(cell), orientation_for(type_name, wanted or {}), owner=OWNER)
 
 
-def links_by_rule(parts: list[PartSpec]) -> list[Link]:
+def links_by_rule(parts: list[PlacedPart]) -> list[Link]:
     """The game's own link rule, from :class:`catchwater_model.world.World`."""
-    placed = [PlacedPart(p.id, by_name(p.type), p.cell, p.orientation, owner=0) for p in parts]
-    return [Link(*link) for link in World.from_parts(WORLD_SIZE_FOR_LINKS, placed).links()]
+    return World.from_parts(WORLD_SIZE_FOR_LINKS, parts).links()
 
 
-def build(parts: list[PartSpec], world_size=(4, 4, 3), zones=(), params=None) -> FlowNetwork:
+def build(parts: list[PlacedPart], world_size=(4, 4, 3), zones=(), params=None) -> FlowNetwork:
     return FlowNetwork(parts, links_by_rule(parts), world_size, zones, params)
 
 

@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import pytest
-from test_flow_support import EAST, UP, links_by_rule, part
+from test_flow_support import EAST, OWNER, UP, links_by_rule, part
 
 from catchwater_model.world import Link, Zone
-from catchwater_sim.flow import FlowNetwork, FlowParams, InvalidInflow, InvalidNetwork, PartSpec
+from catchwater_sim.flow import FlowNetwork, FlowParams, InvalidInflow, InvalidNetwork
 
 SIZE = (3, 3, 3)
+
+
+def raw(pid, kind, cell, orient):
+    """A part as untrusted input may give it, fields unchecked: a ``PlacedPart`` cannot hold these."""
+    return SimpleNamespace(id=pid, type=kind, cell=cell, orientation=orient, owner=OWNER)
 
 
 def _pair():
@@ -20,14 +26,14 @@ def _pair():
 @pytest.mark.parametrize(
     ("parts", "links", "match"),
     [
-        ([PartSpec(1, "sprinkler", (0, 0, 0), 0)], [], "unknown part"),
-        ([PartSpec(1, 99, (0, 0, 0), 0)], [], "unknown part type code"),
-        ([PartSpec(1, None, (0, 0, 0), 0)], [], "a part type is"),
-        ([PartSpec(1, "straight", (0, 0, 0), 24)], [], "orientation"),
-        ([PartSpec(1, "straight", (3, 0, 0), 0)], [], "outside the world"),
-        ([PartSpec(1, "straight", (0, 0, 0), 0), PartSpec(2, "tee", (0, 0, 0), 0)], [], "both in cell"),
-        ([PartSpec(1, "straight", (0, 0, 0), 0), PartSpec(1, "tee", (1, 0, 0), 0)], [], "used twice"),
-        ([PartSpec(True, "straight", (0, 0, 0), 0)], [], "integer"),
+        ([raw(1, "sprinkler", (0, 0, 0), 0)], [], "unknown part"),
+        ([raw(1, 99, (0, 0, 0), 0)], [], "unknown part type code"),
+        ([raw(1, None, (0, 0, 0), 0)], [], "a part type is"),
+        ([raw(1, "straight", (0, 0, 0), 24)], [], "orientation"),
+        ([part(1, "straight", (3, 0, 0))], [], "outside the world"),
+        ([part(1, "straight", (0, 0, 0)), part(2, "tee", (0, 0, 0))], [], "both in cell"),
+        ([part(1, "straight", (0, 0, 0)), part(1, "tee", (1, 0, 0))], [], "used twice"),
+        ([part(True, "straight", (0, 0, 0))], [], "integer"),
         (_pair(), [Link(1, 0, 3, 0)], "not in the world"),
         (_pair(), [Link(1, 0, 2, 5)], "no connector 5"),
         (_pair(), [Link(1, 0, 2, 1)], "do not face"),
@@ -81,8 +87,8 @@ def test_invalid_step_inputs_are_refused(dt, transducers, mouths, match):
 
 
 def test_a_part_type_may_be_given_by_its_message_code():
-    net = FlowNetwork([PartSpec(1, 1, (0, 0, 0), 0)], [], SIZE)
-    assert net.topology.nodes[1].spec.type == "straight"
+    net = FlowNetwork([raw(1, 1, (0, 0, 0), 0)], [], SIZE)
+    assert net.topology.nodes[1].part.type.name == "straight"
 
 
 def test_a_refused_rebuild_leaves_the_network_as_it_was():

@@ -20,9 +20,7 @@ def test_the_sim_reads_the_games_world_back_from_the_world_message(seed):
     msg = messages.world(game, game.config.size, 1.0)
     spec = world_spec(msg)
     assert spec.revision == game.world_revision
-    assert {(p.id, p.type, p.cell, p.orientation) for p in spec.parts} == {
-        (p.id, p.type.name, p.cell, p.orientation) for p in game.world.parts.values()
-    }
+    assert set(spec.parts) == set(game.world.parts.values())
     assert sorted(spec.links) == sorted(game.world.links())
     assert list(spec.zones) == list(game.zones())
 

@@ -19,6 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from catchwater_model import orientation as o
+from catchwater_model.parts import CATALOGUE
 
 ALL = range(o.COUNT)
 index = st.integers(min_value=0, max_value=o.COUNT - 1)
@@ -280,3 +281,39 @@ def test_rotate_refuses_a_vector_that_is_not_three_integers(v):
 def test_indices_are_plain_ints_so_they_serialise():
     for value in (o.compose(3, 5), o.inverse(7), o.turn(2, 1, -1), o.quarter_turn(0), o.from_quaternion((0, 0, 0, 1))):
         assert type(value) is int
+
+
+@pytest.mark.parametrize("name", list(CATALOGUE))
+def test_pointing_finds_an_orientation_for_every_reachable_set_of_directions(name):
+    part = CATALOGUE[name]
+    for i in ALL:
+        if part.mouth is not None and o.rotate(i, part.mouth) != (0, 0, 1):
+            continue
+        wanted = {k: o.rotate(i, c) for k, c in enumerate(part.connectors)}
+        j = o.pointing(part, wanted)
+        assert [o.rotate(j, c) for c in part.connectors] == list(wanted.values())
+        if part.mouth is not None:
+            assert o.rotate(j, part.mouth) == (0, 0, 1)
+
+
+def test_pointing_turns_the_named_connectors_and_keeps_a_catchers_mouth_up():
+    east, west, down = (1, 0, 0), (-1, 0, 0), (0, 0, -1)
+    assert o.rotate(o.pointing(CATALOGUE["straight"], {0: east}), (0, 0, 1)) == east
+    elbow = o.pointing(CATALOGUE["elbow"], {1: west, 0: down})
+    assert (o.rotate(elbow, (0, 0, 1)), o.rotate(elbow, (1, 0, 0))) == (down, west)
+    catcher = o.pointing(CATALOGUE["horizontal_catcher"], {0: west})
+    assert (o.rotate(catcher, (1, 0, 0)), o.rotate(catcher, (0, 0, 1))) == (west, (0, 0, 1))
+    assert o.pointing(CATALOGUE["tee"], {}) == o.IDENTITY
+
+
+@pytest.mark.parametrize(
+    ("name", "wanted"),
+    [
+        ("straight", {0: (1, 0, 0), 1: (0, 1, 0)}),  # a straight's ends are opposite
+        ("vertical_catcher", {0: (1, 0, 0)}),  # its outlet is under its mouth, which stays up
+        ("elbow", {0: (1, 0, 0), 1: (1, 0, 0)}),
+    ],
+)
+def test_pointing_refuses_directions_no_orientation_gives(name, wanted):
+    with pytest.raises(o.InvalidOrientation, match="no orientation"):
+        o.pointing(CATALOGUE[name], wanted)

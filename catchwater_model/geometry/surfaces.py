@@ -1,9 +1,9 @@
 """What the simulation needs from the geometry: wall triangles and transducers, in world metres.
 
-A placed part is anything with the attributes ``id``, ``type``, ``cell`` and
-``orientation`` — a :class:`catchwater_model.world.PlacedPart`, the
-simulation's part of a world revision — or a 4-tuple in that order; ``type``
-is a catalogue name, a ``Part.msg`` type code or a ``PartType``. The part in
+A placed part is a :class:`catchwater_model.world.PlacedPart` (the world's and
+the simulation's world revision's); only its ``id``, ``type``, ``cell`` and
+``orientation`` are read, and ``type`` may also be a catalogue name or a
+``Part.msg`` type code. The part in
 cell (i, j, k) has its centre at ((i + ½)c, (j + ½)c, (k + ½)c), c the cell
 size in metres. (Which mouths are open is the flow network's business:
 :mod:`catchwater_sim.flow.topology`.)
@@ -35,16 +35,11 @@ class Surfaces:
 
 
 def _as_placed(part) -> tuple[int, object, object, object]:
-    """(id, type, cell, orientation) of one placed part given as a 4-tuple or an object with those attributes."""
+    """(id, type, cell, orientation) of one placed part."""
     try:
-        if isinstance(part, tuple):
-            part_id, kind, cell, orient = part
-        else:
-            part_id, kind, cell, orient = part.id, part.type, part.cell, part.orientation
-    except (AttributeError, TypeError, ValueError):
-        raise GeometryError(
-            f"a placed part is (id, type, cell, orientation) or has those attributes, got {part!r}"
-        ) from None
+        part_id, kind, cell, orient = part.id, part.type, part.cell, part.orientation
+    except AttributeError:
+        raise GeometryError(f"a placed part has an id, type, cell and orientation, got {part!r}") from None
     if isinstance(part_id, bool) or not isinstance(part_id, (int, np.integer)) or part_id < 0:
         raise GeometryError(f"part id must be a non-negative integer, got {part_id!r}")
     return int(part_id), kind, cell, orient
@@ -78,5 +73,5 @@ def collision_surfaces(placed_parts, cell_size: float = 1.0, n: int = COLLISION_
 
 
 def transducers(placed_parts, cell_size: float = 1.0, n: int = COLLISION_SECTIONS) -> Surfaces:
-    """The drain disk at the base of every catcher, normals pointing down the drain; other parts give none."""
+    """The transducer disc across every catcher's outlet, normals pointing down the outlet; other parts give none."""
     return _surfaces([(pid, pm.transducer) for pid, pm in _placed(placed_parts, cell_size, n)])

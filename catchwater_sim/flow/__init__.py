@@ -29,7 +29,6 @@ from .model import (
     InvalidInflow,
     InvalidNetwork,
     PartFlowState,
-    PartSpec,
     Release,
     full_bore_velocity,
 )
@@ -45,7 +44,6 @@ __all__ = [
     "InvalidInflow",
     "InvalidNetwork",
     "PartFlowState",
-    "PartSpec",
     "Release",
     "TransducerAverage",
     "depth_for_flow",

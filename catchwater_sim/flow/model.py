@@ -1,4 +1,6 @@
-"""Plain data in and out of the flow network: what the world gives it, what one step returns.
+"""Plain data of the flow network: its tunables and what one step returns.
+
+It is built from the world's own placed parts, links and zones (:mod:`catchwater_model.world`).
 
 Every volume is in m³, every rate in m³/s, every position in metres in the
 world frame (REP-103, ground at z = 0), every time in seconds.
@@ -30,20 +32,6 @@ class InvalidNetwork(ValueError):
 
 class InvalidInflow(ValueError):
     """A step's time step or inflow rates are not usable (unknown part, wrong connector, negative, NaN)."""
-
-
-@dataclass(frozen=True)
-class PartSpec:
-    """One placed part: ``type`` is a name in :data:`catchwater_model.parts.CATALOGUE`, ``cell`` is (i, j, k).
-
-    The network reads only these four attributes, so a :class:`catchwater_model.world.PlacedPart` (whose
-    ``type`` is a ``PartType``) or a part with a ``Part.msg`` type code does as well.
-    """
-
-    id: int
-    type: str
-    cell: Vec3i
-    orientation: int
 
 
 def full_bore_velocity(radius: float) -> float:

@@ -32,7 +32,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from catchwater_model.world import Link, Zone
+from catchwater_model.world import Link, PlacedPart, Zone
 
 from .model import (
     RIM,
@@ -41,7 +41,6 @@ from .model import (
     FlowResult,
     InvalidInflow,
     PartFlowState,
-    PartSpec,
     Release,
     Vec3,
 )
@@ -72,7 +71,7 @@ class FlowNetwork:
 
     def __init__(
         self,
-        parts: Iterable[PartSpec],
+        parts: Iterable[PlacedPart],
         links: Iterable[Link],
         world_size,
         zones: Iterable[Zone] = (),
@@ -93,14 +92,14 @@ class FlowNetwork:
         return math.fsum(self.stored.values())
 
     def rebuild(
-        self, parts: Iterable[PartSpec], links: Iterable[Link], zones: Iterable[Zone] | None = None
+        self, parts: Iterable[PlacedPart], links: Iterable[Link], zones: Iterable[Zone] | None = None
     ) -> tuple[Release, ...]:
-        """Switch to a new world revision. Parts that still exist (same id, type, cell and orientation)
+        """Switch to a new world revision. Parts that still stand (the same placed part)
         keep their water and flow directions; the water of every other old part is returned to be
         re-emitted. On invalid input nothing changes."""
         old = self.topology
         new = Topology(parts, links, old.world_size, old.zones if zones is None else zones, self.params)
-        kept = {pid for pid, node in new.nodes.items() if pid in old.nodes and old.nodes[pid].spec == node.spec}
+        kept = {pid for pid, node in new.nodes.items() if pid in old.nodes and old.nodes[pid].part == node.part}
         stored = self.stored
         releases = tuple(
             Release(pid, node.centre, stored[pid])

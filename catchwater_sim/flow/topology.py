@@ -17,11 +17,11 @@ from functools import cached_property
 import numpy as np
 
 from catchwater_model import orientation as orient
-from catchwater_model.parts import PartType, UnknownPart, by_code, by_name
-from catchwater_model.world import Link, Zone
+from catchwater_model.parts import PartType, UnknownPart
+from catchwater_model.world import Link, PlacedPart, Zone, resolve_part
 
 from .hydraulics import fall_time, fill_for_flow
-from .model import ARM_LENGTH_CELLS, FlowParams, InvalidNetwork, PartSpec, Vec3, Vec3i
+from .model import ARM_LENGTH_CELLS, FlowParams, InvalidNetwork, Vec3, Vec3i
 
 #: Owner-grid value of a ground cell no zone covers.
 _NO_OWNER = -1
@@ -67,7 +67,7 @@ class Node:
     A drop passes at most the same capacity.
     """
 
-    spec: PartSpec
+    part: PlacedPart
     part_type: PartType
     ports: tuple[Port, ...]
     volume: float
@@ -114,17 +114,6 @@ def _check_int(value, what: str) -> int:
     return int(value)
 
 
-def _part_type(kind) -> PartType:
-    """A part type given as a catalogue name, a ``Part.msg`` type code or a :class:`PartType`."""
-    if isinstance(kind, PartType):
-        return kind
-    if isinstance(kind, str):
-        return by_name(kind)
-    if isinstance(kind, (int, np.integer)) and not isinstance(kind, bool):
-        return by_code(kind)
-    raise UnknownPart(f"a part type is a name, a type code or a PartType, got {kind!r}")
-
-
 def _check_world_size(world_size) -> Vec3i:
     try:
         size = tuple(_check_int(n, "world size") for n in world_size)
@@ -155,11 +144,16 @@ def _owner_grid(zones: Iterable[Zone], size: Vec3i) -> np.ndarray:
 
 
 class Topology:
-    """Validated parts, links and zones of one world revision, with each connector resolved to a port."""
+    """Validated parts, links and zones of one world revision, with each connector resolved to a port.
+
+    ``parts`` are :class:`catchwater_model.world.PlacedPart`; as any input they are checked, so anything with
+    their ``id``, ``type`` (a ``PartType``, catalogue name or ``Part.msg`` code), ``cell``, ``orientation``
+    and ``owner`` is read the same way.
+    """
 
     def __init__(
         self,
-        parts: Iterable[PartSpec],
+        parts: Iterable[PlacedPart],
         links: Iterable[Link],
         world_size,
         zones: Iterable[Zone],
@@ -169,84 +163,85 @@ class Topology:
         self.zones = tuple(zones)
         self.params = params
         self._owners = _owner_grid(self.zones, self.world_size)
-        specs = self._check_parts(parts)
-        partners = self._check_links(links, specs)
-        self.nodes: dict[int, Node] = {pid: self._node(specs[pid], partners) for pid in sorted(specs)}
+        placed = self._check_parts(parts)
+        partners = self._check_links(links, placed)
+        self.nodes: dict[int, Node] = {pid: self._node(placed[pid], partners) for pid in sorted(placed)}
         self.links = frozenset(partners)
 
-    def _check_parts(self, parts: Iterable[PartSpec]) -> dict[int, tuple[PartSpec, PartType, tuple[Vec3i, ...]]]:
-        specs: dict[int, tuple[PartSpec, PartType, tuple[Vec3i, ...]]] = {}
+    def _check_parts(self, parts: Iterable[PlacedPart]) -> dict[int, PlacedPart]:
+        placed: dict[int, PlacedPart] = {}
         cells: dict[Vec3i, int] = {}
-        for spec in parts:
-            pid = _check_int(spec.id, "part id")
-            if pid < 0 or pid in specs:
+        for part in parts:
+            pid = _check_int(part.id, "part id")
+            if pid < 0 or pid in placed:
                 raise InvalidNetwork(f"part id {pid} is negative or used twice")
             try:
-                part_type = _part_type(spec.type)
-                dirs = tuple(orient.rotate(spec.orientation, c) for c in part_type.connectors)
+                part_type = resolve_part(part.type)
+                orientation = orient.check_index(part.orientation)
             except (UnknownPart, orient.InvalidOrientation) as exc:
                 raise InvalidNetwork(f"part {pid}: {exc}") from None
-            cell = tuple(_check_int(c, f"part {pid} cell") for c in spec.cell)
+            cell = tuple(_check_int(c, f"part {pid} cell") for c in part.cell)
             if len(cell) != 3 or not all(0 <= c < n for c, n in zip(cell, self.world_size, strict=True)):
-                raise InvalidNetwork(f"part {pid}: cell {spec.cell!r} is outside the world {self.world_size}")
+                raise InvalidNetwork(f"part {pid}: cell {part.cell!r} is outside the world {self.world_size}")
             if cell in cells:
                 raise InvalidNetwork(f"parts {cells[cell]} and {pid} are both in cell {cell}")
             cells[cell] = pid
-            specs[pid] = (PartSpec(pid, part_type.name, cell, int(spec.orientation)), part_type, dirs)
-        return specs
+            placed[pid] = PlacedPart(pid, part_type, cell, orientation, _check_int(part.owner, f"part {pid} owner"))
+        return placed
 
     @staticmethod
-    def _check_links(links: Iterable[Link], specs) -> dict[tuple[int, int], tuple[int, int]]:
+    def _check_links(links: Iterable[Link], placed: dict[int, PlacedPart]) -> dict[tuple[int, int], tuple[int, int]]:
         partners: dict[tuple[int, int], tuple[int, int]] = {}
         for link in links:
             ends = ((link.part_a, link.connector_a), (link.part_b, link.connector_b))
             for pid, con in ends:
-                if pid not in specs:
+                if pid not in placed:
                     raise InvalidNetwork(f"link {link} names part {pid}, which is not in the world")
-                if not 0 <= con < len(specs[pid][2]):
+                if not 0 <= con < len(placed[pid].directions):
                     raise InvalidNetwork(f"link {link}: part {pid} has no connector {con}")
                 if (pid, con) in partners:
                     raise InvalidNetwork(f"link {link}: connector {con} of part {pid} is linked twice")
             (a, ca), (b, cb) = ends
-            (spec_a, _, dirs_a), (spec_b, _, dirs_b) = specs[a], specs[b]
-            facing = tuple(x + d for x, d in zip(spec_a.cell, dirs_a[ca], strict=True)) == spec_b.cell
-            if a == b or not facing or tuple(-d for d in dirs_a[ca]) != dirs_b[cb]:
+            part_a, part_b = placed[a], placed[b]
+            dir_a = part_a.directions[ca]
+            facing = tuple(x + d for x, d in zip(part_a.cell, dir_a, strict=True)) == part_b.cell
+            if a == b or not facing or tuple(-d for d in dir_a) != part_b.directions[cb]:
                 raise InvalidNetwork(f"link {link}: the two connectors do not face each other across a cell face")
             partners[(a, ca)] = (b, cb)
             partners[(b, cb)] = (a, ca)
         return partners
 
-    def _node(self, entry, partners) -> Node:
-        spec, part_type, dirs = entry
+    def _node(self, part: PlacedPart, partners) -> Node:
+        part_type = part.type
         size = self.params.cell_size
         ports = []
-        for con, direction in enumerate(dirs):
+        for con, direction in enumerate(part.directions):
             slope = _slope(direction)
-            position = _face_point(spec.cell, direction, size)
-            if (spec.id, con) in partners:
-                nb, nb_con = partners[(spec.id, con)]
+            position = _face_point(part.cell, direction, size)
+            if (part.id, con) in partners:
+                nb, nb_con = partners[(part.id, con)]
                 ports.append(Port(con, direction, slope, PortKind.LINKED, position, nb, nb_con))
-            elif slope is Slope.DOWN and spec.cell[2] == 0:
-                owner = int(self._owners[spec.cell[0], spec.cell[1]])
+            elif slope is Slope.DOWN and part.cell[2] == 0:
+                owner = int(self._owners[part.cell[0], part.cell[1]])
                 ports.append(Port(con, direction, slope, PortKind.GROUND, position, owner=None if owner < 0 else owner))
             else:
                 ports.append(Port(con, direction, slope, PortKind.OPEN, position))
         bore = self.params.bore_for(part_type.radius)
-        volume = math.pi * bore * bore / 4.0 * ARM_LENGTH_CELLS * size * len(dirs)
+        volume = math.pi * bore * bore / 4.0 * ARM_LENGTH_CELLS * size * len(part.directions)
         capacity = self.params.capacity_for(bore)
         fall_s = None
         if any(port.slope is Slope.DOWN for port in ports):
             # A catcher's water falls through its one arm below the transducer, a pipe's through its cell.
             fall_s = fall_time(ARM_LENGTH_CELLS * size * (1 if part_type.is_catcher else 2))
-        rim_dir = orient.rotate(spec.orientation, part_type.mouth) if part_type.is_catcher else None
+        rim_dir = orient.rotate(part.orientation, part_type.mouth) if part_type.is_catcher else None
         return Node(
-            spec=spec,
+            part=part,
             part_type=part_type,
             ports=tuple(ports),
             volume=volume,
             capacity=capacity,
-            centre=_face_point(spec.cell, (0, 0, 0), size),
-            rim=None if rim_dir is None else _face_point(spec.cell, rim_dir, size),
+            centre=_face_point(part.cell, (0, 0, 0), size),
+            rim=None if rim_dir is None else _face_point(part.cell, rim_dir, size),
             rim_direction=rim_dir,
             fall_s=fall_s,
         )

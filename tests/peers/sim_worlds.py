@@ -95,7 +95,7 @@ def inside_a_pipe_wall(positions: np.ndarray, world: WorldSpec) -> int:
     outer_faces = (PIPE_RADIUS + WALL_THICKNESS) * math.cos(math.pi / COLLISION_SECTIONS)
     bad = 0
     for part in world.parts:
-        if part.type == "straight":
+        if part.type.name == "straight":
             along, radial = _pipe_coordinates(positions, part)
             bad += int(np.count_nonzero((np.abs(along) < 0.5) & (radial > PIPE_RADIUS) & (radial < outer_faces)))
     return bad
@@ -107,7 +107,7 @@ def near_a_pipe_wall(positions: np.ndarray, world: WorldSpec, margin: float = 0.
     outer = PIPE_RADIUS + WALL_THICKNESS
     count = 0
     for part in world.parts:
-        if part.type == "straight":
+        if part.type.name == "straight":
             along, radial = _pipe_coordinates(positions, part)
             near = (radial > PIPE_RADIUS - margin) & (radial < outer + margin)
             count += int(np.count_nonzero((np.abs(along) < 0.5) & near))
@@ -127,11 +127,11 @@ def world_msg(spec: WorldSpec, revision: int | None = None):
     msg.parts = [
         Part(
             id=p.id,
-            type=by_name(p.type).code,
+            type=p.type.code,
             cell=list(p.cell),
             orientation=p.orientation,
             rotation=quaternion_msg(orientation.quaternion(p.orientation)),
-            owner=1,
+            owner=p.owner,
         )
         for p in spec.parts
     ]
