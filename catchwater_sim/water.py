@@ -93,7 +93,7 @@ class _Surfaces(NamedTuple):
     :class:`catchwater_model.geometry.Surfaces`) and the ground-zone grid (nx, ny) of zone ids."""
 
     walls: Surfaces
-    drains: Surfaces
+    transducers: Surfaces
     ground: np.ndarray
 
 
@@ -211,20 +211,20 @@ class Water:
         placed = world.parts
         try:
             walls = collision_surfaces(placed, world.cell_size)
-            drains = transducers(placed, world.cell_size)
+            discs = transducers(placed, world.cell_size)
         except (GeometryError, ValueError) as exc:
             raise InvalidWorld(f"world revision {world.revision}: {exc}") from None
         grid = np.full(world.size[:2], UNOWNED, dtype=np.int64)
         for zone in world.zones:
             grid[zone.min_cell[0] : zone.max_cell[0], zone.min_cell[1] : zone.max_cell[1]] = zone.owner
-        return _Surfaces(walls, drains, grid)
+        return _Surfaces(walls, discs, grid)
 
     def _apply_surfaces(self, surfaces: _Surfaces) -> None:
         """Hand the walls, the sinks (transducers, and a disc over each open upward mouth of the current
         network) and the ground zones to the SPH."""
         cell = self.world.cell_size
-        sink_tris = [surfaces.drains.triangles]
-        sink_ids = [surfaces.drains.part_ids * SINK_SLOTS + TRANSDUCER_SLOT]
+        sink_tris = [surfaces.transducers.triangles]
+        sink_ids = [surfaces.transducers.part_ids * SINK_SLOTS + TRANSDUCER_SLOT]
         for pid, connector, centre in self.network.topology.open_mouths():
             radius = self.network.topology.nodes[pid].part_type.radius * cell
             disc = _disc(centre, (0.0, 0.0, 1.0), radius, MOUTH_SECTIONS)
@@ -277,13 +277,13 @@ class Water:
         volume = self.particle_volume
         counted: dict[int, float] = {}
         mouths: dict[tuple[int, int], float] = {}
-        for sink_id, count in self.fluid.drain_sink_counts().items():
+        for sink_id, count in self.fluid.take_sink_counts().items():
             pid, slot = divmod(sink_id, SINK_SLOTS)
             if slot == TRANSDUCER_SLOT:
                 counted[pid] = count * volume
             else:
                 mouths[(pid, slot - 1)] = count * volume / dt
-        self._zone_particles.update(self.fluid.drain_zone_counts())
+        self._zone_particles.update(self.fluid.take_zone_counts())
         rates = self.transducers.step(dt, counted)
         result = self.network.step(dt, rates, mouths)
         for owner, delivered in result.delivered.items():

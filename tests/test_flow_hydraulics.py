@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from test_flow_support import DOWN, EAST, NORTH, SOUTH, UP, assert_ledger, build, emission_at, part
 
-from catchwater_model.geometry.water import level_for_fill
+from catchwater_model.geometry.pipe_water import level_for_fill
 from catchwater_model.parts import PIPE_RADIUS
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.flow import RIM, FlowParams, depth_for_flow, fill_for_flow

@@ -162,7 +162,7 @@ def _steinmetz_volumes():
         # Run cylinder plus the branch outside it (half a Steinmetz solid, 16r³/3, is inside).
         "tee": 1.5 * area - 8 * R**3 / 3,
         "cross": 2 * area - 16 * R**3 / 3,
-        # ∫(½ − max(|x|,|z|)) over the disk for the vertical arm, ∫(½ + min(−|x|, z)) for each of the four.
+        # ∫(½ − max(|x|,|z|)) over the disc for the vertical arm, ∫(½ + min(−|x|, z)) for each of the four.
         "five_way": 2.5 * area - R**3 * (8 + 12 * math.sqrt(2)) / 3,
     }
 
@@ -219,7 +219,7 @@ def test_mouths_follow_every_orientation(name):
 
 @pytest.mark.parametrize("name", ["vertical_catcher", "horizontal_catcher"])
 def test_catcher_top_catches_every_drop_in_its_column(name):
-    """Rain falling straight down anywhere over the cell first meets the drain or a wall facing up into the funnel."""
+    """Rain falling straight down anywhere over the cell first meets the transducer or a wall facing up into the funnel."""
     pm = part_mesh(name, 32)
     rng = np.random.default_rng(7)
     drops = np.concatenate([rng.uniform(-0.5, 0.5, size=(400, 2)), [[0.499, 0.0], [0.4999, 0.4999], [-0.4999, 0.2]]])
@@ -229,7 +229,7 @@ def test_catcher_top_catches_every_drop_in_its_column(name):
     ]
     tris = np.concatenate([s[0] for s in surfaces])
     normals = np.concatenate([s[1] for s in surfaces])
-    is_drain = np.concatenate([np.full(len(s[0]), s[2]) for s in surfaces])
+    is_transducer = np.concatenate([np.full(len(s[0]), s[2]) for s in surfaces])
     a, b, c = tris[:, 0, :2], tris[:, 1, :2], tris[:, 2, :2]
     for p in drops:
 
@@ -244,19 +244,19 @@ def test_catcher_top_catches_every_drop_in_its_column(name):
         n, corner = normals[under], tris[under, 0]
         heights = corner[:, 2] - ((p[0] - corner[:, 0]) * n[:, 0] + (p[1] - corner[:, 1]) * n[:, 1]) / n[:, 2]
         first = np.argmax(heights)
-        if is_drain[under][first]:
+        if is_transducer[under][first]:
             continue
         assert n[first, 2] > 0, f"the first wall a drop at {p} meets faces up"
         assert n[first, :2] @ p <= 1e-9, f"and leans towards the middle of the cell, not out of it (drop at {p})"
 
 
-@pytest.mark.parametrize(("name", "drain", "area"), [
+@pytest.mark.parametrize(("name", "outlet", "area"), [
     ("vertical_catcher", (0.0, 0.0, -1.0), math.pi * R * R),
     ("horizontal_catcher", (1 / math.sqrt(2), 0.0, -1 / math.sqrt(2)), math.pi * R * R * math.sqrt(2)),
 ])  # fmt: skip
-def test_transducer_spans_the_drain_and_faces_down_it(name, drain, area):
+def test_transducer_spans_the_outlet_and_faces_down_it(name, outlet, area):
     pm = part_mesh(name, 64)
-    assert np.allclose(pm.transducer.normals(), drain, atol=1e-12)
+    assert np.allclose(pm.transducer.normals(), outlet, atol=1e-12)
     assert pm.transducer.area() == pytest.approx(area, rel=0.01)
     # Its rim is where the funnel meets the pipe: every rim vertex is a vertex of the inner skin.
     rim = pm.transducer.vertices[np.unique(np.array(boundary_edges(pm.transducer)))]

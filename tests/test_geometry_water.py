@@ -8,8 +8,8 @@ import pytest
 from catchwater_model import orientation
 from catchwater_model.geometry import GeometryError, level_for_fill, part_mesh, part_water, water_mesh
 from catchwater_model.geometry.mesh import component_count, euler_characteristic, is_closed_and_oriented
+from catchwater_model.geometry.pipe_water import arm_water
 from catchwater_model.geometry.sliced_cylinder import CUT_FLAT, CUT_X
-from catchwater_model.geometry.water import arm_water
 from catchwater_model.parts import CATALOGUE, PIPE_RADIUS
 
 R = PIPE_RADIUS

@@ -36,17 +36,17 @@ def rainy_world(capacity: int) -> Fluid:
 
 def test_ledger_is_exact_after_every_step_and_frame():
     fluid = rainy_world(capacity=800)
-    drained_sinks: dict[int, int] = {}
-    drained_zones: dict[int, int] = {}
+    taken_sinks: dict[int, int] = {}
+    taken_zones: dict[int, int] = {}
     for frame in range(200):
         fluid.step_frame(STEP if frame < 100 else FRAME)
         check(fluid)
-        for key, value in fluid.drain_sink_counts().items():
-            drained_sinks[key] = drained_sinks.get(key, 0) + value
-        for key, value in fluid.drain_zone_counts().items():
-            drained_zones[key] = drained_zones.get(key, 0) + value
+        for key, value in fluid.take_sink_counts().items():
+            taken_sinks[key] = taken_sinks.get(key, 0) + value
+        for key, value in fluid.take_zone_counts().items():
+            taken_zones[key] = taken_zones.get(key, 0) + value
     ledger = fluid.ledger
-    assert drained_sinks == ledger.absorbed and drained_zones == ledger.delivered
+    assert taken_sinks == ledger.absorbed and taken_zones == ledger.delivered
     assert set(ledger.absorbed) == {7}
     assert set(ledger.delivered) == {10, 11, 12}
     assert ledger.out_of_bounds > 0, "the spout aims out of the world"

@@ -22,7 +22,7 @@ from catchwater_sim.sph.grid import Grid, assign_cells, counting_sort, gather_fl
 from catchwater_sim.sph.integrate import symplectic_euler
 from catchwater_sim.sph.kernels import poly6
 from catchwater_sim.sph.params import SPHParams
-from catchwater_sim.sph.surfaces import SOLID, build_surface_set, pack_triangles
+from catchwater_sim.sph.triangle_bins import SOLID, build_surface_set, pack_triangles
 
 P = SPHParams()
 H = P.support_radius

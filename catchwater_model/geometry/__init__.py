@@ -22,27 +22,26 @@ Public API
     ``triangles`` (M, 3, 3), unit ``normals`` (M, 3) pointing to where water
     may be (into the bore, out into the air, into a funnel), ``part_ids`` (M,).
 ``transducers(placed_parts, cell_size=1.0, n=16) -> Surfaces``
-    Each catcher's drain disk, normals down the drain: particles crossing it
+    Each catcher's transducer, the disc across its outlet, normals down the outlet: particles crossing it
     along the normal are counted and removed.
 ``water_mesh(type_name, orientation, fill, cell=(0, 0, 0), cell_size=1.0, n=32) -> Mesh``
     The closed water body of a part whose bore is ``fill`` (0..1 of its
     volume) full, in world coordinates; ``level_for_fill`` gives the water
     level it implies and ``part_water`` the body for a given level.
 
-``placed_parts`` is an iterable of objects with ``id``, ``type``, ``cell`` and
-``orientation`` (a :class:`catchwater_model.world.PlacedPart`, the
-simulation's parts) or of 4-tuples in that order.
+``placed_parts`` is an iterable of :class:`catchwater_model.world.PlacedPart`
+(only ``id``, ``type``, ``cell`` and ``orientation`` are read).
 """
 
 from .mesh import GeometryError, Mesh
 from .part_mesh import DEFAULT_SECTIONS, Mouth, PartMesh, cell_centre, part_mesh, placed_mesh
+from .pipe_water import level_for_fill, level_range, part_water, water_mesh
 from .surfaces import (
     COLLISION_SECTIONS,
     Surfaces,
     collision_surfaces,
     transducers,
 )
-from .water import level_for_fill, level_range, part_water, water_mesh
 
 __all__ = [
     "COLLISION_SECTIONS",

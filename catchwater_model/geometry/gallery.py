@@ -18,7 +18,7 @@ from .. import orientation
 from ..parts import CATALOGUE
 from .mesh import GeometryError, Mesh
 from .part_mesh import part_mesh
-from .water import level_for_fill, part_water
+from .pipe_water import level_for_fill, part_water
 
 APPLICATION_ID = "catchwater_gallery"
 PARTS_PATH = "gallery/parts"

@@ -43,8 +43,8 @@ class PartMesh:
     wall (both skins, the rings at the mouths, a catcher's rim), normals out of
     the wall material everywhere; these are the water-stopping surfaces.
     ``bore``: the closed space water can fill, capped flat at the mouths and at
-    a catcher's top. ``transducer``: a catcher's drain disk, normal down the
-    drain (empty for pipes). ``funnel``: a catcher's closed funnel space above
+    a catcher's top. ``transducer``: the disc across a catcher's outlet, normal down the
+    outlet (empty for pipes). ``funnel``: a catcher's closed funnel space above
     the transducer (empty for pipes). ``mouths``: one per connector.
     """
 

@@ -26,8 +26,8 @@ Public API (SI units throughout; arrays are float64 unless stated)::
     fluid.ids, fluid.densities, fluid.pressures # (N,) int64 ids stable for a particle's life; kg/m³; Pa
     fluid.ledger                                # Ledger: emitted, alive, absorbed{sink id}, delivered{zone id},
                                                 #   out_of_bounds, refused (counts)
-    fluid.drain_sink_counts()                   # {sink id: particles absorbed since the last call}
-    fluid.drain_zone_counts()                   # {zone id: particles delivered since the last call}
+    fluid.take_sink_counts()                   # {sink id: particles absorbed since the last call}
+    fluid.take_zone_counts()                   # {zone id: particles delivered since the last call}
 
 Guarantees:
 

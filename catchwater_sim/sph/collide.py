@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from .surfaces import SOLID
+from .triangle_bins import SOLID
 
 #: Distance (m) behind a plane that still counts as on it: ~10⁵ times the rounding of coordinates
 #: of a few metres, ~10⁵ times below any collision offset.
@@ -96,7 +96,7 @@ def ground_zone(x, y, ground):
 @njit(cache=True)
 def nearest_crossing(px, py, pz, qx, qy, qz, surfaces):
     """(α, t) of the first crossing along p → q: t = −1 the ground (from above), t ≥ 0 a triangle of
-    ``surfaces`` (:class:`surfaces.SurfaceSet`), t = −2 and α = 2.0 none. Ties go to the lowest t, so the
+    ``surfaces`` (:class:`triangle_bins.SurfaceSet`), t = −2 and α = 2.0 none. Ties go to the lowest t, so the
     answer does not depend on bin order."""
     triangles, kinds, bin_start, bin_items = surfaces.triangles, surfaces.kinds, surfaces.bin_start, surfaces.bin_items
     bin_origin, inverse_bin_size, bin_dims = surfaces.bin_origin, surfaces.inverse_bin_size, surfaces.bin_dims
@@ -153,7 +153,7 @@ def collide(
 
     start: (3, ≥n) positions before the step (m); end: after it, unconstrained (m), replaced by the
     resolved positions; velocities (3, ≥n) m/s, replaced by the bounced ones; dt (s). surfaces: a
-    :class:`surfaces.SurfaceSet` of n_sinks sinks; ground: :class:`GroundZones`. bounds_lo/hi (3,) m: the
+    :class:`triangle_bins.SurfaceSet` of n_sinks sinks; ground: :class:`GroundZones`. bounds_lo/hi (3,) m: the
     world box. status (≥n,) int32 output: 0 alive, 1 + s absorbed by sink s, 1 + n_sinks + z delivered
     to zone z, 1 + n_sinks + ground.count out of the world bounds.
     """

@@ -37,7 +37,7 @@ from .grid import Grid, assign_cells, compact, counting_sort, gather_float, gath
 from .integrate import symplectic_euler
 from .ledger import Accounts, Ledger
 from .params import SPHParams
-from .surfaces import SOLID, SurfaceSet, as_triangles, build_surface_set, pack_triangles
+from .triangle_bins import SOLID, SurfaceSet, as_triangles, build_surface_set, pack_triangles
 
 #: Largest particle budget accepted (particles); 10 M would need ~5 GB.
 MAX_CAPACITY = 10_000_000
@@ -570,11 +570,11 @@ class Fluid:
         for dense in np.flatnonzero(counts[1 : 1 + n_sinks]):
             sink_id = int(self._sink_ids[dense])
             accounts.absorbed[sink_id] += int(counts[1 + dense])
-            accounts.undrained_sinks[sink_id] += int(counts[1 + dense])
+            accounts.untaken_sinks[sink_id] += int(counts[1 + dense])
         for dense in np.flatnonzero(counts[1 + n_sinks : 1 + n_sinks + n_zones]):
             zone_id = int(self._zone_ids[dense])
             accounts.delivered[zone_id] += int(counts[1 + n_sinks + dense])
-            accounts.undrained_zones[zone_id] += int(counts[1 + n_sinks + dense])
+            accounts.untaken_zones[zone_id] += int(counts[1 + n_sinks + dense])
         accounts.out_of_bounds += int(counts[1 + n_sinks + n_zones])
         self._n = m
 
@@ -628,14 +628,14 @@ class Fluid:
         """Exact particle accounts now (see :class:`Ledger`)."""
         return self._accounts.snapshot(self._n)
 
-    def drain_sink_counts(self) -> dict[int, int]:
+    def take_sink_counts(self) -> dict[int, int]:
         """Particles absorbed per sink id since the last call."""
-        drained = dict(sorted(self._accounts.undrained_sinks.items()))
-        self._accounts.undrained_sinks.clear()
-        return drained
+        taken = dict(sorted(self._accounts.untaken_sinks.items()))
+        self._accounts.untaken_sinks.clear()
+        return taken
 
-    def drain_zone_counts(self) -> dict[int, int]:
+    def take_zone_counts(self) -> dict[int, int]:
         """Particles delivered per ground zone id since the last call."""
-        drained = dict(sorted(self._accounts.undrained_zones.items()))
-        self._accounts.undrained_zones.clear()
-        return drained
+        taken = dict(sorted(self._accounts.untaken_zones.items()))
+        self._accounts.untaken_zones.clear()
+        return taken

@@ -47,9 +47,9 @@ class Accounts:
     refused: int = 0
     absorbed: Counter = field(default_factory=Counter)
     delivered: Counter = field(default_factory=Counter)
-    #: Per sink / zone since the last drain.
-    undrained_sinks: Counter = field(default_factory=Counter)
-    undrained_zones: Counter = field(default_factory=Counter)
+    #: Per sink / zone, not yet taken (:meth:`Fluid.take_sink_counts`, :meth:`Fluid.take_zone_counts`).
+    untaken_sinks: Counter = field(default_factory=Counter)
+    untaken_zones: Counter = field(default_factory=Counter)
 
     def snapshot(self, alive: int) -> Ledger:
         return Ledger(

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from .collide import BARYCENTRIC_TOLERANCE, PLANE_TOLERANCE
-from .surfaces import SOLID
+from .triangle_bins import SOLID
 
 
 def poly6(r2: np.ndarray, h: float) -> np.ndarray:

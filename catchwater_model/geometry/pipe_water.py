@@ -13,7 +13,7 @@ where world-down points in that frame (r = o·q applied to the axes):
   θ ∈ [b − a, b + a] with a = arccos(−level / r), sampled in ``n`` sections, the
   chord between its ends the water surface.
 
-Each arm's body is a prism over a region of the (x, z) disk between a flat
+Each arm's body is a prism over a region of the (x, z) disc between a flat
 bottom and the cut (the lower envelope of planes), so it is cut into the
 pieces where one plane of the cut is lowest and every face is exactly planar.
 A catcher's funnel water is its funnel cavity clipped at the level.
