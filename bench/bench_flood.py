@@ -14,21 +14,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
-import statistics
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
-from catchwater_game.client import ClientError, GameClient
-from catchwater_msgs_py import env, qos, topics
+from game_bench import TARGET_MEDIAN_MS, game_with_two_players, isolated_run, place_all, summary
+
+from catchwater_msgs_py import qos, topics
 
 FLOODER = Path(__file__).resolve().parent.parent / "tests" / "peers" / "flooder.py"
-TARGET_MEDIAN_MS = 50.0
 
 
 def rss_mib(pid: int) -> float:
@@ -38,60 +35,17 @@ def rss_mib(pid: int) -> float:
     return float("nan")
 
 
-def place_all(players, count: int, first_cell: int) -> tuple[list[float], int]:
-    """``count`` alternating placements; their commit → World latencies (ms) and how many got no answer."""
-    watcher, latencies, unanswered = players[1], [], 0
-    for n in range(count):
-        who = players[n % 2]
-        who.wait_for(who.is_my_turn, 10)
-        revision = watcher.world.revision if watcher.world else 0
-        cell = first_cell + n
-        t0 = time.perf_counter()
-        seq = who.place("straight", (cell % 20, (cell // 20) % 20, cell // 400), 0)
-        try:
-            who.wait_result(seq)
-        except ClientError:
-            unanswered += 1
-            continue
-        watcher.wait_for(lambda r=revision: watcher.world is not None and watcher.world.revision > r, 10)
-        latencies.append((time.perf_counter() - t0) * 1e3)
-        who.wait_for(lambda w=who, r=revision: w.game_state.world_revision > r, 10)
-    return latencies, unanswered
-
-
-def summary(latencies: list[float]) -> str:
-    if not latencies:
-        return "no placement answered"
-    ordered = sorted(latencies)
-    p99 = ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))]
-    return f"median {statistics.median(ordered):.1f} ms  p99 {p99:.1f} ms  max {ordered[-1]:.1f} ms"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rate", type=float, default=1000.0, help="forged commands per second")
     parser.add_argument("--count", type=int, default=40, help="placements per phase")
     args = parser.parse_args()
-    tmp = Path(tempfile.mkdtemp(prefix="catchwater-bench-flood-"))
-    os.environ.setdefault("ROS_DOMAIN_ID", str(90 + os.getpid() % 10))
-    os.environ["ROS_LOG_DIR"] = str(tmp / "log")
-    os.environ["CATCHWATER_KEYS"] = str(tmp / "keys")
-    env.apply()
+    tmp = isolated_run("catchwater-bench-flood-")
     log = open(tmp / "game.log", "w")
-    game = subprocess.Popen(
-        [sys.executable, "-m", "catchwater_game.node", "--ros-args", "-p", f"journal_path:={tmp / 'j.sqlite'}"]
-        + ["-p", "size:=[20,20,20]", "-p", "turn_timeout_s:=0.0", "-p", "command_rate_per_s:=1000.0"]
-        + ["-p", "max_players:=2"],
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
     from catchwater_msgs.msg import CommandResult
 
     flood_answers = [0]
-    try:
-        players = [GameClient(n, state_dir=tmp / "players") for n in ("alice", "bob")]
-        for p in players:
-            p.join()
+    with game_with_two_players(tmp, log) as (game, players):
         victim = players[0].seat.player_id
         lock = threading.Lock()
 
@@ -136,11 +90,6 @@ def main() -> None:
             f"(the node's last report: {drops[-1] if drops else 0} so far)"
         )
         print(f"  target: every placement answered, median < {TARGET_MEDIAN_MS:.0f} ms")
-        for p in players:
-            p.close()
-    finally:
-        game.terminate()
-        game.wait(10)
 
 
 if __name__ == "__main__":

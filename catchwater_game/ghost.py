@@ -22,7 +22,7 @@ from functools import cache
 
 from catchwater_game import keymap
 from catchwater_model import orientation
-from catchwater_model.parts import BY_CODE, CATALOGUE, PartType
+from catchwater_model.parts import CATALOGUE, PartType
 from catchwater_model.world import Cell, PlacedPart, Vec, World
 
 DOWN: Vec = (0, 0, -1)
@@ -208,7 +208,3 @@ def layer_map(world: World, k: int, seats: dict[int, int], ghost: Cell | None) -
                 marks.append(str(seats[part.owner]) if part.owner in seats else "*")
         rows.append(" ".join(marks))
     return LayerMap(k, rows)
-
-
-def part_name(code: int) -> str:
-    return BY_CODE[code].name if code in BY_CODE else f"type {code}"

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 from catchwater_game import ghost, keymap
 from catchwater_game.client import GameClient, describe_result, world_from_msg
-from catchwater_model.parts import BY_CODE, by_name
+from catchwater_model.parts import BY_CODE, by_name, name_of
 from catchwater_model.world import World
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import NO_SEAT, CommandKind, CursorMode, Phase
@@ -121,7 +121,7 @@ def _cursor_line(screen: Screen) -> str:
     cursor = screen.cursor
     if cursor is None:
         return f"Cursor: none yet (mode {screen.mode.name.lower()})"
-    part = ghost.part_name(cursor.part_type)
+    part = name_of(cursor.part_type)
     cell = tuple(int(v) for v in cursor.cell)
     legality = f"legal, {len(cursor.links)} link(s)" if cursor.legal else f"ILLEGAL: {cursor.reason}"
     return f"Part {part}  cell {cell}  orientation {cursor.orientation}  mode {screen.mode.name.lower()}  -- {legality}"

@@ -22,6 +22,7 @@ from catchwater_msgs.msg import (
 
 from catchwater_game.rules import Game
 from catchwater_model import orientation
+from catchwater_model.world import PlacedPart
 from catchwater_model.world import Zone as GroundZone
 from catchwater_msgs_py import stamps
 from catchwater_msgs_py.codes import NO_SEAT, ResultCode
@@ -45,23 +46,29 @@ def _links(links) -> list[Link]:
     return [Link(part_a=a, connector_a=ca, part_b=b, connector_b=cb) for a, ca, b, cb in links]
 
 
+def part(p: PlacedPart) -> Part:
+    return Part(
+        id=p.id,
+        type=p.type.code,
+        cell=list(p.cell),
+        orientation=p.orientation,
+        rotation=quaternion_msg(orientation.quaternion(p.orientation)),
+        owner=p.owner,
+    )
+
+
+def world_of(revision: int, size, cell_size: float, parts, links, zones) -> World:
+    """The World of one revision's placed parts, links and ground zones (unstamped), parts in id order."""
+    msg = World(revision=revision, size=list(size), cell_size=cell_size)
+    msg.parts = [part(p) for p in sorted(parts, key=lambda p: p.id)]
+    msg.links = _links(links)
+    msg.zones = [zone(z) for z in zones]
+    return msg
+
+
 def world(game: Game, size, cell_size: float) -> World:
     """The World of ``game``'s current revision (unstamped)."""
-    msg = World(revision=game.world_revision, size=list(size), cell_size=cell_size)
-    msg.parts = [
-        Part(
-            id=p.id,
-            type=p.type.code,
-            cell=list(p.cell),
-            orientation=p.orientation,
-            rotation=quaternion_msg(orientation.quaternion(p.orientation)),
-            owner=p.owner,
-        )
-        for p in sorted(game.world.parts.values(), key=lambda p: p.id)
-    ]
-    msg.links = _links(game.world.links())
-    msg.zones = [zone(z) for z in game.zones()]
-    return msg
+    return world_of(game.world_revision, size, cell_size, game.world.parts.values(), game.world.links(), game.zones())
 
 
 def game_state(game: Game) -> GameState:

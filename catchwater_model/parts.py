@@ -72,6 +72,14 @@ def by_code(code: int) -> PartType:
         raise UnknownPart(f"unknown part type code {code!r}; known: {sorted(BY_CODE)}") from None
 
 
+def name_of(code) -> str:
+    """The catalogue name of a ``Part.TYPE_*`` code, or a placeholder naming an unknown one (for display)."""
+    try:
+        return by_code(code).name
+    except UnknownPart:
+        return f"unknown part {code}"
+
+
 def by_name(name: str) -> PartType:
     try:
         return CATALOGUE[name]

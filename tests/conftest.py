@@ -1,3 +1,3 @@
-"""Test isolation for every run: see tests/ros_fixtures.py for the helpers."""
+"""Test isolation for every run (tests/ros_fixtures.py), then the player tests' helpers (tests/players_support.py)."""
 
-pytest_plugins = ["ros_fixtures"]
+pytest_plugins = ["ros_fixtures", "players_support"]

@@ -1,8 +1,14 @@
-"""Helpers shared by the player tests: start the real game node, make clients, wait for states."""
+"""Helpers shared by the player tests: start the real game node, make clients, wait for states.
+
+Loaded as a pytest plugin (``tests/conftest.py``), so its fixture ``clients`` serves every test; the
+functions are imported by the tests that use them.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+
+import pytest
 
 from catchwater_game.client import GameClient
 from catchwater_game.launcher import entry_point, ros_args
@@ -37,3 +43,12 @@ def joined(name: str, state_dir: Path, **kwargs) -> GameClient:
 
 def wait_phase(client: GameClient, phase: Phase, timeout: float = SERVER_START_S) -> None:
     assert client.wait_for(lambda: client.phase() is phase, timeout), f"phase is {client.phase()}, not {phase.name}"
+
+
+@pytest.fixture
+def clients():
+    """The game clients a test made (it appends them); each is closed when the test ends."""
+    made: list[GameClient] = []
+    yield made
+    for client in made:
+        client.close()

@@ -13,14 +13,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from players_support import joined, start_game, wait_phase
 from ros_fixtures import python_module, wait_until
 
 from catchwater_game.client import GameClient
 from catchwater_msgs_py import signing, topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, Phase, ResultCode
-
-sys.path.insert(0, str(Path(__file__).parent))
-from players_support import joined, start_game, wait_phase  # noqa: E402
 
 ATTACKER = str(Path(__file__).parent / "peers" / "attacker.py")
 #: Seconds for the attacker to finish a phase, and for the sim to start (numba, on a shared machine).
@@ -43,14 +41,6 @@ def _run_phase(work: Path, phase: str) -> list[dict]:
 
 def _plain(world) -> tuple:
     return (world.revision, sorted((p.id, p.type, tuple(p.cell), p.orientation, p.owner) for p in world.parts))
-
-
-@pytest.fixture
-def clients():
-    made: list[GameClient] = []
-    yield made
-    for client in made:
-        client.close()
 
 
 def test_every_attack_is_refused_or_ignored_and_the_game_reaches_its_end(probe, spawn, tmp_path, clients):

@@ -4,26 +4,14 @@ from __future__ import annotations
 
 import signal
 import stat
-import sys
-from pathlib import Path
 
 import pytest
+from players_support import joined, start_game, wait_phase
 
 from catchwater_game.client import ClientError, GameClient, JoinRefused
 from catchwater_model.parts import CATALOGUE
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, Phase, ResultCode
-
-sys.path.insert(0, str(Path(__file__).parent))
-from players_support import joined, start_game, wait_phase  # noqa: E402
-
-
-@pytest.fixture
-def clients():
-    made: list[GameClient] = []
-    yield made
-    for client in made:
-        client.close()
 
 
 def test_join_keeps_the_key_on_disk_and_a_rejoin_gets_the_seat_back(spawn, tmp_path, clients):

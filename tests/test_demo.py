@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-import yaml
+from launch_support import REDUCED, write_params
 
 from catchwater_game.journal import Journal
 from catchwater_game.launcher import entry_point
@@ -26,18 +26,6 @@ from catchwater_msgs_py.codes import CommandKind
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
 import viz_recording  # noqa: E402
 
-#: The reduced game: 4 x 4 x 3 cells, 8 parts per bot, 12 s of rain, a low bar for a decision.
-REDUCED = {
-    "game": {
-        "size": [4, 4, 3],
-        "max_players": 2,
-        "turn_timeout_s": 5.0,
-        "rain_duration_s": 12.0,
-        "score_wait_s": 60.0,  # the sim (cold numba cache on a fresh machine) may lag the wall clock
-        "min_delivered_m3": 0.03,
-    },
-    "sim": {"particle_budget": 1500},
-}
 TIME_LIMIT_S = 120
 PARTS_PER_BOT = 8
 
@@ -67,8 +55,7 @@ class Run:
 def demo_run(tmp_path_factory) -> Run:
     """One reduced demo, shared by the tests of this module (it is the expensive part)."""
     tmp = tmp_path_factory.mktemp("demo")
-    params = tmp / "reduced.yaml"
-    params.write_text(yaml.safe_dump({node: {"ros__parameters": v} for node, v in REDUCED.items()}))
+    params = write_params(tmp / "reduced.yaml", REDUCED)
     runs = tmp / "runs"
     out = _catchwater(
         "demo", "--params", str(params), "--runs-dir", str(runs), "--headless", "--time-limit", str(TIME_LIMIT_S),

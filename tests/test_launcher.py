@@ -15,6 +15,7 @@ import time
 from contextlib import closing
 from pathlib import Path
 
+from launch_support import REDUCED, free_ports, write_params
 from ros_fixtures import wait_until
 
 from catchwater_game.launcher import EXIT_CHILD_DIED, Launcher, ProcessSpec
@@ -107,9 +108,9 @@ def test_a_child_allowed_to_finish_does_not_end_the_launch(tmp_path, ros_env):
     assert launcher.check() == "server exited with status 0"
 
 
-def test_sigterm_to_the_launcher_stops_every_child_and_exits_cleanly(tmp_path, ros_env):
-    ready = tmp_path / "steady.pid"
-    script = textwrap.dedent(
+def _launching_steady(ready: Path) -> str:
+    """A Python program that launches one steady child (which writes its pid to ``ready``) and runs the launch."""
+    return textwrap.dedent(
         f"""
         import sys
         from catchwater_game.launcher import Launcher, ProcessSpec
@@ -118,6 +119,11 @@ def test_sigterm_to_the_launcher_stops_every_child_and_exits_cleanly(tmp_path, r
         sys.exit(launcher.run())
         """
     )
+
+
+def test_sigterm_to_the_launcher_stops_every_child_and_exits_cleanly(tmp_path, ros_env):
+    ready = tmp_path / "steady.pid"
+    script = _launching_steady(ready)
     proc = subprocess.Popen(
         [sys.executable, "-c", script], env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
@@ -136,15 +142,7 @@ def test_sigterm_to_the_launcher_stops_every_child_and_exits_cleanly(tmp_path, r
 def test_a_launcher_killed_outright_takes_its_children_with_it(tmp_path, ros_env):
     """SIGKILL leaves the launcher no chance to stop anyone: the parent-death signal does it."""
     ready = tmp_path / "steady.pid"
-    script = textwrap.dedent(
-        f"""
-        import sys
-        from catchwater_game.launcher import Launcher, ProcessSpec
-        launcher = Launcher()
-        launcher.start(ProcessSpec("steady", [sys.executable, "-c", {STEADY!r}, {str(ready)!r}]))
-        sys.exit(launcher.run())
-        """
-    )
+    script = _launching_steady(ready)
     proc = subprocess.Popen([sys.executable, "-c", script], env=ros_env, stdout=subprocess.DEVNULL)
     try:
         wait_until(ready.exists, what="the launched child to be up")
@@ -224,18 +222,6 @@ def test_view_hands_the_file_and_its_flags_to_the_viz_view_command(tmp_path, ros
     assert bad.returncode == 2 and "unrecognized arguments: --bogus" in bad.stderr
 
 
-def _free_ports(count: int) -> list[int]:
-    """``count`` distinct free loopback ports, all bound at once while picked."""
-    sockets = [socket.socket() for _ in range(count)]
-    try:
-        for s in sockets:
-            s.bind(("127.0.0.1", 0))
-        return [s.getsockname()[1] for s in sockets]
-    finally:
-        for s in sockets:
-            s.close()
-
-
 def _tree(pid: int) -> dict[int, int]:
     """``pid`` and every process below it: pid -> process group, from /proc."""
     parent_of, group_of = {}, {}
@@ -300,7 +286,7 @@ def test_sigterm_to_catchwater_view_web_stops_the_viewer_it_started(spawn, tmp_p
     from catchwater_game.launcher import entry_point
 
     rrd = _small_recording(tmp_path / "small.rrd")
-    web_port, grpc_port = _free_ports(2)
+    web_port, grpc_port = free_ports(2)
     argv = ["view", str(rrd), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
     view = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="view")
 
@@ -318,7 +304,7 @@ def test_sigterm_to_catchwater_view_web_stops_the_viewer_it_started(spawn, tmp_p
 def test_sigterm_to_catchwater_up_stops_every_process_it_started(probe, spawn, tmp_path):
     from catchwater_game.launcher import entry_point
 
-    web_port, grpc_port = _free_ports(2)
+    web_port, grpc_port = free_ports(2)
     params = tmp_path / "ports.yaml"
     params.write_text(f"viz:\n  ros__parameters:\n    web_port: {web_port}\n    grpc_port: {grpc_port}\n")
     argv = ["up", "--web", "--params", str(params), "--runs-dir", str(tmp_path / "runs")]
@@ -335,20 +321,6 @@ def test_sigterm_to_catchwater_up_stops_every_process_it_started(probe, spawn, t
     assert "[catchwater] SIGTERM: stopping" in up.output()
 
 
-#: `catchwater up`'s reduced game: two bots on 4 x 4 x 3 cells, 12 s of rain, a low bar for a decision.
-REDUCED_UP = {
-    "game": {
-        "size": [4, 4, 3],
-        "max_players": 2,
-        "turn_timeout_s": 5.0,
-        "rain_duration_s": 12.0,
-        "score_wait_s": 60.0,
-        "min_delivered_m3": 0.03,
-    },
-    "sim": {"particle_budget": 1500},
-}
-
-
 def test_catchwater_up_with_two_bots_ends_with_the_game_and_leaves_it_in_its_run_folder(spawn, tmp_path):
     import yaml
 
@@ -357,8 +329,7 @@ def test_catchwater_up_with_two_bots_ends_with_the_game_and_leaves_it_in_its_run
     sys.path.insert(0, str(Path(__file__).parent / "peers"))
     import viz_recording
 
-    params = tmp_path / "reduced.yaml"
-    params.write_text(yaml.safe_dump({node: {"ros__parameters": v} for node, v in REDUCED_UP.items()}))
+    params = write_params(tmp_path / "reduced.yaml", REDUCED)
     runs = tmp_path / "runs"
     argv = ["up", "--params", str(params), "--runs-dir", str(runs), "--bot", "ann:greedy", "--bot", "ben:random"]
     up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv, "--bot-rain-after", "4"), name="up")
@@ -375,13 +346,11 @@ def test_catchwater_up_with_two_bots_ends_with_the_game_and_leaves_it_in_its_run
 
 
 def test_catchwater_up_keep_starts_a_new_game_in_a_new_run_folder_after_one_ends(probe, spawn, tmp_path):
-    import yaml
 
     from catchwater_game.journal import Journal
     from catchwater_game.launcher import entry_point
 
-    params = tmp_path / "reduced.yaml"
-    params.write_text(yaml.safe_dump({node: {"ros__parameters": v} for node, v in REDUCED_UP.items()}))
+    params = write_params(tmp_path / "reduced.yaml", REDUCED)
     runs = tmp_path / "runs"
     argv = ["up", "--keep", "--no-viz", "--params", str(params), "--runs-dir", str(runs)]
     argv += ["--bot", "ann:greedy", "--bot", "ben:random", "--bot-rain-after", "4"]

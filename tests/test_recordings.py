@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from launch_support import free_ports, reduced, write_params
 from rerun.chunk import RrdReader
 from ros_fixtures import Probe, wait_until
 
@@ -30,19 +30,8 @@ from viz import outputs, paths
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
 import viz_recording  # noqa: E402
 
-#: The reduced game: small grid, 15 s of rain, parts placed during it.
-REDUCED = {
-    "game": {
-        "size": [4, 4, 3],
-        "max_players": 2,
-        "turn_timeout_s": 5.0,
-        "rain_duration_s": 15.0,
-        "score_wait_s": 60.0,
-        "min_delivered_m3": 0.03,
-        "margin": 10.0,  # nobody wins early: the whole rain is played, with its placements
-    },
-    "sim": {"particle_budget": 1500},
-}
+#: The reduced game with 15 s of rain, parts placed during it; nobody wins early: the whole rain is played.
+REDUCED = reduced(rain_duration_s=15.0, margin=10.0)
 TIME_LIMIT_S = 180
 RAIN_AFTER = 4
 MAX_PARTS = 8
@@ -85,8 +74,7 @@ def game(tmp_path_factory) -> Game:
     from sensor_msgs.msg import PointCloud2
 
     tmp = tmp_path_factory.mktemp("recorded")
-    params = tmp / "reduced.yaml"
-    params.write_text(yaml.safe_dump({node: {"ros__parameters": v} for node, v in REDUCED.items()}))
+    params = write_params(tmp / "reduced.yaml", REDUCED)
     probe = Probe("recordings_probe")
     # With the recorder's history depth: a keep-last-1 reader may rightly miss a message that the next replaced.
     types = {topics.SCORES: Scores, topics.WORLD: World, topics.GAME_STATE: GameState, topics.FLOWS: FlowState}
@@ -328,7 +316,6 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
 
 def test_view_serves_a_bag_to_the_web_viewer(game, spawn):
     from test_viz_browser import listening_addresses
-    from test_viz_resilience import free_ports
 
     web_port, grpc_port = free_ports(2)
     argv = ["view", str(game.bag_dir), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
@@ -385,7 +372,6 @@ def test_the_web_viewer_shows_the_demo_recordings_final_state_within_30_s(game, 
     import time
 
     from test_viz_browser import ARTIFACTS, CHROMIUM, DevToolsPipe, listening_addresses, viewer_url
-    from test_viz_resilience import free_ports
 
     if not CHROMIUM.exists():
         pytest.skip("Debian's chromium is absent (scripts/ensure-browser.sh installs it)")

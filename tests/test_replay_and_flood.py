@@ -7,25 +7,13 @@ import signal
 import sys
 from pathlib import Path
 
-import pytest
+from players_support import joined, start_game, wait_phase
 from ros_fixtures import wait_until
 
-from catchwater_game.client import GameClient
 from catchwater_msgs_py import auth, signing, topics
 from catchwater_msgs_py.codes import JoinCode, Phase, ResultCode
 
-sys.path.insert(0, str(Path(__file__).parent))
-from players_support import joined, start_game, wait_phase  # noqa: E402
-
 FLOODER = str(Path(__file__).parent / "peers" / "flooder.py")
-
-
-@pytest.fixture
-def clients():
-    made: list[GameClient] = []
-    yield made
-    for client in made:
-        client.close()
 
 
 def _signed_answer(results, cmd, after: int = 0):

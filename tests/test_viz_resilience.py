@@ -7,6 +7,7 @@ import socket
 import sys
 from pathlib import Path
 
+from launch_support import free_ports
 from ros_fixtures import wait_until
 from test_viz_bridge import TIMEOUT_S, check_epoch, feeder, start_viz, wait_for_epoch
 
@@ -20,19 +21,6 @@ import viz_recording as rec_read  # noqa: E402
 SINK_FAILED = "a Rerun sink failed"
 #: Frames of the second feeder in the sink test: long enough (at 30 Hz) to span several output checks.
 LONG_FRAMES = 75
-
-
-def free_ports(count: int) -> list[int]:
-    """``count`` distinct free loopback ports: all bound at once while they are picked (one at a time, the
-    system may hand out the same port twice, and two servers then fight over it)."""
-    sockets = [socket.socket() for _ in range(count)]
-    try:
-        for s in sockets:
-            s.bind(("127.0.0.1", 0))
-        return [s.getsockname()[1] for s in sockets]
-    finally:
-        for s in sockets:
-            s.close()
 
 
 def free_port() -> int:

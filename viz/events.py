@@ -42,13 +42,6 @@ def _enum_name(enum, value: int) -> str:
         return f"code {value}"
 
 
-def part_name(code: int) -> str:
-    try:
-        return parts.by_code(code).name
-    except parts.UnknownPart:
-        return f"unknown part {code}"
-
-
 class EventTracker:
     """Remembers the last game state and parts, and turns each new message into events."""
 
@@ -102,10 +95,10 @@ class EventTracker:
         now = {int(p.id): (int(p.type), tuple(int(c) for c in p.cell), int(p.owner)) for p in msg.parts}
         for pid, (code, cell, owner) in now.items():
             if pid not in self._parts:
-                events.append(Event(INFO, f"{self.name(owner)} placed {part_name(code)} #{pid} at {cell}"))
+                events.append(Event(INFO, f"{self.name(owner)} placed {parts.name_of(code)} #{pid} at {cell}"))
         for pid, (code, cell, owner) in self._parts.items():
             if pid not in now:
-                events.append(Event(INFO, f"{part_name(code)} #{pid} at {cell} removed (was {self.name(owner)}'s)"))
+                events.append(Event(INFO, f"{parts.name_of(code)} #{pid} at {cell} removed (was {self.name(owner)}'s)"))
         self._parts = now
         return events
 

@@ -116,27 +116,7 @@ def near_a_pipe_wall(positions: np.ndarray, world: WorldSpec, margin: float = 0.
 
 def world_msg(spec: WorldSpec, revision: int | None = None):
     """The ``World`` message of ``spec`` (stamped 0), as the game node would publish it."""
-    from catchwater_msgs.msg import Link, Part
-    from catchwater_msgs.msg import World as WorldMsg
-    from catchwater_msgs.msg import Zone as ZoneMsg
+    from catchwater_game import messages
 
-    from catchwater_msgs_py.convert import quaternion_msg
-
-    msg = WorldMsg(revision=spec.revision if revision is None else revision, size=list(spec.size))
-    msg.cell_size = spec.cell_size
-    msg.parts = [
-        Part(
-            id=p.id,
-            type=p.type.code,
-            cell=list(p.cell),
-            orientation=p.orientation,
-            rotation=quaternion_msg(orientation.quaternion(p.orientation)),
-            owner=p.owner,
-        )
-        for p in spec.parts
-    ]
-    msg.links = [
-        Link(part_a=k.part_a, connector_a=k.connector_a, part_b=k.part_b, connector_b=k.connector_b) for k in spec.links
-    ]
-    msg.zones = [ZoneMsg(owner=z.owner, min_cell=list(z.min_cell), max_cell=list(z.max_cell)) for z in spec.zones]
-    return msg
+    revision = spec.revision if revision is None else revision
+    return messages.world_of(revision, spec.size, spec.cell_size, spec.parts, spec.links, spec.zones)

@@ -1,0 +1,47 @@
+"""Helpers shared by the tests that run whole games through ``catchwater`` (demo, up, recordings) and by
+those that bind servers: the reduced game they play, its parameter file, free loopback ports."""
+
+from __future__ import annotations
+
+import socket
+from pathlib import Path
+
+import yaml
+
+#: A reduced game that ends in minutes on a loaded machine: 4 x 4 x 3 cells, 12 s of rain, a low bar for a
+#: decision, two seats and a small particle budget. Per node, as in a ROS parameter file.
+REDUCED = {
+    "game": {
+        "size": [4, 4, 3],
+        "max_players": 2,
+        "turn_timeout_s": 5.0,
+        "rain_duration_s": 12.0,
+        "score_wait_s": 60.0,  # the sim (cold numba cache on a fresh machine) may lag the wall clock
+        "min_delivered_m3": 0.03,
+    },
+    "sim": {"particle_budget": 1500},
+}
+
+
+def reduced(**game) -> dict[str, dict]:
+    """:data:`REDUCED` with the game's parameters in ``game`` changed or added."""
+    return {"game": {**REDUCED["game"], **game}, "sim": dict(REDUCED["sim"])}
+
+
+def write_params(path: Path, params: dict[str, dict]) -> Path:
+    """``params`` (node → parameters) as the ROS parameter file at ``path``."""
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": values} for node, values in params.items()}))
+    return path
+
+
+def free_ports(count: int) -> list[int]:
+    """``count`` distinct free loopback ports: all bound at once while they are picked (one at a time, the
+    system may hand out the same port twice, and two servers then fight over it)."""
+    sockets = [socket.socket() for _ in range(count)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
