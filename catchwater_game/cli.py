@@ -1,4 +1,4 @@
-"""``catchwater``: the umbrella command (play, bot, up, demo, replay, record, bag, view, gallery).
+"""``catchwater``: the umbrella command (play, bot, up, demo, replay, record, bag, view, doctor, gallery).
 
 Each subcommand is a thin shell: argument parsing here, the work in
 :mod:`~catchwater_game.keyboard`, :mod:`~catchwater_game.bots`,
@@ -25,8 +25,69 @@ EXIT_INTERRUPTED = 130
 ESCAPE_DELAY_MS = "25"
 
 
-def _add_common(p: argparse.ArgumentParser) -> None:
+#: ``--discovery-server`` given alone to a command that launches the game: start a server beside it.
+START_DISCOVERY_SERVER = "start"
+
+
+def _add_common(p: argparse.ArgumentParser, *, launches: bool = False) -> None:
+    """--multi-host and the discovery choices (docs/players.md); ``launches``: the command can start a server."""
     p.add_argument("--multi-host", action="store_true", help="discover peers on the network, not only this machine")
+    p.add_argument(
+        "--peers",
+        metavar="HOST,HOST,...",
+        default=None,
+        help="find the other hosts at these addresses, without multicast (implies --multi-host)",
+    )
+    if launches:
+        p.add_argument(
+            "--discovery-server",
+            nargs="?",
+            const=START_DISCOVERY_SERVER,
+            default=None,
+            metavar="HOST[:PORT]",
+            help="alone: start a Fast DDS discovery server beside the game and use it; with HOST[:PORT]: use that "
+            "server (implies --multi-host)",
+        )
+        p.add_argument(
+            "--discovery-port",
+            type=int,
+            default=cw_env.DEFAULT_DISCOVERY_SERVER_PORT,
+            metavar="PORT",
+            help="UDP port of the discovery server that --discovery-server alone starts",
+        )
+    else:
+        p.add_argument(
+            "--discovery-server",
+            default=None,
+            metavar="HOST[:PORT]",
+            help="find the other hosts through the Fast DDS discovery server there (port 11811 unless given; "
+            "implies --multi-host)",
+        )
+
+
+def starts_discovery_server(args) -> bool:
+    """Whether this command must start the discovery server itself (``--discovery-server`` with no address)."""
+    return getattr(args, "discovery_server", None) == START_DISCOVERY_SERVER
+
+
+def _apply_environment(parser: argparse.ArgumentParser, args) -> None:
+    """The project's ROS 2 environment from the flags; a bad address is a usage error that changes nothing."""
+    server = getattr(args, "discovery_server", None)
+    if server == START_DISCOVERY_SERVER:
+        if not 1 <= args.discovery_port <= 65535:
+            parser.error(f"--discovery-port {args.discovery_port} is outside 1-65535")
+        server = f"{cw_env.LOCAL_SERVER_ADDRESS}:{args.discovery_port}"
+    try:
+        # None, not False: then CATCHWATER_DDS_PROFILE=multihost in the environment is honoured too.
+        cw_env.apply(
+            multi_host=True if getattr(args, "multi_host", False) else None,
+            peers=getattr(args, "peers", None),
+            discovery_server=server,
+        )
+    except cw_env.AddressError as exc:
+        parser.error(str(exc))
+    if server is not None or getattr(args, "peers", None) is not None:
+        args.multi_host = True  # what the launchers pass on to their children
 
 
 def _add_player(p: argparse.ArgumentParser) -> None:
@@ -195,6 +256,16 @@ def _cmd_bag(args) -> int:
     return 0
 
 
+def _cmd_doctor(args) -> int:
+    from catchwater_game import doctor
+
+    try:
+        return doctor.run(args)
+    except ValueError as exc:
+        print(f"catchwater doctor: {exc}", file=sys.stderr)
+        return EXIT_REFUSED
+
+
 def _cmd_gallery(args) -> int:
     from catchwater_game.launcher import run_foreground
 
@@ -226,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("up", help="start the game server, simulation and viz bridge")
     demo.add_launch_args(p)
-    _add_common(p)
+    _add_common(p, launches=True)
     p.add_argument("--bot", action="append", default=[], metavar="NAME:STRATEGY", help="also start a bot (repeatable)")
     p.add_argument(
         "--bot-rain-after", type=int, default=None, metavar="N", help="each bot asks for rain after placing N parts"
@@ -243,13 +314,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="a whole game between two bots, recorded to runs/<timestamp>/")
     demo.add_launch_args(p)
     demo.add_demo_args(p)
-    _add_common(p)
+    _add_common(p, launches=True)
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("replay", help="re-run a recorded game from its journal")
     p.add_argument("journal", type=Path, help="journal.sqlite of a finished game")
     demo.add_launch_args(p)
-    _add_common(p)
+    _add_common(p, launches=True)
     p.add_argument("--time-limit", type=float, default=demo.DEFAULT_TIME_LIMIT_S, help="seconds before giving up")
     p.add_argument(
         "--runs-dir", type=Path, default=demo.DEFAULT_RUNS_DIR, help="where runs/<timestamp>-replay/ is made"
@@ -277,6 +348,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", type=Path)
     p.set_defaults(func=_cmd_view, passes_on=True)
 
+    p = sub.add_parser("doctor", help="what this host sees of the game, and what to do when it sees nothing")
+    _add_common(p)
+    from catchwater_game import doctor
+
+    doctor.add_arguments(p)
+    p.set_defaults(func=_cmd_doctor)
+
     p = sub.add_parser("gallery", help="show every part's geometry (flags go to the gallery)")
     p.set_defaults(func=_cmd_gallery, passes_on=True)
     return parser
@@ -288,8 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     if rest and not getattr(args, "passes_on", False):
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     args.rest = rest
-    # None, not False: then CATCHWATER_DDS_PROFILE=multihost in the environment is honoured too.
-    cw_env.apply(multi_host=True if getattr(args, "multi_host", False) else None)
+    _apply_environment(parser, args)
     return args.func(args)
 
 

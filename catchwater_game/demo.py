@@ -30,7 +30,7 @@ from pathlib import Path
 import yaml
 
 from catchwater_game.bots import STRATEGIES
-from catchwater_game.launcher import Launcher, ProcessSpec, entry_point, ros_args
+from catchwater_game.launcher import Launcher, ProcessSpec, discovery_server_spec, entry_point, ros_args
 from catchwater_msgs_py import signing, topics
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
@@ -196,6 +196,22 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
     return ProcessSpec(bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True)
 
 
+def _launcher(args) -> Launcher:
+    """The launch's Launcher; first in it, with ``--discovery-server`` alone, the discovery server the
+    others (and other hosts) use, so it is stopped last."""
+    from catchwater_game.cli import starts_discovery_server
+
+    launcher = Launcher(multi_host=args.multi_host)
+    if starts_discovery_server(args):
+        launcher.start(discovery_server_spec(args.discovery_port))
+        launcher.say(
+            "discovery",
+            f"other hosts join with --discovery-server THIS_HOST:{args.discovery_port} (this host's addresses: "
+            "catchwater doctor)",
+        )
+    return launcher
+
+
 def _signing_keys(launcher: Launcher, label: str) -> None:
     """Create the game's and the sim's signing keys before anything starts, so every receiver finds them."""
     folder = signing.ensure_keys()
@@ -256,7 +272,7 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
     params = write_params(
         merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME
     )
-    launcher = Launcher(multi_host=args.multi_host)
+    launcher = _launcher(args)
     _signing_keys(launcher, "up")
     launcher.say("up", f"this game's parameters, journal and recording go to {run_dir}/")
     if getattr(args, "record", False):
@@ -463,7 +479,7 @@ def demo(args) -> int:
         BotOptions(f"{second}-2", second, args.seed + 2, args.think, max_parts=args.max_parts, build_in_rain=in_rain),
     ]
     label = "demo"
-    launcher = Launcher(multi_host=args.multi_host)
+    launcher = _launcher(args)
     _signing_keys(launcher, label)
     launcher.say(label, f"recording to {run_dir}/")
     bag_dir = run_dir / BAG_NAME
@@ -506,7 +522,7 @@ def replay(args) -> int:
     overrides = {topics.GAME_NODE: game, topics.SIM_NODE: sim}
     params = write_params(merged_params(source, overrides), run_dir / PARAMS_NAME)
     label = "replay"
-    launcher = Launcher(multi_host=args.multi_host)
+    launcher = _launcher(args)
     _signing_keys(launcher, label)
     launcher.say(label, f"replaying {args.journal} into {run_dir}/")
     specs = [recorder_spec(run_dir / BAG_NAME, args.multi_host), *node_specs(args, params)]

@@ -280,3 +280,20 @@ class Launcher:
         callbacks, self._on_stop = self._on_stop, []
         for callback in callbacks:
             callback()
+
+
+#: Log name of the Fast DDS discovery server a launch starts (``catchwater up --discovery-server``).
+DISCOVERY_SERVER_NAME = "discovery"
+
+
+def discovery_server_spec(port: int) -> ProcessSpec:
+    """Fast DDS's discovery server (server id 0, every address, UDP ``port``) as a child of the launch.
+
+    The binary comes with the ROS 2 wheels in the venv, beside the interpreter; its libraries are in the
+    venv's lib folders, which the wheels do not put on its library path."""
+    venv = Path(sys.executable).parent.parent
+    libs = [venv / "lib", *sorted(venv.glob("lib/python3*/site-packages/ros_fastrtps.libs"))]
+    path = os.pathsep.join([*(str(p) for p in libs), *filter(None, [os.environ.get("LD_LIBRARY_PATH")])])
+    binary = Path(sys.executable).parent / "fast-discovery-server"
+    argv = [str(binary), "-i", "0", "-l", "0.0.0.0", "-p", str(port)]
+    return ProcessSpec(DISCOVERY_SERVER_NAME, argv, extra_env={"LD_LIBRARY_PATH": path})

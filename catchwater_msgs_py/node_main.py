@@ -1,6 +1,8 @@
 """The Jazzy ``main()`` every Catchwater node shares, written once.
 
-Project environment first (loopback DDS unless ``--multi-host``), then
+Project environment first (loopback DDS unless ``--multi-host``; the
+discovery choices ``--peers HOST,...`` and ``--discovery-server HOST[:PORT]``,
+:mod:`catchwater_msgs_py.env`), then
 ``rclpy.init`` → node → spin until Ctrl-C or SIGTERM
 (ExternalShutdownException), then a clean shutdown. A bad parameter — the
 node's constructor raising one of ``config_errors`` — exits with status 2 and
@@ -18,7 +20,26 @@ from rclpy.executors import ExternalShutdownException
 from catchwater_msgs_py import env
 
 MULTI_HOST_FLAG = "--multi-host"
+PEERS_FLAG = "--peers"
+DISCOVERY_SERVER_FLAG = "--discovery-server"
 EXIT_BAD_PARAMETER = 2
+
+
+def take_flag(args: list[str], flag: str) -> str | None:
+    """Remove ``flag VALUE`` or ``flag=VALUE`` from ``args``; the value, or None when absent.
+
+    A flag without its value raises :class:`env.AddressError`."""
+    for index, arg in enumerate(args):
+        if arg == flag:
+            if index + 1 >= len(args) or args[index + 1].startswith("--"):
+                raise env.AddressError(f"{flag} needs a value")
+            value = args[index + 1]
+            del args[index : index + 2]
+            return value
+        if arg.startswith(flag + "="):
+            del args[index]
+            return arg[len(flag) + 1 :]
+    return None
 
 
 def run(
@@ -32,8 +53,13 @@ def run(
     multi_host = MULTI_HOST_FLAG in args
     if multi_host:
         args.remove(MULTI_HOST_FLAG)
-    # None, not False, without the flag: then CATCHWATER_DDS_PROFILE=multihost in the environment is honoured.
-    env.apply(multi_host=True if multi_host else None)
+    try:
+        peers, server = take_flag(args, PEERS_FLAG), take_flag(args, DISCOVERY_SERVER_FLAG)
+        # None, not False, without the flag: then CATCHWATER_DDS_PROFILE=multihost in the environment is honoured.
+        env.apply(multi_host=True if multi_host else None, peers=peers, discovery_server=server)
+    except env.AddressError as exc:
+        print(f"{program}: {exc}", file=sys.stderr)
+        return EXIT_BAD_PARAMETER
     rclpy.init(args=args)
     node = None
     try:

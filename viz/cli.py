@@ -52,6 +52,8 @@ def node_parser() -> argparse.ArgumentParser:
         help="listen on every interface and discover ROS 2 peers beyond this machine",
     )
     p.add_argument("--recording-id", metavar="ID", help="Rerun recording id shared with other processes")
+    p.add_argument("--peers", metavar="HOST,HOST,...", help="find other hosts at these addresses, without multicast")
+    p.add_argument("--discovery-server", metavar="HOST[:PORT]", help="find other hosts through this discovery server")
     return p
 
 

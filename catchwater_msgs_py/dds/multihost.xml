@@ -1,7 +1,11 @@
 <?xml version="1.0" encoding="UTF-8" ?>
-<!-- Catchwater multi-host Fast DDS profile (opt-in: `--multi-host` or
+<!-- Catchwater multi-host Fast DDS profile (opt-in: the multi-host flag or
      CATCHWATER_DDS_PROFILE=multihost). Same as loopback.xml but UDPv4 on every
-     interface, so players on other machines of the same network can join. -->
+     interface, so players on other machines of the same network can join, and
+     4 MiB UDP socket buffers (send and receive): between hosts there is no shared
+     memory, and 320 KB clouds at 30 Hz lose 20-24 % with the kernel's default
+     buffers, none with these. Linux grants at most net.core.rmem_max/wmem_max;
+     every Catchwater process warns at start when those are lower. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -13,6 +17,8 @@
       <transport_descriptor>
         <transport_id>catchwater_udp</transport_id>
         <type>UDPv4</type>
+        <sendBufferSize>4194304</sendBufferSize>
+        <receiveBufferSize>4194304</receiveBufferSize>
       </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="catchwater_participant" is_default_profile="true">
