@@ -12,9 +12,13 @@ Across hosts, one of three ways to find the others (the *discovery mode*):
 - multicast (default): every participant announces itself to a multicast
   group; nothing to configure, but many networks (Wi-Fi with client
   isolation, cloud networks, some switches) drop multicast;
-- static peers (``peers=[...]``, ``--peers a,b,c``): ROS_STATIC_PEERS with
-  automatic (multicast) discovery off; 127.0.0.1 is added so the processes of
-  one host still find each other;
+- static peers (``peers=[...]``, ``--peers a,b,c``): ROS_STATIC_PEERS; each
+  participant then also announces itself by unicast to every peer (ports of
+  the first 16 participants there: ``maxInitialPeersRange`` in the profile),
+  so a network that drops multicast does not matter. The discovery range
+  stays SUBNET: rmw_fastrtps (Jazzy) ignores static peers when it is OFF,
+  which allows no other participant at all. 127.0.0.1 is added so the
+  processes of one host find each other even without multicast;
 - a Fast DDS discovery server (``discovery_server="HOST[:PORT]"``,
   ``--discovery-server``): ROS_DISCOVERY_SERVER, every process a client of one
   server; ROS_SUPER_CLIENT=TRUE so that tools which list the whole graph
@@ -169,8 +173,7 @@ def ros_environment(
         env[SUPER_CLIENT] = "TRUE"
     else:
         env.pop(SUPER_CLIENT, None)
-    # Static peers only, no multicast: the mode meant for networks that drop it.
-    env[DISCOVERY_RANGE] = "OFF" if mode == PEERS else "SUBNET"
+    env[DISCOVERY_RANGE] = "SUBNET"  # static peers need it too (see the module docstring)
     return env
 
 
@@ -181,7 +184,7 @@ def describe(env: dict[str, str] | None = None) -> str:
         return "this machine only (loopback profile; --multi-host to play across machines)"
     mode = discovery_mode(env)
     if mode == PEERS:
-        return f"across machines, static peers {env[STATIC_PEERS].replace(';', ', ')} (multicast off)"
+        return f"across machines, static peers {env[STATIC_PEERS].replace(';', ', ')} (no multicast needed)"
     if mode == SERVER:
         return f"across machines, through the discovery server at {env[DISCOVERY_SERVER]}"
     return "across machines, multicast discovery"

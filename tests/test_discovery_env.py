@@ -33,10 +33,10 @@ def test_multicast_mode():
     assert not {env.STATIC_PEERS, env.DISCOVERY_SERVER, env.SUPER_CLIENT} & out.keys()
 
 
-def test_static_peers_turn_multicast_off_and_keep_this_host_reachable():
+def test_static_peers_keep_this_host_reachable_and_the_range_that_honours_them():
     out = env.ros_environment(BASE, peers="10.1.2.3, game-host.lan,10.1.2.3")
     assert out[env.STATIC_PEERS] == "10.1.2.3;game-host.lan;127.0.0.1"
-    assert out[env.DISCOVERY_RANGE] == "OFF"
+    assert out[env.DISCOVERY_RANGE] == "SUBNET"  # OFF would make rmw_fastrtps ignore the peers
     assert out[env.PROFILE_VARIABLE] == "multihost"  # peers imply --multi-host
     assert env.discovery_mode(out) == env.PEERS
 
@@ -53,7 +53,7 @@ def test_a_discovery_server_makes_every_process_a_super_client():
 def test_the_mode_travels_to_children_in_the_environment():
     parent = env.ros_environment(BASE, peers=["10.1.2.3"])
     child = env.ros_environment(parent, multi_host=None)  # what node_main does in a launched child
-    assert child[env.STATIC_PEERS] == parent[env.STATIC_PEERS] and child[env.DISCOVERY_RANGE] == "OFF"
+    assert child[env.STATIC_PEERS] == parent[env.STATIC_PEERS] and child[env.PROFILE_VARIABLE] == "multihost"
     server = env.ros_environment(BASE, discovery_server="10.1.2.3:11888")
     assert env.ros_environment(server, multi_host=True)[env.DISCOVERY_SERVER] == "10.1.2.3:11888"
 

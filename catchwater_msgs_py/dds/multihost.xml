@@ -19,6 +19,10 @@
         <type>UDPv4</type>
         <sendBufferSize>4194304</sendBufferSize>
         <receiveBufferSize>4194304</receiveBufferSize>
+        <!-- With static peers (ROS_STATIC_PEERS), announce to the ports of the first
+             16 participants on each peer host (Fast DDS's default is 4: a game host
+             runs more processes than that). -->
+        <maxInitialPeersRange>16</maxInitialPeersRange>
       </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="catchwater_participant" is_default_profile="true">

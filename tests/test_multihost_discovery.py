@@ -1,0 +1,112 @@
+"""Discovery across 'hosts' (network namespaces this test makes, on a switch of its own, private addresses)
+when the network drops multicast: a player finds the game through static peers, and through a discovery
+server that ``catchwater up --discovery-server`` starts; without either it finds nothing."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from netns_lan import Lan, inside, needs_netns
+from ros_fixtures import python_module
+
+from catchwater_msgs_py import env as cw_env
+
+PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
+PLAN = json.dumps([["vertical_catcher", [1, 1, 3], 0]])
+
+pytestmark = needs_netns
+
+
+@pytest.fixture
+def lan():
+    network = Lan("10.231.8")
+    try:
+        game_host, player_host = network.add_host(), network.add_host()
+        network.block_multicast()
+        yield network, game_host, player_host
+    finally:
+        network.close()
+
+
+def multihost_env(ros_env: dict[str, str], **discovery) -> dict[str, str]:
+    """The test run's environment (its domain id, logs, home) with the multi-host profile and ``discovery``."""
+    base = {k: v for k, v in ros_env.items() if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE", cw_env.DISCOVERY_RANGE)}
+    return cw_env.ros_environment(base, multi_host=True, **discovery)
+
+
+def _game(spawn, tmp_path, ns: str, env: dict[str, str], *flags: str):
+    argv = python_module(
+        "catchwater_game.node",
+        "--multi-host",
+        *flags,
+        "--ros-args",
+        "-p",
+        f"journal_path:={tmp_path / 'j.sqlite'}",
+        "-p",
+        "min_players:=1",
+    )
+    return spawn(inside(ns, argv), name="game", env=env)
+
+
+def _player(spawn, tmp_path, ns: str, env: dict[str, str], join_timeout: str):
+    return spawn(
+        inside(ns, [sys.executable, PLAYER, "zed", str(tmp_path / "keys"), PLAN]),
+        name="player",
+        env={**env, "CATCHWATER_JOIN_TIMEOUT": join_timeout},
+    )
+
+
+def _played(player) -> None:
+    assert player.wait_exit(120) == 0, player.output()
+    lines = [json.loads(line) for line in player.output().splitlines() if line.startswith("{")]
+    assert lines[0]["joined"] >= 1
+    assert lines[1] == {"part": "vertical_catcher", "accepted": True, "reason": "", "part_id": 1}
+
+
+def test_with_multicast_dropped_multicast_discovery_finds_nothing(spawn, ros_env, tmp_path, lan):
+    """The control: the switch really drops what multicast discovery needs."""
+    _network, game_host, player_host = lan
+    env = multihost_env(ros_env)
+    _game(spawn, tmp_path, game_host, env)
+    player = _player(spawn, tmp_path, player_host, env, "10")
+    assert player.wait_exit(90) != 0
+    assert "no game server answers" in player.output()
+
+
+def test_a_player_joins_through_static_peers_with_multicast_dropped(spawn, ros_env, tmp_path, lan):
+    network, game_host, player_host = lan
+    game_env = multihost_env(ros_env, peers=[network.address(player_host)])
+    _game(spawn, tmp_path, game_host, game_env)
+    player_env = multihost_env(ros_env, peers=[network.address(game_host)])
+    _played(_player(spawn, tmp_path, player_host, player_env, "60"))
+
+
+def test_a_player_joins_through_the_discovery_server_up_starts(spawn, ros_env, tmp_path, lan):
+    network, game_host, player_host = lan
+    params = tmp_path / "params.yaml"
+    params.write_text("game:\n  ros__parameters:\n    min_players: 1\n")
+    up = spawn(
+        inside(
+            game_host,
+            python_module(
+                "catchwater_game.cli",
+                "up",
+                "--discovery-server",
+                "--no-viz",
+                "--params",
+                str(params),
+                "--runs-dir",
+                str(tmp_path / "runs"),
+            ),
+        ),
+        name="up",
+        env=multihost_env(ros_env),
+    )
+    player_env = multihost_env(ros_env, discovery_server=network.address(game_host))
+    _played(_player(spawn, tmp_path, player_host, player_env, "90"))
+    log = up.output()
+    assert "[catchwater] starting discovery: " in log and "fast-discovery-server -i 0 -l 0.0.0.0 -p 11811" in log
+    assert up.alive(), log
