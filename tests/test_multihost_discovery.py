@@ -5,6 +5,7 @@ server that ``catchwater up --discovery-server`` starts; without either it finds
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -110,3 +111,13 @@ def test_a_player_joins_through_the_discovery_server_up_starts(spawn, ros_env, t
     log = up.output()
     assert "[catchwater] starting discovery: " in log and "fast-discovery-server -i 0 -l 0.0.0.0 -p 11811" in log
     assert up.alive(), log
+    # A super client sees the whole graph through the server, also topics it neither reads nor writes.
+    doctor = spawn(
+        inside(player_host, python_module("catchwater_game.cli", "doctor", "--wait", "60")),
+        name="doctor",
+        env=player_env,
+    )
+    assert doctor.wait_exit(120) == 0, doctor.output()
+    out = doctor.output()
+    assert f"through the discovery server at {network.address(game_host)}:11811" in out
+    assert re.search(r"/catchwater/particles +published by sim", out), out

@@ -1,0 +1,133 @@
+"""``catchwater doctor``: on a host that sees the game it lists the game node, its host and the round-trip
+(exit 0); on a host cut off, or looking on another domain id, it says the game is not seen and names the
+likely causes (exit 1). The multi-host cases run on 'hosts' made of network namespaces (tests/netns_lan.py)."""
+
+from __future__ import annotations
+
+import re
+import struct
+
+import pytest
+from netns_lan import Lan, inside, needs_netns
+from ros_fixtures import python_module
+from test_multihost_discovery import multihost_env
+
+from catchwater_msgs_py import rtps
+
+WAIT = "30"
+
+
+def _doctor(*flags: str) -> list[str]:
+    return python_module("catchwater_game.cli", "doctor", "--wait", WAIT, *flags)
+
+
+def _game(spawn, tmp_path, env, ns: str | None = None, *flags: str):
+    argv = python_module("catchwater_game.node", *flags, "--ros-args", "-p", f"journal_path:={tmp_path / 'j.sqlite'}")
+    return spawn(inside(ns, argv) if ns else argv, name="game", env=env)
+
+
+def test_doctor_on_this_machine_lists_the_game_and_the_round_trip(spawn, ros_env, tmp_path, probe):
+    _game(spawn, tmp_path, ros_env)
+    probe.wait_for_node("game", timeout=60)
+    doctor = spawn(_doctor(), name="doctor")
+    assert doctor.wait_exit(90) == 0, doctor.output()
+    out = doctor.output()
+    assert "Discovery: this machine only (loopback profile" in out
+    assert re.search(r"^  /game +on this host$", out, re.M), out
+    assert re.search(r"Round trip to the game: \d+\.\d ms", out), out
+    assert re.search(r"/catchwater/world +published by game", out), out
+
+
+def test_doctor_without_a_game_says_so_and_points_to_multi_host(spawn, ros_env):
+    doctor = spawn(python_module("catchwater_game.cli", "doctor", "--wait", "3"), name="doctor")
+    assert doctor.wait_exit(60) == 1, doctor.output()
+    out = doctor.output()
+    assert "The game is NOT seen from this host." in out
+    assert "add --multi-host" in out
+
+
+def test_doctor_rejects_a_bad_domain_id(spawn):
+    doctor = spawn(python_module("catchwater_game.cli", "doctor", "--domain", "300"), name="doctor")
+    assert doctor.wait_exit(60) == 2
+    assert "domain id '300' must be a whole number 0-232" in doctor.output()
+
+
+# --- the announcements it reads
+
+
+def _spdp(prefix: bytes, address: str) -> bytes:
+    locator = struct.pack("<iI", 1, 7410) + bytes(12) + bytes(int(x) for x in address.split("."))
+    params = struct.pack("<HH", 0x0050, 16) + prefix + bytes.fromhex("000001c1")
+    params += struct.pack("<HH", 0x0032, 24) + locator + struct.pack("<HH", 0x0001, 0)
+    payload = b"\x00\x03\x00\x00" + params
+    body = struct.pack("<HH", 0, 16) + bytes(4) + bytes.fromhex("000100c2") + struct.pack("<iI", 0, 1) + payload
+    return b"RTPS\x02\x03\x01\x0f" + prefix + bytes([0x15, 0x05]) + struct.pack("<H", len(body)) + body
+
+
+def test_an_announcement_gives_the_participant_and_its_address():
+    prefix = bytes(range(12))
+    assert rtps.parse_spdp(_spdp(prefix, "10.1.2.3")) == (prefix, {"10.1.2.3"})
+
+
+def test_anything_else_on_the_port_is_ignored():
+    good = _spdp(bytes(12), "10.1.2.3")
+    assert rtps.parse_spdp(b"") is None
+    assert rtps.parse_spdp(b"RTPX" + good[4:]) is None
+    for cut in range(len(good)):  # every truncation parses to something or to None, never raises
+        rtps.parse_spdp(good[:cut])
+    assert rtps.parse_spdp(good[:20] + bytes([0x15, 0x05, 0xFF, 0xFF])) is None
+
+
+# --- across hosts
+
+
+@pytest.fixture
+def lan():
+    network = Lan("10.231.9")
+    try:
+        yield network, network.add_host(), network.add_host()
+    finally:
+        network.close()
+
+
+@needs_netns
+def test_doctor_on_another_host_lists_the_game_and_its_host(spawn, ros_env, tmp_path, lan):
+    network, game_host, doctor_host = lan
+    env = multihost_env(ros_env)
+    _game(spawn, tmp_path, env, game_host, "--multi-host")
+    doctor = spawn(inside(doctor_host, _doctor("--multi-host")), name="doctor", env=env)
+    assert doctor.wait_exit(120) == 0, doctor.output()
+    out = doctor.output()
+    assert "Discovery: across machines, multicast discovery" in out
+    assert f" {network.address(doctor_host)} " in out  # this host's own address
+    assert re.search(rf"^  /game +on host {re.escape(network.address(game_host))}$", out, re.M), out
+    assert "The game is seen and answers" in out
+
+
+@needs_netns
+def test_doctor_on_another_domain_id_names_the_domain_the_game_is_on(spawn, ros_env, tmp_path, lan):
+    _network, game_host, doctor_host = lan
+    env = multihost_env(ros_env)
+    game_domain = int(env["ROS_DOMAIN_ID"])
+    other = (game_domain + 1) % 100
+    _game(spawn, tmp_path, env, game_host, "--multi-host")
+    doctor = spawn(inside(doctor_host, _doctor("--multi-host", "--domain", str(other))), name="doctor", env=env)
+    assert doctor.wait_exit(120) == 1, doctor.output()
+    out = doctor.output()
+    assert "The game is NOT seen from this host." in out
+    assert f"announce on domain {game_domain}, not on yours ({other})" in out, out
+
+
+@needs_netns
+def test_doctor_on_a_host_cut_off_says_so_and_names_the_causes(spawn, ros_env, tmp_path, lan):
+    network, game_host, doctor_host = lan
+    env = multihost_env(ros_env)
+    _game(spawn, tmp_path, env, game_host, "--multi-host")
+    network.link(doctor_host, up=False)
+    doctor = spawn(inside(doctor_host, _doctor("--multi-host", "--wait", "8")), name="doctor", env=env)
+    assert doctor.wait_exit(120) == 1, doctor.output()
+    out = doctor.output()
+    assert "The game is NOT seen from this host." in out
+    assert "no network interface besides loopback is up" in out
+    assert "a firewall on either host may drop UDP ports" in out
+    assert "--peers" in out
