@@ -8,7 +8,10 @@ discovers, each node with its host, and the round-trip to the game. A node's
 host comes from DDS participant discovery: the first 12 bytes of the node's
 endpoint GIDs (rclpy graph) are its participant's GUID prefix, and that
 participant's own multicast announcement (:mod:`catchwater_msgs_py.rtps`)
-carries the addresses it listens on. The round-trip is the time to the
+carries the addresses it listens on. Where no announcement comes by
+multicast (static peers, discovery server, a network that drops it), bytes
+2-3 of the prefix, Fast DDS's hash of its host's addresses, still tell this
+host from another. The round-trip is the time to the
 game's answer to a join request with an empty name, which the game refuses
 at once and without any change (the cheapest request it already answers).
 
@@ -76,11 +79,7 @@ def _graph(node) -> tuple[list[NodeSeen], dict[str, tuple[list[str], list[str]]]
             prefixes.setdefault((info.node_name, info.node_namespace), bytes(info.endpoint_gid[:12]))
         if topic.startswith(topics.NAMESPACE + "/"):
             catchwater[topic] = (sorted({i.node_name for i in pubs}), sorted({i.node_name for i in subs}))
-    nodes = [
-        NodeSeen(name, ns, prefixes.get((name, ns)))
-        for name, ns in node.get_node_names_and_namespaces()
-        if name != NODE_NAME
-    ]
+    nodes = [NodeSeen(name, ns, prefixes.get((name, ns))) for name, ns in node.get_node_names_and_namespaces()]
     return sorted(nodes, key=lambda n: (n.name != topics.GAME_NODE, n.name)), catchwater
 
 
@@ -134,12 +133,15 @@ class _Listening:
         self.listener.close()
 
 
-def _host_of(seen: NodeSeen, heard: dict[bytes, rtps.Participant], mine: set[str], multi_host: bool) -> str:
-    if not multi_host:
-        return "this host"
+def _host_of(seen: NodeSeen, heard: dict[bytes, rtps.Participant], mine: set[str], me: NodeSeen | None) -> str:
+    """Where a node runs: by the addresses its participant announced, else by the host id in its GUID prefix."""
     participant = heard.get(seen.prefix) if seen.prefix else None
     if participant is None:
-        return "host not known (its participant's announcement did not reach this host by multicast)"
+        if seen.prefix is None or me is None or me.prefix is None:
+            return "host not known"
+        if seen.prefix[2:4] == me.prefix[2:4]:  # Fast DDS puts a hash of the host's addresses there
+            return "this host"
+        return f"another host (DDS host id {seen.prefix[2:4].hex()}; its address is announced by multicast only)"
     addresses = sorted(a for a in participant.addresses if not a.startswith("127."))
     if participant.addresses & mine:
         return f"this host ({', '.join(addresses) or '127.0.0.1'})"
@@ -186,10 +188,12 @@ def run(args, out=print) -> int:
         if listening is not None:
             listening.close()
 
+    me = next((n for n in nodes if n.name == NODE_NAME), None)
+    nodes = [n for n in nodes if n.name != NODE_NAME]
     game = next((n for n in nodes if n.name == topics.GAME_NODE), None)
     out(f"Nodes on domain {domain}: {len(nodes)}")
     for n in nodes:
-        out(f"  {n.namespace.rstrip('/')}/{n.name:<20} on {_host_of(n, heard, mine, multi_host)}")
+        out(f"  {n.namespace.rstrip('/')}/{n.name:<20} on {_host_of(n, heard, mine, me)}")
     out(f"Catchwater topics: {len(catchwater)}")
     for topic, (pubs, subs) in sorted(catchwater.items()):
         out(f"  {topic:<28} published by {', '.join(pubs) or 'nobody'}; read by {', '.join(subs) or 'nobody'}")

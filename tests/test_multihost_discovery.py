@@ -121,3 +121,4 @@ def test_a_player_joins_through_the_discovery_server_up_starts(spawn, ros_env, t
     out = doctor.output()
     assert f"through the discovery server at {network.address(game_host)}:11811" in out
     assert re.search(r"/catchwater/particles +published by sim", out), out
+    assert re.search(r"^  /game +on another host \(DDS host id [0-9a-f]{4};", out, re.M), out
