@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import re
 import struct
+from pathlib import Path
 
 import pytest
 from netns_lan import Lan, inside, needs_netns
 from ros_fixtures import python_module
 from test_multihost_discovery import multihost_env
 
-from catchwater_msgs_py import rtps
+from catchwater_msgs_py import env as cw_env
+from catchwater_msgs_py import network, rtps
 
 WAIT = "30"
 
@@ -131,3 +133,33 @@ def test_doctor_on_a_host_cut_off_says_so_and_names_the_causes(spawn, ros_env, t
     assert "no network interface besides loopback is up" in out
     assert "a firewall on either host may drop UDP ports" in out
     assert "--peers" in out
+
+
+@needs_netns
+def test_a_profile_asking_more_than_the_kernel_allows_warns_once_per_launch_and_still_works(
+    spawn, ros_env, tmp_path, lan
+):
+    """The kernel's real cap, read from /proc (a child namespace cannot lower it here): a profile asking
+    four times as much stands for a host whose cap is below the 4 MiB the multi-host profile asks."""
+    _network, game_host, doctor_host = lan
+    cap = network.kernel_buffer_caps()["receive"]
+    profile = tmp_path / "big-buffers.xml"
+    profile.write_text(Path(cw_env.profile_path("multihost")).read_text().replace("4194304", str(4 * cap)))
+    env = {k: v for k, v in multihost_env(ros_env).items() if k != "CATCHWATER_OWNS_PROFILE"}
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)  # a user's own profile is respected
+    up = spawn(
+        inside(
+            game_host,
+            python_module("catchwater_game.cli", "up", "--multi-host", "--no-viz", "--runs-dir", str(tmp_path / "r")),
+        ),
+        name="up",
+        env=env,
+    )
+    doctor = spawn(inside(doctor_host, _doctor("--multi-host")), name="doctor", env=env)
+    assert doctor.wait_exit(120) == 0, doctor.output()
+    command = f"sysctl -w net.core.rmem_max={4 * cap} net.core.wmem_max={4 * cap}"
+    assert command in doctor.output()
+    log = up.output()
+    assert re.search(r"^\[sim\] ", log, re.M), log  # the launch's children are running
+    assert log.count("caps UDP socket buffers") == 1, log
+    assert command in log
