@@ -16,6 +16,7 @@ import signal
 import sys
 from pathlib import Path
 
+from catchwater_game.launcher import START_DISCOVERY_SERVER
 from catchwater_msgs_py import env as cw_env
 
 #: Exit statuses (besides 0 = done and the launcher's EXIT_CHILD_DIED = 1).
@@ -23,10 +24,6 @@ EXIT_REFUSED = 2
 EXIT_INTERRUPTED = 130
 #: curses reads this before it starts; the default (1 s) makes Esc feel broken.
 ESCAPE_DELAY_MS = "25"
-
-
-#: ``--discovery-server`` given alone to a command that launches the game: start a server beside it.
-START_DISCOVERY_SERVER = "start"
 
 
 def _add_common(p: argparse.ArgumentParser, *, launches: bool = False) -> None:
@@ -63,11 +60,6 @@ def _add_common(p: argparse.ArgumentParser, *, launches: bool = False) -> None:
             help="find the other hosts through the Fast DDS discovery server there (port 11811 unless given; "
             "implies --multi-host)",
         )
-
-
-def starts_discovery_server(args) -> bool:
-    """Whether this command must start the discovery server itself (``--discovery-server`` with no address)."""
-    return getattr(args, "discovery_server", None) == START_DISCOVERY_SERVER
 
 
 def _apply_environment(parser: argparse.ArgumentParser, args) -> None:

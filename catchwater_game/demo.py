@@ -30,7 +30,14 @@ from pathlib import Path
 import yaml
 
 from catchwater_game.bots import STRATEGIES
-from catchwater_game.launcher import Launcher, ProcessSpec, discovery_server_spec, entry_point, ros_args
+from catchwater_game.launcher import (
+    Launcher,
+    ProcessSpec,
+    discovery_server_spec,
+    entry_point,
+    ros_args,
+    starts_discovery_server,
+)
 from catchwater_msgs_py import signing, topics
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
@@ -199,8 +206,6 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
 def _launcher(args) -> Launcher:
     """The launch's Launcher; first in it, with ``--discovery-server`` alone, the discovery server the
     others (and other hosts) use, so it is stopped last."""
-    from catchwater_game.cli import starts_discovery_server
-
     launcher = Launcher(multi_host=args.multi_host)
     if starts_discovery_server(args):
         launcher.start(discovery_server_spec(args.discovery_port))

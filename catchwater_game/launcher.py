@@ -284,6 +284,13 @@ class Launcher:
 
 #: Log name of the Fast DDS discovery server a launch starts (``catchwater up --discovery-server``).
 DISCOVERY_SERVER_NAME = "discovery"
+#: The value of ``--discovery-server`` given alone to a command that launches the game: start one beside it.
+START_DISCOVERY_SERVER = "(start one here)"  # not a host name a user could mean
+
+
+def starts_discovery_server(args) -> bool:
+    """Whether this command must start the discovery server itself (``--discovery-server`` with no address)."""
+    return getattr(args, "discovery_server", None) == START_DISCOVERY_SERVER
 
 
 def discovery_server_spec(port: int) -> ProcessSpec:

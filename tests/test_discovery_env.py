@@ -124,7 +124,7 @@ def test_up_alone_with_discovery_server_starts_one_and_uses_it(monkeypatch):
         monkeypatch.delenv(name, raising=False)
     parser = cli.build_parser()
     args = parser.parse_args(["up", "--discovery-server", "--discovery-port", "11900"])
-    assert cli.starts_discovery_server(args)
+    assert launcher.starts_discovery_server(args)
     try:
         cli._apply_environment(parser, args)
         assert args.multi_host
