@@ -62,7 +62,8 @@ def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_pa
     state = probe.subscribe(GameState, topics.GAME_STATE)
     flows = probe.subscribe(FlowState, topics.FLOWS)
     scores = probe.subscribe(Scores, topics.SCORES)
-    game = start_game(spawn, tmp_path, size=list(SIZE), rain_duration_s=RAIN_S)
+    # The game waits for the sim's own end of the rain (a cold numba cache makes the sim lag the wall clock).
+    game = start_game(spawn, tmp_path, size=list(SIZE), rain_duration_s=RAIN_S, score_wait_s=RAIN_WALL_S)
     sim = start_sim(spawn)
     keys = str(tmp_path / "keys")
     env = {**ros_env, "CATCHWATER_JOIN_TIMEOUT": str(BUILD_S)}  # the game node may start slowly
