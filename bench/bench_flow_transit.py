@@ -5,8 +5,8 @@
 A catcher fed a steady rate (one 1 m² catcher's rain at 10 000 mm/h by default) drains through n
 straight parts, level (a horizontal catcher, open far end) or vertical (a vertical catcher, down to the
 ground). For each n it prints when the first water and 95 % of the steady flow come out, counted from
-the start of the feed; the slope over n is the time per part. Uses only the network's public API, so
-the same script measures older versions of the network (run it with their checkout on PYTHONPATH).
+the start of the feed; the slope over n is the time per part. Uses only the network's public API and
+``orientation.pointing``, so it measures other versions that have them (their checkout on PYTHONPATH).
 """
 
 from __future__ import annotations

@@ -8,7 +8,8 @@ elbow and one straight, 7 a seven-part network counting the catcher, the long wa
 them (default SimConfig, the demo's particle budget), no ROS. Prints, every few seconds, what T's
 catcher has collected (released into the network) and what T's pipe has delivered, then the steady
 fraction and both players' ratios at the end of the rain and at the tally (``Scores.rain_over``).
-Uses only APIs that older versions have too, so it measures them with their checkout on PYTHONPATH.
+Uses only long-standing APIs (and ``orientation.pointing``), so it measures other versions that have them
+with their checkout on PYTHONPATH.
 """
 
 from __future__ import annotations
