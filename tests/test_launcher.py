@@ -14,6 +14,7 @@ import textwrap
 import time
 from contextlib import closing
 from pathlib import Path
+from typing import NamedTuple
 
 from launch_support import REDUCED, free_ports, write_params
 from ros_fixtures import wait_until
@@ -165,27 +166,51 @@ def _zombie(pid: int) -> bool:
         return True
 
 
-def _descendants(pid: int) -> dict[str, int]:
-    """Processes below ``pid`` whose command line runs one of our console scripts: script name -> pid.
+class _Process(NamedTuple):
+    state: str
+    parent: int
+    group: int
+    argv: list[str]
 
-    From /proc; a venv Python may re-execute itself once at start, so this looks below children too.
-    """
-    parent_of, argv_of = {}, {}
+
+def _processes() -> dict[int, _Process]:
+    """Every process now, from /proc: pid -> state, parent, process group, argv (one that ends meanwhile is left out)."""
+    table = {}
     for entry in os.listdir("/proc"):
         if not entry.isdigit():
             continue
         try:
             with open(f"/proc/{entry}/stat") as f:
-                parent_of[int(entry)] = int(f.read().rsplit(")", 1)[1].split()[1])
+                fields = f.read().rsplit(")", 1)[1].split()
             with open(f"/proc/{entry}/cmdline", "rb") as f:
-                argv_of[int(entry)] = [os.path.basename(a.decode()) for a in f.read().split(b"\0")[:2]]
+                argv = [a.decode(errors="replace") for a in f.read().split(b"\0") if a]
+            table[int(entry)] = _Process(fields[0], int(fields[1]), int(fields[2]), argv)
         except (OSError, ValueError, IndexError):
             continue
-    below, frontier = set(), {pid}
+    return table
+
+
+def _below(pid: int, table: dict[int, _Process]) -> set[int]:
+    """``pid`` and every process below it in ``table``."""
+    below, frontier = {pid}, {pid}
     while frontier:
-        frontier = {p for p, parent in parent_of.items() if parent in frontier} - below
+        frontier = {p for p, proc in table.items() if proc.parent in frontier} - below
         below |= frontier
-    return {name: p for p in below for name in argv_of.get(p, []) if name.startswith("catchwater-")}
+    return below
+
+
+def _descendants(pid: int) -> dict[str, int]:
+    """Processes below ``pid`` whose command line runs one of our console scripts: script name -> pid.
+
+    A venv Python may re-execute itself once at start, so this looks below children too.
+    """
+    table = _processes()
+    return {
+        name: p
+        for p in _below(pid, table) - {pid}
+        for name in (os.path.basename(a) for a in table[p].argv[:2])
+        if name.startswith("catchwater-")
+    }
 
 
 def test_catchwater_up_names_the_real_node_that_died_and_stops_the_others(probe, spawn, tmp_path):
@@ -223,40 +248,18 @@ def test_view_hands_the_file_and_its_flags_to_the_viz_view_command(tmp_path, ros
 
 
 def _tree(pid: int) -> dict[int, int]:
-    """``pid`` and every process below it: pid -> process group, from /proc."""
-    parent_of, group_of = {}, {}
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-            parent_of[int(entry)], group_of[int(entry)] = int(fields[1]), int(fields[2])
-        except (OSError, ValueError, IndexError):
-            continue
-    below, frontier = {pid}, {pid}
-    while frontier:
-        frontier = {p for p, parent in parent_of.items() if parent in frontier} - below
-        below |= frontier
-    return {p: group_of[p] for p in below if p in group_of}
+    """``pid`` and every process below it: pid -> process group."""
+    table = _processes()
+    return {p: table[p].group for p in _below(pid, table) if p in table}
 
 
 def _live_in(pids: set[int], groups: set[int]) -> list[str]:
     """Processes still running (not zombies) among ``pids`` or in ``groups``: 'pid command' each."""
-    out = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-            with open(f"/proc/{entry}/cmdline", "rb") as f:
-                command = f.read().replace(b"\0", b" ").decode(errors="replace")[:120]
-        except (OSError, ValueError, IndexError):
-            continue
-        if fields[0] != "Z" and (int(entry) in pids or int(fields[2]) in groups):
-            out.append(f"{entry} {command}")
-    return out
+    return [
+        f"{p} {' '.join(proc.argv)[:120]}"
+        for p, proc in _processes().items()
+        if proc.state != "Z" and (p in pids or proc.group in groups)
+    ]
 
 
 def _sigterm_leaves_nothing(proc, within_s: float = 5.0) -> None:
