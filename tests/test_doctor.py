@@ -4,13 +4,14 @@ likely causes (exit 1). The multi-host cases run on 'hosts' made of network name
 
 from __future__ import annotations
 
+import random
 import re
 import struct
 from pathlib import Path
 
 import pytest
 from netns_lan import Lan, inside, needs_netns
-from ros_fixtures import python_module
+from ros_fixtures import python_module, wait_until
 from test_multihost_discovery import multihost_env
 
 from catchwater_msgs_py import env as cw_env
@@ -78,6 +79,13 @@ def test_anything_else_on_the_port_is_ignored():
     for cut in range(len(good)):  # every truncation parses to something or to None, never raises
         rtps.parse_spdp(good[:cut])
     assert rtps.parse_spdp(good[:20] + bytes([0x15, 0x05, 0xFF, 0xFF])) is None
+    rng = random.Random(19)
+    for _ in range(3000):  # random corruptions: never an exception, addresses only ever dotted quads
+        bad = bytearray(good)
+        for _ in range(rng.randint(1, 8)):
+            bad[rng.randrange(len(bad))] = rng.randrange(256)
+        parsed = rtps.parse_spdp(bytes(bad))
+        assert parsed is None or all(a.count(".") == 3 for a in parsed[1])
 
 
 # --- across hosts
@@ -159,7 +167,8 @@ def test_a_profile_asking_more_than_the_kernel_allows_warns_once_per_launch_and_
     assert doctor.wait_exit(120) == 0, doctor.output()
     command = f"sysctl -w net.core.rmem_max={4 * cap} net.core.wmem_max={4 * cap}"
     assert command in doctor.output()
+    # Once both children have started talking, each would have warned already (it does so before rclpy.init).
+    wait_until(lambda: re.search(r"^\[sim\] ", up.output(), re.M), 120, "the sim's first output line")
     log = up.output()
-    assert re.search(r"^\[sim\] ", log, re.M), log  # the launch's children are running
     assert log.count("caps UDP socket buffers") == 1, log
     assert command in log
