@@ -66,7 +66,32 @@ def find_mcap(bag: Path) -> Path:
     return bag
 
 
+#: Durations rosbag2 writes for "infinite".
+INFINITE = {"sec": 9223372036, "nsec": 854775807}
+#: Every field of a QoS profile as rosbag2 (and readers such as rosbags) expect it; what a given profile
+#: leaves out is filled in from here.
+_QOS_DEFAULTS = {
+    "history": "keep_last",
+    "depth": 10,
+    "reliability": "reliable",
+    "durability": "volatile",
+    "deadline": INFINITE,
+    "lifespan": INFINITE,
+    "liveliness": "system_default",
+    "liveliness_lease_duration": INFINITE,
+    "avoid_ros_namespace_conventions": False,
+}
+
+
+def full_qos(qos: dict) -> dict:
+    """``qos`` with every field rosbag2 writes (a reader like rosbags refuses a profile that lacks one)."""
+    full = {key: qos.get(key, default) for key, default in _QOS_DEFAULTS.items()}
+    # Copies, so that YAML writes no anchors and aliases for durations shared between profiles.
+    return {key: dict(value) if isinstance(value, dict) else value for key, value in full.items()}
+
+
 def _qos_yaml(qos: dict) -> str:
+    """A topic's offered profiles as the MCAP channel metadata holds them: a YAML text (as rosbag2 does)."""
     return yaml.safe_dump([qos], sort_keys=False)
 
 
@@ -107,6 +132,7 @@ class BagWriter:
         ``definition``, or else the installed definition of the type."""
         if name in self._topics:
             return
+        qos = full_qos(qos)
         schema_id = self._schema_ids.get(type_name)
         if schema_id is None:
             text = definition or schemas.definition(type_name)
@@ -179,7 +205,8 @@ def write_metadata_text(file_name: str, topics: list, first_ns: int | None, last
                     "name": t.name,
                     "type": t.type_name,
                     "serialization_format": MESSAGE_ENCODING,
-                    "offered_qos_profiles": _qos_yaml(t.qos),
+                    # Metadata version 9 holds the profiles as a YAML list (a text before it).
+                    "offered_qos_profiles": [t.qos],
                     "type_description_hash": t.type_hash,
                 },
                 "message_count": t.count,

@@ -23,7 +23,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from catchwater_bag import schemas
-from catchwater_bag.bag import BagError, BagWriter
+from catchwater_bag.bag import INFINITE, BagError, BagWriter
 from catchwater_msgs_py import node_main, qos, topics
 
 NODE_NAME = "recorder"
@@ -31,8 +31,6 @@ NODE_NAME = "recorder"
 DISCOVERY_PERIOD_S = 0.25
 #: History kept per subscription: reliable topics are never dropped while the writer catches up.
 RECORD_DEPTH = 200
-#: Durations rosbag2 writes for "infinite".
-_INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
 
 def qos_dict(profile: QoSProfile) -> dict:
@@ -40,7 +38,7 @@ def qos_dict(profile: QoSProfile) -> dict:
 
     def duration(d) -> dict:
         ns = int(d.nanoseconds)
-        return dict(_INFINITE) if ns <= 0 or ns >= 2**63 - 1 else {"sec": ns // 10**9, "nsec": ns % 10**9}
+        return dict(INFINITE) if ns <= 0 or ns >= 2**63 - 1 else {"sec": ns // 10**9, "nsec": ns % 10**9}
 
     return {
         "history": profile.history.name.lower(),

@@ -67,6 +67,11 @@ def _share(package: str) -> Path:
         return local
 
 
+def msg_files(package: str) -> list[Path]:
+    """The installed ``.msg`` files of ``package`` (the project's own types: ``catchwater_msgs``)."""
+    return sorted((_share(package) / "msg").glob("*.msg"))
+
+
 def _msg_file(package: str, name: str, suffix: str) -> Path:
     path = _share(package) / "msg" / f"{name}{suffix}"
     if not path.is_file():

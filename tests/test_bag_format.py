@@ -81,6 +81,26 @@ def test_a_written_bag_decodes_without_ros_and_has_rosbag2_metadata(tmp_path):
     assert bag.topics(tmp_path / "b")["/catchwater/particles"]["count"] == 20
 
 
+def test_a_written_bag_opens_with_rosbags_with_every_qos_field(tmp_path):
+    """rosbags refuses a profile without deadline, lifespan, ... (rosbag2 writes them all): a partial one given
+    to the writer is completed, and metadata version 9 holds the profiles as a YAML list."""
+    from rosbags.rosbag2 import Reader
+
+    cloud = _encoder(CLOUD)
+    with bag.BagWriter(tmp_path / "b") as writer:
+        writer.add_topic("/catchwater/particles", CLOUD, QOS)
+        for i in range(3):
+            writer.write("/catchwater/particles", cloud(_cloud(i)), log_time_ns=(i + 1) * 10**9)
+    meta = yaml.safe_load((tmp_path / "b" / bag.METADATA_NAME).read_text())["rosbag2_bagfile_information"]
+    (profile,) = meta["topics_with_message_count"][0]["topic_metadata"]["offered_qos_profiles"]
+    assert profile["reliability"] == "best_effort" and profile["deadline"] == bag.INFINITE
+    with Reader(tmp_path / "b") as reader:
+        (c,) = reader.connections
+        assert (c.topic, c.msgtype, c.msgcount) == ("/catchwater/particles", CLOUD, 3)
+        assert c.ext.offered_qos_profiles[0].reliability.name == "BEST_EFFORT"
+        assert [t for _, t, _ in reader.messages(reader.connections)] == [10**9, 2 * 10**9, 3 * 10**9]
+
+
 def test_a_bag_directory_in_use_is_refused(tmp_path):
     (tmp_path / "b").mkdir()
     (tmp_path / "b" / "other").write_text("x")

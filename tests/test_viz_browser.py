@@ -11,6 +11,7 @@ the deadline. The PNGs are kept under test-artifacts/ and tmp_path.
 from __future__ import annotations
 
 import base64
+import fcntl
 import io
 import json
 import os
@@ -64,12 +65,20 @@ RENDER_TIMEOUT_S = 120.0
 SCREENSHOT_INTERVAL_S = 1.0
 
 
+def _above_4(fd: int) -> int:
+    """``fd`` moved to a number above 4 (close-on-exec, as os.pipe makes it)."""
+    moved = fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 5)
+    os.close(fd)
+    return moved
+
+
 class DevToolsPipe:
     """A headless chromium driven over --remote-debugging-pipe (NUL-separated JSON, we write fd 3, read fd 4)."""
 
     def __init__(self, profile: Path, log: Path):
-        to_child, self._write = os.pipe()
-        self._read, from_child = os.pipe()
+        # Above fd 4, so that wiring them to fds 3/4 in the child cannot overwrite one with the other.
+        to_child, self._write = (_above_4(fd) for fd in os.pipe())
+        self._read, from_child = (_above_4(fd) for fd in os.pipe())
 
         def wire_fds():
             os.dup2(to_child, 3)

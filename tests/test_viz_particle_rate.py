@@ -3,6 +3,9 @@ saved file's chunks are compacted when the recording closes."""
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -10,6 +13,7 @@ import numpy as np
 import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
+from ros_fixtures import wait_until
 
 from catchwater_msgs_py.pointcloud import to_pointcloud2
 from viz import outputs, paths
@@ -60,16 +64,21 @@ def test_a_bad_rate_is_refused(tmp_path):
         _scene(tmp_path / "p.rrd", particle_rate_hz=0.0)
 
 
-def test_the_saved_file_is_compacted_in_place_and_keeps_every_row(tmp_path):
-    path = tmp_path / "p.rrd"
+def _tiny_chunks(path: Path, frames: int = 300, points: int = 50) -> None:
+    """A recording of one chunk per row, as the bridge's stream wrote before it batched."""
     rec = rr.RecordingStream("catchwater_test", batcher_config=rr.ChunkBatcherConfig(flush_num_rows=1))
     rec.set_sinks(rr.FileSink(path))
-    for i in range(300):
+    for i in range(frames):
         rec.set_time(paths.SIM_TIME, duration=i * FRAME_S)
-        rec.log(paths.PARTICLES, rr.Points3D(_frame(i, 50)[0]))
+        rec.log(paths.PARTICLES, rr.Points3D(_frame(i, points)[0]))
         rec.log(paths.score(1), rr.Scalars(float(i)))
     rec.flush()
     rec.disconnect()
+
+
+def test_the_saved_file_is_compacted_in_place_and_keeps_every_row(tmp_path):
+    path = tmp_path / "p.rrd"
+    _tiny_chunks(path)
     before = len(RrdReader(path).stream().to_chunks())
     note = outputs.optimize_file(path)
     assert "optimised" in note, note
@@ -88,3 +97,81 @@ def test_a_file_that_cannot_be_optimised_is_kept(tmp_path):
     note = outputs.optimize_file(path)
     assert "kept the unoptimised file" in note
     assert path.read_bytes() == b"not a recording"
+
+
+#: A process that does what the bridge does when its recording closes: compact the saved file.
+CLOSING = "import sys; from viz import outputs; print(outputs.optimize_file(sys.argv[1]), flush=True)"
+KILL_DEADLINE_S = 120.0
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        found += [int(c) for c in (task / "children").read_text().split()]
+    return found
+
+
+def _optimiser(pid: int) -> int | None:
+    """The ``rerun rrd optimize`` child of ``pid``, once it runs (not while it is still a forked Python)."""
+    for child in _children(pid):
+        try:
+            if b"optimize" in Path(f"/proc/{child}/cmdline").read_bytes():
+                return child
+        except FileNotFoundError:
+            pass
+    return None
+
+
+def _gone(pid: int) -> bool:
+    """Exited (a zombie counts: it runs no more)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except FileNotFoundError:
+        return True
+
+
+def test_a_compaction_killed_midway_keeps_the_whole_recording_and_is_finished_later(tmp_path):
+    path = tmp_path / "game.rrd"
+    _tiny_chunks(path, frames=600, points=400)
+    original = path.read_bytes()
+    partial = outputs.partial_path(path)
+    closing = subprocess.Popen([sys.executable, "-c", CLOSING, str(path)], stdout=subprocess.DEVNULL)
+    try:
+        optimiser = wait_until(lambda: _optimiser(closing.pid), KILL_DEADLINE_S, "the optimiser to start")
+
+        def caught_writing() -> bool:
+            """The optimiser frozen while its copy is on disk and not yet renamed (it cannot finish now)."""
+            os.kill(optimiser, signal.SIGSTOP)
+            if partial.exists():
+                return True
+            os.kill(optimiser, signal.SIGCONT)
+            return False
+
+        wait_until(caught_writing, KILL_DEADLINE_S, f"{partial.name} to be written", interval=0.005)
+        closing.kill()  # kill -9 of the closing process, in the middle of its compaction
+        assert closing.wait(timeout=30) == -signal.SIGKILL
+        # The optimiser dies with it (parent-death signal), stopped or not: nothing writes on afterwards.
+        wait_until(lambda: _gone(optimiser), 30, "the orphaned optimiser to die")
+    finally:
+        if closing.poll() is None:
+            closing.kill()
+            closing.wait()
+    assert path.read_bytes() == original, "the recording was touched before its copy was complete"
+    assert partial.exists(), "the kill left no partial copy: the test did not kill during the compaction"
+    assert len(viz_recording.rows(path, "Points3D:positions", paths.PARTICLES)) == 600
+
+    note = outputs.recover_file(path)  # what `catchwater view` does first
+    assert note is not None and "optimised" in note, note
+    assert not partial.exists()
+    assert len(RrdReader(path).stream().to_chunks()) <= 10
+    assert len(viz_recording.rows(path, "Points3D:positions", paths.PARTICLES)) == 600
+    assert outputs.recover_file(path) is None
+
+
+def test_a_stale_partial_copy_does_not_stop_the_next_compaction(tmp_path):
+    path = tmp_path / "game.rrd"
+    _tiny_chunks(path, frames=50)
+    outputs.partial_path(path).write_bytes(b"half a copy from a killed bridge")
+    assert "optimised" in outputs.optimize_file(path)
+    assert not outputs.partial_path(path).exists()
+    assert len(viz_recording.rows(path, "Points3D:positions", paths.PARTICLES)) == 50

@@ -100,8 +100,12 @@ def view(
     grpc_port: int = outputs.DEFAULT_GRPC_PORT,
     multi_host: bool = False,
 ) -> int:
-    """Open a saved recording and wait until the viewer closes; the exit code is the viewer's."""
+    """Open a saved recording and wait until the viewer closes; the exit code is the viewer's. A compaction
+    that a killed bridge left undone is finished first (:func:`outputs.recover_file`)."""
     argv = view_command(path, web=web, web_port=web_port, grpc_port=grpc_port, multi_host=multi_host)
+    recovered = outputs.recover_file(Path(path))
+    if recovered:
+        print(recovered, flush=True)
     if web:
         host = outputs.ALL_INTERFACES if multi_host else outputs.LOOPBACK
         print(f"Open {outputs.web_viewer_url(host, web_port, grpc_port)} in a browser (Ctrl-C to stop)", flush=True)

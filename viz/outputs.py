@@ -15,7 +15,12 @@ a live viewer), and when it closes, the saved file is rewritten by ``rerun rrd
 optimize`` into chunks of up to :data:`CHUNK_MAX_BYTES` /
 :data:`CHUNK_MAX_ROWS`, so the file a viewer opens later is a few hundred
 chunks that it loads and plays at speed. A bridge killed before it closes
-leaves the unoptimised file, which still opens.
+leaves the unoptimised file, which still opens. The compacted copy is written
+beside it (``<name>.optimizing``) and renamed over it only when complete, so a
+bridge killed while compacting leaves the complete unoptimised file and that
+copy (its optimiser dies with it): :func:`recover_file` (run by ``catchwater
+view``, and by the next compaction of the same path) removes the copy and
+compacts again.
 
 A sink can die under the bridge (a server killed, a viewer closed): the
 periodic :meth:`LiveOutputs.check` notices it through ``flush`` and says so
@@ -24,7 +29,9 @@ once, and logging to the other sinks goes on.
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
 import socket
 import subprocess
 import time
@@ -56,6 +63,14 @@ CHUNK_MAX_BYTES = "4MiB"
 CHUNK_MAX_ROWS = 4096
 #: How long compacting the saved file may take before the unoptimised file is kept, seconds.
 OPTIMIZE_TIMEOUT_S = 120.0
+#: The compacted copy's name while it is written: the recording's name and this.
+PARTIAL_SUFFIX = ".optimizing"
+#: linux/prctl.h: deliver a signal to this process when the thread that forked it dies.
+PR_SET_PDEATHSIG = 1
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux
+    _prctl = None
 
 
 def batcher_config() -> rr.ChunkBatcherConfig:
@@ -63,28 +78,60 @@ def batcher_config() -> rr.ChunkBatcherConfig:
     return rr.ChunkBatcherConfig(flush_tick=timedelta(seconds=BATCHER_FLUSH_TICK_S))
 
 
+def partial_path(path: Path) -> Path:
+    """Where the compacted copy of ``path`` is written until it replaces ``path``."""
+    path = Path(path)
+    return path.with_name(path.name + PARTIAL_SUFFIX)
+
+
+def _die_with_parent() -> None:
+    """In the optimiser's child: the kernel kills it when the process that started it dies (Linux), so a
+    killed bridge leaves no optimiser writing on after it."""
+    if _prctl is not None:
+        _prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+
+
 def optimize_file(path: Path, timeout_s: float = OPTIMIZE_TIMEOUT_S) -> str:
     """Compact the chunks of the finished recording ``path`` in place; what happened, in words.
 
-    Written to a temporary file beside it and moved over it only when ``rerun rrd optimize`` succeeded,
-    so a failure (or a timeout) keeps the original, which is complete and opens, only in more chunks."""
+    Written to :func:`partial_path` and renamed over ``path`` (atomic, after an fsync) only when ``rerun rrd
+    optimize`` succeeded, so a failure, a timeout or a kill keeps the original, which is complete and opens,
+    only in more chunks. A copy left by an earlier, killed compaction is removed first."""
     path = Path(path)
+    partial = partial_path(path)
+    partial.unlink(missing_ok=True)
     if not path.is_file():
         return f"no recording at {path} to optimise"
-    partial = path.with_name(path.name + ".optimizing")
     argv = [rerun_executable(), "rrd", "optimize", str(path), "-o", str(partial)]
     argv += ["--max-size", CHUNK_MAX_BYTES, "--max-rows", str(CHUNK_MAX_ROWS)]
     before = path.stat().st_size
     try:
-        done = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s, stdin=subprocess.DEVNULL)
+        done = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s, stdin=subprocess.DEVNULL,
+                              preexec_fn=_die_with_parent)  # fmt: skip
     except subprocess.TimeoutExpired:
         partial.unlink(missing_ok=True)
         return f"optimising {path} took over {timeout_s:.0f} s; kept the unoptimised file"
     if done.returncode != 0 or not partial.is_file():
         partial.unlink(missing_ok=True)
         return f"rerun rrd optimize failed on {path} ({done.stderr.strip()[-300:]}); kept the unoptimised file"
+    with open(partial, "rb") as f:
+        os.fsync(f.fileno())
     os.replace(partial, path)
+    directory = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(directory)
+    finally:
+        os.close(directory)
     return f"optimised {path}: {before / 1e6:.1f} MB -> {path.stat().st_size / 1e6:.1f} MB"
+
+
+def recover_file(path: Path) -> str | None:
+    """Finish the compaction of ``path`` that a killed bridge left undone (see the module docstring): remove
+    the partial copy and compact again. None when no compaction was interrupted."""
+    partial = partial_path(path)
+    if not partial.exists():
+        return None
+    return f"{partial} was left by an interrupted compaction; " + optimize_file(path)
 
 
 class OutputError(ValueError):
