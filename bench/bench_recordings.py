@@ -5,7 +5,7 @@ Plays one ``catchwater demo`` (the demo's own game unless ``--params``), with a 
 bridge from another checkout (``--compare-viz DIR``: its ``viz`` package is imported from DIR, e.g. an
 older version of the bridge) recording the same game, so two versions are measured on the same game.
 
-    .venv/bin/python bench/bench_recordings.py [--params FILE] [--compare-viz DIR] [--out DIR]
+    .venv/bin/python bench/bench_recordings.py [--params FILE] [--compare-viz DIR] [--out DIR] [--time-limit S]
 
 Figures are per minute of simulated rain (the bag's last Scores.rain_time) and of wall time.
 """
@@ -34,6 +34,11 @@ COMPARE_VIZ = """
 import importlib.machinery, sys
 sys.path.insert(0, sys.argv.pop(1))
 sys.meta_path.sort(key=lambda finder: finder is not importlib.machinery.PathFinder)
+# Modules that moved out of catchwater_game since the light .rrd landed, under their old names.
+import catchwater_model.geometry, catchwater_model.parts, catchwater_msgs_py.codes
+for old, new in (("parts", catchwater_model.parts), ("geometry", catchwater_model.geometry),
+                 ("codes", catchwater_msgs_py.codes)):
+    sys.modules.setdefault("catchwater_game." + old, new)
 import viz
 assert viz.__file__.startswith(sys.path[0]), viz.__file__
 from viz.node import main
@@ -57,6 +62,7 @@ def main() -> int:
     parser.add_argument("--params", type=Path, default=None, help="parameters file for the demo")
     parser.add_argument("--compare-viz", type=Path, default=None, help="a directory holding another viz package")
     parser.add_argument("--out", type=Path, default=None, help="where the runs go (default: a temporary folder)")
+    parser.add_argument("--time-limit", type=float, default=None, help="the demo's time limit, seconds")
     args = parser.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-recordings-"))
     out.mkdir(parents=True, exist_ok=True)
@@ -79,8 +85,11 @@ def main() -> int:
     demo = ["demo", "--headless", "--runs-dir", str(out / "runs")]
     if args.params is not None:
         demo += ["--params", str(args.params)]
+    if args.time_limit is not None:
+        demo += ["--time-limit", str(args.time_limit)]
     done = subprocess.run(entry_point("catchwater", "catchwater_game.cli", *demo), env=env, capture_output=True)
-    print(f"demo exited {done.returncode} after {time.monotonic() - started:.0f} s")
+    (out / "demo.log").write_bytes(done.stdout + done.stderr)
+    print(f"demo exited {done.returncode} after {time.monotonic() - started:.0f} s (its output: {out}/demo.log)")
     if compare is not None:
         compare.send_signal(signal.SIGINT)
         compare.wait(timeout=300)

@@ -233,6 +233,7 @@ def up(args) -> int:
         run_dir = _new_run_dir(args.runs_dir)
         args.save = _nth_recording(save, games) if save is not None else run_dir / RECORDING_NAME
         status, launcher, over = _up_game(args, bots, run_dir)
+        finish_recording(launcher, "up", Path(args.save))
         files = (run_dir / PARAMS_NAME, run_dir / JOURNAL_NAME, Path(args.save))
         written = [p.name if p.parent == run_dir else str(p) for p in files if p.exists()]
         launcher.say("up", f"the game's files are in {run_dir}/: {', '.join(written)}")
@@ -429,6 +430,16 @@ def _finish(launcher: Launcher, watcher: Watcher, status: int, time_limit_s: flo
     return status
 
 
+def finish_recording(launcher: Launcher, label: str, recording: Path) -> None:
+    """Finish the compaction of ``recording`` if the viz bridge was stopped in the middle of it: a long game's
+    compaction can outlast the launcher's stop grace (viz.outputs.recover_file)."""
+    from viz import outputs
+
+    note = outputs.recover_file(recording)
+    if note:
+        launcher.say(label, note)
+
+
 def _new_run_dir(runs: Path, suffix: str = "") -> Path:
     """``runs/<timestamp><suffix>/``, made now (a second one within the same second gets ``-2``, ...)."""
     stem = datetime.now().strftime("%Y%m%d-%H%M%S") + suffix
@@ -473,6 +484,7 @@ def demo(args) -> int:
         *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots),
     ]
     status = _play(launcher, specs, args.time_limit, label)
+    finish_recording(launcher, label, recording)
     for path in (recording, journal, bag_dir):
         launcher.say(label, f"{'wrote' if path.exists() else 'MISSING'} {path}")
     launcher.say(label, f"open the recording: catchwater view {recording}")
@@ -511,5 +523,6 @@ def replay(args) -> int:
     launcher.say(label, f"replaying {args.journal} into {run_dir}/")
     specs = [recorder_spec(run_dir / BAG_NAME, args.multi_host), *node_specs(args, params)]
     status = _play(launcher, specs, args.time_limit, label)
+    finish_recording(launcher, label, Path(args.save))
     launcher.say(label, f"open the recording: catchwater view {args.save}")
     return status

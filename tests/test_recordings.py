@@ -12,6 +12,7 @@ import os
 import re
 import subprocess
 import sys
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,7 +22,7 @@ import yaml
 from rerun.chunk import RrdReader
 from ros_fixtures import Probe, wait_until
 
-from catchwater_bag import bag
+from catchwater_bag import bag, schemas
 from catchwater_bag.recorder import recording_qos
 from catchwater_game.launcher import entry_point
 from catchwater_msgs_py import pointcloud, topics
@@ -171,6 +172,67 @@ def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
     assert bytes(clouds[_stamp_ns(sample)].data) == bytes(sample.data)
     assert clouds[_stamp_ns(sample)].width == sample.width
     assert len(clouds) >= 0.8 * len(game.heard[topics.PARTICLES])
+
+
+def test_the_bag_opens_with_rosbags_and_agrees_with_its_metadata_and_our_reader(game):
+    """rosbags (an independent rosbag2 reader, pure Python) reads the bag directory as ROS tools do."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    meta = yaml.safe_load((game.bag_dir / bag.METADATA_NAME).read_text())["rosbag2_bagfile_information"]
+    listed = {e["topic_metadata"]["name"]: e for e in meta["topics_with_message_count"]}
+    ours = bag.topics(game.bag_dir)
+    with Reader(game.bag_dir) as reader:
+        connections = {c.topic: c for c in reader.connections}
+        assert set(connections) == set(listed) == set(ours) and set(ours) >= GAME_TOPICS
+        for topic, c in connections.items():
+            assert c.msgtype == listed[topic]["topic_metadata"]["type"] == ours[topic]["type"], topic
+            assert c.msgcount == listed[topic]["message_count"] == ours[topic]["count"], topic
+            assert c.digest == listed[topic]["topic_metadata"]["type_description_hash"] == schemas.type_hash(c.msgtype)
+            (offered,) = c.ext.offered_qos_profiles
+            assert offered.reliability.name.lower() == ours[topic]["qos"][0]["reliability"], topic
+            assert offered.durability.name.lower() == ours[topic]["qos"][0]["durability"], topic
+        assert reader.message_count == meta["message_count"] == sum(c.msgcount for c in connections.values())
+        read = list(reader.messages(reader.connections))
+        assert Counter(c.topic for c, _, _ in read) == {t: e["message_count"] for t, e in listed.items()}
+        assert [t for _, t, _ in read] == sorted(t for _, t, _ in read)
+
+        # Two typestores: the schemas embedded in the MCAP (rosbags reads them there), whose RIHS01 hashes
+        # rosbags recomputes equal to the publishers', and ROS 2 Jazzy's types plus our installed .msg files.
+        embedded = get_typestore(Stores.EMPTY)
+        for c in reader.connections:
+            assert c.msgdef.data, f"{c.topic}: no schema embedded"
+            embedded.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+        for c in reader.connections:
+            assert embedded.hash_rihs01(c.msgtype) == c.digest, c.topic
+        installed = get_typestore(Stores.ROS2_JAZZY)
+        ours_msgs = {}
+        for path in schemas.msg_files("catchwater_msgs"):
+            ours_msgs.update(get_types_from_msg(path.read_text(), f"catchwater_msgs/msg/{path.stem}"))
+        assert len(ours_msgs) >= 10
+        installed.register(ours_msgs)
+
+    # Samples decoded by rosbags equal what our reader (mcap-ros2-support) decodes at the same log time.
+    wanted = {topics.PARTICLES, topics.SCORES, topics.WORLD}
+    mine = {(m.topic, m.log_time_ns): msg for m, msg in bag.decoded(game.bag_dir, wanted)}
+    raw = {topic: [(t, data) for c, t, data in read if c.topic == topic] for topic in wanted}
+    cloud_t, cloud_raw = next((t, d) for t, d in reversed(raw[topics.PARTICLES]) if mine[(topics.PARTICLES, t)].width)
+    scores_t, scores_raw = raw[topics.SCORES][-1]
+    world_t, world_raw = raw[topics.WORLD][-1]
+    for store in (embedded, installed):
+        cloud = store.deserialize_cdr(cloud_raw, "sensor_msgs/msg/PointCloud2")
+        twin = mine[(topics.PARTICLES, cloud_t)]
+        assert cloud.width == twin.width > 0 and bytes(cloud.data) == bytes(twin.data)
+        assert [f.name for f in cloud.fields] == [f.name for f in twin.fields]
+        assert _stamp_ns(cloud) == _stamp_ns(twin)
+        scores = store.deserialize_cdr(scores_raw, "catchwater_msgs/msg/Scores")
+        twin = mine[(topics.SCORES, scores_t)]
+        assert (scores.sim_time, scores.rain_time, scores.delivered) == (twin.sim_time, twin.rain_time, twin.delivered)
+        assert [(p.player, p.volume) for p in scores.players] == [(p.player, p.volume) for p in twin.players]
+        world = store.deserialize_cdr(world_raw, "catchwater_msgs/msg/World")
+        twin = mine[(topics.WORLD, world_t)]
+        assert world.revision == twin.revision and len(world.parts) == len(twin.parts) > 0
+        assert [(p.id, p.type, list(p.cell)) for p in world.parts] == [(p.id, p.type, list(p.cell)) for p in twin.parts]
 
 
 def test_rerun_opens_the_bag_and_draws_the_point_clouds_as_points(game, tmp_path):

@@ -75,7 +75,7 @@ def _above_4(fd: int) -> int:
 class DevToolsPipe:
     """A headless chromium driven over --remote-debugging-pipe (NUL-separated JSON, we write fd 3, read fd 4)."""
 
-    def __init__(self, profile: Path, log: Path):
+    def __init__(self, profile: Path, log: Path, flags: list[str] | None = None):
         # Above fd 4, so that wiring them to fds 3/4 in the child cannot overwrite one with the other.
         to_child, self._write = (_above_4(fd) for fd in os.pipe())
         self._read, from_child = (_above_4(fd) for fd in os.pipe())
@@ -85,8 +85,8 @@ class DevToolsPipe:
             os.dup2(from_child, 4)
 
         self._log = open(log, "wb")  # noqa: SIM115 — closed in close()
-        self.proc = subprocess.Popen([str(CHROMIUM), *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "about:blank"],
-                                     preexec_fn=wire_fds, close_fds=False, stdin=subprocess.DEVNULL,
+        argv = [str(CHROMIUM), *(flags or CHROMIUM_FLAGS), f"--user-data-dir={profile}", "about:blank"]
+        self.proc = subprocess.Popen(argv, preexec_fn=wire_fds, close_fds=False, stdin=subprocess.DEVNULL,
                                      stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
         os.close(to_child)
         os.close(from_child)

@@ -16,10 +16,12 @@ optimize`` into chunks of up to :data:`CHUNK_MAX_BYTES` /
 :data:`CHUNK_MAX_ROWS`, so the file a viewer opens later is a few hundred
 chunks that it loads and plays at speed. A bridge killed before it closes
 leaves the unoptimised file, which still opens. The compacted copy is written
-beside it (``<name>.optimizing``) and renamed over it only when complete, so a
-bridge killed while compacting leaves the complete unoptimised file and that
-copy (its optimiser dies with it): :func:`recover_file` (run by ``catchwater
-view``, and by the next compaction of the same path) removes the copy and
+beside it (``<name>.optimizing``, created before the optimiser starts) and
+renamed over it only when complete, so a bridge killed while compacting (a
+long game's compaction can outlast the launcher's stop grace) leaves the
+complete unoptimised file and that copy; its optimiser dies with it.
+:func:`recover_file` (run by ``catchwater demo``, ``up`` and ``replay`` once
+the launch has stopped, and by ``catchwater view``) removes the copy and
 compacts again.
 
 A sink can die under the bridge (a server killed, a viewer closed): the
@@ -102,6 +104,7 @@ def optimize_file(path: Path, timeout_s: float = OPTIMIZE_TIMEOUT_S) -> str:
     partial.unlink(missing_ok=True)
     if not path.is_file():
         return f"no recording at {path} to optimise"
+    partial.touch()  # from now until the rename, its presence says a compaction is under way
     argv = [rerun_executable(), "rrd", "optimize", str(path), "-o", str(partial)]
     argv += ["--max-size", CHUNK_MAX_BYTES, "--max-rows", str(CHUNK_MAX_ROWS)]
     before = path.stat().st_size
