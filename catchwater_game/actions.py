@@ -40,9 +40,15 @@ class Command:
 
 @dataclass(frozen=True)
 class Tick:
-    """Time has passed: turn timeouts, a delayed start, the end of rain without scores."""
+    """Time has passed: turn timeouts, a delayed start, the end of rain without scores.
+
+    ``away`` names the seated players the node no longer sees on the network (their client vanished,
+    e.g. a link down past the DDS lease): the rules pass an away player's turn at once. It is part of
+    the action, so a replay passes the same turns.
+    """
 
     now: float
+    away: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -75,7 +81,7 @@ def action_to_dict(action: Action) -> dict:
             body = asdict(action)
             if cls is ScoreReport:
                 body["volumes"] = [[int(k), float(v)] for k, v in action.volumes.items()]
-            for key in ("delta", "cell", "orientation"):
+            for key in ("delta", "cell", "orientation", "away"):
                 if isinstance(body.get(key), tuple):
                     body[key] = list(body[key])
             return {"type": tag, **body}
@@ -89,7 +95,7 @@ def action_from_dict(data: Mapping) -> Action:
         cls = _ACTION_TYPES[body.pop("type")]
         if cls is ScoreReport:
             body["volumes"] = {int(k): float(v) for k, v in body["volumes"]}
-        for key in ("delta", "cell", "orientation"):
+        for key in ("delta", "cell", "orientation", "away"):
             if isinstance(body.get(key), list):
                 body[key] = tuple(body[key])
         return cls(**body)

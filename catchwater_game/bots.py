@@ -242,8 +242,9 @@ POLL_S = 0.5
 DEADLINE_MARGIN_S = 0.5
 #: Refusals in a row after which the bot plays a random placement instead (e.g. the strategy keeps hitting a rule).
 MAX_REFUSALS = 3
-#: Seconds to wait for a restarted game server before the next try.
+#: Seconds to wait for a restarted game server before the next try, and how many tries an answer is waited for.
 RECONNECT_TIMEOUT_S = 30.0
+MAX_ANSWER_WAITS = 5
 
 
 class BotPlayer:
@@ -299,7 +300,7 @@ class BotPlayer:
 
     def play(self, stop=None):
         """Take turns until the game is over; the final GameState, or None when stopped first (``stop``, a signal)."""
-        from catchwater_game.client import ClientError, world_from_msg
+        from catchwater_game.client import world_from_msg
         from catchwater_msgs_py.codes import CommandKind
 
         me = self.client.seat.player_id
@@ -336,14 +337,8 @@ class BotPlayer:
                 self._idle(f"only {left:.1f} s of the turn left; letting it pass")
                 continue
             turn = self.client.game_state.turn
-            try:
-                result = self.client.wait_result(
-                    self.client.place(placement.part, placement.cell, placement.orientation)
-                )
-            except ClientError as exc:
-                # The server may be restarting (its journal brings the game back): wait for it and try again.
-                self.log(f"{exc}; waiting for the server")
-                self.client.wait_connected(RECONNECT_TIMEOUT_S)
+            result = self._answer(self.client.place(placement.part, placement.cell, placement.orientation), stop)
+            if result is None:
                 continue
             if result.accepted:
                 self.placed += 1
@@ -357,6 +352,21 @@ class BotPlayer:
                 self.log(f"placement {placement} refused: {result.reason}")
                 seen = self.client.updates
                 self.client.wait_for(lambda s=seen: self.client.updates > s, POLL_S)
+        return None
+
+    def _answer(self, seq: int, stop):
+        """The server's answer to ``seq``, waiting through a restart of the server or a link that is down (the
+        client sends the command again, same seq, once matched); None if the bot is stopped or gives up."""
+        from catchwater_game.client import ClientError
+
+        for _ in range(MAX_ANSWER_WAITS):
+            try:
+                return self.client.wait_result(seq)
+            except ClientError as exc:
+                if self.client.stopped or (stop is not None and stop.is_set()):
+                    return None
+                self.log(f"{exc}; waiting for the server")
+                self.client.wait_connected(RECONNECT_TIMEOUT_S)
         return None
 
     def _idle(self, why: str) -> None:

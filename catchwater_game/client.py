@@ -43,6 +43,11 @@ KEY_FILE_MODE = 0o600
 #: Seconds to wait for the game server's join service, and for its answer to a command.
 JOIN_TIMEOUT_S = 30.0
 RESULT_TIMEOUT_S = 10.0
+#: A command still unanswered after this long is sent again, same seq, stamped later and signed anew, while the
+#: server is matched: a command (or its answer) written while a link was down past the DDS lease is gone, and
+#: the server answers such a resend of a seq it has seen with its first answer. Commands kept: the latest this many.
+RESEND_S = 1.0
+UNANSWERED_KEPT = 256
 #: Seconds between checks of DDS matching (no message announces a match).
 MATCH_POLL_S = 0.02
 #: Seconds the spin thread may take to stop when the client closes.
@@ -171,6 +176,7 @@ class GameClient:
         self._send_lock = threading.Lock()
         self._changed = threading.Condition()
         self._results: dict[int, object] = {}
+        self._unanswered: dict[int, object] = {}
         self._last_rejection = None
         self._latest: dict[str, object] = {}
         self._listeners: dict[str, list[Callable[[object], None]]] = {}
@@ -253,6 +259,7 @@ class GameClient:
             return
         with self._changed:
             self._results[int(msg.seq)] = msg
+            self._unanswered.pop(int(msg.seq), None)
             if not msg.accepted:
                 self._last_rejection = msg
             self._updates += 1
@@ -371,6 +378,10 @@ class GameClient:
             cmd.cell = [int(v) for v in cell]
             cmd.orientation = int(orientation)
             auth.sign(cmd, self._key)
+            with self._changed:
+                self._unanswered[cmd.seq] = cmd
+                if len(self._unanswered) > UNANSWERED_KEPT:
+                    del self._unanswered[next(iter(self._unanswered))]
             self._commands.publish(cmd)
             return cmd.seq
 
@@ -382,11 +393,28 @@ class GameClient:
         with self._changed:
             return self._results.get(seq)
 
+    def results(self) -> dict[int, object]:
+        """Every answer the server gave this client so far, by seq."""
+        with self._changed:
+            return dict(self._results)
+
     def wait_result(self, seq: int, timeout: float = RESULT_TIMEOUT_S):
-        got = self.wait_for(lambda: self._results.get(seq), timeout)
-        if got is None:
-            raise ClientError(f"no answer from the game server to command seq {seq} within {timeout:.0f} s")
-        return got
+        """The server's answer to ``seq``; the command is sent again every RESEND_S while it is unanswered."""
+        deadline = time.monotonic() + timeout
+        while True:
+            got = self.wait_for(lambda: self._results.get(seq), max(0.0, min(RESEND_S, deadline - time.monotonic())))
+            if got is not None:
+                return got
+            if time.monotonic() >= deadline or self.stopped:
+                raise ClientError(f"no answer from the game server to command seq {seq} within {timeout:.0f} s")
+            with self._changed:
+                cmd = self._unanswered.get(seq)
+            if cmd is not None and self.connected():
+                with self._send_lock:
+                    # Stamped now and signed again: the server tells a resend from a replay of the first bytes.
+                    cmd.header.stamp = self.node.get_clock().now().to_msg()
+                    auth.sign(cmd, self._key)
+                    self._commands.publish(cmd)
 
     def move(self, delta: Sequence[int]) -> int:
         return self.send(CommandKind.MOVE, delta=delta)

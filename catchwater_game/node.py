@@ -24,6 +24,7 @@ import os
 import sys
 import tempfile
 import time
+from collections import OrderedDict
 from pathlib import Path
 
 from catchwater_msgs.msg import CommandResult, Cursors, GameState, PlayerCommand, RainControl, Scores, World
@@ -62,6 +63,12 @@ MAX_COMMAND_BYTES = 1024
 COMMAND_QUEUE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 #: Commands taken from the queue per executor wake-up (the rest wait for the next; timers run between).
 COMMANDS_PER_WAKE = 256
+#: A seated player whose client node the game saw and has not seen for this long is away (docs/rules.md): the
+#: DDS lease has already run out by then, so this only bridges a graph update in flight.
+AWAY_AFTER_S = 1.0
+#: Answers kept per player, so that a command sent again with the same seq (its answer was lost, e.g. on a
+#: link that went down) gets the same answer instead of STALE_SEQ.
+ANSWERS_KEPT = 64
 #: Node parameters that are not game rules (so not part of the journal's config): name → (default, why).
 PARAMETERS = {
     "max_spectators": (32, "spectators admitted at once; a join beyond answers TABLE_FULL"),
@@ -114,6 +121,17 @@ class FloodGuard:
     def count_unreadable(self) -> None:
         """A message on the command topic that is no command (or far too long): dropped unanswered."""
         self.dropped += 1
+
+
+def _stamp_ns(cmd) -> int:
+    return int(cmd.header.stamp.sec) * 10**9 + int(cmd.header.stamp.nanosec)
+
+
+def _content(cmd) -> tuple:
+    """What a command asks, without its header, seq and MAC (a resend must ask the same)."""
+    r = cmd.rotation
+    return (int(cmd.kind), int(cmd.part_type), tuple(cmd.delta), int(cmd.axis), int(cmd.turns), tuple(cmd.cell),
+            int(cmd.orientation), bool(cmd.use_rotation), (r.x, r.y, r.z, r.w))  # fmt: skip
 
 
 def _config_from_parameters(node: Node) -> GameConfig:
@@ -169,6 +187,10 @@ class GameNode(Node):
         self.signer = signing.Signer(signing.GAME)
         self.gate = Gate(lambda text: self.get_logger().warning(text))
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
+        #: When each player's client node was last seen on the network (only players seen by this process).
+        self._seen_at: dict[int, float] = {}
+        #: The latest answers per player: seq -> (code, reason, world revision, part id).
+        self._answers: dict[int, OrderedDict] = {}
         self.get_logger().info(
             f"journal {journal_path}: {len(self.journal.actions())} actions, world revision "
             f"{self.game.world_revision}, phase {self.game.phase.name}"
@@ -182,6 +204,7 @@ class GameNode(Node):
         self.result_pub = pub(topics.COMMAND_RESULT, CommandResult)
 
         self._replay: list = []
+        self._replay_path = replay_path
         if replay_path:
             self._replay = self._load_replay(Path(replay_path))
         else:
@@ -252,6 +275,7 @@ class GameNode(Node):
             outcome = self._apply(Join(request.name, bool(request.spectator), now), PlayerKeys(client_key, derived))
             if outcome.accepted:
                 self.keys[outcome.player_id] = PlayerKeys(client_key, derived)
+        self._see_players(now)
         response.accepted = outcome.accepted
         response.code = int(outcome.code)
         response.reason = outcome.reason
@@ -316,13 +340,14 @@ class GameNode(Node):
         if not auth.verify_bytes(head.signed, head.mac, keys.key):
             why = "the command's MAC does not verify under this player's key"
             return self._refuse_unauthenticated(head, sender, ResultCode.BAD_MAC, why)
+        self._see_players(time.time())  # its publisher is matched, so in the graph: the player is here
         self._on_verified(deserialize_message(raw, PlayerCommand))
 
     def _on_verified(self, cmd) -> None:
         now = time.time()
         # Replay protection beyond the rules' accepted-seq mark: every verified seq is spent, durably.
         if cmd.seq <= self._seen_seq.get(cmd.player, -1):
-            return self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")
+            return self._answer_again(cmd)
         self._seen_seq[cmd.player] = cmd.seq
         action = Command(
             player=cmd.player,
@@ -341,9 +366,27 @@ class GameNode(Node):
         outcome = self._apply(action)
         if not outcome.accepted:
             self._spend(cmd)
+        answers = self._answers.setdefault(int(cmd.player), OrderedDict())
+        answers[int(cmd.seq)] = [_stamp_ns(cmd), _content(cmd), outcome.code, outcome.reason,
+                                 self.game.world_revision, outcome.part_id]  # fmt: skip
+        if len(answers) > ANSWERS_KEPT:
+            answers.popitem(last=False)
         self._answer(cmd, outcome.code, outcome.reason, outcome.part_id)
         if outcome.accepted:
             self._publish_all()
+
+    def _answer_again(self, cmd) -> None:
+        """A seq already used. The client sends a command again, same seq and content, stamped later and so
+        signed anew, when the answer did not reach it (client.RESEND_S): that gets its first answer again,
+        within the flood budget. Anything else with a used seq — a replay (the same bytes, the same stamp),
+        a command reordered, other content — is STALE_SEQ and changes nothing."""
+        kept = self._answers.get(int(cmd.player), {}).get(int(cmd.seq))
+        if kept is None or _stamp_ns(cmd) <= kept[0] or _content(cmd) != kept[1]:
+            return self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")
+        kept[0] = _stamp_ns(cmd)  # this resend's bytes, replayed, are a replay too
+        if self._flood.allow(int(cmd.player)):
+            _stamp, _what, code, reason, revision, part_id = kept
+            self._answer(cmd, code, reason, part_id, revision)
 
     def _spend(self, cmd) -> None:
         """Persist a refused verified command's seq before answering (an accepted one is in the journal)."""
@@ -363,8 +406,9 @@ class GameNode(Node):
             f"({self._flood.dropped} so far; latest {ResultCode(code).name} for player {cmd.player})",
         )
 
-    def _answer(self, cmd, code: ResultCode, reason: str, part_id: int = 0) -> None:
-        result = messages.command_result(cmd, code, reason, self.game.world_revision, part_id)
+    def _answer(self, cmd, code: ResultCode, reason: str, part_id: int = 0, revision: int | None = None) -> None:
+        revision = self.game.world_revision if revision is None else revision
+        result = messages.command_result(cmd, code, reason, revision, part_id)
         result.header = stamps.header(stamps.now(self), frame_id="")
         self.result_pub.publish(self.signer.sign(result, topics.COMMAND_RESULT))
         if code != ResultCode.OK:
@@ -396,9 +440,31 @@ class GameNode(Node):
             # go out as two states (the rain names the revision it falls on), not one.
             if self._apply(action).accepted:
                 self._publish_all()
-        outcome = self._apply(Tick(now))
+        outcome = self._apply(Tick(now, () if self._replay_path else self._away(now)))
         if outcome.accepted or self._replay:
             self._publish_all()
+
+    def _away(self, now: float) -> tuple[int, ...]:
+        """Seated players whose client this process saw on the network and has not seen for AWAY_AFTER_S."""
+        self._see_players(now)
+        return tuple(
+            p.id
+            for p in self.game.players
+            if p.seat is not None and p.active and now - self._seen_at.get(p.id, now) > AWAY_AFTER_S
+        )
+
+    def _see_players(self, now: float) -> None:
+        """Note which players' clients are on the network now: at every tick, join and verified command.
+
+        A client's node is named ``<prefix>_<name>`` (client.node_name_for) and publishes commands. A node
+        of that name can make an away player look present (then their turn only waits out its time-out), but
+        nothing can make a present player look away. Players whose commands come from a node of another
+        name are never seen, and so never away."""
+        publishers = {info.node_name.lower() for info in self.get_publishers_info_by_topic(topics.COMMAND)}
+        for p in self.game.players:
+            suffix = "_" + p.name.replace("-", "_").lower()
+            if p.seat is not None and any(n.endswith(suffix) for n in publishers):
+                self._seen_at[p.id] = now
 
     def _load_replay(self, path: Path) -> list:
         """The recorded joins, commands and ticks, re-timed to start now (scores come from the live sim)."""

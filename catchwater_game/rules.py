@@ -10,7 +10,7 @@ Actions (:mod:`catchwater_game.actions`) — the only way the state changes::
     Join(name, spectator, now)                   -> JoinOutcome   (JoinGame.srv)
     Command(player, seq, kind, now, part_type=, delta=, axis=, turns=, cell=, orientation=)
                                                  -> Outcome       (PlayerCommand.msg, MAC already checked)
-    Tick(now)                                    -> Outcome       (turn timeouts, delayed start, rain end)
+    Tick(now, away=())                           -> Outcome       (turn timeouts, away players, start, rain end)
     ScoreReport(now, volumes, delivered)         -> Outcome       (Scores.msg: may end the game)
 
     game = Game(GameConfig(...))
@@ -53,7 +53,11 @@ Rules in brief:
   no report came (draw), or when every seated player has left (draw).
 - Turns go by seat, skipping players who left. COMMIT (the cursor's ghost) or
   PLACE (absolute, for bots) puts one part and ends the turn; a turn silent
-  for ``turn_timeout_s`` is passed by Tick. UNDO takes back one's own most
+  for ``turn_timeout_s`` is passed by Tick. A Tick's ``away`` names seated
+  players whose client the node no longer sees on the network: an away
+  player's turn passes at that Tick, unless every active seated player is
+  away (then the turn waits out its time-out). Away players keep seat, zone,
+  score and keys; they play again at their next turn once back. UNDO takes back one's own most
   recent standing part on one's turn, costs ``undo_penalty_m3`` of score, and
   does not end the turn. Cursor commands (SELECT_PART, MOVE, ROTATE,
   TOGGLE_MODE, CANCEL) work off-turn, so a player can prepare; MOVE keeps the
@@ -356,7 +360,7 @@ class Game:
         if isinstance(action, Command):
             return self._command(action)
         if isinstance(action, Tick):
-            return self._tick(_check_now(action.now))
+            return self._tick(_check_now(action.now), action.away)
         if isinstance(action, ScoreReport):
             return self._scores(action)
         raise TypeError(f"not a game action: {action!r}")
@@ -646,7 +650,7 @@ class Game:
 
     # --- time and scores -----------------------------------------------------------
 
-    def _tick(self, now: float) -> Outcome:
+    def _tick(self, now: float, away: tuple[int, ...] = ()) -> Outcome:
         events: list[str] = []
         lobby_deadline = None if self._min_reached_at is None else self._min_reached_at + self.config.start_delay_s
         if self._phase is Phase.LOBBY and lobby_deadline is not None and now >= lobby_deadline:
@@ -658,7 +662,17 @@ class Game:
         if deadline is not None and now >= deadline:
             events.append(f"{self._players[self.current_player].name}'s turn timed out")
             self._end_turn(now, events)
+        elif self._passes_away(away):
+            events.append(f"{self._players[self.current_player].name} is away: turn passed")
+            self._end_turn(now, events)
         return self._outcome(events) if events else self._unchanged()
+
+    def _passes_away(self, away) -> bool:
+        """Whether the current player is away while some other active seated player is not (module docstring)."""
+        if self.current_player == 0 or not isinstance(away, (tuple, list, frozenset, set)):
+            return False
+        present = [pid for pid in self.seat_order if self._players[pid].active and pid not in away]
+        return self.current_player in away and bool(present)
 
     def _scores(self, r: ScoreReport) -> Outcome:
         now = _check_now(r.now)

@@ -385,6 +385,30 @@ def test_a_silent_turn_times_out():
     assert t.game.turn_deadline == 10.0
 
 
+def test_an_away_players_turn_passes_at_once_and_they_play_on_when_back():
+    t = _building(turn_timeout_s=30.0)  # alice (1) to play
+    t.now = 2.0
+    assert not t.game.apply(Tick(2.0, away=(2,))).accepted  # bob away, but it is alice's turn
+    passed = t.game.apply(Tick(2.0, away=(1,)))
+    assert passed.accepted and "alice is away" in passed.events[0]
+    assert t.game.current_player == 2 and t.game.player(1).active and t.game.player(1).seat == 0
+    assert t.place("bob", STRAIGHT, (5, 2, 0)).accepted
+    assert t.game.current_player == 1 and t.place("alice", STRAIGHT, (1, 2, 0)).accepted  # back: same seat
+
+
+def test_when_every_player_is_away_the_turn_waits_out_its_timeout():
+    t = _building(turn_timeout_s=5.0)
+    assert not t.game.apply(Tick(1.0, away=(1, 2))).accepted
+    assert t.game.apply(Tick(5.0, away=(1, 2))).events[0] == "alice's turn timed out"
+
+
+def test_a_replayed_away_tick_passes_the_same_turn():
+    t = _building(turn_timeout_s=30.0)
+    tick = action_from_dict(json.loads(json.dumps(action_to_dict(Tick(3.0, away=(1,))))))
+    assert tick == Tick(3.0, away=(1,))
+    assert t.game.apply(tick).accepted and t.game.current_player == 2
+
+
 def test_no_timeout_when_configured_off():
     t = _building(turn_timeout_s=0.0)
     assert t.game.turn_deadline is None and not t.game.apply(Tick(1e6)).accepted

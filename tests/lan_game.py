@@ -1,0 +1,268 @@
+"""A whole reduced game on four hosts (tests/netns_support.py), with faults and clouds: the one scenario that
+tests/test_lan_game.py checks and bench/bench_multihost.py measures.
+
+Hosts: ``game`` runs the game server and the simulation, ``viz`` the viz bridge (recording to a file), ``p1``
+and ``p2`` one greedy bot each (tests/peers/lan_bot.py, which writes down every answer it got and when).
+Discovery modes: ``multicast`` (the multi-host default), ``static_peers`` (multicast blocked, every host's
+address in ROS_STATIC_PEERS) and ``discovery_server`` (multicast blocked, a Fast DDS discovery server on the
+game host, ROS_DISCOVERY_SERVER everywhere).
+
+Faults: once p1 has placed a part its link goes down for 5 s; once it has placed again after that, p2's
+link goes down for 25 s; then the game must go on with both. Both outages outlast the multi-host
+profile's 4 s DDS lease. The rain needs both bots' word (rain_rule ``all``, each asks after RAIN_AFTER
+parts), so p2 must place parts after it is back before the rain, and with it the end, can come.
+
+Clouds: during the rain a source on the game host publishes 30 Hz clouds of 10 000 points shaped like the
+particles (the real simulation does not reach that on two shared cores), and a sink on the viz host counts
+those and the simulation's own particle clouds by header stamp.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import sys
+import time
+from contextlib import closing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import netns_support
+from ros_fixtures import python_module, wait_until
+
+from catchwater_game.actions import Command, Join, ScoreReport, action_from_dict
+from catchwater_msgs_py import topics
+from catchwater_msgs_py.codes import CommandKind
+
+PEERS = Path(__file__).parent / "peers"
+HOSTS = ["game", "viz", "p1", "p2"]
+BOTS = ("p1", "p2")
+MODES = ("multicast", "static_peers", "discovery_server")
+DISCOVERY_PORT = 11811
+
+#: The reduced game: a small world, short rain, few parts; both bots must ask for the rain.
+GAME = {
+    "size": "[4,4,3]",
+    "min_players": 2,
+    "max_players": 2,
+    "turn_timeout_s": 5.0,
+    "rain_rule": "all",
+    "rain_duration_s": 8.0,
+    "score_wait_s": 90.0,
+    "min_delivered_m3": 0.02,
+    "rain_intensity_mm_per_h": 10000.0,
+}
+SIM = {"particle_budget": 1500, "threads": 1}
+RAIN_AFTER, MAX_PARTS = 5, 7
+FAULTS = (("p1", 5.0), ("p2", 25.0))
+#: The clouds of the cloud check: the simulation's particle layout (x, y, z, speed: 16 bytes a point).
+CLOUD_TOPIC = f"{topics.NAMESPACE}/cloud_check"
+CLOUD_POINTS, CLOUD_RATE_HZ, CLOUD_COUNT = 10_000, 30.0, 240
+#: Deadlines, generous for a shared two-core machine.
+PLACE_AFTER_FAULT_S = 90.0
+GAME_S = 300.0
+
+
+@dataclass
+class Fault:
+    host: str
+    down_at: float
+    up_at: float
+
+
+@dataclass
+class Played:
+    mode: str
+    journal: Path
+    recording: Path
+    reports: dict[str, dict] = field(default_factory=dict)
+    faults: list[Fault] = field(default_factory=list)
+    #: Stamps published by the source, and received on the viz host per topic.
+    clouds_sent: list[float] = field(default_factory=list)
+    clouds_seen: dict[str, list[float]] = field(default_factory=dict)
+    cloud_rate_hz: float = 0.0
+    wall_s: float = 0.0
+
+
+def journal_actions(path: Path) -> list:
+    """The game's journal so far, read-only (the game node may be writing it)."""
+    if not path.exists():
+        return []
+    try:
+        with closing(sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5)) as db:
+            rows = db.execute("SELECT body FROM actions ORDER BY row").fetchall()
+    except sqlite3.OperationalError:
+        return []
+    return [action_from_dict(json.loads(body)) for (body,) in rows]
+
+
+def player_ids(actions) -> dict[str, int]:
+    """Name → player id: ids are given in join order from 1, and only accepted joins are journaled."""
+    return {a.name: i + 1 for i, a in enumerate(a for a in actions if isinstance(a, Join))}
+
+
+def placements(actions, player: int, after: float = 0.0) -> list[Command]:
+    return [
+        a
+        for a in actions
+        if isinstance(a, Command) and a.player == player and a.kind == CommandKind.PLACE and a.now > after
+    ]
+
+
+def final_scores(actions) -> ScoreReport | None:
+    reports = [a for a in actions if isinstance(a, ScoreReport)]
+    return reports[-1] if reports else None
+
+
+def mode_env(lan: netns_support.Lan, mode: str, base: dict[str, str]) -> dict[str, str]:
+    """The environment of every process for ``mode`` (multi-host profile, discovery by the mode)."""
+    env = {**base, "CATCHWATER_DDS_PROFILE": "multihost"}
+    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+    if mode == "static_peers":
+        env["ROS_STATIC_PEERS"] = ";".join(lan.address(h) for h in HOSTS)
+    elif mode == "discovery_server":
+        env["ROS_DISCOVERY_SERVER"] = f"{lan.address('game')}:{DISCOVERY_PORT}"
+    elif mode != "multicast":
+        raise ValueError(f"unknown discovery mode {mode!r}; choose one of {MODES}")
+    return env
+
+
+def _params(values: dict) -> list[str]:
+    return [item for k, v in values.items() for item in ("-p", f"{k}:={v}")]
+
+
+def discovery_server_argv() -> tuple[list[str], dict[str, str]]:
+    """The Fast DDS discovery server of the venv, and the library path it needs."""
+    venv = Path(sys.executable).parent.parent
+    libs = [venv / "lib", venv / "lib" / "python3.12" / "site-packages" / "ros_fastrtps.libs"]
+    return [str(venv / "bin" / "fast-discovery-server")], {"LD_LIBRARY_PATH": ":".join(map(str, libs))}
+
+
+def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: bool, clouds: bool) -> Played:
+    """Run one game to its end on ``lan`` (``start(argv, name=, env=)`` starts a process, e.g. the spawn
+    fixture); the journal, the recording, the bots' reports and the fault and cloud figures."""
+    began = time.time()
+    played = Played(mode, tmp / "journal.sqlite", tmp / "game.rrd")
+    env = mode_env(lan, mode, base_env)
+    if mode != "multicast":
+        lan.block_multicast()
+    if mode == "discovery_server":
+        argv, extra = discovery_server_argv()
+        start(lan.run_in("game", [*argv, "-i", "0", "-l", lan.address("game"), "-p", str(DISCOVERY_PORT)]),
+              name="discovery-server", env={**env, **extra})  # fmt: skip
+
+    game_params = {**GAME, "journal_path": str(played.journal)}
+    start(lan.run_in("game", python_module("catchwater_game.node", "--ros-args", *_params(game_params))),
+          name="game", env=env)  # fmt: skip
+    start(lan.run_in("game", python_module("catchwater_sim.node", "--ros-args", *_params(SIM))), name="sim", env=env)
+    viz = start(lan.run_in("viz", python_module("viz", "--save", str(played.recording))), name="viz", env=env)
+    sink = source = None
+    sink_report, source_report = tmp / "sink.json", tmp / "source.json"
+    if clouds:
+        sink = start(lan.run_in("viz", [sys.executable, str(PEERS / "cloud_sink.py"), str(sink_report),
+                                        CLOUD_TOPIC, topics.PARTICLES]), name="cloud-sink", env=env)  # fmt: skip
+        source = start(lan.run_in("game", [sys.executable, str(PEERS / "cloud_source.py"), CLOUD_TOPIC,
+                                           str(CLOUD_POINTS), str(CLOUD_RATE_HZ), str(CLOUD_COUNT),
+                                           str(source_report)]), name="cloud-source", env=env)  # fmt: skip
+    bots = {}
+    for seed, name in enumerate(BOTS, start=1):
+        argv = [sys.executable, str(PEERS / "lan_bot.py"), name, str(tmp / "keys"), str(tmp / f"{name}.json"),
+                str(seed), str(RAIN_AFTER), str(MAX_PARTS)]  # fmt: skip
+        bots[name] = start(lan.run_in(name, argv), name=name, env=env)
+
+    if faults:
+        played.faults = _faults(lan, played.journal, bots)
+    for name, bot in bots.items():
+        assert bot.wait_exit(GAME_S) == 0, f"{name}:\n{bot.output()[-4000:]}"
+        played.reports[name] = json.loads((tmp / f"{name}.json").read_text())
+    if source is not None:
+        assert source.wait_exit(60) == 0, source.output()[-3000:]
+        report = json.loads(source_report.read_text())
+        played.clouds_sent, played.cloud_rate_hz = report["stamps"], report["rate_hz"]
+        try:  # the last clouds may still be on their way: wait for them a little, then count what came
+            wait_until(lambda: len(_read_json(sink_report).get(CLOUD_TOPIC, [])) >= CLOUD_COUNT, 5.0, "the clouds")
+        except AssertionError:
+            pass
+        sink.stop()
+        played.clouds_seen = _read_json(sink_report)
+    viz.stop(30)  # SIGINT: the bridge closes the recording
+    played.wall_s = time.time() - began
+    return played
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _faults(lan, journal: Path, bots) -> list[Fault]:
+    """Each bot's link down in turn (FAULTS), once it has placed a part, and back up once it placed again."""
+    done = []
+    after = 0.0
+    for host, down_s in FAULTS:
+        _wait_placed(journal, host, after, bots[host].log_path)
+        down_at = time.time()
+        lan.link_down(host)
+        time.sleep(down_s)  # the fault's length: a deliberate wait, not a synchronisation
+        lan.link_up(host)
+        after = time.time()
+        done.append(Fault(host, down_at, after))
+        _wait_placed(journal, host, after, bots[host].log_path)
+    return done
+
+
+def _wait_placed(journal: Path, name: str, after: float, log: Path) -> None:
+    """Wait until the journal holds a part placed by player ``name`` later than ``after``."""
+    player = wait_until(lambda: player_ids(journal_actions(journal)).get(name), PLACE_AFTER_FAULT_S, f"{name} seated")
+    wait_until(
+        lambda: placements(journal_actions(journal), player, after),
+        PLACE_AFTER_FAULT_S,
+        f"a part placed by {name} after {after:.1f} (log {log})",
+    )
+
+
+# --- figures -----------------------------------------------------------------
+
+
+def commit_to_world_ms(report: dict) -> list[float]:
+    """For each accepted PLACE: from sending it to the World holding it arriving back on the bot's host, ms."""
+    worlds = report["worlds"]
+    out = []
+    for seq, (accepted, _code, part_id, revision) in report["results"].items():
+        sent = report["sent"].get(seq)
+        if not accepted or part_id == 0 or sent is None:
+            continue
+        arrived = [t for rev, t in worlds if rev >= revision and t >= sent]
+        if arrived:
+            out.append((min(arrived) - sent) * 1e3)
+    return out
+
+
+def rejoin_s(report: dict, fault: Fault) -> float | None:
+    """From the link coming back to the bot's client matching the server again (None: it never lost it)."""
+    lost = [t for t, up in report["links"] if not up and fault.down_at <= t <= fault.up_at + 1.0]
+    back = [t for t, up in report["links"] if up and t >= fault.up_at]
+    if not lost:
+        return None
+    return (min(back) - fault.up_at) if back else float("inf")
+
+
+def cloud_loss(played: Played) -> tuple[int, int]:
+    """(published, received on the viz host) of the source's clouds."""
+    sent = set(played.clouds_sent)
+    return len(sent), len(sent & set(played.clouds_seen.get(CLOUD_TOPIC, [])))
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    if not ordered:
+        return float("nan")
+    return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))]
+
+
+def env_report() -> str:
+    return f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}"

@@ -1,0 +1,135 @@
+"""A player whose client vanishes from the network, and comes back; a command whose answer was lost.
+
+The game node in its own process, players in this one (each client on its own ROS context), loopback DDS.
+Closing a client takes its node off the network the way a dead link does once the DDS lease runs out.
+"""
+
+from __future__ import annotations
+
+import copy
+
+from ros_fixtures import python_module
+
+from catchwater_game.actions import Tick
+from catchwater_game.client import GameClient
+from catchwater_game.journal import Journal
+from catchwater_msgs_py import auth, topics
+from catchwater_msgs_py.codes import CommandKind, Phase, ResultCode
+
+#: Far longer than the test waits for the turn to pass: only the away rule can pass it in time.
+TURN_TIMEOUT_S = 120.0
+AWAY_PASS_S = 20.0
+
+
+def _game(spawn, journal):
+    params = {"journal_path": str(journal), "turn_timeout_s": TURN_TIMEOUT_S, "max_players": 2}
+    ros = [arg for k, v in params.items() for arg in ("-p", f"{k}:={v}")]
+    return spawn(python_module("catchwater_game.node", "--ros-args", *ros), name="game")
+
+
+def test_an_away_players_turn_passes_and_they_come_back_to_their_seat(spawn, tmp_path):
+    journal = tmp_path / "journal.sqlite"
+    game = _game(spawn, journal)
+    state = tmp_path / "state"
+    alice = GameClient("alice", state_dir=state)
+    bob = GameClient("bob", state_dir=state)
+    open_clients = [alice, bob]
+    try:
+        seat = alice.join()
+        bob.join()
+        assert bob.wait_for(lambda: bob.is_my_turn() is False and bob.phase() is Phase.BUILDING, 30)
+        assert alice.wait_for(alice.is_my_turn, 30), "alice (seat 0) plays first"
+        # A command the game took came through alice's publisher: the game has seen her client.
+        assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+        open_clients.remove(alice)
+        alice.close()  # gone without a word: no LEAVE
+        assert bob.wait_for(bob.is_my_turn, AWAY_PASS_S), f"alice's turn did not pass (log {game.log_path})"
+        assert bob.wait_result(bob.place("straight", (6, 6, 0), 0)).accepted
+        # Alice's next turn passes as well while she is away; bob plays on.
+        turn = bob.game_state.turn
+        assert bob.wait_for(lambda: bob.is_my_turn() and bob.game_state.turn > turn + 1, AWAY_PASS_S)
+
+        alice = GameClient("alice", state_dir=state)  # the same name and key: the same seat
+        open_clients.append(alice)
+        again = alice.join()
+        assert (again.player_id, again.seat) == (seat.player_id, seat.seat)
+        assert bob.wait_result(bob.place("straight", (6, 6, 1), 0)).accepted
+        assert alice.wait_for(alice.is_my_turn, 30), "alice's turn, now she is back"
+        placed = alice.wait_result(alice.place("straight", (1, 1, 0), 0))
+        assert placed.accepted, placed.reason
+    finally:
+        for client in open_clients:
+            client.close()
+    with Journal(journal) as j:
+        ticks = [a for a, _k in j.actions() if isinstance(a, Tick)]
+        joins = sum(1 for a, _k in j.actions() if type(a).__name__ == "Join")
+    assert any(seat.player_id in t.away for t in ticks), "the passed turns are journaled with who was away"
+    assert joins == 2, "alice came back as herself, not as a new player"
+
+
+def test_a_command_sent_again_gets_its_first_answer_and_a_replay_does_not(probe, spawn, tmp_path):
+    from catchwater_msgs.msg import CommandResult, PlayerCommand
+
+    _game(spawn, tmp_path / "journal.sqlite")
+    answers = probe.subscribe(CommandResult, topics.COMMAND_RESULT)
+    seen = probe.subscribe(PlayerCommand, topics.COMMAND)
+    alice = GameClient("alice", state_dir=tmp_path / "state")
+    bob = GameClient("bob", state_dir=tmp_path / "state")
+    try:
+        alice.join(), bob.join()
+        assert alice.wait_for(alice.is_my_turn, 30)
+        seq = alice.place("straight", (1, 1, 0), 0)
+        first = alice.wait_result(seq)
+        assert first.accepted and first.part_id == 1
+        original = seen.wait_for(lambda m: m.seq == seq, what="alice's command on the topic")
+        pub = probe.publisher(PlayerCommand, topics.COMMAND)
+        probe.wait_for_subscribers(pub)
+
+        # The client's resend: the same command and seq, stamped later, signed again with the player's key.
+        resend = copy.deepcopy(original)
+        resend.header.stamp.sec += 1
+        auth.sign(resend, alice._key)
+        answers.clear()
+        pub.publish(resend)
+        again = answers.wait_for(lambda r: r.seq == seq, what="the answer to the resend")
+        assert (again.accepted, again.part_id, again.world_revision) == (True, 1, first.world_revision)
+
+        for replay in (original, resend):  # the bytes seen before: replays
+            answers.clear()
+            pub.publish(replay)
+            refused = answers.wait_for(lambda r: r.seq == seq, what="the answer to a replay")
+            assert (refused.accepted, refused.code) == (False, ResultCode.STALE_SEQ)
+        other = copy.deepcopy(resend)  # the same seq asking for something else
+        other.header.stamp.sec += 1
+        other.cell = [2, 2, 0]
+        auth.sign(other, alice._key)
+        answers.clear()
+        pub.publish(other)
+        assert answers.wait_for(lambda r: r.seq == seq, what="the answer").code == ResultCode.STALE_SEQ
+        assert len(alice.world.parts) == 1 and alice.game_state.turn == 1
+    finally:
+        alice.close()
+        bob.close()
+
+
+def test_an_unanswered_command_is_sent_again_until_the_server_answers(spawn, tmp_path):
+    """The client re-sends (same seq) while unanswered: a command published before the server's command
+    subscription matched (lost, as on a link down past the lease) is still answered."""
+    journal = tmp_path / "journal.sqlite"
+    game = _game(spawn, journal)
+    alice = GameClient("alice", state_dir=tmp_path / "state")
+    bob = GameClient("bob", state_dir=tmp_path / "state")
+    try:
+        alice.join(), bob.join()
+        assert alice.wait_for(alice.is_my_turn, 30)
+        game.kill()  # SIGKILL: the server is gone, the command below reaches nobody
+        game.wait_exit()
+        assert alice.wait_for(lambda: not alice.connected(), 30)
+        seq = alice.place("straight", (1, 1, 0), 0)
+        _game(spawn, journal)  # back on the same journal: same players, keys and turn
+        answer = alice.wait_result(seq, timeout=60)
+        assert answer.accepted, answer.reason
+        assert alice.wait_result(alice.simple(CommandKind.CANCEL)).accepted
+    finally:
+        alice.close()
+        bob.close()
