@@ -66,6 +66,8 @@ COMMANDS_PER_WAKE = 256
 #: A seated player whose client node the game saw and has not seen for this long is away (docs/rules.md): the
 #: DDS lease has already run out by then, so this only bridges a graph update in flight.
 AWAY_AFTER_S = 1.0
+#: Command publishers remembered by endpoint GID (a player's client has one; impostors may make more).
+MAX_COMMAND_PUBLISHERS = 4096
 #: Answers kept per player, so that a command sent again with the same seq (its answer was lost, e.g. on a
 #: link that went down) gets the same answer instead of STALE_SEQ.
 ANSWERS_KEPT = 64
@@ -189,6 +191,8 @@ class GameNode(Node):
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         #: When each player's client node was last seen on the network (only players seen by this process).
         self._seen_at: dict[int, float] = {}
+        #: Command publishers seen under a player's node name: endpoint GID -> player id.
+        self._command_publishers: dict[bytes, int] = {}
         #: The latest answers per player: seq -> (code, reason, world revision, part id).
         self._answers: dict[int, OrderedDict] = {}
         self.get_logger().info(
@@ -459,12 +463,18 @@ class GameNode(Node):
         A client's node is named ``<prefix>_<name>`` (client.node_name_for) and publishes commands. A node
         of that name can make an away player look present (then their turn only waits out its time-out), but
         nothing can make a present player look away. Players whose commands come from a node of another
-        name are never seen, and so never away."""
-        publishers = {info.node_name.lower() for info in self.get_publishers_info_by_topic(topics.COMMAND)}
-        for p in self.game.players:
-            suffix = "_" + p.name.replace("-", "_").lower()
-            if p.seat is not None and any(n.endswith(suffix) for n in publishers):
-                self._seen_at[p.id] = now
+        name are never seen, and so never away. A client rediscovered after its DDS lease ran out has its
+        node's name reported as unknown (ROS 2 does not send the graph's names again), so a command
+        publisher once seen under a player's name stays theirs by its endpoint GID, which does not change."""
+        for info in self.get_publishers_info_by_topic(topics.COMMAND):
+            gid, name = bytes(info.endpoint_gid), info.node_name.lower()
+            for p in self.game.players:
+                if p.seat is not None and name.endswith("_" + p.name.replace("-", "_").lower()):
+                    if len(self._command_publishers) >= MAX_COMMAND_PUBLISHERS:
+                        self._command_publishers.clear()  # bounded memory; the present are seen again at once
+                    self._command_publishers[gid] = p.id
+            if gid in self._command_publishers:
+                self._seen_at[self._command_publishers[gid]] = now
 
     def _load_replay(self, path: Path) -> list:
         """The recorded joins, commands and ticks, re-timed to start now (scores come from the live sim)."""

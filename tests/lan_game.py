@@ -9,8 +9,10 @@ game host, ROS_DISCOVERY_SERVER everywhere).
 
 Faults: once p1 has placed a part its link goes down for 5 s; once it has placed again after that, p2's
 link goes down for 25 s; then the game must go on with both. Both outages outlast the multi-host
-profile's 4 s DDS lease. The rain needs both bots' word (rain_rule ``all``, each asks after RAIN_AFTER
-parts), so p2 must place parts after it is back before the rain, and with it the end, can come.
+profile's 4 s DDS lease. While a bot is away the other plays alone (the away rule passes the missing
+player's turns at once), so with faults the bots take more parts and think longer, and the simulation
+starts only once both links are back: the rain, which ends the game in simulated time, cannot run out
+before p2 has played again.
 
 Clouds: during the rain a source on the game host publishes 30 Hz clouds of 10 000 points shaped like the
 particles (the real simulation does not reach that on two shared cores), and a sink on the viz host counts
@@ -54,7 +56,9 @@ GAME = {
     "rain_intensity_mm_per_h": 10000.0,
 }
 SIM = {"particle_budget": 1500, "threads": 1}
-RAIN_AFTER, MAX_PARTS = 5, 7
+#: Each bot asks for the rain after this many parts and stops building after that many, thinking this long (s).
+BOT_PLAN = {"rain_after": 5, "max_parts": 7, "think_s": 0.1}
+BOT_PLAN_WITH_FAULTS = {"rain_after": 3, "max_parts": 14, "think_s": 0.5}
 FAULTS = (("p1", 5.0), ("p2", 25.0))
 #: The clouds of the cloud check: the simulation's particle layout (x, y, z, speed: 16 bytes a point).
 CLOUD_TOPIC = f"{topics.NAMESPACE}/cloud_check"
@@ -156,7 +160,9 @@ def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: 
     game_params = {**GAME, "journal_path": str(played.journal)}
     start(lan.run_in("game", python_module("catchwater_game.node", "--ros-args", *_params(game_params))),
           name="game", env=env)  # fmt: skip
-    start(lan.run_in("game", python_module("catchwater_sim.node", "--ros-args", *_params(SIM))), name="sim", env=env)
+    sim = lan.run_in("game", python_module("catchwater_sim.node", "--ros-args", *_params(SIM)))
+    if not faults:
+        start(sim, name="sim", env=env)
     viz = start(lan.run_in("viz", python_module("viz", "--save", str(played.recording))), name="viz", env=env)
     sink = source = None
     sink_report, source_report = tmp / "sink.json", tmp / "source.json"
@@ -167,13 +173,15 @@ def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: 
                                            str(CLOUD_POINTS), str(CLOUD_RATE_HZ), str(CLOUD_COUNT),
                                            str(source_report)]), name="cloud-source", env=env)  # fmt: skip
     bots = {}
+    plan = BOT_PLAN_WITH_FAULTS if faults else BOT_PLAN
     for seed, name in enumerate(BOTS, start=1):
         argv = [sys.executable, str(PEERS / "lan_bot.py"), name, str(tmp / "keys"), str(tmp / f"{name}.json"),
-                str(seed), str(RAIN_AFTER), str(MAX_PARTS)]  # fmt: skip
+                str(seed), *(str(plan[k]) for k in ("rain_after", "max_parts", "think_s"))]  # fmt: skip
         bots[name] = start(lan.run_in(name, argv), name=name, env=env)
 
     if faults:
         played.faults = _faults(lan, played.journal, bots)
+        start(sim, name="sim", env=env)
     for name, bot in bots.items():
         assert bot.wait_exit(GAME_S) == 0, f"{name}:\n{bot.output()[-4000:]}"
         played.reports[name] = json.loads((tmp / f"{name}.json").read_text())

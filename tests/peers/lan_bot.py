@@ -1,6 +1,6 @@
 """A greedy bot in its own process that also writes down what it saw, for the multi-host tests and bench.
 
-    lan_bot.py NAME STATE_DIR REPORT_JSON SEED RAIN_AFTER MAX_PARTS
+    lan_bot.py NAME STATE_DIR REPORT_JSON SEED RAIN_AFTER MAX_PARTS THINK_S
 
 Plays through the real client (catchwater_game.bots.BotPlayer) until the game is over, then writes
 REPORT_JSON: its player id; every answer the server gave it (seq, accepted, code, part id, revision); when
@@ -26,6 +26,7 @@ LINK_POLL_S = 0.02
 def main() -> int:
     name, state_dir, report_path = sys.argv[1], sys.argv[2], sys.argv[3]
     seed, rain_after, max_parts = (int(v) for v in sys.argv[4:7])
+    think_s = float(sys.argv[7])
     env.apply()
     client = GameClient(name, state_dir=state_dir, node_prefix="bot")
     sent: dict[int, float] = {}
@@ -63,7 +64,7 @@ def main() -> int:
             random.Random(seed),
             rain_after=rain_after,
             max_parts=max_parts,
-            think_s=0.1,
+            think_s=think_s,
             log=lambda line: print(f"{time.time():.3f} {name}: {line}", flush=True),
         )
         final = player.play()
