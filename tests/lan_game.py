@@ -3,9 +3,11 @@ tests/test_lan_game.py checks and bench/bench_multihost.py measures.
 
 Hosts: ``game`` runs the game server and the simulation, ``viz`` the viz bridge (recording to a file), ``p1``
 and ``p2`` one greedy bot each (tests/peers/lan_bot.py, which writes down every answer it got and when).
-Discovery modes: ``multicast`` (the multi-host default), ``static_peers`` (multicast blocked, every host's
-address in ROS_STATIC_PEERS) and ``discovery_server`` (multicast blocked, a Fast DDS discovery server on the
-game host, ROS_DISCOVERY_SERVER everywhere).
+Discovery modes, each by the flags every Catchwater process takes: ``multicast`` (``--multi-host``),
+``static_peers`` (multicast blocked, ``--peers`` with every host's address) and ``discovery_server``
+(multicast blocked, the discovery server ``catchwater up --discovery-server`` would start, on the game
+host; ``--discovery-server`` with its address everywhere). Every host's kernel allows the 4 MiB socket
+buffers the multi-host profile asks (the sysctl its warning names).
 
 Faults: once p1 has placed a part its link goes down for 5 s; once it has placed again after that, p2's
 link goes down for 25 s; then the game must go on with both. Both outages outlast the multi-host
@@ -33,6 +35,7 @@ from pathlib import Path
 import netns_support
 from ros_fixtures import python_module, wait_until
 
+from catchwater_game import launcher
 from catchwater_game.actions import Command, Join, ScoreReport, action_from_dict
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind
@@ -119,29 +122,19 @@ def final_scores(actions) -> ScoreReport | None:
     return reports[-1] if reports else None
 
 
-def mode_env(lan: netns_support.Lan, mode: str, base: dict[str, str]) -> dict[str, str]:
-    """The environment of every process for ``mode`` (multi-host profile, discovery by the mode)."""
-    env = {**base, "CATCHWATER_DDS_PROFILE": "multihost"}
-    env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
+def mode_flags(lan: netns_support.Lan, mode: str) -> list[str]:
+    """The command-line flags every process takes for ``mode`` (the product's own: node_main, env)."""
     if mode == "static_peers":
-        env["ROS_STATIC_PEERS"] = ";".join(lan.address(h) for h in HOSTS)
-    elif mode == "discovery_server":
-        env["ROS_DISCOVERY_SERVER"] = f"{lan.address('game')}:{DISCOVERY_PORT}"
-    elif mode != "multicast":
-        raise ValueError(f"unknown discovery mode {mode!r}; choose one of {MODES}")
-    return env
+        return ["--multi-host", "--peers", ",".join(lan.address(h) for h in HOSTS)]
+    if mode == "discovery_server":
+        return ["--multi-host", "--discovery-server", f"{lan.address('game')}:{DISCOVERY_PORT}"]
+    if mode == "multicast":
+        return ["--multi-host"]
+    raise ValueError(f"unknown discovery mode {mode!r}; choose one of {MODES}")
 
 
 def _params(values: dict) -> list[str]:
     return [item for k, v in values.items() for item in ("-p", f"{k}:={v}")]
-
-
-def discovery_server_argv() -> tuple[list[str], dict[str, str]]:
-    """The Fast DDS discovery server of the venv, and the library path it needs."""
-    venv = Path(sys.executable).parent.parent
-    libs = [venv / "lib", venv / "lib" / "python3.12" / "site-packages" / "ros_fastrtps.libs"]
-    return [str(venv / "bin" / "fast-discovery-server")], {"LD_LIBRARY_PATH": ":".join(map(str, libs))}
 
 
 def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: bool, clouds: bool) -> Played:
@@ -149,39 +142,38 @@ def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: 
     fixture); the journal, the recording, the bots' reports and the fault and cloud figures."""
     began = time.time()
     played = Played(mode, tmp / "journal.sqlite", tmp / "game.rrd")
-    env = mode_env(lan, mode, base_env)
+    env, flags = dict(base_env), mode_flags(lan, mode)
     if mode != "multicast":
         lan.block_multicast()
     if mode == "discovery_server":
-        argv, extra = discovery_server_argv()
-        start(lan.run_in("game", [*argv, "-i", "0", "-l", lan.address("game"), "-p", str(DISCOVERY_PORT)]),
-              name="discovery-server", env={**env, **extra})  # fmt: skip
+        server = launcher.discovery_server_spec(DISCOVERY_PORT)  # as `catchwater up --discovery-server` starts it
+        start(lan.run_in("game", list(server.argv)), name="discovery-server", env={**env, **server.extra_env})
 
-    game_params = {**GAME, "journal_path": str(played.journal)}
-    start(lan.run_in("game", python_module("catchwater_game.node", "--ros-args", *_params(game_params))),
-          name="game", env=env)  # fmt: skip
-    sim = lan.run_in("game", python_module("catchwater_sim.node", "--ros-args", *_params(SIM)))
+    def node(host: str, module: str, name: str, *args: str):
+        return start(lan.run_in(host, python_module(module, *flags, *args)), name=name, env=env)
+
+    def peer(host: str, script: str, name: str, *args: str):
+        return start(lan.run_in(host, [sys.executable, str(PEERS / script), *args, *flags]), name=name, env=env)
+
+    node("game", "catchwater_game.node", "game", "--ros-args", *_params({**GAME, "journal_path": played.journal}))
     if not faults:
-        start(sim, name="sim", env=env)
-    viz = start(lan.run_in("viz", python_module("viz", "--save", str(played.recording))), name="viz", env=env)
+        node("game", "catchwater_sim.node", "sim", "--ros-args", *_params(SIM))
+    viz = node("viz", "viz", "viz", "--save", str(played.recording))
     sink = source = None
     sink_report, source_report = tmp / "sink.json", tmp / "source.json"
     if clouds:
-        sink = start(lan.run_in("viz", [sys.executable, str(PEERS / "cloud_sink.py"), str(sink_report),
-                                        CLOUD_TOPIC, topics.PARTICLES]), name="cloud-sink", env=env)  # fmt: skip
-        source = start(lan.run_in("game", [sys.executable, str(PEERS / "cloud_source.py"), CLOUD_TOPIC,
-                                           str(CLOUD_POINTS), str(CLOUD_RATE_HZ), str(CLOUD_COUNT),
-                                           str(source_report)]), name="cloud-source", env=env)  # fmt: skip
+        sink = peer("viz", "cloud_sink.py", "cloud-sink", str(sink_report), CLOUD_TOPIC, topics.PARTICLES)
+        source = peer("game", "cloud_source.py", "cloud-source", CLOUD_TOPIC, str(CLOUD_POINTS), str(CLOUD_RATE_HZ),
+                      str(CLOUD_COUNT), str(source_report))  # fmt: skip
     bots = {}
     plan = BOT_PLAN_WITH_FAULTS if faults else BOT_PLAN
     for seed, name in enumerate(BOTS, start=1):
-        argv = [sys.executable, str(PEERS / "lan_bot.py"), name, str(tmp / "keys"), str(tmp / f"{name}.json"),
-                str(seed), *(str(plan[k]) for k in ("rain_after", "max_parts", "think_s"))]  # fmt: skip
-        bots[name] = start(lan.run_in(name, argv), name=name, env=env)
+        bots[name] = peer(name, "lan_bot.py", name, name, str(tmp / "keys"), str(tmp / f"{name}.json"), str(seed),
+                          *(str(plan[k]) for k in ("rain_after", "max_parts", "think_s")))  # fmt: skip
 
     if faults:
         played.faults = _faults(lan, played.journal, bots)
-        start(sim, name="sim", env=env)
+        node("game", "catchwater_sim.node", "sim", "--ros-args", *_params(SIM))
     for name, bot in bots.items():
         assert bot.wait_exit(GAME_S) == 0, f"{name}:\n{bot.output()[-4000:]}"
         played.reports[name] = json.loads((tmp / f"{name}.json").read_text())

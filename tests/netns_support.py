@@ -4,6 +4,8 @@ Each host is a network namespace with one interface (``eth0``) on a private /24;
 bridge that lives in a namespace of its own, so nothing is created in, or routed through, the machine's
 own (root) network namespace. Faults and blocked multicast are made there:
 
+- each host's kernel allows ``socket_buffer_cap`` bytes of socket buffer (net.core.rmem_max / wmem_max
+  are per namespace);
 - :meth:`Lan.link_down` / :meth:`Lan.link_up` take a host's port on the bridge down and up (the cable pulled at
   the switch: the host keeps its address and routes and sees no carrier);
 - :meth:`Lan.block_multicast` takes away every host's multicast route and flag and stops the bridge flooding
@@ -36,6 +38,8 @@ NS_PREFIX = "cwlan"
 _NS_PATTERN = re.compile(rf"^{NS_PREFIX}(\d+)-")
 BRIDGE = "br0"
 HOST_DEVICE = "eth0"
+#: The socket buffer cap each host allows by default: the 4 MiB the multi-host profile asks for.
+SOCKET_BUFFER_CAP = 4 * 1024 * 1024
 #: Where IPv4 multicast goes (Fast DDS's default discovery group 239.255.0.1 is inside).
 MULTICAST_NET = "224.0.0.0/4"
 
@@ -83,7 +87,10 @@ class Host:
 class Lan:
     """Hosts on one bridge (see the module docstring); a context manager that removes them all."""
 
-    def __init__(self, names: list[str]):
+    def __init__(self, names: list[str], socket_buffer_cap: int | None = SOCKET_BUFFER_CAP):
+        """``socket_buffer_cap``: each host's net.core.rmem_max and wmem_max (per namespace; None: the kernel's
+        default), as a user sets them on each machine when Catchwater's multi-host warning asks to."""
+        self.socket_buffer_cap = socket_buffer_cap
         if len(names) > 200:
             raise ValueError("at most 200 hosts on one /24")
         tag = f"{NS_PREFIX}{os.getpid()}"
@@ -121,6 +128,15 @@ class Lan:
             _ip("-n", host.ns, "link", "set", HOST_DEVICE, "up")
             _ip("-n", host.ns, "link", "set", "lo", "up")
             _ip("-n", host.ns, "route", "add", MULTICAST_NET, "dev", HOST_DEVICE)
+            if self.socket_buffer_cap is not None:
+                cap = self.socket_buffer_cap
+                subprocess.run(
+                    self.run_in(
+                        host.name, ["sysctl", "-q", "-w", f"net.core.rmem_max={cap}", f"net.core.wmem_max={cap}"]
+                    ),
+                    check=True,
+                    capture_output=True,
+                )
 
     def _add_ns(self, name: str) -> None:
         _ip("netns", "add", name)

@@ -15,12 +15,11 @@ import os
 import struct
 import sys
 
+import peer_env  # tests/peers, beside this script
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
-
-from catchwater_msgs_py import env
 
 DEPTH = 100
 
@@ -32,8 +31,8 @@ def stamp_of(raw: bytes) -> int:
 
 
 def main() -> int:
+    peer_env.apply(sys.argv)
     report_path, names = sys.argv[1], sys.argv[2:]
-    env.apply()
     rclpy.init()
     node = rclpy.create_node("cloud_sink")
     got: dict[str, list[int]] = {name: [] for name in names}

@@ -15,16 +15,18 @@ import sys
 import time
 
 import numpy as np
+import peer_env  # tests/peers, beside this script
 import rclpy
 from catchwater_msgs.msg import GameState
 from sensor_msgs.msg import PointCloud2  # noqa: F401 (the type to_pointcloud2 builds)
 
-from catchwater_msgs_py import env, pointcloud, qos, topics
+from catchwater_msgs_py import pointcloud, qos, topics
 
 START_TIMEOUT_S = 300.0
 
 
 def main() -> int:
+    peer_env.apply(sys.argv)
     topic, points, rate, count, report_path = (
         sys.argv[1],
         int(sys.argv[2]),
@@ -32,7 +34,6 @@ def main() -> int:
         int(sys.argv[4]),
         sys.argv[5],
     )
-    env.apply()
     rclpy.init()
     node = rclpy.create_node("cloud_source")
     raining = []

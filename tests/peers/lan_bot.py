@@ -16,18 +16,20 @@ import sys
 import threading
 import time
 
+import peer_env  # tests/peers, beside this script
+
 from catchwater_game import bots
 from catchwater_game.client import GameClient
-from catchwater_msgs_py import env, topics
+from catchwater_msgs_py import topics
 
 LINK_POLL_S = 0.02
 
 
 def main() -> int:
+    peer_env.apply(sys.argv)
     name, state_dir, report_path = sys.argv[1], sys.argv[2], sys.argv[3]
     seed, rain_after, max_parts = (int(v) for v in sys.argv[4:7])
     think_s = float(sys.argv[7])
-    env.apply()
     client = GameClient(name, state_dir=state_dir, node_prefix="bot")
     sent: dict[int, float] = {}
     worlds: list[tuple[int, float]] = []
