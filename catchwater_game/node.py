@@ -8,7 +8,12 @@ persisted with the journal, the join limits, the sim's signature on Scores
 action to SQLite *before* answering (:mod:`catchwater_game.journal`), and
 publishes the state, signed.
 World, GameState and RainControl are latched (transient-local), so a node that
-starts or restarts late catches up at once. Killed with -9 and started again
+starts or restarts late catches up at once. Players whose client vanished
+from the network are *away* (``_see_players``): each Tick names them and the
+rules pass their turns (docs/rules.md). A command sent again with a used seq
+but a later stamp, signed anew, is a client's resend of a command whose answer
+it missed, and gets its first answer again; a replay of the same bytes is
+STALE_SEQ. Killed with -9 and started again
 on the same journal, it comes back with the same world, revision, turn,
 players and keys; clients carry on without rejoining.
 

@@ -9,12 +9,12 @@ Discovery modes, each by the flags every Catchwater process takes: ``multicast``
 host; ``--discovery-server`` with its address everywhere). Every host's kernel allows the 4 MiB socket
 buffers the multi-host profile asks (the sysctl its warning names).
 
-Faults: once p1 has placed a part its link goes down for 5 s; once it has placed again after that, p2's
-link goes down for 25 s; then the game must go on with both. Both outages outlast the multi-host
-profile's 4 s DDS lease. While a bot is away the other plays alone (the away rule passes the missing
-player's turns at once), so with faults the bots take more parts and think longer, and the simulation
-starts only once both links are back: the rain, which ends the game in simulated time, cannot run out
-before p2 has played again.
+Faults: once p1 has placed a part its link goes down for 5 s (building); once it has placed again after
+that and the rain has started, p2's link goes down for 25 s (raining: the simulation takes the parts p1
+places meanwhile); then the game must go on with both. Both outages outlast the multi-host profile's
+4 s DDS lease. While a bot is away the other plays alone (the away rule passes the missing player's
+turns at once), so with faults the bots take more parts and think longer, the rain lasts longer than
+p2's outage (the simulation is never faster than real time) and no early win can end the game first.
 
 Clouds: during the rain a source on the game host publishes 30 Hz clouds of 10 000 points shaped like the
 particles (the real simulation does not reach that on two shared cores), and a sink on the viz host counts
@@ -58,6 +58,7 @@ GAME = {
     "min_delivered_m3": 0.02,
     "rain_intensity_mm_per_h": 10000.0,
 }
+GAME_WITH_FAULTS = {**GAME, "rain_duration_s": 36.0, "margin": 100.0}
 SIM = {"particle_budget": 1500, "threads": 1}
 #: Each bot asks for the rain after this many parts and stops building after that many, thinking this long (s).
 BOT_PLAN = {"rain_after": 5, "max_parts": 7, "think_s": 0.1}
@@ -155,9 +156,9 @@ def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: 
     def peer(host: str, script: str, name: str, *args: str):
         return start(lan.run_in(host, [sys.executable, str(PEERS / script), *args, *flags]), name=name, env=env)
 
-    node("game", "catchwater_game.node", "game", "--ros-args", *_params({**GAME, "journal_path": played.journal}))
-    if not faults:
-        node("game", "catchwater_sim.node", "sim", "--ros-args", *_params(SIM))
+    game = GAME_WITH_FAULTS if faults else GAME
+    node("game", "catchwater_game.node", "game", "--ros-args", *_params({**game, "journal_path": played.journal}))
+    node("game", "catchwater_sim.node", "sim", "--ros-args", *_params(SIM))
     viz = node("viz", "viz", "viz", "--save", str(played.recording))
     sink = source = None
     sink_report, source_report = tmp / "sink.json", tmp / "source.json"
@@ -173,7 +174,6 @@ def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: 
 
     if faults:
         played.faults = _faults(lan, played.journal, bots)
-        node("game", "catchwater_sim.node", "sim", "--ros-args", *_params(SIM))
     for name, bot in bots.items():
         assert bot.wait_exit(GAME_S) == 0, f"{name}:\n{bot.output()[-4000:]}"
         played.reports[name] = json.loads((tmp / f"{name}.json").read_text())
@@ -200,19 +200,26 @@ def _read_json(path: Path) -> dict:
 
 
 def _faults(lan, journal: Path, bots) -> list[Fault]:
-    """Each bot's link down in turn (FAULTS), once it has placed a part, and back up once it placed again."""
+    """p1's link down once it has placed a part; p2's once p1 has placed again and the rain has started."""
     done = []
-    after = 0.0
     for host, down_s in FAULTS:
+        after = done[-1].up_at if done else 0.0
+        if done:
+            wait_until(lambda: raining(journal_actions(journal)), GAME_S, "the rain (both bots asked for it)")
         _wait_placed(journal, host, after, bots[host].log_path)
         down_at = time.time()
         lan.link_down(host)
         time.sleep(down_s)  # the fault's length: a deliberate wait, not a synchronisation
         lan.link_up(host)
-        after = time.time()
-        done.append(Fault(host, down_at, after))
-        _wait_placed(journal, host, after, bots[host].log_path)
+        done.append(Fault(host, down_at, time.time()))
+        _wait_placed(journal, host, done[-1].up_at, bots[host].log_path)
     return done
+
+
+def raining(actions) -> bool:
+    """Whether every seated bot has asked for the rain (rain_rule ``all``: then it rains)."""
+    asked = {a.player for a in actions if isinstance(a, Command) and a.kind == CommandKind.REQUEST_RAIN}
+    return len(asked) == len(BOTS)
 
 
 def _wait_placed(journal: Path, name: str, after: float, log: Path) -> None:
