@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from launch_support import free_ports, reduced, write_params
 from rerun.chunk import RrdReader
 from ros_fixtures import Probe, wait_until
