@@ -156,16 +156,17 @@ def run(args, out=print) -> int:
     mode = env.discovery_mode() if multi_host else None
     ifaces = network.interfaces()
     mine = {i.address for i in ifaces if i.address}
-    lan = [i for i in ifaces if i.up and not i.loopback and i.address]
+    lan = [i for i in ifaces if i.up and i.carrier and not i.loopback and i.address]
 
     out(f"Catchwater doctor on {socket.gethostname()}")
     out("This host's addresses:")
     for i in ifaces:
         if i.address or i.up:
             kind = "loopback" if i.loopback else ("multicast" if i.multicast else "no multicast")
-            out(f"  {i.name:<12} {i.address or '(no IPv4 address)':<16} {'up' if i.up else 'down'}, {kind}")
+            state = "down" if not i.up else ("up" if i.carrier else "up, no carrier (no link: cable or Wi-Fi)")
+            out(f"  {i.name:<12} {i.address or '(no IPv4 address)':<16} {state}, {kind}")
     if not lan:
-        out("  no network interface besides loopback is up with an IPv4 address")
+        out("  no network interface besides loopback has a link and an IPv4 address")
     out(f"ROS_DOMAIN_ID: {domain}")
     out(f"Discovery: {env.describe()}")
     out(f"DDS profile: {os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', '(Fast DDS defaults)')}")
@@ -263,7 +264,9 @@ def advice(multi_host, mode, domain, others, has_lan, nodes, game_seen, heard, m
         lines.append("if the game runs on this machine: is `catchwater up` running, with the same ROS_DOMAIN_ID?")
         return lines
     if not has_lan:
-        lines.append("this host has no network interface up besides loopback: connect it to the game's network")
+        lines.append(
+            "this host has no network link besides loopback: check its cable or Wi-Fi and connect it to the game's network"
+        )
     if nodes:
         lines.append("other nodes are visible but no game node: is `catchwater up` running on the game's host?")
     else:

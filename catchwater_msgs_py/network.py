@@ -24,7 +24,7 @@ _TAGS = {"receive": "receiveBufferSize", "send": "sendBufferSize"}
 
 # linux/sockios.h and linux/if.h
 _SIOCGIFFLAGS, _SIOCGIFADDR = 0x8913, 0x8915
-_IFF_UP, _IFF_LOOPBACK, _IFF_MULTICAST = 0x1, 0x8, 0x1000
+_IFF_UP, _IFF_LOOPBACK, _IFF_RUNNING, _IFF_MULTICAST = 0x1, 0x8, 0x40, 0x1000
 
 
 def profile_buffer_sizes(profile: str | Path) -> dict[str, int]:
@@ -75,13 +75,15 @@ def buffer_warning(asked: dict[str, int], caps: dict[str, int | None] | None = N
 
 @dataclass(frozen=True)
 class Interface:
-    """One network interface of this host and its IPv4 address (None without one)."""
+    """One network interface of this host and its IPv4 address (None without one). ``up``: switched on;
+    ``carrier``: it also has a link (a pulled cable or a lost Wi-Fi leaves an interface up without one)."""
 
     name: str
     address: str | None
     up: bool
     loopback: bool
     multicast: bool
+    carrier: bool
 
 
 def interfaces() -> list[Interface]:
@@ -98,9 +100,8 @@ def interfaces() -> list[Interface]:
                 address = socket.inet_ntoa(fcntl.ioctl(s.fileno(), _SIOCGIFADDR, request)[20:24])
             except OSError:
                 address = None
+            up, carrier = bool(flags & _IFF_UP), bool(flags & _IFF_RUNNING)
             found.append(
-                Interface(
-                    name, address, bool(flags & _IFF_UP), bool(flags & _IFF_LOOPBACK), bool(flags & _IFF_MULTICAST)
-                )
+                Interface(name, address, up, bool(flags & _IFF_LOOPBACK), bool(flags & _IFF_MULTICAST), carrier)
             )
     return found

@@ -21,6 +21,7 @@ was killed (their creator's pid is gone) are removed when the next one starts.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import re
@@ -30,12 +31,16 @@ import subprocess
 import sys
 from dataclasses import dataclass
 
+import pytest
+
 #: The hosts' subnet: private, and only ever inside this module's namespaces.
 SUBNET = "10.231.8"
 PREFIX = 24
-#: Names of this module's namespaces: ``cwlan<pid>-<host>``; the pid says whether the creator still runs.
+#: Names of this module's namespaces: ``cwlan<pid>x<n>-<host>`` for the creator's n-th LAN; the pid says
+#: whether the creator still runs. LANs never share a bridge, so each may use the same subnet.
 NS_PREFIX = "cwlan"
-_NS_PATTERN = re.compile(rf"^{NS_PREFIX}(\d+)-")
+_NS_PATTERN = re.compile(rf"^{NS_PREFIX}(\d+)x")
+_lans_made = itertools.count(1)
 BRIDGE = "br0"
 HOST_DEVICE = "eth0"
 #: The socket buffer cap each host allows by default: the 4 MiB the multi-host profile asks for.
@@ -51,6 +56,10 @@ def available() -> str | None:
     if shutil.which("ip") is None or shutil.which("bridge") is None:
         return "network namespaces need iproute2 (ip, bridge)"
     return None
+
+
+#: Marks a test that needs network namespaces (skipped, saying why, where they cannot be made).
+needs_netns = pytest.mark.skipif(available() is not None, reason=str(available()))
 
 
 def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -93,7 +102,7 @@ class Lan:
         self.socket_buffer_cap = socket_buffer_cap
         if len(names) > 200:
             raise ValueError("at most 200 hosts on one /24")
-        tag = f"{NS_PREFIX}{os.getpid()}"
+        tag = f"{NS_PREFIX}{os.getpid()}x{next(_lans_made)}"
         self.switch_ns = f"{tag}-switch"
         self.hosts = {
             name: Host(name, f"{tag}-{name}", f"{SUBNET}.{i + 1}", f"port{i + 1}") for i, name in enumerate(names)

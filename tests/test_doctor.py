@@ -1,6 +1,6 @@
 """``catchwater doctor``: on a host that sees the game it lists the game node, its host and the round-trip
 (exit 0); on a host cut off, or looking on another domain id, it says the game is not seen and names the
-likely causes (exit 1). The multi-host cases run on 'hosts' made of network namespaces (tests/netns_lan.py)."""
+likely causes (exit 1). The multi-host cases run on 'hosts' made of network namespaces (tests/netns_support.py)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import struct
 from pathlib import Path
 
 import pytest
-from netns_lan import Lan, inside, needs_netns
+from netns_support import Lan, needs_netns
 from ros_fixtures import python_module, wait_until
 from test_multihost_discovery import multihost_env
 
@@ -24,9 +24,10 @@ def _doctor(*flags: str) -> list[str]:
     return python_module("catchwater_game.cli", "doctor", "--wait", WAIT, *flags)
 
 
-def _game(spawn, tmp_path, env, ns: str | None = None, *flags: str):
+def _game(spawn, tmp_path, env, lan: Lan | None = None, *flags: str):
+    """The game node, on this machine or (``lan``) on the LAN's game host."""
     argv = python_module("catchwater_game.node", *flags, "--ros-args", "-p", f"journal_path:={tmp_path / 'j.sqlite'}")
-    return spawn(inside(ns, argv) if ns else argv, name="game", env=env)
+    return spawn(lan.run_in("game", argv) if lan else argv, name="game", env=env)
 
 
 def test_doctor_on_this_machine_lists_the_game_and_the_round_trip(spawn, ros_env, tmp_path, probe):
@@ -93,35 +94,30 @@ def test_anything_else_on_the_port_is_ignored():
 
 @pytest.fixture
 def lan():
-    network = Lan("10.231.9")
-    try:
-        yield network, network.add_host(), network.add_host()
-    finally:
-        network.close()
+    with Lan(["game", "doctor"]) as hosts:
+        yield hosts
 
 
 @needs_netns
 def test_doctor_on_another_host_lists_the_game_and_its_host(spawn, ros_env, tmp_path, lan):
-    network, game_host, doctor_host = lan
     env = multihost_env(ros_env)
-    _game(spawn, tmp_path, env, game_host, "--multi-host")
-    doctor = spawn(inside(doctor_host, _doctor("--multi-host")), name="doctor", env=env)
+    _game(spawn, tmp_path, env, lan, "--multi-host")
+    doctor = spawn(lan.run_in("doctor", _doctor("--multi-host")), name="doctor", env=env)
     assert doctor.wait_exit(120) == 0, doctor.output()
     out = doctor.output()
     assert "Discovery: across machines, multicast discovery" in out
-    assert f" {network.address(doctor_host)} " in out  # this host's own address
-    assert re.search(rf"^  /game +on host {re.escape(network.address(game_host))}$", out, re.M), out
+    assert f" {lan.address('doctor')} " in out  # this host's own address
+    assert re.search(rf"^  /game +on host {re.escape(lan.address('game'))}$", out, re.M), out
     assert "The game is seen and answers" in out
 
 
 @needs_netns
 def test_doctor_on_another_domain_id_names_the_domain_the_game_is_on(spawn, ros_env, tmp_path, lan):
-    _network, game_host, doctor_host = lan
     env = multihost_env(ros_env)
     game_domain = int(env["ROS_DOMAIN_ID"])
     other = (game_domain + 1) % 100
-    _game(spawn, tmp_path, env, game_host, "--multi-host")
-    doctor = spawn(inside(doctor_host, _doctor("--multi-host", "--domain", str(other))), name="doctor", env=env)
+    _game(spawn, tmp_path, env, lan, "--multi-host")
+    doctor = spawn(lan.run_in("doctor", _doctor("--multi-host", "--domain", str(other))), name="doctor", env=env)
     assert doctor.wait_exit(120) == 1, doctor.output()
     out = doctor.output()
     assert "The game is NOT seen from this host." in out
@@ -130,15 +126,16 @@ def test_doctor_on_another_domain_id_names_the_domain_the_game_is_on(spawn, ros_
 
 @needs_netns
 def test_doctor_on_a_host_cut_off_says_so_and_names_the_causes(spawn, ros_env, tmp_path, lan):
-    network, game_host, doctor_host = lan
     env = multihost_env(ros_env)
-    _game(spawn, tmp_path, env, game_host, "--multi-host")
-    network.link(doctor_host, up=False)
-    doctor = spawn(inside(doctor_host, _doctor("--multi-host", "--wait", "8")), name="doctor", env=env)
+    _game(spawn, tmp_path, env, lan, "--multi-host")
+    lan.link_down("doctor")  # the cable pulled at the switch: the host's interface stays up, without a carrier
+    doctor = spawn(lan.run_in("doctor", _doctor("--multi-host", "--wait", "8")), name="doctor", env=env)
     assert doctor.wait_exit(120) == 1, doctor.output()
     out = doctor.output()
     assert "The game is NOT seen from this host." in out
-    assert "no network interface besides loopback is up" in out
+    assert re.search(r"^  eth0 +10\.\S+ +up, no carrier \(no link: cable or Wi-Fi\), multicast$", out, re.M), out
+    assert "no network interface besides loopback has a link and an IPv4 address" in out
+    assert "this host has no network link besides loopback" in out
     assert "a firewall on either host may drop UDP ports" in out
     assert "--peers" in out
 
@@ -149,21 +146,20 @@ def test_a_profile_asking_more_than_the_kernel_allows_warns_once_per_launch_and_
 ):
     """The kernel's real cap, read from /proc (a child namespace cannot lower it here): a profile asking
     four times as much stands for a host whose cap is below the 4 MiB the multi-host profile asks."""
-    _network, game_host, doctor_host = lan
     cap = network.kernel_buffer_caps()["receive"]
     profile = tmp_path / "big-buffers.xml"
     profile.write_text(Path(cw_env.profile_path("multihost")).read_text().replace("4194304", str(4 * cap)))
     env = {k: v for k, v in multihost_env(ros_env).items() if k != "CATCHWATER_OWNS_PROFILE"}
     env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)  # a user's own profile is respected
     up = spawn(
-        inside(
-            game_host,
+        lan.run_in(
+            "game",
             python_module("catchwater_game.cli", "up", "--multi-host", "--no-viz", "--runs-dir", str(tmp_path / "r")),
         ),
         name="up",
         env=env,
     )
-    doctor = spawn(inside(doctor_host, _doctor("--multi-host")), name="doctor", env=env)
+    doctor = spawn(lan.run_in("doctor", _doctor("--multi-host")), name="doctor", env=env)
     assert doctor.wait_exit(120) == 0, doctor.output()
     command = f"sysctl -w net.core.rmem_max={4 * cap} net.core.wmem_max={4 * cap}"
     assert command in doctor.output()

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from netns_lan import Lan, inside, needs_netns
+from netns_support import Lan, needs_netns
 from ros_fixtures import python_module
 
 from catchwater_msgs_py import env as cw_env
@@ -23,13 +23,9 @@ pytestmark = needs_netns
 
 @pytest.fixture
 def lan():
-    network = Lan("10.231.8")
-    try:
-        game_host, player_host = network.add_host(), network.add_host()
-        network.block_multicast()
-        yield network, game_host, player_host
-    finally:
-        network.close()
+    with Lan(["game", "player"]) as hosts:
+        hosts.block_multicast()
+        yield hosts
 
 
 def multihost_env(ros_env: dict[str, str], **discovery) -> dict[str, str]:
@@ -38,7 +34,7 @@ def multihost_env(ros_env: dict[str, str], **discovery) -> dict[str, str]:
     return cw_env.ros_environment(base, multi_host=True, **discovery)
 
 
-def _game(spawn, tmp_path, ns: str, env: dict[str, str], *flags: str):
+def _game(spawn, tmp_path, lan: Lan, env: dict[str, str], *flags: str):
     argv = python_module(
         "catchwater_game.node",
         "--multi-host",
@@ -49,12 +45,12 @@ def _game(spawn, tmp_path, ns: str, env: dict[str, str], *flags: str):
         "-p",
         "min_players:=1",
     )
-    return spawn(inside(ns, argv), name="game", env=env)
+    return spawn(lan.run_in("game", argv), name="game", env=env)
 
 
-def _player(spawn, tmp_path, ns: str, env: dict[str, str], join_timeout: str):
+def _player(spawn, tmp_path, lan: Lan, env: dict[str, str], join_timeout: str):
     return spawn(
-        inside(ns, [sys.executable, PLAYER, "zed", str(tmp_path / "keys"), PLAN]),
+        lan.run_in("player", [sys.executable, PLAYER, "zed", str(tmp_path / "keys"), PLAN]),
         name="player",
         env={**env, "CATCHWATER_JOIN_TIMEOUT": join_timeout},
     )
@@ -69,29 +65,27 @@ def _played(player) -> None:
 
 def test_with_multicast_dropped_multicast_discovery_finds_nothing(spawn, ros_env, tmp_path, lan):
     """The control: the switch really drops what multicast discovery needs."""
-    _network, game_host, player_host = lan
+    assert not lan.multicast_reaches("player", "game")
     env = multihost_env(ros_env)
-    _game(spawn, tmp_path, game_host, env)
-    player = _player(spawn, tmp_path, player_host, env, "10")
+    _game(spawn, tmp_path, lan, env)
+    player = _player(spawn, tmp_path, lan, env, "10")
     assert player.wait_exit(90) != 0
     assert "no game server answers" in player.output()
 
 
 def test_a_player_joins_through_static_peers_with_multicast_dropped(spawn, ros_env, tmp_path, lan):
-    network, game_host, player_host = lan
-    game_env = multihost_env(ros_env, peers=[network.address(player_host)])
-    _game(spawn, tmp_path, game_host, game_env)
-    player_env = multihost_env(ros_env, peers=[network.address(game_host)])
-    _played(_player(spawn, tmp_path, player_host, player_env, "60"))
+    game_env = multihost_env(ros_env, peers=[lan.address("player")])
+    _game(spawn, tmp_path, lan, game_env)
+    player_env = multihost_env(ros_env, peers=[lan.address("game")])
+    _played(_player(spawn, tmp_path, lan, player_env, "60"))
 
 
 def test_a_player_joins_through_the_discovery_server_up_starts(spawn, ros_env, tmp_path, lan):
-    network, game_host, player_host = lan
     params = tmp_path / "params.yaml"
     params.write_text("game:\n  ros__parameters:\n    min_players: 1\n")
     up = spawn(
-        inside(
-            game_host,
+        lan.run_in(
+            "game",
             python_module(
                 "catchwater_game.cli",
                 "up",
@@ -106,19 +100,19 @@ def test_a_player_joins_through_the_discovery_server_up_starts(spawn, ros_env, t
         name="up",
         env=multihost_env(ros_env),
     )
-    player_env = multihost_env(ros_env, discovery_server=network.address(game_host))
-    _played(_player(spawn, tmp_path, player_host, player_env, "90"))
+    player_env = multihost_env(ros_env, discovery_server=lan.address("game"))
+    _played(_player(spawn, tmp_path, lan, player_env, "90"))
     log = up.output()
     assert "[catchwater] starting discovery: " in log and "fast-discovery-server -i 0 -l 0.0.0.0 -p 11811" in log
     assert up.alive(), log
     # A super client sees the whole graph through the server, also topics it neither reads nor writes.
     doctor = spawn(
-        inside(player_host, python_module("catchwater_game.cli", "doctor", "--wait", "60")),
+        lan.run_in("player", python_module("catchwater_game.cli", "doctor", "--wait", "60")),
         name="doctor",
         env=player_env,
     )
     assert doctor.wait_exit(120) == 0, doctor.output()
     out = doctor.output()
-    assert f"through the discovery server at {network.address(game_host)}:11811" in out
+    assert f"through the discovery server at {lan.address('game')}:11811" in out
     assert re.search(r"/catchwater/particles +published by sim", out), out
     assert re.search(r"^  /game +on another host \(DDS host id [0-9a-f]{4};", out, re.M), out
