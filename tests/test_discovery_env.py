@@ -122,6 +122,8 @@ def test_every_command_that_joins_ros_takes_the_discovery_flags(argv):
 def test_up_alone_with_discovery_server_starts_one_and_uses_it(monkeypatch):
     for name in (*env.DISCOVERY_VARIABLES, env.PROFILE_VARIABLE, env.DISCOVERY_RANGE):
         monkeypatch.delenv(name, raising=False)
+    # Undone after the test: the multi-host check marks this process as checked, which its children inherit.
+    monkeypatch.setenv(env.BUFFER_CHECKED, "1")
     parser = cli.build_parser()
     args = parser.parse_args(["up", "--discovery-server", "--discovery-port", "11900"])
     assert launcher.starts_discovery_server(args)

@@ -15,7 +15,7 @@ from ros_fixtures import python_module, wait_until
 from test_multihost_discovery import multihost_env
 
 from catchwater_msgs_py import env as cw_env
-from catchwater_msgs_py import network, rtps
+from catchwater_msgs_py import network, rtps, topics
 
 WAIT = "30"
 
@@ -108,6 +108,9 @@ def test_doctor_on_another_host_lists_the_game_and_its_host(spawn, ros_env, tmp_
     assert "Discovery: across machines, multicast discovery" in out
     assert f" {lan.address('doctor')} " in out  # this host's own address
     assert re.search(rf"^  /game +on host {re.escape(lan.address('game'))}$", out, re.M), out
+    # The game's topics, with who publishes and reads them (the doctor's own join request reads the state).
+    assert re.search(rf"^  {topics.GAME_STATE} +published by game; read by", out, re.M), out
+    assert re.search(rf"^  {topics.WORLD} +published by game;", out, re.M), out
     assert "The game is seen and answers" in out
 
 
@@ -149,7 +152,9 @@ def test_a_profile_asking_more_than_the_kernel_allows_warns_once_per_launch_and_
     cap = network.kernel_buffer_caps()["receive"]
     profile = tmp_path / "big-buffers.xml"
     profile.write_text(Path(cw_env.profile_path("multihost")).read_text().replace("4194304", str(4 * cap)))
-    env = {k: v for k, v in multihost_env(ros_env).items() if k != "CATCHWATER_OWNS_PROFILE"}
+    env = {
+        k: v for k, v in multihost_env(ros_env).items() if k not in ("CATCHWATER_OWNS_PROFILE", cw_env.BUFFER_CHECKED)
+    }
     env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)  # a user's own profile is respected
     up = spawn(
         lan.run_in(
