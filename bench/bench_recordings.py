@@ -35,9 +35,9 @@ import importlib.machinery, sys
 sys.path.insert(0, sys.argv.pop(1))
 sys.meta_path.sort(key=lambda finder: finder is not importlib.machinery.PathFinder)
 # Modules that moved out of catchwater_game since the light .rrd landed, under their old names.
-import catchwater_model.geometry, catchwater_model.parts, catchwater_msgs_py.codes
+import catchwater_model.geometry, catchwater_model.orientation, catchwater_model.parts, catchwater_msgs_py.codes
 for old, new in (("parts", catchwater_model.parts), ("geometry", catchwater_model.geometry),
-                 ("codes", catchwater_msgs_py.codes)):
+                 ("orientation", catchwater_model.orientation), ("codes", catchwater_msgs_py.codes)):
     sys.modules.setdefault("catchwater_game." + old, new)
 import viz
 assert viz.__file__.startswith(sys.path[0]), viz.__file__

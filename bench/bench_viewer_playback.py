@@ -206,7 +206,10 @@ def wait_loaded(viewer: Viewer, timeout_s: float = LOAD_TIMEOUT_S) -> Cursor:
     deadline = time.monotonic() + timeout_s
     ends: list[float] = []
     while time.monotonic() < deadline:
-        _, now, _ = viewer.sample()
+        try:
+            _, now, _ = viewer.sample()
+        except AssertionError:  # no answer: the page is busy decoding, which is part of loading
+            continue
         if now is not None and now.timeline == paths.SIM_TIME:
             ends.append(now.end_s)
             if len(ends) >= 3 and ends[-1] == ends[-2] == ends[-3] and ends[-1] > 0:
