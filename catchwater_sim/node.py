@@ -50,8 +50,6 @@ from catchwater_trust.gate import Gate
 
 #: Frames over which the real-time factor is measured (about one second at the default rate).
 RTF_WINDOW_FRAMES = 30
-#: Wall seconds a replay waits for a scheduled world revision before it gives up on exactness.
-SCHEDULE_WAIT_S = 30.0
 
 
 def _declare_config(node: Node) -> SimConfig:
@@ -114,18 +112,12 @@ class SimNode(Node):
         self._meter = RealTimeMeter(self.config.frame_period_s)
         self.create_timer(self.config.frame_period_s, self._on_frame)
         self._save_failed = False
-        self._revision_log = Path(self.config.revision_log) if self.config.revision_log else None
-        #: revision → rain time it must take effect at (a replay's schedule); revisions held until then.
-        self._schedule: dict[int, float] = {}
-        if self.config.revision_schedule:
-            try:
-                switches = revisions.load(self.config.revision_schedule)
-            except revisions.ScheduleError as exc:
-                raise SimConfigError(str(exc)) from None
-            self._schedule = {s.revision: s.rain_elapsed_s for s in switches}
-        self._held: dict[int, WorldSpec] = {}
-        self._waiting_since: float | None = None
         c = self.config
+        self._revision_log = revisions.RevisionLog(c.revision_log) if c.revision_log else None
+        try:
+            self._schedule = revisions.Schedule(revisions.load(c.revision_schedule) if c.revision_schedule else ())
+        except revisions.ScheduleError as exc:
+            raise SimConfigError(str(exc)) from None
         persist = f"state file {self._state_path}" if self._state_path else "no state file (scores restart at 0)"
         self.get_logger().info(
             f"{c.frame_rate_hz:g} frames/s, {numba.get_num_threads()} numba threads, budget {c.particle_budget} "
@@ -154,13 +146,16 @@ class SimNode(Node):
         elif change is WorldChange.RESTART:
             self.get_logger().warning(f"world revision {spec.revision} has a new grid: restarting the water")
             self._start(spec, water.saved_state())
-        elif spec.revision in self._schedule and spec.revision > water.world.revision:
-            self._held[spec.revision] = spec
-            when = self._schedule[spec.revision]
+        else:
+            self._arrived(water, spec)
+
+    def _arrived(self, water: Water, spec: WorldSpec) -> None:
+        """A new revision on the water's grid: switch now, or as the replay's schedule says."""
+        arrival = self._schedule.arrived(spec, water.world.revision, water.rain.raining)
+        if arrival is revisions.Arrival.HELD:
+            when = self._schedule.at(spec.revision)
             self.get_logger().info(f"world revision {spec.revision} held until rain time {when:.3f} s (schedule)")
-        elif self._schedule and water.rain.raining and water.world.revision < spec.revision < max(self._schedule):
-            # The recorded game went past this revision in its rain without simulating it (a newer World came
-            # before it was read): skipping it here too is what makes the replay's water the same.
+        elif arrival is revisions.Arrival.SKIPPED:
             self.get_logger().info(f"world revision {spec.revision} skipped: the recorded game never simulated it")
         else:
             self._switch(water, spec)
@@ -173,40 +168,32 @@ class SimNode(Node):
             self.get_logger().error(f"keeping revision {water.world.revision}: {exc}")
             return
         self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts")
-        if self._revision_log is not None and water.rain.raining:
+        if self._revision_log is not None:
             try:
-                revisions.append(self._revision_log, spec.revision, water.rain.elapsed_s)
+                self._revision_log.switched(spec.revision, water.rain.raining, water.rain.elapsed_s)
             except OSError as exc:
-                self.get_logger().error(f"cannot log revision {spec.revision} to {self._revision_log}: {exc}")
+                self.get_logger().error(f"cannot log revision {spec.revision} to {self._revision_log.path}: {exc}")
         self._apply_rain()
 
     def _scheduled_switches(self, water: Water) -> bool:
         """Switch to every scheduled revision whose rain time has come; False while one has not arrived yet
         (the water then waits: no frame is run)."""
-        rain = water.rain
-        for revision in sorted(self._schedule):
-            if revision <= water.world.revision:
-                del self._schedule[revision]
-                self._held.pop(revision, None)
-                continue
-            if not rain.raining or rain.elapsed_s < self._schedule[revision] - water.frame_dt / 2:
+        while True:
+            rain = water.rain
+            step = self._schedule.step(
+                water.world.revision, rain.raining, rain.elapsed_s, water.frame_dt, time.monotonic()
+            )
+            if isinstance(step, revisions.Run):
                 return True
-            spec = self._held.pop(revision, None)
-            if spec is None:
-                now = time.monotonic()
-                if self._waiting_since is None:
-                    self._waiting_since = now
-                    self.get_logger().info(f"waiting for world revision {revision} (replay schedule)")
-                if now - self._waiting_since < SCHEDULE_WAIT_S:
-                    return False
-                self.get_logger().warning(f"world revision {revision} did not come in {SCHEDULE_WAIT_S:g} s; going on")
-                del self._schedule[revision]
-                self._waiting_since = None
-                continue
-            del self._schedule[revision]
-            self._waiting_since = None
-            self._switch(water, spec)
-        return True
+            if isinstance(step, revisions.Wait):
+                if step.first:
+                    self.get_logger().info(f"waiting for world revision {step.revision} (replay schedule)")
+                return False
+            if isinstance(step, revisions.GiveUp):
+                limit = self._schedule.wait_limit_s
+                self.get_logger().warning(f"world revision {step.revision} did not come in {limit:g} s; going on")
+            else:
+                self._switch(water, step.spec)
 
     def _start(self, spec: WorldSpec, carried: state_file.SavedState | None = None) -> None:
         restored = self._load_state() if carried is None else carried
@@ -254,14 +241,12 @@ class SimNode(Node):
         if water is None or rain is None:
             return
         if not rain.ready(water.world):
-            ready = sorted(r for r in self._held if r >= rain.world_revision)
-            if not ready:
+            held = self._schedule.release_for_rain(rain.world_revision)
+            if held is None:
                 self.get_logger().info(f"rain waits for world revision {rain.world_revision}")
                 return
-            # The schedule holds the revision this rain falls on: the replay has parted from the recording.
-            self.get_logger().warning(f"rain falls on world revision {ready[0]}, held by the schedule; not exact")
-            self._schedule.pop(ready[0], None)
-            self._switch(water, self._held.pop(ready[0]))
+            self.get_logger().warning(f"rain falls on world revision {held.revision}, held by the schedule; not exact")
+            self._switch(water, held)
             return
         rain.apply(water)
 
