@@ -16,11 +16,10 @@ import time
 from pathlib import Path
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from catchwater_bag import bag, schemas
-from catchwater_msgs_py import env, qos
+from catchwater_msgs_py import node_main, qos
 
 NODE_NAME = "bag_player"
 #: Seconds between creating the publishers and the first message, for subscribers to match them.
@@ -85,19 +84,15 @@ def main(argv: list[str] | None = None) -> int:
     except bag.BagError as exc:
         print(f"catchwater bag play: {exc}", file=sys.stderr)
         return 2
-    env.apply(multi_host=True if args.multi_host else None)
-    rclpy.init()
-    node = rclpy.create_node(NODE_NAME)
-    try:
+
+    def play_all(node) -> None:
         sent = play(node, args.bag, args.rate, args.start_delay)
         print(f"played {sum(sent.values())} messages on {len(sent)} topics from {args.bag}", flush=True)
         time.sleep(args.start_delay)  # reliable messages still in flight reach their readers
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    host = [node_main.MULTI_HOST_FLAG] if args.multi_host else []
+    argv = ["catchwater-bag-play", *host]
+    return node_main.run(lambda: rclpy.create_node(NODE_NAME), "catchwater bag play", argv=argv, work=play_all)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@ Project environment first (loopback DDS unless ``--multi-host``; the
 discovery choices ``--peers HOST,...`` and ``--discovery-server HOST[:PORT]``,
 :mod:`catchwater_msgs_py.env`), then
 ``rclpy.init`` → node → spin until Ctrl-C or SIGTERM
-(ExternalShutdownException), then a clean shutdown. A bad parameter — the
+(ExternalShutdownException), then a clean shutdown. A program whose node has
+a piece of work that ends (``catchwater bag play``) gives it as ``work``, run
+in place of the spin, with the same start and shutdown. A bad parameter — the
 node's constructor raising one of ``config_errors`` — exits with status 2 and
 the reason on stderr instead of a traceback.
 """
@@ -47,8 +49,9 @@ def run(
     program: str,
     config_errors: tuple[type[Exception], ...] = (),
     argv: list[str] | None = None,
+    work: Callable[[object], None] | None = None,
 ) -> int:
-    """Run one node to its end; the process's exit status."""
+    """Run one node to its end (``work(node)`` returning, or else shutdown); the process's exit status."""
     args = list(sys.argv if argv is None else argv)
     multi_host = MULTI_HOST_FLAG in args
     if multi_host:
@@ -64,7 +67,10 @@ def run(
     node = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        if work is None:
+            rclpy.spin(node)
+        else:
+            work(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except config_errors as exc:

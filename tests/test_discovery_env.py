@@ -152,6 +152,37 @@ def test_a_node_rejects_a_bad_address_before_ros_starts(capsys):
     assert "neither an IPv4 address nor a host name" in capsys.readouterr().err
 
 
+def test_a_node_whose_work_ends_runs_it_in_place_of_the_spin_then_shuts_down(monkeypatch):
+    """``catchwater bag play``'s shape: the environment applied first, the work given the node, the node
+    destroyed and rclpy shut down after it, status 0; Ctrl-C during the work ends it the same way."""
+    import rclpy
+
+    applied, worked = [], []
+    monkeypatch.setattr(node_main.env, "apply", lambda **kw: applied.append(kw))
+
+    class Node:
+        destroyed = False
+
+        def destroy_node(self):
+            self.destroyed = True
+
+    def work(node):
+        assert rclpy.ok(), "the work runs between rclpy.init and shutdown"
+        worked.append(node)
+
+    node = Node()
+    assert node_main.run(lambda: node, "catchwater-x", argv=["x", "--multi-host"], work=work) == 0
+    assert applied == [{"multi_host": True, "peers": None, "discovery_server": None}]
+    assert worked == [node] and node.destroyed and not rclpy.ok()
+
+    def interrupted(node):
+        raise KeyboardInterrupt
+
+    node = Node()
+    assert node_main.run(lambda: node, "catchwater-x", argv=["x"], work=interrupted) == 0
+    assert node.destroyed and not rclpy.ok()
+
+
 def test_take_flag_takes_both_spellings():
     args = ["prog", "--peers", "a,b", "--discovery-server=c:1", "--ros-args"]
     assert node_main.take_flag(args, "--peers") == "a,b"
