@@ -27,7 +27,7 @@ import threading
 import time
 from dataclasses import dataclass
 
-from catchwater_msgs_py import env, network, rtps, topics
+from catchwater_msgs_py import env, host_network, rtps, topics
 
 EXIT_SEEN, EXIT_NOT_SEEN = 0, 1
 #: Seconds to wait for the game to appear before concluding it is not seen.
@@ -154,7 +154,7 @@ def run(args, out=print) -> int:
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     multi_host = os.environ.get(env.PROFILE_VARIABLE) == "multihost"
     mode = env.discovery_mode() if multi_host else None
-    ifaces = network.interfaces()
+    ifaces = host_network.interfaces()
     mine = {i.address for i in ifaces if i.address}
     lan = [i for i in ifaces if i.up and not i.loopback and i.address]
 
@@ -169,14 +169,14 @@ def run(args, out=print) -> int:
     out(f"ROS_DOMAIN_ID: {domain}")
     out(f"Discovery: {env.describe()}")
     out(f"DDS profile: {os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', '(Fast DDS defaults)')}")
-    asked = network.profile_buffer_sizes(os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]) if multi_host else {}
-    caps = network.kernel_buffer_caps()
+    asked = host_network.profile_buffer_sizes(os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"]) if multi_host else {}
+    caps = host_network.kernel_buffer_caps()
     out(
         "UDP socket buffer caps (kernel): "
-        + ", ".join(f"{d} {caps[d] if caps[d] is not None else 'unknown'} bytes" for d in network.CAPS)
+        + ", ".join(f"{d} {caps[d] if caps[d] is not None else 'unknown'} bytes" for d in host_network.CAPS)
         + (f"; the profile asks {max(asked.values())} bytes" if asked else "")
     )
-    buffers = network.buffer_warning(asked, caps) if asked else None
+    buffers = host_network.buffer_warning(asked, caps) if asked else None
     if buffers:
         out("  " + buffers)
 

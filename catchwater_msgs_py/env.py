@@ -204,9 +204,9 @@ def apply(
             os.environ.pop(name, None)
     os.environ.update(env)
     if env[PROFILE_VARIABLE] == "multihost" and os.environ.get(BUFFER_CHECKED) != "1":
-        from catchwater_msgs_py import network
+        from catchwater_msgs_py import host_network
 
-        warning = network.buffer_warning(network.profile_buffer_sizes(env["FASTRTPS_DEFAULT_PROFILES_FILE"]))
+        warning = host_network.buffer_warning(host_network.profile_buffer_sizes(env["FASTRTPS_DEFAULT_PROFILES_FILE"]))
         if warning is not None:
             print(warning, file=sys.stderr, flush=True)
         os.environ[BUFFER_CHECKED] = "1"

@@ -1,6 +1,6 @@
 """The environment each discovery mode produces (catchwater_msgs_py.env), the flags that choose it on every
 command, and the rejection of addresses that do not parse; the socket buffer check
-(catchwater_msgs_py.network)."""
+(catchwater_msgs_py.host_network)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from catchwater_game import cli, launcher
-from catchwater_msgs_py import env, network, node_main
+from catchwater_msgs_py import env, host_network, node_main
 
 BASE = {"PATH": "/usr/bin", "ROS_DOMAIN_ID": "7"}
 
@@ -196,32 +196,32 @@ def test_take_flag_takes_both_spellings():
 
 
 def test_the_multihost_profile_asks_4_mib_both_ways_and_loopback_leaves_it_to_shared_memory():
-    assert network.profile_buffer_sizes(env.profile_path("multihost")) == {"send": 4194304, "receive": 4194304}
-    assert network.profile_buffer_sizes(env.profile_path("loopback")) == {}
+    assert host_network.profile_buffer_sizes(env.profile_path("multihost")) == {"send": 4194304, "receive": 4194304}
+    assert host_network.profile_buffer_sizes(env.profile_path("loopback")) == {}
 
 
 def test_the_warning_names_the_short_caps_and_the_command_that_raises_them():
     asked = {"send": 4194304, "receive": 4194304}
-    text = network.buffer_warning(asked, {"receive": 212992, "send": 4194304})
+    text = host_network.buffer_warning(asked, {"receive": 212992, "send": 4194304})
     assert "receive 208 KiB (the profile asks 4 MiB)" in text and "send" not in text.split("asks:")[1].split(".")[0]
     assert text.endswith("sysctl -w net.core.rmem_max=4194304")
-    both = network.buffer_warning(asked, {"receive": 212992, "send": 212992})
+    both = host_network.buffer_warning(asked, {"receive": 212992, "send": 212992})
     assert both.endswith("sysctl -w net.core.rmem_max=4194304 net.core.wmem_max=4194304")
-    assert network.buffer_warning(asked, {"receive": 4194304, "send": 8388608}) is None
-    assert network.buffer_warning(asked, {"receive": None, "send": None}) is None
+    assert host_network.buffer_warning(asked, {"receive": 4194304, "send": 8388608}) is None
+    assert host_network.buffer_warning(asked, {"receive": None, "send": None}) is None
 
 
 def test_the_caps_are_read_from_the_kernel(tmp_path):
-    real = network.kernel_buffer_caps()
+    real = host_network.kernel_buffer_caps()
     assert real["receive"] == int(Path("/proc/sys/net/core/rmem_max").read_text())
     assert real["send"] == int(Path("/proc/sys/net/core/wmem_max").read_text())
     (tmp_path / "rmem_max").write_text("212992\n")
     (tmp_path / "wmem_max").write_text("garbage\n")
-    assert network.kernel_buffer_caps(tmp_path) == {"receive": 212992, "send": None}
+    assert host_network.kernel_buffer_caps(tmp_path) == {"receive": 212992, "send": None}
 
 
 def test_a_multihost_process_warns_once_at_start_when_the_caps_are_low(monkeypatch, capsys):
-    monkeypatch.setattr(network, "kernel_buffer_caps", lambda sysctl_dir=None: {"receive": 212992, "send": 212992})
+    monkeypatch.setattr(host_network, "kernel_buffer_caps", lambda sysctl_dir=None: {"receive": 212992, "send": 212992})
     for name in (env.BUFFER_CHECKED, env.PROFILE_VARIABLE, *env.DISCOVERY_VARIABLES):
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setenv("CATCHWATER_OWNS_PROFILE", "1")

@@ -15,7 +15,7 @@ from ros_fixtures import python_module, wait_until
 from test_multihost_discovery import multihost_env
 
 from catchwater_msgs_py import env as cw_env
-from catchwater_msgs_py import network, rtps
+from catchwater_msgs_py import host_network, rtps
 
 WAIT = "30"
 
@@ -150,7 +150,7 @@ def test_a_profile_asking_more_than_the_kernel_allows_warns_once_per_launch_and_
     """The kernel's real cap, read from /proc (a child namespace cannot lower it here): a profile asking
     four times as much stands for a host whose cap is below the 4 MiB the multi-host profile asks."""
     _network, game_host, doctor_host = lan
-    cap = network.kernel_buffer_caps()["receive"]
+    cap = host_network.kernel_buffer_caps()["receive"]
     profile = tmp_path / "big-buffers.xml"
     profile.write_text(Path(cw_env.profile_path("multihost")).read_text().replace("4194304", str(4 * cap)))
     env = {k: v for k, v in multihost_env(ros_env).items() if k != "CATCHWATER_OWNS_PROFILE"}
