@@ -71,7 +71,7 @@ class SimConfig:
     seed: int = 0
     #: Numba threads for the SPH kernels; 0 takes numba's default (one per core). 1 by default: the sim shares
     #: the 2 cores with the game, viz and bots, and every parallel kernel launch waits until all its threads
-    #: are scheduled, so on a busy machine 2 threads ran 15-50x slower than 1 (bench/bench_sim.py).
+    #: are scheduled, so on a busy machine 2 threads ran far slower than 1 (docs/sim.md, "What we tried").
     threads: int = 1
     #: How often FlowState, Scores and SimStats are published and the state file written (Hz). The game
     #: reads every Scores message; 10 Hz follows the score smoothly without a write per physics frame.

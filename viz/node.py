@@ -88,8 +88,8 @@ class VizNode(Node):
 
     Particles are logged in the subscription callback; every other message
     goes to a :class:`~viz.work.StateWorker`, so that mesh building never holds
-    up a particle frame (rclpy's MultiThreadedExecutor was measured to drop
-    more frames than this: its dispatch loop competes for the GIL).
+    up a particle frame (rclpy's MultiThreadedExecutor drops more frames than
+    this, its dispatch loop competing for the GIL: docs/viz.md, "What we tried").
     """
 
     def __init__(self, **kwargs):

@@ -8,8 +8,8 @@ so they are not used). ``--connect`` streams to a server someone else runs;
 ``--save`` writes a file that is finalised when the bridge closes.
 
 Chunks: the SDK batches what is logged into chunks on a background thread.
-With a gRPC sink it flushes every 8 ms by default, which left a four-minute
-game as 13 840 tiny chunks; the bridge's stream flushes every
+With a gRPC sink it flushes every 8 ms by default, a chunk per message (the
+figures: docs/recordings.md); the bridge's stream flushes every
 :data:`BATCHER_FLUSH_TICK_S` instead (still well under a frame of latency for
 a live viewer), and when it closes, the saved file is rewritten by ``rerun rrd
 optimize`` into chunks of up to :data:`CHUNK_MAX_BYTES` /

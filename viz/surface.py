@@ -42,8 +42,8 @@ _DENSE_CELLS_PER_PARTICLE = 200
 _DENSE_CELLS_MIN = 1_000_000
 #: Rest density handed to the library, kg/m³ (only the ratio to the particle mass matters).
 _REST_DENSITY = 1000.0
-#: One thread: the bridge shares its cores with the simulation, and splashsurf's thread pool measured
-#: ~10 % more CPU per surface here for a wall-time gain only on idle cores.
+#: One thread: the bridge shares its cores with the simulation, and splashsurf's thread pool costs more
+#: CPU per surface for a wall-time gain only on idle cores (docs/viz.md, "What we tried").
 _THREADED = False
 
 
@@ -160,10 +160,9 @@ def _leave_interrupts_to_the_parent() -> None:
 class SurfaceProcess:
     """:func:`reconstruct` in a child process, called from one thread at a time.
 
-    splashsurf keeps the GIL through a reconstruction (measured here: a 560 ms call let no other Python
-    thread run for 560 ms), so in the bridge's process it would hold up the particle callback; waiting on
-    a child releases it. The child is started with ``spawn`` (the bridge has threads; forking it is
-    unsafe) when this is made, not at the first frame.
+    splashsurf keeps the GIL through a whole reconstruction (docs/viz.md), so in the bridge's process it
+    would hold up the particle callback; waiting on a child releases it. The child is started with
+    ``spawn`` (the bridge has threads; forking it is unsafe) when this is made, not at the first frame.
     """
 
     def __init__(self, params: SurfaceParams | None = None):

@@ -103,8 +103,8 @@ def compact(status, n, positions, velocities, density, neighbour_count, ids, cou
     """Keep the particles with status 0, in order, at the front of the arrays; returns how many.
 
     counts: (≥ max status + 1,) int64 output, the number of particles per status. In place and serial:
-    one pass that only reads ahead of where it writes (NumPy's masked copies of the same arrays cost
-    ~30x more, 0.3 ms per step at 10 000 particles). positions, velocities: (3, ≥n) float; density:
+    one pass that only reads ahead of where it writes (NumPy's masked copies cost far more: docs/sph.md,
+    "What we tried"). positions, velocities: (3, ≥n) float; density:
     (≥n,) float; neighbour_count: (≥n,) int32; ids: (≥n,) int64.
     """
     counts[:] = 0
