@@ -27,6 +27,7 @@ from catchwater_bag import bag, schemas
 from catchwater_bag.recorder import recording_qos
 from catchwater_game.launcher import entry_point
 from catchwater_msgs_py import pointcloud, topics
+from catchwater_sim import revisions as switches
 from viz import outputs, paths
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
@@ -116,6 +117,15 @@ def _rain_scores(bag_dir: Path) -> dict[int, object]:
         if m.rain_time > 0:
             found.setdefault(round(m.rain_time * 1e3), m)
     return found
+
+
+def _revisions_at(bag_dir: Path, scores: dict[int, object]) -> dict[int, int]:
+    """The world revision the sim simulated at each of ``scores`` (same keys): that of the FlowState of the same
+    status report, which the sim publishes with the Scores, stamped with the same sim time."""
+    flows = {_stamp_ns(m): m.world_revision for m in _bag_messages(bag_dir, topics.FLOWS)}
+    missing = sorted(key for key, s in scores.items() if _stamp_ns(s) not in flows)
+    assert not missing, f"{len(missing)} Scores in {bag_dir} without their FlowState (rain ms {missing[:5]})"
+    return {key: flows[_stamp_ns(s)] for key, s in scores.items()}
 
 
 # -- the bag ------------------------------------------------------------------------------------------
@@ -363,16 +373,20 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
         for pa, pb in zip(a.players, b.players, strict=True):
             assert pb.volume == pytest.approx(pa.volume, rel=RELATIVE, abs=1e-15), key
 
-    def revisions_at(bag_dir: Path) -> dict[int, int]:
-        return {round(m.sim_time * 1e3): m.world_revision for m in _bag_messages(bag_dir, topics.FLOWS)}
-
-    def rain_revisions(bag_dir: Path, scores: dict) -> dict[int, int]:
-        flows = revisions_at(bag_dir)
-        return {key: flows.get(round(s.sim_time * 1e3)) for key, s in scores.items()}
-
-    a, b = rain_revisions(game.bag_dir, original), rain_revisions(run_dir / "bag", replayed)
-    assert [a[k] for k in common] == [b[k] for k in common]
-    assert len(set(a.values())) > 1, "the world did not change during the rain"
+    # The revision simulated at each Scores, by rain time: the same in both, and the one the log says.
+    at_original = _revisions_at(game.bag_dir, original)
+    at_replay = _revisions_at(run_dir / "bag", replayed)
+    assert [at_original[k] for k in common] == [at_replay[k] for k in common]
+    rain_s = REDUCED["game"]["rain_duration_s"]
+    during = [s for s in switches.load(revisions) if 0.0 < s.rain_elapsed_s < rain_s]
+    assert during, "no revision took effect while it rained"
+    assert len(set(at_original.values())) > 1, "the world simulated did not change during the rain"
+    first = at_original[min(at_original)]
+    for key, scores in original.items():
+        if scores.rain_time >= rain_s - 1e-6:
+            continue  # the rain's last report stands for every moment after it: switches there share its time
+        logged = [s.revision for s in during if s.rain_elapsed_s < scores.rain_time]
+        assert at_original[key] == (logged[-1] if logged else first), f"rain time {scores.rain_time:.3f} s"
     table = re.compile(r"\[(?:demo|replay)\] ((?:Winner|Draw).*)")
     assert table.findall(out) == table.findall(game.out)
 
