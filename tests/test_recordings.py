@@ -8,6 +8,7 @@ its journal, and each result is compared with the original.
 
 from __future__ import annotations
 
+import bisect
 import os
 import re
 import subprocess
@@ -38,12 +39,16 @@ REDUCED = reduced(rain_duration_s=15.0, margin=10.0)
 TIME_LIMIT_S = 180
 RAIN_AFTER = 4
 MAX_PARTS = 8
-#: Bounds stated for the demo's .rrd: chunks, bytes per minute of rain (particles at 15 Hz, 1 500 at most;
-#: the per-100-rows bound holds while a frame is under 40 kB, about 2 600 particles: 4 MiB chunks then hold
-#: fewer rows). Measured here: about 1 chunk for 350 particle rows, 90 chunks, 5 MB per minute of rain.
-MAX_PARTICLE_CHUNKS_PER_100_ROWS = 1.0
-MAX_CHUNKS = 400
-MAX_MB_PER_RAIN_MINUTE = 20.0
+#: Bounds stated for the demo's .rrd (docs/recordings.md), about twice what it measured: 101 chunks, one
+#: particle chunk for 440 rows, 7.8 MB per minute of rain (15 s of rain, at most ~200 live particles).
+MAX_PARTICLE_CHUNKS_PER_100_ROWS = 0.5
+MAX_CHUNKS = 200
+MAX_MB_PER_RAIN_MINUTE = 16.0
+#: Particle frames the bridge logged that neither the probe nor the recorder heard (best-effort delivery,
+#: each may lose a frame under load; measured: none).
+MAX_UNHEARD_FRAMES = 4
+#: The sim publishes one cloud a frame, stamped with its sim time (frame_rate_hz, catchwater_sim/sim.yaml).
+FRAME_NS = round(1e9 / 30.0)
 GAME_TOPICS = {
     topics.WORLD, topics.GAME_STATE, topics.RAIN, topics.CURSORS, topics.COMMAND, topics.COMMAND_RESULT,
     topics.PARTICLES, topics.FLOWS, topics.SCORES, topics.SIM_STATS,
@@ -294,17 +299,33 @@ def test_the_demo_recording_is_compact_and_complete(game):
         timelines |= set(c.to_record_batch().schema.names)
     assert {paths.SIM_TIME, paths.STEP, "log_time"} <= timelines, sorted(timelines)[:20]
 
-    # Particle positions read back equal what the sim published (float32, exact), frame by frame.
-    published = {_stamp_ns(m): m for m in game.heard[topics.PARTICLES]}
-    compared = 0
+    # Every particle frame logged equals, float32 for float32, the cloud the sim published at its time. The
+    # clouds published are what the probe or the recorder heard (best-effort: each may lose a frame); a frame
+    # neither heard is excused only where both sequences of 30 Hz frames show a gap at its time.
+    bagged = {_stamp_ns(m): m for m in _bag_messages(game.bag_dir, topics.PARTICLES)}
+    probed = {_stamp_ns(m): m for m in game.heard[topics.PARTICLES]}
+    published = {**bagged, **probed}
+    unheard = []
     for row in particle_rows:
-        cloud = published.get(round(row.sim_time * 1e9)) if row.sim_time is not None else None
+        assert row.sim_time is not None, "a particle frame logged without its sim time"
+        stamp = round(row.sim_time * 1e9)
+        cloud = published.get(stamp)
         if cloud is None:
+            assert _in_gap(stamp, bagged) and _in_gap(stamp, probed), f"frame at {row.sim_time} s was published"
+            unheard.append(row.sim_time)
             continue
         xyz = pointcloud.xyz_of(pointcloud.from_pointcloud2(cloud))
-        np.testing.assert_array_equal(np.asarray(row.value, np.float32).reshape(-1, 3), xyz)
-        compared += 1
-    assert compared >= 0.5 * len(particle_rows), f"{compared} of {len(particle_rows)} frames matched a published one"
+        np.testing.assert_array_equal(np.asarray(row.value, np.float32).reshape(-1, 3), xyz, f"{row.sim_time} s")
+    assert len(unheard) <= MAX_UNHEARD_FRAMES, f"{len(unheard)} of {len(particle_rows)} frames unheard: {unheard}"
+
+
+def _in_gap(stamp_ns: int, clouds: dict[int, object]) -> bool:
+    """Whether ``stamp_ns`` falls where the sim's one-a-frame stamps in ``clouds`` skip at least one frame."""
+    stamps = sorted(clouds)
+    i = bisect.bisect(stamps, stamp_ns)
+    if i == 0 or i == len(stamps):
+        return True  # before the first heard or after the last: not matched yet, or stopped
+    return stamps[i] - stamps[i - 1] > 1.5 * FRAME_NS
 
 
 # -- bag play ---------------------------------------------------------------------------------------------
