@@ -100,15 +100,24 @@ class Collector:
     def __init__(self):
         self._lock = threading.Lock()
         self._messages: list = []
+        self._times: list[float] = []
 
     def __call__(self, msg):
+        now = time.monotonic()
         with self._lock:
             self._messages.append(msg)
+            self._times.append(now)
 
     @property
     def messages(self) -> list:
         with self._lock:
             return list(self._messages)
+
+    @property
+    def arrivals(self) -> list[tuple[float, object]]:
+        """(time.monotonic() when the callback ran, message), oldest first: for tests of timing."""
+        with self._lock:
+            return list(zip(self._times, self._messages, strict=True))
 
     @property
     def last(self):
@@ -118,6 +127,7 @@ class Collector:
     def clear(self) -> None:
         with self._lock:
             self._messages.clear()
+            self._times.clear()
 
     def wait_for(
         self,

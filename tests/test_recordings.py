@@ -341,30 +341,84 @@ def _placements(rrd: Path) -> list[tuple]:
     return [("removed" if " removed" in t else "placed", *m.groups()) for t, m in found if m]
 
 
-def _score_series(rrd: Path, t0: float) -> dict[str, dict[float, float]]:
-    series: dict[str, dict[float, float]] = {}
-    for r in viz_recording.rows(rrd, "Scalars:scalars", "/scores/**"):
-        if r.sim_time is not None and r.sim_time >= t0:
-            series.setdefault(r.entity, {})[round(r.sim_time, 6)] = r.value[0]
-    return series
+def _scores_logged(rrd: Path) -> dict[float, dict[str, float]]:
+    """What a bridge logged of each Scores, by its sim time (s, to 1 µs): entity → value, for each player's volume
+    and fair share and the ledger's terms."""
+    found: dict[float, dict[str, float]] = {}
+    for content in (f"{paths.SCORES}/**", f"{paths.SIM_WATER}/**"):
+        for r in viz_recording.rows(rrd, "Scalars:scalars", content):
+            found.setdefault(round(r.sim_time, 6), {})[r.entity] = r.value[0]
+    return found
 
 
-def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn, ros_env, tmp_path):
+def _scores_published(bag_dir: Path) -> dict[float, dict[str, float]]:
+    """The same of every Scores in the bag, as the bridge would log it."""
+    found = {}
+    for m in _bag_messages(bag_dir, topics.SCORES):
+        entry = {paths.ledger(term): getattr(m, term) for term in paths.LEDGER_TERMS}
+        for p in m.players:
+            entry[paths.score(p.player)], entry[paths.fair_share(p.player)] = p.volume, p.fair_share
+        found[round(m.sim_time, 6)] = entry
+    return found
+
+
+def _revisions_logged(rrd: Path) -> list[int]:
+    return sorted({round(r.value[0]) for r in viz_recording.rows(rrd, "Scalars:scalars", paths.WORLD_REVISION)})
+
+
+#: ``bag play --rate``: the rate tested, and how late a message may reach a listener against its recorded offset
+#: divided by the rate (relative to the least late): the player schedules every message from one start, so
+#: lateness does not add up, and what remains is its wake-up, the delivery and the listener's executor on a
+#: loaded machine. A rate not kept would be off by seconds over the game (its 30 s take 10 s at 3x).
+PLAY_RATE = 3.0
+MAX_PLAY_LATE_S, MAX_PLAY_LATE_P90_S = 0.5, 0.1
+
+
+def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn, ros_env, probe, tmp_path):
+    from catchwater_msgs.msg import Scores
     from test_viz_bridge import start_viz
 
     rrd = tmp_path / "played.rrd"
     viz = start_viz(spawn, ros_env, "--save", str(rrd))
-    player = spawn(_catchwater_argv("bag", "play", str(game.bag_dir), "--rate", "3"), name="bag-play")
+    heard = probe.subscribe(Scores, topics.SCORES)
+
+    def viz_listens() -> bool:
+        return all(
+            any(i.node_name == topics.VIZ_NODE for i in probe.node.get_subscriptions_info_by_topic(t))
+            for t in (topics.WORLD, topics.SCORES, topics.PARTICLES)
+        )
+
+    wait_until(viz_listens, 60, "the viz bridge's subscriptions")
+    argv = _catchwater_argv("bag", "play", str(game.bag_dir), "--rate", str(PLAY_RATE))
+    player = spawn(argv, name="bag-play")
     assert player.wait_exit(timeout=300) == 0, player.output()[-3000:]
     assert "played" in player.output()
     assert viz.stop(timeout=60) == 0
+
+    # The same worlds: revision for revision, and part for part.
+    revisions = sorted({m.revision for m in _bag_messages(game.bag_dir, topics.WORLD)})
+    assert _revisions_logged(rrd) == _revisions_logged(game.rrd) == revisions and len(revisions) > 1
     assert _placements(rrd) == _placements(game.rrd)
-    rain_start = min(m.sim_time - m.rain_time for m in _bag_messages(game.bag_dir, topics.SCORES) if m.rain_time > 0)
-    original, played = _score_series(game.rrd, rain_start), _score_series(rrd, rain_start)
-    assert set(played) == set(original) and played
-    for entity, values in original.items():
-        # The original bridge stopped before the recorder, so the played one holds a few reports more.
-        assert values and {t: v for t, v in played[entity].items() if t <= max(values)} == values, entity
+    # The same Scores: every one in the bag (reliable, the bridge matched before the first), value for value;
+    # the original bridge, which matched the sim a moment after the recorder, has the same where it has one.
+    published, original, played = _scores_published(game.bag_dir), _scores_logged(game.rrd), _scores_logged(rrd)
+    assert played == published
+    assert original and {t: published[t] for t in original} == original
+
+    # The original timing: arrival offsets at the probe equal the recorded offsets / rate.
+    logged = {_stamp_ns(m): b.log_time_ns for b, m in bag.decoded(game.bag_dir, {topics.SCORES})}
+    arrivals = heard.arrivals
+    assert [_stamp_ns(m) for _, m in arrivals] == sorted(logged), "Scores lost or reordered on the way"
+    late = np.array([t - logged[_stamp_ns(m)] / 1e9 / PLAY_RATE for t, m in arrivals])
+    late -= late.min()
+    recorded_s = (logged[_stamp_ns(arrivals[-1][1])] - logged[_stamp_ns(arrivals[0][1])]) / 1e9
+    played_s = arrivals[-1][0] - arrivals[0][0]
+    print(
+        f"bag play --rate {PLAY_RATE:g}: {len(arrivals)} Scores over {played_s:.2f} s for {recorded_s:.2f} s recorded;"
+        f" late by median {np.median(late) * 1e3:.0f} ms, 90 % {np.percentile(late, 90) * 1e3:.0f} ms,"
+        f" max {late.max() * 1e3:.0f} ms (load {os.getloadavg()[0]:.1f})"
+    )
+    assert np.percentile(late, 90) <= MAX_PLAY_LATE_P90_S and late.max() <= MAX_PLAY_LATE_S
 
 
 # -- exact replay -----------------------------------------------------------------------------------------

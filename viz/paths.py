@@ -33,6 +33,8 @@ GAME_STATUS = f"{GAME}/status"
 GAME_BARS = f"{GAME}/delivered"
 GAME_VOLUME_BARS = f"{GAME_BARS}/volume"
 GAME_SHARE_MARKS = f"{GAME_BARS}/fair_share"
+#: The World revision drawn: which structure a moment of the recording shows, comparable across recordings.
+WORLD_REVISION = f"{GAME}/world_revision"
 
 SCORES = "/scores"
 EVENTS = "/events"

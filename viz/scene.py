@@ -169,6 +169,7 @@ class Scene:
             return
         self._revision = revision
         self._at()
+        self._rec.log(paths.WORLD_REVISION, rr.Scalars(float(revision)))
         grid = (_cell(msg.size), cell_size)
         regrid = grid != self._grid
         if regrid:
