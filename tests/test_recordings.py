@@ -53,6 +53,13 @@ GAME_TOPICS = {
     topics.WORLD, topics.GAME_STATE, topics.RAIN, topics.CURSORS, topics.COMMAND, topics.COMMAND_RESULT,
     topics.PARTICLES, topics.FLOWS, topics.SCORES, topics.SIM_STATS,
 }  # fmt: skip
+#: Reliable topics with one writer, compared message for message (by header stamp) between the bag and the probe.
+RELIABLE_TOPICS = (topics.SCORES, topics.FLOWS, topics.GAME_STATE, topics.WORLD, topics.COMMAND_RESULT)
+#: How long (stamps, s) the probe may have heard a reliable topic before the recorder's reader had matched its
+#: writer (measured: 0.4 s of Scores, sim time, on a loaded machine).
+MAX_MATCH_S = 2.0
+#: Share of the particle frames the recorder may lose between its first and last (best-effort; measured: none).
+MAX_LOST_FRAMES_SHARE = 0.01
 RELATIVE = 1e-9
 
 
@@ -78,16 +85,18 @@ class Game:
 @pytest.fixture(scope="module")
 def game(tmp_path_factory) -> Game:
     """One reduced demo with building in the rain, heard by a probe on the same topics."""
-    from catchwater_msgs.msg import FlowState, GameState, Scores, World
+    from catchwater_msgs.msg import CommandResult, FlowState, GameState, PlayerCommand, Scores, World
     from sensor_msgs.msg import PointCloud2
 
     tmp = tmp_path_factory.mktemp("recorded")
     params = write_params(tmp / "reduced.yaml", REDUCED)
     probe = Probe("recordings_probe")
     # With the recorder's history depth: a keep-last-1 reader may rightly miss a message that the next replaced.
-    types = {topics.SCORES: Scores, topics.WORLD: World, topics.GAME_STATE: GameState, topics.FLOWS: FlowState}
+    types = {
+        topics.SCORES: Scores, topics.WORLD: World, topics.GAME_STATE: GameState, topics.FLOWS: FlowState,
+        topics.COMMAND: PlayerCommand, topics.COMMAND_RESULT: CommandResult, topics.PARTICLES: PointCloud2,
+    }  # fmt: skip
     heard = {t: probe.subscribe(cls, t, recording_qos(t, [])) for t, cls in types.items()}
-    heard[topics.PARTICLES] = probe.subscribe(PointCloud2, topics.PARTICLES, recording_qos(topics.PARTICLES, []))
     try:
         argv = _catchwater_argv(
             "demo", "--params", str(params), "--runs-dir", str(tmp / "runs"), "--headless", "--build-in-rain",
@@ -145,20 +154,39 @@ def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
     decoded_count = sum(1 for _ in bag.decoded(game.bag_dir))
     assert decoded_count == sum(t["count"] for t in info.values())
 
-    # Reliable topics: over the time both listened, the same messages with the same stamps.
-    for topic in (topics.SCORES, topics.FLOWS, topics.GAME_STATE):
+    # Reliable topics: from the recorder's first message on (its reader and the writer had matched), every one
+    # the probe heard and no other, in order, to the end (the recorder starts first and stops last). Before
+    # it, the probe (matched earlier) may have heard a few that the recorder could not: volatile topics are not
+    # re-sent to a reader that matches late. Latched topics are re-sent, but only the writer's last sample.
+    for topic in RELIABLE_TOPICS:
         recorded = [_stamp_ns(m) for m in _bag_messages(game.bag_dir, topic)]
         probed = [_stamp_ns(m) for m in game.heard[topic]]
-        assert recorded and probed, topic
-        lo, hi = max(recorded[0], probed[0]), min(recorded[-1], probed[-1])
-        both = [s for s in recorded if lo <= s <= hi]
-        assert both == [s for s in probed if lo <= s <= hi], topic
-        assert len(both) >= 0.9 * len(probed), f"{topic}: {len(both)} shared of {len(probed)} heard"
+        assert recorded and recorded[0] in probed, topic
+        head = probed.index(recorded[0])
+        assert recorded == probed[head:], f"{topic}: {len(recorded)} recorded, {len(probed) - head} heard"
+        early = (probed[head] - probed[0]) / 1e9
+        assert early <= MAX_MATCH_S, f"{topic}: the recorder missed {head}, {early:.1f} s of them"
+    # Commands have one writer per bot, each matched in its own time: the same, bot by bot.
+    for player in {m.player for m in game.heard[topics.COMMAND]}:
+        recorded = [m.seq for m in _bag_messages(game.bag_dir, topics.COMMAND) if m.player == player]
+        probed = [m.seq for m in game.heard[topics.COMMAND] if m.player == player]
+        assert recorded and recorded[0] in probed, f"commands of player {player}"
+        assert recorded == probed[probed.index(recorded[0]) :], f"commands of player {player}"
     worlds = {m.revision: m for m in _bag_messages(game.bag_dir, topics.WORLD)}
-    assert set(worlds) == {m.revision for m in game.heard[topics.WORLD]}
-    assert info[topics.SCORES]["count"] >= 0.9 * len(game.heard[topics.SCORES])
 
-    # Contents of samples: the last Scores field by field, the last World's parts, a particle frame byte for byte.
+    # The particle stream is best-effort: the recorder keeps up but may lose a frame to the loaded machine. The
+    # sim stamps one cloud a frame, so a lost frame shows as a gap in the stamps.
+    clouds = {_stamp_ns(m): m for m in _bag_messages(game.bag_dir, topics.PARTICLES)}
+    stamps = sorted(clouds)
+    lost = round((stamps[-1] - stamps[0]) / FRAME_NS) + 1 - len(stamps)
+    heard = {_stamp_ns(m): m for m in game.heard[topics.PARTICLES]}
+    print(f"particle frames: {len(stamps)} recorded, {lost} lost between; {len(heard)} heard by the probe")
+    assert lost <= MAX_LOST_FRAMES_SHARE * len(stamps), f"the recorder lost {lost} of {len(stamps)} frames"
+    both = sorted(set(clouds) & set(heard))
+    assert len(both) >= (1 - 2 * MAX_LOST_FRAMES_SHARE) * len(stamps)
+    assert all(bytes(clouds[t].data) == bytes(heard[t].data) for t in both), "a frame recorded differs"
+
+    # Contents of samples: the last Scores field by field, the last World's parts, the last frame's layout.
     last = game.heard[topics.SCORES][-1]
     (twin,) = [m for m in _bag_messages(game.bag_dir, topics.SCORES) if _stamp_ns(m) == _stamp_ns(last)]
     assert twin.sim_time == last.sim_time and twin.delivered == last.delivered and twin.fallen == last.fallen
@@ -169,13 +197,11 @@ def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
     assert [(p.id, p.type, list(p.cell), p.owner) for p in worlds[final.revision].parts] == [
         (p.id, p.type, list(p.cell), p.owner) for p in final.parts
     ]
-    clouds = {_stamp_ns(m): m for m in _bag_messages(game.bag_dir, topics.PARTICLES)}
-    heard = [m for m in game.heard[topics.PARTICLES] if _stamp_ns(m) in clouds and m.width > 0]
-    assert heard, "no particle frame both heard and recorded"
-    sample = heard[-1]
-    assert bytes(clouds[_stamp_ns(sample)].data) == bytes(sample.data)
-    assert clouds[_stamp_ns(sample)].width == sample.width
-    assert len(clouds) >= 0.8 * len(game.heard[topics.PARTICLES])
+    last_drawn = max(t for t in both if heard[t].width > 0)
+    layout = [
+        (c.width, c.point_step, [(f.name, f.offset) for f in c.fields]) for c in (clouds[last_drawn], heard[last_drawn])
+    ]
+    assert layout[0] == layout[1]
 
 
 def test_the_bag_opens_with_rosbags_and_agrees_with_its_metadata_and_our_reader(game):
