@@ -524,62 +524,109 @@ FINAL_STATE_DEADLINE_S = 30.0
 #: takes 20-30 s a screenshot, so the bound cannot be told from the load: the test then allows this long.
 OVERLOADED_PER_CORE = 1.5
 LOADED_DEADLINE_S = 180.0
-#: Share of the 3D view in saturated colour (the players' parts and zones, the water) once drawn; the blank
-#: page before the viewer has drawn shows none, its welcome page under 1 %.
-MIN_SCENE_SHARE = 0.03
+#: A pixel of a player's colour: saturated (max - min channel) at least this much, its hue this close (degrees)
+#: to the player's. See-through parts over the dark background and the pale zones keep the hue.
 SATURATED = 30
+HUE_TOLERANCE_DEG = 12.0
+#: Share of the 3D view in each part owner's colour once the scene is drawn (measured: see the test's output).
+MIN_OWNER_SHARE = 0.005
 
 
-def _scene_share(png: bytes) -> float:
+def _owner_shares(png: bytes, owners: set[int]) -> dict[int, float]:
+    """Share of the screenshot's 3D view in each owner's colour (hue and saturation, not exact: lit and blended)."""
+    import colorsys
     import io
 
     from PIL import Image
     from test_viz_browser import VIEW_BOX
 
-    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
-    h, w, _ = pixels.shape
+    from viz import colours
+
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    w, h = image.size
     x0, y0, x1, y1 = VIEW_BOX
-    view = pixels[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
-    saturation = view.max(axis=2) - view.min(axis=2)
-    return float((saturation >= SATURATED).mean())
+    view = image.crop((int(x0 * w), int(y0 * h), int(x1 * w), int(y1 * h)))
+    rgb = np.asarray(view, dtype=np.int16)
+    saturated = rgb.max(axis=2) - rgb.min(axis=2) >= SATURATED
+    hue = np.asarray(view.convert("HSV"), dtype=np.float64)[:, :, 0] * (360.0 / 255.0)
+    shares = {}
+    for owner in owners:
+        wanted = 360.0 * colorsys.rgb_to_hsv(*(c / 255.0 for c in colours.player_colour(owner)))[0]
+        near = np.abs((hue - wanted + 180.0) % 360.0 - 180.0) <= HUE_TOLERANCE_DEG
+        shares[owner] = float((saturated & near).mean())
+    return shares
+
+
+def _last_sim_time_ns(rrd: Path) -> int:
+    """The latest sim time anything in the recording is logged at: where the viewer's time cursor ends."""
+    import pyarrow as pa
+
+    last = 0
+    for chunk in _chunks(rrd):
+        batch = chunk.to_record_batch()
+        if paths.SIM_TIME in batch.schema.names:
+            times = [t for t in batch.column(paths.SIM_TIME).cast(pa.int64()).to_pylist() if t is not None]
+            last = max([last, *times])
+    return last
 
 
 @pytest.mark.browser
 def test_the_web_viewer_shows_the_demo_recordings_final_state_within_30_s(game, spawn, tmp_path):
-    import base64
     import time
 
     from test_viz_browser import ARTIFACTS, CHROMIUM, DevToolsPipe, listening_addresses, viewer_url
+    from viewer_state import READ_STATE, cursor
 
     if not CHROMIUM.exists():
         pytest.skip("Debian's chromium is absent (scripts/ensure-browser.sh installs it)")
+    end_ns = _last_sim_time_ns(game.rrd)
+    final = max(_bag_messages(game.bag_dir, topics.WORLD), key=lambda m: m.revision)
+    owners = {int(p.owner) for p in final.parts}
+    assert end_ns > 0 and len(owners) >= 2, (end_ns, owners)
     web_port, grpc_port = free_ports(2)
     argv = ["view", str(game.rrd), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
     view = spawn(_catchwater_argv(*argv), name="view-rrd")
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(web_port) and listening_addresses(grpc_port), 60, "the viewer's servers")
-    overloaded = os.getloadavg()[0] / (os.cpu_count() or 1) > OVERLOADED_PER_CORE
+    load = os.getloadavg()[0]
+    overloaded = load / (os.cpu_count() or 1) > OVERLOADED_PER_CORE
     deadline = LOADED_DEADLINE_S if overloaded else FINAL_STATE_DEADLINE_S
     browser = DevToolsPipe(tmp_path / "profile", tmp_path / "chromium.log")
     shots: list[bytes] = []
+    seen: list = []
     try:
         opened = time.monotonic()
         tab = browser.open(url + "&renderer=webgl")
 
-        def drawn():
+        def final_state_shown() -> bool:
+            # The viewer's own state first: the active recording's time cursor on sim_time, at the file's end.
             left = max(1.0, deadline - (time.monotonic() - opened))
-            reply = browser.call("Page.captureScreenshot", {"format": "png"}, session=tab, timeout=left)
-            shots.append(base64.b64decode(reply["data"]))
-            return _scene_share(shots[-1]) >= MIN_SCENE_SHARE
+            reply = browser.call("Runtime.evaluate", {"expression": READ_STATE, "returnByValue": True}, tab, left)
+            raw = reply["result"].get("value")
+            now = cursor(bytes(raw)) if raw else None
+            seen.append(now)
+            if now is None or now.timeline != paths.SIM_TIME or round(now.time_s * 1e9) != end_ns:
+                return False
+            shots.append(browser.screenshot(tab))
+            return min(_owner_shares(shots[-1], owners).values()) >= MIN_OWNER_SHARE
 
-        wait_until(drawn, deadline, "the demo's recording to be drawn", 1.0)
+        try:
+            wait_until(final_state_shown, deadline, "the demo's recording's final state to be shown", 1.0)
+        except AssertionError as exc:
+            shares = _owner_shares(shots[-1], owners) if shots else None
+            raise AssertionError(f"{exc}: cursor {seen[-1:]}, end {end_ns / 1e9} s, owner shares {shares}") from None
         took = time.monotonic() - opened
     finally:
         browser.close()
         if shots:
             ARTIFACTS.mkdir(exist_ok=True)
             (ARTIFACTS / "demo_recording_final.png").write_bytes(shots[-1])
-    # A file opens with the time cursor at its end: the picture is the final state (every part standing, the
-    # result in the event log; test-artifacts/demo_recording_final.png).
-    print(f"the demo's recording was drawn {took:.1f} s after opening it (load {os.getloadavg()[0]:.1f})")
-    assert took <= deadline, f"drawn after {took:.1f} s"
+    # The picture is the final state: the cursor at the recording's last time, every part standing in its
+    # owner's colour (test-artifacts/demo_recording_final.png).
+    shares = _owner_shares(shots[-1], owners)
+    print(
+        f"the demo's recording showed its final state {took:.1f} s after opening it (bound {deadline:.0f} s; load"
+        f" {load:.1f} at the start, {os.getloadavg()[0]:.1f} now, {os.cpu_count()} cores); cursor {seen[-1]};"
+        f" owner colour shares {', '.join(f'{o}: {v:.3f}' for o, v in sorted(shares.items()))}"
+    )
+    assert took <= deadline, f"shown after {took:.1f} s (load {load:.1f})"
