@@ -308,6 +308,10 @@ def test_the_demo_recording_is_compact_and_complete(game):
     assert len(chunks) <= MAX_CHUNKS, f"{len(chunks)} chunks"
     rain_s = REDUCED["game"]["rain_duration_s"]
     mb_per_min = game.rrd.stat().st_size / 1e6 / (rain_s / 60.0)
+    print(
+        f"the demo's .rrd: {game.rrd.stat().st_size / 1e6:.2f} MB, {mb_per_min:.1f} MB per minute of rain, "
+        f"{len(chunks)} chunks, {len(particle_chunks)} of them for {len(particle_rows)} particle rows"
+    )
     assert mb_per_min <= MAX_MB_PER_RAIN_MINUTE, f"{mb_per_min:.1f} MB per minute of rain"
     stats = subprocess.run([outputs.rerun_executable(), "rrd", "stats", str(game.rrd)], capture_output=True,
                            text=True, timeout=120)  # fmt: skip
@@ -316,7 +320,14 @@ def test_the_demo_recording_is_compact_and_complete(game):
 
     # Every entity and timeline the bridge logs is still there.
     entities = {str(c.entity_path) for c in chunks}
-    for wanted in (paths.WORLD, paths.BOUNDS, paths.PARTICLES, paths.EVENTS, paths.sim_stat("particles")):
+    for wanted in (
+        paths.WORLD,
+        paths.BOUNDS,
+        paths.PARTICLES,
+        paths.EVENTS,
+        paths.WORLD_REVISION,
+        paths.sim_stat("particles"),
+    ):
         assert wanted in entities, wanted
     assert any(e.startswith("/world/parts/") for e in entities)
     assert any(e.startswith("/scores/") for e in entities)
@@ -342,7 +353,8 @@ def test_the_demo_recording_is_compact_and_complete(game):
             continue
         xyz = pointcloud.xyz_of(pointcloud.from_pointcloud2(cloud))
         np.testing.assert_array_equal(np.asarray(row.value, np.float32).reshape(-1, 3), xyz, f"{row.sim_time} s")
-    assert len(unheard) <= MAX_UNHEARD_FRAMES, f"{len(unheard)} of {len(particle_rows)} frames unheard: {unheard}"
+    print(f"particle frames logged: {len(particle_rows)}, {len(unheard)} heard by neither listener {unheard}")
+    assert len(unheard) <= MAX_UNHEARD_FRAMES, f"{len(unheard)} of {len(particle_rows)} frames unheard"
 
 
 def _in_gap(stamp_ns: int, clouds: dict[int, object]) -> bool:
@@ -397,6 +409,8 @@ def _revisions_logged(rrd: Path) -> list[int]:
 #: lateness does not add up, and what remains is its wake-up, the delivery and the listener's executor on a
 #: loaded machine. A rate not kept would be off by seconds over the game (its 30 s take 10 s at 3x).
 PLAY_RATE = 3.0
+#: World revisions a bridge may skip, replaced while pending (measured: none in the original, 0 and 1 played).
+MAX_WORLDS_SKIPPED = 2
 MAX_PLAY_LATE_S, MAX_PLAY_LATE_P90_S = 0.5, 0.1
 
 
@@ -421,10 +435,14 @@ def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn,
     assert "played" in player.output()
     assert viz.stop(timeout=60) == 0
 
-    # The same worlds: revision for revision, and part for part.
-    revisions = sorted({m.revision for m in _bag_messages(game.bag_dir, topics.WORLD)})
-    assert _revisions_logged(rrd) == _revisions_logged(game.rrd) == revisions and len(revisions) > 1
+    # The same worlds: part for part, and revision for revision but for the few the bridge rightly skips: its
+    # state worker keeps only the newest pending World (viz/work.py), so a World replaced while the worker is
+    # behind (meshes for new parts; at 3x a World comes every 0.5 s) is drawn with the next one.
     assert _placements(rrd) == _placements(game.rrd)
+    revisions = sorted({m.revision for m in _bag_messages(game.bag_dir, topics.WORLD)})
+    for drawn in (_revisions_logged(game.rrd), _revisions_logged(rrd)):
+        assert set(drawn) <= set(revisions) and drawn[-1] == revisions[-1], drawn
+        assert len(revisions) - len(drawn) <= MAX_WORLDS_SKIPPED, f"drawn {drawn} of {revisions}"
     # The same Scores: every one in the bag (reliable, the bridge matched before the first), value for value;
     # the original bridge, which matched the sim a moment after the recorder, has the same where it has one.
     published, original, played = _scores_published(game.bag_dir), _scores_logged(game.rrd), _scores_logged(rrd)
@@ -488,6 +506,10 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
             continue  # the rain's last report stands for every moment after it: switches there share its time
         logged = [s.revision for s in during if s.rain_elapsed_s < scores.rain_time]
         assert at_original[key] == (logged[-1] if logged else first), f"rain time {scores.rain_time:.3f} s"
+    print(
+        f"replay: {len(common)} rain Scores compared; revisions {sorted(set(at_original.values()))} simulated in the"
+        f" rain, {len(during)} switches logged during it"
+    )
     table = re.compile(r"\[(?:demo|replay)\] ((?:Winner|Draw).*)")
     assert table.findall(out) == table.findall(game.out)
 
