@@ -39,8 +39,8 @@ REDUCED = reduced(rain_duration_s=15.0, margin=10.0)
 TIME_LIMIT_S = 180
 RAIN_AFTER = 4
 MAX_PARTS = 8
-#: Bounds stated for the demo's .rrd (docs/recordings.md), about twice what it measured: 101 chunks, one
-#: particle chunk for 440 rows, 7.8 MB per minute of rain (15 s of rain, at most ~200 live particles).
+#: Bounds stated for the demo's .rrd (docs/recordings.md), about twice what it measured: 99-101 chunks, one
+#: particle chunk for 281-488 rows, 7.6-7.8 MB per minute of rain (15 s of rain, at most ~200 live particles).
 MAX_PARTICLE_CHUNKS_PER_100_ROWS = 0.5
 MAX_CHUNKS = 200
 MAX_MB_PER_RAIN_MINUTE = 16.0
@@ -405,13 +405,15 @@ def _revisions_logged(rrd: Path) -> list[int]:
 
 
 #: ``bag play --rate``: the rate tested, and how late a message may reach a listener against its recorded offset
-#: divided by the rate (relative to the least late): the player schedules every message from one start, so
-#: lateness does not add up, and what remains is its wake-up, the delivery and the listener's executor on a
-#: loaded machine. A rate not kept would be off by seconds over the game (its 30 s take 10 s at 3x).
+#: divided by the rate (relative to the least late). The player schedules every message from one start, so
+#: lateness does not add up; what remains is its wake-up, the delivery and the listener's executor, which a
+#: loaded machine stretches (measured at load 1: 90 % within 3 ms, all within 7 ms). Over the game's 10 s at
+#: 3x, a rate 0.5 % off would leave the last messages 50 ms late, 5 % off 0.5 s.
 PLAY_RATE = 3.0
-#: World revisions a bridge may skip, replaced while pending (measured: none in the original, 0 and 1 played).
+MAX_PLAY_LATE_S, MAX_PLAY_LATE_P90_S = 0.5, 0.05
+#: World revisions a bridge may skip, replaced while pending (measured: none in the original; played at 3x,
+#: revision 11 of 0-16 in three runs of four).
 MAX_WORLDS_SKIPPED = 2
-MAX_PLAY_LATE_S, MAX_PLAY_LATE_P90_S = 0.5, 0.1
 
 
 def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn, ros_env, probe, tmp_path):
@@ -550,7 +552,8 @@ LOADED_DEADLINE_S = 180.0
 #: to the player's. See-through parts over the dark background and the pale zones keep the hue.
 SATURATED = 30
 HUE_TOLERANCE_DEG = 12.0
-#: Share of the 3D view in each part owner's colour once the scene is drawn (measured: see the test's output).
+#: Share of the 3D view in each part owner's colour once the scene is drawn (measured in three runs: 0.022 to
+#: 0.088 for one player, 0.010 to 0.038 for the other), asked only once the viewer's cursor is at the end.
 MIN_OWNER_SHARE = 0.005
 
 
