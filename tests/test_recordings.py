@@ -39,8 +39,8 @@ REDUCED = reduced(rain_duration_s=15.0, margin=10.0)
 TIME_LIMIT_S = 180
 RAIN_AFTER = 4
 MAX_PARTS = 8
-#: Bounds stated for the demo's .rrd (docs/recordings.md), about twice what it measured: 99-101 chunks, one
-#: particle chunk for 281-488 rows, 7.6-7.8 MB per minute of rain (15 s of rain, at most ~200 live particles).
+#: Bounds stated for the demo's .rrd (docs/recordings.md), about twice what it measured: 99-102 chunks, one
+#: particle chunk for 281-488 rows, 7.6-8.0 MB per minute of rain (15 s of rain, at most ~200 live particles).
 MAX_PARTICLE_CHUNKS_PER_100_ROWS = 0.5
 MAX_CHUNKS = 200
 MAX_MB_PER_RAIN_MINUTE = 16.0
@@ -411,9 +411,9 @@ def _revisions_logged(rrd: Path) -> list[int]:
 #: 3x, a rate 0.5 % off would leave the last messages 50 ms late, 5 % off 0.5 s.
 PLAY_RATE = 3.0
 MAX_PLAY_LATE_S, MAX_PLAY_LATE_P90_S = 0.5, 0.05
-#: World revisions a bridge may skip, replaced while pending (measured: none in the original; played at 3x,
-#: revision 11 of 0-16 in three runs of four).
-MAX_WORLDS_SKIPPED = 2
+#: World revisions a bridge may skip, replaced while pending: twice the most measured (none in the original;
+#: played at 3x, 0, 1, 1, 1 and 2 of the 17 in five runs).
+MAX_WORLDS_SKIPPED = 4
 
 
 def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn, ros_env, probe, tmp_path):
@@ -553,7 +553,7 @@ LOADED_DEADLINE_S = 180.0
 SATURATED = 30
 HUE_TOLERANCE_DEG = 12.0
 #: Share of the 3D view in each part owner's colour once the scene is drawn (measured in three runs: 0.022 to
-#: 0.088 for one player, 0.010 to 0.038 for the other), asked only once the viewer's cursor is at the end.
+#: 0.088 for one player, 0.009 to 0.038 for the other), asked only once the viewer's cursor is at the end.
 MIN_OWNER_SHARE = 0.005
 
 
