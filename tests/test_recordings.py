@@ -8,6 +8,7 @@ its journal, and each result is compared with the original.
 
 from __future__ import annotations
 
+import bisect
 import os
 import re
 import subprocess
@@ -27,6 +28,7 @@ from catchwater_bag import bag, schemas
 from catchwater_bag.recorder import recording_qos
 from catchwater_game.launcher import entry_point
 from catchwater_msgs_py import pointcloud, topics
+from catchwater_sim import revisions as switches
 from viz import outputs, paths
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
@@ -37,16 +39,27 @@ REDUCED = reduced(rain_duration_s=15.0, margin=10.0)
 TIME_LIMIT_S = 180
 RAIN_AFTER = 4
 MAX_PARTS = 8
-#: Bounds stated for the demo's .rrd: chunks, bytes per minute of rain (particles at 15 Hz, 1 500 at most;
-#: the per-100-rows bound holds while a frame is under 40 kB, about 2 600 particles: 4 MiB chunks then hold
-#: fewer rows). Measured here: about 1 chunk for 350 particle rows, 90 chunks, 5 MB per minute of rain.
-MAX_PARTICLE_CHUNKS_PER_100_ROWS = 1.0
-MAX_CHUNKS = 400
-MAX_MB_PER_RAIN_MINUTE = 20.0
+#: Bounds stated for the demo's .rrd (docs/recordings.md), about twice what it measured: 99-102 chunks, one
+#: particle chunk for 281-488 rows, 7.6-8.0 MB per minute of rain (15 s of rain, at most ~200 live particles).
+MAX_PARTICLE_CHUNKS_PER_100_ROWS = 0.5
+MAX_CHUNKS = 200
+MAX_MB_PER_RAIN_MINUTE = 16.0
+#: Particle frames the bridge logged that neither the probe nor the recorder heard (best-effort delivery,
+#: each may lose a frame under load; measured: none).
+MAX_UNHEARD_FRAMES = 4
+#: The sim publishes one cloud a frame, stamped with its sim time (frame_rate_hz, catchwater_sim/sim.yaml).
+FRAME_NS = round(1e9 / 30.0)
 GAME_TOPICS = {
     topics.WORLD, topics.GAME_STATE, topics.RAIN, topics.CURSORS, topics.COMMAND, topics.COMMAND_RESULT,
     topics.PARTICLES, topics.FLOWS, topics.SCORES, topics.SIM_STATS,
 }  # fmt: skip
+#: Reliable topics with one writer, compared message for message (by header stamp) between the bag and the probe.
+RELIABLE_TOPICS = (topics.SCORES, topics.FLOWS, topics.GAME_STATE, topics.WORLD, topics.COMMAND_RESULT)
+#: How long (stamps, s) the probe may have heard a reliable topic before the recorder's reader had matched its
+#: writer (measured: 0.4 s of Scores, sim time, on a loaded machine).
+MAX_MATCH_S = 2.0
+#: Share of the particle frames the recorder may lose between its first and last (best-effort; measured: none).
+MAX_LOST_FRAMES_SHARE = 0.01
 RELATIVE = 1e-9
 
 
@@ -72,16 +85,18 @@ class Game:
 @pytest.fixture(scope="module")
 def game(tmp_path_factory) -> Game:
     """One reduced demo with building in the rain, heard by a probe on the same topics."""
-    from catchwater_msgs.msg import FlowState, GameState, Scores, World
+    from catchwater_msgs.msg import CommandResult, FlowState, GameState, PlayerCommand, Scores, World
     from sensor_msgs.msg import PointCloud2
 
     tmp = tmp_path_factory.mktemp("recorded")
     params = write_params(tmp / "reduced.yaml", REDUCED)
     probe = Probe("recordings_probe")
     # With the recorder's history depth: a keep-last-1 reader may rightly miss a message that the next replaced.
-    types = {topics.SCORES: Scores, topics.WORLD: World, topics.GAME_STATE: GameState, topics.FLOWS: FlowState}
+    types = {
+        topics.SCORES: Scores, topics.WORLD: World, topics.GAME_STATE: GameState, topics.FLOWS: FlowState,
+        topics.COMMAND: PlayerCommand, topics.COMMAND_RESULT: CommandResult, topics.PARTICLES: PointCloud2,
+    }  # fmt: skip
     heard = {t: probe.subscribe(cls, t, recording_qos(t, [])) for t, cls in types.items()}
-    heard[topics.PARTICLES] = probe.subscribe(PointCloud2, topics.PARTICLES, recording_qos(topics.PARTICLES, []))
     try:
         argv = _catchwater_argv(
             "demo", "--params", str(params), "--runs-dir", str(tmp / "runs"), "--headless", "--build-in-rain",
@@ -118,6 +133,15 @@ def _rain_scores(bag_dir: Path) -> dict[int, object]:
     return found
 
 
+def _revisions_at(bag_dir: Path, scores: dict[int, object]) -> dict[int, int]:
+    """The world revision the sim simulated at each of ``scores`` (same keys): that of the FlowState of the same
+    status report, which the sim publishes with the Scores, stamped with the same sim time."""
+    flows = {_stamp_ns(m): m.world_revision for m in _bag_messages(bag_dir, topics.FLOWS)}
+    missing = sorted(key for key, s in scores.items() if _stamp_ns(s) not in flows)
+    assert not missing, f"{len(missing)} Scores in {bag_dir} without their FlowState (rain ms {missing[:5]})"
+    return {key: flows[_stamp_ns(s)] for key, s in scores.items()}
+
+
 # -- the bag ------------------------------------------------------------------------------------------
 
 
@@ -130,20 +154,39 @@ def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
     decoded_count = sum(1 for _ in bag.decoded(game.bag_dir))
     assert decoded_count == sum(t["count"] for t in info.values())
 
-    # Reliable topics: over the time both listened, the same messages with the same stamps.
-    for topic in (topics.SCORES, topics.FLOWS, topics.GAME_STATE):
+    # Reliable topics: from the recorder's first message on (its reader and the writer had matched), every one
+    # the probe heard and no other, in order, to the end (the recorder starts first and stops last). Before
+    # it, the probe (matched earlier) may have heard a few that the recorder could not: volatile topics are not
+    # re-sent to a reader that matches late. Latched topics are re-sent, but only the writer's last sample.
+    for topic in RELIABLE_TOPICS:
         recorded = [_stamp_ns(m) for m in _bag_messages(game.bag_dir, topic)]
         probed = [_stamp_ns(m) for m in game.heard[topic]]
-        assert recorded and probed, topic
-        lo, hi = max(recorded[0], probed[0]), min(recorded[-1], probed[-1])
-        both = [s for s in recorded if lo <= s <= hi]
-        assert both == [s for s in probed if lo <= s <= hi], topic
-        assert len(both) >= 0.9 * len(probed), f"{topic}: {len(both)} shared of {len(probed)} heard"
+        assert recorded and recorded[0] in probed, topic
+        head = probed.index(recorded[0])
+        assert recorded == probed[head:], f"{topic}: {len(recorded)} recorded, {len(probed) - head} heard"
+        early = (probed[head] - probed[0]) / 1e9
+        assert early <= MAX_MATCH_S, f"{topic}: the recorder missed {head}, {early:.1f} s of them"
+    # Commands have one writer per bot, each matched in its own time: the same, bot by bot.
+    for player in {m.player for m in game.heard[topics.COMMAND]}:
+        recorded = [m.seq for m in _bag_messages(game.bag_dir, topics.COMMAND) if m.player == player]
+        probed = [m.seq for m in game.heard[topics.COMMAND] if m.player == player]
+        assert recorded and recorded[0] in probed, f"commands of player {player}"
+        assert recorded == probed[probed.index(recorded[0]) :], f"commands of player {player}"
     worlds = {m.revision: m for m in _bag_messages(game.bag_dir, topics.WORLD)}
-    assert set(worlds) == {m.revision for m in game.heard[topics.WORLD]}
-    assert info[topics.SCORES]["count"] >= 0.9 * len(game.heard[topics.SCORES])
 
-    # Contents of samples: the last Scores field by field, the last World's parts, a particle frame byte for byte.
+    # The particle stream is best-effort: the recorder keeps up but may lose a frame to the loaded machine. The
+    # sim stamps one cloud a frame, so a lost frame shows as a gap in the stamps.
+    clouds = {_stamp_ns(m): m for m in _bag_messages(game.bag_dir, topics.PARTICLES)}
+    stamps = sorted(clouds)
+    lost = round((stamps[-1] - stamps[0]) / FRAME_NS) + 1 - len(stamps)
+    heard = {_stamp_ns(m): m for m in game.heard[topics.PARTICLES]}
+    print(f"particle frames: {len(stamps)} recorded, {lost} lost between; {len(heard)} heard by the probe")
+    assert lost <= MAX_LOST_FRAMES_SHARE * len(stamps), f"the recorder lost {lost} of {len(stamps)} frames"
+    both = sorted(set(clouds) & set(heard))
+    assert len(both) >= (1 - 2 * MAX_LOST_FRAMES_SHARE) * len(stamps)
+    assert all(bytes(clouds[t].data) == bytes(heard[t].data) for t in both), "a frame recorded differs"
+
+    # Contents of samples: the last Scores field by field, the last World's parts, the last frame's layout.
     last = game.heard[topics.SCORES][-1]
     (twin,) = [m for m in _bag_messages(game.bag_dir, topics.SCORES) if _stamp_ns(m) == _stamp_ns(last)]
     assert twin.sim_time == last.sim_time and twin.delivered == last.delivered and twin.fallen == last.fallen
@@ -154,13 +197,11 @@ def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
     assert [(p.id, p.type, list(p.cell), p.owner) for p in worlds[final.revision].parts] == [
         (p.id, p.type, list(p.cell), p.owner) for p in final.parts
     ]
-    clouds = {_stamp_ns(m): m for m in _bag_messages(game.bag_dir, topics.PARTICLES)}
-    heard = [m for m in game.heard[topics.PARTICLES] if _stamp_ns(m) in clouds and m.width > 0]
-    assert heard, "no particle frame both heard and recorded"
-    sample = heard[-1]
-    assert bytes(clouds[_stamp_ns(sample)].data) == bytes(sample.data)
-    assert clouds[_stamp_ns(sample)].width == sample.width
-    assert len(clouds) >= 0.8 * len(game.heard[topics.PARTICLES])
+    last_drawn = max(t for t in both if heard[t].width > 0)
+    layout = [
+        (c.width, c.point_step, [(f.name, f.offset) for f in c.fields]) for c in (clouds[last_drawn], heard[last_drawn])
+    ]
+    assert layout[0] == layout[1]
 
 
 def test_the_bag_opens_with_rosbags_and_agrees_with_its_metadata_and_our_reader(game):
@@ -267,6 +308,10 @@ def test_the_demo_recording_is_compact_and_complete(game):
     assert len(chunks) <= MAX_CHUNKS, f"{len(chunks)} chunks"
     rain_s = REDUCED["game"]["rain_duration_s"]
     mb_per_min = game.rrd.stat().st_size / 1e6 / (rain_s / 60.0)
+    print(
+        f"the demo's .rrd: {game.rrd.stat().st_size / 1e6:.2f} MB, {mb_per_min:.1f} MB per minute of rain, "
+        f"{len(chunks)} chunks, {len(particle_chunks)} of them for {len(particle_rows)} particle rows"
+    )
     assert mb_per_min <= MAX_MB_PER_RAIN_MINUTE, f"{mb_per_min:.1f} MB per minute of rain"
     stats = subprocess.run([outputs.rerun_executable(), "rrd", "stats", str(game.rrd)], capture_output=True,
                            text=True, timeout=120)  # fmt: skip
@@ -275,7 +320,14 @@ def test_the_demo_recording_is_compact_and_complete(game):
 
     # Every entity and timeline the bridge logs is still there.
     entities = {str(c.entity_path) for c in chunks}
-    for wanted in (paths.WORLD, paths.BOUNDS, paths.PARTICLES, paths.EVENTS, paths.sim_stat("particles")):
+    for wanted in (
+        paths.WORLD,
+        paths.BOUNDS,
+        paths.PARTICLES,
+        paths.EVENTS,
+        paths.WORLD_REVISION,
+        paths.sim_stat("particles"),
+    ):
         assert wanted in entities, wanted
     assert any(e.startswith("/world/parts/") for e in entities)
     assert any(e.startswith("/scores/") for e in entities)
@@ -284,17 +336,34 @@ def test_the_demo_recording_is_compact_and_complete(game):
         timelines |= set(c.to_record_batch().schema.names)
     assert {paths.SIM_TIME, paths.STEP, "log_time"} <= timelines, sorted(timelines)[:20]
 
-    # Particle positions read back equal what the sim published (float32, exact), frame by frame.
-    published = {_stamp_ns(m): m for m in game.heard[topics.PARTICLES]}
-    compared = 0
+    # Every particle frame logged equals, float32 for float32, the cloud the sim published at its time. The
+    # clouds published are what the probe or the recorder heard (best-effort: each may lose a frame); a frame
+    # neither heard is excused only where both sequences of 30 Hz frames show a gap at its time.
+    bagged = {_stamp_ns(m): m for m in _bag_messages(game.bag_dir, topics.PARTICLES)}
+    probed = {_stamp_ns(m): m for m in game.heard[topics.PARTICLES]}
+    published = {**bagged, **probed}
+    unheard = []
     for row in particle_rows:
-        cloud = published.get(round(row.sim_time * 1e9)) if row.sim_time is not None else None
+        assert row.sim_time is not None, "a particle frame logged without its sim time"
+        stamp = round(row.sim_time * 1e9)
+        cloud = published.get(stamp)
         if cloud is None:
+            assert _in_gap(stamp, bagged) and _in_gap(stamp, probed), f"frame at {row.sim_time} s was published"
+            unheard.append(row.sim_time)
             continue
         xyz = pointcloud.xyz_of(pointcloud.from_pointcloud2(cloud))
-        np.testing.assert_array_equal(np.asarray(row.value, np.float32).reshape(-1, 3), xyz)
-        compared += 1
-    assert compared >= 0.5 * len(particle_rows), f"{compared} of {len(particle_rows)} frames matched a published one"
+        np.testing.assert_array_equal(np.asarray(row.value, np.float32).reshape(-1, 3), xyz, f"{row.sim_time} s")
+    print(f"particle frames logged: {len(particle_rows)}, {len(unheard)} heard by neither listener {unheard}")
+    assert len(unheard) <= MAX_UNHEARD_FRAMES, f"{len(unheard)} of {len(particle_rows)} frames unheard"
+
+
+def _in_gap(stamp_ns: int, clouds: dict[int, object]) -> bool:
+    """Whether ``stamp_ns`` falls where the sim's one-a-frame stamps in ``clouds`` skip at least one frame."""
+    stamps = sorted(clouds)
+    i = bisect.bisect(stamps, stamp_ns)
+    if i == 0 or i == len(stamps):
+        return True  # before the first heard or after the last: not matched yet, or stopped
+    return stamps[i] - stamps[i - 1] > 1.5 * FRAME_NS
 
 
 # -- bag play ---------------------------------------------------------------------------------------------
@@ -310,30 +379,92 @@ def _placements(rrd: Path) -> list[tuple]:
     return [("removed" if " removed" in t else "placed", *m.groups()) for t, m in found if m]
 
 
-def _score_series(rrd: Path, t0: float) -> dict[str, dict[float, float]]:
-    series: dict[str, dict[float, float]] = {}
-    for r in viz_recording.rows(rrd, "Scalars:scalars", "/scores/**"):
-        if r.sim_time is not None and r.sim_time >= t0:
-            series.setdefault(r.entity, {})[round(r.sim_time, 6)] = r.value[0]
-    return series
+def _scores_logged(rrd: Path) -> dict[float, dict[str, float]]:
+    """What a bridge logged of each Scores, by its sim time (s, to 1 µs): entity → value, for each player's volume
+    and fair share and the ledger's terms."""
+    found: dict[float, dict[str, float]] = {}
+    for content in (f"{paths.SCORES}/**", f"{paths.SIM_WATER}/**"):
+        for r in viz_recording.rows(rrd, "Scalars:scalars", content):
+            found.setdefault(round(r.sim_time, 6), {})[r.entity] = r.value[0]
+    return found
 
 
-def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn, ros_env, tmp_path):
+def _scores_published(bag_dir: Path) -> dict[float, dict[str, float]]:
+    """The same of every Scores in the bag, as the bridge would log it."""
+    found = {}
+    for m in _bag_messages(bag_dir, topics.SCORES):
+        entry = {paths.ledger(term): getattr(m, term) for term in paths.LEDGER_TERMS}
+        for p in m.players:
+            entry[paths.score(p.player)], entry[paths.fair_share(p.player)] = p.volume, p.fair_share
+        found[round(m.sim_time, 6)] = entry
+    return found
+
+
+def _revisions_logged(rrd: Path) -> list[int]:
+    return sorted({round(r.value[0]) for r in viz_recording.rows(rrd, "Scalars:scalars", paths.WORLD_REVISION)})
+
+
+#: ``bag play --rate``: the rate tested, and how late a message may reach a listener against its recorded offset
+#: divided by the rate (relative to the least late). The player schedules every message from one start, so
+#: lateness does not add up; what remains is its wake-up, the delivery and the listener's executor, which a
+#: loaded machine stretches (measured at load 1: 90 % within 3 ms, all within 7 ms). Over the game's 10 s at
+#: 3x, a rate 0.5 % off would leave the last messages 50 ms late, 5 % off 0.5 s.
+PLAY_RATE = 3.0
+MAX_PLAY_LATE_S, MAX_PLAY_LATE_P90_S = 0.5, 0.05
+#: World revisions a bridge may skip, replaced while pending: twice the most measured (none in the original;
+#: played at 3x, 0, 1, 1, 1 and 2 of the 17 in five runs).
+MAX_WORLDS_SKIPPED = 4
+
+
+def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn, ros_env, probe, tmp_path):
+    from catchwater_msgs.msg import Scores
     from test_viz_bridge import start_viz
 
     rrd = tmp_path / "played.rrd"
     viz = start_viz(spawn, ros_env, "--save", str(rrd))
-    player = spawn(_catchwater_argv("bag", "play", str(game.bag_dir), "--rate", "3"), name="bag-play")
+    heard = probe.subscribe(Scores, topics.SCORES)
+
+    def viz_listens() -> bool:
+        return all(
+            any(i.node_name == topics.VIZ_NODE for i in probe.node.get_subscriptions_info_by_topic(t))
+            for t in (topics.WORLD, topics.SCORES, topics.PARTICLES)
+        )
+
+    wait_until(viz_listens, 60, "the viz bridge's subscriptions")
+    argv = _catchwater_argv("bag", "play", str(game.bag_dir), "--rate", str(PLAY_RATE))
+    player = spawn(argv, name="bag-play")
     assert player.wait_exit(timeout=300) == 0, player.output()[-3000:]
     assert "played" in player.output()
     assert viz.stop(timeout=60) == 0
+
+    # The same worlds: part for part, and revision for revision but for the few the bridge rightly skips: its
+    # state worker keeps only the newest pending World (viz/work.py), so a World replaced while the worker is
+    # behind (meshes for new parts; at 3x a World comes every 0.5 s) is drawn with the next one.
     assert _placements(rrd) == _placements(game.rrd)
-    rain_start = min(m.sim_time - m.rain_time for m in _bag_messages(game.bag_dir, topics.SCORES) if m.rain_time > 0)
-    original, played = _score_series(game.rrd, rain_start), _score_series(rrd, rain_start)
-    assert set(played) == set(original) and played
-    for entity, values in original.items():
-        # The original bridge stopped before the recorder, so the played one holds a few reports more.
-        assert values and {t: v for t, v in played[entity].items() if t <= max(values)} == values, entity
+    revisions = sorted({m.revision for m in _bag_messages(game.bag_dir, topics.WORLD)})
+    for drawn in (_revisions_logged(game.rrd), _revisions_logged(rrd)):
+        assert set(drawn) <= set(revisions) and drawn[-1] == revisions[-1], drawn
+        assert len(revisions) - len(drawn) <= MAX_WORLDS_SKIPPED, f"drawn {drawn} of {revisions}"
+    # The same Scores: every one in the bag (reliable, the bridge matched before the first), value for value;
+    # the original bridge, which matched the sim a moment after the recorder, has the same where it has one.
+    published, original, played = _scores_published(game.bag_dir), _scores_logged(game.rrd), _scores_logged(rrd)
+    assert played == published
+    assert original and {t: published[t] for t in original} == original
+
+    # The original timing: arrival offsets at the probe equal the recorded offsets / rate.
+    logged = {_stamp_ns(m): b.log_time_ns for b, m in bag.decoded(game.bag_dir, {topics.SCORES})}
+    arrivals = heard.arrivals
+    assert [_stamp_ns(m) for _, m in arrivals] == sorted(logged), "Scores lost or reordered on the way"
+    late = np.array([t - logged[_stamp_ns(m)] / 1e9 / PLAY_RATE for t, m in arrivals])
+    late -= late.min()
+    recorded_s = (logged[_stamp_ns(arrivals[-1][1])] - logged[_stamp_ns(arrivals[0][1])]) / 1e9
+    played_s = arrivals[-1][0] - arrivals[0][0]
+    print(
+        f"bag play --rate {PLAY_RATE:g}: {len(arrivals)} Scores over {played_s:.2f} s for {recorded_s:.2f} s recorded;"
+        f" late by median {np.median(late) * 1e3:.0f} ms, 90 % {np.percentile(late, 90) * 1e3:.0f} ms,"
+        f" max {late.max() * 1e3:.0f} ms (load {os.getloadavg()[0]:.1f})"
+    )
+    assert np.percentile(late, 90) <= MAX_PLAY_LATE_P90_S and late.max() <= MAX_PLAY_LATE_S
 
 
 # -- exact replay -----------------------------------------------------------------------------------------
@@ -363,16 +494,24 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
         for pa, pb in zip(a.players, b.players, strict=True):
             assert pb.volume == pytest.approx(pa.volume, rel=RELATIVE, abs=1e-15), key
 
-    def revisions_at(bag_dir: Path) -> dict[int, int]:
-        return {round(m.sim_time * 1e3): m.world_revision for m in _bag_messages(bag_dir, topics.FLOWS)}
-
-    def rain_revisions(bag_dir: Path, scores: dict) -> dict[int, int]:
-        flows = revisions_at(bag_dir)
-        return {key: flows.get(round(s.sim_time * 1e3)) for key, s in scores.items()}
-
-    a, b = rain_revisions(game.bag_dir, original), rain_revisions(run_dir / "bag", replayed)
-    assert [a[k] for k in common] == [b[k] for k in common]
-    assert len(set(a.values())) > 1, "the world did not change during the rain"
+    # The revision simulated at each Scores, by rain time: the same in both, and the one the log says.
+    at_original = _revisions_at(game.bag_dir, original)
+    at_replay = _revisions_at(run_dir / "bag", replayed)
+    assert [at_original[k] for k in common] == [at_replay[k] for k in common]
+    rain_s = REDUCED["game"]["rain_duration_s"]
+    during = [s for s in switches.load(revisions) if 0.0 < s.rain_elapsed_s < rain_s]
+    assert during, "no revision took effect while it rained"
+    assert len(set(at_original.values())) > 1, "the world simulated did not change during the rain"
+    first = at_original[min(at_original)]
+    for key, scores in original.items():
+        if scores.rain_time >= rain_s - 1e-6:
+            continue  # the rain's last report stands for every moment after it: switches there share its time
+        logged = [s.revision for s in during if s.rain_elapsed_s < scores.rain_time]
+        assert at_original[key] == (logged[-1] if logged else first), f"rain time {scores.rain_time:.3f} s"
+    print(
+        f"replay: {len(common)} rain Scores compared; revisions {sorted(set(at_original.values()))} simulated in the"
+        f" rain, {len(during)} switches logged during it"
+    )
     table = re.compile(r"\[(?:demo|replay)\] ((?:Winner|Draw).*)")
     assert table.findall(out) == table.findall(game.out)
 
@@ -409,62 +548,110 @@ FINAL_STATE_DEADLINE_S = 30.0
 #: takes 20-30 s a screenshot, so the bound cannot be told from the load: the test then allows this long.
 OVERLOADED_PER_CORE = 1.5
 LOADED_DEADLINE_S = 180.0
-#: Share of the 3D view in saturated colour (the players' parts and zones, the water) once drawn; the blank
-#: page before the viewer has drawn shows none, its welcome page under 1 %.
-MIN_SCENE_SHARE = 0.03
+#: A pixel of a player's colour: saturated (max - min channel) at least this much, its hue this close (degrees)
+#: to the player's. See-through parts over the dark background and the pale zones keep the hue.
 SATURATED = 30
+HUE_TOLERANCE_DEG = 12.0
+#: Share of the 3D view in each part owner's colour once the scene is drawn (measured in three runs: 0.022 to
+#: 0.088 for one player, 0.009 to 0.038 for the other), asked only once the viewer's cursor is at the end.
+MIN_OWNER_SHARE = 0.005
 
 
-def _scene_share(png: bytes) -> float:
+def _owner_shares(png: bytes, owners: set[int]) -> dict[int, float]:
+    """Share of the screenshot's 3D view in each owner's colour (hue and saturation, not exact: lit and blended)."""
+    import colorsys
     import io
 
     from PIL import Image
     from test_viz_browser import VIEW_BOX
 
-    pixels = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
-    h, w, _ = pixels.shape
+    from viz import colours
+
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    w, h = image.size
     x0, y0, x1, y1 = VIEW_BOX
-    view = pixels[int(y0 * h) : int(y1 * h), int(x0 * w) : int(x1 * w)]
-    saturation = view.max(axis=2) - view.min(axis=2)
-    return float((saturation >= SATURATED).mean())
+    view = image.crop((int(x0 * w), int(y0 * h), int(x1 * w), int(y1 * h)))
+    rgb = np.asarray(view, dtype=np.int16)
+    saturated = rgb.max(axis=2) - rgb.min(axis=2) >= SATURATED
+    hue = np.asarray(view.convert("HSV"), dtype=np.float64)[:, :, 0] * (360.0 / 255.0)
+    shares = {}
+    for owner in owners:
+        wanted = 360.0 * colorsys.rgb_to_hsv(*(c / 255.0 for c in colours.player_colour(owner)))[0]
+        near = np.abs((hue - wanted + 180.0) % 360.0 - 180.0) <= HUE_TOLERANCE_DEG
+        shares[owner] = float((saturated & near).mean())
+    return shares
+
+
+def _last_sim_time_ns(rrd: Path) -> int:
+    """The latest sim time anything in the recording is logged at: where the viewer's time cursor ends."""
+    import pyarrow as pa
+
+    last = 0
+    for chunk in _chunks(rrd):
+        batch = chunk.to_record_batch()
+        if paths.SIM_TIME in batch.schema.names:
+            times = [t for t in batch.column(paths.SIM_TIME).cast(pa.int64()).to_pylist() if t is not None]
+            last = max([last, *times])
+    return last
 
 
 @pytest.mark.browser
 def test_the_web_viewer_shows_the_demo_recordings_final_state_within_30_s(game, spawn, tmp_path):
-    import base64
     import time
 
     from test_viz_browser import ARTIFACTS, CHROMIUM, DevToolsPipe, listening_addresses, viewer_url
+    from viewer_state import READ_STATE, cursor
 
     if not CHROMIUM.exists():
         pytest.skip("Debian's chromium is absent (scripts/ensure-browser.sh installs it)")
+    end_ns = _last_sim_time_ns(game.rrd)
+    final = max(_bag_messages(game.bag_dir, topics.WORLD), key=lambda m: m.revision)
+    owners = {int(p.owner) for p in final.parts}
+    assert end_ns > 0 and len(owners) >= 2, (end_ns, owners)
     web_port, grpc_port = free_ports(2)
     argv = ["view", str(game.rrd), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
     view = spawn(_catchwater_argv(*argv), name="view-rrd")
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(web_port) and listening_addresses(grpc_port), 60, "the viewer's servers")
-    overloaded = os.getloadavg()[0] / (os.cpu_count() or 1) > OVERLOADED_PER_CORE
+    load = os.getloadavg()[0]
+    overloaded = load / (os.cpu_count() or 1) > OVERLOADED_PER_CORE
     deadline = LOADED_DEADLINE_S if overloaded else FINAL_STATE_DEADLINE_S
     browser = DevToolsPipe(tmp_path / "profile", tmp_path / "chromium.log")
     shots: list[bytes] = []
+    seen: list = []
     try:
         opened = time.monotonic()
         tab = browser.open(url + "&renderer=webgl")
 
-        def drawn():
+        def final_state_shown() -> bool:
+            # The viewer's own state first: the active recording's time cursor on sim_time, at the file's end.
             left = max(1.0, deadline - (time.monotonic() - opened))
-            reply = browser.call("Page.captureScreenshot", {"format": "png"}, session=tab, timeout=left)
-            shots.append(base64.b64decode(reply["data"]))
-            return _scene_share(shots[-1]) >= MIN_SCENE_SHARE
+            reply = browser.call("Runtime.evaluate", {"expression": READ_STATE, "returnByValue": True}, tab, left)
+            raw = reply["result"].get("value")
+            now = cursor(bytes(raw)) if raw else None
+            seen.append(now)
+            if now is None or now.timeline != paths.SIM_TIME or round(now.time_s * 1e9) != end_ns:
+                return False
+            shots.append(browser.screenshot(tab))
+            return min(_owner_shares(shots[-1], owners).values()) >= MIN_OWNER_SHARE
 
-        wait_until(drawn, deadline, "the demo's recording to be drawn", 1.0)
+        try:
+            wait_until(final_state_shown, deadline, "the demo's recording's final state to be shown", 1.0)
+        except AssertionError as exc:
+            shares = _owner_shares(shots[-1], owners) if shots else None
+            raise AssertionError(f"{exc}: cursor {seen[-1:]}, end {end_ns / 1e9} s, owner shares {shares}") from None
         took = time.monotonic() - opened
     finally:
         browser.close()
         if shots:
             ARTIFACTS.mkdir(exist_ok=True)
             (ARTIFACTS / "demo_recording_final.png").write_bytes(shots[-1])
-    # A file opens with the time cursor at its end: the picture is the final state (every part standing, the
-    # result in the event log; test-artifacts/demo_recording_final.png).
-    print(f"the demo's recording was drawn {took:.1f} s after opening it (load {os.getloadavg()[0]:.1f})")
-    assert took <= deadline, f"drawn after {took:.1f} s"
+    # The picture is the final state: the cursor at the recording's last time, every part standing in its
+    # owner's colour (test-artifacts/demo_recording_final.png).
+    shares = _owner_shares(shots[-1], owners)
+    print(
+        f"the demo's recording showed its final state {took:.1f} s after opening it (bound {deadline:.0f} s; load"
+        f" {load:.1f} at the start, {os.getloadavg()[0]:.1f} now, {os.cpu_count()} cores); cursor {seen[-1]};"
+        f" owner colour shares {', '.join(f'{o}: {v:.3f}' for o, v in sorted(shares.items()))}"
+    )
+    assert took <= deadline, f"shown after {took:.1f} s (load {load:.1f})"
