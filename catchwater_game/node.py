@@ -71,6 +71,8 @@ COMMANDS_PER_WAKE = 256
 #: A seated player whose client node the game saw and has not seen for this long is away (docs/rules.md): the
 #: DDS lease has already run out by then, so this only bridges a graph update in flight.
 AWAY_AFTER_S = 1.0
+#: The node name ROS 2 reports for an endpoint whose node it has not been told (yet, or again), lower case.
+UNKNOWN_NODE_NAME = "_node_name_unknown_"
 #: Command publishers remembered by endpoint GID (a player's client has one; impostors may make more).
 MAX_COMMAND_PUBLISHERS = 4096
 #: Answers kept per player, so that a command sent again with the same seq (its answer was lost, e.g. on a
@@ -82,6 +84,11 @@ PARAMETERS = {
     "join_rate_per_s": (2.0, "new players (seated or spectators) admitted per second, sustained"),
     "join_burst": (16, "new players admitted in a burst; a join beyond answers RATE_LIMITED"),
 }
+
+
+def _node_suffix(name: str) -> str:
+    """The end of a player's client node name (client.node_name_for), lower case."""
+    return name.replace("-", "_").lower()
 
 
 class TokenBucket:
@@ -349,7 +356,7 @@ class GameNode(Node):
         if not auth.verify_bytes(head.signed, head.mac, keys.key):
             why = "the command's MAC does not verify under this player's key"
             return self._refuse_unauthenticated(head, sender, ResultCode.BAD_MAC, why)
-        self._see_players(time.time())  # its publisher is matched, so in the graph: the player is here
+        self._see_players(time.time(), sender=head.player)  # its publisher is matched, so in the graph
         self._on_verified(deserialize_message(raw, PlayerCommand))
 
     def _on_verified(self, cmd) -> None:
@@ -462,22 +469,33 @@ class GameNode(Node):
             if p.seat is not None and p.active and now - self._seen_at.get(p.id, now) > AWAY_AFTER_S
         )
 
-    def _see_players(self, now: float) -> None:
+    def _see_players(self, now: float, sender: int | None = None) -> None:
         """Note which players' clients are on the network now: at every tick, join and verified command.
 
         A client's node is named ``<prefix>_<name>`` (client.node_name_for) and publishes commands. A node
         of that name can make an away player look present (then their turn only waits out its time-out), but
         nothing can make a present player look away. Players whose commands come from a node of another
-        name are never seen, and so never away. A client rediscovered after its DDS lease ran out has its
-        node's name reported as unknown (ROS 2 does not send the graph's names again), so a command
-        publisher once seen under a player's name stays theirs by its endpoint GID, which does not change."""
+        name are never seen, and so never away. A command publisher once seen under a player's name stays
+        theirs by its endpoint GID, which does not change: a client rediscovered after its DDS lease ran out
+        has its node's name reported as unknown (ROS 2 does not send the graph's names again).
+
+        The name can also still be unknown when the client's first commands arrive (the node names travel
+        apart from the endpoints, and may lag behind them). So at a verified command of ``sender``, a player
+        with no publisher yet, the command publishers of unknown name are taken as theirs until a name says
+        otherwise: that can only make someone look present, never a present player away."""
+        unclaimed = sender is not None and sender not in self._command_publishers.values()
         for info in self.get_publishers_info_by_topic(topics.COMMAND):
             gid, name = bytes(info.endpoint_gid), info.node_name.lower()
-            for p in self.game.players:
-                if p.seat is not None and name.endswith("_" + p.name.replace("-", "_").lower()):
-                    if len(self._command_publishers) >= MAX_COMMAND_PUBLISHERS:
-                        self._command_publishers.clear()  # bounded memory; the present are seen again at once
-                    self._command_publishers[gid] = p.id
+            owner = next(
+                (p.id for p in self.game.players if p.seat is not None and name.endswith("_" + _node_suffix(p.name))),
+                None,
+            )
+            if owner is None and unclaimed and name == UNKNOWN_NODE_NAME and gid not in self._command_publishers:
+                owner = sender
+            if owner is not None:
+                if len(self._command_publishers) >= MAX_COMMAND_PUBLISHERS:
+                    self._command_publishers.clear()  # bounded memory; the present are seen again at once
+                self._command_publishers[gid] = owner
             if gid in self._command_publishers:
                 self._seen_at[self._command_publishers[gid]] = now
 
