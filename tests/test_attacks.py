@@ -71,6 +71,11 @@ def test_every_attack_is_refused_or_ignored_and_the_game_reaches_its_end(probe, 
     assert last.accepted
     results.wait_for(lambda r: (r.player, r.seq) == (last.player, last.seq), what="the probe hearing bob's answer")
     wait_until(lambda: alice.world is not None and alice.world.revision == 2, what="world revision 2 at alice")
+    # GameState follows World (a signature later): both clients must hold the state of revision 2 too.
+    wait_until(
+        lambda: all(c.game_state is not None and c.game_state.world_revision == 2 for c in (alice, bob)),
+        what="the GameState of revision 2 at both clients",
+    )
     world_before, state_before = _plain(alice.world), alice.game_state
 
     # The sim must be listening before the forgeries (a late joiner sees only each writer's last sample).
