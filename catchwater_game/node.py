@@ -41,6 +41,7 @@ from rclpy.serialization import deserialize_message
 
 from catchwater_game import messages
 from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
+from catchwater_game.client import node_name_for
 from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
 from catchwater_game.rules import name_problem
@@ -84,11 +85,6 @@ PARAMETERS = {
     "join_rate_per_s": (2.0, "new players (seated or spectators) admitted per second, sustained"),
     "join_burst": (16, "new players admitted in a burst; a join beyond answers RATE_LIMITED"),
 }
-
-
-def _node_suffix(name: str) -> str:
-    """The end of a player's client node name (client.node_name_for), lower case."""
-    return name.replace("-", "_").lower()
 
 
 class TokenBucket:
@@ -487,7 +483,12 @@ class GameNode(Node):
         for info in self.get_publishers_info_by_topic(topics.COMMAND):
             gid, name = bytes(info.endpoint_gid), info.node_name.lower()
             owner = next(
-                (p.id for p in self.game.players if p.seat is not None and name.endswith("_" + _node_suffix(p.name))),
+                # A client node is named <prefix>_<name>: its name ends as one of an empty prefix would.
+                (
+                    p.id
+                    for p in self.game.players
+                    if p.seat is not None and name.endswith(node_name_for(p.name, "").lower())
+                ),
                 None,
             )
             if owner is None and unclaimed and name == UNKNOWN_NODE_NAME and gid not in self._command_publishers:
