@@ -20,7 +20,6 @@ runs one child the same way for the commands that wrap a single program
 
 from __future__ import annotations
 
-import ctypes
 import os
 import signal
 import subprocess
@@ -33,6 +32,7 @@ from pathlib import Path
 from typing import TextIO
 
 from catchwater_msgs_py import env as cw_env
+from catchwater_msgs_py import parent_death
 
 #: Seconds a child gets to stop after SIGINT, then after SIGTERM, before the next signal.
 INTERRUPT_GRACE_S = 10.0
@@ -44,20 +44,8 @@ EXIT_CHILD_DIED = 1
 LAUNCHER_NAME = "catchwater"
 #: The signals that stop a launch (and a foreground child): Ctrl-C, a plain kill, a closed terminal.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-#: linux/prctl.h: deliver a signal to this process when the thread that forked it dies.
-PR_SET_PDEATHSIG = 1
-
-# Looked up once here: the function run between fork and exec must not import or load anything.
-try:
-    _prctl = ctypes.CDLL(None, use_errno=True).prctl
-except (OSError, AttributeError):  # not Linux: process groups alone stop the children
-    _prctl = None
-
-
-def die_with_parent() -> None:
-    """In a forked child before exec: have the kernel send SIGTERM when the parent dies (``preexec_fn``)."""
-    if _prctl is not None:
-        _prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+#: A ``preexec_fn``: in a forked child before exec, have the kernel send SIGTERM when the parent dies.
+die_with_parent = parent_death.on_parent_death(signal.SIGTERM)
 
 
 def run_foreground(argv: Sequence[str], *, grace_s: float = TERMINATE_GRACE_S) -> int:

@@ -31,7 +31,6 @@ once, and logging to the other sinks goes on.
 
 from __future__ import annotations
 
-import ctypes
 import os
 import signal
 import socket
@@ -43,6 +42,8 @@ from datetime import timedelta
 from pathlib import Path
 
 import rerun as rr
+
+from catchwater_msgs_py import parent_death
 
 LOOPBACK = "127.0.0.1"
 ALL_INTERFACES = "0.0.0.0"  # only with an explicit --multi-host
@@ -67,12 +68,8 @@ CHUNK_MAX_ROWS = 4096
 OPTIMIZE_TIMEOUT_S = 120.0
 #: The compacted copy's name while it is written: the recording's name and this.
 PARTIAL_SUFFIX = ".optimizing"
-#: linux/prctl.h: deliver a signal to this process when the thread that forked it dies.
-PR_SET_PDEATHSIG = 1
-try:
-    _prctl = ctypes.CDLL(None, use_errno=True).prctl
-except (OSError, AttributeError):  # not Linux
-    _prctl = None
+#: The optimiser's ``preexec_fn``: killed when the bridge dies, so no optimiser writes on after it.
+_DIE_WITH_BRIDGE = parent_death.on_parent_death(signal.SIGKILL)
 
 
 def batcher_config() -> rr.ChunkBatcherConfig:
@@ -84,13 +81,6 @@ def partial_path(path: Path) -> Path:
     """Where the compacted copy of ``path`` is written until it replaces ``path``."""
     path = Path(path)
     return path.with_name(path.name + PARTIAL_SUFFIX)
-
-
-def _die_with_parent() -> None:
-    """In the optimiser's child: the kernel kills it when the process that started it dies (Linux), so a
-    killed bridge leaves no optimiser writing on after it."""
-    if _prctl is not None:
-        _prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
 
 
 def optimize_file(path: Path, timeout_s: float = OPTIMIZE_TIMEOUT_S) -> str:
@@ -110,7 +100,7 @@ def optimize_file(path: Path, timeout_s: float = OPTIMIZE_TIMEOUT_S) -> str:
     before = path.stat().st_size
     try:
         done = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s, stdin=subprocess.DEVNULL,
-                              preexec_fn=_die_with_parent)  # fmt: skip
+                              preexec_fn=_DIE_WITH_BRIDGE)  # fmt: skip
     except subprocess.TimeoutExpired:
         partial.unlink(missing_ok=True)
         return f"optimising {path} took over {timeout_s:.0f} s; kept the unoptimised file"
