@@ -27,8 +27,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from launch_support import free_ports  # noqa: E402
 from test_viz_browser import CHROMIUM, CHROMIUM_FLAGS, DevToolsPipe  # noqa: E402
-from test_viz_resilience import free_ports  # noqa: E402
 from viewer_state import READ_STATE, Cursor, cursor  # noqa: E402
 
 from viz import outputs, paths  # noqa: E402

@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from launch_support import free_ports
 from PIL import Image
 from ros_fixtures import python_module, wait_until
 from test_viz_bridge import TIMEOUT_S, feeder, start_viz
 from test_viz_camera import project
-from test_viz_resilience import free_ports
 
 from viz import paths
 from viz.blueprint import camera
