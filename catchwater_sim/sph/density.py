@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 from .grid import cell_coordinate
-from .kernels import poly6
+from .kernels import FASTMATH, poly6
 
 #: Candidates per grid row the scratch buffer starts with; it grows when a row holds more.
 _INITIAL_ROW_CAPACITY = 256
@@ -127,7 +127,7 @@ def colour_units(cell_start, nx, ny, nz, colour, n_groups):
     return layer, first, end, bounds
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=set(FASTMATH))
 def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
     """The pair sums behind ρ and the pressure-gradient correction, and the neighbour lists.
 
@@ -143,8 +143,9 @@ def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
     (:func:`colour_units`; a few per thread; any value gives the same result).
     Outputs: ``lists`` (:class:`NeighbourLists`) and ``sums`` (:class:`PairSums`).
 
-    fastmath: positions are finite by construction, and reassociating the sums lets the distance loop
-    over a row's candidates run in SIMD; the result is still the same for any thread count.
+    fastmath (:data:`kernels.FASTMATH`): positions are finite by construction, and reassociating the sums
+    lets the distance loop over a row's candidates run in SIMD; the result is still the same for any
+    thread count, and whether the kernel was compiled or loaded from numba's cache.
     """
     x, y, z = positions[0], positions[1], positions[2]
     cell_start, origin, inverse_cell_size, dims = grid.cell_start, grid.origin, grid.inverse_cell_size, grid.dims

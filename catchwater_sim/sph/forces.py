@@ -22,13 +22,14 @@ import numpy as np
 from numba import njit, prange
 
 from .density import COLOURS, colour_units
+from .kernels import FASTMATH
 
 #: r² (m²) below which a pair has no direction: the pair gets no pressure push and no colour gradient
 #: (both vanish or are undefined there) instead of a NaN.
 _MIN_R2 = 1.0e-18
 
 
-@njit(cache=True, parallel=True, fastmath=True)
+@njit(cache=True, parallel=True, fastmath=set(FASTMATH))
 def pair_forces(
     positions,
     velocities,

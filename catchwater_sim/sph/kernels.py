@@ -28,6 +28,15 @@ from numba import njit
 #: poly6 and is given no direction for spiky rather than a NaN).
 MIN_PAIR_DISTANCE = 1.0e-9
 
+#: The fast-math flags of the pair loops (``@njit(fastmath=set(FASTMATH))``; numba takes a set):
+#: reassociation and fused multiply-add let a row's distance loop run in SIMD. Not ``arcp`` or ``afn``
+#: (approximate reciprocals and functions, which ``fastmath=True`` adds): with them, the pair forces a
+#: process compiled and the object code numba cached of them rounded differently (the loops take
+#: ``1 / sqrt(r²)``), so a sim that compiled (cold cache) and its replay that loaded (warm) parted after
+#: a few seconds of rain, 1e-5 apart (docs/sim.md, "What we tried"); without these two flags, and
+#: only them, the two agree. tests/test_sph_jit_cache.py holds them to the same bits.
+FASTMATH = frozenset({"nnan", "ninf", "nsz", "reassoc", "contract"})
+
 
 @njit(cache=True)
 def poly6(r2, h):
