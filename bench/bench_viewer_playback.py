@@ -8,12 +8,14 @@ time cursor and play state. Playing starts with the viewer's Space key (from the
 from the start); the late point is reached by typing a time into the time panel's time field. A frame counter
 (``requestAnimationFrame``) gives the frames the page drew.
 
-    .venv/bin/python bench/bench_viewer_playback.py RRD [RRD ...] [--seconds S] [--late F] [--window WxH]
+    .venv/bin/python bench/bench_viewer_playback.py RRD [RRD ...] [--seconds S] [--late F] [--window WxH] [--scale S]
 
 Per recording: seconds until it was loaded, then for each start point the speed (timeline seconds per wall
 second: 1.0 is real time), frames per second, and timeline seconds per frame. Rerun advances the time cursor
 by the frame's duration capped at 0.1 s, so below 10 frames per second the speed is 0.1 x fps: the renderer,
-not the data, then sets it. Figures on a loaded machine are pessimistic; compare recordings in one run.
+not the data, then sets it. ``--scale`` draws the page at S device pixels per CSS pixel (the same layout, S² the
+pixels to rasterise): with a small S the software renderer, not the recording, is left out of the figure.
+Figures on a loaded machine are pessimistic; compare recordings in one run.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ from viewer_state import READ_STATE, Cursor, cursor  # noqa: E402
 from viz import outputs, paths  # noqa: E402
 from viz.cli import view_command  # noqa: E402
 
+#: Clock ticks per second of /proc/<pid>/stat's CPU times.
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 #: Counts the frames the page draws, from before the viewer starts.
 FRAME_COUNTER = "window.__frames = 0; (function tick() { window.__frames++; requestAnimationFrame(tick); })();"
 LOAD_TIMEOUT_S = 600.0
@@ -48,7 +52,7 @@ TIME_FIELD_FROM_RIGHT = (100, 14)
 class Viewer:
     """One recording served to one headless chromium tab."""
 
-    def __init__(self, rrd: Path, window: tuple[int, int], workdir: Path):
+    def __init__(self, rrd: Path, window: tuple[int, int], workdir: Path, scale: float = 1.0, gl: tuple[str, ...] = ()):
         web_port, grpc_port = free_ports(2)
         self.server = subprocess.Popen(
             view_command(str(rrd), web=True, web_port=web_port, grpc_port=grpc_port),
@@ -57,8 +61,13 @@ class Viewer:
             start_new_session=True,
         )
         self.window = window
-        flags = [f for f in CHROMIUM_FLAGS if not f.startswith("--window-size")]
-        flags.append(f"--window-size={window[0]},{window[1]}")
+        flags = [
+            f
+            for f in CHROMIUM_FLAGS
+            if not f.startswith(("--window-size", *(("--use-gl", "--use-angle") if gl else ())))
+        ]
+        flags += gl
+        flags += [f"--window-size={window[0]},{window[1]}", f"--force-device-scale-factor={scale:g}"]
         self.browser = DevToolsPipe(workdir / "profile", workdir / "chromium.log", flags=flags)
         self.tab = self.browser.call("Target.createTarget", {"url": "about:blank"})["targetId"]
         self.tab = self.browser.call("Target.attachToTarget", {"targetId": self.tab, "flatten": True})["sessionId"]
@@ -93,6 +102,22 @@ class Viewer:
         raw, frames = value if value else (None, 0)
         return wall, (cursor(bytes(raw)) if raw else None), int(frames or 0)
 
+    def cpu_seconds(self) -> dict[str, float]:
+        """CPU seconds used so far by the browser's processes, by their ``--type``: ``renderer`` runs the page
+        (the viewer's WebAssembly), ``gpu-process`` the software rasteriser (on a machine with a GPU, the GPU does
+        that work)."""
+        used: dict[str, float] = {}
+        for pid in _descendants(self.browser.proc.pid):
+            try:
+                # Chromium rewrites its children's titles: the arguments may stand in one string.
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").split()
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue  # ended meanwhile
+            kind = next((a[7:].decode() for a in argv if a.startswith(b"--type=")), "browser")
+            used[kind] = used.get(kind, 0.0) + (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+        return used
+
     def key(self, key: str, code: str, virtual: int, text: str = "") -> None:
         for kind in ("keyDown", "keyUp"):
             event = {"type": kind, "key": key, "code": code, "windowsVirtualKeyCode": virtual}
@@ -118,6 +143,24 @@ class Viewer:
         except subprocess.TimeoutExpired:
             self.server.kill()
             self.server.wait()
+
+
+def _descendants(root: int) -> list[int]:
+    """``root`` and every process below it (from /proc's parent links)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+            children.setdefault(parent, []).append(int(entry.name))
+    found, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        found.append(pid)
+        todo.extend(children.get(pid, []))
+    return found
 
 
 def wait_loaded(viewer: Viewer, timeout_s: float = LOAD_TIMEOUT_S) -> Cursor:
@@ -168,12 +211,14 @@ def measure(viewer: Viewer, from_s: float, seconds: float) -> dict:
     seek(viewer, from_s)
     set_play(viewer, "playing")
     first = viewer.sample()
+    cpu_before = viewer.cpu_seconds()
     samples = [first]
     while samples[-1][0] - first[0] < seconds:
         time.sleep(SAMPLE_INTERVAL_S)
         samples.append(viewer.sample())
         if samples[-1][1] is None or samples[-1][1].play_state != "playing":
             break  # played to the end
+    cpu_after = viewer.cpu_seconds()
     playing = [s for s in samples if s[1] is not None]
     (w0, c0, f0), (w1, c1, f1) = playing[0], playing[-1]
     wall, advanced, frames = w1 - w0, c1.time_s - c0.time_s, f1 - f0
@@ -184,6 +229,10 @@ def measure(viewer: Viewer, from_s: float, seconds: float) -> dict:
         "speed": advanced / wall if wall > 0 else 0.0,
         "fps": frames / wall if wall > 0 else 0.0,
         "s_per_frame": advanced / frames if frames else 0.0,
+        # CPU milliseconds per drawn frame, by process type (over the whole window, the first sample to the last).
+        "cpu_ms_per_frame": {k: 1e3 * (v - cpu_before.get(k, 0.0)) / frames for k, v in cpu_after.items()}
+        if frames
+        else {},
     }
 
 
@@ -202,6 +251,10 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=30.0, help="wall seconds of play per measurement")
     parser.add_argument("--late", type=float, default=0.8, help="the late start point, as a fraction of the range")
     parser.add_argument("--window", default="1280x800", help="browser window size, WxH")
+    parser.add_argument("--scale", type=float, default=1.0, help="device pixels per CSS pixel (default 1)")
+    parser.add_argument(
+        "--gl", action="append", default=[], help="a chromium GL flag instead of the tests' SwiftShader ones"
+    )
     parser.add_argument("--screenshots", type=Path, default=None, help="keep a screenshot of each step here")
     args = parser.parse_args()
     if not CHROMIUM.exists():
@@ -210,7 +263,7 @@ def main() -> int:
     window = tuple(int(v) for v in args.window.split("x"))
     for rrd in args.rrd:
         with tempfile.TemporaryDirectory(prefix="bench-playback-") as tmp:
-            viewer = Viewer(rrd, window, Path(tmp))
+            viewer = Viewer(rrd, window, Path(tmp), args.scale, tuple(args.gl))
             try:
                 loaded = wait_loaded(viewer)
                 load_s = time.monotonic() - viewer.opened
@@ -230,9 +283,13 @@ def main() -> int:
                 for name, m in (("from the start", start), ("late", late)):
                     print(f"  {name}: {m['from_s']:.1f} -> {m['to_s']:.1f} s in {m['wall_s']:.0f} s wall: "
                           f"speed {m['speed']:.3f}x, {m['fps']:.2f} frames/s, {m['s_per_frame']:.3f} s a frame")  # fmt: skip
+                    cpu = ", ".join(f"{k} {v:.0f}" for k, v in sorted(m["cpu_ms_per_frame"].items()) if v >= 0.5)
+                    print(f"    CPU ms a frame: {cpu}")
             finally:
                 viewer.close()
-    print(f"window {args.window}, load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(
+        f"window {args.window} at scale {args.scale:g}, load average now {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+    )
     return 0
 
 
