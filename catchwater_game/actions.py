@@ -45,10 +45,16 @@ class Tick:
     ``away`` names the seated players the node no longer sees on the network (their client vanished,
     e.g. a link down past the DDS lease): the rules pass an away player's turn at once. It is part of
     the action, so a replay passes the same turns.
+
+    ``sim_reporting``: the simulation's signed Scores reached the node within the last ``score_wait_s``.
+    While it does, the rules wait for its word that the rain is over however late that comes (a
+    simulation slower than real time is still simulating); only a silent one ends the game in a draw.
+    False for a journal written before the field existed: its ticks meant what they did then.
     """
 
     now: float
     away: tuple[int, ...] = ()
+    sim_reporting: bool = False
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,11 @@ game:
     # catcher and the tally waits for what is still on its way, so the length only sets the noise: over
     # 60 s each of two zones gets ~43 000 drops, +-0.5 %, far below one stolen column's 3 %.
     rain_duration_s: 60.0
-    # Draw when no score report arrives this long after the rain time.
-    # The simulation may run slower than real time: it says when its rain is over in simulated time
-    # (Scores.rain_over). Draw only if that final report has not come this long after the wall-clock rain end.
-    score_wait_s: 300.0
+    # Draw when, after the rain time, the simulation has sent no Scores for this long. A simulation slower
+    # than real time says when its rain is over in simulated time (Scores.rain_over); while its reports
+    # come the game waits for that word, however late. This only bounds how long a dead simulation holds
+    # the table.
+    score_wait_s: 30.0
     # Score lost per undo, m3 (about two seconds of one catcher's rain).
     undo_penalty_m3: 0.01
     # A win needs a score above fair share x (1 + margin), once min_delivered_m3 reached the ground.

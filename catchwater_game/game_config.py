@@ -43,7 +43,7 @@ class GameConfig:
     rain_rule: RainRule = RainRule.ANY
     #: How long it rains; the game is decided by the first score report after.
     rain_duration_s: float = 120.0
-    #: Draw if no score report comes this long after the rain time.
+    #: Draw if, after the rain time, the simulation has sent no Scores for this long (Tick.sim_reporting).
     score_wait_s: float = 10.0
     #: Score lost per UNDO, m³ (keep it comparable to what a catcher collects).
     undo_penalty_m3: float = 0.01

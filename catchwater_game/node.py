@@ -199,6 +199,9 @@ class GameNode(Node):
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         #: When each player's client node was last seen on the network (only players seen by this process).
         self._seen_at: dict[int, float] = {}
+        #: When the simulation's signed Scores last arrived (wall clock); from the start, so that a node
+        #: started after the rain's end gives the simulation ``score_wait_s`` to be heard (Tick.sim_reporting).
+        self._scores_at = time.time()
         #: Command publishers seen under a player's node name: endpoint GID -> player id.
         self._command_publishers: dict[bytes, int] = {}
         #: The latest answers per player: seq -> (code, reason, world revision, part id).
@@ -437,6 +440,7 @@ class GameNode(Node):
         # Only the simulation's signed word may end the game (anyone on the domain can publish Scores).
         if not self.gate.admit(topics.SCORES, msg):
             return
+        self._scores_at = time.time()
         volumes = {int(p.player): float(p.volume) for p in msg.players}
         outcome = self._apply(
             ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over), float(msg.sim_time))
@@ -452,7 +456,8 @@ class GameNode(Node):
             # go out as two states (the rain names the revision it falls on), not one.
             if self._apply(action).accepted:
                 self._publish_all()
-        outcome = self._apply(Tick(now, () if self._replay_path else self._away(now)))
+        reporting = now - self._scores_at < self.config.score_wait_s
+        outcome = self._apply(Tick(now, () if self._replay_path else self._away(now), reporting))
         if outcome.accepted or self._replay:
             self._publish_all()
 

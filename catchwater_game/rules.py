@@ -49,8 +49,10 @@ Rules in brief:
   is full. BUILDING → RAINING on REQUEST_RAIN per ``rain_rule`` (any player,
   or all active players ready). Building goes on while it rains. → OVER when
   a player wins, at the first score report after the rain time (leader wins
-  if above the margin, else a draw), ``score_wait_s`` after the rain time if
-  no report came (draw), or when every seated player has left (draw).
+  if above the margin, else a draw), at a Tick ``score_wait_s`` or more after
+  the rain time while the simulation is silent (``Tick.sim_reporting`` false:
+  no Scores for ``score_wait_s``; a draw), or when every seated player has
+  left (draw).
 - Turns go by seat, skipping players who left. COMMIT (the cursor's ghost) or
   PLACE (absolute, for bots) puts one part and ends the turn; a turn silent
   for ``turn_timeout_s`` is passed by Tick. A Tick's ``away`` names seated
@@ -360,7 +362,7 @@ class Game:
         if isinstance(action, Command):
             return self._command(action)
         if isinstance(action, Tick):
-            return self._tick(_check_now(action.now), action.away)
+            return self._tick(_check_now(action.now), action.away, action.sim_reporting is True)
         if isinstance(action, ScoreReport):
             return self._scores(action)
         raise TypeError(f"not a game action: {action!r}")
@@ -650,14 +652,15 @@ class Game:
 
     # --- time and scores -----------------------------------------------------------
 
-    def _tick(self, now: float, away: tuple[int, ...] = ()) -> Outcome:
+    def _tick(self, now: float, away: tuple[int, ...] = (), sim_reporting: bool = False) -> Outcome:
         events: list[str] = []
         lobby_deadline = None if self._min_reached_at is None else self._min_reached_at + self.config.start_delay_s
         if self._phase is Phase.LOBBY and lobby_deadline is not None and now >= lobby_deadline:
             self._start(now, events)
         ends = self.rain_ends_at
-        if self._phase is Phase.RAINING and now >= ends + self.config.score_wait_s:
-            self._finish(0, "draw: no scores from the simulation after the rain", events)
+        if self._phase is Phase.RAINING and now >= ends + self.config.score_wait_s and not sim_reporting:
+            why = f"no scores from the simulation for {self.config.score_wait_s:g} s after the rain"
+            self._finish(0, f"draw: {why}", events)
         deadline = self.turn_deadline
         if deadline is not None and now >= deadline:
             events.append(f"{self._players[self.current_player].name}'s turn timed out")

@@ -227,6 +227,48 @@ def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spa
     assert world.last.revision == 1
 
 
+def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_one_is_not(
+    probe, spawn, tmp_path, game_topics
+):
+    """The simulation's signed Scores keep coming, its rain not yet over, for twice ``score_wait_s`` past the
+    game's rain time: the game waits. Then they stop: the game draws once they have been silent that long."""
+    import time
+
+    from catchwater_msgs.msg import PlayerScore, Scores
+
+    from catchwater_game.client import GameClient
+    from catchwater_msgs_py import signing, stamps
+
+    wait_s = 2.0
+    _, state, _ = game_topics
+    spawn(game_argv(tmp_path / "j.sqlite", rain_duration_s=1.0, score_wait_s=wait_s, size="[4,4,3]"), name="game")
+    sim = signing.Signer(signing.SIM)
+    scores = probe.publisher(Scores, topics.SCORES)
+    alice, bob = GameClient("alice", state_dir=tmp_path / "keys"), GameClient("bob", state_dir=tmp_path / "keys")
+    try:
+        seats = [alice.join(), bob.join()]
+        assert alice.wait_result(alice.simple(CommandKind.REQUEST_RAIN)).accepted
+        rained_at = time.time()
+        state.wait_for(lambda s: s.phase == Phase.RAINING, what="the rain")
+        sim_time = 0.0
+        while time.time() < rained_at + 1.0 + 2 * wait_s:
+            sim_time += 0.1
+            msg = Scores(sim_time=sim_time, rain_time=min(sim_time, 0.5), rain_over=False)
+            msg.players = [PlayerScore(player=seat.player_id, volume=0.0, fair_share=0.0, ratio=0.0) for seat in seats]
+            msg.header = stamps.header(sim_time)
+            scores.publish(sim.sign(msg, topics.SCORES))
+            last_sent = time.monotonic()
+            time.sleep(0.1)
+        assert all(s.phase != Phase.OVER for s in state.messages), [s.result for s in state.messages]
+        over = state.wait_for(lambda s: s.phase == Phase.OVER, 30.0, "a draw once the simulation is silent")
+        assert over.draw and "no scores from the simulation" in over.result, over.result
+        decided_at = next(at for at, s in state.arrivals if s.phase == Phase.OVER)
+        assert decided_at >= last_sent + wait_s, "the game drew before the simulation had been silent that long"
+    finally:
+        alice.close()
+        bob.close()
+
+
 def test_kill_9_mid_game_loses_nothing_accepted(probe, spawn, tmp_path, game_topics):
     world, state, results = game_topics
     journal = tmp_path / "journal.sqlite"

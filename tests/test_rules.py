@@ -554,6 +554,27 @@ def test_no_scores_after_the_rain_ends_in_a_draw():
     assert t.game.apply(Tick(65.0)).accepted and t.game.draw and "no scores" in t.game.result
 
 
+def test_a_simulation_still_reporting_after_the_rain_time_is_waited_for():
+    """Slower than real time, the simulation's rain ends after the game's: while its Scores come, the game waits
+    for its word that the rain is over, however late; it draws only once the simulation falls silent."""
+    t = _raining(rain_duration_s=60.0, score_wait_s=5.0, turn_timeout_s=0.0)
+    for now in (65.0, 100.0, 400.0):
+        assert not t.game.apply(Tick(now, sim_reporting=True)).accepted and t.game.phase is Phase.RAINING
+        assert not t.game.apply(ScoreReport(now, {1: 0.5, 2: 0.5}, 1.0, rain_over=False)).accepted
+    ended = t.game.apply(ScoreReport(401.0, {1: 0.5, 2: 0.5}, 1.0, rain_over=True))
+    assert ended.accepted and t.game.draw and "nobody beat their fair share" in t.game.result
+
+    silent = _raining(rain_duration_s=60.0, score_wait_s=5.0, turn_timeout_s=0.0)
+    assert not silent.game.apply(Tick(100.0, sim_reporting=True)).accepted
+    assert silent.game.apply(Tick(100.1)).accepted and silent.game.draw and "no scores" in silent.game.result
+
+
+def test_a_tick_journalled_before_sim_reporting_existed_reads_as_silent():
+    body = action_to_dict(Tick(65.0, (2,)))
+    del body["sim_reporting"]
+    assert action_from_dict(body) == Tick(65.0, (2,), sim_reporting=False)
+
+
 @pytest.mark.parametrize(
     ("volumes", "delivered", "code"),
     [
