@@ -116,7 +116,8 @@ def test_record_refuses_a_directory_in_use(spawn, tmp_path):
 
 def test_up_with_record_leaves_a_bag_beside_the_recording(spawn, tmp_path):
     rrd = tmp_path / "game.rrd"
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", "up", "--save", str(rrd), "--record"), name="up")
+    argv = ["up", "--save", str(rrd), "--record", "--runs-dir", str(tmp_path / "runs")]
+    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
 
     def started() -> bool:
         out = up.output()
@@ -127,3 +128,5 @@ def test_up_with_record_leaves_a_bag_beside_the_recording(spawn, tmp_path):
     info = bag.topics(tmp_path / "bag")
     assert {topics.WORLD, topics.GAME_STATE, topics.RAIN, topics.SIM_STATS} <= set(info), sorted(info)
     assert info[topics.WORLD]["count"] >= 1 and rrd.is_file()
+    (run,) = (tmp_path / "runs").iterdir()  # the journal and the sim's state, in the runs folder it was given
+    assert (run / "journal.sqlite").is_file()
