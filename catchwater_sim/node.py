@@ -169,11 +169,15 @@ class SimNode(Node):
             return
         self.get_logger().info(f"world revision {spec.revision}: {len(spec.parts)} parts")
         if self._revision_log is not None:
-            try:
-                self._revision_log.switched(spec.revision, water.rain.raining, water.rain.elapsed_s)
-            except OSError as exc:
-                self.get_logger().error(f"cannot log revision {spec.revision} to {self._revision_log.path}: {exc}")
+            self._log(lambda log: log.switched(spec.revision, water.rain.raining, water.rain.elapsed_s))
         self._apply_rain()
+
+    def _log(self, write) -> None:
+        """``write(revision_log)``; a file that cannot be written is reported, and the water goes on."""
+        try:
+            write(self._revision_log)
+        except OSError as exc:
+            self.get_logger().error(f"cannot write the revision log {self._revision_log.path}: {exc}")
 
     def _scheduled_switches(self, water: Water) -> bool:
         """Switch to every scheduled revision whose rain time has come; False while one has not arrived yet
@@ -241,11 +245,15 @@ class SimNode(Node):
         if water is None or rain is None:
             return
         if not rain.ready(water.world):
-            held = self._schedule.release_for_rain(rain.world_revision)
-            if held is None:
+            released = self._schedule.release_for_rain(rain.world_revision)
+            if released is None:
                 self.get_logger().info(f"rain waits for world revision {rain.world_revision}")
                 return
-            self.get_logger().warning(f"rain falls on world revision {held.revision}, held by the schedule; not exact")
+            held, when = released
+            if when > 0.0:
+                self.get_logger().warning(
+                    f"rain falls on world revision {held.revision}, held by the schedule until {when:.3f} s; not exact"
+                )
             self._switch(water, held)
             return
         rain.apply(water)
@@ -255,6 +263,8 @@ class SimNode(Node):
         water = self._water
         if water is None or not self._scheduled_switches(water):
             return
+        if self._revision_log is not None and water.rain.active and water.rain.elapsed_s == 0.0:
+            self._log(lambda log: log.rain_begins(water.world.revision))
         start = time.perf_counter()
         self._meter.frame_started(start)
         report = water.step_frame()

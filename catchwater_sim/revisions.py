@@ -65,19 +65,37 @@ def load(path: Path | str) -> list[Switch]:
 
 
 class RevisionLog:
-    """The log a game's sim writes at ``path``: a switch is logged only while it rains (before the rain,
-    every revision takes effect before the first drop, whatever the timing)."""
+    """The log a game's sim writes at ``path``: a switch is logged only while it rains, and the revision
+    the rain begins on once, at rain time 0, when its first frame runs (:meth:`rain_begins`).
+
+    Switches before the rain are not logged one by one (no water moves before the first drop), but the
+    revision in effect when it begins is: the World of a part placed just after the rain was asked for may
+    reach the sim before the RainControl in one game and after it in its replay."""
 
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
+        self._last: Switch | None = None
 
     def switched(self, revision: int, raining: bool, rain_elapsed_s: float) -> bool:
         """Log that ``revision`` took effect at ``rain_elapsed_s``, if it rains; whether it was logged.
         OSError when the file cannot be written."""
         if not raining:
             return False
-        append(self.path, revision, rain_elapsed_s)
+        self._append(Switch(int(revision), float(rain_elapsed_s)))
         return True
+
+    def rain_begins(self, revision: int) -> bool:
+        """Before a rain's first frame: log ``revision`` at rain time 0 unless the last line says so already
+        (it switched at rain time 0); whether it was logged. OSError when the file cannot be written."""
+        switch = Switch(int(revision), 0.0)
+        if self._last == switch:
+            return False
+        self._append(switch)
+        return True
+
+    def _append(self, switch: Switch) -> None:
+        append(self.path, switch.revision, switch.rain_elapsed_s)
+        self._last = switch
 
 
 class Arrival(Enum):
@@ -181,14 +199,16 @@ class Schedule:
             return GiveUp(revision)
         return Run()
 
-    def release_for_rain(self, rain_revision: int) -> WorldSpec | None:
+    def release_for_rain(self, rain_revision: int) -> tuple[WorldSpec, float] | None:
         """The held World a rain that falls on ``rain_revision`` needs now (the lowest held revision at or
-        above it), struck from the schedule; None when none is held. A rain never waits for the schedule,
-        but a replay that gets here has parted from its recording."""
+        above it) and the rain time it was scheduled at, struck from the schedule; None when none is held.
+        A rain never waits for the schedule: one scheduled at rain time 0 is taken exactly, a later one
+        means the replay has parted from its recording."""
         ready = sorted(r for r in self._held if r >= rain_revision)
         if not ready:
             return None
-        return self._drop(ready[0])
+        when = self._at[ready[0]]
+        return self._drop(ready[0]), when
 
     def _drop(self, revision: int) -> WorldSpec | None:
         """Strike ``revision`` off the schedule; its held World, if any."""

@@ -445,11 +445,15 @@ def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn,
     for drawn in (_revisions_logged(game.rrd), _revisions_logged(rrd)):
         assert set(drawn) <= set(revisions) and drawn[-1] == revisions[-1], drawn
         assert len(revisions) - len(drawn) <= MAX_WORLDS_SKIPPED, f"drawn {drawn} of {revisions}"
-    # The same Scores: every one in the bag (reliable, the bridge matched before the first), value for value;
-    # the original bridge, which matched the sim a moment after the recorder, has the same where it has one.
+    # The same Scores: every one in the bag (reliable, the bridge matched before the first), value for value.
+    # The original bridge and the recorder each matched the sim at their own moment: they hold the same where
+    # both have one, and each misses only Scores from before the other's first.
     published, original, played = _scores_published(game.bag_dir), _scores_logged(game.rrd), _scores_logged(rrd)
     assert played == published
-    assert original and {t: published[t] for t in original} == original
+    both = set(original) & set(published)
+    assert both and {t: published[t] for t in both} == {t: original[t] for t in both}
+    assert all(t < min(published) for t in set(original) - both), sorted(set(original) - both)
+    assert all(t < min(original) for t in set(published) - both), sorted(set(published) - both)
 
     # The original timing: arrival offsets at the probe equal the recorded offsets / rate.
     logged = {_stamp_ns(m): b.log_time_ns for b, m in bag.decoded(game.bag_dir, {topics.SCORES})}

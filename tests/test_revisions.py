@@ -44,6 +44,32 @@ def test_the_log_holds_the_switches_made_in_the_rain_and_loads_back_as_a_schedul
     assert revisions.load(log.path) == [Switch(3, 1.5), Switch(5, 4.25)]
 
 
+def test_the_revision_a_rain_begins_on_is_logged_once_at_rain_time_0(tmp_path):
+    log = revisions.RevisionLog(tmp_path / "revisions.jsonl")
+    assert log.rain_begins(4)  # the rain's first frame runs on revision 4
+    assert not log.rain_begins(4)
+    assert log.switched(6, raining=True, rain_elapsed_s=0.0)
+    assert not log.rain_begins(6)  # a switch at rain time 0 says it already
+    assert revisions.load(log.path) == [Switch(4, 0.0), Switch(6, 0.0)]
+
+
+def test_the_revision_the_rain_began_on_is_waited_for_when_its_world_comes_after_the_rain():
+    """The game's sim read World 10 just before the RainControl, its replay just after: 10 is not skipped as a
+    revision the game never simulated, the rain's first frame waits for it."""
+    schedule = Schedule([Switch(10, 0.0), Switch(11, 1.5)])
+    assert steps(schedule, current=9, raining=True, elapsed=0.0, now=0.0) == [Wait(10, first=True)]
+    ten = spec(10)
+    assert schedule.arrived(ten, current=9, raining=True) is Arrival.HELD
+    assert steps(schedule, current=9, raining=True, elapsed=0.0, now=0.1) == [Release(ten), Run()]
+
+
+def test_a_rain_on_a_revision_scheduled_at_its_start_takes_it_exactly():
+    schedule = Schedule([Switch(10, 0.0)])
+    ten = spec(10)
+    assert schedule.arrived(ten, current=9, raining=False) is Arrival.HELD
+    assert schedule.release_for_rain(10) == (ten, 0.0)
+
+
 @pytest.mark.parametrize(
     "text",
     ['{"revision": 3}', "not json", '{"revision": -1, "rain_elapsed_s": 1}', '{"revision": 1, "rain_elapsed_s": NaN}'],
@@ -143,7 +169,7 @@ def test_a_rain_that_falls_on_a_held_revision_takes_it_at_once():
     schedule.arrived(three, current=1, raining=False)
     schedule.arrived(five, current=1, raining=False)
     assert schedule.release_for_rain(6) is None
-    assert schedule.release_for_rain(4) == five
+    assert schedule.release_for_rain(4) == (five, 4.0)
     with pytest.raises(KeyError):
         schedule.at(5)
     assert schedule.at(3) == 2.0
