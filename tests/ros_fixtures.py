@@ -195,6 +195,12 @@ class Probe:
             f"{count} subscriber(s) on {publisher.topic_name}",
         )
 
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = DEFAULT_TIMEOUT) -> None:
+        """Until this probe's subscription on ``topic`` has matched ``count`` publishers: on a volatile topic
+        it does not hear what a publisher sent before they matched."""
+        (subscription,) = [s for s in self.node.subscriptions if s.topic_name == topic]
+        wait_until(lambda: subscription.get_publisher_count() >= count, timeout, f"{count} publisher(s) on {topic}")
+
     def call(self, srv_type, name: str, request, timeout: float = DEFAULT_TIMEOUT):
         client = self.node.create_client(srv_type, name)
         try:
