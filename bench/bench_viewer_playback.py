@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from launch_support import free_ports  # noqa: E402
+from launch_support import descendants, free_ports  # noqa: E402
 from test_viz_browser import CHROMIUM, CHROMIUM_FLAGS, DevToolsPipe  # noqa: E402
 from viewer_state import READ_STATE, Cursor, cursor  # noqa: E402
 
@@ -107,7 +107,7 @@ class Viewer:
         (the viewer's WebAssembly), ``gpu-process`` the software rasteriser (on a machine with a GPU, the GPU does
         that work)."""
         used: dict[str, float] = {}
-        for pid in _descendants(self.browser.proc.pid):
+        for pid in descendants(self.browser.proc.pid):
             try:
                 # Chromium rewrites its children's titles: the arguments may stand in one string.
                 argv = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").split()
@@ -143,24 +143,6 @@ class Viewer:
         except subprocess.TimeoutExpired:
             self.server.kill()
             self.server.wait()
-
-
-def _descendants(root: int) -> list[int]:
-    """``root`` and every process below it (from /proc's parent links)."""
-    children: dict[int, list[int]] = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                parent = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
-            except OSError:
-                continue
-            children.setdefault(parent, []).append(int(entry.name))
-    found, todo = [], [root]
-    while todo:
-        pid = todo.pop()
-        found.append(pid)
-        todo.extend(children.get(pid, []))
-    return found
 
 
 def wait_loaded(viewer: Viewer, timeout_s: float = LOAD_TIMEOUT_S) -> Cursor:

@@ -1,5 +1,6 @@
 """Helpers shared by the tests that run whole games through ``catchwater`` (demo, up, recordings) and by
-those that bind servers: the reduced game they play, its parameter file, free loopback ports."""
+those that bind servers: the reduced game they play, its parameter file, free loopback ports, the
+processes a launch started."""
 
 from __future__ import annotations
 
@@ -45,3 +46,17 @@ def free_ports(count: int) -> list[int]:
     finally:
         for s in sockets:
             s.close()
+
+
+def descendants(pid: int) -> list[int]:
+    """``pid`` and every process below it (Linux: each thread's /proc children list)."""
+    found, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        found.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                todo.extend(int(c) for c in (task / "children").read_text().split())
+            except OSError:
+                continue  # the thread or process ended meanwhile
+    return found

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from launch_support import free_ports, reduced, write_params
+from launch_support import descendants, free_ports, reduced, write_params
 from rerun.chunk import RrdReader
 from ros_fixtures import Probe, wait_until
 
@@ -529,19 +529,7 @@ def test_view_serves_a_bag_to_the_web_viewer(game, spawn):
     wait_until(lambda: listening_addresses(web_port) and listening_addresses(grpc_port), 60, "the viewer's servers")
     assert view.alive(), view.output()[-2000:]
     assert bag.find_mcap(game.bag_dir).name in " ".join(Path(f"/proc/{pid}/cmdline").read_text() for pid in
-                                                         _children(view.pid))  # fmt: skip
-
-
-def _children(pid: int) -> list[int]:
-    """``pid`` and every process below it."""
-    found, todo = [], [pid]
-    while todo:
-        p = todo.pop()
-        found.append(p)
-        for task in Path(f"/proc/{p}/task").glob("*"):
-            children = (task / "children").read_text().split() if (task / "children").exists() else []
-            todo.extend(int(c) for c in children)
-    return found
+                                                         descendants(view.pid))  # fmt: skip
 
 
 # -- the web viewer -------------------------------------------------------------------------------------
