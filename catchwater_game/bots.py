@@ -1,6 +1,6 @@
 """Scripted players: strategies as pure functions, and the loop that plays one through the client.
 
-A strategy is ``strategy(world, mine, rivals, rng) -> Placement | None``: the
+A strategy is ``strategy(world, mine, rivals, rng) -> Placement | None`` (None: pass): the
 pure :class:`~catchwater_model.world.World`, this bot's ground zone (its
 ``owner`` is the bot's player id), the rivals' zones, and an injected
 ``random.Random`` (open_spiel's bots take their randomness the same way). It
@@ -17,7 +17,8 @@ bots obey the same rules and keys.
 2. puts a horizontal catcher right above a rival's catcher (stealing its
    rain), the side connector toward a free cell with a path to its zone;
 3. otherwise starts a horizontal catcher over a rival's zone, where the
-   column above is open to the rain, with the shortest path home.
+   column above is open to the rain, with the shortest path home;
+4. and passes when none of these is left (a whole round of passes starts the rain).
 
 Pipes only run sideways or down, so the game's flow rule (all flow goes down
 if a part can, else sideways) carries the water along them.
@@ -230,7 +231,7 @@ def greedy_strategy(world: World, mine: Zone, rivals: Sequence[Zone], rng: rando
                 starts.append((option[0], -cell[2], rng.random(), option[1]))
     if starts:
         return min(starts, key=lambda o: o[:3])[3]
-    return random_strategy(world, mine, rivals, rng)
+    return None
 
 
 STRATEGIES: dict[str, Strategy] = {"random": random_strategy, "greedy": greedy_strategy}
@@ -274,6 +275,7 @@ class BotPlayer:
         self.placed = 0
         self._refusals = 0
         self._asked_rain = False
+        self._said_ready = False
         self._idle_reason = ""
         #: GameState's ``turn`` when this bot last ended a turn: until a GameState counts past it, the one in
         #: hand is from before the bot's own placement, and its "your turn" is stale.
@@ -305,6 +307,7 @@ class BotPlayer:
 
         me = self.client.seat.player_id
         while not self.client.stopped and (stop is None or not stop.is_set()):
+            self._say_ready(stop)
             if not self.client.wait_for(self._ready, POLL_S):
                 continue
             if self.client.is_over():
@@ -316,10 +319,10 @@ class BotPlayer:
             # Ask on one's own turn after the N-th part, so every rival has had its turn to build as well.
             self._maybe_rain(CommandKind.REQUEST_RAIN)
             if self.max_parts is not None and self.placed >= self.max_parts:
-                self._idle(f"placed all {self.max_parts} parts; letting the turns pass")
+                self._pass(f"placed all {self.max_parts} parts; passing", stop)
                 continue
             if not self.build_in_rain and self.client.game_state.raining:
-                self._idle("it rains: building no more; letting the turns pass")
+                self._pass("it rains: building no more; passing", stop)
                 continue
             world_msg = self.client.world
             zones = self.client.zones()
@@ -330,7 +333,7 @@ class BotPlayer:
             strategy = self.strategy if self._refusals < MAX_REFUSALS else random_strategy
             placement = strategy(world_from_msg(world_msg), mine, rivals, self.rng)
             if placement is None:
-                self._idle("no free cell left; letting the turns pass")
+                self._pass("nothing useful left to place; passing", stop)
                 continue
             left = self._time_left()
             if left is not None and left < DEADLINE_MARGIN_S:
@@ -368,6 +371,37 @@ class BotPlayer:
                 self.log(f"{exc}; waiting for the server")
                 self.client.wait_connected(RECONNECT_TIMEOUT_S)
         return None
+
+    def _say_ready(self, stop) -> None:
+        """In the lobby, say READY once: a table of bots starts as soon as everyone expected sits down."""
+        from catchwater_msgs_py.codes import CommandKind, Phase
+
+        state = self.client.game_state
+        if self._said_ready or state is None or state.phase != Phase.LOBBY:
+            return
+        result = self._answer(self.client.simple(CommandKind.READY), stop)
+        self._said_ready = True
+        if result is not None:
+            self.log("ready to start" if result.accepted else f"ready refused: {result.reason}")
+
+    def _pass(self, why: str, stop) -> None:
+        """End this turn with PASS (a whole round of passes starts the rain); say why once. In the rain a
+        pass would only hand the turn round and round, so the turn times out instead."""
+        from catchwater_msgs_py.codes import CommandKind
+
+        if self.client.game_state.raining:
+            self._idle(why.replace("passing", "letting the turns pass"))
+            return
+        left = self._time_left()
+        if left is not None and left < DEADLINE_MARGIN_S:
+            self._idle(f"only {left:.1f} s of the turn left; letting it pass")
+            return
+        turn = self.client.game_state.turn
+        result = self._answer(self.client.simple(CommandKind.PASS), stop)
+        self._idle(why)
+        if result is not None and not result.accepted:
+            self.log(f"pass refused: {result.reason}")
+        self._acted_turn = turn
 
     def _idle(self, why: str) -> None:
         """Stay silent on this turn (it times out); say why once. The turn counts as played, so the bot

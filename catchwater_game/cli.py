@@ -18,6 +18,7 @@ from pathlib import Path
 
 from catchwater_game.launcher import START_DISCOVERY_SERVER
 from catchwater_msgs_py import env as cw_env
+from catchwater_msgs_py.codes import JoinCode
 
 #: Exit statuses (besides 0 = done and the launcher's EXIT_CHILD_DIED = 1).
 EXIT_REFUSED = 2
@@ -116,12 +117,15 @@ def _close_quietly(client) -> None:
 
 def _join(client, timeout: float, command: str):
     """The seat, or None after saying on stderr why the server refused or did not answer."""
-    from catchwater_game.client import ClientError
+    from catchwater_game.client import ClientError, JoinRefused
 
     try:
         return client.join(timeout)
     except ClientError as exc:
         print(f"catchwater {command}: {exc}", file=sys.stderr)
+        late = isinstance(exc, JoinRefused) and exc.code in (JoinCode.GAME_STARTED, JoinCode.TABLE_FULL)
+        if late and command == "play" and not client.spectator:
+            print(f"  a spectator's seat is free: catchwater play --name {client.name} --spectator", file=sys.stderr)
         return None
 
 
@@ -293,6 +297,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bot", action="append", default=[], metavar="NAME:STRATEGY", help="also start a bot (repeatable)")
     p.add_argument(
         "--bot-rain-after", type=int, default=None, metavar="N", help="each bot asks for rain after placing N parts"
+    )
+    p.add_argument(
+        "--players",
+        type=int,
+        default=0,
+        metavar="N",
+        help="people expected to sit down besides the bots: building waits for them (or the start delay)",
     )
     p.add_argument(
         "--runs-dir", type=Path, default=demo.DEFAULT_RUNS_DIR, help="where runs/<timestamp>/ of each game is made"

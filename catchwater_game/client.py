@@ -427,7 +427,7 @@ class GameClient:
         return self.send(CommandKind.PLACE, part_type=by_name(part).code, cell=cell, orientation=orientation)
 
     def simple(self, kind: CommandKind) -> int:
-        """A command without arguments: TOGGLE_MODE, COMMIT, CANCEL, UNDO, REQUEST_RAIN, LEAVE."""
+        """A command without arguments: TOGGLE_MODE, COMMIT, CANCEL, UNDO, REQUEST_RAIN, LEAVE, PASS."""
         return self.send(kind)
 
     # --- what the client knows ---------------------------------------------

@@ -186,6 +186,8 @@ class BotOptions:
     rain_after: int | None = None
     max_parts: int | None = None
     build_in_rain: bool = False
+    #: The game goes on if this bot cannot sit down or dies (``up``'s bots; the demo needs both of its own).
+    optional: bool = False
 
 
 def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
@@ -200,7 +202,9 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
         argv.append("--no-build-in-rain")
     if multi_host:
         argv.append("--multi-host")
-    return ProcessSpec(bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True)
+    return ProcessSpec(
+        bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True, optional=bot.optional
+    )
 
 
 def _launcher(args) -> Launcher:
@@ -247,7 +251,7 @@ def up(args) -> int:
         if strategy not in STRATEGIES:
             raise SystemExit(f"catchwater: --bot {entry!r}: the strategy must be one of {sorted(STRATEGIES)}")
         rain_after = getattr(args, "bot_rain_after", None)
-        bots.append(BotOptions(name, strategy, index, DEFAULT_THINK_S, rain_after, build_in_rain=True))
+        bots.append(BotOptions(name, strategy, index, DEFAULT_THINK_S, rain_after, build_in_rain=False, optional=True))
     save, games = args.save, 0
     while True:
         games += 1
@@ -275,9 +279,16 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
     """One game of ``up`` into ``run_dir``: the exit status, the launcher, and whether the game ended."""
     game = {"journal_path": str((run_dir / JOURNAL_NAME).resolve())}
     sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
-    params = write_params(
-        merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim}), run_dir / PARAMS_NAME
-    )
+    merged = merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim})
+    rules = merged[topics.GAME_NODE]["ros__parameters"]
+    expected = len(bots) + max(0, getattr(args, "players", 0))
+    seats = int(rules.get("max_players", expected))
+    if expected > seats:
+        raise SystemExit(f"catchwater: {expected} players expected but the table has {seats} seats (max_players)")
+    # The all-ready start waits for everyone this launch expects; the start delay still starts a game
+    # whose bot could not sit down.
+    rules["expected_players"] = max(int(rules.get("expected_players", 0)), expected)
+    params = write_params(merged, run_dir / PARAMS_NAME)
     launcher = _launcher(args)
     _signing_keys(launcher, "up")
     launcher.say("up", f"this game's parameters, journal and recording go to {run_dir}/")

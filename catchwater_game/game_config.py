@@ -36,21 +36,26 @@ class GameConfig:
     #: Seated players needed to start building, and seats at the table.
     min_players: int = 2
     max_players: int = 4
-    #: Wait after ``min_players`` are seated for more to join (0: start at once).
-    start_delay_s: float = 0.0
+    #: Once ``min_players`` are seated, building starts this long after the last join unless the table
+    #: fills or every seated player is READY first (0: start as soon as ``min_players`` are seated).
+    start_delay_s: float = 20.0
+    #: Seats the all-ready start waits for (``catchwater up`` sets it to the bots and people it expects).
+    expected_players: int = 0
     #: A turn with no part placed passes after this long (0: never).
     turn_timeout_s: float = 30.0
+    #: Building turns after which the rain starts by itself (0: no limit; a round of passes starts it too).
+    max_build_turns: int = 60
     rain_rule: RainRule = RainRule.ANY
-    #: How long it rains; the game is decided by the first score report after.
-    rain_duration_s: float = 120.0
+    #: How long it rains; the game is decided by the simulation's tally after it (Scores.rain_over).
+    rain_duration_s: float = 60.0
     #: Draw if, after the rain time, the simulation has sent no Scores for this long (Tick.sim_reporting).
-    score_wait_s: float = 10.0
+    score_wait_s: float = 30.0
     #: Score lost per UNDO, m³ (keep it comparable to what a catcher collects).
     undo_penalty_m3: float = 0.01
-    #: A win needs score > fair share × (1 + margin).
-    margin: float = 0.25
-    #: Total to the ground before anyone can win, m³.
-    min_delivered_m3: float = 0.05
+    #: A win needs score > fair share × (1 + margin) at the tally (docs/rules.md: how it was chosen).
+    margin: float = 0.02
+    #: Total to the ground by the tally without which the game is a draw, m³.
+    min_delivered_m3: float = 0.5
     #: Token bucket per player: refill rate and depth.
     command_rate_per_s: float = 10.0
     command_burst: int = 20
@@ -63,7 +68,7 @@ class GameConfig:
             max(size) <= MAX_AXIS_CELLS and size[0] * size[1] * size[2] <= MAX_GRID_CELLS,
             f"size {size} is beyond {MAX_AXIS_CELLS} cells an axis or {MAX_GRID_CELLS} cells in all",
         )
-        for name in ("min_players", "max_players", "command_burst"):
+        for name in ("min_players", "max_players", "command_burst", "max_build_turns", "expected_players"):
             value = getattr(self, name)
             _require(isinstance(value, int) and not isinstance(value, bool), f"{name} must be an integer")
         _require(1 <= self.min_players <= self.max_players, "need 1 <= min_players <= max_players")
@@ -73,6 +78,8 @@ class GameConfig:
             f"max_players {self.max_players} exceeds the {size[0]} columns of ground to divide into zones",
         )
         _require(self.command_burst >= 1, "command_burst must be at least 1")
+        _require(self.max_build_turns >= 0, "max_build_turns must be 0 (no limit) or more")
+        _require(0 <= self.expected_players <= self.max_players, "expected_players must be 0 (none) up to max_players")
         for name in ("start_delay_s", "turn_timeout_s", "score_wait_s", "undo_penalty_m3", "margin"):
             _require(
                 finite_number(getattr(self, name)) and getattr(self, name) >= 0, f"{name} must be a finite number >= 0"

@@ -96,6 +96,17 @@ def hurry(screen: Screen, now_s: float) -> bool:
     return left is not None and left <= WARN_AT_S[0]
 
 
+def lobby_line(state, names: dict[int, str], now_s: float) -> str:
+    """Who is seated (and ready), and what the start waits for: the full table, everyone ready, the delay."""
+    seated = [p for p in state.players if p.seat != NO_SEAT]
+    who = ", ".join(f"{p.name}{' (ready)' if p.ready else ''}" for p in sorted(seated, key=lambda p: p.seat))
+    left = seconds_left(state.turn_deadline, now_s)
+    delay = f" or in {max(0.0, left):.0f} s" if left is not None else ""
+    return (
+        f"Lobby {len(seated)}/{state.max_players}: {who or 'nobody yet'} | starts: table full, all ready (Enter){delay}"
+    )
+
+
 def _turn_line(screen: Screen, names: dict[int, str], now_s: float) -> str:
     state = screen.state
     if state is None:
@@ -106,7 +117,7 @@ def _turn_line(screen: Screen, names: dict[int, str], now_s: float) -> str:
         verdict = f"{winner} wins" if winner else ("a draw" if state.draw else "over")
         return f"GAME OVER: {verdict}. {state.result}".rstrip()
     if phase is Phase.LOBBY:
-        return f"Lobby: {len(state.seat_order)} seated, waiting for players."
+        return lobby_line(state, names, now_s)
     mine = state.current_player == _my_id(screen)
     whose = "YOUR TURN" if mine else f"{names.get(state.current_player, '-')}'s turn"
     left = seconds_left(state.turn_deadline, now_s)
@@ -411,6 +422,10 @@ class KeyboardPlayer:
     def _flip(self) -> None:
         self.mode = CursorMode.ROTATE if self.mode is CursorMode.MOVE else CursorMode.MOVE
 
+    def _in_lobby(self) -> bool:
+        state = self.client.game_state
+        return state is not None and Phase(state.phase) is Phase.LOBBY
+
     def press(self, key: str) -> bool:
         """Act on one key; False when the player quits."""
         action = keymap.action_for(key, self.mode)
@@ -428,6 +443,8 @@ class KeyboardPlayer:
             self._flip()
             self._mode_synced = True
             self._toggles.append(self._send(kind))
+        elif kind is CommandKind.COMMIT and self._in_lobby():
+            self._send(CommandKind.READY)
         elif kind is CommandKind.COMMIT:
             state = self.client.game_state
             self._commit = (self._send(kind), int(state.turn) if state is not None else -1)

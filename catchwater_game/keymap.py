@@ -64,6 +64,8 @@ PART_KEYS: dict[str, str] = {str(i + 1): name for i, name in enumerate(CATALOGUE
 
 RAIN_KEYS = ("p", " ")
 UNDO_KEY = "u"
+#: Ends one's turn without placing (a whole round of passes starts the rain).
+PASS_KEY = "n"
 QUIT_KEY = "q"
 
 
@@ -100,6 +102,8 @@ def action_for(key: str, mode: CursorMode) -> Action | None:
         return Action(CommandKind.REQUEST_RAIN)
     if key == UNDO_KEY:
         return Action(CommandKind.UNDO)
+    if key == PASS_KEY:
+        return Action(CommandKind.PASS)
     if key == QUIT_KEY:
         return Action(CommandKind.LEAVE, quit=True)
     return None
@@ -112,7 +116,7 @@ def help_lines(mode: CursorMode, width: int) -> list[str]:
     else:
         keys, other = "F/S turn right/left  E/D turn up/down  R/W roll right/left", "move"
     mode_keys = f"[{mode.name.lower()}] {keys} | Tab {other}"
-    common = f"Enter commit | Esc cancel | 1-{len(PART_KEYS)} part | P/Space rain | U undo | Q quit"
+    common = f"Enter commit | Esc cancel | 1-{len(PART_KEYS)} part | P/Space rain | N pass | U undo | Q quit"
     whole = f"{mode_keys} | {common}"
     return [whole] if len(whole) <= width else [mode_keys[:width], common[:width]]
 

@@ -93,12 +93,14 @@ def _signal_group(pgid: int, sig: int) -> None:
 
 @dataclass(frozen=True)
 class ProcessSpec:
-    """One child: its log name, its argv, and whether exiting with status 0 is normal for it (a bot at game end)."""
+    """One child: its log name, its argv, whether exiting with status 0 is normal for it (a bot at game end),
+    and whether the launch goes on without it whatever its exit (a bot that could not sit down)."""
 
     name: str
     argv: Sequence[str]
     may_exit: bool = False
     extra_env: dict[str, str] = field(default_factory=dict)
+    optional: bool = False
 
 
 def entry_point(script: str, module: str, *args: str) -> list[str]:
@@ -122,6 +124,8 @@ def ros_args(params_file: str | os.PathLike | None, **overrides: object) -> list
 class _Child:
     def __init__(self, spec: ProcessSpec, env: dict[str, str], sink: Callable[[str, str], None]):
         self.spec = spec
+        #: An optional child's exit has been reported (once).
+        self.reported = False
         self.popen = subprocess.Popen(
             list(spec.argv),
             stdout=subprocess.PIPE,
@@ -206,6 +210,11 @@ class Launcher:
         for child in self._children:
             code = child.popen.poll()
             if code is None or (code == 0 and child.spec.may_exit):
+                continue
+            if child.spec.optional:
+                if not child.reported:
+                    child.reported = True
+                    self.say(LAUNCHER_NAME, f"{child.spec.name} {describe_exit(code)}; the others go on without it")
                 continue
             return f"{child.spec.name} {describe_exit(code)}"
         return None

@@ -25,7 +25,7 @@ from catchwater_model import orientation
 from catchwater_model.world import PlacedPart
 from catchwater_model.world import Zone as GroundZone
 from catchwater_msgs_py import stamps
-from catchwater_msgs_py.codes import NO_SEAT, ResultCode
+from catchwater_msgs_py.codes import NO_SEAT, Phase, ResultCode
 from catchwater_msgs_py.convert import quaternion_msg
 
 #: The zone a player without ground (a spectator) is shown with.
@@ -76,7 +76,15 @@ def game_state(game: Game) -> GameState:
     msg = GameState(
         phase=int(game.phase),
         players=[
-            Player(id=p.id, name=p.name, seat=seat(p.seat), zone=zone(p.zone), active=p.active, undos=p.undos)
+            Player(
+                id=p.id,
+                name=p.name,
+                seat=seat(p.seat),
+                zone=zone(p.zone),
+                active=p.active,
+                undos=p.undos,
+                ready=p.ready,
+            )
             for p in game.players
         ],
         seat_order=list(game.seat_order),
@@ -89,9 +97,11 @@ def game_state(game: Game) -> GameState:
         world_revision=game.world_revision,
         result=game.result,
         decided_sim_time=game.decided_sim_time,
+        max_players=game.config.max_players,
     )
-    if game.turn_deadline is not None:
-        msg.turn_deadline = stamps.to_time(game.turn_deadline)
+    deadline = game.lobby_deadline if game.phase is Phase.LOBBY else game.turn_deadline
+    if deadline is not None:
+        msg.turn_deadline = stamps.to_time(deadline)
     return msg
 
 

@@ -168,7 +168,7 @@ class GameNode(Node):
         super().__init__(topics.GAME_NODE)
         self.config = _config_from_parameters(self)
         self.cell_size = float(self.declare_parameter("cell_size", 1.0).value)
-        self.rain_intensity = float(self.declare_parameter("rain_intensity_mm_per_h", 0.0).value)
+        self.rain_intensity = float(self.declare_parameter("rain_intensity_mm_per_h", 10_000.0).value)
         self.seed = int(self.declare_parameter("seed", 1).value)
         journal_path = str(self.declare_parameter("journal_path", "").value)
         replay_path = str(self.declare_parameter("replay_journal", "").value)

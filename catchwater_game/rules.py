@@ -47,12 +47,14 @@ Rules in brief:
 - LOBBY → BUILDING once ``min_players`` are seated and ``start_delay_s`` has
   passed since (at once with the default delay 0), or at once when the table
   is full. BUILDING → RAINING on REQUEST_RAIN per ``rain_rule`` (any player,
-  or all active players ready). Building goes on while it rains. → OVER when
-  a player wins, at the first score report after the rain time (leader wins
-  if above the margin, else a draw), at a Tick ``score_wait_s`` or more after
-  the rain time while the simulation is silent (``Tick.sim_reporting`` false:
-  no Scores for ``score_wait_s``; a draw), or when every seated player has
-  left (draw).
+  or all active players ready), or by itself once every active seated player
+  let a whole round pass without placing (PASS, time-outs, away turns) or
+  after ``max_build_turns`` turns. Building goes on while it rains. → OVER at
+  the simulation's tally after the rain (a ScoreReport with ``rain_over``;
+  without the field, one at or after the rain time), at a Tick
+  ``score_wait_s`` or more after the rain time while the simulation is silent
+  (``Tick.sim_reporting`` false: no Scores for ``score_wait_s``; a draw), or
+  when every seated player has left (draw).
 - Turns go by seat, skipping players who left. COMMIT (the cursor's ghost) or
   PLACE (absolute, for bots) puts one part and ends the turn; a turn silent
   for ``turn_timeout_s`` is passed by Tick. A Tick's ``away`` names seated
@@ -74,10 +76,11 @@ Rules in brief:
 - A command arriving at or after the turn deadline is refused (NOT_YOUR_TURN)
   even before the Tick that passes the turn; the node ticks on a timer.
 - Scoring: score = volume delivered to one's zone − undos × penalty; fair
-  share = total delivered to the ground × zone area / ground area. Once the
-  total reaches ``min_delivered_m3``, a player whose score exceeds fair share
-  × (1 + margin) wins at once (the highest ratio if several; an exact tie
-  waits).
+  share = total delivered to the ground × zone area / ground area. At the
+  tally the unique leader wins if their score exceeds fair share × (1 +
+  margin) and the total reached ``min_delivered_m3``; otherwise a draw.
+  Reports before the tally change nothing, however far ahead a player is.
+  PASS ends one's turn without placing. docs/rules.md is the prose version.
 """
 
 from __future__ import annotations
@@ -229,6 +232,8 @@ class Game:
         self._turn = 0
         self._turn_seat: int | None = None
         self._turn_started_at: float | None = None
+        #: Turns in a row that ended without a part placed (passes, time-outs, away players).
+        self._idle_turns = 0
         self._min_reached_at: float | None = None
         self._rain_started_at: float | None = None
         self._decided_sim_time = 0.0
@@ -402,7 +407,7 @@ class Game:
             self._players[pid] = Player(pid, j.name, len(seated))
             self._rezone()
             events.append(f"{j.name} takes seat {len(seated)}")
-            self._maybe_start(now, events)
+            self._maybe_start(now, events, joined=True)
         p = self._players[pid]
         return JoinOutcome(True, JoinCode.OK, "", pid, p.seat, p.zone, tuple(events))
 
@@ -411,24 +416,48 @@ class Game:
         for seat, (pid, zone) in enumerate(zip(order, ground_zones(self.config.size, order), strict=True)):
             self._players[pid] = replace(self._players[pid], seat=seat, zone=zone)
 
-    def _maybe_start(self, now: float, events: list[str]) -> None:
-        count = len(self.seat_order)
-        if count < self.config.min_players:
+    def _maybe_start(self, now: float, events: list[str], joined: bool = False) -> None:
+        """Start building when the table is full, or when every seated player is ready and the expected
+        players are seated; otherwise (re)start the delay, counted from the last join (docs/rules.md)."""
+        seated = [self._players[pid] for pid in self.seat_order]
+        count, config = len(seated), self.config
+        if count < config.min_players:
             self._min_reached_at = None
-        elif count >= self.config.max_players or self.config.start_delay_s == 0:
+        elif count >= config.max_players or config.start_delay_s == 0:
             self._start(now, events)
-        elif self._min_reached_at is None:
+        elif all(p.ready for p in seated) and count >= config.expected_players:
+            self._start(now, events, "every seated player is ready")
+        elif joined or self._min_reached_at is None:
             self._min_reached_at = now
-            events.append(f"building starts in {self.config.start_delay_s:g} s unless the table fills")
+            events.append(f"building starts in {config.start_delay_s:g} s unless the table fills or all are ready")
 
-    def _start(self, now: float, events: list[str]) -> None:
+    @property
+    def lobby_deadline(self) -> float | None:
+        """When building starts by itself, unless the table fills or everyone is ready first (None: not set)."""
+        if self._phase is not Phase.LOBBY or self._min_reached_at is None:
+            return None
+        return self._min_reached_at + self.config.start_delay_s
+
+    def _ready(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        if self._phase is not Phase.LOBBY:
+            raise _Rejected(ResultCode.WRONG_PHASE, "READY is for the lobby; the game has started")
+        if p.ready:
+            raise _Rejected(ResultCode.RAIN_ALREADY, f"{p.name} is ready already")
+        self._players[p.id] = replace(p, ready=True)
+        events.append(f"{p.name} is ready")
+        self._maybe_start(now, events)
+        return 0
+
+    def _start(self, now: float, events: list[str], why: str = "") -> None:
         self._phase = Phase.BUILDING
         self._min_reached_at = None
         for pid in self.seat_order:
-            self._players[pid] = replace(self._players[pid], cursor=self._home(self._players[pid]))
+            p = self._players[pid]
+            self._players[pid] = replace(p, cursor=self._home(p), ready=False)  # lobby readiness is not rain's
         self._turn_seat = 0
         self._turn_started_at = now
-        events.append(f"building starts; {self._players[self.current_player].name}'s turn")
+        because = f" ({why})" if why else ""
+        events.append(f"building starts{because}; {self._players[self.current_player].name}'s turn")
 
     def _home(self, p: Player, part_type: int = DEFAULT_CURSOR_PART) -> Cursor:
         z = p.zone
@@ -559,7 +588,7 @@ class Game:
         except PlacementError as exc:
             raise _Rejected(exc.code, exc.reason) from None
         events.append(f"{p.name} placed {part.type.name} #{part.id} at {part.cell}")
-        self._end_turn(now, events)
+        self._end_turn(now, events, placed=True)
         return part.id
 
     def _undo(self, p: Player, c: Command, now: float, events: list[str]) -> int:
@@ -572,6 +601,13 @@ class Game:
         self._players[p.id] = replace(p, undos=p.undos + 1)
         events.append(f"{p.name} undid {part.type.name} #{part.id} (−{self.config.undo_penalty_m3:g} m³)")
         return part.id
+
+    def _pass(self, p: Player, c: Command, now: float, events: list[str]) -> int:
+        self._need_building()
+        self._need_turn(p, now)
+        events.append(f"{p.name} passed")
+        self._end_turn(now, events)
+        return 0
 
     def _request_rain(self, p: Player, c: Command, now: float, events: list[str]) -> int:
         if self._phase is Phase.RAINING:
@@ -627,10 +663,13 @@ class Game:
         CommandKind.UNDO: _undo,
         CommandKind.REQUEST_RAIN: _request_rain,
         CommandKind.LEAVE: _leave,
+        CommandKind.PASS: _pass,
+        CommandKind.READY: _ready,
     }
 
-    def _end_turn(self, now: float, events: list[str]) -> None:
+    def _end_turn(self, now: float, events: list[str], placed: bool = False) -> None:
         self._turn += 1
+        self._idle_turns = 0 if placed else self._idle_turns + 1
         order = self.seat_order
         for step in range(1, len(order) + 1):
             seat = (self._turn_seat + step) % len(order)
@@ -638,8 +677,21 @@ class Game:
                 self._turn_seat = seat
                 self._turn_started_at = now
                 events.append(f"{self._players[order[seat]].name}'s turn")
+                self._maybe_end_building(now, events)
                 return
         self._finish(0, "draw: every player left", events)
+
+    def _maybe_end_building(self, now: float, events: list[str]) -> None:
+        """The rain starts by itself once every active seated player let a whole round pass without placing,
+        or after ``max_build_turns`` turns (docs/rules.md: every game ends)."""
+        if self._phase is not Phase.BUILDING:
+            return
+        active = sum(self._players[pid].active for pid in self.seat_order)
+        limit = self.config.max_build_turns
+        if active and self._idle_turns >= active:
+            self._start_rain(now, "a whole round passed without a part placed", events)
+        elif limit and self._turn >= limit:
+            self._start_rain(now, f"{limit} building turns were played", events)
 
     def _finish(self, winner: int, result: str, events: list[str]) -> None:
         self._phase = Phase.OVER
@@ -690,27 +742,27 @@ class Game:
                 return self._unchanged(ResultCode.MALFORMED, f"bad volume {v!r} m³ for player {pid!r}")
         if self._phase is not Phase.RAINING:
             return self._unchanged(ResultCode.WRONG_PHASE, "scores only count while it rains")
-        standings = self.standings(volumes, r.delivered)
+        rain_over = (now >= self.rain_ends_at) if r.rain_over is None else bool(r.rain_over)
+        if not rain_over:
+            return self._unchanged()  # docs/rules.md: the verdict waits for the tally, however the game stands
         events: list[str] = []
-        best = self._unique_leader(standings)
-        threshold = 1 + self.config.margin
-        enough = r.delivered >= self.config.min_delivered_m3
-        if enough and best is not None and best.score > best.fair_share * threshold:
-            name = self._players[best.player].name
-            self._finish(
-                best.player,
-                f"{name} wins with {best.score:.3f} m³, {best.ratio:.0%} of a fair share of {best.fair_share:.3f} m³",
-                events,
-            )
-        elif (now >= self.rain_ends_at) if r.rain_over is None else bool(r.rain_over):
-            if not enough:
-                why = f"only {r.delivered:.3f} of the {self.config.min_delivered_m3:g} m³ needed reached the ground"
-            else:
-                why = f"nobody beat their fair share by {self.config.margin:.0%}"
-            self._finish(0, f"draw: {why}", events)
-        if events:
-            self._decided_sim_time = float(r.sim_time) if finite_number(r.sim_time) else 0.0
-        return self._outcome(events) if events else self._unchanged()
+        self._finish(*self.verdict(volumes, r.delivered), events)
+        self._decided_sim_time = float(r.sim_time)
+        return self._outcome(events)
+
+    def verdict(self, volumes: Mapping[int, float], delivered: float) -> tuple[int, str]:
+        """The winner (0: a draw) and the result line for the final tally of the rain (docs/rules.md)."""
+        if delivered < self.config.min_delivered_m3:
+            why = f"only {delivered:.3f} of the {self.config.min_delivered_m3:g} m³ needed reached the ground"
+            return 0, f"draw: {why}"
+        best = self._unique_leader(self.standings(volumes, delivered))
+        if best is None or best.score <= best.fair_share * (1 + self.config.margin):
+            return 0, f"draw: nobody beat their fair share by {self.config.margin:.0%}"
+        name = self._players[best.player].name
+        return (
+            best.player,
+            f"{name} wins with {best.score:.3f} m³, {best.ratio:.0%} of a fair share of {best.fair_share:.3f} m³",
+        )
 
     @staticmethod
     def _unique_leader(standings: list[Standing]) -> Standing | None:
@@ -733,6 +785,7 @@ class Game:
             "phase": int(self._phase),
             "turn": self._turn,
             "turn_seat": self._turn_seat,
+            "idle_turns": self._idle_turns,
             "turn_started_at": self._turn_started_at,
             "min_reached_at": self._min_reached_at,
             "rain_started_at": self._rain_started_at,
@@ -758,6 +811,7 @@ class Game:
             game._phase = Phase(data["phase"])
             game._turn = int(data["turn"])
             game._turn_seat = data["turn_seat"]
+            game._idle_turns = int(data.get("idle_turns", 0))
             game._turn_started_at = data["turn_started_at"]
             game._min_reached_at = data["min_reached_at"]
             game._rain_started_at = data["rain_started_at"]

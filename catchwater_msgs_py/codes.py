@@ -65,6 +65,8 @@ class CommandKind(IntEnum):
     UNDO = 8
     REQUEST_RAIN = 9
     LEAVE = 10
+    PASS = 11
+    READY = 12
 
 
 class Phase(IntEnum):

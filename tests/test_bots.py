@@ -22,14 +22,20 @@ def _world_dirs(placement) -> set[tuple[int, int, int]]:
 
 
 def _play(world, zones, strategies, turns, seed):
-    """Alternate the players' strategies for ``turns`` placements; every placement must be legal."""
+    """Alternate the players' strategies for ``turns`` turns (None: a pass; a round of passes ends it);
+    every placement must be legal."""
     rng = random.Random(seed)
+    passes = 0
     for turn in range(turns):
         mine = zones[turn % len(zones)]
         rivals = [z for z in zones if z is not mine]
         placement = strategies[turn % len(zones)](world, mine, rivals, rng)
         if placement is None:
-            return
+            passes += 1
+            if passes == len(zones):
+                return
+            continue
+        passes = 0
         verdict = world.can_place(placement.part, placement.cell, placement.orientation)
         assert verdict.ok, (placement, verdict.reason)
         world.place(placement.part, placement.cell, placement.orientation, owner=mine.owner)
@@ -42,9 +48,19 @@ def test_every_strategy_only_places_legally_until_the_world_is_full(name, seed, 
     world = World(size)
     zones = ground_zones(size, [1, 2])
     cells = size[0] * size[1] * size[2]
-    _play(world, zones, [STRATEGIES[name], random_strategy], cells + 2, seed)
-    assert len(world.parts) == cells, "a strategy gave up while free cells were left"
+    _play(world, zones, [STRATEGIES[name], random_strategy], 2 * cells + 2, seed)
+    assert len(world.parts) == cells, "the random player gave up while free cells were left"
     assert STRATEGIES[name](world, zones[0], zones[1:], random.Random(seed)) is None
+
+
+def test_greedy_passes_when_nothing_useful_is_left_though_cells_are_free():
+    world = World((4, 1, 2))
+    zones = ground_zones((4, 1, 2), [1, 2])
+    for i in (2, 3):  # the rival's columns are full: no rain there to catch or steal
+        for k in (0, 1):
+            world.place("straight", (i, 0, k), 0, owner=2)
+    assert greedy_strategy(world, zones[0], zones[1:], random.Random(1)) is None
+    assert random_strategy(world, zones[0], zones[1:], random.Random(1)) is not None
 
 
 def test_greedy_covers_a_rival_catcher_and_pipes_it_home_by_the_shortest_way():

@@ -69,6 +69,7 @@ def test_every_other_key_means_the_same_in_both_modes_and_none_clash():
         "p": CommandKind.REQUEST_RAIN,
         " ": CommandKind.REQUEST_RAIN,
         "u": CommandKind.UNDO,
+        "n": CommandKind.PASS,
         "q": CommandKind.LEAVE,
     }
     for mode in CursorMode:
@@ -79,7 +80,12 @@ def test_every_other_key_means_the_same_in_both_modes_and_none_clash():
             assert (action.kind, action.part) == (CommandKind.SELECT_PART, name)
         assert keymap.action_for("x", mode) is None and keymap.action_for("8", mode) is None
     assert keymap.action_for("q", CursorMode.MOVE).quit
-    groups = [set(keymap.MOVES), set(keymap.PART_KEYS), set(keymap.RAIN_KEYS), {keymap.UNDO_KEY, keymap.QUIT_KEY}]
+    groups = [
+        set(keymap.MOVES),
+        set(keymap.PART_KEYS),
+        set(keymap.RAIN_KEYS),
+        {keymap.UNDO_KEY, keymap.QUIT_KEY, keymap.PASS_KEY},
+    ]
     assert sum(len(g) for g in groups) == len(set().union(*groups)), "a key has two meanings"
 
 
@@ -483,6 +489,31 @@ def test_the_screen_counts_the_turn_down_warns_and_reports_a_timed_out_turn(prob
         wait_until(term.rang, 10, "the terminal bell with 10 s or less left")
         screen = term.wait_screen("timed out", timeout=30)
         assert "Your turn 0 timed out: no part was committed in time." in screen and "bob's turn" in screen
+    finally:
+        if bob is not None:
+            bob.close()
+        term.close()
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+def test_the_lobby_screen_names_who_sits_and_what_the_start_waits_for(probe, spawn, tmp_path, ros_env):
+    from catchwater_game.launcher import entry_point
+
+    start_game(spawn, tmp_path, max_players=4, start_delay_s=60.0)
+    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    term = Terminal(play, ros_env, tmp_path / "play.stderr")
+    bob = None
+    try:
+        screen = term.wait_screen("Lobby 1/4: alice | starts: table full, all ready (Enter)")
+        assert " or in " not in screen  # one seated of the two needed: no delay runs yet
+        bob = joined("bob", tmp_path / "bob")
+        screen = term.wait_screen("Lobby 2/4: alice, bob | starts: table full, all ready (Enter) or in ")
+        left = int(re.search(r"or in (\d+) s", screen)[1])
+        assert 50 <= left <= 60, screen
+        term.keys("Enter")
+        term.wait_screen("Lobby 2/4: alice (ready), bob |")
+        bob.wait_result(bob.simple(CommandKind.READY))
+        term.wait_screen("YOUR TURN")
     finally:
         if bob is not None:
             bob.close()

@@ -29,6 +29,8 @@ class Table:
     """A game with a seq counter per player, so tests read as a script."""
 
     def __init__(self, names=("alice", "bob"), spectators=(), **config):
+        # The scripts' numbers: a 25 % margin, a 0.05 m³ minimum, no build-turn limit.
+        config = {"margin": 0.25, "min_delivered_m3": 0.05, "max_build_turns": 0, "start_delay_s": 0.0, **config}
         self.game = Game(GameConfig(**config))
         self.seq: dict[int, int] = {}
         self.now = 0.0
@@ -101,6 +103,18 @@ def test_bad_config_is_refused_naming_the_field(changes, message):
         GameConfig(**changes)
 
 
+def test_the_packaged_game_yaml_holds_exactly_the_config_defaults():
+    """One source of rule defaults: a bare game node plays by the rules docs/rules.md and game.yaml state."""
+    from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
+
+    path = Path(__file__).resolve().parents[1] / "catchwater_game" / "game.yaml"
+    ros = parameter_dict_from_yaml_file(str(path), target_nodes=["game"])
+    values = {name: parameter_value_to_python(p.value) for name, p in ros.items()}
+    rules = {name: value for name, value in values.items() if name in GameConfig().to_dict()}
+    assert GameConfig.from_dict(rules) == GameConfig()
+    assert rules == GameConfig().to_dict(), "game.yaml lacks a rule parameter or has another value"
+
+
 def test_config_round_trips_and_refuses_unknown_fields():
     config = GameConfig(size=(6, 5, 4), rain_rule="all", margin=0.5)
     assert config.rain_rule is RainRule.ALL
@@ -168,6 +182,39 @@ def test_start_delay_waits_for_more_players_unless_the_table_fills():
     assert [z.max_cell[0] - z.min_cell[0] for z in h.zones()] == [2, 3, 3]
 
 
+def test_the_lobby_waits_from_the_last_join_and_starts_when_all_are_ready():
+    g = Game(GameConfig(min_players=2, max_players=4, start_delay_s=20.0))
+    a = g.apply(Join("a", now=0.0)).player_id
+    g.apply(Join("b", now=5.0))
+    assert g.phase is Phase.LOBBY and g.lobby_deadline == 25.0
+    g.apply(Join("c", now=15.0))
+    assert g.lobby_deadline == 35.0  # counted from the last join: a third person had time to sit down
+    assert not g.apply(Tick(34.9)).accepted and g.phase is Phase.LOBBY
+    ready = Game.from_dict(g.to_dict())
+    for pid, seq in ((1, 1), (2, 1), (3, 1)):
+        assert ready.phase is Phase.LOBBY
+        assert ready.apply(Command(pid, seq, K.READY, now=16.0)).accepted
+    assert ready.phase is Phase.BUILDING and not any(p.ready for p in ready.players)  # rain's ready is fresh
+    assert ready.apply(Command(a, 2, K.READY, now=17.0)).code is R.WRONG_PHASE
+    assert g.apply(Tick(35.0)).accepted and g.phase is Phase.BUILDING and len(g.seat_order) == 3
+
+
+def test_all_ready_waits_for_the_expected_players_and_the_delay_rescues_a_missing_one():
+    g = Game(GameConfig(min_players=2, max_players=4, start_delay_s=20.0, expected_players=3))
+    for k, name in enumerate(("a", "b")):
+        pid = g.apply(Join(name, now=float(k))).player_id
+        assert g.apply(Command(pid, 1, K.READY, now=float(k))).accepted
+    assert g.phase is Phase.LOBBY  # two of the three expected are seated and ready
+    assert g.apply(Tick(21.0)).accepted and g.phase is Phase.BUILDING  # the third never came
+
+
+def test_a_lobby_full_table_starts_at_once_and_spectators_cannot_be_ready():
+    t = Table(names=("alice",), spectators=("sam",), min_players=2, max_players=2, start_delay_s=20.0)
+    assert t.command("sam", K.READY).code is R.NOT_SEATED
+    assert t.command("alice", K.READY).accepted and t.command("alice", K.READY).code is R.RAIN_ALREADY
+    assert t.game.apply(Join("bob", now=1.0)).accepted and t.game.phase is Phase.BUILDING
+
+
 def test_leaving_the_lobby_frees_the_seat_and_redivides_the_ground():
     t = Table(names=("alice", "bob", "carol"), min_players=4, max_players=4)
     assert [z.max_cell[0] for z in t.game.zones()] == [2, 5, 8]
@@ -197,7 +244,7 @@ def _raining(**config) -> Table:
 
 def _over() -> Table:
     t = _raining()
-    assert t.game.apply(ScoreReport(1.0, {1: 0.9, 2: 0.1}, 1.0)).accepted
+    assert t.game.apply(ScoreReport(1.0, {1: 0.9, 2: 0.1}, 1.0, rain_over=True)).accepted
     assert t.game.phase is Phase.OVER
     return t
 
@@ -308,7 +355,8 @@ REJECTIONS = [
     (_building, "alice", K.ROTATE, {"axis": 0, "turns": 0}, R.MALFORMED),
     (_building, "alice", K.ROTATE, {"axis": True, "turns": 1}, R.MALFORMED),
     (_building, "alice", 0, {}, R.MALFORMED),
-    (_building, "alice", 11, {}, R.MALFORMED),
+    (_building, "alice", 13, {}, R.MALFORMED),
+    (_building, "alice", K.READY, {}, R.WRONG_PHASE),
     (_building, "alice", K.PLACE, {"part_type": TEE, "cell": (1, 2)}, R.MALFORMED),
     (_nothing_placed, "alice", K.UNDO, {}, R.NOTHING_TO_UNDO),
     (_raining, "alice", K.REQUEST_RAIN, {}, R.RAIN_ALREADY),
@@ -495,6 +543,59 @@ def test_rain_rule_any_and_all():
     assert t.command("c", K.LEAVE).accepted and t.game.phase is Phase.RAINING  # all who remain are ready
 
 
+# --- the end of building -----------------------------------------------------------------
+
+
+def test_pass_ends_the_turn_without_a_part_and_only_on_ones_turn():
+    t = _building()
+    revision = t.game.world_revision
+    assert t.command("bob", K.PASS).code is R.NOT_YOUR_TURN
+    passed = t.command("alice", K.PASS)
+    assert passed.accepted and t.game.current_player == t.ids["bob"] and t.game.world_revision == revision
+    assert "alice passed" in passed.events
+    assert t.command("sam", K.PASS).code is R.NOT_SEATED
+
+
+def test_a_whole_round_without_a_part_starts_the_rain():
+    t = Table(names=("alice", "bob", "carol"), min_players=3, turn_timeout_s=10.0)
+    assert t.command("alice", K.PASS).accepted
+    assert t.place("bob", STRAIGHT, (3, 0, 0)).accepted  # a part: the round starts again
+    assert t.command("carol", K.PASS).accepted
+    assert t.command("alice", K.PASS).accepted
+    assert t.game.phase is Phase.BUILDING
+    # bob's turn times out: carol, alice and bob have now each let a turn go by.
+    outcome = t.game.apply(Tick(10.0))
+    assert outcome.accepted and t.game.phase is Phase.RAINING and t.game.rain_ends_at == 10.0 + 60.0
+    assert any("a whole round passed" in e for e in outcome.events)
+
+
+def test_away_turns_and_time_outs_count_as_passes():
+    t = Table(names=("alice", "bob"), turn_timeout_s=5.0)
+    assert t.game.apply(Tick(5.0)).accepted and t.game.phase is Phase.BUILDING  # alice timed out
+    assert t.game.apply(Tick(5.1, away=(t.ids["bob"],))).accepted  # bob away: his turn passes
+    assert t.game.phase is Phase.RAINING
+
+
+def test_the_rain_starts_after_max_build_turns():
+    t = Table(names=("alice", "bob"), max_build_turns=3)
+    assert t.place("alice", STRAIGHT, (0, 0, 0)).accepted
+    assert t.place("bob", STRAIGHT, (7, 0, 0)).accepted
+    assert t.game.phase is Phase.BUILDING
+    outcome = t.place("alice", STRAIGHT, (1, 0, 0))
+    assert outcome.accepted and t.game.phase is Phase.RAINING
+    assert any("3 building turns" in e for e in outcome.events)
+    assert t.place("bob", STRAIGHT, (6, 0, 0)).accepted  # building goes on in the rain
+
+
+def test_a_game_of_passes_ends_once_the_tally_comes():
+    t = Table(names=("alice", "bob"))
+    t.command("alice", K.PASS)
+    t.command("bob", K.PASS)
+    assert t.game.phase is Phase.RAINING
+    assert t.game.apply(ScoreReport(70.0, {1: 0.5, 2: 0.5}, 1.0, rain_over=True)).accepted
+    assert t.game.phase is Phase.OVER and t.game.draw
+
+
 # --- scoring -------------------------------------------------------------------------
 # Two players on 8 x 8: each zone is half the ground, so with 1.0 m³ delivered the
 # fair share is 0.5 m³ each and a 25 % margin needs a score above 0.625 m³.
@@ -513,11 +614,28 @@ def test_rain_rule_any_and_all():
 )
 def test_win_needs_fair_share_plus_margin_and_the_minimum(volumes, delivered, winner):
     t = _raining()
-    outcome = t.game.apply(ScoreReport(10.0, volumes, delivered))
-    assert outcome.accepted == (winner != 0)
-    assert t.game.winner == winner and t.game.phase is (Phase.OVER if winner else Phase.RAINING)
+    outcome = t.game.apply(ScoreReport(10.0, volumes, delivered, rain_over=True))
+    assert outcome.accepted and t.game.phase is Phase.OVER
+    assert t.game.winner == winner and t.game.draw == (winner == 0)
     if winner:
-        assert t.game.result.startswith(("alice", "bob")) and not t.game.draw
+        assert t.game.result.startswith(("alice", "bob"))
+
+
+@pytest.mark.parametrize("rain_over", [False, None])
+def test_no_lead_before_the_tally_ends_the_game(rain_over):
+    """Scores during the rain, however lopsided, change nothing: the verdict is the tally's (docs/rules.md)."""
+    t = _raining(rain_duration_s=60.0)
+    before = t.snapshot()
+    for now in (5.0, 30.0, 59.9):
+        assert not t.game.apply(ScoreReport(now, {1: 0.99, 2: 0.0}, 1.0, rain_over=rain_over)).accepted
+    assert t.snapshot() == before and t.game.phase is Phase.RAINING
+
+
+def test_the_early_leader_who_loses_the_tally_loses_the_game():
+    t = _raining(rain_duration_s=60.0)
+    assert not t.game.apply(ScoreReport(10.0, {1: 0.8, 2: 0.2}, 1.0, rain_over=False)).accepted
+    assert t.game.apply(ScoreReport(62.0, {1: 3.0, 2: 7.0}, 10.0, rain_over=True, sim_time=66.5)).accepted
+    assert t.game.winner == t.ids["bob"] and t.game.decided_sim_time == 66.5
 
 
 def test_fair_share_follows_zone_area_with_three_players():
@@ -527,8 +645,10 @@ def test_fair_share_follows_zone_area_with_three_players():
     assert fair == pytest.approx([0.4, 0.6, 0.6])
     t.command("a", K.REQUEST_RAIN)
     # a needs more than 0.4 × 1.25 = 0.5 m³.
-    assert not t.game.apply(ScoreReport(1.0, {1: 0.5, 2: 0.55, 3: 0.55}, 1.6)).accepted
-    assert t.game.apply(ScoreReport(1.0, {1: 0.51, 2: 0.55, 3: 0.54}, 1.6)).accepted and t.game.winner == 1
+    a_wins = t.game.clone()
+    assert t.game.apply(ScoreReport(1.0, {1: 0.5, 2: 0.55, 3: 0.55}, 1.6, rain_over=True)).accepted and t.game.draw
+    assert a_wins.apply(ScoreReport(1.0, {1: 0.51, 2: 0.55, 3: 0.54}, 1.6, rain_over=True)).accepted
+    assert a_wins.winner == 1
 
 
 def test_an_undo_penalty_can_cost_the_win():
@@ -537,8 +657,10 @@ def test_an_undo_penalty_can_cost_the_win():
     t.place("bob", STRAIGHT, (7, 0, 0))
     t.command("alice", K.UNDO)
     t.command("alice", K.REQUEST_RAIN)
-    assert not t.game.apply(ScoreReport(1.0, {1: 0.64, 2: 0.36}, 1.0)).accepted  # 0.62 < 0.625
-    assert t.game.apply(ScoreReport(1.0, {1: 0.65, 2: 0.35}, 1.0)).accepted and t.game.winner == 1
+    wins = t.game.clone()
+    assert t.game.apply(ScoreReport(1.0, {1: 0.64, 2: 0.36}, 1.0, rain_over=True)).accepted  # 0.62 < 0.625
+    assert t.game.draw
+    assert wins.apply(ScoreReport(1.0, {1: 0.65, 2: 0.35}, 1.0, rain_over=True)).accepted and wins.winner == 1
 
 
 def test_at_the_end_of_the_rain_no_winner_is_a_draw():
@@ -710,6 +832,8 @@ def play_random_game(seed: int, steps: int = 600) -> tuple[Game, list]:
         turn_timeout_s=rng.choice([0.0, 3.0]),
         rain_duration_s=200.0,
         command_burst=5,
+        start_delay_s=0.0,
+        max_build_turns=rng.choice([0, 12]),
     )
     game = Game(config)
     accepted: list = []

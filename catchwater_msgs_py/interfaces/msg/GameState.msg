@@ -14,6 +14,7 @@ uint32 current_player
 # Turns completed so far.
 uint32 turn
 # When the current turn times out (zero when no timeout).
+# In the lobby: when building starts unless the table fills or all are ready first (0: not yet set).
 builtin_interfaces/Time turn_deadline
 bool raining
 # Winner's player id, 0 while none; draw is true when the game ended without one.
@@ -29,3 +30,5 @@ string result
 float64 decided_sim_time
 # Ed25519 signature by the game server over the message with this field zeroed (catchwater_msgs_py.signing).
 uint8[64] signature
+# Seats at the table (the rules' max_players): the lobby starts at once when they are all taken.
+uint8 max_players

@@ -8,3 +8,5 @@ Zone zone
 bool active
 # Parts undone so far (each costs undo_penalty of the player's volume).
 uint32 undos
+# In the lobby: said READY. While building with rain_rule "all": asked for rain.
+bool ready

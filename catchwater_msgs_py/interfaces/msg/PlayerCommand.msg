@@ -9,6 +9,10 @@ uint8 PLACE=7
 uint8 UNDO=8
 uint8 REQUEST_RAIN=9
 uint8 LEAVE=10
+# Ends one's turn without placing; a whole round of passes (or time-outs) starts the rain.
+uint8 PASS=11
+# In the lobby: ready to start (building starts once every seated player is ready).
+uint8 READY=12
 
 std_msgs/Header header
 # Player id from JoinGame.

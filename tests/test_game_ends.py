@@ -1,0 +1,48 @@
+"""Every game ends: ``catchwater up`` with bots and the packaged parameters plays to its final table by itself.
+
+No ``--bot-rain-after``: nobody asks for rain. The rain starts once a whole round passes without a part
+(a bot with nothing useful left passes) or after ``max_build_turns``; the verdict is the tally after it.
+The wall-clock bound is the rules' own worst case: every building turn timed out, the rain, the wait for a
+silent simulation, plus the start of the processes.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from ros_fixtures import wait_until
+
+from catchwater_game.game_config import GameConfig
+from catchwater_game.launcher import entry_point
+
+RULES = GameConfig()
+#: Seconds for the processes to start and the lobby to fill (numba loads its cache, the viz opens its file).
+START_S = 120.0
+BOUND_S = START_S + RULES.max_build_turns * RULES.turn_timeout_s + RULES.rain_duration_s + RULES.score_wait_s
+
+
+def _final_rows(out: str) -> list[str]:
+    """The rows of the final table `up` prints (one per seated player)."""
+    table = out[out.index("Final scores") :].splitlines()[2:]
+    return [line for line in table if re.match(r"^\[up\]\s+\S+\s+[\d.]+\s+[\d.]+\s+[\d.]+$", line)]
+
+
+@pytest.mark.parametrize(
+    "bots",
+    [("a:greedy", "b:random"), ("a:greedy", "b:greedy", "c:random", "d:random")],
+    ids=["two-bots", "four-bots"],
+)
+@pytest.mark.timeout(BOUND_S + 60)
+def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table(spawn, tmp_path, bots):
+    argv = ["up", "--runs-dir", str(tmp_path / "runs"), "--save", str(tmp_path / "game.rrd")]
+    for bot in bots:
+        argv += ["--bot", bot]
+    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    wait_until(lambda: not up.alive(), BOUND_S, f"`up` to end by itself within {BOUND_S:.0f} s (the rules' bound)")
+    out = up.output()
+    assert up.wait_exit(5) == 0, out[-4000:]
+    assert "Final scores" in out and re.search(r"\[up\] (Winner: \w+|Draw) \(", out), out[-4000:]
+    rows = _final_rows(out)
+    names = [bot.partition(":")[0] for bot in bots]
+    assert sorted(row.split()[1] for row in rows) == sorted(names), rows
