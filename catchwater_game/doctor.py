@@ -27,7 +27,12 @@ import threading
 import time
 from dataclasses import dataclass
 
-from catchwater_msgs_py import env, host_network, rtps, topics
+from catchwater_msgs.msg import GameState
+
+from catchwater_msgs_py import env, host_network, qos, rtps, topics
+from catchwater_msgs_py.codes import Phase
+from catchwater_msgs_py.lobby import lobby_line
+from catchwater_trust.gate import Gate
 
 EXIT_SEEN, EXIT_NOT_SEEN = 0, 1
 #: Seconds to wait for the game to appear before concluding it is not seen.
@@ -183,7 +188,7 @@ def run(args, out=print) -> int:
 
     listening = _Listening([i.address for i in lan if i.multicast]) if multi_host and lan else None
     try:
-        nodes, catchwater, times, answer = _look(args.wait)
+        nodes, catchwater, times, answer, state = _look(args.wait)
         heard = listening.heard() if listening is not None else {}
     finally:
         if listening is not None:
@@ -205,6 +210,8 @@ def run(args, out=print) -> int:
         )
     elif game is not None:
         out("Round trip to the game: no answer to a join request")
+    if game is not None:
+        out(f"Game: {game_line(state, time.time())}")
     others = sorted({p.domain for p in heard.values() if p.domain != domain})
     if game is not None and times:
         out("The game is seen and answers: you can join it from this host.")
@@ -213,6 +220,19 @@ def run(args, out=print) -> int:
     for line in advice(multi_host, mode, domain, others, bool(lan), nodes, game is not None, heard, mine):
         out(f"  - {line}")
     return EXIT_NOT_SEEN
+
+
+def game_line(state, now_s: float) -> str:
+    """The game's phase in words from its signed GameState (the lobby: who sits, what the start waits for)."""
+    if state is None:
+        return "no signed GameState received (is game.pub in this host's key directory? docs/security.md)"
+    phase = Phase(state.phase)
+    if phase is Phase.LOBBY:
+        return lobby_line(state, now_s)
+    names = {p.id: p.name for p in state.players}
+    if phase is Phase.OVER:
+        return f"over: {state.result}"
+    return f"{phase.name.lower()}, turn {state.turn}, {names.get(state.current_player, 'nobody')} to play"
 
 
 def _look(wait_s: float):
@@ -225,6 +245,12 @@ def _look(wait_s: float):
     node = rclpy.create_node(NODE_NAME, context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
+    gate = Gate(lambda text: None)
+    states: list = []
+    node.create_subscription(
+        GameState, topics.GAME_STATE, lambda m: gate.admit(topics.GAME_STATE, m) and states.append(m),
+        qos.reader(topics.GAME_STATE),
+    )  # fmt: skip
     try:
         deadline = time.monotonic() + wait_s
         settle = None
@@ -234,7 +260,7 @@ def _look(wait_s: float):
                 settle = time.monotonic() + SETTLE_S
         nodes, catchwater = _graph(node)
         times, answer = _ping(node, executor) if settle is not None else ([], None)
-        return nodes, catchwater, times, answer
+        return nodes, catchwater, times, answer, (states[-1] if states else None)
     finally:
         executor.shutdown(timeout_sec=1)
         node.destroy_node()

@@ -33,6 +33,7 @@ from catchwater_model.parts import BY_CODE, by_name, name_of
 from catchwater_model.world import World
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import NO_SEAT, CommandKind, CursorMode, Phase
+from catchwater_msgs_py.lobby import lobby_line
 
 #: Screen refresh period while no key is pressed, milliseconds.
 REFRESH_MS = 100
@@ -96,17 +97,6 @@ def hurry(screen: Screen, now_s: float) -> bool:
     return left is not None and left <= WARN_AT_S[0]
 
 
-def lobby_line(state, names: dict[int, str], now_s: float) -> str:
-    """Who is seated (and ready), and what the start waits for: the full table, everyone ready, the delay."""
-    seated = [p for p in state.players if p.seat != NO_SEAT]
-    who = ", ".join(f"{p.name}{' (ready)' if p.ready else ''}" for p in sorted(seated, key=lambda p: p.seat))
-    left = seconds_left(state.turn_deadline, now_s)
-    delay = f" or in {max(0.0, left):.0f} s" if left is not None else ""
-    return (
-        f"Lobby {len(seated)}/{state.max_players}: {who or 'nobody yet'} | starts: table full, all ready (Enter){delay}"
-    )
-
-
 def _turn_line(screen: Screen, names: dict[int, str], now_s: float) -> str:
     state = screen.state
     if state is None:
@@ -117,7 +107,7 @@ def _turn_line(screen: Screen, names: dict[int, str], now_s: float) -> str:
         verdict = f"{winner} wins" if winner else ("a draw" if state.draw else "over")
         return f"GAME OVER: {verdict}. {state.result}".rstrip()
     if phase is Phase.LOBBY:
-        return lobby_line(state, names, now_s)
+        return lobby_line(state, now_s)
     mine = state.current_player == _my_id(screen)
     whose = "YOUR TURN" if mine else f"{names.get(state.current_player, '-')}'s turn"
     left = seconds_left(state.turn_deadline, now_s)

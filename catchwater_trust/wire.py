@@ -141,6 +141,8 @@ def check_game_state(msg) -> str | None:
         ids.add(int(p.id))
     if len(msg.seat_order) > MAX_SEATS or not set(int(i) for i in msg.seat_order) <= ids:
         return "seat_order names a player that is not in players"
+    if msg.max_players > MAX_SEATS:
+        return f"max_players {msg.max_players} is beyond {MAX_SEATS} seats"
     for field in ("current_player", "winner"):
         if getattr(msg, field) not in ids | {0}:
             return f"{field} {getattr(msg, field)} is not a player"

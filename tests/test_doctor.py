@@ -40,6 +40,7 @@ def test_doctor_on_this_machine_lists_the_game_and_the_round_trip(spawn, ros_env
     assert re.search(r"^  /game +on this host$", out, re.M), out
     assert re.search(r"Round trip to the game: \d+\.\d ms", out), out
     assert re.search(r"/catchwater/world +published by game", out), out
+    assert "Game: Lobby 0/4: nobody yet | starts: table full, all ready (Enter)" in out, out
 
 
 def test_doctor_without_a_game_says_so_and_points_to_multi_host(spawn, ros_env):

@@ -103,3 +103,13 @@ def test_the_turn_clock_ticks_on_the_panel(tmp_path):
     path = recorded.read()
     texts = [r.value[0] for r in rec_read.rows(path, "TextDocument:text", paths.GAME_STATUS)]
     assert len(texts) >= 2 and all("to play" in t for t in texts)
+
+
+def test_the_lobby_panel_names_the_seated_the_ready_and_what_the_start_waits_for():
+    state = _state(phase=GameState.PHASE_LOBBY, current=0, deadline_s=1017.2, max_players=4)
+    state.players[1].ready = True
+    text = panel.status_markdown(state, None, None, NAMES, now_s=1000.0)
+    assert "Lobby · turn 7" in text
+    assert "Lobby 2/4: ada, bo (ready) | starts: table full, all ready or in 17 s" in text
+    unset = _state(phase=GameState.PHASE_LOBBY, current=0, max_players=4)
+    assert "all ready\n" in panel.status_markdown(unset, None, None, NAMES, now_s=1000.0) + "\n"

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 
 from catchwater_msgs_py.codes import Phase
+from catchwater_msgs_py.lobby import lobby_line
 
 #: Litres per cubic metre (volumes are shown in litres, as the keyboard client does).
 LITRES_PER_M3 = 1000.0
@@ -64,6 +65,8 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
     if int(state.phase) == Phase.OVER:
         verdict = f"**{name(state.winner)} wins**" if state.winner else "**A draw**"
         lines.append(f"{verdict}: {state.result}" if state.result else verdict)
+    elif int(state.phase) == Phase.LOBBY:
+        lines.append(lobby_line(state, now_s).replace(" (Enter)", ""))
     elif state.current_player:
         deadline = _seconds(state.turn_deadline)
         left = f" · {_clock(deadline - now_s)} left" if deadline > 0 else ""
