@@ -165,13 +165,15 @@ def _viz_flags(args) -> list[str]:
 def node_specs(args, params: Path) -> list[ProcessSpec]:
     """game, sim and (unless --no-viz) viz, all with the same parameters file."""
     host = ["--multi-host"] if args.multi_host else []
-    specs = [
-        ProcessSpec(topics.GAME_NODE, entry_point("catchwater-game", "catchwater_game.node", *host, *ros_args(params))),
-        ProcessSpec(topics.SIM_NODE, entry_point("catchwater-sim", "catchwater_sim.node", *host, *ros_args(params))),
-    ]
+    game = entry_point("catchwater-game", "catchwater_game.node", *host, *ros_args(params))
+    sim = entry_point("catchwater-sim", "catchwater_sim.node", *host, *ros_args(params))
+    # A crashed node comes back and picks up its state (journal, state file); the viewer bridge reopens
+    # its recording, and a game goes on without it if it keeps failing (it only shows the game).
+    specs = [ProcessSpec(topics.GAME_NODE, game, restart=True), ProcessSpec(topics.SIM_NODE, sim, restart=True)]
     if not args.no_viz:
         viz = [*_viz_flags(args), *host, *ros_args(params)]
-        specs.append(ProcessSpec(topics.VIZ_NODE, entry_point("catchwater-viz", "viz.node", *viz)))
+        viz_argv = entry_point("catchwater-viz", "viz.node", *viz)
+        specs.append(ProcessSpec(topics.VIZ_NODE, viz_argv, restart=True, optional=True))
     return specs
 
 
@@ -202,9 +204,8 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
         argv.append("--no-build-in-rain")
     if multi_host:
         argv.append("--multi-host")
-    return ProcessSpec(
-        bot.name, entry_point("catchwater", "catchwater_game.cli", *argv), may_exit=True, optional=bot.optional
-    )
+    argv = entry_point("catchwater", "catchwater_game.cli", *argv)
+    return ProcessSpec(bot.name, argv, may_exit=True, optional=bot.optional, restart=True)
 
 
 def _launcher(args) -> Launcher:
@@ -279,7 +280,9 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
     """One game of ``up`` into ``run_dir``: the exit status, the launcher, and whether the game ended."""
     game = {"journal_path": str((run_dir / JOURNAL_NAME).resolve())}
     sim = {"state_file": str((run_dir / SIM_STATE_NAME).resolve())}
-    merged = merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim})
+    # One recording id per game: a viz bridge restarted after a crash adds to the same recording.
+    viz = {"recording_id": f"catchwater-{run_dir.name}"}
+    merged = merged_params(args.params, {topics.GAME_NODE: game, topics.SIM_NODE: sim, topics.VIZ_NODE: viz})
     rules = merged[topics.GAME_NODE]["ros__parameters"]
     expected = len(bots) + max(0, getattr(args, "players", 0))
     seats = int(rules.get("max_players", expected))

@@ -6,8 +6,14 @@ terminal's Ctrl-C reaches the launcher only, which then stops the children:
 SIGINT, which rclpy turns into a clean shutdown, then SIGTERM, then SIGKILL,
 each signal to all of them at once, newest first). SIGINT, SIGTERM and
 SIGHUP (a closed terminal) all stop the launch that way. Each output line is
-written as ``[name] line``. When a child exits that should have kept running,
-the launcher says which one and how, stops the others and returns non-zero.
+written as ``[name] line``. A child marked ``restart`` that dies (a crash, an
+out-of-memory kill) is started again at once with the same argv; each node
+picks up its own state (the game its journal, the sim its state file, the viz
+its recording, a bot its key). One that dies :data:`RESTARTS_ALLOWED` times
+within :data:`RESTART_WINDOW_S` is given up on. When a child exits that should
+have kept running and is not restarted, the launcher says which one and how;
+an ``optional`` child (a bot, the viewer bridge) is left out and the others go
+on, any other stops the others and the launcher returns non-zero.
 
 A launcher that dies without stopping its children (SIGKILL) must not leave
 them running: each child is started with a parent-death signal
@@ -37,6 +43,9 @@ from catchwater_msgs_py import parent_death
 #: Seconds a child gets to stop after SIGINT, then after SIGTERM, before the next signal.
 INTERRUPT_GRACE_S = 10.0
 TERMINATE_GRACE_S = 3.0
+#: A restarted child that dies this many times within this many seconds is given up on.
+RESTARTS_ALLOWED = 3
+RESTART_WINDOW_S = 30.0
 #: Seconds between checks on the children (the wait also ends at once on a signal).
 POLL_S = 0.1
 #: Exit status of the launcher when a child died.
@@ -101,6 +110,8 @@ class ProcessSpec:
     may_exit: bool = False
     extra_env: dict[str, str] = field(default_factory=dict)
     optional: bool = False
+    #: Started again when it dies (not for a normal exit of a ``may_exit`` child).
+    restart: bool = False
 
 
 def entry_point(script: str, module: str, *args: str) -> list[str]:
@@ -187,6 +198,8 @@ class Launcher:
         self.interrupted = False
         self.failure: str | None = None
         self._on_stop: list[Callable[[], None]] = []
+        #: Child name → monotonic times of its deaths that were followed by a restart.
+        self._restarts: dict[str, list[float]] = {}
 
     def say(self, name: str, line: str) -> None:
         with self._lock:
@@ -206,18 +219,44 @@ class Launcher:
         return next(c.popen.pid for c in self._children if c.spec.name == name)
 
     def check(self) -> str | None:
-        """Why the launch must end because of a child, or None while all is well."""
-        for child in self._children:
+        """Why the launch must end because of a child, or None while all is well; restarts and reports the
+        children that may be restarted or left out (module docstring)."""
+        for index, child in enumerate(self._children):
             code = child.popen.poll()
-            if code is None or (code == 0 and child.spec.may_exit):
+            if code is None or (code == 0 and child.spec.may_exit) or child.reported:
                 continue
+            died = f"{child.spec.name} {describe_exit(code)}"
+            if child.spec.restart and not self.stopping.is_set():
+                if self._restart(index, died):
+                    continue
+                died += f", {RESTARTS_ALLOWED} times within {RESTART_WINDOW_S:g} s; given up"
             if child.spec.optional:
-                if not child.reported:
-                    child.reported = True
-                    self.say(LAUNCHER_NAME, f"{child.spec.name} {describe_exit(code)}; the others go on without it")
+                child.reported = True
+                self.say(LAUNCHER_NAME, f"{died}; the others go on without it")
                 continue
-            return f"{child.spec.name} {describe_exit(code)}"
+            return died
         return None
+
+    def _restart(self, index: int, died: str) -> bool:
+        """Start the child at ``index`` again unless it died too often lately; whether it was started."""
+        child, now = self._children[index], time.monotonic()
+        recent = [t for t in self._restarts.get(child.spec.name, []) if now - t < RESTART_WINDOW_S]
+        if len(recent) >= RESTARTS_ALLOWED:
+            return False
+        self._restarts[child.spec.name] = [*recent, now]
+        child.drain()
+        _signal_group(child.popen.pid, signal.SIGKILL)  # a helper it started and left behind
+        self.say(
+            LAUNCHER_NAME, f"{died}; restarting it ({len(recent) + 1} of {RESTARTS_ALLOWED} in {RESTART_WINDOW_S:g} s)"
+        )
+        restarted = {**self.env, cw_env.RESTARTED_VARIABLE: str(len(recent) + 1)}  # the viz adds to its recording
+        self._children[index] = _Child(child.spec, restarted, self.say)
+        return True
+
+    @property
+    def restarts(self) -> dict[str, int]:
+        """Restarts so far, by child name."""
+        return {name: len(times) for name, times in self._restarts.items()}
 
     def run(self, until: Callable[[], bool] | None = None) -> int:
         """Wait until a stop signal, ``until()`` or a child's death; stop everyone; 0, or EXIT_CHILD_DIED."""

@@ -37,6 +37,9 @@ import sys
 from importlib import resources
 
 PROFILE_VARIABLE = "CATCHWATER_DDS_PROFILE"
+#: Set by the launcher in a child it restarted after a crash, to the restart's number (the viz bridge then
+#: adds to its recording instead of starting it anew).
+RESTARTED_VARIABLE = "CATCHWATER_RESTARTED"
 PROFILES = ("loopback", "multihost")
 STATIC_PEERS = "ROS_STATIC_PEERS"
 DISCOVERY_SERVER = "ROS_DISCOVERY_SERVER"

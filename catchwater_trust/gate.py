@@ -30,6 +30,7 @@ CHECKS: dict[str, Callable[[object], str | None]] = {
     topics.SCORES: wire.check_scores,
     topics.FLOWS: wire.check_flow_state,
     topics.CURSORS: wire.check_cursors,
+    topics.SIM_STATS: wire.check_sim_stats,
 }
 #: Latched state: a message stamped before the last one accepted is a replay.
 MONOTONIC = frozenset({topics.WORLD, topics.GAME_STATE, topics.RAIN})

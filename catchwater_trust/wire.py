@@ -179,6 +179,33 @@ def check_command_result(msg) -> str | None:
     return None
 
 
+#: SimStats bounds: a step count a year of simulation at 10 kHz stays under (and a Rerun sequence holds),
+#: a simulated time, a frame's milliseconds, substeps in a frame, live particles.
+MAX_STEP = 1 << 48
+MAX_SIM_TIME_S = 1e9
+MAX_FRAME_MS = 1e7
+MAX_SUBSTEPS = 1 << 16
+MAX_LIVE_PARTICLES = 10_000_000
+
+
+def check_sim_stats(msg) -> str | None:
+    """A SimStats (unsigned, display only): integers in range, finite non-negative times and rates."""
+    if problem := _header(msg):
+        return problem
+    if not 0 <= msg.step <= MAX_STEP:
+        return f"step {msg.step} is beyond {MAX_STEP}"
+    if not 0 <= msg.substeps <= MAX_SUBSTEPS or not 0 <= msg.particles <= MAX_LIVE_PARTICLES:
+        return f"substeps {msg.substeps} or particles {msg.particles} out of range"
+    times = (msg.frame_ms, msg.sph_ms, msg.collision_ms, msg.flow_ms, msg.publish_ms)
+    if not finite(*times) or not all(0 <= t <= MAX_FRAME_MS for t in times):
+        return "a stage time is not a finite number of milliseconds >= 0"
+    if not finite(msg.sim_time, msg.dt, msg.real_time_factor) or not 0 <= msg.sim_time <= MAX_SIM_TIME_S:
+        return f"sim_time {msg.sim_time!r}, dt or real_time_factor is not finite or out of range"
+    if msg.dt < 0 or msg.real_time_factor < 0:
+        return "dt or real_time_factor is negative"
+    return None
+
+
 def check_scores(msg) -> str | None:
     """A Scores: finite times and ledger, a bounded list of players with finite, non-negative volumes."""
     if problem := _header(msg):

@@ -87,6 +87,43 @@ def test_a_dying_child_ends_the_launch_non_zero_naming_it_and_stops_the_others(t
     assert not _alive(int(ready.read_text()))
 
 
+def test_a_restartable_child_that_dies_comes_back_and_one_that_always_dies_is_given_up(tmp_path, ros_env):
+    from catchwater_game.launcher import RESTART_WINDOW_S, RESTARTS_ALLOWED
+
+    ready = tmp_path / "steady.pid"
+    out = io.StringIO()
+    launcher = Launcher(env=ros_env, out=out)
+    launcher.start(ProcessSpec("steady", [sys.executable, "-c", STEADY, str(ready)], restart=True))
+    wait_until(ready.exists, what="the steady child to start")
+    first = int(ready.read_text())
+    ready.unlink()
+    os.kill(first, signal.SIGKILL)
+    wait_until(lambda: launcher.check() is None and ready.exists(), what="the steady child to come back")
+    assert int(ready.read_text()) != first and launcher.restarts == {"steady": 1}
+    assert "[catchwater] steady was killed by SIGKILL; restarting it (1 of 3 in 30 s)" in out.getvalue()
+
+    boom = [sys.executable, "-c", "import sys; print('boom: no config'); sys.exit(3)"]
+    launcher.start(ProcessSpec("boom", boom, restart=True))
+    assert launcher.run() == EXIT_CHILD_DIED
+    log = out.getvalue()
+    assert log.count("[boom] boom: no config") == RESTARTS_ALLOWED + 1  # its last error is on the console
+    given_up = f"boom exited with status 3, {RESTARTS_ALLOWED} times within {RESTART_WINDOW_S:g} s; given up"
+    assert f"[catchwater] error: {given_up}; stopped the others" in log
+    assert not _alive(int(ready.read_text()))
+
+
+def test_an_optional_child_that_dies_is_left_out_and_the_launch_goes_on(tmp_path, ros_env):
+    ready = tmp_path / "steady.pid"
+    out = io.StringIO()
+    launcher = Launcher(env=ros_env, out=out)
+    launcher.start(ProcessSpec("steady", [sys.executable, "-c", STEADY, str(ready)]))
+    launcher.start(ProcessSpec("viewer", [sys.executable, "-c", "raise SystemExit(1)"], optional=True))
+    wait_until(lambda: not launcher.running("viewer"), what="the viewer to exit")
+    assert launcher.check() is None and launcher.check() is None  # reported once, then left out
+    assert out.getvalue().count("viewer exited with status 1; the others go on without it") == 1
+    launcher.stop()
+
+
 def test_a_child_that_ignores_sigint_is_terminated(ros_env):
     out = io.StringIO()
     launcher = Launcher(env=ros_env, out=out, interrupt_grace_s=0.5)
@@ -213,25 +250,39 @@ def _descendants(pid: int) -> dict[str, int]:
     }
 
 
-def test_catchwater_up_names_the_real_node_that_died_and_stops_the_others(probe, spawn, tmp_path):
+def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_viewer_that_keeps_dying(
+    probe, spawn, tmp_path
+):
+    from catchwater_msgs.msg import SimStats
+
     from catchwater_game.launcher import entry_point
 
     rrd = tmp_path / "up.rrd"
     argv = ["up", "--save", str(rrd), "--runs-dir", str(tmp_path / "runs")]
     up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    stats = probe.subscribe(SimStats, "/catchwater/sim_stats")
     for node in ("game", "sim", "viz"):
         probe.wait_for_node(node, timeout=60)
-    # The viz node joins the graph before it opens its outputs; a stop in between leaves no recording.
     wait_until(lambda: "logging to Rerun" in up.output(), 60, "the viz bridge to open its recording")
     children = _descendants(up.pid)
     assert {"catchwater-game", "catchwater-sim", "catchwater-viz"} <= set(children), children
 
+    stats.wait_for(lambda m: True, 60, "the sim's first SimStats")
     os.kill(children["catchwater-sim"], signal.SIGKILL)
-    assert up.wait_exit(60) == EXIT_CHILD_DIED
-    log = up.output()
-    assert "[catchwater] error: sim was killed by SIGKILL; stopped the others" in log
-    assert not _alive(children["catchwater-game"]) and not _alive(children["catchwater-viz"])
-    assert "[viz]" in log and rrd.is_file()  # the bridge closed its recording on the way out
+    wait_until(lambda: "sim was killed by SIGKILL; restarting it" in up.output(), 10, "the launcher to restart it")
+    stats.clear()
+    stats.wait_for(lambda m: True, 60, "SimStats from the restarted sim")
+    assert up.alive() and _alive(children["catchwater-game"]) and _alive(children["catchwater-viz"])
+    # The viewer bridge killed again and again: given up after the stated tries, the game goes on.
+    for _ in range(4):
+        viz = wait_until(lambda: _descendants(up.pid).get("catchwater-viz"), 60, "a viz bridge to run")
+        os.kill(viz, signal.SIGKILL)
+        wait_until(lambda v=viz: not _alive(v) or _zombie(v), 10, "the viz bridge to die")
+    wait_until(lambda: "the others go on without it" in up.output(), 30, "the launcher to give the viz up")
+    assert "viz was killed by SIGKILL, 3 times within 30 s; given up" in up.output()
+    assert up.alive() and _alive(children["catchwater-game"])
+    os.kill(up.pid, signal.SIGINT)
+    assert up.wait_exit(60) == 0, up.output()[-3000:]
 
 
 def test_view_hands_the_file_and_its_flags_to_the_viz_view_command(tmp_path, ros_env):

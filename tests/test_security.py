@@ -298,3 +298,32 @@ def test_the_flood_budget_answers_a_burst_then_a_rate_per_sender_and_overall():
     assert answered == 10 and guard.dropped == 990
     answered = sum(guard.allow(sender) for sender in range(100, 1100))  # many ids: the overall budget
     assert answered <= 40
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("step", 2**63),
+        ("step", 2**64 - 1),
+        ("sim_time", math.nan),
+        ("sim_time", -1.0),
+        ("frame_ms", math.inf),
+        ("sph_ms", -0.5),
+        ("dt", -1e-3),
+        ("real_time_factor", math.nan),
+        ("particles", 2**32 - 1),
+        ("substeps", 2**32 - 1),
+    ],
+)
+def test_sim_stats_a_display_cannot_hold_are_dropped_at_the_gate(field, value):
+    """One unsigned SimStats with step 2**63 once ended a game: the viz took it as its Rerun step, the next
+    particle frame overflowed and the bridge exited. Every field is range-checked before anyone acts on it."""
+    from catchwater_msgs.msg import SimStats
+
+    from catchwater_trust.gate import Gate
+
+    good = SimStats(particles=900, step=4000, sim_time=12.5, frame_ms=20.0, substeps=10, dt=3e-3, real_time_factor=1.0)
+    gate = Gate(lambda text: None)
+    assert gate.admit(topics.SIM_STATS, good)
+    setattr(good, field, value)
+    assert not gate.admit(topics.SIM_STATS, good) and gate.dropped[topics.SIM_STATS] == 1

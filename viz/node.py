@@ -159,7 +159,7 @@ class VizNode(Node):
         self.frames_received += 1
         try:
             xyz = self.scene.particles(msg)
-        except ValueError as exc:
+        except Exception as exc:  # noqa: BLE001 - any cloud, however made, is dropped, never the bridge
             self._dropped(topics.PARTICLES, exc)
             return
         if self._surface_period_s is None:

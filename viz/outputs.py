@@ -43,6 +43,7 @@ from pathlib import Path
 
 import rerun as rr
 
+from catchwater_msgs_py import env as cw_env
 from catchwater_msgs_py import parent_death
 
 LOOPBACK = "127.0.0.1"
@@ -83,6 +84,28 @@ def partial_path(path: Path) -> Path:
     return path.with_name(path.name + PARTIAL_SUFFIX)
 
 
+#: A bridge restarted onto a recording that is already there keeps the earlier part beside it under this
+#: suffix and a number; the close (or :func:`recover_file`) merges every part back into the one file.
+EARLIER_SUFFIX = ".before-restart-"
+
+
+def earlier_parts(path: Path) -> list[Path]:
+    """The parts of ``path`` that earlier bridges wrote before a restart, oldest first."""
+    path = Path(path)
+    found = [(p, p.name[len(path.name + EARLIER_SUFFIX) :]) for p in path.parent.glob(path.name + EARLIER_SUFFIX + "*")]
+    return [p for p, n in sorted(found, key=lambda item: int(item[1]) if item[1].isdigit() else -1) if n.isdigit()]
+
+
+def keep_earlier_part(path: Path) -> Path | None:
+    """Move a recording an earlier bridge left at ``path`` aside (a restart), so the new one adds to it."""
+    path = Path(path)
+    if not path.is_file() or path.stat().st_size == 0:
+        return None
+    target = path.with_name(f"{path.name}{EARLIER_SUFFIX}{len(earlier_parts(path)) + 1}")
+    os.replace(path, target)
+    return target
+
+
 def optimize_file(path: Path, timeout_s: float = OPTIMIZE_TIMEOUT_S) -> str:
     """Compact the chunks of the finished recording ``path`` in place; what happened, in words.
 
@@ -95,7 +118,8 @@ def optimize_file(path: Path, timeout_s: float = OPTIMIZE_TIMEOUT_S) -> str:
     if not path.is_file():
         return f"no recording at {path} to optimise"
     partial.touch()  # from now until the rename, its presence says a compaction is under way
-    argv = [rerun_executable(), "rrd", "optimize", str(path), "-o", str(partial)]
+    parts = earlier_parts(path)
+    argv = [rerun_executable(), "rrd", "optimize", *(str(p) for p in parts), str(path), "-o", str(partial)]
     argv += ["--max-size", CHUNK_MAX_BYTES, "--max-rows", str(CHUNK_MAX_ROWS)]
     before = path.stat().st_size
     try:
@@ -115,16 +139,21 @@ def optimize_file(path: Path, timeout_s: float = OPTIMIZE_TIMEOUT_S) -> str:
         os.fsync(directory)
     finally:
         os.close(directory)
-    return f"optimised {path}: {before / 1e6:.1f} MB -> {path.stat().st_size / 1e6:.1f} MB"
+    for part in parts:
+        part.unlink()
+    merged = f" (merged with {len(parts)} part(s) from before a restart)" if parts else ""
+    return f"optimised {path}{merged}: {before / 1e6:.1f} MB -> {path.stat().st_size / 1e6:.1f} MB"
 
 
 def recover_file(path: Path) -> str | None:
     """Finish the compaction of ``path`` that a killed bridge left undone (see the module docstring): remove
     the partial copy and compact again. None when no compaction was interrupted."""
     partial = partial_path(path)
-    if not partial.exists():
-        return None
-    return f"{partial} was left by an interrupted compaction; " + optimize_file(path)
+    if partial.exists():
+        return f"{partial} was left by an interrupted compaction; " + optimize_file(path)
+    if earlier_parts(path):
+        return "the bridge was restarted; " + optimize_file(path)
+    return None
 
 
 class OutputError(ValueError):
@@ -245,6 +274,8 @@ class LiveOutputs:
         if outputs.save:
             path = Path(outputs.save)
             path.parent.mkdir(parents=True, exist_ok=True)
+            if os.environ.get(cw_env.RESTARTED_VARIABLE):
+                keep_earlier_part(path)  # a launcher restarted this bridge: add to its recording
             sinks.append(rr.FileSink(path))
         if outputs.connect:
             sinks.append(rr.GrpcSink(outputs.connect))
