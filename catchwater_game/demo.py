@@ -212,6 +212,7 @@ def _launcher(args) -> Launcher:
     """The launch's Launcher; first in it, with ``--discovery-server`` alone, the discovery server the
     others (and other hosts) use, so it is stopped last."""
     launcher = Launcher(multi_host=args.multi_host)
+    launcher.warn_of_strays()
     if starts_discovery_server(args):
         launcher.start(discovery_server_spec(args.discovery_port))
         launcher.say(

@@ -166,6 +166,38 @@ class _Child:
         self._reader.join(timeout=TERMINATE_GRACE_S)
 
 
+def strays(domain_id: str, mine: int | None = None) -> list[tuple[int, str]]:
+    """Catchwater processes of an earlier launch still on ``domain_id`` (pid, command), from /proc: a
+    process whose environment names the domain and which runs one of the project's programs, not below
+    ``mine``. Processes this user may not read are left out."""
+    found = []
+    me = mine if mine is not None else os.getpid()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == me:
+            continue
+        try:
+            argv = [a.decode(errors="replace") for a in (entry / "cmdline").read_bytes().split(b"\0") if a]
+            environ = (entry / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        ours = any(Path(a).name.startswith("catchwater") or "catchwater_" in a for a in argv[:3])
+        if ours and f"ROS_DOMAIN_ID={domain_id}".encode() in environ and not _below(int(entry.name), me):
+            found.append((int(entry.name), " ".join(argv)[:120]))
+    return sorted(found)
+
+
+def _below(pid: int, ancestor: int) -> bool:
+    """Whether ``ancestor`` is ``pid``'s parent, grandparent, ..."""
+    while pid > 1:
+        try:
+            pid = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            return False
+        if pid == ancestor:
+            return True
+    return False
+
+
 def describe_exit(returncode: int) -> str:
     if returncode < 0:
         try:
@@ -205,6 +237,15 @@ class Launcher:
         with self._lock:
             self.out.write(f"[{name}] {line}\n")
             self.out.flush()
+
+    def warn_of_strays(self) -> None:
+        """Say which processes of an earlier game are still on this launch's domain, and how to stop them."""
+        left = strays(self.env.get("ROS_DOMAIN_ID", "0"))
+        if left:
+            self.say(LAUNCHER_NAME, f"{len(left)} process(es) of an earlier game are still on this ROS domain:")
+            for pid, command in left:
+                self.say(LAUNCHER_NAME, f"  {pid}: {command}")
+            self.say(LAUNCHER_NAME, f"  stop them with: kill {' '.join(str(pid) for pid, _ in left)}")
 
     def start(self, spec: ProcessSpec) -> None:
         if any(c.spec.name == spec.name for c in self._children):
@@ -300,6 +341,8 @@ class Launcher:
                     self.say(LAUNCHER_NAME, f"{child.spec.name} ignored {signal.Signals(sig).name}")
         for child in reversed(self._children):
             if child.popen.poll() is None:
+                total = sum(grace for _, grace in self.graces)
+                self.say(LAUNCHER_NAME, f"{child.spec.name} did not stop within {total:g} s; killed it (SIGKILL)")
                 child.signal(signal.SIGKILL)
                 child.popen.wait()
             _signal_group(child.popen.pid, signal.SIGKILL)  # a helper it started and left behind

@@ -4,7 +4,12 @@ Project environment first (loopback DDS unless ``--multi-host``; the
 discovery choices ``--peers HOST,...`` and ``--discovery-server HOST[:PORT]``,
 :mod:`catchwater_msgs_py.env`), then
 ``rclpy.init`` → node → spin until Ctrl-C or SIGTERM
-(ExternalShutdownException), then a clean shutdown. A program whose node has
+(ExternalShutdownException), then a clean shutdown that cannot hang: the
+executor that spun the node is shut down before the node is destroyed (a node
+destroyed while anything else still uses it can wait for ever), a second
+SIGINT or SIGTERM ends the process at once, and a shutdown still running
+after :data:`SHUTDOWN_DEADLINE_S` ends it outright (exit status
+:data:`EXIT_STUCK_SHUTDOWN` with a line on stderr, or SIGALRM). A program whose node has
 a piece of work that ends (``catchwater bag play``) gives it as ``work``, run
 in place of the spin, with the same start and shutdown. A bad parameter — the
 node's constructor raising one of ``config_errors`` — exits with status 2 and
@@ -13,11 +18,14 @@ the reason on stderr instead of a traceback.
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 from catchwater_msgs_py import env
 
@@ -25,6 +33,10 @@ MULTI_HOST_FLAG = "--multi-host"
 PEERS_FLAG = "--peers"
 DISCOVERY_SERVER_FLAG = "--discovery-server"
 EXIT_BAD_PARAMETER = 2
+#: Seconds a node's shutdown may take before the process ends outright (unless the node says otherwise).
+SHUTDOWN_DEADLINE_S = 20.0
+EXECUTOR_SHUTDOWN_S = 2.0
+EXIT_STUCK_SHUTDOWN = 70
 
 
 def take_flag(args: list[str], flag: str) -> str | None:
@@ -50,8 +62,11 @@ def run(
     config_errors: tuple[type[Exception], ...] = (),
     argv: list[str] | None = None,
     work: Callable[[object], None] | None = None,
+    shutdown_deadline_s: float = SHUTDOWN_DEADLINE_S,
 ) -> int:
-    """Run one node to its end (``work(node)`` returning, or else shutdown); the process's exit status."""
+    """Run one node to its end (``work(node)`` returning, or else shutdown); the process's exit status.
+    ``shutdown_deadline_s``: how long its shutdown may take (a node that finishes a file on the way out
+    gives more than the default)."""
     args = list(sys.argv if argv is None else argv)
     multi_host = MULTI_HOST_FLAG in args
     if multi_host:
@@ -65,10 +80,12 @@ def run(
         return EXIT_BAD_PARAMETER
     rclpy.init(args=args)
     node = None
+    executor = SingleThreadedExecutor()
     try:
         node = make_node()
         if work is None:
-            rclpy.spin(node)
+            executor.add_node(node)
+            executor.spin()
         else:
             work(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -77,7 +94,33 @@ def run(
         print(f"{program}: bad parameter: {exc}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
     finally:
+        _shut_down(program, executor, node, shutdown_deadline_s)
+    return 0
+
+
+def _shut_down(program: str, executor, node, deadline_s: float) -> None:
+    """Executor, then node, then rclpy; a second signal or the deadline ends the process (module docstring).
+
+    Both ends work without Python: a teardown stuck in native code holds the GIL, so no Python handler or
+    timer thread would run. A second SIGINT or SIGTERM takes its default action (the kernel ends the
+    process), and SIGALRM (default action: end the process) fires just after the deadline; a timer thread
+    says why first when it can."""
+
+    def now(why: str) -> None:
+        print(f"{program}: {why}; exiting now", file=sys.stderr, flush=True)
+        os._exit(EXIT_STUCK_SHUTDOWN)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+    signal.alarm(int(deadline_s) + 1)
+    deadline = threading.Timer(deadline_s, now, (f"shutdown still running after {deadline_s:g} s",))
+    deadline.daemon = True
+    deadline.start()
+    try:
+        executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN_S)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    finally:
+        deadline.cancel()
+        signal.alarm(0)

@@ -430,3 +430,22 @@ def test_catchwater_up_keep_starts_a_new_game_in_a_new_run_folder_after_one_ends
         assert journal.replay().game.phase.name == "OVER"
     os.kill(up.pid, signal.SIGINT)
     assert up.wait_exit(60) == 0
+
+
+def test_processes_of_an_earlier_game_on_the_domain_are_named_with_how_to_stop_them(ros_env):
+    from catchwater_game.launcher import strays
+
+    domain = ros_env["ROS_DOMAIN_ID"]
+    code = "import time  # catchwater_stray\ntime.sleep(60)"
+    stray = subprocess.Popen([sys.executable, "-c", code], env=ros_env, start_new_session=True)
+    try:
+        wait_until(lambda: any(pid == stray.pid for pid, _ in strays(domain, mine=0)), 10, "the stray to be seen")
+        assert not any(pid == stray.pid for pid, _ in strays(domain))  # below this process: our own child
+        assert not any(pid == stray.pid for pid, _ in strays(str(int(domain) + 1), mine=0))  # another domain
+        out = io.StringIO()
+        launcher = Launcher(env=ros_env, out=out)
+        launcher.warn_of_strays()  # the stray is this test process's own child: not an earlier game's
+        assert f"kill {stray.pid}" not in out.getvalue()
+    finally:
+        stray.kill()
+        stray.wait()

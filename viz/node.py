@@ -27,9 +27,11 @@ from viz import cli, surface
 from viz.blueprint import default_blueprint
 from viz.colours import SPEED_FULL_SCALE_M_PER_S
 from viz.outputs import (
+    CLOSE_FLUSH_TIMEOUT_S,
     DEFAULT_GRPC_PORT,
     DEFAULT_SERVER_MEMORY_LIMIT,
     DEFAULT_WEB_PORT,
+    OPTIMIZE_TIMEOUT_S,
     LiveOutputs,
     Outputs,
     batcher_config,
@@ -230,7 +232,10 @@ def main(argv: list[str] | None = None) -> int:
     """The node's flags become parameter overrides; the rest is every node's ``main`` (bad value → exit 2)."""
     argv = list(sys.argv if argv is None else argv)
     _, overrides = cli.node_arguments(argv)
-    return node_main.run(lambda: VizNode(parameter_overrides=overrides), "catchwater-viz", (ValueError,), argv)
+    # The close drains the state thread, flushes the file and compacts it (viz.outputs).
+    deadline = DRAIN_TIMEOUT_S + CLOSE_FLUSH_TIMEOUT_S + OPTIMIZE_TIMEOUT_S + 10.0
+    make = lambda: VizNode(parameter_overrides=overrides)  # noqa: E731
+    return node_main.run(make, "catchwater-viz", (ValueError,), argv, shutdown_deadline_s=deadline)
 
 
 if __name__ == "__main__":

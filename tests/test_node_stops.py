@@ -1,0 +1,73 @@
+"""A node told to stop, stops: within seconds, whatever moment the signal comes, and never spins for ever.
+
+The game, sim and viz nodes are each started and stopped with SIGINT or SIGTERM at random moments after
+they came up (seeded, so a failure is repeatable); each exit must take under :data:`STOP_S`. A node whose
+shutdown hangs is ended by a second signal at once, and by the shutdown deadline without one.
+``bench/bench_stop.py`` runs the same with a hundred stops per node and prints the distribution.
+"""
+
+from __future__ import annotations
+
+import random
+import signal
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from ros_fixtures import python_module, wait_until
+
+from catchwater_msgs_py import node_main
+
+#: Seconds from the signal to the exit (issue: within 3 s every time).
+STOP_S = 3.0
+STOPS_PER_NODE = 4
+SLOW = str(Path(__file__).parent / "peers" / "slow_to_stop.py")
+
+
+def _node_argv(node: str, tmp_path: Path, k: int) -> list[str]:
+    if node == "game":
+        return python_module("catchwater_game.node", "--ros-args", "-p", f"journal_path:={tmp_path / f'j{k}.sqlite'}")
+    if node == "sim":
+        return python_module("catchwater_sim.node")
+    return python_module("viz.node", "--ros-args", "-p", f"save:={tmp_path / f'v{k}.rrd'}")
+
+
+@pytest.mark.parametrize("node", ["game", "sim", "viz"])
+def test_a_node_stopped_at_a_random_moment_exits_within_seconds(node, probe, spawn, tmp_path):
+    rng = random.Random(f"stop-{node}")
+    times = []
+    for k in range(STOPS_PER_NODE):
+        proc = spawn(_node_argv(node, tmp_path, k), name=f"{node}{k}")
+        probe.wait_for_node(node, timeout=60)
+        time.sleep(rng.uniform(0.0, 2.0))  # the random moment itself, not a wait for a condition
+        sig = rng.choice([signal.SIGINT, signal.SIGTERM])
+        sent = time.monotonic()
+        proc.kill(sig)
+        code = proc.wait_exit(30)
+        times.append(time.monotonic() - sent)
+        assert code == 0, (sig, proc.output()[-2000:])
+        wait_until(lambda: node not in probe.node_names(), 10, f"{node} to leave the graph")
+    print(f"{node}: stop times {[round(t, 2) for t in times]} s")
+    assert max(times) < STOP_S, times
+
+
+def test_a_second_signal_ends_a_hanging_shutdown_at_once(spawn):
+    proc = spawn([sys.executable, SLOW, "60"], name="slow")
+    wait_until(lambda: "up" in proc.output(), 60, "the slow node to start")
+    proc.kill(signal.SIGTERM)
+    wait_until(lambda: "stopping slowly" in proc.output(), 10, "its shutdown to begin")
+    sent = time.monotonic()
+    proc.kill(signal.SIGTERM)
+    assert proc.wait_exit(10) == -signal.SIGTERM  # the kernel's default action: no Python needed
+    assert time.monotonic() - sent < 2.0
+
+
+def test_a_shutdown_past_its_deadline_ends_the_process(spawn):
+    proc = spawn([sys.executable, SLOW, str(node_main.SHUTDOWN_DEADLINE_S + 60)], name="slow")
+    wait_until(lambda: "up" in proc.output(), 60, "the slow node to start")
+    sent = time.monotonic()
+    proc.kill(signal.SIGINT)
+    assert proc.wait_exit(node_main.SHUTDOWN_DEADLINE_S + 15) == node_main.EXIT_STUCK_SHUTDOWN
+    assert node_main.SHUTDOWN_DEADLINE_S <= time.monotonic() - sent < node_main.SHUTDOWN_DEADLINE_S + 10
+    assert f"shutdown still running after {node_main.SHUTDOWN_DEADLINE_S:g} s" in proc.output()
