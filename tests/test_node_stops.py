@@ -8,6 +8,7 @@ shutdown hangs is ended by a second signal at once, and by the shutdown deadline
 
 from __future__ import annotations
 
+import os
 import random
 import signal
 import sys
@@ -71,3 +72,24 @@ def test_a_shutdown_past_its_deadline_ends_the_process(spawn):
     assert proc.wait_exit(node_main.SHUTDOWN_DEADLINE_S + 15) == node_main.EXIT_STUCK_SHUTDOWN
     assert node_main.SHUTDOWN_DEADLINE_S <= time.monotonic() - sent < node_main.SHUTDOWN_DEADLINE_S + 10
     assert f"shutdown still running after {node_main.SHUTDOWN_DEADLINE_S:g} s" in proc.output()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGKILL], ids=lambda s: s.name)
+def test_catchwater_up_ended_at_a_random_moment_leaves_no_process_behind(sig, spawn, tmp_path, ros_env):
+    from launch_support import REDUCED, write_params
+
+    from catchwater_game.launcher import entry_point, strays
+
+    params = write_params(tmp_path / "game.yaml", REDUCED)
+    argv = ["up", "--params", str(params), "--runs-dir", str(tmp_path / "runs"), "--save", str(tmp_path / "g.rrd")]
+    argv += ["--bot", "ann:greedy", "--bot", "ben:random", "--bot-rain-after", "3"]
+    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    wait_until(lambda: "ann: joined as player" in up.output(), 90, "the bots to sit down")
+    time.sleep(random.Random(sig.name).uniform(0.0, 8.0))  # the random moment: building, rain or the end
+    domain = ros_env["ROS_DOMAIN_ID"]
+    started = {pid for pid, _ in strays(domain, mine=0)}
+    assert len(started) >= 5, started  # launcher, game, sim, viz, two bots (some may have ended already)
+    os.kill(up.pid, sig)
+    up.wait_exit(60)
+    left = lambda: [p for p in strays(domain, mine=0) if p[0] in started]  # noqa: E731
+    wait_until(lambda: not left(), 20, f"every process `up` started to be gone after {sig.name}")
