@@ -19,7 +19,7 @@ Public API::
     journal.actions()                        # [(action, PlayerKeys | None), ...] in order
     journal.spend_seq(player, seq)           # a verified command's seq, used up even if refused
     journal.spent_seqs()                     # {player: highest seq spent}
-    journal.config, journal.close(), with Journal(...) as journal: ...
+    journal.config, journal.game_id, journal.close(), with Journal(...) as journal: ...
 
 If appending raises, the in-memory game is ahead of the file: the node must
 stop rather than acknowledge (a restart replays what was written). That is for
@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
@@ -105,6 +106,7 @@ class Journal:
             self._db.execute("PRAGMA synchronous=FULL")
             self._db.executescript(_SCHEMA)
             self.config = self._bind_config(config)
+            self.game_id = self._game_id()
         except sqlite3.DatabaseError as exc:
             self._db.close()
             raise JournalError(f"{self.path} is not a usable journal: {exc}") from exc
@@ -132,6 +134,17 @@ class Journal:
         if config is not None and config != stored:
             raise JournalError(f"{self.path} was written for another game config: {stored}")
         return stored
+
+    def _game_id(self) -> int:
+        """This game's identity (World.game_id): made once, with the journal, so it survives restarts and
+        a replay of the journal is the same game; a journal from before it existed gets one now."""
+        row = self._db.execute("SELECT value FROM meta WHERE key = 'game_id'").fetchone()
+        if row is not None:
+            return int(row[0])
+        with self._db:
+            self._db.execute("BEGIN IMMEDIATE")
+            self._db.execute("INSERT OR IGNORE INTO meta VALUES ('game_id', ?)", (str(secrets.randbits(63) | 1),))
+        return int(self._db.execute("SELECT value FROM meta WHERE key = 'game_id'").fetchone()[0])
 
     def append(self, action: Action, keys: PlayerKeys | None = None) -> int:
         """Write one accepted action (and, for a Join, the player's keys); durable when this returns."""

@@ -196,6 +196,7 @@ class GameNode(Node):
         self._rejections = RateLimitedWarnings(lambda text: self.get_logger().info(text), period=1.0)
         self.signer = signing.Signer(signing.GAME)
         self.gate = Gate(lambda text: self.get_logger().warning(text))
+        self.gate.bind_game(self.journal.game_id)  # Scores of another game (a replay) are dropped
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         #: When each player's client node was last seen on the network (only players seen by this process).
         self._seen_at: dict[int, float] = {}
@@ -527,6 +528,7 @@ class GameNode(Node):
 
     def _publish_world(self) -> None:
         msg = messages.world(self.game, self.config.size, self.cell_size)
+        msg.game_id = self.journal.game_id
         msg.header = stamps.header(stamps.now(self))
         self.world_pub.publish(self.signer.sign(msg, topics.WORLD))
         self._last["world"] = (self.game.world_revision, tuple(self.game.zones()))
@@ -548,6 +550,7 @@ class GameNode(Node):
         msg = messages.rain(
             raining, self.rain_intensity, self.config.rain_duration_s, self.seed, self.game.world_revision
         )
+        msg.game_id = self.journal.game_id
         # The stamp names the rain: its start time, the same after a restart of this node, so the
         # simulation knows a re-published RainControl for the rain it is already simulating.
         started = self.game.rain_ends_at - self.config.rain_duration_s if raining else time.time()

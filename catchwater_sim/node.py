@@ -290,8 +290,11 @@ class SimNode(Node):
         sheet = water.scores()
         if self._state_path is not None:
             self._save(water)
-        self._scores_pub.publish(self._signer.sign(messages.scores(sheet), topics.SCORES))
+        scores = messages.scores(sheet)
+        scores.game_id = self._gate.game_id or 0  # the game of the World it simulates (gate: newest World)
+        self._scores_pub.publish(self._signer.sign(scores, topics.SCORES))
         flows = messages.flow_state(water.last_flow, water.world.revision, report.sim_time)
+        flows.game_id = scores.game_id
         self._flows_pub.publish(self._signer.sign(flows, topics.FLOWS))
         now = time.perf_counter()
         stats = messages.sim_stats(

@@ -34,6 +34,9 @@ CHECKS: dict[str, Callable[[object], str | None]] = {
 }
 #: Latched state: a message stamped before the last one accepted is a replay.
 MONOTONIC = frozenset({topics.WORLD, topics.GAME_STATE, topics.RAIN})
+#: The simulation's reports: they must name the game being played (World.game_id), so a signed report
+#: captured in another game is a replay. (A game has one rain, so this covers an earlier rain too.)
+BOUND_TO_GAME = frozenset({topics.SCORES, topics.FLOWS})
 
 
 class RateLimitedWarnings:
@@ -62,6 +65,9 @@ class Gate:
         self._verifiers = verifiers or {role: signing.Verifier(role, directory) for role in signing.ROLES}
         self._last_stamp: dict[str, tuple[int, int]] = {}
         self._last_revision = 0
+        #: The game the reports must belong to: from the newest World admitted, or bound by the game node.
+        self.game_id: int | None = None
+        self._bound = False
         #: Messages dropped so far, by topic (tests and benchmarks read it).
         self.dropped: dict[str, int] = {}
 
@@ -79,7 +85,16 @@ class Gate:
                 return "stamped before the one already held (a replay)"
         if topic == topics.WORLD and msg.revision < self._last_revision:
             return f"revision {msg.revision} is older than the {self._last_revision} already held"
+        if topic in BOUND_TO_GAME:
+            if self.game_id is None:
+                return "no World yet, so no game this report could belong to"
+            if msg.game_id != self.game_id:
+                return f"it belongs to another game (game id {msg.game_id}, this game's {self.game_id}): a replay"
         return None
+
+    def bind_game(self, game_id: int) -> None:
+        """Accept reports of this game only (the game node, which publishes World and reads no World)."""
+        self.game_id, self._bound = int(game_id), True
 
     def admit(self, topic: str, msg) -> bool:
         """True to act on ``msg``; False after a rate-limited warning naming the topic and the reason."""
@@ -95,4 +110,6 @@ class Gate:
             self._last_stamp[topic] = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))
         if topic == topics.WORLD:
             self._last_revision = int(msg.revision)
+            if not self._bound and msg.game_id != self.game_id:
+                self.game_id = int(msg.game_id)  # a new game (up --keep): its reports from now on
         return True

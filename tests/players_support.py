@@ -27,6 +27,7 @@ def start_game(spawn, tmp_path: Path, name: str = "game", **params):
     """The game node as its own process (two seats, no turn timeout unless overridden)."""
     params.setdefault("min_players", 2)
     params.setdefault("max_players", 2)
+    params.setdefault("start_delay_s", 0.0)
     params.setdefault("turn_timeout_s", 0.0)
     return spawn(game_argv(tmp_path / "journal.sqlite", **params), name=name)
 

@@ -21,7 +21,8 @@ DECIDED_AT_S = 12.0
 def _scores(sim_time: float, volume: float):
     from catchwater_msgs.msg import PlayerScore, Scores
 
-    return Scores(sim_time=sim_time, rain_over=sim_time >= DECIDED_AT_S, players=[PlayerScore(player=1, volume=volume)])
+    players = [PlayerScore(player=1, volume=volume)]
+    return Scores(sim_time=sim_time, rain_over=sim_time >= DECIDED_AT_S, players=players, game_id=77)
 
 
 @pytest.fixture
@@ -32,11 +33,15 @@ def watcher():
 
 
 def test_the_final_table_waits_for_the_report_that_decided_the_game(probe, watcher):
-    from catchwater_msgs.msg import GameState
+    from catchwater_msgs.msg import GameState, World
 
     scores_pub = probe.publisher(type(_scores(0.0, 0.0)), topics.SCORES)
     state_pub = probe.publisher(GameState, topics.GAME_STATE)
+    world_pub = probe.publisher(World, topics.WORLD)
     probe.wait_for_subscribers(scores_pub)
+    probe.wait_for_subscribers(world_pub)
+    world_pub.publish(signed(World(size=[4, 4, 4], cell_size=1.0, game_id=77), topics.WORLD))  # the game's id
+    wait_until(lambda: watcher.client.world is not None, what="the World at the watcher")
     scores_pub.publish(signed(_scores(DECIDED_AT_S - 0.1, 0.2087), topics.SCORES))
     wait_until(lambda: watcher.client.scores is not None, what="the first report at the watcher")
 

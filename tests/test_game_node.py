@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from ros_fixtures import python_module
+from ros_fixtures import python_module, wait_until
 
 from catchwater_model import orientation
 from catchwater_msgs_py import auth, topics
@@ -21,7 +21,8 @@ Y180 = orientation.quarter_turn(1, 2)  # elbow (+z, +x) → (−z, −x)
 
 
 def game_argv(journal: Path, **params) -> list[str]:
-    values = {"journal_path": str(journal), "turn_timeout_s": 0.0, **params}
+    # Building starts as soon as two are seated (the lobby's waiting has its own tests in test_rules).
+    values = {"journal_path": str(journal), "turn_timeout_s": 0.0, "start_delay_s": 0.0, **params}
     ros = [arg for k, v in values.items() for arg in ("-p", f"{k}:={v}")]
     return python_module("catchwater_game.node", "--ros-args", *ros)
 
@@ -240,7 +241,7 @@ def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_on
     from catchwater_msgs_py import signing, stamps
 
     wait_s = 2.0
-    _, state, _ = game_topics
+    world, state, _ = game_topics
     spawn(game_argv(tmp_path / "j.sqlite", rain_duration_s=1.0, score_wait_s=wait_s, size="[4,4,3]"), name="game")
     sim = signing.Signer(signing.SIM)
     scores = probe.publisher(Scores, topics.SCORES)
@@ -250,10 +251,11 @@ def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_on
         assert alice.wait_result(alice.simple(CommandKind.REQUEST_RAIN)).accepted
         rained_at = time.time()
         state.wait_for(lambda s: s.phase == Phase.RAINING, what="the rain")
+        game_id = world.wait_for().game_id  # the sim's reports name the game they simulate
         sim_time = 0.0
         while time.time() < rained_at + 1.0 + 2 * wait_s:
             sim_time += 0.1
-            msg = Scores(sim_time=sim_time, rain_time=min(sim_time, 0.5), rain_over=False)
+            msg = Scores(sim_time=sim_time, rain_time=min(sim_time, 0.5), rain_over=False, game_id=game_id)
             msg.players = [PlayerScore(player=seat.player_id, volume=0.0, fair_share=0.0, ratio=0.0) for seat in seats]
             msg.header = stamps.header(sim_time)
             scores.publish(sim.sign(msg, topics.SCORES))
@@ -264,6 +266,49 @@ def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_on
         assert over.draw and "no scores from the simulation" in over.result, over.result
         decided_at = next(at for at, s in state.arrivals if s.phase == Phase.OVER)
         assert decided_at >= last_sent + wait_s, "the game drew before the simulation had been silent that long"
+    finally:
+        alice.close()
+        bob.close()
+
+
+def test_a_verdict_signed_in_another_game_does_not_decide_this_one(probe, spawn, tmp_path, game_topics):
+    """Scores are signed with the sim's key, which outlives a game (the key directory); a tally captured in
+    game A and published during game B's rain must not end B: the report names the game it was simulated
+    in (World.game_id, made with each journal), and B's game node drops A's."""
+    from catchwater_msgs.msg import PlayerScore, Scores
+
+    from catchwater_game.client import GameClient
+    from catchwater_msgs_py import signing, stamps
+
+    world, state, _ = game_topics
+    a = spawn(game_argv(tmp_path / "a.sqlite", size="[4,4,3]"), name="game-a")
+    game_a = world.wait_for(what="game A's World").game_id
+    a.stop()
+    world.clear()
+    b = spawn(game_argv(tmp_path / "b.sqlite", size="[4,4,3]"), name="game-b")
+    sim = signing.Signer(signing.SIM)
+    scores = probe.publisher(Scores, topics.SCORES)
+    alice, bob = GameClient("alice", state_dir=tmp_path / "keys"), GameClient("bob", state_dir=tmp_path / "keys")
+    try:
+        seats = [alice.join(), bob.join()]
+        assert alice.wait_result(alice.simple(CommandKind.REQUEST_RAIN)).accepted
+        state.wait_for(lambda s: s.phase == Phase.RAINING, what="game B's rain")
+        game_b = world.wait_for().game_id
+        assert game_a != game_b and 0 not in (game_a, game_b)
+
+        def tally(game_id: int):
+            msg = Scores(sim_time=70.0, rain_time=60.0, rain_over=True, delivered=1.0, game_id=game_id)
+            msg.players = [PlayerScore(player=seats[0].player_id, volume=1.0), PlayerScore(player=seats[1].player_id)]
+            msg.header = stamps.header(70.0)
+            return sim.sign(msg, topics.SCORES)
+
+        probe.wait_for_subscribers(scores)
+        scores.publish(tally(game_a))  # A's tally, as captured: alice wins it with everything
+        wait_until(lambda: "belongs to another game" in b.output(), 20, "game B to drop game A's tally")
+        assert all(s.phase == Phase.RAINING for s in state.messages[-1:]), state.messages[-1]
+        scores.publish(tally(game_b))  # the same tally of B's own game decides it: the check is the game id
+        over = state.wait_for(lambda s: s.phase == Phase.OVER, 20, "B's own tally to decide B")
+        assert over.winner == seats[0].player_id
     finally:
         alice.close()
         bob.close()

@@ -38,6 +38,7 @@ def test_the_game_goes_on_when_the_sim_is_killed_and_restarted_during_the_rain(p
             journal_path=str(tmp_path / "j.sqlite"),
             size="[4,4,3]",
             turn_timeout_s=0.0,
+            start_delay_s=0.0,
             rain_duration_s=RAIN_S,
             rain_intensity_mm_per_h=100000.0,
             margin=10.0,

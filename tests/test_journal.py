@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from test_rules import play_random_game  # noqa: E402
 
 K = CommandKind
-CONFIG = GameConfig(size=(6, 6, 4), turn_timeout_s=5.0, undo_penalty_m3=0.02)
+CONFIG = GameConfig(size=(6, 6, 4), turn_timeout_s=5.0, undo_penalty_m3=0.02, start_delay_s=0.0)
 
 
 def keys(n: int) -> PlayerKeys:
@@ -44,7 +44,7 @@ def scripted_game(journal: Journal) -> Game:
         Command(2, 5, K.PLACE, now=8.5, part_type=3, cell=(4, 4, 0), orientation=5),
         Command(1, 4, K.UNDO, now=9.0),
         Command(1, 5, K.REQUEST_RAIN, now=9.5),
-        ScoreReport(30.0, {1: 0.8, 2: 0.2}, 1.0),
+        ScoreReport(30.0, {1: 0.8, 2: 0.2}, 1.0, rain_over=True),
     ]
     for action in steps:
         assert journal.apply(game, action).accepted, action

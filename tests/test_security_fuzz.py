@@ -221,6 +221,14 @@ def _cursors(draw):
     return msg
 
 
+def _sim_stats(draw):
+    from catchwater_msgs.msg import SimStats
+
+    msg = SimStats(particles=draw(u32), step=draw(u64), substeps=draw(u32))
+    msg.sim_time, msg.frame_ms, msg.sph_ms, msg.dt, msg.real_time_factor = (draw(floats) for _ in range(5))
+    return msg
+
+
 BUILDERS = {
     topics.WORLD: _world,
     topics.GAME_STATE: _game_state,
@@ -229,7 +237,10 @@ BUILDERS = {
     topics.RAIN: _rain,
     topics.COMMAND_RESULT: _result,
     topics.CURSORS: _cursors,
+    topics.SIM_STATS: _sim_stats,
 }
+#: Topics nobody signs (they only draw): checked for content only.
+UNSIGNED = frozenset({topics.CURSORS, topics.SIM_STATS})
 
 
 def _use(topic: str, msg) -> None:
@@ -270,10 +281,10 @@ def test_the_gate_drops_every_unsigned_message_on_a_signed_topic_without_raising
     lines: list[str] = []
     gate = Gate(lines.append, tmp_path_factory.mktemp("keys"))
     msg = BUILDERS[topic](data.draw)
-    if topic != topics.CURSORS:  # Cursors is not signed (it only draws ghosts): checked for content only
+    if topic not in UNSIGNED:
         msg.signature = data.draw(st.lists(u8, min_size=64, max_size=64))
     admitted = gate.admit(topic, msg)
-    if topic == topics.CURSORS:
+    if topic in UNSIGNED:
         assert admitted == (CHECKS[topic](msg) is None)
     else:
         assert not admitted and lines and topic in lines[0]

@@ -1,5 +1,7 @@
 # The flow network's state (reliable, keep-last 1).
 std_msgs/Header header
+# World.game_id of the game simulated (see Scores.game_id).
+uint64 game_id
 # World revision the network was built from.
 uint64 world_revision
 # Simulation time, seconds.

@@ -1,5 +1,7 @@
 # Rain on or off (reliable, transient-local, so a restarted simulation catches up).
 std_msgs/Header header
+# World.game_id of the game this rain belongs to.
+uint64 game_id
 bool raining
 # Rain intensity, millimetres of water per hour over the world footprint.
 float64 intensity_mm_per_h

@@ -1,6 +1,8 @@
 # Scores and the water ledger; every volume in cubic metres. The ledger is exact:
 # fallen = in_flight + in_catchers + in_pipes + delivered + lost.
 std_msgs/Header header
+# World.game_id of the game simulated: a Scores of another game is dropped by every receiver.
+uint64 game_id
 # Simulation time, seconds since the simulation started.
 float64 sim_time
 # Simulated seconds of rain so far, and whether the rain's duration (RainControl.duration_s) has
