@@ -258,6 +258,9 @@ class GameClient:
         if not self.gate.admit(topics.COMMAND_RESULT, msg):
             return
         with self._changed:
+            held = self._results.get(int(msg.seq))
+            if held is not None and held.accepted and not msg.accepted:
+                return  # an answer to a replay of this command: the command itself was accepted
             self._results[int(msg.seq)] = msg
             self._unanswered.pop(int(msg.seq), None)
             if not msg.accepted:

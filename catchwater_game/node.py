@@ -564,7 +564,7 @@ class GameNode(Node):
             return
         msg = messages.cursors(views)
         msg.header = stamps.header(stamps.now(self))
-        self.cursor_pub.publish(msg)
+        self.cursor_pub.publish(self.signer.sign(msg, topics.CURSORS))
         self._last["cursors"] = views
 
     def destroy_node(self):

@@ -2,7 +2,7 @@
 
 Without DDS security anything on the domain can publish on any topic, so a
 message is believed only when it carries the signature of its rightful node:
-World, GameState, RainControl and CommandResult of the ``game`` node, Scores
+World, GameState, RainControl, CommandResult and Cursors of the ``game`` node, Scores
 and FlowState of the ``sim`` node (:data:`SIGNER_OF`). The signature (the
 message's ``signature`` field) is over a canonical encoding of every other
 field, prefixed with the topic name, so a message cannot be replayed onto
@@ -42,6 +42,7 @@ SIGNER_OF = {
     topics.GAME_STATE: GAME,
     topics.RAIN: GAME,
     topics.COMMAND_RESULT: GAME,
+    topics.CURSORS: GAME,
     topics.SCORES: SIM,
     topics.FLOWS: SIM,
 }

@@ -240,7 +240,7 @@ BUILDERS = {
     topics.SIM_STATS: _sim_stats,
 }
 #: Topics nobody signs (they only draw): checked for content only.
-UNSIGNED = frozenset({topics.CURSORS, topics.SIM_STATS})
+UNSIGNED = frozenset({topics.SIM_STATS})
 
 
 def _use(topic: str, msg) -> None:
