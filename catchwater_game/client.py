@@ -176,6 +176,7 @@ class GameClient:
         self._send_lock = threading.Lock()
         self._changed = threading.Condition()
         self._results: dict[int, object] = {}
+        self._closing = False
         self._unanswered: dict[int, object] = {}
         self._last_rejection = None
         self._latest: dict[str, object] = {}
@@ -228,6 +229,9 @@ class GameClient:
             self._executor.spin()
         except (ExternalShutdownException, ShutdownException):
             pass
+        except Exception:  # noqa: BLE001 - the context went away under a wait (a close racing the spin)
+            if not self._closing:
+                raise
         finally:
             # rclpy's SIGINT/SIGTERM handler shuts the context down: wake every waiter so the caller can stop.
             with self._changed:
@@ -283,11 +287,13 @@ class GameClient:
                 self._changed.wait(remaining)
 
     def close(self) -> None:
-        """Stop spinning and release the node; the seat stays the player's for a rejoin."""
+        """Stop spinning and release the node; the seat stays the player's for a rejoin. The spin thread
+        ends before the node and the context go (docs: a node destroyed in use can hang)."""
+        self._closing = True
         self._executor.shutdown(timeout_sec=SHUTDOWN_TIMEOUT_S)
+        self._thread.join(timeout=SHUTDOWN_TIMEOUT_S)
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
-        self._thread.join(timeout=SHUTDOWN_TIMEOUT_S)
 
     def __enter__(self) -> GameClient:
         return self
