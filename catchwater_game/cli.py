@@ -19,6 +19,7 @@ from pathlib import Path
 from catchwater_game.launcher import START_DISCOVERY_SERVER
 from catchwater_msgs_py import env as cw_env
 from catchwater_msgs_py.codes import JoinCode
+from viz import view_flags
 
 #: Exit statuses (besides 0 = done and the launcher's EXIT_CHILD_DIED = 1).
 EXIT_REFUSED = 2
@@ -227,7 +228,7 @@ def _cmd_view(args) -> int:
     from catchwater_game.launcher import run_foreground
 
     # In its own group, stopped as one with this command: the viewer it starts (rerun --serve-web) too.
-    return run_foreground([sys.executable, "-m", "viz", "view", str(target), *args.rest])
+    return run_foreground([sys.executable, "-m", "viz", "view", str(target), *view_flags.view_argv(args)])
 
 
 def _cmd_record(args) -> int:
@@ -347,9 +348,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("output", type=Path, help="new bag directory to write")
     p.set_defaults(func=_cmd_bag)
 
-    p = sub.add_parser("view", help="open a recording (.rrd) or a bag in the Rerun viewer (other flags go to viz view)")
-    p.add_argument("file", type=Path)
-    p.set_defaults(func=_cmd_view, passes_on=True)
+    p = sub.add_parser("view", help="open a recording (.rrd) or a bag in the Rerun viewer")
+    p.add_argument("file", type=Path, help="a .rrd recording, or a bag (its folder or its .mcap file)")
+    view_flags.add_view_arguments(p, multi_host=False)
+    p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("doctor", help="what this host sees of the game, and what to do when it sees nothing")
     _add_common(p)

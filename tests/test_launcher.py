@@ -298,6 +298,17 @@ def test_view_hands_the_file_and_its_flags_to_the_viz_view_command(tmp_path, ros
     assert bad.returncode == 2 and "unrecognized arguments: --bogus" in bad.stderr
 
 
+def test_view_help_lists_every_flag_it_takes(ros_env):
+    from catchwater_game.launcher import entry_point
+
+    done = subprocess.run(
+        entry_point("catchwater", "catchwater_game.cli", "view", "--help"), env=ros_env, capture_output=True, text=True
+    )
+    assert done.returncode == 0
+    for flag in ("--web", "--web-port", "--grpc-port"):
+        assert flag in done.stdout, (flag, done.stdout)
+
+
 def _tree(pid: int) -> dict[int, int]:
     """``pid`` and every process below it: pid -> process group."""
     table = _processes()

@@ -15,7 +15,7 @@ from pathlib import Path
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
-from viz import outputs
+from viz import outputs, view_flags
 
 #: Flags that map one-to-one onto node parameters (the destination name is the parameter name).
 _PARAMETER_FLAGS = ("spawn", "web", "connect", "save", "grpc_port", "web_port", "multi_host", "recording_id")
@@ -123,10 +123,7 @@ def view_main(argv: list[str]) -> int:
     """``python -m viz view FILE [flags]``: the exit status."""
     p = argparse.ArgumentParser(prog="python -m viz view", description="Open a saved Catchwater recording.")
     p.add_argument("file", help="the .rrd recording")
-    p.add_argument("--web", action="store_true", help="serve it to a browser instead of the native viewer")
-    p.add_argument("--web-port", type=int, default=outputs.DEFAULT_WEB_PORT)
-    p.add_argument("--grpc-port", type=int, default=outputs.DEFAULT_GRPC_PORT)
-    p.add_argument("--multi-host", action="store_true", help="listen on every interface")
+    view_flags.add_view_arguments(p)
     args = p.parse_args(argv)
     try:
         return view(

@@ -45,11 +45,12 @@ import rerun as rr
 
 from catchwater_msgs_py import env as cw_env
 from catchwater_msgs_py import parent_death
+from viz import view_flags
 
 LOOPBACK = "127.0.0.1"
 ALL_INTERFACES = "0.0.0.0"  # only with an explicit --multi-host
-DEFAULT_GRPC_PORT = 9876
-DEFAULT_WEB_PORT = 9090
+DEFAULT_GRPC_PORT = view_flags.DEFAULT_GRPC_PORT
+DEFAULT_WEB_PORT = view_flags.DEFAULT_WEB_PORT
 DEFAULT_SERVER_MEMORY_LIMIT = "1GiB"
 URL_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
 #: How long one health-check flush may block the bridge, seconds.
