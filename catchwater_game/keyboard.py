@@ -97,6 +97,15 @@ def hurry(screen: Screen, now_s: float) -> bool:
     return left is not None and left <= WARN_AT_S[0]
 
 
+def _zones_line(state) -> list[str]:
+    """Every seated player's ground, once building has divided it: ``Zones: alice x0-1 | bob x2-3``."""
+    if state is None or Phase(state.phase) is Phase.LOBBY:
+        return []
+    seated = sorted((p for p in state.players if p.seat != NO_SEAT), key=lambda p: p.seat)
+    spans = [f"{p.name} x{p.zone.min_cell[0]}-{p.zone.max_cell[0] - 1}" for p in seated]
+    return ["Zones: " + " | ".join(spans)] if spans else []
+
+
 def _turn_line(screen: Screen, names: dict[int, str], now_s: float) -> str:
     state = screen.state
     if state is None:
@@ -228,6 +237,7 @@ def render(screen: Screen, now_s: float, width: int) -> tuple[list[str], list[st
     body = [
         f"Catchwater -- {who}",
         _turn_line(screen, names, now_s),
+        *_zones_line(screen.state),
         _cursor_line(screen),
         *_ghost_lines(screen, names),
         _last_part_line(screen, names),
