@@ -70,15 +70,16 @@ def test_counting_sort_and_gather_match_stable_argsort():
     np.testing.assert_array_equal(gathered_ids, ids[expected_order])
 
 
-def floor_boundary():
-    """Boundary particles on a floor at z = −s/2 below [LOW, HIGH], facing up, with their masses."""
+def floor_boundary(depth: float = 0.0):
+    """Boundary particles on a floor at z = −s/2 below [LOW, HIGH], facing up, with their masses; ``depth`` (m):
+    how far they lie behind the surface they stand for."""
     s = P.spacing
     xs = np.arange(LOW[0], HIGH[0] + 1e-9, s)
     ys = np.arange(LOW[1], HIGH[1] + 1e-9, s)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     points = np.stack([gx.ravel(), gy.ravel(), np.full(gx.size, LOW[2] + 0.01)], axis=1)
     normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
-    return build_boundary(points, normals, P.rest_density, LOW, DIMS, H, 0.62)
+    return build_boundary(points, normals, P.rest_density, LOW, DIMS, H, 0.62, depth=depth)
 
 
 def run_density(positions, boundary, width=96, boundary_width=64, groups=3):
@@ -119,18 +120,26 @@ def run_density(positions, boundary, width=96, boundary_width=64, groups=3):
     return out, lists, grid
 
 
-@pytest.mark.parametrize(("seed", "overhang"), [(1, 0.0), (2, 0.0), (3, 0.5 * H)])
-def test_density_pass_matches_oracle(seed, overhang):
+@pytest.mark.parametrize(
+    ("seed", "overhang", "depth"), [(1, 0.0, 0.0), (2, 0.0, 0.0), (3, 0.5 * H, 0.0), (4, 0.0, 0.03)]
+)
+def test_density_pass_matches_oracle(seed, overhang, depth):
     # 150 particles in a 0.4 × 0.35 × 0.3 m box: ~ the rest density, so pressures are not all zero. With an
     # overhang some lie beyond the grid, clamped into its border cells, which the search must still treat right.
+    # With a depth, the floor's surface lies that far above its layer, and particles between them (behind the
+    # surface) must not read the floor.
     positions = sorted_cloud(150, seed, height=0.35, overhang=overhang)
-    boundary = floor_boundary()
+    boundary = floor_boundary(depth)
     out, lists, _ = run_density(positions, boundary)
     neighbours, count, b_neighbours, b_count = lists
     rho, pressure, term, volume, near, near_b = reference.density(
         positions.T, boundary.positions.T, boundary.normals.T, boundary.masses, H, MASS, P.rest_density,
-        P.stiffness, MIN_GRADIENT_MOMENT,
+        P.stiffness, MIN_GRADIENT_MOMENT, depth,
     )  # fmt: skip
+    behind = (positions[2] >= boundary.positions[2, 0]) & (positions[2] < boundary.positions[2, 0] + depth)
+    if depth > 0.0:
+        assert behind.any(), "some particles should lie between the layer and its surface"
+        assert not any(near_b[i] for i in np.flatnonzero(behind)), "a particle behind the surface reads the wall"
     np.testing.assert_allclose(out["density"], rho, rtol=RTOL)
     np.testing.assert_allclose(out["pressure"], pressure, rtol=1e-7, atol=1e-6)
     np.testing.assert_allclose(out["term"], term, rtol=1e-7, atol=1e-15)

@@ -9,9 +9,15 @@ sampled wall still acts as one layer), scaled by γ (:func:`flat_wall_volume_sca
     ρ_i += Σ_b m_b W_poly6(x_i − x_b),  m_b = γ ρ0 V_b            (density)
     a_i −= Σ_b m_b P_i ∇W_spiky(x_i − x_b)                        (pressure: P_i alone, see docs/sph.md)
 
-b acts on i only from b's water side, so the two faces of a thin pipe wall do not both act on the water
-inside. A surface change re-sorts the set and recomputes V_b and the near cells only around the cells
-that changed, with the same result as a rebuild.
+b acts on i only where i is on the water side of the surface b stands for, (x_i − x_b)·n_b ≥ depth (the
+collisions' side: within their plane tolerance), so the two faces of a thin pipe wall do not both act
+on the water beside either. A test against b's own position would not do: a part's wall (0.02 m) is
+thinner than the layer's depth (0.025 m), so each face's layer lies beyond the other face, and water
+touching the outside of a pipe read both layers, 1.26 ρ0 for a lone drop where a flat wall gives it
+0.7 ρ0; the pressure of that excess flung every raindrop that landed on a pipe off at 1–2 m/s.
+
+A surface change re-sorts the set and recomputes V_b and the near cells only around the cells that
+changed, with the same result as a rebuild.
 """
 
 from __future__ import annotations
@@ -47,6 +53,9 @@ class BoundarySet(NamedTuple):
     near: np.ndarray
     #: (origin, dims, h) of the grid it is sorted in: a later set reuses it only on the same grid.
     grid_key: tuple
+    #: How far (m) each particle lies behind the surface it stands for, along its normal: the water side
+    #: of that surface is (x − x_b)·n_b ≥ depth.
+    depth: float = 0.0
 
     @property
     def count(self) -> int:
@@ -296,9 +305,11 @@ def mark_near_cells(x, y, z, cell_start, origin, dims, h, todo, reach, near):
 
 
 def build_boundary(
-    points, normals, rest_density, origin, dims, h, volume_scale, previous: BoundarySet | None = None
+    points, normals, rest_density, origin, dims, h, volume_scale, previous: BoundarySet | None = None, depth=0.0
 ) -> BoundarySet:
     """Sort boundary points into the fluid grid and give each its mass ρ0 V_b · volume_scale.
+
+    depth (m): how far the points lie behind their surfaces (:attr:`BoundarySet.depth`).
 
     previous: the set this one replaces, in the same grid (origin, dims, h), or None. V_b and the near
     cells are then recomputed only within a cell of the cells whose particles changed and copied
@@ -341,4 +352,4 @@ def build_boundary(
     boundary_volumes(sorted_positions, sorted_normals, count, grid, h, todo, previous_volume, previous_start, volume)
     mark_near_cells(x, y, z, cell_start, origin, dims, h, todo, reach, near)
     masses = rest_density * volume_scale * volume
-    return BoundarySet(sorted_positions, sorted_normals, masses, volume, cell_start, near, grid_key)
+    return BoundarySet(sorted_positions, sorted_normals, masses, volume, cell_start, near, grid_key, float(depth))

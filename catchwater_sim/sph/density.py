@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from .collide import PLANE_TOLERANCE
 from .grid import cell_coordinate
 from .kernels import FASTMATH, poly6
 
@@ -135,7 +136,8 @@ def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
                      kernel_sum + boundary_density);
     fluid_moment_i = Σ_{j≠i} (h − r_ij)² r_ij (m³), the spiky-gradient moment of the neighbours;
     boundary_density_i = Σ_b m_b W_poly6(r_ib) (kg/m³), boundary_moment_i = Σ_b m_b (h − r_ib)² r_ib (kg)
-                     over boundary particles b within h that face i ((r_i − r_b)·n_b ≥ 0).
+                     over boundary particles b within h that face i: i on the water side of b's surface,
+                     (r_i − r_b)·n_b ≥ depth − PLANE_TOLERANCE (:attr:`boundary.BoundarySet.depth`).
 
     positions: (3, ≥n) fluid positions (m) sorted by grid key, in ``grid`` (:class:`grid.Grid`, cells of
     edge h m). boundary: a :class:`boundary.BoundarySet` sorted in the same grid; its ``near`` cells are
@@ -152,6 +154,7 @@ def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
     bx, by, bz = boundary.positions[0], boundary.positions[1], boundary.positions[2]
     bnx, bny, bnz = boundary.normals[0], boundary.normals[1], boundary.normals[2]
     boundary_mass, boundary_cell_start, boundary_near = boundary.masses, boundary.cell_start, boundary.near
+    facing = boundary.depth - PLANE_TOLERANCE
     neighbours, neighbour_count = lists.fluid, lists.fluid_count
     boundary_neighbours, boundary_count = lists.boundary, lists.boundary_count
     kernel_sum, fluid_moment = sums.kernel_sum, sums.fluid_moment
@@ -250,7 +253,7 @@ def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
                                 dy = yi - by[b]
                                 dz = zi - bz[b]
                                 r2 = dx * dx + dy * dy + dz * dz
-                                if r2 < h2 and dx * bnx[b] + dy * bny[b] + dz * bnz[b] >= 0.0:
+                                if r2 < h2 and dx * bnx[b] + dy * bny[b] + dz * bnz[b] >= facing:
                                     b_density += boundary_mass[b] * poly6(r2, h)
                                     r = math.sqrt(r2)
                                     b_moment += boundary_mass[b] * (h - r) * (h - r) * r

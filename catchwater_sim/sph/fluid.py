@@ -287,6 +287,7 @@ class Fluid:
             self._h,
             self._boundary_scale,
             previous,
+            depth=BOUNDARY_DEPTH * spacing,
         )
 
     # ------------------------------------------------------------------ emitters

@@ -55,10 +55,11 @@ def counting_sort(keys: np.ndarray, n_keys: int) -> tuple[np.ndarray, np.ndarray
 
 
 def density(positions, boundary_positions, boundary_normals, boundary_mass, h, mass, rest_density, stiffness,
-            min_gradient_moment):  # fmt: skip
+            min_gradient_moment, boundary_depth=0.0):  # fmt: skip
     """(density, pressure, pressure_term, volume, fluid neighbour sets, boundary neighbour sets) by brute force.
 
-    positions (N, 3) m; boundary_positions, boundary_normals (B, 3); boundary_mass (B,) kg.
+    positions (N, 3) m; boundary_positions, boundary_normals (B, 3); boundary_mass (B,) kg; boundary_depth (m):
+    how far the boundary particles lie behind their surfaces (b acts on the water side of its surface alone).
     """
     d = positions[:, None, :] - positions[None, :, :]
     r2 = (d**2).sum(-1)
@@ -66,7 +67,7 @@ def density(positions, boundary_positions, boundary_normals, boundary_mass, h, m
     rho = mass * (poly6(r2, h) * near).sum(1)
     db = positions[:, None, :] - boundary_positions[None, :, :]
     rb2 = (db**2).sum(-1)
-    facing = (db * boundary_normals[None, :, :]).sum(-1) >= 0.0
+    facing = (db * boundary_normals[None, :, :]).sum(-1) >= boundary_depth - PLANE_TOLERANCE
     near_b = (rb2 < h * h) & facing
     rho = rho + (boundary_mass[None, :] * poly6(rb2, h) * near_b).sum(1)
     pressure = stiffness * np.maximum(rho - rest_density, 0.0)
