@@ -215,8 +215,9 @@ def test_the_ledger_is_exact_every_frame_through_backing_up_refusals_and_rebuild
     zones = sim_worlds.strips(size, [(1, 0, 2), (2, 2, 3), (3, 3, 5)])
     base = sim_worlds.tee_split()
     parts = [(p.type, p.cell, p.orientation) for p in base.parts]
-    # Capacity far below the catch (the catcher fills in ~2.3 s, then overflows its rim) and a particle
-    # budget the rain overruns.
+    # Capacity far below the catch (the catcher fills in ~3.6 s, then overflows its rim: with the budget
+    # full, rain enters as fast as particles leave, and rain that splashes onto the funnel slides down
+    # it from rest) and a particle budget the rain overruns.
     water = Water(config(pipe_capacity_m3_s=1e-4, particle_budget=400), base)
     water.set_rain(True)
     residuals = []
@@ -230,7 +231,7 @@ def test_the_ledger_is_exact_every_frame_through_backing_up_refusals_and_rebuild
         assert ledger.emitted == w.rain.count + w.reemitter.count
         rim_spills.append(any(e.connector == -1 for e in w.last_flow.emissions))
 
-    run(water, 3.5, check)
+    run(water, 4.5, check)
     assert water.fluid.ledger.refused > 0 and any(rim_spills)
 
     before = water.scores()

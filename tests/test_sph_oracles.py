@@ -239,6 +239,7 @@ def test_pair_forces_and_surface_tension_match_oracle(seed):
     surface_threshold = P.surface_threshold / H
     surface_tension_coefficient = 50.0  # N/m, far above water's, so that the term is well above rounding
     wall_viscosity = 3.0  # Pa·s, so that wall friction is exercised
+    adhesion = 2.0  # m/s² per unit of boundary weight, so that the wall adhesion is exercised
     pair_forces(
         positions,
         velocities,
@@ -251,6 +252,7 @@ def test_pair_forces_and_surface_tension_match_oracle(seed):
         P.rest_density,
         P.viscosity,
         wall_viscosity,
+        adhesion,
         grid,
         3,
         boundary,
@@ -268,7 +270,7 @@ def test_pair_forces_and_surface_tension_match_oracle(seed):
     expected = reference.pair_accelerations(
         positions.T, velocities.T, out["density"], out["term"], out["volume"], boundary.positions.T,
         boundary.masses, near_b, P.rest_density, H, MASS, P.viscosity, wall_viscosity,
-        surface_tension_coefficient, surface_threshold,
+        surface_tension_coefficient, surface_threshold, boundary.normals.T, adhesion,
     )  # fmt: skip
     for got, want in zip((pressure_acc, viscosity_acc, surface_acc), expected, strict=True):
         scale = np.abs(want).max()
@@ -377,7 +379,7 @@ def test_collide_matches_oracle(seed):
 
     want_x, want_v, want_status = reference.collide(
         x0.T, x1.T, v.T, dt, corners, rows[:, 9:12], kinds, zone_of, 3, 2, lo, hi,
-        P.restitution, P.friction, P.collision_offset, P.max_bounces,
+        P.restitution, P.friction, P.splash_speed, P.impact_friction, P.collision_offset, P.max_bounces,
     )  # fmt: skip
     status = np.zeros(n, dtype=np.int32)
     ground = GroundZones(zone_grid, zone_origin, inverse_cell, 2)
@@ -394,6 +396,8 @@ def test_collide_matches_oracle(seed):
         hi,
         P.restitution,
         P.friction,
+        P.splash_speed,
+        P.impact_friction,
         P.collision_offset,
         P.max_bounces,
         status,

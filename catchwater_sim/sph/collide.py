@@ -5,7 +5,16 @@ nearest surface the segment crosses is found (solid triangles: only from
 their water side; sink triangles: either way; the ground plane z = 0: from
 above). A solid hit reflects the velocity about the normal, keeping
 ``restitution`` of the normal and ``1 − friction`` of the tangential
-speed; the particle then travels the rest of the step from the hit point
+speed. A hit faster than ``splash_speed`` along the normal is a drop impact,
+not contact: a raindrop striking a wet wall spreads into a thin lamella and
+merges with the film on it, losing most of its kinetic energy (Rein 1993;
+Josserand & Thoroddsen 2016), tangential as well as normal, where a
+5 cm particle free to slip would keep its tangential speed and be thrown off
+a curved pipe top like a billiard ball. It gets Coulomb friction on the
+impulse beyond the threshold: the tangential speed falls by
+``impact_friction`` · (1 + restitution) · (v_n − splash_speed), not below
+zero. Water resting or flowing on a wall presses on it at g·dt ≈ 0.04 m/s a
+step, far below the threshold, and keeps sliding freely. The particle then travels the rest of the step from the hit point
 along the new velocity, plus ``offset`` along the normal, and that new
 segment is tested again, up to ``max_bounces`` times. A sink or delivering
 ground zone absorbs the particle where it crosses. Because every step is a
@@ -145,6 +154,8 @@ def collide(
     bounds_hi,
     restitution,
     friction,
+    splash_speed,
+    impact_friction,
     offset,
     max_bounces,
     status,
@@ -195,6 +206,12 @@ def collide(
                 ty = uy - normal_speed * ny
                 tz = uz - normal_speed * nz
                 keep = 1.0 - friction
+                excess = -normal_speed - splash_speed
+                if excess > 0.0:
+                    # An impact: Coulomb friction on the normal impulse beyond the splash threshold.
+                    slide = math.sqrt(tx * tx + ty * ty + tz * tz)
+                    taken = impact_friction * (1.0 + restitution) * excess
+                    keep *= 0.0 if taken >= slide else 1.0 - taken / slide
                 ux = keep * tx - restitution * normal_speed * nx
                 uy = keep * ty - restitution * normal_speed * ny
                 uz = keep * tz - restitution * normal_speed * nz

@@ -32,7 +32,7 @@ from .boundary import (
 from .collide import GroundZones, collide
 from .density import NeighbourLists, PairSums, density_and_pressure, density_sums
 from .emitters import BoxEmitter, DiscEmitter, Emitter, checked_rate, finite_vector
-from .forces import pair_forces, surface_tension
+from .forces import ADHESION_AT_CONTACT, pair_forces, surface_tension
 from .grid import Grid, assign_cells, compact, counting_sort, gather_float, gather_int
 from .integrate import symplectic_euler
 from .ledger import Accounts, Ledger
@@ -458,6 +458,7 @@ class Fluid:
             p.rest_density,
             p.viscosity,
             p.wall_viscosity,
+            p.wall_adhesion / ADHESION_AT_CONTACT,
             self._grid,
             self._unit_groups(),
             self._boundary,
@@ -514,6 +515,8 @@ class Fluid:
             self.bounds_max,
             p.restitution,
             p.friction,
+            p.splash_speed,
+            p.impact_friction,
             p.collision_offset,
             p.max_bounces,
             self._status,

@@ -24,6 +24,14 @@ from numba import njit, prange
 from .density import COLOURS, colour_units
 from .kernels import FASTMATH
 
+#: Σ_b (m_b / m) A(|r_i − r_b|) n_b · n (1) for a lone particle touching a flat wall, averaged over its
+#: position along the wall (3.2–6.1 with it, as the boundary layer is sampled a spacing apart); measured
+#: at h = 2 spacings. SPHParams.wall_adhesion / ADHESION_AT_CONTACT is the ``adhesion`` of pair_forces.
+ADHESION_AT_CONTACT = 4.7
+#: Support a of the adhesion kernel over h (1): 3h/4 reaches 0.05 m off the surface (the layer lies 0.025 m
+#: behind it), so that wetting acts on water touching a wall; with a = h it reached 0.075 m and pulled
+#: rain falling past a catcher's outer wall onto it (and under it, into a catcher below).
+ADHESION_REACH = 0.75
 #: r² (m²) below which a pair has no direction: the pair gets no pressure push and no colour gradient
 #: (both vanish or are undefined there) instead of a NaN.
 _MIN_R2 = 1.0e-18
@@ -42,6 +50,7 @@ def pair_forces(
     rest_density,
     viscosity,
     wall_viscosity,
+    adhesion,
     grid,
     n_groups,
     boundary,
@@ -57,13 +66,17 @@ def pair_forces(
                      −Σ_b m_b P_i ∇W_spiky(r_i − r_b)               (walls, see :mod:`boundary`)
     viscosity  a_i =  μ Σ_j m (v_j − v_i) / (ρ_i ρ_j) ∇²W_visc(r)
                      −μ_w Σ_b m_b v_i / (ρ_i ρ0) ∇²W_visc(r_i − r_b)  (walls at rest: wall friction)
+    adhesion   a_i −= α Σ_b (m_b / m) A(|r_i − r_b|) n_b,  A(r) = (4 (6 r − 4 r²/a − 2 a) / a)^¼ for a/2 < r ≤ a,
+               a = ADHESION_REACH · h (Akinci et al. 2013's adhesion kernel, scaled to 1 at its peak r =
+               3a/4), toward the surface b stands for (n_b its water-side normal)
     colour     ∇c_i = Σ_j m/ρ_j ∇W_poly6(r) + Σ_b m_b/ρ0 ∇W_poly6,   ∇²c_i likewise with ∇²W_poly6 and the
                self term m/ρ_i ∇²W_poly6(0); walls count as filled, so water touching a wall is not taken
                for a free surface.
 
     positions, velocities: (3, ≥n) m and m/s sorted by grid key; density ρ (kg/m³), pressure_term P
     (Pa·m⁶/kg²), volume m/ρ (m³): (≥n,); h (m), mass (kg), rest_density ρ0 (kg/m³), viscosity μ and
-    wall_viscosity μ_w (Pa·s). grid, n_groups, boundary and lists (every count within its list's width):
+    wall_viscosity μ_w (Pa·s), adhesion α (m/s²: SPHParams.wall_adhesion / ADHESION_AT_CONTACT). grid,
+    n_groups, boundary and lists (every count within its list's width):
     as :func:`density.density_sums` left them.
     Outputs: pressure_acceleration, viscosity_acceleration (3, ≥n) m/s²; colour_gradient (3, ≥n) 1/m
     and colour_laplacian (≥n,) 1/m², for :func:`surface_tension`.
@@ -72,6 +85,7 @@ def pair_forces(
     vx, vy, vz = velocities[0], velocities[1], velocities[2]
     cell_start, dims = grid.cell_start, grid.dims
     bx, by, bz = boundary.positions[0], boundary.positions[1], boundary.positions[2]
+    bnx, bny, bnz = boundary.normals[0], boundary.normals[1], boundary.normals[2]
     boundary_mass = boundary.masses
     neighbours, neighbour_count = lists.fluid, lists.fluid_count
     boundary_neighbours, boundary_count = lists.boundary, lists.boundary_count
@@ -81,6 +95,7 @@ def pair_forces(
     viscosity_laplacian = 45.0 / (math.pi * h**6)  # ∇²W_visc = viscosity_laplacian (h − r)
     poly6_derivative = -945.0 / (32.0 * math.pi * h**9)  # ∇W_poly6 = poly6_derivative (h² − r²)² r
     self_laplacian = poly6_derivative * h2 * 3.0 * h2  # ∇²W_poly6 at r = 0
+    reach = ADHESION_REACH * h  # support of the adhesion kernel (m)
     for i in prange(n):
         for d in range(3):
             pressure_acceleration[d, i] = 0.0
@@ -142,6 +157,7 @@ def pair_forces(
                         lap += volume_j * laplacian
                         colour_laplacian[j] += volume_i * laplacian
                     wall_drag = 0.0
+                    hx = hy = hz = 0.0
                     for k in range(boundary_count[i]):
                         b = np.uint64(boundary_neighbours[i, k])
                         dx = xi - bx[b]
@@ -162,10 +178,17 @@ def pair_forces(
                         cy += volume_b * c * w * dy
                         cz += volume_b * c * w * dz
                         lap += volume_b * c * (3.0 * h2 - 7.0 * r2)
+                        r = r2 * inverse_r
+                        shape = 6.0 * r - 4.0 * r2 / reach - 2.0 * reach
+                        if r > 0.5 * reach and shape > 0.0:
+                            hold = boundary_mass[b] / mass * math.sqrt(math.sqrt(4.0 * shape / reach))
+                            hx += hold * bnx[b]
+                            hy += hold * bny[b]
+                            hz += hold * bnz[b]
                     wall_rate = wall_viscosity * wall_drag / density[i]
-                    pressure_acceleration[0, i] += apx
-                    pressure_acceleration[1, i] += apy
-                    pressure_acceleration[2, i] += apz
+                    pressure_acceleration[0, i] += apx - adhesion * hx
+                    pressure_acceleration[1, i] += apy - adhesion * hy
+                    pressure_acceleration[2, i] += apz - adhesion * hz
                     viscosity_acceleration[0, i] += avx - wall_rate * vxi
                     viscosity_acceleration[1, i] += avy - wall_rate * vyi
                     viscosity_acceleration[2, i] += avz - wall_rate * vzi

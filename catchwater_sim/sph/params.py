@@ -33,6 +33,7 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "stiffness": (1.0, 1.0e6, True, True),
     "viscosity": (0.0, 1.0e4, True, True),
     "wall_viscosity": (0.0, 1.0e4, True, True),
+    "wall_adhesion": (0.0, 100.0, True, True),
     "surface_tension": (0.0, 10.0, True, True),
     "surface_threshold": (0.0, 1.0, True, True),
     "gravity": (0.0, 100.0, True, True),
@@ -45,6 +46,8 @@ _RANGES: dict[str, tuple[float, float, bool, bool]] = {
     "min_time_step": (1.0e-7, 0.1, True, True),
     "restitution": (0.0, 1.0, True, True),
     "friction": (0.0, 1.0, True, True),
+    "splash_speed": (0.0, 100.0, True, True),
+    "impact_friction": (0.0, 10.0, True, True),
     "collision_offset": (1.0e-9, 0.1, True, True),
     "max_bounces": (1, 64, True, True),
 }
@@ -70,6 +73,13 @@ class SPHParams:
     #: Viscosity μ_w (Pa·s) between the water and the walls (at rest), through the boundary particles. Off:
     #: walls are free-slip at this resolution, and ``friction`` takes a little tangential speed on each contact.
     wall_viscosity: float = 0.0
+    #: Adhesion of water to the walls (m/s²): the pull toward a wall of a lone particle touching a flat one
+    #: (averaged along it; 0.82–1.23 of it with the position over the boundary layer), fading to none
+    #: 0.075 m off the surface (:func:`forces.pair_forces`). It stands for wetting, which holds a film on a
+    #: convex surface (on a horizontal pipe it wraps around and drips from the underside) where a particle
+    #: 5 cm across, free to slip, would be flung off tangentially. 0.7 g: at most 8.6 m/s² anywhere, below
+    #: g, so no water hangs from a ceiling or the inside top of a pipe (docs/sph.md, "Rain on walls").
+    wall_adhesion: float = 6.0
     #: Surface tension coefficient σ (N/m): that of water at 20 °C. At h = 0.1 m it barely matters
     #: (Bond number ~10³) but keeps lone surface particles from drifting off.
     surface_tension: float = 0.0728
@@ -103,6 +113,16 @@ class SPHParams:
     restitution: float = 0.1
     #: Fraction of the tangential speed removed on a bounce (1); small, so that pooled water slides.
     friction: float = 0.02
+    #: Normal speed (m/s) above which a particle striking a wall is a drop impact (it splashes into the wall's
+    #: film), not water in contact: resting and flowing water presses on a wall at g·dt ≈ 0.04 m/s a step
+    #: (plus its pressure noise, well under 1 m/s), while rain arrives at up to the terminal speed. Drops
+    #: striking a surface faster than ~1 m/s spread into a lamella and lose most of their kinetic energy
+    #: (Rein 1993; Josserand & Thoroddsen 2016).
+    splash_speed: float = 1.0
+    #: Coulomb coefficient (1) of an impact: tangential speed taken, up to all of it, per unit of normal
+    #: impulse (1 + restitution) · (v_n − splash_speed) beyond the threshold. The drop merges with the slow
+    #: film on the wall instead of keeping its tangential speed; 2 stops a drop on a facet tilted up to ~60°.
+    impact_friction: float = 2.0
     #: Distance a bounced particle is placed off the surface along its normal (m); far above rounding
     #: (1e-15 m at 8 m) and far below the spacing.
     collision_offset: float = 1.0e-5

@@ -86,10 +86,11 @@ def density(positions, boundary_positions, boundary_normals, boundary_mass, h, m
 
 def pair_accelerations(positions, velocities, rho, term, volume, boundary_positions, boundary_mass, boundary_near,
                        rest_density, h, mass, viscosity, wall_viscosity, surface_tension,
-                       surface_threshold):  # fmt: skip
+                       surface_threshold, boundary_normals=None, adhesion=0.0, reach=0.75):  # fmt: skip
     """(pressure, viscosity, surface) accelerations (N, 3) m/s², by brute force over all pairs.
 
-    boundary_near (N, B) bool: which boundary particles act on which fluid particle.
+    boundary_near (N, B) bool: which boundary particles act on which fluid particle. The wall adhesion
+    −α Σ_b (m_b/m) A(r) n_b (Akinci 2013's kernel of support a = reach · h, 1 at its peak r = 3a/4) is part of the pressure term.
     """
     n = len(positions)
     d = positions[:, None, :] - positions[None, :, :]
@@ -102,6 +103,13 @@ def pair_accelerations(positions, velocities, rho, term, volume, boundary_positi
     rb2 = (db**2).sum(-1)
     grad_b = spiky_gradient(db, h) * boundary_near[..., None]
     a_pressure -= (boundary_mass[None, :, None] * term[:, None, None] * grad_b).sum(1)
+    if adhesion:
+        rb = np.sqrt(rb2)
+        a = reach * h
+        shape = 6.0 * rb - 4.0 * rb2 / a - 2.0 * a
+        held = boundary_near & (rb > 0.5 * a) & (shape > 0.0)
+        kernel = np.where(held, np.maximum(4.0 * shape / a, 0.0) ** 0.25, 0.0)
+        a_pressure -= adhesion * ((boundary_mass[None, :] / mass * kernel)[..., None] * boundary_normals[None]).sum(1)
     lap = viscosity_laplacian(r, h) * near
     dv = velocities[None, :, :] - velocities[:, None, :]
     a_viscosity = viscosity / rho[:, None] * (volume[None, :, None] * lap[..., None] * dv).sum(1)
@@ -159,7 +167,7 @@ def _crossing(tri: np.ndarray, normal: np.ndarray, sink: bool, p: np.ndarray, q:
 
 
 def collide(p0, p1, velocities, dt, triangles, normals, kinds, zone_of, n_sinks, n_zones, bounds_lo, bounds_hi,
-            restitution, friction, offset, max_bounces):  # fmt: skip
+            restitution, friction, splash_speed, impact_friction, offset, max_bounces):  # fmt: skip
     """(positions, velocities, status) after resolving each step p0 → p1 against triangles and the ground.
 
     triangles (M, 3, 3) with unit water-side normals (M, 3); kinds (M,) SOLID or sink index;
@@ -197,7 +205,13 @@ def collide(p0, p1, velocities, dt, triangles, normals, kinds, zone_of, n_sinks,
                 normal = normals[best]
             vn = v @ normal
             if vn < 0.0:
-                v = (1.0 - friction) * (v - vn * normal) - restitution * vn * normal
+                tangential = v - vn * normal
+                keep = 1.0 - friction
+                excess = -vn - splash_speed
+                if excess > 0.0:
+                    slide = float(np.linalg.norm(tangential))
+                    keep *= max(1.0 - impact_friction * (1.0 + restitution) * excess / slide, 0.0) if slide > 0.0 else 0.0
+                v = keep * tangential - restitution * vn * normal
             if bounce == max_bounces:
                 q = hit + offset * normal
                 break
