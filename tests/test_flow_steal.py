@@ -4,7 +4,7 @@ The game node, the sim node and two scripted players each run in their own proce
 victim V places a catcher on its ground; the thief T places a catcher right above it and a four-part pipe
 down to its own zone, then calls the rain (the game's default intensity). From the sim's FlowState: T's
 pipe delivers within 5 s of the rain reaching T's catcher, and once steady T's ground gets >= 90 % of what
-T's catcher collects, while V's catcher collects next to nothing.
+T's catcher collects, while V's catcher collects only what drips off the outside of T's.
 """
 
 from __future__ import annotations
@@ -113,5 +113,7 @@ def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_pa
     )
     assert 0.7 * rain <= collected <= 1.3 * rain
     assert received >= 0.9 * collected
-    assert victims <= 0.02 * collected
-    assert victims_out <= 0.02 * collected
+    # V's catcher right below still gets what runs down the outside of T's: the rain that hits the rim of
+    # T's bowl (its walls are about 8 % of the column's area) wets the wall and drips off underneath.
+    assert victims <= 0.06 * collected
+    assert victims_out <= 0.06 * collected

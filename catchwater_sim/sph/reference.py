@@ -210,7 +210,9 @@ def collide(p0, p1, velocities, dt, triangles, normals, kinds, zone_of, n_sinks,
                 excess = -vn - splash_speed
                 if excess > 0.0:
                     slide = float(np.linalg.norm(tangential))
-                    keep *= max(1.0 - impact_friction * (1.0 + restitution) * excess / slide, 0.0) if slide > 0.0 else 0.0
+                    keep *= (
+                        max(1.0 - impact_friction * (1.0 + restitution) * excess / slide, 0.0) if slide > 0.0 else 0.0
+                    )
                 v = keep * tangential - restitution * vn * normal
             if bounce == max_bounces:
                 q = hit + offset * normal

@@ -1,0 +1,128 @@
+"""The verdict measures what each structure carries home, not how soon: real game, sim and players over ROS 2.
+
+The game node and the sim node run with their packaged defaults (the default 8 × 8 × 6 world, the default
+rain, margin and rain time); two scripted players, each in its own process, build their plan and then pass,
+so the rain starts by itself after a round of passes. V sits first (zone x 0–3), T second (x 4–7).
+
+- Same rain, different pipes: V catches one of its own columns through a 2-part network, T one of its own
+  through an 8-part network. Both carry the same water home; the game is a draw.
+- The thief and the early leader: V catches its own column through a 2-part network; T steals one of V's
+  columns through a 6-part network and catches two of its own through 8-part networks that hold their
+  water for seconds. V leads while T's water is still in its pipes; T wins at the tally.
+
+Every Scores of both games gives the two equal zones equal fair shares.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from players_support import game_argv
+from ros_fixtures import python_module
+from test_flow_support import DOWN, EAST, NORTH, SOUTH, WEST, orientation_for
+
+from catchwater_msgs_py import topics
+from catchwater_msgs_py.codes import Phase
+
+PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
+#: Wall seconds for the whole game: building (two dozen turns), 60 s of rain at real time, and the tally;
+#: a cold numba cache adds the sim's compile.
+GAME_WALL_S = 420.0
+
+
+def _straight_down(x: int, y: int, top: int) -> list:
+    return [["straight", [x, y, k], 0] for k in range(top, -1, -1)]
+
+
+def _own_short(x: int, y: int) -> list:
+    """A vertical catcher one cell up and a straight to the ground below it: 2 parts."""
+    return [["vertical_catcher", [x, y, 1], 0], *_straight_down(x, y, 0)]
+
+
+def _own_long(x: int, y: int) -> list:
+    """A horizontal catcher at z 3 facing +y, three level straights, an elbow down, three straights: 8 parts,
+    all over the column x."""
+    return [
+        ["horizontal_catcher", [x, y, 3], orientation_for("horizontal_catcher", {0: NORTH})],
+        *(["straight", [x, y + j, 3], orientation_for("straight", {0: NORTH})] for j in (1, 2, 3)),
+        ["elbow", [x, y + 4, 3], orientation_for("elbow", {1: SOUTH, 0: DOWN})],
+        *_straight_down(x, y + 4, 2),
+    ]
+
+
+def _steal(y: int) -> list:
+    """A horizontal catcher over V's column (3, y) at z 3, east into T's zone, north, down: 6 parts."""
+    return [
+        ["horizontal_catcher", [3, y, 3], orientation_for("horizontal_catcher", {0: EAST})],
+        ["elbow", [4, y, 3], orientation_for("elbow", {1: WEST, 0: NORTH})],
+        ["elbow", [4, y + 1, 3], orientation_for("elbow", {1: SOUTH, 0: DOWN})],
+        *_straight_down(4, y + 1, 2),
+    ]
+
+
+def _play(probe, spawn, tmp_path, ros_env, v_plan: list, t_plan: list):
+    """Run one default game of these two plans to its end: the final GameState and every Scores."""
+    from catchwater_msgs.msg import GameState, Scores
+
+    state = probe.subscribe(GameState, topics.GAME_STATE)
+    scores = probe.subscribe(Scores, topics.SCORES)
+    game = spawn(game_argv(tmp_path / "journal.sqlite"), name="game")
+    sim = spawn(python_module("catchwater_sim.node"), name="sim")
+    keys = str(tmp_path / "keys")
+    env = {**ros_env, "CATCHWATER_JOIN_TIMEOUT": "120"}
+    v = spawn([sys.executable, PLAYER, "v", keys, json.dumps(v_plan), "pass"], name="v", env=env)
+    state.wait_for(lambda s: any(p.name == "v" for p in s.players), 120, "V seated first")
+    t = spawn([sys.executable, PLAYER, "t", keys, json.dumps(t_plan), "pass"], name="t", env=env)
+    what = f"the game over (game log {game.log_path}, sim log {sim.log_path})"
+    final = state.wait_for(lambda s: s.phase == Phase.OVER, GAME_WALL_S, what)
+    assert v.wait_exit(30) == 0, v.output()
+    assert t.wait_exit(30) == 0, t.output()
+    scores.wait_for(lambda m: m.rain_over, 30, "the tally's Scores at the probe")
+    ids = {p.name: p.id for p in final.players}
+    history = scores.messages
+    return final, ids, history[: next(i for i, m in enumerate(history) if m.rain_over) + 1]
+
+
+def _check_fair_shares(history) -> None:
+    """Equal zones (each half of the ground) have equal fair shares in every Scores."""
+    assert history, "no Scores"
+    for m in history:
+        fair = [p.fair_share for p in m.players]
+        assert len(fair) == 2 and abs(fair[0] - fair[1]) <= 1e-9, (m.sim_time, fair)
+
+
+def _ratios(m, ids) -> dict[str, float]:
+    by_id = {p.player: p.ratio for p in m.players}
+    return {name: by_id[pid] for name, pid in ids.items()}
+
+
+@pytest.mark.timeout(GAME_WALL_S + 180)
+def test_two_networks_that_carry_the_same_rain_draw_whatever_their_length(probe, spawn, tmp_path, ros_env):
+    final, ids, history = _play(probe, spawn, tmp_path, ros_env, _own_short(1, 1), _own_long(6, 1))
+    tally = history[-1]
+    print(f"tally at {tally.sim_time:.1f} s: {_ratios(tally, ids)}; {final.result}")
+    assert tally.rain_over
+    assert final.winner == 0 and final.result.startswith("draw"), final.result
+    _check_fair_shares(history)
+
+
+@pytest.mark.timeout(GAME_WALL_S + 180)
+def test_the_thief_wins_at_the_tally_though_the_victim_led_while_the_water_was_in_the_pipes(
+    probe, spawn, tmp_path, ros_env
+):
+    t_plan = [*_steal(6), *_own_long(6, 0), *_own_long(7, 0)]
+    final, ids, history = _play(probe, spawn, tmp_path, ros_env, _own_short(1, 1), t_plan)
+    tally = history[-1]
+    raining = [m for m in history if m.delivered >= 0.5 and not m.rain_over]
+    early = [m for m in raining if _ratios(m, ids)["v"] > _ratios(m, ids)["t"]]
+    print(
+        f"V led in {len(early)} of {len(raining)} rain reports (first at {early[0].sim_time if early else 0:.1f} s); "
+        f"tally at {tally.sim_time:.1f} s: {_ratios(tally, ids)}; {final.result}"
+    )
+    assert early, "V never led: the test does not show the early lead it is about"
+    assert final.winner == ids["t"], final.result
+    assert final.decided_sim_time >= tally.rain_time
+    _check_fair_shares(history)
