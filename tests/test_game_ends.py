@@ -9,12 +9,18 @@ silent simulation, plus the start of the processes.
 from __future__ import annotations
 
 import re
+import sys
+from pathlib import Path
 
 import pytest
+import yaml
 from ros_fixtures import wait_until
 
 from catchwater_game.game_config import GameConfig
 from catchwater_game.launcher import entry_point
+
+sys.path.insert(0, str(Path(__file__).parent / "peers"))
+import viz_recording  # noqa: E402
 
 RULES = GameConfig()
 #: Seconds for the processes to start and the lobby to fill (numba loads its cache, the viz opens its file).
@@ -46,3 +52,10 @@ def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table
     rows = _final_rows(out)
     names = [bot.partition(":")[0] for bot in bots]
     assert sorted(row.split()[1] for row in rows) == sorted(names), rows
+    # The run folder holds the game: its parameters, its journal, and the closed recording with its parts.
+    (run_dir,) = (tmp_path / "runs").iterdir()
+    assert f"the game's files are in {run_dir}/" in out
+    for name in ("params.yaml", "journal.sqlite"):
+        assert (run_dir / name).is_file(), name
+    assert yaml.safe_load((run_dir / "params.yaml").read_text())["game"]["ros__parameters"]["size"] == [8, 8, 6]
+    assert viz_recording.entities(tmp_path / "game.rrd", "Mesh3D:vertex_positions", "/world/parts/**")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import os
-import re
 import signal
 import socket
 import sqlite3
@@ -384,30 +383,6 @@ def test_sigterm_to_catchwater_up_stops_every_process_it_started(probe, spawn, t
     load = os.getloadavg()[0] / (os.cpu_count() or 1)
     _sigterm_leaves_nothing(up, within_s=5.0 * max(1.0, load))
     assert "[catchwater] SIGTERM: stopping" in up.output()
-
-
-def test_catchwater_up_with_two_bots_ends_with_the_game_and_leaves_it_in_its_run_folder(spawn, tmp_path):
-    import yaml
-
-    from catchwater_game.launcher import entry_point
-
-    sys.path.insert(0, str(Path(__file__).parent / "peers"))
-    import viz_recording
-
-    params = write_params(tmp_path / "reduced.yaml", REDUCED)
-    runs = tmp_path / "runs"
-    argv = ["up", "--params", str(params), "--runs-dir", str(runs), "--bot", "ann:greedy", "--bot", "ben:random"]
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv, "--bot-rain-after", "4"), name="up")
-    assert up.wait_exit(240) == 0, up.output()[-4000:]
-    out = up.output()
-    assert "Final scores" in out and re.search(r"\[up\] (Winner: (ann|ben)|Draw) \(", out), out[-4000:]
-    (run_dir,) = runs.iterdir()
-    assert f"the game's files are in {run_dir}/" in out
-    for name in ("params.yaml", "journal.sqlite", "game.rrd"):
-        assert (run_dir / name).is_file(), name
-    assert yaml.safe_load((run_dir / "params.yaml").read_text())["game"]["ros__parameters"]["size"] == [4, 4, 3]
-    # The recording was closed (readable to its end) and holds the parts that stood.
-    assert viz_recording.entities(run_dir / "game.rrd", "Mesh3D:vertex_positions", "/world/parts/**")
 
 
 def test_catchwater_up_keep_starts_a_new_game_in_a_new_run_folder_after_one_ends(probe, spawn, tmp_path):

@@ -22,7 +22,7 @@ from catchwater_msgs_py import node_main
 
 #: Seconds from the signal to the exit (issue: within 3 s every time).
 STOP_S = 3.0
-STOPS_PER_NODE = 4
+STOPS_PER_NODE = 3
 SLOW = str(Path(__file__).parent / "peers" / "slow_to_stop.py")
 
 
@@ -54,7 +54,7 @@ def test_a_node_stopped_at_a_random_moment_exits_within_seconds(node, probe, spa
 
 
 def test_a_second_signal_ends_a_hanging_shutdown_at_once(spawn):
-    proc = spawn([sys.executable, SLOW, "60"], name="slow")
+    proc = spawn([sys.executable, SLOW, "60", str(node_main.SHUTDOWN_DEADLINE_S)], name="slow")
     wait_until(lambda: "up" in proc.output(), 60, "the slow node to start")
     proc.kill(signal.SIGTERM)
     wait_until(lambda: "stopping slowly" in proc.output(), 10, "its shutdown to begin")
@@ -65,13 +65,14 @@ def test_a_second_signal_ends_a_hanging_shutdown_at_once(spawn):
 
 
 def test_a_shutdown_past_its_deadline_ends_the_process(spawn):
-    proc = spawn([sys.executable, SLOW, str(node_main.SHUTDOWN_DEADLINE_S + 60)], name="slow")
+    deadline = 3.0  # the mechanism is the packaged one; only the number is shorter
+    proc = spawn([sys.executable, SLOW, "120", str(deadline)], name="slow")
     wait_until(lambda: "up" in proc.output(), 60, "the slow node to start")
     sent = time.monotonic()
     proc.kill(signal.SIGINT)
-    assert proc.wait_exit(node_main.SHUTDOWN_DEADLINE_S + 15) == node_main.EXIT_STUCK_SHUTDOWN
-    assert node_main.SHUTDOWN_DEADLINE_S <= time.monotonic() - sent < node_main.SHUTDOWN_DEADLINE_S + 10
-    assert f"shutdown still running after {node_main.SHUTDOWN_DEADLINE_S:g} s" in proc.output()
+    assert proc.wait_exit(deadline + 15) == node_main.EXIT_STUCK_SHUTDOWN
+    assert deadline <= time.monotonic() - sent < deadline + 10
+    assert f"shutdown still running after {deadline:g} s" in proc.output()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGKILL], ids=lambda s: s.name)

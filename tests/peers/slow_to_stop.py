@@ -1,8 +1,9 @@
 """A node whose destroy_node takes SECONDS (argv[1]) to finish: stands for a shutdown that hangs.
 
-    slow_to_stop.py SECONDS
+    slow_to_stop.py SECONDS DEADLINE
 
-Run through node_main.run like every Catchwater node; prints "up" once spinning.
+Run through node_main.run like every Catchwater node, with a shutdown deadline of DEADLINE seconds;
+prints "up" once made.
 """
 
 from __future__ import annotations
@@ -27,4 +28,4 @@ class SlowToStop(Node):
 
 
 if __name__ == "__main__":
-    sys.exit(node_main.run(SlowToStop, "slow_to_stop", argv=sys.argv[:1]))
+    sys.exit(node_main.run(SlowToStop, "slow_to_stop", argv=sys.argv[:1], shutdown_deadline_s=float(sys.argv[2])))
