@@ -73,11 +73,13 @@ class Gate:
 
     def problem(self, topic: str, msg) -> str | None:
         """Why ``msg`` on ``topic`` must be dropped, or None (nothing is remembered: see :meth:`admit`)."""
-        role = signing.SIGNER_OF.get(topic)
-        if role is not None and (why := self._verifiers[role].problem(msg, topic)):
-            return why
+        # Content first: its limits (counts, lengths) are checked before anything whose cost grows with the
+        # message, so an oversized forgery is refused without hashing megabytes for its signature.
         check = CHECKS.get(topic)
         if check is not None and (why := check(msg)):
+            return why
+        role = signing.SIGNER_OF.get(topic)
+        if role is not None and (why := self._verifiers[role].problem(msg, topic)):
             return why
         if topic in MONOTONIC:
             stamp = (int(msg.header.stamp.sec), int(msg.header.stamp.nanosec))

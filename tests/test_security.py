@@ -327,3 +327,22 @@ def test_sim_stats_a_display_cannot_hold_are_dropped_at_the_gate(field, value):
     assert gate.admit(topics.SIM_STATS, good)
     setattr(good, field, value)
     assert not gate.admit(topics.SIM_STATS, good) and gate.dropped[topics.SIM_STATS] == 1
+
+
+def test_an_oversized_unsigned_scores_is_refused_by_its_size_before_its_signature_is_checked(tmp_path):
+    """A 10 MB forged Scores once held the game node 2.2 s while its signature was hashed."""
+    from catchwater_msgs.msg import PlayerScore, Scores
+
+    from catchwater_trust.gate import Gate
+
+    class Counting:
+        calls = 0
+
+        def problem(self, msg, topic):
+            Counting.calls += 1
+            return "bad signature"
+
+    gate = Gate(lambda text: None, tmp_path, verifiers={signing.GAME: Counting(), signing.SIM: Counting()})
+    big = Scores(players=[PlayerScore(player=1 + i % 4) for i in range(200_000)])
+    assert not gate.admit(topics.SCORES, big) and Counting.calls == 0
+    assert not gate.admit(topics.SCORES, Scores()) and Counting.calls == 1  # a small one does reach it
