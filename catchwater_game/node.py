@@ -499,7 +499,9 @@ class GameNode(Node):
             )
             if owner is None and unclaimed and name == UNKNOWN_NODE_NAME and gid not in self._command_publishers:
                 owner = sender
-            if owner is not None:
+            if owner is not None and gid not in self._command_publishers:
+                # Bound once: a name is discovery data anyone can rewrite, so a writer already bound to a
+                # player is never handed to another by a name (that once made a present player away).
                 if len(self._command_publishers) >= MAX_COMMAND_PUBLISHERS:
                     self._command_publishers.clear()  # bounded memory; the present are seen again at once
                 self._command_publishers[gid] = owner
