@@ -145,9 +145,16 @@ def test_replay_of_the_journal_makes_the_same_placements_and_ends(demo_run, tmp_
     with Journal(run_dir / "journal.sqlite") as j:
         assert j.replay().game.phase.name == "OVER"
     assert "Final scores" in out and (run_dir / "game.rrd").is_file()
-    # Same seed, same machine, the structure fixed during the rain: the same final table and verdict.
+    # Same seed, same machine, the structure fixed during the rain: the same verdict, and each player's
+    # litres within 0.5 L. Not to the last digit: the verdict is taken at the tally, after the rain, and a
+    # journal replay switches to the last World at rain time 0 where the game switched 0.2 s before the
+    # rain (the bag replay of test_recordings is the bit-exact one).
     replayed, recorded = _final_table(out), _final_table(demo_run.out)
-    assert replayed == recorded, "\n".join(["replay:", *replayed, "original:", *recorded])
+    why = "\n".join(["replay:", *replayed, "original:", *recorded])
+    assert replayed[-1] == recorded[-1], why
+    litres = lambda table: {row.split()[0]: float(row.split()[1]) for row in table[2:-1]}  # noqa: E731
+    assert litres(replayed).keys() == litres(recorded).keys(), why
+    assert all(abs(litres(replayed)[k] - v) <= 0.5 for k, v in litres(recorded).items()), why
 
 
 def _final_table(out: str) -> list[str]:

@@ -35,13 +35,14 @@ def _final_rows(out: str) -> list[str]:
 
 
 @pytest.mark.parametrize(
-    "bots",
-    [("a:greedy", "b:random"), ("a:greedy", "b:greedy", "c:random", "d:random")],
-    ids=["two-bots", "four-bots"],
+    ("bots", "viz"),
+    [(("a:greedy", "b:random"), False), (("a:greedy", "b:greedy", "c:random", "d:random"), True)],
+    ids=["two-bots", "four-bots-recorded"],
 )
 @pytest.mark.timeout(BOUND_S + 60)
-def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table(spawn, tmp_path, bots):
-    argv = ["up", "--runs-dir", str(tmp_path / "runs"), "--save", str(tmp_path / "game.rrd")]
+def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table(spawn, tmp_path, bots, viz):
+    outputs = ["--save", str(tmp_path / "game.rrd")] if viz else ["--no-viz"]  # one of them records the game
+    argv = ["up", "--runs-dir", str(tmp_path / "runs"), *outputs]
     for bot in bots:
         argv += ["--bot", bot]
     up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
@@ -58,4 +59,5 @@ def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table
     for name in ("params.yaml", "journal.sqlite"):
         assert (run_dir / name).is_file(), name
     assert yaml.safe_load((run_dir / "params.yaml").read_text())["game"]["ros__parameters"]["size"] == [8, 8, 6]
-    assert viz_recording.entities(tmp_path / "game.rrd", "Mesh3D:vertex_positions", "/world/parts/**")
+    if viz:
+        assert viz_recording.entities(tmp_path / "game.rrd", "Mesh3D:vertex_positions", "/world/parts/**")
