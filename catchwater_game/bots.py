@@ -379,6 +379,10 @@ class BotPlayer:
         state = self.client.game_state
         if self._said_ready or state is None or state.phase != Phase.LOBBY:
             return
+        if not any(p.id == self.client.seat.player_id for p in state.players):
+            return  # a GameState from before this bot's join: its join may have filled the table and started it
+        if state.turn_deadline.sec == 0 and state.turn_deadline.nanosec == 0:
+            return  # no start delay runs yet (too few seated): nothing waits for this bot's word
         result = self._answer(self.client.simple(CommandKind.READY), stop)
         self._said_ready = True
         if result is not None:

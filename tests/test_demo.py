@@ -151,7 +151,7 @@ def test_replay_of_the_journal_makes_the_same_placements_and_ends(demo_run, tmp_
     # rain (the bag replay of test_recordings is the bit-exact one).
     replayed, recorded = _final_table(out), _final_table(demo_run.out)
     why = "\n".join(["replay:", *replayed, "original:", *recorded])
-    assert replayed[-1] == recorded[-1], why
+    assert replayed[-1].split(" (")[0] == recorded[-1].split(" (")[0], why  # "Winner: NAME" or "Draw"
     litres = lambda table: {row.split()[0]: float(row.split()[1]) for row in table[2:-1]}  # noqa: E731
     assert litres(replayed).keys() == litres(recorded).keys(), why
     assert all(abs(litres(replayed)[k] - v) <= 0.5 for k, v in litres(recorded).items()), why
