@@ -21,7 +21,7 @@ import threading
 import time
 from pathlib import Path
 
-from game_bench import TARGET_MEDIAN_MS, game_with_two_players, isolated_run, place_all, summary
+from game_bench import TARGET_MEDIAN_MS, game_with_players, isolated_run, place_all, summary
 
 from catchwater_msgs_py import qos, topics
 
@@ -45,7 +45,7 @@ def main() -> None:
     from catchwater_msgs.msg import CommandResult
 
     flood_answers = [0]
-    with game_with_two_players(tmp, log) as (game, players):
+    with game_with_players(tmp, log) as (game, players):
         victim = players[0].seat.player_id
         lock = threading.Lock()
 

@@ -35,14 +35,21 @@ def isolated_run(prefix: str) -> Path:
     return tmp
 
 
-def start_game(tmp: Path, output=subprocess.DEVNULL) -> subprocess.Popen:
-    """The game node in its own process: two seats, no turn timeout, a command budget no player reaches."""
+#: The benchmarks' players, in seat order.
+NAMES = ("alice", "bob", "carol", "dora")
+
+
+def start_game(tmp: Path, output=subprocess.DEVNULL, seats: int = 2) -> subprocess.Popen:
+    """The game node in its own process: ``seats`` seats (it starts once all are taken), no turn timeout, a
+    command budget no player reaches."""
     params = {
         "journal_path": tmp / "j.sqlite",
         "size": f"[{WORLD_EDGE},{WORLD_EDGE},{WORLD_EDGE}]",
         "turn_timeout_s": 0.0,
         "command_rate_per_s": 1000.0,
-        "max_players": 2,
+        "min_players": seats,
+        "max_players": seats,
+        "start_delay_s": 0.0,
     }
     args = [item for key, value in params.items() for item in ("-p", f"{key}:={value}")]
     return subprocess.Popen(
@@ -51,12 +58,17 @@ def start_game(tmp: Path, output=subprocess.DEVNULL) -> subprocess.Popen:
 
 
 @contextmanager
-def game_with_two_players(tmp: Path, output=subprocess.DEVNULL) -> Iterator[tuple[subprocess.Popen, list[GameClient]]]:
-    """The game node (:func:`start_game`) and two players joined to it, alice and bob; all closed at the end."""
-    game = start_game(tmp, output)
+def game_with_players(
+    tmp: Path, output=subprocess.DEVNULL, seats: int = 2
+) -> Iterator[tuple[subprocess.Popen, list[GameClient]]]:
+    """The game node (:func:`start_game`) and ``seats`` players joined to it (alice, bob, ...); all closed at
+    the end."""
+    if not 2 <= seats <= len(NAMES):
+        raise ValueError(f"seats must be 2..{len(NAMES)}, got {seats}")
+    game = start_game(tmp, output, seats)
     players: list[GameClient] = []
     try:
-        players = [GameClient(name, state_dir=tmp / "players") for name in ("alice", "bob")]
+        players = [GameClient(name, state_dir=tmp / "players") for name in NAMES[:seats]]
         for player in players:
             player.join()
         yield game, players
@@ -68,11 +80,11 @@ def game_with_two_players(tmp: Path, output=subprocess.DEVNULL) -> Iterator[tupl
 
 
 def place_all(players, count: int, first_cell: int = 0) -> tuple[list[float], int]:
-    """``count`` alternating placements; their commit → World latencies (ms, publishing the signed PLACE until
-    the other player's World holds it) and how many got no answer."""
-    watcher, latencies, unanswered = players[1], [], 0
+    """``count`` placements in turn order; their commit → World latencies (ms, publishing the signed PLACE until
+    the next player's World holds it) and how many got no answer."""
+    latencies, unanswered = [], 0
     for n in range(count):
-        who = players[n % 2]
+        who, watcher = players[n % len(players)], players[(n + 1) % len(players)]
         who.wait_for(who.is_my_turn, 10)
         revision = watcher.world.revision if watcher.world else 0
         cell = first_cell + n
@@ -83,7 +95,7 @@ def place_all(players, count: int, first_cell: int = 0) -> tuple[list[float], in
         except ClientError:
             unanswered += 1
             continue
-        watcher.wait_for(lambda r=revision: watcher.world is not None and watcher.world.revision > r, 10)
+        watcher.wait_for(lambda w=watcher, r=revision: w.world is not None and w.world.revision > r, 10)
         latencies.append((time.perf_counter() - t0) * 1e3)
         who.wait_for(lambda w=who, r=revision: w.game_state.world_revision > r, 10)
     return latencies, unanswered

@@ -108,6 +108,12 @@ class OrientationMemory:
         self._turned = False
         return self._chosen.get(new_part, self._defaults.get(new_part, orientation.IDENTITY))
 
+    def reset(self, part: int) -> int:
+        """Esc: ``part`` goes back to its default orientation (the one returned), forgetting the player's own."""
+        self._chosen.pop(part, None)
+        self._turned = False
+        return self._defaults.get(part, orientation.IDENTITY)
+
 
 @cache
 def _paths_from(start: int) -> dict[int, tuple[tuple[int, int], ...]]:
@@ -178,17 +184,27 @@ def move_path(start: Cell, target: Cell) -> list[Vec]:
 @dataclass(frozen=True)
 class LayerMap:
     """A top-down map of layer ``k`` as the viewer faces it: rows run away (+x) up the screen, columns left
-    (+y) to right (−y). Parts show their owner's seat number, the ghost ``@`` (``X`` on a taken cell), a free
-    cell ``.``."""
+    (+y) to right (−y). Each cell is two characters: a part is its type's glyph (:data:`GLYPHS`) and its
+    owner's mark (seat + 1; ``*`` for anyone else), the ghost ``@`` (``X`` and the owner's mark on a taken
+    cell), a free cell ``.``."""
 
     k: int
     rows: list[str] = field(default_factory=list)
 
 
+#: One letter per part type on the layer map (catchers in capitals: they are what catches the rain).
+GLYPHS = {"straight": "s", "elbow": "e", "tee": "t", "cross": "c", "five_way": "f",
+          "vertical_catcher": "V", "horizontal_catcher": "H"}  # fmt: skip
 GHOST_MARK = "@"
 #: The ghost over a cell that already holds a part.
 CLASH_MARK = "X"
 FREE_MARK = "."
+
+
+def glyph_legend() -> str:
+    """'s straight, e elbow, ..., V/H catchers'."""
+    named = [f"{glyph} {name.replace('_', '-')}" for name, glyph in GLYPHS.items() if not name.endswith("catcher")]
+    return ", ".join([*named, "V/H catchers"])
 
 
 def layer_map(world: World, k: int, seats: dict[int, int], ghost: Cell | None) -> LayerMap:
@@ -200,11 +216,12 @@ def layer_map(world: World, k: int, seats: dict[int, int], ghost: Cell | None) -
         for j in reversed(range(ny)):
             cell = (i, j, k)
             part = world.part_at(cell)
+            owner = "" if part is None else str(seats.get(part.owner, "*"))
             if ghost == cell:
-                marks.append(GHOST_MARK if part is None else CLASH_MARK)
+                marks.append(GHOST_MARK + " " if part is None else CLASH_MARK + owner)
             elif part is None:
-                marks.append(FREE_MARK)
+                marks.append(FREE_MARK + " ")
             else:
-                marks.append(str(seats[part.owner]) if part.owner in seats else "*")
-        rows.append(" ".join(marks))
+                marks.append(GLYPHS[part.type.name] + owner)
+        rows.append(" ".join(marks).rstrip())
     return LayerMap(k, rows)

@@ -24,11 +24,13 @@ the part just placed.
 from __future__ import annotations
 
 import curses
+import textwrap
 import time
 from dataclasses import dataclass
 
 from catchwater_game import ghost, keymap
 from catchwater_game.client import GameClient, describe_result, world_from_msg
+from catchwater_model import orientation
 from catchwater_model.parts import BY_CODE, by_name, name_of
 from catchwater_model.world import World
 from catchwater_msgs_py import topics
@@ -49,6 +51,11 @@ NOTICE_SHOW_S = 8.0
 WARN_AT_S = (10.0, 3.0)
 #: Seconds the client waits for its commands' answers and a fresh cursor before it turns a selected part.
 SETTLE_S = 1.0
+#: Rows from which the screen also shows the parts' key legend and the note on the 3D view (the key help
+#: names the part keys too, so a 24-row screen gives those rows to the game's log).
+TALL_ROWS = 32
+#: Seconds Q waits for the server to take one's LEAVE (after the game, Q leaves at once).
+LEAVE_WAIT_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -68,6 +75,8 @@ class Screen:
     note: str = ""
     world: World | None = None
     notice: str = ""
+    #: Layers above (+) or below (−) the ghost's that the map shows ([ and ]).
+    look: int = 0
 
 
 def seconds_left(deadline, now_s: float) -> float | None:
@@ -98,11 +107,11 @@ def hurry(screen: Screen, now_s: float) -> bool:
 
 
 def _zones_line(state) -> list[str]:
-    """Every seated player's ground, once building has divided it: ``Zones: alice x0-1 | bob x2-3``."""
+    """Every seated player's ground, once building has divided it: ``Zones: 1 alice x0-1 | 2 bob x2-3``."""
     if state is None or Phase(state.phase) is Phase.LOBBY:
         return []
     seated = sorted((p for p in state.players if p.seat != NO_SEAT), key=lambda p: p.seat)
-    spans = [f"{p.name} x{p.zone.min_cell[0]}-{p.zone.max_cell[0] - 1}" for p in seated]
+    spans = [f"{p.seat + 1} {p.name} x{p.zone.min_cell[0]}-{p.zone.max_cell[0] - 1}" for p in seated]
     return ["Zones: " + " | ".join(spans)] if spans else []
 
 
@@ -134,7 +143,7 @@ def _cursor_line(screen: Screen) -> str:
     part = name_of(cursor.part_type)
     cell = tuple(int(v) for v in cursor.cell)
     legality = f"legal, {len(cursor.links)} link(s)" if cursor.legal else f"ILLEGAL: {cursor.reason}"
-    return f"Part {part}  cell {cell}  orientation {cursor.orientation}  mode {screen.mode.name.lower()}  -- {legality}"
+    return f"Part {part}  cell {cell}  -- {legality}"
 
 
 def _ground_of(world: World, cell, state) -> str:
@@ -152,22 +161,22 @@ def _ghost_lines(screen: Screen, names: dict[int, str]) -> list[str]:
     """The ghost's connectors in view words (and what each would link to), and where its lowest one leads."""
     cursor, world = screen.cursor, screen.world
     if cursor is None or world is None or cursor.part_type not in BY_CODE:
-        return ["Connectors: -", "Lowest connector: -"]
+        return ["Connectors: -", "Lowest end: -"]
     part, cell, orient = BY_CODE[cursor.part_type], tuple(int(v) for v in cursor.cell), int(cursor.orientation)
     views = ghost.connector_report(world, part, cell, orient)
     linking = [f"{v.word} to #{v.links_to}" for v in views if v.links_to]
     lines = ["Connectors: " + ghost.describe_connectors(views) + "  | would link: " + (", ".join(linking) or "none")]
     lowest = ghost.lowest_connector(part, cell, orient)
     if lowest is None:
-        return [*lines, "Lowest connector: none"]
+        return [*lines, "Lowest end: none"]
     d, target = lowest
     if not world.in_bounds(target):
         what = "outside the world" + (" (onto the ground)" if target[2] < 0 else "")
     else:
         there = world.part_at(target)
         held = "free" if there is None else f"holds {there.type.name} #{there.id}"
-        what = f"{held}, {_ground_of(world, target, screen.state)}, {target[2]} cell(s) above the ground"
-    return [*lines, f"Lowest connector: {keymap.VIEW_WORDS[d]} -> cell {target}: {what}"]
+        what = f"{held}, {_ground_of(world, target, screen.state)}, height {target[2]}"
+    return [*lines, f"Lowest end: {keymap.VIEW_WORDS[d]} -> cell {target}: {what}"]
 
 
 def _last_part_line(screen: Screen, names: dict[int, str]) -> str:
@@ -190,21 +199,61 @@ def _last_part_line(screen: Screen, names: dict[int, str]) -> str:
     )
 
 
-def _map_lines(screen: Screen) -> list[str]:
+def _map_lines(screen: Screen, look: int = 0) -> list[str]:
+    """The layer map (``look`` layers above the ghost's; [ and ] change it): a head line, then each row after
+    its x and the mark of the player whose ground strip it is, then the key to the glyphs."""
     cursor, world, state = screen.cursor, screen.world, screen.state
     if cursor is None or world is None:
         return []
     cell = tuple(int(v) for v in cursor.cell)
-    seats = {int(p.id): int(p.seat) + 1 for p in state.players if p.seat != NO_SEAT} if state else {}
-    legend = "  ".join(f"{mark}={p.name}" for p in (state.players if state else ()) if (mark := seats.get(p.id)))
-    layer = ghost.layer_map(world, cell[2], seats, cell)
-    nx = world.size[0]
-    ny = world.size[1]
-    head = (
-        f"Layer k={layer.k} from above (away is up; columns y {ny - 1}..0 left to right):"
-        f" @ ghost  X ghost on a part  . free  {legend}"
-    )
-    return [head, *(f"  x{nx - 1 - row:<2} {line}" for row, line in enumerate(layer.rows))]
+    nx, ny, nz = world.size
+    k = min(max(cell[2] + look, 0), nz - 1)
+    marks = _marks(state)
+    layer = ghost.layer_map(world, k, marks, cell if k == cell[2] else None)
+    where = "the ghost's" if k == cell[2] else f"looking; ghost at k={cell[2]}"
+    head = f"Layer k={k} ({where}) from above, away up, y {ny - 1}..0 left to right; [ ] layers"
+    zones = {}
+    for p in state.players if state else ():
+        if p.seat != NO_SEAT:
+            zones.update({i: marks.get(int(p.id), 0) for i in range(p.zone.min_cell[0], p.zone.max_cell[0])})
+    rows = [f"  x{i:<2}{zones.get(i, ' ')}| {line}" for i, line in zip(reversed(range(nx)), layer.rows, strict=True)]
+    return [head, *rows]
+
+
+def _map_key() -> str:
+    return f"Key: {ghost.glyph_legend()}; then the owner's number; @ ghost; zone's number before |"
+
+
+def _beside(left: list[str], right: list[str], width: int) -> tuple[list[str], list[str]]:
+    """``left`` with the first lines of ``right`` (each wrapped whole to the columns left over) set to its
+    right while they fit beside it; the lines of ``right`` that did not fit are returned."""
+    column = max((len(line) for line in left), default=0) + 2
+    if width - column < 30:
+        return left, right
+    pieces: list[str] = []
+    placed = 0
+    for line in right:
+        wrapped = _fit(line, width - column)
+        if len(pieces) + len(wrapped) > len(left):
+            break
+        pieces += wrapped
+        placed += 1
+    out = [
+        Marked(line.ljust(column) + piece, getattr(piece, "mark", 0), column) if piece else line
+        for line, piece in zip(left, [*pieces, *[""] * (len(left) - len(pieces))], strict=True)
+    ]
+    return out, right[placed:]
+
+
+def _whole(lines: list[str], width: int, rows: int) -> list[str]:
+    """As many of ``lines`` as fit in ``rows``, each wrapped to ``width`` and shown whole or not at all."""
+    out: list[str] = []
+    for line in lines:
+        wrapped = _fit(line, width)
+        if len(out) + len(wrapped) > rows:
+            break
+        out += wrapped
+    return out
 
 
 def _score_lines(screen: Screen, names: dict[int, str]) -> list[str]:
@@ -220,36 +269,103 @@ def _score_lines(screen: Screen, names: dict[int, str]) -> list[str]:
     return lines
 
 
-def render(screen: Screen, now_s: float, width: int) -> tuple[list[str], list[str]]:
-    """The body lines and the help lines of one frame, each cut to ``width`` characters."""
-    names = {} if screen.state is None else {int(p.id): p.name for p in screen.state.players}
+class Marked(str):
+    """A screen line drawn in a player's colour from column ``start`` on: ``mark`` is the player's map mark
+    (seat + 1; 0: nobody's)."""
+
+    mark: int
+    start: int
+
+    def __new__(cls, text: str, mark: int = 0, start: int = 0):
+        line = super().__new__(cls, text)
+        line.mark, line.start = mark, start
+        return line
+
+
+def _marks(state) -> dict[int, int]:
+    """Player id → the one number a player has on every line of the screen: their seat + 1."""
+    return {int(p.id): int(p.seat) + 1 for p in state.players if p.seat != NO_SEAT} if state is not None else {}
+
+
+def _fit(line: str, width: int) -> list[str]:
+    """``line`` wrapped at spaces into lines of at most ``width`` (continued lines indented), keeping its mark;
+    a word longer than the width is the only thing ever cut."""
+    mark = getattr(line, "mark", 0)
+    if len(line) <= width:
+        return [line]
+    pieces = textwrap.wrap(line, width, subsequent_indent="    ", break_long_words=True, drop_whitespace=True)
+    return [Marked(piece, mark) for piece in pieces] or [""]
+
+
+def _story_lines(screen: Screen, names: dict[int, str]) -> list[Marked]:
+    """The game's events (GameState.story), newest first, each after its player's mark (``*``: the game's);
+    a placed part still standing also says where its open connectors face, in the view's words."""
+    state, world = screen.state, screen.world
+    if state is None or not state.story:
+        return []
+    marks = _marks(state)
+    lines = []
+    for event in reversed(state.story):
+        mark = marks.get(int(event.player), 0)
+        text = f"{mark or '*'} {event.text}"
+        part = world.parts.get(int(event.part)) if world is not None and event.part else None
+        if part is not None and "placed" in event.text:
+            ends = [keymap.VIEW_WORDS[d] for i, d in enumerate(part.directions) if world.link_of(part.id, i) is None]
+            text += f", open: {', '.join(ends) or 'none'}"
+        lines.append(Marked(text, mark))
+    return lines
+
+
+def render(screen: Screen, now_s: float, width: int, height: int = 40) -> tuple[list[str], list[str]]:
+    """The body lines and the help lines of one frame for a ``width`` × ``height`` terminal: every line fits
+    (long ones wrap at spaces), and the game's log takes the rows the rest leaves (the newest events)."""
+    state = screen.state
+    names = {} if state is None else {int(p.id): p.name for p in state.players}
+    marks = _marks(state)
     seat = screen.seat
     who = screen.name
-    if seat is not None:
-        who += f" (player {seat.player_id}, seat {seat.seat})"
-        me = next((p for p in screen.state.players if p.id == seat.player_id), None) if screen.state else None
-        if me is not None and not seat.spectator:
+    if seat is not None and seat.spectator:
+        who += " (spectator)"
+    elif seat is not None:
+        who += f" (player {marks.get(seat.player_id, seat.seat + 1)})"
+        me = next((p for p in state.players if p.id == seat.player_id), None) if state else None
+        if me is not None:
             zone = me.zone
             who += f"  zone x {zone.min_cell[0]}-{zone.max_cell[0] - 1}, y {zone.min_cell[1]}-{zone.max_cell[1] - 1}"
     refusal = "Refused: " + describe_result(screen.rejection) if screen.rejection is not None else ""
     # One row for a refusal and a notice when there is at most one (the rows below do not jump), two for both.
     messages = [m for m in (refusal, screen.notice) if m] or [""]
-    body = [
-        f"Catchwater -- {who}",
-        _turn_line(screen, names, now_s),
-        *_zones_line(screen.state),
-        _cursor_line(screen),
-        *_ghost_lines(screen, names),
-        _last_part_line(screen, names),
-        *messages,
-        *_score_lines(screen, names),
-        *_map_lines(screen),
-        "Parts: " + keymap.part_legend(),
-        VIEW_NOTE,
-    ]
+    over = state is not None and Phase(state.phase) is Phase.OVER
+    if over:
+        head = [f"Catchwater -- {who}", _turn_line(screen, names, now_s), *_zones_line(state), *messages]
+        tail = _score_lines(screen, names)
+        help_lines = ["Q to leave"]
+    else:
+        head = [
+            f"Catchwater -- {who}",
+            _turn_line(screen, names, now_s),
+            *_zones_line(state),
+            _cursor_line(screen),
+            *_ghost_lines(screen, names),
+            _last_part_line(screen, names),
+            *messages,
+        ]
+        tail = _score_lines(screen, names)
+        help_lines = keymap.help_lines(screen.mode, width)
+    story = _story_lines(screen, names)
+    story = ["Game log (newest first):", *story] if story else []
+    layer = _map_lines(screen, screen.look)
+    if layer:
+        rows, story = _beside(layer[1:], [_map_key(), *story], width)
+        tail += [layer[0], *rows]
+    notes = ["Parts: " + keymap.part_legend(), VIEW_NOTE] if height >= TALL_ROWS and not over else []
     if screen.note:
-        body.append(screen.note)
-    return [line[:width] for line in body], keymap.help_lines(screen.mode, width)
+        notes.append(screen.note)
+    head, tail, notes, story = (
+        [piece for line in part for piece in _fit(line, width)] for part in (head, tail, notes, story)
+    )
+    room = height - len(help_lines) - len(head) - len(tail) - len(notes)
+    return head + tail + story[: max(0, room)] + notes, help_lines
 
 
 class TurnAlarm:
@@ -305,6 +421,7 @@ class KeyboardPlayer:
         self._mode_synced = False
         self._toggles: list[int] = []
         self.note = ""
+        self.look = 0
         self.clock = clock
         self.orientations = ghost.OrientationMemory()
         self.alarm = TurnAlarm()
@@ -417,6 +534,15 @@ class KeyboardPlayer:
         for axis, turns in ghost.rotation_path(int(cursor.orientation), target):
             self._send(CommandKind.ROTATE, axis=axis, turns=turns)
 
+    def _cancel(self) -> None:
+        """Esc: the server takes the ghost home (unturned); then it turns to its part's default orientation."""
+        cursor = self._settled_cursor()
+        self._send(CommandKind.CANCEL)
+        if cursor is None:
+            return
+        for axis, turns in ghost.rotation_path(orientation.IDENTITY, self.orientations.reset(int(cursor.part_type))):
+            self._send(CommandKind.ROTATE, axis=axis, turns=turns)
+
     # --- keys ------------------------------------------------------------------
 
     def _flip(self) -> None:
@@ -428,6 +554,9 @@ class KeyboardPlayer:
 
     def press(self, key: str) -> bool:
         """Act on one key; False when the player quits."""
+        if key in keymap.LOOK_KEYS:
+            self.look += keymap.LOOK_KEYS[key]
+            return True
         action = keymap.action_for(key, self.mode)
         if action is None:
             return True
@@ -443,16 +572,21 @@ class KeyboardPlayer:
             self._flip()
             self._mode_synced = True
             self._toggles.append(self._send(kind))
+        elif kind is CommandKind.CANCEL:
+            self._cancel()
         elif kind is CommandKind.COMMIT and self._in_lobby():
             self._send(CommandKind.READY)
         elif kind is CommandKind.COMMIT:
             state = self.client.game_state
             self._commit = (self._send(kind), int(state.turn) if state is not None else -1)
+        elif action.quit:
+            state = self.client.game_state
+            if state is None or Phase(state.phase) is not Phase.OVER:  # after the game, nothing to leave
+                seq = self._send(kind)
+                self.client.wait_for(lambda: self.client.result(seq) is not None, LEAVE_WAIT_S)
+            return False
         else:
-            seq = self._send(kind)
-            if action.quit:
-                self.client.wait_result(seq)
-                return False
+            self._send(kind)
         return True
 
     def _rejection(self):
@@ -478,6 +612,7 @@ class KeyboardPlayer:
             self.note,
             self.world(),
             notice,
+            self.look,
         )
 
 
@@ -488,17 +623,38 @@ def _key_name(key) -> str:
     return curses.keyname(key).decode(errors="replace")
 
 
-def _draw(stdscr, player: KeyboardPlayer) -> None:
+#: curses colours of the players' marks 1, 2, 3, ... (the viewer's player colours, as near as 8 colours go).
+MARK_COLOURS = ("BLUE", "RED", "GREEN", "MAGENTA", "YELLOW", "CYAN")
+
+
+def _start_colours() -> bool:
+    """One colour pair per mark where the terminal has colours; False where it has none."""
+    if not curses.has_colors():
+        return False
+    curses.start_color()
+    curses.use_default_colors()
+    for pair, name in enumerate(MARK_COLOURS, start=1):
+        curses.init_pair(pair, getattr(curses, f"COLOR_{name}"), -1)
+    return True
+
+
+def _mark_attr(mark: int, colours: bool) -> int:
+    return curses.color_pair(1 + (mark - 1) % len(MARK_COLOURS)) if colours and mark else 0
+
+
+def _draw(stdscr, player: KeyboardPlayer, colours: bool = False) -> None:
     height, width = stdscr.getmaxyx()
     screen = player.screen()
     now = time.time()
-    body, help_lines = render(screen, now, max(1, width - 1))
+    body, help_lines = render(screen, now, max(1, width - 1), height)
     help_lines = help_lines[-height:]
     urgent = hurry(screen, now)
     stdscr.erase()
     for row, line in enumerate(body[: max(0, height - len(help_lines))]):
         attr = curses.A_REVERSE | curses.A_BOLD if (row == 1 and urgent) or line.startswith("Refused:") else 0
-        stdscr.addstr(row, 0, line, attr)
+        start = getattr(line, "start", 0)
+        stdscr.addstr(row, 0, line[:start], attr)
+        stdscr.addstr(row, start, line[start:], attr | _mark_attr(getattr(line, "mark", 0), colours))
     for row, line in enumerate(help_lines, start=height - len(help_lines)):
         stdscr.addstr(row, 0, line, curses.A_REVERSE)
     stdscr.refresh()
@@ -507,11 +663,12 @@ def _draw(stdscr, player: KeyboardPlayer) -> None:
 def run_curses(stdscr, player: KeyboardPlayer) -> None:
     """The UI loop: redraw every REFRESH_MS or on a key, until Q (or a signal stops the client)."""
     curses.curs_set(0)
+    colours = _start_colours()
     stdscr.timeout(REFRESH_MS)
     while not player.client.stopped:
         if player.sync():
             curses.beep()
-        _draw(stdscr, player)
+        _draw(stdscr, player, colours)
         try:
             key = stdscr.get_wch()
         except curses.error:

@@ -66,6 +66,8 @@ RAIN_KEYS = ("p", " ")
 UNDO_KEY = "u"
 #: Ends one's turn without placing (a whole round of passes starts the rain).
 PASS_KEY = "n"
+#: Keys that show the layer above or below on the map, without moving the ghost (the client's own view).
+LOOK_KEYS = {"]": 1, "[": -1}
 QUIT_KEY = "q"
 
 
@@ -114,11 +116,16 @@ def help_lines(mode: CursorMode, width: int) -> list[str]:
     if mode is CursorMode.MOVE:
         keys, other = "E/D up/down  S/F left/right  R/W away/toward", "rotate"
     else:
-        keys, other = "F/S turn right/left  E/D turn up/down  R/W roll right/left", "move"
+        keys, other = "F/S turn right/left  E/D up/down  R/W roll", "move"
     mode_keys = f"[{mode.name.lower()}] {keys} | Tab {other}"
-    common = f"Enter commit | Esc cancel | 1-{len(PART_KEYS)} part | P/Space rain | N pass | U undo | Q quit"
-    whole = f"{mode_keys} | {common}"
-    return [whole] if len(whole) <= width else [mode_keys[:width], common[:width]]
+    common = f"Enter commit | Esc home | 1-{len(PART_KEYS)} part | P rain | N pass | U undo | [ ] map | Q quit"
+    lines: list[str] = []
+    for item in f"{mode_keys} | {common}".split(" | "):
+        if lines and len(lines[-1]) + 3 + len(item) <= width:
+            lines[-1] += " | " + item
+        else:
+            lines.append(item[:width])
+    return lines
 
 
 def part_legend() -> str:

@@ -11,6 +11,7 @@ from catchwater_msgs.msg import (
     CommandResult,
     Cursor,
     Cursors,
+    GameEvent,
     GameState,
     Link,
     Part,
@@ -98,6 +99,7 @@ def game_state(game: Game) -> GameState:
         result=game.result,
         decided_sim_time=game.decided_sim_time,
         max_players=game.config.max_players,
+        story=[GameEvent(index=t.index, player=t.player, part=t.part, text=t.text) for t in game.story],
     )
     deadline = game.lobby_deadline if game.phase is Phase.LOBBY else game.turn_deadline
     if deadline is not None:

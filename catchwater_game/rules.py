@@ -143,6 +143,8 @@ MAX_SEQ = 2**64 - 1
 DEFAULT_CURSOR_PART = CATALOGUE["straight"].code
 #: Serialisation format of Game.to_dict.
 STATE_FORMAT = 1
+#: Events the game keeps for its story (the newest; GameState carries them to every screen).
+STORY_LENGTH = 16
 
 
 def _check_now(now) -> float:
@@ -197,6 +199,17 @@ class Player:
 
 
 @dataclass(frozen=True)
+class Told:
+    """One event of the game's story: its number since the game began (from 1), whose doing it was (a player
+    id; 0 for the game's own), the part it is about (0: none), and the line the rules wrote."""
+
+    index: int
+    player: int
+    part: int
+    text: str
+
+
+@dataclass(frozen=True)
 class Standing:
     """One seated player's score against their fair share (m³)."""
 
@@ -240,6 +253,8 @@ class Game:
         self._winner = 0
         self._draw = False
         self._result = ""
+        self._story: list[Told] = []
+        self._told = 0
 
     # --- queries ---------------------------------------------------------------
 
@@ -363,14 +378,36 @@ class Game:
     def apply(self, action: Action) -> Outcome | JoinOutcome:
         """Apply one action; see the module docstring for what each returns."""
         if isinstance(action, Join):
-            return self._join(action)
-        if isinstance(action, Command):
-            return self._command(action)
-        if isinstance(action, Tick):
-            return self._tick(_check_now(action.now), action.away, action.sim_reporting is True)
-        if isinstance(action, ScoreReport):
-            return self._scores(action)
-        raise TypeError(f"not a game action: {action!r}")
+            outcome = self._join(action)
+        elif isinstance(action, Command):
+            outcome = self._command(action)
+        elif isinstance(action, Tick):
+            outcome = self._tick(_check_now(action.now), action.away, action.sim_reporting is True)
+        elif isinstance(action, ScoreReport):
+            outcome = self._scores(action)
+        else:
+            raise TypeError(f"not a game action: {action!r}")
+        if outcome.accepted:
+            self._tell(outcome.events, getattr(outcome, "part_id", 0))
+        return outcome
+
+    @property
+    def story(self) -> tuple[Told, ...]:
+        """The newest :data:`STORY_LENGTH` events of the game, oldest first."""
+        return tuple(self._story)
+
+    def _tell(self, events, part_id: int) -> None:
+        """Add events to the story (all but the bare turn changes); each names its actor (the player whose
+        name starts it) and, where it mentions the outcome's part (``#id``), that part."""
+        names = sorted(self._players.values(), key=lambda p: len(p.name), reverse=True)
+        for text in events:
+            if any(text == f"{p.name}'s turn" for p in names):
+                continue  # whose turn it is, every screen's turn line says; the story tells what was done
+            actor = next((p.id for p in names if text.startswith((p.name + " ", p.name + "'s "))), 0)
+            part = part_id if part_id and f"#{part_id} " in f"{text} " else 0
+            self._told += 1
+            self._story.append(Told(self._told, actor, part, text))
+        del self._story[:-STORY_LENGTH]
 
     def _outcome(self, events: list[str], part_id: int = 0) -> Outcome:
         return Outcome(True, ResultCode.OK, "", self.world.revision, part_id, tuple(events))
@@ -599,7 +636,7 @@ class Game:
             raise _Rejected(ResultCode.NOTHING_TO_UNDO, f"{p.name} has no part standing to undo")
         part = self.world.remove(own[-1].id)
         self._players[p.id] = replace(p, undos=p.undos + 1)
-        events.append(f"{p.name} undid {part.type.name} #{part.id} (−{self.config.undo_penalty_m3:g} m³)")
+        events.append(f"{p.name} undid {part.type.name} #{part.id} (−{self.config.undo_penalty_m3 * 1e3:g} L)")
         return part.id
 
     def _pass(self, p: Player, c: Command, now: float, events: list[str]) -> int:
@@ -793,6 +830,8 @@ class Game:
             "draw": self._draw,
             "result": self._result,
             "decided_sim_time": self._decided_sim_time,
+            "told": self._told,
+            "story": [[t.index, t.player, t.part, t.text] for t in self._story],
         }
 
     @classmethod
@@ -819,6 +858,8 @@ class Game:
             game._draw = bool(data["draw"])
             game._result = str(data["result"])
             game._decided_sim_time = float(data.get("decided_sim_time", 0.0))
+            game._told = int(data.get("told", 0))
+            game._story = [Told(int(i), int(who), int(part), str(text)) for i, who, part, text in data.get("story", ())]
         except (KeyError, TypeError) as exc:
             raise ValueError(f"not a serialised game: {exc!r}") from None
         return game

@@ -38,6 +38,8 @@ MAX_CELL_SIZE_M = 100.0
 MAX_PARTS = 1 << 16
 MAX_CONNECTORS = max(len(p.connectors) for p in BY_CODE.values())
 MAX_PLAYERS = 1024
+#: Events one GameState's story carries (the rules keep 16).
+MAX_STORY = 64
 #: Bytes of a free-text field (a reason, a result line) and of a header's frame id.
 MAX_TEXT_BYTES = 4096
 MAX_FRAME_ID_BYTES = 256
@@ -150,6 +152,21 @@ def check_game_state(msg) -> str | None:
         return "margin or decided_sim_time is not a finite number"
     if not _text(msg.result):
         return f"result longer than {MAX_TEXT_BYTES} bytes"
+    return _story(msg.story, ids)
+
+
+def _story(story, ids: set[int]) -> str | None:
+    if len(story) > MAX_STORY:
+        return f"{len(story)} story events is more than {MAX_STORY}"
+    last = 0
+    for event in story:
+        if event.index <= last:
+            return f"story event {event.index} is not after {last}"
+        last = int(event.index)
+        if event.player not in ids | {0}:
+            return f"story event {event.index} names player {event.player}, who is not in players"
+        if event.part > MAX_PARTS or not _text(event.text):
+            return f"story event {event.index} has part {event.part} or a text longer than {MAX_TEXT_BYTES} bytes"
     return None
 
 

@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import os
 import re
-import shlex
 import shutil
-import subprocess
 import sys
-import tempfile
+import time
 from pathlib import Path
 
 import pytest
@@ -22,6 +19,7 @@ from catchwater_msgs_py.codes import CommandKind, CursorMode
 
 sys.path.insert(0, str(Path(__file__).parent))
 from players_support import joined, start_game  # noqa: E402
+from terminal_support import Terminal  # noqa: E402
 
 FRONT, TOP = (-1, 0, 0), (0, 0, 1)
 RIGHT, LEFT, BOTTOM = (0, -1, 0), (0, 1, 0), (0, 0, -1)
@@ -174,22 +172,23 @@ def test_after_a_commit_the_ghost_goes_to_the_nearest_free_cell_that_links_to_th
         assert cell == target
 
 
-def test_the_layer_map_shows_parts_by_owner_and_the_ghost_as_the_viewer_faces_it():
+def test_the_layer_map_shows_each_part_type_and_owner_and_the_ghost_as_the_viewer_faces_it():
     from catchwater_game.ghost import layer_map
     from catchwater_model.world import World
 
     world = World((3, 4, 2))
     world.place("straight", (0, 0, 1), 0, owner=7)  # nearest the viewer (x = 0), at the right edge (y = 0)
-    world.place("straight", (2, 3, 1), 0, owner=9)  # farthest away (x = 2), at the left edge (+y is left)
+    world.place("vertical_catcher", (2, 3, 1), 0, owner=9)  # farthest away (x = 2), at the left edge (+y is left)
+    world.place("elbow", (0, 2, 1), 0, owner=9)
     world.place("straight", (1, 1, 0), 0, owner=7)  # another layer
     drawn = layer_map(world, 1, {7: 1, 9: 2}, ghost=(1, 0, 1))
     assert drawn.rows == [
-        "2 . . .",  # x = 2 (away) on top; y = 3 (left) first
-        ". . . @",  # the ghost at y = 0, the right edge
-        ". . . 1",
+        "V2 .  .  .",  # x = 2 (away) on top; y = 3 (left) first; a catcher of mark 2
+        ".  .  .  @",  # the ghost at y = 0, the right edge
+        ".  e2 .  s1",  # an elbow of mark 2, a straight of mark 1
     ]
-    assert layer_map(world, 1, {7: 1}, ghost=(0, 0, 1)).rows[2] == ". . . X"  # the ghost over a part
-    assert layer_map(world, 1, {7: 1}, ghost=None).rows[0] == "* . . ."  # an owner without a seat
+    assert layer_map(world, 1, {7: 1}, ghost=(0, 0, 1)).rows[2] == ".  e* .  X1"  # the ghost over mark 1's part
+    assert layer_map(world, 1, {7: 1}, ghost=None).rows[0] == "V* .  .  ."  # an owner without a seat
 
 
 def test_the_turn_alarm_rings_once_at_ten_and_once_at_three_seconds_each_turn():
@@ -248,13 +247,75 @@ def _screen(**changes):
     return Screen(**fields)
 
 
+def _played(width: int, height: int, reason: str = "it is bob's turn"):
+    """A frame of a game a few turns in (the rules' own story and World), as alice at ``width`` x ``height``."""
+    from catchwater_msgs.msg import CommandResult
+
+    from catchwater_game.actions import Command, Join
+    from catchwater_game.game_config import GameConfig
+    from catchwater_game.keyboard import render
+    from catchwater_game.messages import game_state
+    from catchwater_game.rules import Game
+
+    game = Game(GameConfig(size=(8, 8, 6), start_delay_s=0.0, turn_timeout_s=30.0))
+    for name in ("alice", "bob"):
+        assert game.apply(Join(name, now=0.0)).accepted
+    plays = [(1, dict(cell=(1, 3, 0), part_type=6)), (2, dict(cell=(5, 3, 0), part_type=1)), (1, None),
+             (2, dict(cell=(5, 4, 0), part_type=2))]  # fmt: skip
+    for t, (who, place) in enumerate(plays, start=1):
+        kind = CommandKind.PLACE if place else CommandKind.PASS
+        outcome = game.apply(Command(who, t, kind, now=float(t), orientation=0, **(place or {})))
+        assert outcome.accepted, outcome.reason
+    assert not game.apply(Command(2, 5, CommandKind.UNDO, now=5.0)).accepted  # not his turn
+    screen = _screen(state=game_state(game), world=game.world, cursor=None,
+                     rejection=CommandResult(player=1, accepted=False, code=CommandResult.NOT_YOUR_TURN, reason=reason))  # fmt: skip
+    return render(screen, now_s=5.0, width=width, height=height)
+
+
+@pytest.mark.parametrize(("width", "height"), [(79, 24), (119, 40)])
+def test_the_game_log_tells_every_players_moves_newest_first_and_every_line_fits(width, height):
+    body, help_lines = _played(width, height)
+    assert len(body) + len(help_lines) <= height
+    assert all(len(line) <= width for line in [*body, *help_lines])
+    head = body.index("Game log (newest first):")
+    log = body[head + 1 :]
+    # bob's elbow is the newest: his mark, the part, its id and cell, and where it is open (view words).
+    assert log[0].startswith("2 bob placed elbow #3 at (5, 4, 0), open: ") and log[0].mark == 2
+    assert log[1] == "1 alice passed" and log[1].mark == 1
+    assert any(line.startswith("2 bob placed straight #2 at (5, 3, 0)") for line in log[2:])
+    if height >= 40:
+        assert any(line.startswith("1 alice placed vertical_catcher #1 at (1, 3, 0)") for line in log)
+        assert any(line.startswith("* building starts") for line in log)
+
+
+def test_a_long_refusal_wraps_at_spaces_in_full_on_a_narrow_screen():
+    reason = "the cell (3, 2, 1) is outside the zone of alice and above the ground of bob, who owns x 4-7 " * 2
+    body, _ = _played(79, 24, reason=reason.strip())
+    start = next(i for i, line in enumerate(body) if line.startswith("Refused: NOT_YOUR_TURN"))
+    shown = " ".join(line.strip() for line in body[start : start + 3])
+    assert reason.strip() in shown and all(len(line) <= 79 for line in body)
+
+
+def test_esc_forgets_a_turned_orientation_and_gives_the_parts_default():
+    from catchwater_game.ghost import DEFAULT_ORIENTATIONS, OrientationMemory
+
+    memory = OrientationMemory()
+    elbow = CATALOGUE["elbow"].code
+    memory.select(CATALOGUE["straight"].code, 0, elbow)
+    memory.rotated()
+    assert memory.select(elbow, 7, CATALOGUE["tee"].code) == DEFAULT_ORIENTATIONS["tee"]
+    assert memory.select(CATALOGUE["tee"].code, 0, elbow) == 7  # the player's own, remembered
+    assert memory.reset(elbow) == DEFAULT_ORIENTATIONS["elbow"] != 0
+    assert memory.select(elbow, DEFAULT_ORIENTATIONS["elbow"], elbow) == DEFAULT_ORIENTATIONS["elbow"]
+
+
 def test_status_screen_shows_turn_part_legality_refusal_scores_and_the_help_line():
     from catchwater_game.keyboard import VIEW_NOTE, render
 
     body, help_lines = render(_screen(), now_s=0.0, width=200)
     text = "\n".join(body)
     assert "bob's turn" in text and "turn 3" in text
-    assert "Part elbow  cell (1, 2, 3)  orientation 5  mode rotate" in text
+    assert "Part elbow  cell (1, 2, 3)  -- ILLEGAL" in text
     assert "ILLEGAL: cell (1, 2, 3) holds #4" in text
     assert "Refused: NOT_YOUR_TURN: it is bob's turn" in text
     assert "alice" in text and "12.3" in text and "1.23" in text  # 0.0123 m³ shown as litres
@@ -288,57 +349,19 @@ def test_the_screen_shows_the_ghosts_connectors_in_view_words_its_lowest_cell_th
     body, _ = render(screen, now_s=0.0, width=200)
     text = "\n".join(body)
     assert "Connectors: open: up (links #1), right  | would link: up to #1" in text
-    assert "Lowest connector: right -> cell (1, 1, 3): free, above alice's ground, 3 cell(s) above the ground" in text
+    assert "Lowest end: right -> cell (1, 1, 3): free, above alice's ground, height 3" in text
     assert "Your last part: vertical_catcher #1 at (1, 2, 4) -- linked: nothing; open: down" in text
     assert "Refused" not in text
-    head = next(i for i, line in enumerate(body) if line.startswith("Layer k=3 from above"))
-    assert "1=alice  2=bob" in body[head]
-    rows = body[head + 1 : head + 5]
-    assert rows == ["  x3  . . 2 . . . . .", "  x2  . . . . . . . .", "  x1  . . . . . @ . .", "  x0  . . . . . . . ."]
-
-
-class Terminal:
-    """A 120 x 40 tmux pane running one command, on a private tmux server."""
-
-    def __init__(self, argv: list[str], env: dict[str, str], log: Path):
-        self._dir = tempfile.mkdtemp(prefix="cw-tmux-", dir="/tmp")  # socket paths must stay short
-        self._tmux = ["tmux", "-f", "/dev/null", "-S", os.path.join(self._dir, "s")]
-        command = f"{shlex.join(argv)} 2>{shlex.quote(str(log))}"
-        new = ["new-session", "-d", "-x", "120", "-y", "40", "-s", "play", command]
-        subprocess.run(
-            [*self._tmux, *new, ";", "set-option", "-t", "play", "remain-on-exit", "on"], env=env, check=True
-        )
-
-    def keys(self, *keys: str, literal: bool = False) -> None:
-        subprocess.run([*self._tmux, "send-keys", "-t", "play", *(["-l"] if literal else []), *keys], check=True)
-
-    def screen(self) -> str:
-        out = subprocess.run([*self._tmux, "capture-pane", "-p", "-t", "play"], capture_output=True, text=True)
-        return out.stdout
-
-    def styled_screen(self) -> str:
-        """The screen with its colours and attributes as escape sequences."""
-        out = subprocess.run([*self._tmux, "capture-pane", "-e", "-p", "-t", "play"], capture_output=True, text=True)
-        return out.stdout
-
-    def wait_screen(self, text: str, timeout: float = 60.0) -> str:
-        return wait_until(lambda: text in (s := self.screen()) and s, timeout, f"{text!r} on the screen")
-
-    def rang(self) -> bool:
-        """Whether the program in the pane rang the terminal bell (tmux's bell flag)."""
-        out = subprocess.run(
-            [*self._tmux, "display", "-p", "-t", "play", "#{window_bell_flag}"], capture_output=True, text=True
-        )
-        return out.stdout.strip() == "1"
-
-    def dead(self) -> bool:
-        out = subprocess.run(
-            [*self._tmux, "display", "-p", "-t", "play", "#{pane_dead}"], capture_output=True, text=True
-        )
-        return out.stdout.strip() == "1"
-
-    def close(self) -> None:
-        subprocess.run([*self._tmux, "kill-server"], capture_output=True)
+    head = next(i for i, line in enumerate(body) if line.startswith("Layer k=3 (the ghost's"))
+    assert "Zones: 1 alice x0-1 | 2 bob x2-3" in text  # the numbers the map marks them with
+    rows = [line[: len("  x3 2| ") + 3 * 8 - 2] for line in body[head + 1 : head + 5]]  # the log is beside
+    # Each row after its x and the mark of whose ground strip it is (x 0-1 alice's, x 2-3 bob's).
+    assert rows == [
+        "  x3 2| .  .  s2 .  .  .  .  .",
+        "  x2 2| .  .  .  .  .  .  .  .",
+        "  x1 1| .  .  .  .  .  @  .  .",
+        "  x0 1| .  .  .  .  .  .  .  .",
+    ]
 
 
 @pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
@@ -364,7 +387,7 @@ def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_
         term.keys("2dfr", literal=True)  # elbow; down, right (-y), away (+x)
         term.keys("Tab")
         term.keys("fe", literal=True)  # rotate: front connector to the right, then to the top
-        term.wait_screen("mode rotate")
+        term.wait_screen("[rotate] F/S turn")
         term.keys("Enter")
         screen = term.wait_screen("bob's turn")
         assert "[rotate] F/S turn right/left" in screen
@@ -514,6 +537,84 @@ def test_the_lobby_screen_names_who_sits_and_what_the_start_waits_for(probe, spa
         term.wait_screen("Lobby 2/4: alice (ready), bob |")
         bob.wait_result(bob.simple(CommandKind.READY))
         term.wait_screen("YOUR TURN")
+    finally:
+        if bob is not None:
+            bob.close()
+        term.close()
+
+
+def _joined_text(screen: str) -> str:
+    """The screen's words with its wrapped lines joined (a wrapped line goes on indented)."""
+    return " ".join(line.strip() for line in screen.splitlines())
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+@pytest.mark.parametrize(("width", "height"), [(80, 24), (120, 40)])
+def test_the_rivals_part_is_told_and_mapped_at_once_and_every_line_fits(probe, spawn, tmp_path, ros_env, width, height):
+    """Only alice's screen is read: the first turn's full time, bob's part in the log and on the map within a
+    second, a refusal in full, the undo's penalty, Esc's default orientation, and Q leaving the end at once."""
+    from catchwater_game.launcher import entry_point
+
+    timeout_s = 30.0
+    start_game(spawn, tmp_path, turn_timeout_s=timeout_s, rain_duration_s=1.0, score_wait_s=1.0)
+    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    term = Terminal(play, ros_env, tmp_path / "play.stderr", width, height)
+    bob = None
+
+    def fits(screen: str) -> str:
+        assert all(len(line) <= width for line in screen.splitlines()), screen
+        return screen
+
+    try:
+        term.wait_screen("Catchwater -- alice (player 1)")
+        bob = joined("bob", tmp_path / "bob")
+        screen = fits(term.wait_screen("YOUR TURN ("))
+        left = int(re.search(r"YOUR TURN \((\d+) s left\)", screen)[1])
+        assert left >= timeout_s - 2, screen  # the turn's clock started with alice's screen already up
+        term.keys("Enter")  # alice's straight at her ghost's home, on the top layer
+        fits(term.wait_screen("1 alice placed straight #1 at"))
+
+        bob_zone = next(z for z in bob.zones() if z.owner == bob.seat.player_id)
+        cell = (bob_zone.min_cell[0] + 1, 2, 5)  # on the layer alice's ghost is on
+        t0 = time.monotonic()
+        assert bob.request(CommandKind.PLACE, part_type=CATALOGUE["vertical_catcher"].code, cell=cell,
+                           orientation=0).accepted  # fmt: skip
+        screen = fits(term.wait_screen(f"2 bob placed vertical_catcher #2 at {cell}", timeout=5))
+        told_s = time.monotonic() - t0
+        assert told_s < 1.0, f"the log told bob's part {told_s:.2f} s after it was placed"
+        if "Layer k=5" not in screen:  # alice's ghost went down, next to her part: look up, the ghost stays
+            term.keys("]")
+            screen = fits(term.wait_screen("Layer k=5 (looking; ghost at k=4)"))
+        row = next(line for line in screen.splitlines() if line.startswith(f"  x{cell[0]:<2}2|"))
+        cells = row[len("  x0 2| ") :][: 3 * 8].split()
+        assert cells[7 - cell[1]] == "V2", row  # y runs 7..0 left to right
+
+        term.keys("Enter")  # her turn again: a second straight, then a commit off turn is refused
+        fits(term.wait_screen("1 alice placed straight #3"))
+        term.keys("Enter")
+        screen = fits(term.wait_screen("Refused: NOT_YOUR_TURN"))
+        result = bob.wait_result(bob.simple(CommandKind.PASS))
+        assert result.accepted, result.reason
+
+        term.keys("u", literal=True)  # undo her last straight: the log says so, with its price
+        screen = fits(term.wait_screen("1 alice undid straight #3 (−10 L)"))
+
+        term.keys("2", literal=True)  # an elbow in its default orientation
+        default = fits(term.wait_screen("Part elbow"))
+        connectors = next(line for line in default.splitlines() if line.startswith("Connectors:"))
+        term.keys("Tab")
+        term.keys("ff", literal=True)
+        wait_until(lambda: connectors not in term.screen(), what="the elbow to turn")
+        term.keys("Escape")
+        term.wait_screen(connectors)  # Esc: home, and the elbow's default orientation again
+
+        term.keys("p", literal=True)  # rain; nothing simulates it, so the game ends a draw soon after
+        screen = fits(term.wait_screen("GAME OVER", timeout=30))
+        assert "Q to leave" in screen
+        t0 = time.monotonic()
+        term.keys("q", literal=True)
+        wait_until(term.dead, 5, "the client to leave on Q")
+        assert time.monotonic() - t0 < 1.0 + 0.2, "Q took more than a second"  # (tmux's own polling: 0.2 s)
     finally:
         if bob is not None:
             bob.close()

@@ -495,6 +495,33 @@ def test_undo_takes_back_ones_own_latest_part_for_a_penalty():
     assert alice.penalty == pytest.approx(0.2) and alice.score == pytest.approx(0.3) and bob.score == 0.5
 
 
+def test_the_story_tells_who_did_what_to_which_part_newest_last_and_a_clone_tells_the_same():
+    from catchwater_game.rules import STORY_LENGTH
+
+    t = Table(names=("alice", "bob"), undo_penalty_m3=0.01)
+    a1 = t.place("alice", VCATCH, (1, 1, 1)).part_id
+    assert not t.place("alice", STRAIGHT, (2, 2, 2)).accepted  # refused: not her turn, nothing told
+    b1 = t.place("bob", STRAIGHT, (5, 1, 0)).part_id
+    assert t.command("alice", K.UNDO).accepted
+    assert t.command("alice", K.PASS).accepted
+    told = [(e.player, e.part, e.text) for e in t.game.story]
+    assert told[-4:] == [
+        (1, a1, f"alice placed vertical_catcher #{a1} at (1, 1, 1)"),
+        (2, b1, f"bob placed straight #{b1} at (5, 1, 0)"),
+        (1, a1, f"alice undid vertical_catcher #{a1} (−10 L)"),
+        (1, 0, "alice passed"),
+    ]
+    assert not any(text.endswith("'s turn") and not text.startswith("building") for _, _, text in told)
+    indices = [e.index for e in t.game.story]
+    assert indices == list(range(indices[0], indices[0] + len(indices)))
+    assert t.game.clone().story == t.game.story
+    for n in range(STORY_LENGTH):  # bob's turn first: each places a straight in their own strip
+        who, x = ("bob", 4 + n % 4) if n % 2 == 0 else ("alice", n % 4)
+        assert t.place(who, STRAIGHT, (x, n // 4 + 2, 3)).accepted
+    assert len(t.game.story) == STORY_LENGTH and t.game.story[-1].index == indices[-1] + STORY_LENGTH
+    assert t.game.story[-1].text.startswith("alice placed straight")
+
+
 def test_cursor_commands_drive_the_ghost_and_commit_places_it():
     t = Table(names=("alice", "bob"))
     home = t.game.player(1).cursor

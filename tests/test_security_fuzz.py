@@ -153,7 +153,7 @@ def _world(draw):
 
 
 def _game_state(draw):
-    from catchwater_msgs.msg import GameState, Player
+    from catchwater_msgs.msg import GameEvent, GameState, Player
 
     msg = GameState(
         phase=draw(st.integers(0, 6)), current_player=draw(st.integers(0, 5)), winner=draw(st.integers(0, 5))
@@ -163,6 +163,9 @@ def _game_state(draw):
         msg.players.append(Player(id=draw(st.integers(0, 5)), name=name, seat=draw(u8), undos=draw(u32)))
     msg.seat_order = draw(st.lists(st.integers(0, 6), max_size=4))
     msg.margin, msg.decided_sim_time, msg.result = draw(floats), draw(floats), draw(text)
+    for _ in range(draw(st.integers(0, 3))):
+        ids = st.integers(0, 5)
+        msg.story.append(GameEvent(index=draw(u32), player=draw(ids), part=draw(u32), text=draw(text)))
     return msg
 
 

@@ -32,3 +32,5 @@ float64 decided_sim_time
 uint8[64] signature
 # Seats at the table (the rules' max_players): the lobby starts at once when they are all taken.
 uint8 max_players
+# The game's newest events (at most 16), oldest first: what every player's screen tells as the game's log.
+GameEvent[] story

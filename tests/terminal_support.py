@@ -1,0 +1,55 @@
+"""A program in a real terminal: a tmux pane on a private tmux server, read as a person reads it."""
+
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import tempfile
+from pathlib import Path
+
+from ros_fixtures import wait_until
+
+
+class Terminal:
+    """A ``width`` x ``height`` tmux pane running one command, on a private tmux server."""
+
+    def __init__(self, argv: list[str], env: dict[str, str], log: Path, width: int = 120, height: int = 40):
+        self._dir = tempfile.mkdtemp(prefix="cw-tmux-", dir="/tmp")  # socket paths must stay short
+        self._tmux = ["tmux", "-f", "/dev/null", "-S", os.path.join(self._dir, "s")]
+        command = f"{shlex.join(argv)} 2>{shlex.quote(str(log))}"
+        new = ["new-session", "-d", "-x", str(width), "-y", str(height), "-s", "play", command]
+        subprocess.run(
+            [*self._tmux, *new, ";", "set-option", "-t", "play", "remain-on-exit", "on"], env=env, check=True
+        )
+
+    def keys(self, *keys: str, literal: bool = False) -> None:
+        subprocess.run([*self._tmux, "send-keys", "-t", "play", *(["-l"] if literal else []), *keys], check=True)
+
+    def screen(self) -> str:
+        out = subprocess.run([*self._tmux, "capture-pane", "-p", "-t", "play"], capture_output=True, text=True)
+        return out.stdout
+
+    def styled_screen(self) -> str:
+        """The screen with its colours and attributes as escape sequences."""
+        out = subprocess.run([*self._tmux, "capture-pane", "-e", "-p", "-t", "play"], capture_output=True, text=True)
+        return out.stdout
+
+    def wait_screen(self, text: str, timeout: float = 60.0) -> str:
+        return wait_until(lambda: text in (s := self.screen()) and s, timeout, f"{text!r} on the screen")
+
+    def rang(self) -> bool:
+        """Whether the program in the pane rang the terminal bell (tmux's bell flag)."""
+        out = subprocess.run(
+            [*self._tmux, "display", "-p", "-t", "play", "#{window_bell_flag}"], capture_output=True, text=True
+        )
+        return out.stdout.strip() == "1"
+
+    def dead(self) -> bool:
+        out = subprocess.run(
+            [*self._tmux, "display", "-p", "-t", "play", "#{pane_dead}"], capture_output=True, text=True
+        )
+        return out.stdout.strip() == "1"
+
+    def close(self) -> None:
+        subprocess.run([*self._tmux, "kill-server"], capture_output=True)
