@@ -32,10 +32,13 @@ from catchwater_game import ghost, keymap
 from catchwater_game.client import GameClient, describe_result, world_from_msg
 from catchwater_model import orientation
 from catchwater_model.parts import BY_CODE, by_name, name_of
-from catchwater_model.world import World
+from catchwater_model.world import World, Zone
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import NO_SEAT, CommandKind, CursorMode, Phase
 from catchwater_msgs_py.lobby import lobby_line
+from catchwater_sim.flow import FlowParams
+from catchwater_sim.flow.destinations import GROUND, SPILL, ways_out
+from catchwater_sim.flow.topology import Topology
 
 #: Screen refresh period while no key is pressed, milliseconds.
 REFRESH_MS = 100
@@ -157,18 +160,78 @@ def _ground_of(world: World, cell, state) -> str:
     return "above no one's ground"
 
 
+def _whose(owner: int | None, me: int | None, names: dict[int, str]) -> str:
+    if owner is None:
+        return "no one's"
+    return "your" if owner == me else f"{names.get(owner, f'player {owner}')}'s"
+
+
+#: (the world's parts, the ghost, the zones, the player) → ways out: the screen redraws ten times a second.
+_WAYS_CACHE: dict[tuple, object] = {}
+
+
+def _ways_out(world: World, part: int, cell, orient: int, zones: tuple, me: int):
+    """The flow network's ways out for the ghost placed as it stands (None where it cannot be placed)."""
+    standing = tuple((q.id, q.type.code, q.cell, q.orientation, q.owner) for q in world.parts.values())
+    key = (world.size, standing, part, cell, orient, zones, me)
+    if key not in _WAYS_CACHE:
+        if len(_WAYS_CACHE) > 256:
+            _WAYS_CACHE.clear()
+        _WAYS_CACHE[key] = _ways_out_now(world, part, cell, orient, zones, me)
+    return _WAYS_CACHE[key]
+
+
+def _ways_out_now(world: World, part: int, cell, orient: int, zones: tuple, me: int):
+    if not world.can_place(part, cell, orient).ok:
+        return None
+    trial = world.clone()
+    placed = trial.place(part, cell, orient, owner=me)
+    topology = Topology(trial.parts.values(), trial.links(), trial.size, zones, FlowParams())
+    return ways_out(topology, placed.id)
+
+
+def _drain_line(screen: Screen, names: dict[int, str]) -> str:
+    """Where the water the ghost would catch or carry ends up, by the flow network's own rule."""
+    cursor, world, state, me = screen.cursor, screen.world, screen.state, _my_id(screen)
+    if cursor is None or world is None or state is None or me is None or cursor.part_type not in BY_CODE:
+        return "Drains to: -"
+    zones = tuple(
+        Zone(int(p.id), tuple(p.zone.min_cell), tuple(p.zone.max_cell))
+        for p in state.players
+        if p.seat != NO_SEAT and p.zone.max_cell[0] > p.zone.min_cell[0]
+    )
+    cell = tuple(int(v) for v in cursor.cell)
+    ways = _ways_out(world, int(cursor.part_type), cell, int(cursor.orientation), zones, me)
+    if ways is None:
+        return "Drains to: - (it cannot stand there)"
+    told = []
+    for way in ways:
+        if way.kind == GROUND:
+            text = f"{_whose(way.owner, me, names)} ground"
+        elif way.kind == SPILL and way.onto:
+            below = world.parts[way.onto]
+            text = f"spills at {way.cell} onto {_whose(below.owner, me, names)} {below.type.name} #{below.id}"
+        elif way.kind == SPILL:
+            text = f"spills at {way.cell} onto {_whose(way.owner, me, names)} ground"
+        else:
+            text = "nowhere: it fills (no way out)"
+        share = f" {way.share:.0%}" if way.share < 0.995 else ""
+        told.append(f"{text}{share}" + (f" ({way.parts} parts)" if way.parts > 1 else ""))
+    return "Drains to: " + "; ".join(told)
+
+
 def _ghost_lines(screen: Screen, names: dict[int, str]) -> list[str]:
     """The ghost's connectors in view words (and what each would link to), and where its lowest one leads."""
     cursor, world = screen.cursor, screen.world
     if cursor is None or world is None or cursor.part_type not in BY_CODE:
-        return ["Connectors: -", "Lowest end: -"]
+        return ["Connectors: -", "Lowest end: -", "Drains to: -"]
     part, cell, orient = BY_CODE[cursor.part_type], tuple(int(v) for v in cursor.cell), int(cursor.orientation)
     views = ghost.connector_report(world, part, cell, orient)
     linking = [f"{v.word} to #{v.links_to}" for v in views if v.links_to]
     lines = ["Connectors: " + ghost.describe_connectors(views) + "  | would link: " + (", ".join(linking) or "none")]
     lowest = ghost.lowest_connector(part, cell, orient)
     if lowest is None:
-        return [*lines, "Lowest end: none"]
+        return [*lines, "Lowest end: none", _drain_line(screen, names)]
     d, target = lowest
     if not world.in_bounds(target):
         what = "outside the world" + (" (onto the ground)" if target[2] < 0 else "")
@@ -176,7 +239,7 @@ def _ghost_lines(screen: Screen, names: dict[int, str]) -> list[str]:
         there = world.part_at(target)
         held = "free" if there is None else f"holds {there.type.name} #{there.id}"
         what = f"{held}, {_ground_of(world, target, screen.state)}, height {target[2]}"
-    return [*lines, f"Lowest end: {keymap.VIEW_WORDS[d]} -> cell {target}: {what}"]
+    return [*lines, f"Lowest end: {keymap.VIEW_WORDS[d]} -> cell {target}: {what}", _drain_line(screen, names)]
 
 
 def _last_part_line(screen: Screen, names: dict[int, str]) -> str:

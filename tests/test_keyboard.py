@@ -619,3 +619,33 @@ def test_the_rivals_part_is_told_and_mapped_at_once_and_every_line_fits(probe, s
         if bob is not None:
             bob.close()
         term.close()
+
+
+def test_the_drains_to_line_says_whose_ground_the_ghosts_water_reaches():
+    from catchwater_msgs.msg import Cursor, Zone
+
+    from catchwater_game.keyboard import render
+    from catchwater_model.world import World
+
+    world = World((8, 8, 6))
+    world.place("vertical_catcher", (5, 3, 0), 0, owner=2)  # bob's catcher on his ground
+    world.place("elbow", (5, 2, 1), orientation.pointing(CATALOGUE["elbow"], {0: (0, 0, 1), 1: (-1, 0, 0)}), owner=1)
+    level = orientation.pointing(CATALOGUE["straight"], {0: (1, 0, 0), 1: (-1, 0, 0)})
+    world.place("straight", (4, 2, 1), level, owner=1)
+    world.place("elbow", (3, 2, 1), orientation.pointing(CATALOGUE["elbow"], {0: (1, 0, 0), 1: (0, 0, -1)}), owner=1)
+    world.place("straight", (3, 2, 0), 0, owner=1)  # alice's pipe home, down onto her ground
+
+    def drains(cell) -> str:
+        cursor = Cursor(player=1, part_type=CATALOGUE["vertical_catcher"].code, cell=list(cell), orientation=0)
+        screen = _screen(cursor=cursor, world=world, rejection=None)
+        screen.state.players[0].zone = Zone(owner=1, min_cell=[0, 0], max_cell=[4, 8])
+        screen.state.players[1].zone = Zone(owner=2, min_cell=[4, 0], max_cell=[8, 8])
+        body, _ = render(screen, now_s=0.0, width=200)
+        return next(line for line in body if line.startswith("Drains to:"))
+
+    # Right over bob's catcher, unlinked: the water falls into bob's catcher, so it is still bob's.
+    assert drains((5, 3, 2)) == "Drains to: spills at (5, 3, 1) onto bob's vertical_catcher #1"
+    # Over bob's ground, into alice's pipe (the elbow at (5, 2, 1) takes water from above): her ground.
+    assert drains((5, 2, 2)) == "Drains to: your ground (5 parts)"
+    # Over free ground with nothing under it: it spills onto the ground it stands over.
+    assert drains((6, 6, 3)) == "Drains to: spills at (6, 6, 2) onto bob's ground"

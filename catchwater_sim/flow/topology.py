@@ -246,6 +246,13 @@ class Topology:
             fall_s=fall_s,
         )
 
+    def ground_owner(self, i: int, j: int) -> int | None:
+        """The zone owner of ground column (i, j), None where no zone covers it or it is off the ground."""
+        if not (0 <= i < self.world_size[0] and 0 <= j < self.world_size[1]):
+            return None
+        owner = int(self._owners[i, j])
+        return None if owner < 0 else owner
+
     def open_mouths(self) -> tuple[tuple[int, int, Vec3], ...]:
         """(part id, connector, mouth centre) of every open upward connector: these catch rain."""
         return tuple(
