@@ -220,6 +220,19 @@ def _drain_line(screen: Screen, names: dict[int, str]) -> str:
     return "Drains to: " + "; ".join(told)
 
 
+def _turn_preview(screen: Screen) -> list[str]:
+    """In rotate mode, what each rotate key would make of the ghost's connectors, before it is pressed."""
+    cursor = screen.cursor
+    if screen.mode is not CursorMode.ROTATE or cursor is None or cursor.part_type not in BY_CODE:
+        return []
+    part, now = BY_CODE[cursor.part_type], int(cursor.orientation)
+    told = []
+    for key, (axis, turns) in keymap.ROTATIONS.items():
+        after = ghost.directions(part, orientation.turn(now, axis, turns))
+        told.append(f"{key.upper()}: {', '.join(keymap.VIEW_WORDS[d] for d in after)}")
+    return ["Next turn gives: " + " | ".join(told)]
+
+
 def _ghost_lines(screen: Screen, names: dict[int, str]) -> list[str]:
     """The ghost's connectors in view words (and what each would link to), and where its lowest one leads."""
     cursor, world = screen.cursor, screen.world
@@ -410,6 +423,7 @@ def render(screen: Screen, now_s: float, width: int, height: int = 40) -> tuple[
             *_zones_line(state),
             _cursor_line(screen),
             *_ghost_lines(screen, names),
+            *_turn_preview(screen),
             _last_part_line(screen, names),
             *messages,
         ]

@@ -649,3 +649,25 @@ def test_the_drains_to_line_says_whose_ground_the_ghosts_water_reaches():
     assert drains((5, 2, 2)) == "Drains to: your ground (5 parts)"
     # Over free ground with nothing under it: it spills onto the ground it stands over.
     assert drains((6, 6, 3)) == "Drains to: spills at (6, 6, 2) onto bob's ground"
+
+
+def test_in_rotate_mode_the_screen_says_what_each_rotate_key_would_make_of_the_connectors():
+    from catchwater_msgs.msg import Cursor
+
+    from catchwater_game.ghost import DEFAULT_ORIENTATIONS
+    from catchwater_game.keyboard import render
+    from catchwater_model.world import World
+
+    elbow = DEFAULT_ORIENTATIONS["elbow"]  # arms up and right
+    cursor = Cursor(player=1, part_type=CATALOGUE["elbow"].code, cell=[1, 2, 3], orientation=elbow, legal=True)
+    body, _ = render(_screen(cursor=cursor, world=World((4, 8, 6))), now_s=0.0, width=200)
+    (line,) = [line for line in body if line.startswith("Next turn gives: ")]
+    told = dict(item.split(": ") for item in line.removeprefix("Next turn gives: ").split(" | "))
+    for key in "fsedrw":
+        action = keymap.action_for(key, CursorMode.ROTATE)
+        turned = orientation.turn(elbow, action.axis, action.turns)
+        words = sorted(keymap.VIEW_WORDS[orientation.rotate(turned, c)] for c in CATALOGUE["elbow"].connectors)
+        assert sorted(told[key.upper()].split(", ")) == words, (key, line)
+    assert told["R"] != told["W"]  # R and W roll the up arm right and left
+    moving, _ = render(_screen(cursor=cursor, world=World((4, 8, 6)), mode=CursorMode.MOVE), 0.0, 200)
+    assert not any(line.startswith("Next turn gives") for line in moving)
