@@ -68,8 +68,16 @@ def world_of(revision: int, size, cell_size: float, parts, links, zones) -> Worl
 
 
 def world(game: Game, size, cell_size: float) -> World:
-    """The World of ``game``'s current revision (unstamped)."""
-    return world_of(game.world_revision, size, cell_size, game.world.parts.values(), game.world.links(), game.zones())
+    """The World of ``game``'s current revision (unstamped). Its zones are the ground's division once building
+    has started; in the lobby the division changes with every join, and a simulation scoring on it would
+    publish fair shares of zones that are not the game's, so the lobby's World has none."""
+    zones = world_zones(game)
+    return world_of(game.world_revision, size, cell_size, game.world.parts.values(), game.world.links(), zones)
+
+
+def world_zones(game: Game) -> list:
+    """The zones World carries: the seated players' once building has started, none in the lobby."""
+    return [] if game.phase is Phase.LOBBY else game.zones()
 
 
 def game_state(game: Game) -> GameState:

@@ -521,8 +521,8 @@ class GameNode(Node):
     # --- state out ------------------------------------------------------------
 
     def _publish_all(self) -> None:
-        # Zones are part of World too: they are re-divided as players join the lobby.
-        if (self.game.world_revision, tuple(self.game.zones())) != self._last["world"]:
+        # Zones are part of World too: they come with the start of building (messages.world_zones).
+        if (self.game.world_revision, tuple(messages.world_zones(self.game))) != self._last["world"]:
             self._publish_world()
         self._publish_state()
         self._publish_rain()
@@ -533,7 +533,7 @@ class GameNode(Node):
         msg.game_id = self.journal.game_id
         msg.header = stamps.header(stamps.now(self))
         self.world_pub.publish(self.signer.sign(msg, topics.WORLD))
-        self._last["world"] = (self.game.world_revision, tuple(self.game.zones()))
+        self._last["world"] = (self.game.world_revision, tuple(messages.world_zones(self.game)))
 
     def _publish_state(self) -> None:
         content = messages.game_state(self.game)

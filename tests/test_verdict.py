@@ -87,9 +87,13 @@ def _play(probe, spawn, tmp_path, ros_env, v_plan: list, t_plan: list):
 
 
 def _check_fair_shares(history) -> None:
-    """Equal zones (each half of the ground) have equal fair shares in every Scores."""
+    """Equal zones (each half of the ground) have equal fair shares in every Scores. Before building starts
+    World carries no zones (the lobby's division is provisional: a sim scoring on it once published a whole
+    ground for the first player seated), so those Scores name nobody."""
     assert history, "no Scores"
-    for m in history:
+    first = next(i for i, m in enumerate(history) if m.players)
+    assert all(not m.players and m.rain_time == 0 for m in history[:first])
+    for m in history[first:]:
         fair = [p.fair_share for p in m.players]
         assert len(fair) == 2 and abs(fair[0] - fair[1]) <= 1e-9, (m.sim_time, fair)
 
