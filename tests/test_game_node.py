@@ -228,6 +228,21 @@ def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spa
     assert world.last.revision == 1
 
 
+def _two_in_the_rain(tmp_path, state):
+    """alice and bob, joined (in that order) to the game node under test, once alice's rain has started."""
+    from catchwater_game.client import GameClient
+
+    alice, bob = GameClient("alice", state_dir=tmp_path / "keys"), GameClient("bob", state_dir=tmp_path / "keys")
+    try:
+        alice.join(), bob.join()
+        assert alice.wait_result(alice.simple(CommandKind.REQUEST_RAIN)).accepted
+        state.wait_for(lambda s: s.phase == Phase.RAINING, what="the rain")
+    except BaseException:
+        alice.close(), bob.close()
+        raise
+    return alice, bob
+
+
 def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_one_is_not(
     probe, spawn, tmp_path, game_topics
 ):
@@ -237,7 +252,6 @@ def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_on
 
     from catchwater_msgs.msg import PlayerScore, Scores
 
-    from catchwater_game.client import GameClient
     from catchwater_msgs_py import signing, stamps
 
     wait_s = 2.0
@@ -245,12 +259,10 @@ def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_on
     spawn(game_argv(tmp_path / "j.sqlite", rain_duration_s=1.0, score_wait_s=wait_s, size="[4,4,3]"), name="game")
     sim = signing.Signer(signing.SIM)
     scores = probe.publisher(Scores, topics.SCORES)
-    alice, bob = GameClient("alice", state_dir=tmp_path / "keys"), GameClient("bob", state_dir=tmp_path / "keys")
+    alice, bob = _two_in_the_rain(tmp_path, state)
+    rained_at = time.time()
     try:
-        seats = [alice.join(), bob.join()]
-        assert alice.wait_result(alice.simple(CommandKind.REQUEST_RAIN)).accepted
-        rained_at = time.time()
-        state.wait_for(lambda s: s.phase == Phase.RAINING, what="the rain")
+        seats = [alice.seat, bob.seat]
         game_id = world.wait_for().game_id  # the sim's reports name the game they simulate
         sim_time = 0.0
         while time.time() < rained_at + 1.0 + 2 * wait_s:
@@ -277,7 +289,6 @@ def test_a_verdict_signed_in_another_game_does_not_decide_this_one(probe, spawn,
     in (World.game_id, made with each journal), and B's game node drops A's."""
     from catchwater_msgs.msg import PlayerScore, Scores
 
-    from catchwater_game.client import GameClient
     from catchwater_msgs_py import signing, stamps
 
     world, state, _ = game_topics
@@ -288,11 +299,9 @@ def test_a_verdict_signed_in_another_game_does_not_decide_this_one(probe, spawn,
     b = spawn(game_argv(tmp_path / "b.sqlite", size="[4,4,3]"), name="game-b")
     sim = signing.Signer(signing.SIM)
     scores = probe.publisher(Scores, topics.SCORES)
-    alice, bob = GameClient("alice", state_dir=tmp_path / "keys"), GameClient("bob", state_dir=tmp_path / "keys")
+    alice, bob = _two_in_the_rain(tmp_path, state)
     try:
-        seats = [alice.join(), bob.join()]
-        assert alice.wait_result(alice.simple(CommandKind.REQUEST_RAIN)).accepted
-        state.wait_for(lambda s: s.phase == Phase.RAINING, what="game B's rain")
+        seats = [alice.seat, bob.seat]
         game_b = world.wait_for().game_id
         assert game_a != game_b and 0 not in (game_a, game_b)
 

@@ -7,7 +7,6 @@ import dataclasses
 import sys
 from pathlib import Path
 
-import numba
 import numpy as np
 import pytest
 
@@ -24,13 +23,7 @@ FRAME_RATE_HZ = 30.0
 FRAME_DT = 1.0 / FRAME_RATE_HZ
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_numba_thread():
-    """A few hundred particles: one thread is as fast, and far faster on a machine shared with other work."""
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def config() -> SimConfig:

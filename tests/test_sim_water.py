@@ -13,7 +13,6 @@ import math
 import sys
 from pathlib import Path
 
-import numba
 import numpy as np
 import pytest
 
@@ -42,14 +41,7 @@ ARM_VOLUME = math.pi * PIPE_RADIUS**2 * 0.5
 RAIN_S = 8.0
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_numba_thread():
-    """These worlds hold a few hundred particles: one thread is as fast, and on a machine shared by other
-    work it is far faster (each parallel kernel launch waits for every thread to be scheduled)."""
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def config(**overrides) -> SimConfig:

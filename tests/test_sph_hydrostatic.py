@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import pytest
 
@@ -17,16 +16,6 @@ FRAME = 0.1  # s
 PRESSURE_TOLERANCE = 0.05  # relative, on p against ρ0 g d and on its gradient
 SHALLOW = 0.4  # m: from this depth on, each layer is held to ρ0 g d (see the test for why not nearer)
 DRIFT_LIMIT_RATIO = 0.1  # of h: the rms drift over one second a settled column may have
-
-
-@pytest.fixture(scope="module")
-def one_numba_thread():
-    """6 400 particles: on a machine shared with other work one thread is far faster than two (each parallel
-    kernel launch waits for every thread to be scheduled), and the result does not depend on it."""
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(threads)
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 
@@ -37,12 +36,7 @@ AXIS_X, AXIS_Z = 2.5, 1.5
 STRIP_M = 0.1
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_numba_thread():
-    threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 
 
 def level_pipe_fluid(capacity: int) -> Fluid:
