@@ -117,3 +117,25 @@ def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_pa
     # T's bowl (its walls are about 8 % of the column's area) wets the wall and drips off underneath.
     assert victims <= 0.06 * collected
     assert victims_out <= 0.06 * collected
+    # What T's screen said before committing that catcher, on this game's own World and GameState: the
+    # rain it catches reaches T's ground, as the sim's flow network has just carried it there.
+    line = _drains_to_as_ghost(built, state.messages[-1], t, ids[T_CATCHER])
+    assert line == f"Drains to: your ground ({len(T_PLAN)} parts)", line
+
+
+def _drains_to_as_ghost(world_msg, state_msg, player: int, part_id: int) -> str:
+    """The keyboard's Drains to: line for ``player`` with a ghost where ``part_id`` stands (it removed)."""
+    from catchwater_msgs.msg import Cursor
+
+    from catchwater_game.client import Seat, world_from_msg
+    from catchwater_game.keyboard import Screen, render
+    from catchwater_msgs_py.codes import CursorMode
+
+    world = world_from_msg(world_msg)
+    part = world.remove(part_id)
+    me = next(p for p in state_msg.players if p.id == player)
+    cursor = Cursor(player=player, part_type=part.type.code, cell=list(part.cell), orientation=part.orientation)
+    seat = Seat(player, int(me.seat), None, False)
+    screen = Screen(me.name, seat, state_msg, cursor, None, None, CursorMode.MOVE, world=world)
+    body, _ = render(screen, now_s=0.0, width=200)
+    return next(line for line in body if line.startswith("Drains to:"))

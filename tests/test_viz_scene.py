@@ -239,6 +239,33 @@ def test_zones_are_ground_slabs_labelled_with_the_owner(recorded):
     assert [r.value for r in rec_read.rows(path, "Boxes3D:labels", paths.zone(1))] == [["ada"]]
 
 
+def test_each_zones_water_level_follows_the_players_delivered_volume_at_the_documented_scale(recorded):
+    from catchwater_msgs.msg import PlayerScore, Scores
+
+    from viz.scene import ZONE_LEVEL_SCALE
+
+    zones = [Zone(owner=1, min_cell=[0, 0], max_cell=[4, 8]), Zone(owner=2, min_cell=[4, 0], max_cell=[8, 8])]
+    recorded.scene.world(_world(1, [], zones=zones))
+    delivered = [(1.0, 0.0, 0.0), (2.0, 0.8, 0.2), (3.0, 3.2, 0.2), (4.0, 3.2, 0.2)]  # (sim time, m³, m³)
+    for t, v1, v2 in delivered:
+        scores = [PlayerScore(player=1, volume=v1), PlayerScore(player=2, volume=v2)]
+        recorded.scene.scores(Scores(sim_time=t, rain_time=t, players=scores))
+    path = recorded.read()
+    for owner, column in ((1, 1), (2, 2)):
+        sizes = rec_read.rows(path, "Boxes3D:half_sizes", paths.zone_water(owner))
+        centres = rec_read.rows(path, "Boxes3D:centers", paths.zone_water(owner))
+        drawn = {r.sim_time: 2 * np.array(r.value[0]) for r in sizes}
+        # Logged when the level moves only; each drawn height is the volume over the zone's 32 m², × scale.
+        expected = {}
+        for t, *volumes in delivered:
+            height = ZONE_LEVEL_SCALE * volumes[column - 1] / 32.0
+            if not expected or abs(list(expected.values())[-1] - height) >= 1e-3:
+                expected[t] = height
+        assert {t: d[2] for t, d in drawn.items()} == pytest.approx(expected), (owner, drawn)
+        assert all(tuple(d[:2]) == (4.0, 8.0) for d in drawn.values())
+        assert all(np.array(c.value[0])[0] == pytest.approx(2.0 + 4.0 * (owner - 1)) for c in centres)
+
+
 def test_world_axes_are_z_up(recorded):
     path = recorded.read()
     (row,) = rec_read.rows(path, "ViewCoordinates:xyz", paths.WORLD)

@@ -90,6 +90,11 @@ def zone(player: int) -> str:
     return f"{ZONES}/{int(player)}"
 
 
+def zone_water(player: int) -> str:
+    """The water a player's zone has collected, drawn as a level on it (a child of the zone's slab)."""
+    return f"{zone(player)}/water"
+
+
 def score(player: int) -> str:
     """The player's collected volume, m³."""
     return f"{SCORES}/{int(player)}"

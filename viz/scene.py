@@ -47,6 +47,10 @@ DEFAULT_PARTICLE_RATE_HZ = 15.0
 WATER_LEVELS = 25
 #: Thickness of a ground zone's slab, metres (thin, so it reads as paint on the ground).
 ZONE_THICKNESS_M = 0.01
+#: A zone's collected water is drawn as a level on its ground this many times the depth it would stand at if
+#: it pooled there (volume / zone area): a default game's 5 m³ on a 32 m² zone is 0.16 m deep, 0.8 m drawn.
+ZONE_LEVEL_SCALE = 5.0
+ZONE_WATER_ALPHA = 110
 #: Line radius of the world's bounding box, metres.
 BOUNDS_LINE_RADIUS_M = 0.01
 #: Line radius of a cursor's would-be links, metres.
@@ -127,6 +131,7 @@ class Scene:
         self._styled: dict[int, str] = {}
         self._state = None
         self._scores = None
+        self._zone_levels: dict[int, float] = {}
         self._rain_duration_s: float | None = None
         self._panel_text: str | None = None
 
@@ -245,8 +250,33 @@ class Scene:
                 ),
             )
         for owner in self._zones.keys() - wanted.keys():
-            self._clear(paths.zone(owner))
+            self._clear(paths.zone(owner))  # its water level with it
+            self._zone_levels.pop(owner, None)
         self._zones = wanted
+
+    def _log_zone_water(self, msg) -> None:
+        """Each zone's delivered volume as a water level on its ground (ZONE_LEVEL_SCALE), re-logged when it
+        moves by a millimetre of drawn height."""
+        for score in msg.players:
+            owner = int(score.player)
+            cells = self._zone_cells.get(owner)
+            if cells is None or not np.isfinite(score.volume) or score.volume < 0:
+                continue
+            (lo, hi), size = cells, self._cell_size
+            area = (hi[0] - lo[0]) * (hi[1] - lo[1]) * size * size
+            height = ZONE_LEVEL_SCALE * float(score.volume) / area if area > 0 else 0.0
+            if abs(self._zone_levels.get(owner, -1.0) - height) < 1e-3:
+                continue
+            self._zone_levels[owner] = height
+            self._rec.log(
+                paths.zone_water(owner),
+                rr.Boxes3D(
+                    mins=[[lo[0] * size, lo[1] * size, ZONE_THICKNESS_M]],
+                    sizes=[[(hi[0] - lo[0]) * size, (hi[1] - lo[1]) * size, height]],
+                    fill_mode="solid",
+                    colors=[colours.with_alpha(colours.WATER[:3], ZONE_WATER_ALPHA)],
+                ),
+            )
 
     # -- game state, commands, cursors ---------------------------------------------------------
 
@@ -470,6 +500,7 @@ class Scene:
             self._rec.log(paths.fair_share(player), rr.Scalars(float(score.fair_share)))
         for term in paths.LEDGER_TERMS:
             self._rec.log(paths.ledger(term), rr.Scalars(float(getattr(msg, term))))
+        self._log_zone_water(msg)
         self._scores = msg
         self._log_panel()
         self._log_bars()
