@@ -209,6 +209,12 @@ def test_cursor_ghost_is_its_players_colour_tinted_by_legality_with_its_links_an
     assert all(entity != paths.cursor(1) for entity, _ in cleared)
     labels = {r.entity: r.value for r in rec_read.rows(path, "Points3D:labels", "/world/cursors/**")}
     assert labels == {paths.cursor_label(1): ["ada"], paths.cursor_label(2): ["player 2"]}  # names, no reasons
+    # A ghost is fainter than any placed part and sits in a wire box: it never reads as a placed part.
+    assert colours.ghost_colour(1, True)[3] < colours.PART_ALPHA
+    (box,) = rec_read.rows(path, "Boxes3D:centers", paths.cursor_box(1))
+    np.testing.assert_allclose(box.value[0], [2.5, 2.5, 1.5])
+    wire = rr.components.FillMode.MajorWireframe.value
+    assert [r.value for r in rec_read.rows(path, "Boxes3D:fill_mode", paths.cursor_box(1))] == [[wire]]
 
 
 def test_scores_are_series_per_player_on_the_sim_time_line(recorded):

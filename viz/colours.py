@@ -31,7 +31,7 @@ INNER_ALPHA = 40
 #: Ground zones are opaque pale paint (the owner's colour this far towards white): a see-through slab is sorted
 #: with the see-through water by distance alone and would be drawn over water standing on it.
 ZONE_PALENESS = 0.7
-GHOST_ALPHA = 130
+GHOST_ALPHA = 70
 GHOST_LEGAL: RGB = (40, 200, 60)
 GHOST_ILLEGAL: RGB = (230, 40, 40)
 #: How far a ghost's colour is pulled from the player's towards green (legal) or red (illegal).

@@ -86,6 +86,11 @@ def cursor_links(player: int) -> str:
     return f"{cursor(player)}/links"
 
 
+def cursor_box(player: int) -> str:
+    """A wire box around the ghost's cell: a ghost is never mistaken for a placed part."""
+    return f"{cursor(player)}/box"
+
+
 def zone(player: int) -> str:
     return f"{ZONES}/{int(player)}"
 

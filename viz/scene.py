@@ -60,6 +60,8 @@ LINK_LINE_RADIUS_M = 0.03
 OPEN_ARROW_START = 0.45
 OPEN_ARROW_LENGTH = 0.35
 OPEN_ARROW_RADIUS_M = 0.02
+#: Line radius of the wire box drawn around a ghost's cell, metres.
+GHOST_BOX_RADIUS_M = 0.015
 #: Radius of the (nearly invisible) point that carries a cursor's name label, metres.
 LABEL_POINT_RADIUS_M = 0.01
 #: Width of a fair-share series against the player's own volume (px).
@@ -373,7 +375,19 @@ class Scene:
         except ValueError:
             self._clear(paths.cursor(player), recursive=False)  # nothing (valid) selected: the label alone
             return
-        self._log_mesh(paths.cursor(player), ghost, colours.ghost_colour(player, legal))
+        tint = colours.ghost_colour(player, legal)
+        self._log_mesh(paths.cursor(player), ghost, tint)
+        centre = meshes.cell_centre(cell, cell_size)
+        self._rec.log(
+            paths.cursor_box(player),
+            rr.Boxes3D(
+                centers=[centre],
+                half_sizes=[[0.5 * cell_size] * 3],
+                colors=[(*tint[:3], 255)],
+                radii=GHOST_BOX_RADIUS_M,
+                fill_mode="majorwireframe",
+            ),  # fmt: skip
+        )
 
     def _log_cursor_label(self, player: int, cell, name: str, cell_size: float) -> None:
         top = meshes.cell_centre(cell, cell_size) + np.array([0.0, 0.0, 0.5 * cell_size])
