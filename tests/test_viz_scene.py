@@ -242,7 +242,9 @@ def test_zones_are_ground_slabs_labelled_with_the_owner(recorded):
     (centre,) = rec_read.rows(path, "Boxes3D:centers", paths.zone(1))
     np.testing.assert_allclose(np.array(box.value[0])[:2], [2.0, 4.0])  # 4 × 8 cells of 1 m
     np.testing.assert_allclose(np.array(centre.value[0])[:2], [2.0, 4.0])
-    assert [r.value for r in rec_read.rows(path, "Boxes3D:labels", paths.zone(1))] == [["ada"]]
+    assert [r.value for r in rec_read.rows(path, "Points3D:labels", paths.zone_label(1))] == [["ada"]]
+    (label_colour,) = rec_read.rows(path, "Points3D:colors", paths.zone_label(1))
+    assert label_colour.value[0] == int.from_bytes(bytes((*colours.player_colour(1), 255)), "big")  # not paled
 
 
 def test_each_zones_water_level_follows_the_players_delivered_volume_at_the_documented_scale(recorded):

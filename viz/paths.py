@@ -95,6 +95,11 @@ def zone(player: int) -> str:
     return f"{ZONES}/{int(player)}"
 
 
+def zone_label(player: int) -> str:
+    """The owner's name on their zone, in their colour."""
+    return f"{zone(player)}/label"
+
+
 def zone_water(player: int) -> str:
     """The water a player's zone has collected, drawn as a level on it (a child of the zone's slab)."""
     return f"{zone(player)}/water"

@@ -243,13 +243,16 @@ class Scene:
             sizes = [(hi[0] - lo[0]) * cell_size, (hi[1] - lo[1]) * cell_size, ZONE_THICKNESS_M]
             self._rec.log(
                 paths.zone(owner),
-                rr.Boxes3D(
-                    mins=[mins],
-                    sizes=[sizes],
-                    labels=[name],
-                    fill_mode="solid",
-                    colors=[colours.zone_colour(owner)],
-                ),
+                rr.Boxes3D(mins=[mins], sizes=[sizes], fill_mode="solid", colors=[colours.zone_colour(owner)]),
+            )
+            # The name in the owner's full colour (a label takes its entity's colour: on the pale slab's own
+            # colour white text did not read).
+            middle = [mins[0] + 0.5 * sizes[0], mins[1] + 0.5 * sizes[1], ZONE_THICKNESS_M]
+            self._rec.log(
+                paths.zone_label(owner),
+                rr.Points3D(
+                    [middle], radii=LABEL_POINT_RADIUS_M, colors=[colours.player_colour(owner)], labels=[name]
+                ),  # fmt: skip
             )
         for owner in self._zones.keys() - wanted.keys():
             self._clear(paths.zone(owner))  # its water level with it
