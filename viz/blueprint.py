@@ -16,8 +16,11 @@ from viz import paths
 
 #: Width of the 3D view against the side column.
 _COLUMN_SHARES = (3, 1)
-#: Heights of the game panel, the delivered-volume bars, the event log and the plots' tabs in the side column.
-_ROW_SHARES = (4, 2, 3, 2)
+#: Heights of the game panel, the delivered-volume bars, the event log and the plots' tabs in the side column
+#: (the panel holds the phase, the turn, the rain and a table row per player: four players' rows must fit).
+_ROW_SHARES = (5, 2, 3, 2)
+#: Where a plot's legend goes: the top left, which the series leave empty (volumes start at 0 and rise).
+_LEGEND = rrb.PlotLegend(corner="LeftTop")
 #: The default world's extent, m (8 × 8 × 6 cells of 1 m), framed until the first World arrives.
 DEFAULT_WORLD_EXTENT_M = (8.0, 8.0, 6.0)
 #: The viewer's vertical field of view for a 3D view, radians (Rerun's default eye, 55°).
@@ -55,11 +58,14 @@ def default_blueprint(world_extent_m=DEFAULT_WORLD_EXTENT_M) -> rrb.Blueprint:
         rrb.Spatial2DView(origin=paths.GAME_BARS, name="Delivered vs fair share"),
         rrb.TextLogView(origin=paths.EVENTS, name="Events"),
         rrb.Tabs(
-            rrb.TimeSeriesView(origin=paths.SCORES, name="Scores (m³)"),
-            rrb.TimeSeriesView(origin=paths.SIM_WATER, name="Water ledger (m³)"),
-            rrb.TimeSeriesView(origin=paths.SIM_FRAME_MS, name="Frame time (ms)"),
+            rrb.TimeSeriesView(origin=paths.SCORES, name="Scores (m³)", plot_legend=_LEGEND),
+            rrb.TimeSeriesView(origin=paths.SIM_WATER, name="Water ledger (m³)", plot_legend=_LEGEND),
+            rrb.TimeSeriesView(origin=paths.SIM_FRAME_MS, name="Frame time (ms)", plot_legend=_LEGEND),
             rrb.TimeSeriesView(
-                origin=paths.SIM, contents=[paths.sim_stat(n) for n in paths.SIM_STATS], name="Simulation"
+                origin=paths.SIM,
+                contents=[paths.sim_stat(n) for n in paths.SIM_STATS],
+                name="Simulation",
+                plot_legend=_LEGEND,
             ),
         ),
         row_shares=list(_ROW_SHARES),
