@@ -50,6 +50,8 @@ DEFAULT_RUNS_DIR = Path("runs")
 DEFAULT_STRATEGIES = ("greedy", "random")
 #: The first bot asks for rain after this many parts (a few catchers stand when it starts).
 DEFAULT_RAIN_AFTER = 10
+#: What `up --web` says after the game: it keeps the viewer up (and the idle nodes) for the spectators.
+LINGER_NOTE = "the game is over; the web viewer keeps showing it until Ctrl-C"
 #: Score reports the watcher keeps (10 Hz: the last minute of simulated time).
 SCORES_KEPT = 600
 #: Seconds the final table waits for the score report that decided the game to arrive.
@@ -307,10 +309,25 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
     try:
         for spec in specs:
             launcher.start(spec)
-        # Once over, let the report that decided it arrive while the simulation still runs.
-        status = launcher.run(until=lambda: watcher.over() and (watcher.deciding_scores() or True))
+        lingers = bool(getattr(args, "web", False)) and not getattr(args, "keep", False)
+        told = []
+
+        def until() -> bool:
+            if not watcher.over():
+                return False
+            watcher.deciding_scores()  # let the report that decided it arrive while the simulation still runs
+            if not lingers:
+                return True
+            if not told:  # a spectator in the browser still sees the end: the viewer stays up
+                told.append(True)
+                for line in watcher.final_table(wait_s=0.0):
+                    launcher.say("up", line)
+                launcher.say("up", LINGER_NOTE)
+            return False
+
+        status = launcher.run(until=until)
         over = watcher.over()
-        if over:
+        if over and not told:
             for line in watcher.final_table(wait_s=0.0):
                 launcher.say("up", line)
         return status, launcher, over

@@ -15,7 +15,7 @@ from contextlib import closing
 from pathlib import Path
 from typing import NamedTuple
 
-from launch_support import REDUCED, free_ports, write_params
+from launch_support import REDUCED, free_ports, reduced, write_params
 from ros_fixtures import wait_until
 
 from catchwater_game.launcher import EXIT_CHILD_DIED, Launcher, ProcessSpec
@@ -365,17 +365,32 @@ def test_sigterm_to_catchwater_view_web_stops_the_viewer_it_started(spawn, tmp_p
     assert view.wait_exit(5) != 0
 
 
-def test_sigterm_to_catchwater_up_stops_every_process_it_started(probe, spawn, tmp_path):
+def test_up_web_keeps_the_viewer_after_the_game_and_sigterm_stops_every_process_it_started(probe, spawn, tmp_path):
+    from catchwater_game.demo import LINGER_NOTE
     from catchwater_game.launcher import entry_point
 
     web_port, grpc_port = free_ports(2)
-    params = tmp_path / "ports.yaml"
-    params.write_text(f"viz:\n  ros__parameters:\n    web_port: {web_port}\n    grpc_port: {grpc_port}\n")
-    argv = ["up", "--web", "--params", str(params), "--runs-dir", str(tmp_path / "runs")]
+    params = {**reduced(), "viz": {"web_port": web_port, "grpc_port": grpc_port}}
+    argv = ["up", "--web", "--params", str(write_params(tmp_path / "web.yaml", params))]
+    argv += [
+        "--runs-dir",
+        str(tmp_path / "runs"),
+        "--bot",
+        "ann:greedy",
+        "--bot",
+        "ben:random",
+        "--bot-rain-after",
+        "2",
+    ]
     up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
     for node in ("game", "sim", "viz"):
         probe.wait_for_node(node, timeout=60)
     wait_until(lambda: "Open the Catchwater viewer in a browser" in up.output(), 60, "the web viewer to serve")
+    # After the game the spectators' viewer stays: `up` waits for Ctrl-C (or, here, SIGTERM).
+    wait_until(lambda: LINGER_NOTE in up.output(), 240, "the game to end")
+    assert "Final scores" in up.output() and up.alive()
+    with socket.create_connection(("127.0.0.1", web_port), timeout=5):
+        pass  # the web viewer still serves the recording's end
     assert "--serve-web" in " ".join(_live_in(set(_tree(up.pid)), set()))
     # Each node first finishes the callback it is in (a simulation step), then shuts down cleanly (the viz
     # bridge closes its recording), all at once: 5 s on a machine with a core per runnable process; on an
