@@ -14,6 +14,7 @@ import pytest
 from test_viz_scene import Recorded, strict_rerun  # noqa: F401 — the fixture applies to this module too
 
 from viz import colours, paths
+from viz.scene import STREAK_EXPOSURE_S, STREAK_RADIUS_FRACTION
 from viz.surface import SurfaceParams, reconstruct, spray_mask
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
@@ -122,11 +123,24 @@ def test_the_scene_logs_the_surface_in_water_colour_and_an_empty_cloud_clears_it
     (albedo, *_) = rec_read.rows(path, "Mesh3D:albedo_factor", paths.SURFACE)
     packed = albedo.value[0]
     assert packed == int.from_bytes(bytes(colours.WATER), "big") and 0 < (packed & 0xFF) < 255  # translucent
-    spray = [len(r.value) for r in rec_read.rows(path, "Points3D:positions", paths.SPRAY)]
+    spray = [len(r.value) for r in rec_read.rows(path, "LineStrips3D:strips", paths.SPRAY)]
     assert spray == [0, 1, 0]
-    (radius, *_) = rec_read.rows(path, "Points3D:radii", paths.SPRAY)
-    assert radius.value == [pytest.approx(SurfaceParams().particle_radius)]
+    (radius, *_) = rec_read.rows(path, "LineStrips3D:radii", paths.SPRAY)
+    assert radius.value == [pytest.approx(STREAK_RADIUS_FRACTION * SurfaceParams().particle_radius)]
     assert recorded.scene.surfaces_logged == 3
+
+
+def test_rain_is_drawn_as_streaks_as_long_as_each_drop_falls_in_an_exposure(tmp_path):
+    recorded = Recorded(tmp_path / "rain.rrd")
+    drops = np.array([[1.0, 1.0, 4.0], [5.0, 5.0, 2.0], [7.0, 2.0, 1.0]], np.float32)  # far apart: all spray
+    speeds = np.array([9.0, 0.1, 3.0], np.float32)
+    recorded.scene.free_water(drops, 1.0, speeds)
+    (strips,) = rec_read.rows(recorded.read(), "LineStrips3D:strips", paths.SPRAY)
+    radius = SurfaceParams().particle_radius
+    for (bottom, top), at, speed in zip(strips.value, drops, speeds, strict=True):
+        np.testing.assert_allclose(bottom, at)  # from the drop up: the way it fell
+        np.testing.assert_allclose(top, at + [0, 0, max(speed * STREAK_EXPOSURE_S, 2 * radius)], rtol=1e-5)
+    assert strips.value[0][1][2] - strips.value[0][0][2] == pytest.approx(0.3)  # 9 m/s rain: 30 cm
 
 
 def test_a_far_flung_drop_is_spray_and_changes_nobody_elses_count():

@@ -47,6 +47,10 @@ DEFAULT_PARTICLE_RATE_HZ = 15.0
 WATER_LEVELS = 25
 #: Thickness of a ground zone's slab, metres (thin, so it reads as paint on the ground).
 ZONE_THICKNESS_M = 0.01
+#: Rain is drawn as streaks: each spray drop the length it falls in this long (a camera's exposure), as thick
+#: as this fraction of the drawn particle radius.
+STREAK_EXPOSURE_S = 1.0 / 30.0
+STREAK_RADIUS_FRACTION = 0.5
 #: A zone's collected water is drawn as a level on its ground this many times the depth it would stand at if
 #: it pooled there (volume / zone area): a default game's 5 m³ on a 32 m² zone is 0.16 m deep, 0.8 m drawn.
 ZONE_LEVEL_SCALE = 5.0
@@ -80,6 +84,22 @@ def drawn_fill(flow) -> float:
     changes the drawing follows by changing this alone.
     """
     return float(flow.fill)
+
+
+def _rain_streaks(found, speeds: np.ndarray | None, radius: float) -> rr.LineStrips3D:
+    """Spray as rain reads: each drop a short streak up from it, as long as the way it fell in
+    :data:`STREAK_EXPOSURE_S` at its speed (the cloud has no directions: rain falls, and a splash's short
+    streak is hardly more than a dot), at least its diameter."""
+    drops = np.asarray(found.spray, np.float32).reshape(-1, 3)
+    index = np.asarray(found.spray_index)
+    if speeds is not None and len(index) == len(drops) and (len(index) == 0 or index.max() < len(speeds)):
+        length = np.maximum(np.asarray(speeds, np.float32)[index] * STREAK_EXPOSURE_S, 2 * radius)
+    else:
+        length = np.full(len(drops), 2 * radius, np.float32)
+    tops = drops.copy()
+    tops[:, 2] += length
+    strips = np.stack([drops, tops], axis=1) if len(drops) else np.zeros((0, 2, 3), np.float32)
+    return rr.LineStrips3D(strips, colors=[colours.SPRAY], radii=STREAK_RADIUS_FRACTION * radius)
 
 
 def _finite_time(seconds: float) -> float | None:
@@ -133,6 +153,8 @@ class Scene:
         self._styled: dict[int, str] = {}
         self._state = None
         self._scores = None
+        #: The speeds of the last particle frame logged (the viz node hands them to free_water with it).
+        self.last_speeds: np.ndarray | None = None
         self._zone_levels: dict[int, float] = {}
         self._rain_duration_s: float | None = None
         self._panel_text: str | None = None
@@ -453,9 +475,10 @@ class Scene:
         self._at(stamp)
         self._rec.log(paths.PARTICLES, rr.Points3D(xyz.astype(np.float32, copy=False), colors=tint, radii=self._radius))
         self.frames_logged += 1
+        self.last_speeds = None if speed is None else np.asarray(speed, np.float32)
         return xyz
 
-    def free_water(self, xyz: np.ndarray, sim_time: float) -> None:
+    def free_water(self, xyz: np.ndarray, sim_time: float, speeds: np.ndarray | None = None) -> None:
         """The surface of one particle frame and its spray, at the frame's time (the state thread's time
         stays the game's). An empty cloud logs an empty mesh: the last surface does not linger."""
         started = time.perf_counter()
@@ -464,9 +487,7 @@ class Scene:
         self._rec.set_time(paths.SIM_TIME, duration=sim_time)
         self._rec.set_time(paths.STEP, sequence=self.step)
         self._log_mesh(paths.SURFACE, found.mesh, colours.WATER)
-        self._rec.log(
-            paths.SPRAY, rr.Points3D(found.spray, colors=[colours.SPRAY], radii=self._surface.particle_radius)
-        )
+        self._rec.log(paths.SPRAY, _rain_streaks(found, speeds, self._surface.particle_radius))
         self._rec.log(paths.viz_stat("surface_ms"), rr.Scalars(reconstruct_ms))
         self.surfaces_logged += 1
 

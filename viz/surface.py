@@ -19,7 +19,7 @@ import math
 import multiprocessing
 import signal
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import pysplashsurf
@@ -90,10 +90,12 @@ class WaterMesh:
 
 @dataclass(frozen=True)
 class Surface:
-    """The free water of one frame: the surface mesh and the spray drops' centres (K, 3) float32."""
+    """The free water of one frame: the surface mesh, the spray drops' centres (K, 3) float32 and their
+    indices in the frame's cloud (K,), so that what else the cloud says of them (their speed) can be drawn."""
 
     mesh: WaterMesh
     spray: np.ndarray
+    spray_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
 
 def spray_mask(xyz: np.ndarray, support_m: float, min_neighbours: int) -> np.ndarray:
@@ -131,9 +133,9 @@ def reconstruct(xyz: np.ndarray, params: SurfaceParams | None = None) -> Surface
     if not np.isfinite(xyz).all():
         raise ValueError("particle positions must be finite")
     spray = spray_mask(xyz, params.support_m, params.spray_neighbours)
-    body = xyz[~spray]
+    body, drops, index = xyz[~spray], xyz[spray], np.flatnonzero(spray)
     if len(body) == 0:
-        return Surface(WaterMesh.empty(), xyz[spray])
+        return Surface(WaterMesh.empty(), drops, index)
     mesh, _ = pysplashsurf.reconstruction_pipeline(
         body,
         particle_radius=params.particle_radius,
@@ -146,10 +148,10 @@ def reconstruct(xyz: np.ndarray, params: SurfaceParams | None = None) -> Surface
     )
     vertices = np.asarray(mesh.mesh.vertices, np.float32)
     if len(vertices) == 0:
-        return Surface(WaterMesh.empty(), xyz[spray])
+        return Surface(WaterMesh.empty(), drops, index)
     normals = np.asarray(mesh.point_attributes["normals"], np.float32)
     triangles = np.asarray(mesh.mesh.triangles).astype(np.uint32)
-    return Surface(WaterMesh(vertices, triangles, normals), xyz[spray])
+    return Surface(WaterMesh(vertices, triangles, normals), drops, index)
 
 
 def _leave_interrupts_to_the_parent() -> None:
