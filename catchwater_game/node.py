@@ -283,12 +283,15 @@ class GameNode(Node):
             )
             return response
         returning = self._returning_player(request.name, client_key)
+        join = Join(request.name, bool(request.spectator), now)
         if returning is not None:
             outcome = JoinOutcome(True, JoinCode.OK, "welcome back", returning.id, returning.seat, returning.zone)
+        elif not (trial := self.game.clone().apply(join)).accepted:
+            outcome = trial  # the rules' refusal (a taken name, a full table): it spends no one's join budget
         elif refused := self._join_limit(bool(request.spectator)):
             outcome = refused
         else:
-            outcome = self._apply(Join(request.name, bool(request.spectator), now), PlayerKeys(client_key, derived))
+            outcome = self._apply(join, PlayerKeys(client_key, derived))
             if outcome.accepted:
                 self.keys[outcome.player_id] = PlayerKeys(client_key, derived)
         self._see_players(now)

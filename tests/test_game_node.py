@@ -352,6 +352,21 @@ def test_kill_9_mid_game_loses_nothing_accepted(probe, spawn, tmp_path, game_top
     assert world.wait_for(lambda w: w.revision == 4).revision == 4
 
 
+def test_the_spectator_gallery_has_its_cap_and_a_seat_is_still_offered(probe, spawn, tmp_path, game_topics):
+    from catchwater_msgs.srv import JoinGame
+
+    from catchwater_msgs_py.codes import JoinCode
+
+    spawn(game_argv(tmp_path / "j.sqlite", max_spectators=2, max_players=3, min_players=3), name="game")
+
+    def join(name, spectator):
+        request = JoinGame.Request(name=name, spectator=spectator, client_public_key=list(auth.KeyPair().public))
+        return JoinCode(probe.call(JoinGame, topics.JOIN, request, timeout=60).code).name
+
+    assert [join(f"watcher{n}", True) for n in range(4)] == ["OK", "OK", "TABLE_FULL", "TABLE_FULL"]
+    assert join("player", False) == "OK"  # a full gallery takes no seat from a new player
+
+
 def test_packaged_parameters_file_configures_the_node(probe, spawn, tmp_path, game_topics):
     import yaml
 

@@ -71,7 +71,7 @@ def test_a_refused_but_verified_command_replayed_after_a_game_restart_is_stale(p
 def test_players_are_all_answered_through_a_keyless_flood_and_joins_are_limited(probe, spawn, tmp_path, clients):
     from catchwater_msgs.srv import JoinGame
 
-    start_game(spawn, tmp_path, max_spectators=3, join_burst=6, join_rate_per_s=0.001)
+    start_game(spawn, tmp_path, max_spectators=4, join_burst=5, join_rate_per_s=0.001)
     alice, bob = joined("alice", tmp_path / "state"), joined("bob", tmp_path / "state")
     clients += [alice, bob]
     wait_phase(alice, Phase.BUILDING)
@@ -90,14 +90,15 @@ def test_players_are_all_answered_through_a_keyless_flood_and_joins_are_limited(
     sent = json.loads(flooder.output().strip().splitlines()[-1])
     print(f"flood {sent}; legitimate commands answered {answered}/{answered}")
 
-    # Spectators: the cap answers TABLE_FULL; joins beyond join_burst (6, two of them the players') RATE_LIMITED.
+    # Joins the rules refuse (a taken name, a full table) spend nothing: an outsider cannot use up the budget.
     def join(name, spectator=True):
         request = JoinGame.Request(name=name, spectator=spectator, client_public_key=list(auth.KeyPair().public))
         return JoinCode(probe.call(JoinGame, topics.JOIN, request).code).name
 
-    codes = [join(f"watcher{n}") for n in range(12)]
+    assert {join("alice", spectator=False) for _ in range(20)} == {"NAME_TAKEN"}
+    assert join("late", spectator=False) == "TABLE_FULL"
+    # The budget (join_burst 5: the players' two and three watchers) is spent by joins that sit down only.
+    codes = [join(f"watcher{n}") for n in range(5)]
     print("spectator joins:", codes)
-    assert codes == ["OK"] * 3 + ["TABLE_FULL"] * 9
+    assert codes == ["OK"] * 3 + ["RATE_LIMITED"] * 2
     assert sum(1 for p in alice.game_state.players if p.seat == 255) == 3
-    # The sixth join of the burst reaches the rules (the table is full), the seventh is over the rate.
-    assert [join("late1", spectator=False), join("late2", spectator=False)] == ["TABLE_FULL", "RATE_LIMITED"]
