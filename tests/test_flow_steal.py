@@ -128,7 +128,7 @@ def _drains_to_as_ghost(world_msg, state_msg, player: int, part_id: int) -> str:
     from catchwater_msgs.msg import Cursor
 
     from catchwater_game.client import Seat, world_from_msg
-    from catchwater_game.keyboard import Screen, render
+    from catchwater_game.screen import Screen, render
     from catchwater_msgs_py.codes import CursorMode
 
     world = world_from_msg(world_msg)

@@ -226,7 +226,7 @@ def _screen(**changes):
     from catchwater_msgs.msg import CommandResult, Cursor, GameState, Player, PlayerScore, Scores
 
     from catchwater_game.client import Seat
-    from catchwater_game.keyboard import Screen
+    from catchwater_game.screen import Screen
     from catchwater_model.world import Zone
 
     state = GameState(phase=GameState.PHASE_BUILDING, seat_order=[1, 2], current_player=2, turn=3)
@@ -253,9 +253,9 @@ def _played(width: int, height: int, reason: str = "it is bob's turn"):
 
     from catchwater_game.actions import Command, Join
     from catchwater_game.game_config import GameConfig
-    from catchwater_game.keyboard import render
     from catchwater_game.messages import game_state
     from catchwater_game.rules import Game
+    from catchwater_game.screen import render
 
     game = Game(GameConfig(size=(8, 8, 6), start_delay_s=0.0, turn_timeout_s=30.0))
     for name in ("alice", "bob"):
@@ -310,7 +310,7 @@ def test_esc_forgets_a_turned_orientation_and_gives_the_parts_default():
 
 
 def test_status_screen_shows_turn_part_legality_refusal_scores_and_the_help_line():
-    from catchwater_game.keyboard import VIEW_NOTE, render
+    from catchwater_game.screen import VIEW_NOTE, render
 
     body, help_lines = render(_screen(), now_s=0.0, width=200)
     text = "\n".join(body)
@@ -335,7 +335,7 @@ def test_the_screen_shows_the_ghosts_connectors_in_view_words_its_lowest_cell_th
     from catchwater_msgs.msg import Cursor, Zone
 
     from catchwater_game.ghost import DEFAULT_ORIENTATIONS
-    from catchwater_game.keyboard import render
+    from catchwater_game.screen import render
     from catchwater_model.world import World
 
     world = World((4, 8, 6))
@@ -624,7 +624,7 @@ def test_the_rivals_part_is_told_and_mapped_at_once_and_every_line_fits(probe, s
 def test_the_drains_to_line_says_whose_ground_the_ghosts_water_reaches():
     from catchwater_msgs.msg import Cursor, Zone
 
-    from catchwater_game.keyboard import render
+    from catchwater_game.screen import render
     from catchwater_model.world import World
 
     world = World((8, 8, 6))
@@ -655,7 +655,7 @@ def test_in_rotate_mode_the_screen_says_what_each_rotate_key_would_make_of_the_c
     from catchwater_msgs.msg import Cursor
 
     from catchwater_game.ghost import DEFAULT_ORIENTATIONS
-    from catchwater_game.keyboard import render
+    from catchwater_game.screen import render
     from catchwater_model.world import World
 
     elbow = DEFAULT_ORIENTATIONS["elbow"]  # arms up and right
