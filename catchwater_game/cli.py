@@ -266,7 +266,7 @@ def _cmd_doctor(args) -> int:
 def _cmd_gallery(args) -> int:
     from catchwater_game.launcher import run_foreground
 
-    return run_foreground([sys.executable, "-m", "catchwater_model.geometry.gallery", *args.rest])
+    return run_foreground([sys.executable, "-m", "viz.gallery", *args.rest])
 
 
 def build_parser() -> argparse.ArgumentParser:

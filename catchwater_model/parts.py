@@ -1,6 +1,6 @@
 """The parts catalogue: every placeable part and its canonical link table.
 
-Seed §3.4: each class of part stores a canonical *link table*, one unit vector
+The 2006 paper §3.4: each class of part stores a canonical *link table*, one unit vector
 per connector in the part's own frame (REP-103 axes: x forward, y left, z up;
 the part sits centred in its 1 m cell). Placing the part rotates those vectors
 by its orientation (:mod:`catchwater_model.orientation`); ``cell + direction``

@@ -1,6 +1,6 @@
 """The pipe world: parts on a grid and the doubly linked graph of their connectors.
 
-Seed §3.4: when a part is committed, each connector of its canonical link
+The 2006 paper §3.4: when a part is committed, each connector of its canonical link
 table is rotated into the world; ``cell + direction`` is the neighbour cell;
 where the part there has a connector facing back (direction ``-d``), the two
 link. Each *link entry* records the neighbour's part id and the index of the

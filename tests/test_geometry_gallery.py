@@ -5,7 +5,7 @@ import pytest
 import rerun as rr
 import rerun.chunk
 
-from catchwater_model.geometry import gallery
+from viz import gallery
 from catchwater_model.parts import CATALOGUE
 
 POSITIONS = "Mesh3D:vertex_positions"

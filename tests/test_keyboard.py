@@ -35,7 +35,7 @@ def _turned(key: str, vector):
 @pytest.mark.parametrize(
     ("key", "vector", "expected"),
     [
-        # Seed §3.3, for a viewer at -x looking toward +x with z up (screen right is -y).
+        # The 2006 paper §3.3, for a viewer at -x looking toward +x with z up (screen right is -y).
         ("f", FRONT, RIGHT),  # F turns a front-facing connector to the right
         ("s", FRONT, LEFT),  # S to the left
         ("e", FRONT, TOP),  # E turns it to the top

@@ -103,7 +103,7 @@ def test_element_orders_are_those_of_the_cube_group():
 
 
 def test_six_faces_forward_times_four_up_name_each_orientation_once():
-    # Seed §3.4: any of six faces may face you, then any of four may face up.
+    # The 2006 paper §3.4: any of six faces may face you, then any of four may face up.
     pairs = {(o.rotate(i, (1, 0, 0)), o.rotate(i, (0, 0, 1))) for i in ALL}
     assert len(pairs) == 24
     for forward, up in pairs:

@@ -27,7 +27,8 @@ _OUTSIDE = [
     (r"\b(?:DESIGN|PLATFORM|STYLE) " + r"§", "a section of a founding document that is not in the repository"),
     (r"\bseed" + r"(?:'s)? §", "a section of the original paper, which is not in the repository"),
 ]
-PATTERNS = [(re.compile(p), why) for p, why in _OUTSIDE]
+#: Any case: a capitalised citation at the start of a docstring is the same reference.
+PATTERNS = [(re.compile(p, re.IGNORECASE), why) for p, why in _OUTSIDE]
 
 
 def _project_files() -> list[Path]:
@@ -67,6 +68,7 @@ def _outside_references(text: str) -> list[tuple[int, str, str]]:
         "the budget of DESIGN" + " §8",
         "(seed" + " §3.5)",
         "the seed's" + " §3.3 key map",
+        "Seed" + " §3.4: when a part is committed",
     ],
 )
 def test_the_check_finds_each_kind_of_outside_reference(line):

@@ -89,7 +89,7 @@ def _part_water(name: str, orientation: int, level: float, n: int) -> Mesh:
     part = by_name(name)
     bodies = []
     for arm in arms_of(part):
-        # Seed §3.6: the arm's rotation in the world is r = o·q.
+        # The 2006 paper §3.6: the arm's rotation in the world is r = o·q.
         r = rotations.matrix(rotations.compose(orientation, arm.q)).astype(np.float64)
         body = arm_water(part.radius, arm.cut(), n, r.T @ -UP, level)
         bodies.append(body.transformed(r))

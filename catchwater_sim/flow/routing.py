@@ -1,6 +1,6 @@
 """Which way water runs this step: the game's outlet rule (docs/rules.md) turned into a directed graph, in bounded time.
 
-Seed §3.5: a part with incoming flow sends it out of its downward connector if it has one, else splits
+The 2006 paper §3.5: a part with incoming flow sends it out of its downward connector if it has one, else splits
 it evenly among its level connectors; connectors with incoming flow are not outlets. The rule leaves
 open what makes this well defined on any graph; we decide:
 

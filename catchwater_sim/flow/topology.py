@@ -81,7 +81,7 @@ class Node:
 
     @cached_property
     def outlet_candidates(self) -> tuple[Port, ...]:
-        """Seed §3.5: down if there is a down connector, else the level ones; water never flows uphill."""
+        """The 2006 paper §3.5: down if there is a down connector, else the level ones; water never flows uphill."""
         down = tuple(p for p in self.ports if p.slope is Slope.DOWN)
         return down or tuple(p for p in self.ports if p.slope is Slope.LEVEL)
 

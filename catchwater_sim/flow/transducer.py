@@ -1,6 +1,6 @@
 """From particles counted at each catcher's transducer to a smooth inflow rate, without losing a drop.
 
-Seed §3.5: "the count at each surface is averaged over time to provide a flow rate". The count is lumpy
+The 2006 paper §3.5: "the count at each surface is averaged over time to provide a flow rate". The count is lumpy
 (whole particles, each 1.25e-4 m³ at the default 0.05 m spacing), so it is smoothed with a first-order
 low-pass of time constant τ. An exponential moving average of the *rate* would do the same smoothing
 but create or destroy water whenever the rate changes; here the counted volume goes into a small buffer

@@ -55,7 +55,7 @@ def _value(type_name: str, field: str, depth: int):
         count = int(type_name.split("[")[1].rstrip("]"))
         return [_value(base, f"{field}{i}", depth + 1) for i in range(count)]
     if base in ("boolean",):
-        return s % 2 == 0 or True
+        return s % 2 == 0  # from the name, as every other value: some true, some false
     if base in ("float", "double"):
         return s + 0.25
     if base == "int8":

@@ -1,7 +1,7 @@
 """Gallery: every part, and the water in it at a few fills, logged to Rerun for a look.
 
-    python -m catchwater_model.geometry.gallery --save gallery.rrd
-    python -m catchwater_model.geometry.gallery            # opens the native viewer
+    python -m viz.gallery --save gallery.rrd
+    python -m viz.gallery            # opens the native viewer
 
 Parts stand in a row along x, each drawn as its transparent wall so the inner
 skin shows through; behind each part, one copy per fill level holds the water.
@@ -14,11 +14,11 @@ import argparse
 import numpy as np
 import rerun as rr
 
-from .. import orientation
-from ..parts import CATALOGUE
-from .mesh import GeometryError, Mesh
-from .part_mesh import part_mesh
-from .pipe_water import level_for_fill, part_water
+from catchwater_model import orientation
+from catchwater_model.geometry.mesh import GeometryError, Mesh
+from catchwater_model.geometry.part_mesh import part_mesh
+from catchwater_model.geometry.pipe_water import level_for_fill, part_water
+from catchwater_model.parts import CATALOGUE
 
 APPLICATION_ID = "catchwater_gallery"
 PARTS_PATH = "gallery/parts"
