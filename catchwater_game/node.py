@@ -200,9 +200,12 @@ class GameNode(Node):
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         #: When each player's client node was last seen on the network (only players seen by this process).
         self._seen_at: dict[int, float] = {}
-        #: When the simulation's signed Scores last arrived (wall clock); from the start, so that a node
-        #: started after the rain's end gives the simulation ``score_wait_s`` to be heard (Tick.sim_reporting).
+        #: When the simulation's signed Scores last moved the rain on (wall clock, see _on_scores); from the
+        #: start, so that a node started after the rain's end gives the simulation ``score_wait_s`` to be
+        #: heard (Tick.sim_reporting).
         self._scores_at = time.time()
+        #: The (rain time, sim time) of the simulation's last report.
+        self._reported = (0.0, 0.0)
         #: Command publishers seen under a player's node name: endpoint GID -> player id.
         self._command_publishers: dict[bytes, int] = {}
         #: The latest answers per player: seq -> (code, reason, world revision, part id).
@@ -444,7 +447,13 @@ class GameNode(Node):
         # Only the simulation's signed word may end the game (anyone on the domain can publish Scores).
         if not self.gate.admit(topics.SCORES, msg):
             return
-        self._scores_at = time.time()
+        # Heard only while the rain goes on in it: more rain simulated, or simulated time passing once it
+        # rains. A simulation that reports but never rains (it missed the rain) is as good as silent, and the
+        # score wait ends the game (a draw) instead of waiting for it for ever.
+        moving = msg.rain_time > self._reported[0] or (msg.rain_time > 0 and msg.sim_time > self._reported[1])
+        self._reported = (float(msg.rain_time), float(msg.sim_time))  # the last, not the most: a restarted sim
+        if moving or msg.rain_over:
+            self._scores_at = time.time()
         volumes = {int(p.player): float(p.volume) for p in msg.players}
         outcome = self._apply(
             ScoreReport(time.time(), volumes, float(msg.delivered), bool(msg.rain_over), float(msg.sim_time))

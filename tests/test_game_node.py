@@ -243,11 +243,13 @@ def _two_in_the_rain(tmp_path, state):
     return alice, bob
 
 
+@pytest.mark.parametrize("raining", [True, False], ids=["raining-then-silent", "reporting-without-rain"])
 def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_one_is_not(
-    probe, spawn, tmp_path, game_topics
+    probe, spawn, tmp_path, game_topics, raining
 ):
     """The simulation's signed Scores keep coming, its rain not yet over, for twice ``score_wait_s`` past the
-    game's rain time: the game waits. Then they stop: the game draws once they have been silent that long."""
+    game's rain time: the game waits. Then they stop: the game draws once they have been silent that long.
+    A simulation whose reports keep coming but never rain (it missed the rain) is as good as silent."""
     import time
 
     from catchwater_msgs.msg import PlayerScore, Scores
@@ -265,13 +267,24 @@ def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_on
         seats = [alice.seat, bob.seat]
         game_id = world.wait_for().game_id  # the sim's reports name the game they simulate
         sim_time = 0.0
-        while time.time() < rained_at + 1.0 + 2 * wait_s:
+
+        def report() -> None:
+            nonlocal sim_time, last_sent
             sim_time += 0.1
-            msg = Scores(sim_time=sim_time, rain_time=min(sim_time, 0.5), rain_over=False, game_id=game_id)
+            rain_time = min(sim_time, 0.5) if raining else 0.0
+            msg = Scores(sim_time=sim_time, rain_time=rain_time, rain_over=False, game_id=game_id)
             msg.players = [PlayerScore(player=seat.player_id, volume=0.0, fair_share=0.0, ratio=0.0) for seat in seats]
             msg.header = stamps.header(sim_time)
             scores.publish(sim.sign(msg, topics.SCORES))
             last_sent = time.monotonic()
+
+        last_sent = time.monotonic()
+        if not raining:  # reports all along: the draw comes anyway, score_wait_s after the rain time
+            over = wait_until(lambda: report() or _over(state), 30.0, "a draw though the reports keep coming", 0.1)
+            assert over.draw and "no scores from the simulation" in over.result, over.result
+            return
+        while time.time() < rained_at + 1.0 + 2 * wait_s:
+            report()
             time.sleep(0.1)
         assert all(s.phase != Phase.OVER for s in state.messages), [s.result for s in state.messages]
         over = state.wait_for(lambda s: s.phase == Phase.OVER, 30.0, "a draw once the simulation is silent")
@@ -281,6 +294,11 @@ def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_on
     finally:
         alice.close()
         bob.close()
+
+
+def _over(state):
+    """The first GameState of the game over, or None."""
+    return next((s for s in state.messages if s.phase == Phase.OVER), None)
 
 
 def test_a_verdict_signed_in_another_game_does_not_decide_this_one(probe, spawn, tmp_path, game_topics):
