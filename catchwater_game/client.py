@@ -42,6 +42,8 @@ KEY_FILE_MODE = 0o600
 
 #: Seconds to wait for the game server's join service, and for its answer to a command.
 JOIN_TIMEOUT_S = 30.0
+#: A join request still unanswered after this long is sent again (the answer may have been lost, see join).
+JOIN_RESEND_S = 5.0
 RESULT_TIMEOUT_S = 10.0
 #: A command still unanswered after this long is sent again, same seq, stamped later and signed anew, while the
 #: server is matched: a command (or its answer) written while a link was down past the DDS lease is gone, and
@@ -314,12 +316,19 @@ class GameClient:
         request = self._srv_join.Request(
             name=self.name, spectator=self.spectator, client_public_key=list(keypair.public)
         )
-        future = self._join_client.call_async(request)
+        # Sent again every JOIN_RESEND_S until answered: a service's answer is lost when the server has not yet
+        # discovered this client's reply reader (DDS discovery is not done when wait_for_service returns). A
+        # second request of a join already taken is a rejoin with the same key: the same seat, no new player.
         done = threading.Event()
-        future.add_done_callback(lambda _f: done.set())
-        if not done.wait(max(0.0, deadline - time.monotonic())):
-            raise ClientError(f"the game server did not answer the join within {timeout:.0f} s")
-        reply = future.result()
+        futures = []
+        while not done.is_set():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise ClientError(f"the game server did not answer the join within {timeout:.0f} s")
+            futures.append(self._join_client.call_async(request))
+            futures[-1].add_done_callback(lambda _f: done.set())
+            done.wait(min(JOIN_RESEND_S, left))
+        reply = next(f.result() for f in futures if f.done())
         pinned = signing.pinned_server_key()
         if pinned is not None and bytes(bytearray(reply.server_public_key)) != pinned:
             # Anyone can offer a JoinGame service: an answer with another key is not the game's.

@@ -5,8 +5,8 @@ import pytest
 import rerun as rr
 import rerun.chunk
 
-from viz import gallery
 from catchwater_model.parts import CATALOGUE
+from viz import gallery
 
 POSITIONS = "Mesh3D:vertex_positions"
 TRIANGLES = "Mesh3D:triangle_indices"

@@ -39,7 +39,10 @@ def test_a_refused_but_verified_command_replayed_after_a_game_restart_is_stale(p
     alice, bob = joined("alice", tmp_path / "state"), joined("bob", tmp_path / "state")
     clients += [alice, bob]
     wait_phase(alice, Phase.BUILDING)
-    probe.wait_for_publishers(topics.COMMAND, 2)  # the commands below are recorded off the (volatile) topic
+    # The commands below are recorded off the (volatile) topic: both ends of each match must be made, the
+    # players' writers too, or a command goes out before its writer knows the probe's reader and is lost to it.
+    probe.wait_for_publishers(topics.COMMAND, 2)
+    wait_until(lambda: all(c._commands.get_subscription_count() >= 2 for c in (alice, bob)), 30, "writers matched")
     # Bob's off-turn PLACE: signed, verified, refused (what a bot sends routinely just after its move).
     off_turn = bob.wait_result(bob.place("straight", (3, 3, 0), 0))
     assert off_turn.code == ResultCode.NOT_YOUR_TURN
