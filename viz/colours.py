@@ -75,6 +75,16 @@ def ghost_colour(player: int, legal: bool) -> RGBA:
     return with_alpha(_mix(player_colour(player), GHOST_ILLEGAL, GHOST_ILLEGAL_TINT), GHOST_ALPHA)
 
 
+#: A zone's collected water: the water's blue, this far towards the owner's colour (two zones' levels apart).
+ZONE_WATER_TINT = 0.35
+ZONE_WATER_ALPHA = 110
+
+
+def zone_water_colour(player: int) -> RGBA:
+    """The water standing on a player's zone: blue tinted with their colour, see-through."""
+    return with_alpha(_mix(WATER[:3], player_colour(player), ZONE_WATER_TINT), ZONE_WATER_ALPHA)
+
+
 def zone_colour(player: int) -> RGB:
     """The owner's colour paled towards white by :data:`ZONE_PALENESS`, opaque."""
     return _mix(player_colour(player), (255, 255, 255), ZONE_PALENESS)

@@ -52,9 +52,9 @@ ZONE_THICKNESS_M = 0.01
 STREAK_EXPOSURE_S = 1.0 / 30.0
 STREAK_RADIUS_FRACTION = 0.5
 #: A zone's collected water is drawn as a level on its ground this many times the depth it would stand at if
-#: it pooled there (volume / zone area): a default game's 5 m³ on a 32 m² zone is 0.16 m deep, 0.8 m drawn.
-ZONE_LEVEL_SCALE = 5.0
-ZONE_WATER_ALPHA = 110
+#: it pooled there (volume / zone area): a default game's 5 m³ on a 32 m² zone is 0.16 m deep, 0.5 m drawn
+#: (at 5x it hid the parts standing on the ground).
+ZONE_LEVEL_SCALE = 3.0
 #: Line radius of the world's bounding box, metres.
 BOUNDS_LINE_RADIUS_M = 0.01
 #: Line radius of a cursor's would-be links, metres.
@@ -301,7 +301,7 @@ class Scene:
                     mins=[[lo[0] * size, lo[1] * size, ZONE_THICKNESS_M]],
                     sizes=[[(hi[0] - lo[0]) * size, (hi[1] - lo[1]) * size, height]],
                     fill_mode="solid",
-                    colors=[colours.with_alpha(colours.WATER[:3], ZONE_WATER_ALPHA)],
+                    colors=[colours.zone_water_colour(owner)],
                 ),
             )
 
