@@ -77,11 +77,11 @@ def ghost_colour(player: int, legal: bool) -> RGBA:
 
 #: A zone's collected water: the water's blue, this far towards the owner's colour (two zones' levels apart).
 ZONE_WATER_TINT = 0.35
-ZONE_WATER_ALPHA = 110
+ZONE_WATER_ALPHA = 255
 
 
 def zone_water_colour(player: int) -> RGBA:
-    """The water standing on a player's zone: blue tinted with their colour, see-through."""
+    """The edges of the water standing on a player's zone: blue tinted with their colour."""
     return with_alpha(_mix(WATER[:3], player_colour(player), ZONE_WATER_TINT), ZONE_WATER_ALPHA)
 
 

@@ -55,6 +55,8 @@ STREAK_RADIUS_FRACTION = 0.5
 #: it pooled there (volume / zone area): a default game's 5 m³ on a 32 m² zone is 0.16 m deep, 0.5 m drawn
 #: (at 5x it hid the parts standing on the ground).
 ZONE_LEVEL_SCALE = 3.0
+#: Line radius of the edges that draw a zone's water level, metres.
+ZONE_WATER_LINE_RADIUS_M = 0.03
 #: Line radius of the world's bounding box, metres.
 BOUNDS_LINE_RADIUS_M = 0.01
 #: Line radius of a cursor's would-be links, metres.
@@ -300,7 +302,8 @@ class Scene:
                 rr.Boxes3D(
                     mins=[[lo[0] * size, lo[1] * size, ZONE_THICKNESS_M]],
                     sizes=[[(hi[0] - lo[0]) * size, (hi[1] - lo[1]) * size, height]],
-                    fill_mode="solid",
+                    fill_mode="majorwireframe",  # a tank's edges: the zone's own colour stays seen under it
+                    radii=ZONE_WATER_LINE_RADIUS_M,
                     colors=[colours.zone_water_colour(owner)],
                 ),
             )
