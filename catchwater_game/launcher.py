@@ -168,8 +168,8 @@ class _Child:
 
 def strays(domain_id: str, mine: int | None = None) -> list[tuple[int, str]]:
     """Catchwater processes of an earlier launch still on ``domain_id`` (pid, command), from /proc: a
-    process whose environment names the domain and which runs one of the project's programs, not below
-    ``mine``. Processes this user may not read are left out."""
+    process whose environment names the domain and which runs one of the project's programs, neither below
+    ``mine`` nor above it. Processes this user may not read are left out."""
     found = []
     me = mine if mine is not None else os.getpid()
     for entry in Path("/proc").iterdir():
@@ -181,8 +181,10 @@ def strays(domain_id: str, mine: int | None = None) -> list[tuple[int, str]]:
         except OSError:
             continue
         ours = any(Path(a).name.startswith("catchwater") or "catchwater_" in a for a in argv[:3])
-        if ours and f"ROS_DOMAIN_ID={domain_id}".encode() in environ and not _below(int(entry.name), me):
-            found.append((int(entry.name), " ".join(argv)[:120]))
+        pid = int(entry.name)
+        related = _below(pid, me) or _below(me, pid)  # started by this launch, or what started it (a `timeout`)
+        if ours and f"ROS_DOMAIN_ID={domain_id}".encode() in environ and not related:
+            found.append((pid, " ".join(argv)[:120]))
     return sorted(found)
 
 

@@ -450,3 +450,8 @@ def test_processes_of_an_earlier_game_on_the_domain_are_named_with_how_to_stop_t
     finally:
         stray.kill()
         stray.wait()
+    # What started this launch (a `timeout` or shell around `catchwater up`) is not an earlier game either.
+    probe = "from catchwater_game.launcher import strays; import os; print(strays(os.environ['ROS_DOMAIN_ID']))"
+    wrapper = subprocess.run(["sh", "-c", f'{sys.executable} -c "{probe}"; true', "catchwater_wrapper"],
+                             env=ros_env, capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert wrapper.returncode == 0 and wrapper.stdout.strip() == "[]", (wrapper.stdout, wrapper.stderr)
