@@ -255,6 +255,8 @@ class Game:
         self._result = ""
         self._story: list[Told] = []
         self._told = 0
+        #: Seated players the last Tick named away.
+        self._away: set[int] = set()
 
     # --- queries ---------------------------------------------------------------
 
@@ -757,7 +759,19 @@ class Game:
         elif self._passes_away(away):
             events.append(f"{self._players[self.current_player].name} is away: turn passed")
             self._end_turn(now, events)
+        self._note_presence(away, events)
         return self._outcome(events) if events else self._unchanged()
+
+    def _note_presence(self, away, events: list[str]) -> None:
+        """Tell who went away and who came back since the last Tick (the game's story shows it)."""
+        if not isinstance(away, (tuple, list, frozenset, set)):
+            return
+        now_away = {pid for pid in self.seat_order if pid in away and self._players[pid].active}
+        for pid in sorted(now_away - self._away):
+            events.append(f"{self._players[pid].name} is away")
+        for pid in sorted(self._away - now_away):
+            events.append(f"{self._players[pid].name} is back")
+        self._away = now_away
 
     def _passes_away(self, away) -> bool:
         """Whether the current player is away while some other active seated player is not (module docstring)."""
@@ -831,6 +845,7 @@ class Game:
             "result": self._result,
             "decided_sim_time": self._decided_sim_time,
             "told": self._told,
+            "away": sorted(self._away),
             "story": [[t.index, t.player, t.part, t.text] for t in self._story],
         }
 
@@ -859,6 +874,7 @@ class Game:
             game._result = str(data["result"])
             game._decided_sim_time = float(data.get("decided_sim_time", 0.0))
             game._told = int(data.get("told", 0))
+            game._away = {int(pid) for pid in data.get("away", ())}
             game._story = [Told(int(i), int(who), int(part), str(text)) for i, who, part, text in data.get("story", ())]
         except (KeyError, TypeError) as exc:
             raise ValueError(f"not a serialised game: {exc!r}") from None

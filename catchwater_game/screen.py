@@ -156,16 +156,38 @@ def _ways_out(world: World, part: int, cell, orient: int, zones: tuple, me: int)
 
 
 def _ways_out_now(world: World, part: int, cell, orient: int, zones: tuple, me: int):
+    """(way, onward ways) per way out; a spill onto a catcher goes on through that catcher's network (the
+    water falls into its bowl), one level deep."""
     if not world.can_place(part, cell, orient).ok:
         return None
     trial = world.clone()
     placed = trial.place(part, cell, orient, owner=me)
     topology = Topology(trial.parts.values(), trial.links(), trial.size, zones, FlowParams())
-    return ways_out(topology, placed.id)
+    out = []
+    for way in ways_out(topology, placed.id):
+        below = topology.nodes.get(way.onto) if way.kind == SPILL and way.onto else None
+        catches = below is not None and below.part_type.is_catcher and way.onto != placed.id
+        out.append((way, ways_out(topology, way.onto) if catches else []))
+    return out
+
+
+def _way_text(way, me: int | None, names: dict[int, str], world: World) -> str:
+    if way.kind == GROUND:
+        text = f"{_whose(way.owner, me, names)} ground"
+    elif way.kind == SPILL and way.onto:
+        below = world.parts[way.onto]
+        text = f"spills at {way.cell} onto {_whose(below.owner, me, names)} {below.type.name} #{below.id}"
+    elif way.kind == SPILL:
+        text = f"spills at {way.cell} onto {_whose(way.owner, me, names)} ground"
+    else:
+        text = "nowhere: it fills (no way out)"
+    share = f" {way.share:.0%}" if way.share < 0.995 else ""
+    return f"{text}{share}" + (f" ({way.parts} parts)" if way.parts > 1 else "")
 
 
 def _drain_line(screen: Screen, names: dict[int, str]) -> str:
-    """Where the water the ghost would catch or carry ends up, by the flow network's own rule."""
+    """Where the water the ghost would catch or carry ends up, by the flow network's own rule; water spilled
+    into a catcher below is followed on through that catcher's pipes ("then bob's ground")."""
     cursor, world, state, me = screen.cursor, screen.world, screen.state, _my_id(screen)
     if cursor is None or world is None or state is None or me is None or cursor.part_type not in BY_CODE:
         return "Drains to: -"
@@ -179,18 +201,11 @@ def _drain_line(screen: Screen, names: dict[int, str]) -> str:
     if ways is None:
         return "Drains to: - (it cannot stand there)"
     told = []
-    for way in ways:
-        if way.kind == GROUND:
-            text = f"{_whose(way.owner, me, names)} ground"
-        elif way.kind == SPILL and way.onto:
-            below = world.parts[way.onto]
-            text = f"spills at {way.cell} onto {_whose(below.owner, me, names)} {below.type.name} #{below.id}"
-        elif way.kind == SPILL:
-            text = f"spills at {way.cell} onto {_whose(way.owner, me, names)} ground"
-        else:
-            text = "nowhere: it fills (no way out)"
-        share = f" {way.share:.0%}" if way.share < 0.995 else ""
-        told.append(f"{text}{share}" + (f" ({way.parts} parts)" if way.parts > 1 else ""))
+    for way, onward in ways:
+        text = _way_text(way, me, names, world)
+        if onward:
+            text += ", then " + ", ".join(_way_text(w, me, names, world) for w in onward)
+        told.append(text)
     return "Drains to: " + "; ".join(told)
 
 

@@ -643,8 +643,8 @@ def test_the_drains_to_line_says_whose_ground_the_ghosts_water_reaches():
         body, _ = render(screen, now_s=0.0, width=200)
         return next(line for line in body if line.startswith("Drains to:"))
 
-    # Right over bob's catcher, unlinked: the water falls into bob's catcher, so it is still bob's.
-    assert drains((5, 3, 2)) == "Drains to: spills at (5, 3, 1) onto bob's vertical_catcher #1"
+    # Right over bob's catcher, unlinked: the water falls into bob's catcher and on to bob's ground.
+    assert drains((5, 3, 2)) == "Drains to: spills at (5, 3, 1) onto bob's vertical_catcher #1, then bob's ground"
     # Over bob's ground, into alice's pipe (the elbow at (5, 2, 1) takes water from above): her ground.
     assert drains((5, 2, 2)) == "Drains to: your ground (5 parts)"
     # Over free ground with nothing under it: it spills onto the ground it stands over.

@@ -436,9 +436,12 @@ def test_a_silent_turn_times_out():
 def test_an_away_players_turn_passes_at_once_and_they_play_on_when_back():
     t = _building(turn_timeout_s=30.0)  # alice (1) to play
     t.now = 2.0
-    assert not t.game.apply(Tick(2.0, away=(2,))).accepted  # bob away, but it is alice's turn
+    noted = t.game.apply(Tick(2.0, away=(2,)))  # bob away, but it is alice's turn: only told
+    assert noted.events == ("bob is away",) and t.game.current_player == 1
+    assert not t.game.apply(Tick(2.5, away=(2,))).accepted  # nothing new
     passed = t.game.apply(Tick(2.0, away=(1,)))
     assert passed.accepted and "alice is away" in passed.events[0]
+    assert passed.events[-2:] == ("alice is away", "bob is back")
     assert t.game.current_player == 2 and t.game.player(1).active and t.game.player(1).seat == 0
     assert t.place("bob", STRAIGHT, (5, 2, 0)).accepted
     assert t.game.current_player == 1 and t.place("alice", STRAIGHT, (1, 2, 0)).accepted  # back: same seat
@@ -446,7 +449,8 @@ def test_an_away_players_turn_passes_at_once_and_they_play_on_when_back():
 
 def test_when_every_player_is_away_the_turn_waits_out_its_timeout():
     t = _building(turn_timeout_s=5.0)
-    assert not t.game.apply(Tick(1.0, away=(1, 2))).accepted
+    assert t.game.apply(Tick(1.0, away=(1, 2))).events == ("alice is away", "bob is away")
+    assert t.game.current_player == 1  # nobody present to pass the turn to
     assert t.game.apply(Tick(5.0, away=(1, 2))).events[0] == "alice's turn timed out"
 
 
