@@ -251,17 +251,21 @@ def _last_part_line(screen: Screen, names: dict[int, str]) -> str:
     if not own:
         return "Your last part: none yet"
     part = own[-1]
-    linked, open_ = [], []
-    for index, d in enumerate(part.directions):
-        end = world.link_of(part.id, index)
-        if end is None:
-            open_.append(keymap.VIEW_WORDS[d])
-        else:
-            linked.append(f"{keymap.VIEW_WORDS[d]} to #{end.part} ({world.parts[end.part].type.name})")
+    linked = [
+        f"{keymap.VIEW_WORDS[d]} to #{end.part} ({world.parts[end.part].type.name})"
+        for index, d in enumerate(part.directions)
+        if (end := world.link_of(part.id, index)) is not None
+    ]
     return (
         f"Your last part: {part.type.name} #{part.id} at {part.cell} -- linked: {', '.join(linked) or 'nothing'};"
-        f" open: {', '.join(open_) or 'none'}"
+        f" open: {_open_words(world, part)}"
     )
+
+
+def _open_words(world: World, part) -> str:
+    """Where a placed part's unlinked connectors face, in the view's words ('none' when all are linked)."""
+    ends = [keymap.VIEW_WORDS[d] for i, d in enumerate(part.directions) if world.link_of(part.id, i) is None]
+    return ", ".join(ends) or "none"
 
 
 def _map_lines(screen: Screen, look: int = 0) -> list[str]:
@@ -374,9 +378,8 @@ def _story_lines(screen: Screen, names: dict[int, str]) -> list[Marked]:
         mark = marks.get(int(event.player), 0)
         text = f"{mark or '*'} {event.text}"
         part = world.parts.get(int(event.part)) if world is not None and event.part else None
-        if part is not None and "placed" in event.text:
-            ends = [keymap.VIEW_WORDS[d] for i, d in enumerate(part.directions) if world.link_of(part.id, i) is None]
-            text += f", open: {', '.join(ends) or 'none'}"
+        if part is not None:  # only a placed part still stands (an undone one is gone)
+            text += f", open: {_open_words(world, part)}"
         lines.append(Marked(text, mark))
     return lines
 
