@@ -8,7 +8,9 @@ is not older than the one already held (a recorded, validly signed World or
 GameState replayed later would otherwise turn the game back). A refused
 message is dropped with a warning naming the topic, at most one per topic
 every :data:`WARN_PERIOD_S` (with a count of what was dropped since), so a
-flood of forgeries cannot flood the log either.
+flood of forgeries cannot flood the log either. A report that comes before any
+World is only the start-up order (the sim was heard first): it is dropped
+too, but counted apart and not warned of.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ MONOTONIC = frozenset({topics.WORLD, topics.GAME_STATE, topics.RAIN})
 #: The simulation's reports: they must name the game being played (World.game_id), so a signed report
 #: captured in another game is a replay. (A game has one rain, so this covers an earlier rain too.)
 BOUND_TO_GAME = frozenset({topics.SCORES, topics.FLOWS})
+#: Why a report is dropped before any World came: the usual start-up order, so no warning.
+BEFORE_WORLD = "no World yet, so no game this report could belong to"
 
 
 class RateLimitedWarnings:
@@ -68,8 +72,9 @@ class Gate:
         #: The game the reports must belong to: from the newest World admitted, or bound by the game node.
         self.game_id: int | None = None
         self._bound = False
-        #: Messages dropped so far, by topic (tests and benchmarks read it).
+        #: Messages dropped so far, by topic (tests and benchmarks read it); reports before any World apart.
         self.dropped: dict[str, int] = {}
+        self.before_world: dict[str, int] = {}
 
     def problem(self, topic: str, msg) -> str | None:
         """Why ``msg`` on ``topic`` must be dropped, or None (nothing is remembered: see :meth:`admit`)."""
@@ -89,7 +94,7 @@ class Gate:
             return f"revision {msg.revision} is older than the {self._last_revision} already held"
         if topic in BOUND_TO_GAME:
             if self.game_id is None:
-                return "no World yet, so no game this report could belong to"
+                return BEFORE_WORLD
             if msg.game_id != self.game_id:
                 return f"it belongs to another game (game id {msg.game_id}, this game's {self.game_id}): a replay"
         return None
@@ -104,6 +109,9 @@ class Gate:
             why = self.problem(topic, msg)
         except (AttributeError, TypeError, ValueError, OverflowError) as exc:
             why = f"unreadable: {type(exc).__name__}: {exc}"
+        if why is BEFORE_WORLD:
+            self.before_world[topic] = self.before_world.get(topic, 0) + 1
+            return False
         if why is not None:
             self.dropped[topic] = self.dropped.get(topic, 0) + 1
             self.warnings.warn(topic, f"dropped a message on {topic}: {why}")

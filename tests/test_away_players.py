@@ -44,10 +44,12 @@ def test_an_away_players_turn_passes_and_they_come_back_to_their_seat(spawn, tmp
         open_clients.remove(alice)
         alice.close()  # gone without a word: no LEAVE
         assert bob.wait_for(bob.is_my_turn, AWAY_PASS_S), f"alice's turn did not pass (log {game.log_path})"
+        # Bob's turn number before his part (the state after it may already be here when its answer is):
+        # his part takes it to alice's turn, her pass to his next.
+        turn = bob.game_state.turn
         assert bob.wait_result(bob.place("straight", (6, 6, 0), 0)).accepted
         # Alice's next turn passes as well while she is away; bob plays on.
-        turn = bob.game_state.turn
-        assert bob.wait_for(lambda: bob.is_my_turn() and bob.game_state.turn > turn + 1, AWAY_PASS_S)
+        assert bob.wait_for(lambda: bob.is_my_turn() and bob.game_state.turn >= turn + 2, AWAY_PASS_S)
 
         alice = GameClient("alice", state_dir=state)  # the same name and key: the same seat
         open_clients.append(alice)

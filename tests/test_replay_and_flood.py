@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 
 from players_support import joined, start_game, wait_phase
@@ -13,11 +14,16 @@ from ros_fixtures import wait_until
 from catchwater_msgs_py import auth, signing, topics
 from catchwater_msgs_py.codes import JoinCode, Phase, ResultCode
 
+#: How often a replay goes out again until its answer is heard.
+RESEND_S = 1.0
 FLOODER = str(Path(__file__).parent / "peers" / "flooder.py")
 
 
-def _signed_answer(results, cmd, after: int = 0):
+def _signed_answer(results, cmd, after: int = 0, resend=None):
+    """The game's signed answer to ``cmd``; ``resend`` publishes it again each second until one comes (a
+    replay after a restart: until both ends of both matches are made, the command or its answer is lost)."""
     key = signing.Verifier(signing.GAME)
+    sent_at = [time.monotonic()]
 
     def find():
         mine = [
@@ -25,6 +31,9 @@ def _signed_answer(results, cmd, after: int = 0):
             for r in results.messages[after:]
             if (r.player, r.seq) == (cmd.player, cmd.seq) and key.problem(r, topics.COMMAND_RESULT) is None
         ]
+        if not mine and resend is not None and time.monotonic() - sent_at[0] > RESEND_S:
+            resend(cmd)
+            sent_at[0] = time.monotonic()
         return mine[0] if mine else None
 
     return wait_until(find, what=f"the game's answer to seq {cmd.seq}")
@@ -59,11 +68,10 @@ def test_a_refused_but_verified_command_replayed_after_a_game_restart_is_stale(p
     assert alice.wait_for(lambda: alice.game_state is not stale_state and alice.connected(), 60), "no restarted server"
 
     replayer = probe.publisher(PlayerCommand, topics.COMMAND)
-    probe.wait_for_subscribers(replayer)
     for cmd in recorded:
         before = len(results.messages)
         replayer.publish(cmd)
-        answer = _signed_answer(results, cmd, after=before)
+        answer = _signed_answer(results, cmd, after=before, resend=replayer.publish)
         assert (answer.accepted, answer.code) == (False, ResultCode.STALE_SEQ), answer.reason
     # Nothing changed, and the players go on.
     assert alice.game_state.current_player == alice.seat.player_id and alice.world.revision == 0

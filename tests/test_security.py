@@ -220,6 +220,24 @@ def test_the_gate_drops_forgeries_replays_and_bad_content_with_one_warning_per_t
     assert len(lines) == 2 and topics.WORLD in lines[0] and topics.SCORES in lines[1]
 
 
+def test_a_report_before_any_world_is_dropped_without_a_warning_and_one_of_the_game_is_admitted_after(keys):
+    """The sim is often heard before the game's World (start-up order): no game to check it against yet."""
+    from catchwater_msgs.msg import Scores
+
+    lines: list[str] = []
+    gate = Gate(lines.append, keys)
+    scores = signing.Signer(signing.SIM, keys)
+    world = _signed_world(signing.Signer(signing.GAME, keys))
+    world.game_id = 7
+    signing.Signer(signing.GAME, keys).sign(world, topics.WORLD)
+    early = scores.sign(Scores(game_id=7), topics.SCORES)
+    assert not gate.admit(topics.SCORES, early)
+    assert (gate.before_world, gate.dropped, lines) == ({topics.SCORES: 1}, {}, [])
+    assert gate.admit(topics.WORLD, world) and gate.admit(topics.SCORES, early)
+    other = scores.sign(Scores(game_id=8), topics.SCORES)
+    assert not gate.admit(topics.SCORES, other) and gate.dropped == {topics.SCORES: 1} and "another game" in lines[0]
+
+
 def test_a_receiver_without_the_public_key_drops_until_the_key_appears(tmp_path):
     lines: list[str] = []
     gate = Gate(lines.append, tmp_path)
