@@ -18,6 +18,7 @@ Public API::
     replay = journal.replay()                # Replay(game, keys: {player_id: PlayerKeys})
     journal.actions()                        # [(action, PlayerKeys | None), ...] in order
     journal.spend_seq(player, seq)           # a verified command's seq, used up even if refused
+    journal.spend_seqs({player: seq, ...})   # the same for a batch, in one transaction
     journal.spent_seqs()                     # {player: highest seq spent}
     journal.config, journal.game_id, journal.close(), with Journal(...) as journal: ...
 
@@ -179,13 +180,20 @@ class Journal:
 
     def spend_seq(self, player: int, seq: int) -> None:
         """Record that ``player``'s ``seq`` is used; durable when this returns (never lowers the mark)."""
-        row = self._db.execute("SELECT seq FROM spent_seq WHERE player = ?", (int(player),)).fetchone()
-        if row is not None and int(row[0]) >= seq:
-            return
-        self._db.execute(
-            "INSERT INTO spent_seq VALUES (?, ?) ON CONFLICT(player) DO UPDATE SET seq = excluded.seq",
-            (int(player), str(int(seq))),
-        )
+        self.spend_seqs({player: seq})
+
+    def spend_seqs(self, marks: dict[int, int]) -> None:
+        """:meth:`spend_seq` for several players in one transaction (one sync to disk for a batch)."""
+        with self._db:
+            self._db.execute("BEGIN IMMEDIATE")
+            for player, seq in marks.items():
+                row = self._db.execute("SELECT seq FROM spent_seq WHERE player = ?", (int(player),)).fetchone()
+                if row is not None and int(row[0]) >= seq:
+                    continue
+                self._db.execute(
+                    "INSERT INTO spent_seq VALUES (?, ?) ON CONFLICT(player) DO UPDATE SET seq = excluded.seq",
+                    (int(player), str(int(seq))),
+                )
 
     def spent_seqs(self) -> dict[int, int]:
         """The highest seq spent per player (uint64 values, stored as text: SQLite integers are signed)."""

@@ -62,6 +62,21 @@ UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S = 5.0
 #: How many of those may come at once (a player whose key got lost still hears why a few times).
 UNAUTHENTICATED_BURST = 40
 UNAUTHENTICATED_BURST_PER_SENDER = 10
+#: Answers to verified commands the rules refuse, per player (a seated player's off-turn PLACE, a spectator's
+#: anything), and to replays of used seqs (STALE_SEQ, apart): beyond these the command is spent unanswered.
+#: Spectators (anyone can join as one) also share one overall budget; seated players have their own only.
+REFUSED_ANSWERS_PER_PLAYER_PER_S = 10.0
+REFUSED_BURST_PER_PLAYER = 20
+REFUSED_ANSWERS_TO_SPECTATORS_PER_S = 50.0
+REFUSED_BURST_TO_SPECTATORS = 100
+STALE_ANSWERS_PER_PLAYER_PER_S = 5.0
+STALE_BURST_PER_PLAYER = 10
+#: Refused commands' seqs are written to the journal together, this often, and answered after the write:
+#: one sync to disk per period under a flood instead of one per refusal.
+REFUSALS_FLUSH_S = 0.025
+#: A verified command reads the ROS graph (who is present) at most this often once its sender is seen;
+#: the tick reads it too. Reading it costs more than checking the command.
+GRAPH_READ_EVERY_S = 0.1
 #: A serialised PlayerCommand is about 150 bytes plus its frame id: anything longer is refused (MALFORMED).
 MAX_COMMAND_BYTES = 1024
 #: The game's own history of incoming commands: a second of a 1 kHz flood, so that a burst of forgeries
@@ -79,6 +94,8 @@ MAX_COMMAND_PUBLISHERS = 4096
 #: Answers kept per player, so that a command sent again with the same seq (its answer was lost, e.g. on a
 #: link that went down) gets the same answer instead of STALE_SEQ.
 ANSWERS_KEPT = 64
+#: Where a kept answer holds the MAC of the command's bytes last seen (the same MAC again is a replay).
+KEPT_MAC = 6
 #: Node parameters that are not game rules (so not part of the journal's config): name → (default, why).
 PARAMETERS = {
     "max_spectators": (32, "spectators admitted at once; a join beyond answers TABLE_FULL"),
@@ -105,25 +122,30 @@ class TokenBucket:
 
 
 class FloodGuard:
-    """Budgets the answers to unauthenticated commands, overall and per sender (bounded memory)."""
+    """Budgets answers per sender and, for the senders it is asked to, overall (bounded memory)."""
 
     MAX_SENDERS = 1024
 
     def __init__(
-        self, rate: float = UNAUTHENTICATED_ANSWERS_PER_S, per_sender: float = UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S
+        self,
+        rate: float = UNAUTHENTICATED_ANSWERS_PER_S,
+        per_sender: float = UNAUTHENTICATED_ANSWERS_PER_SENDER_PER_S,
+        burst: float = UNAUTHENTICATED_BURST,
+        burst_per_sender: float = UNAUTHENTICATED_BURST_PER_SENDER,
     ):
-        self._overall = TokenBucket(rate, UNAUTHENTICATED_BURST)
-        self._per_sender_rate = per_sender
+        self._overall = TokenBucket(rate, burst)
+        self._per_sender = (per_sender, burst_per_sender)
         self._senders: dict[int, TokenBucket] = {}
         self.dropped = 0
 
-    def allow(self, sender: int) -> bool:
+    def allow(self, sender: int, overall: bool = True) -> bool:
+        """Whether ``sender`` may be answered now; ``overall`` False spends only the sender's own budget."""
         bucket = self._senders.get(sender)
         if bucket is None:
             if len(self._senders) >= self.MAX_SENDERS:
                 self._senders.clear()
-            bucket = self._senders[sender] = TokenBucket(self._per_sender_rate, UNAUTHENTICATED_BURST_PER_SENDER)
-        if bucket.take() and self._overall.take():
+            bucket = self._senders[sender] = TokenBucket(*self._per_sender)
+        if bucket.take() and (not overall or self._overall.take()):
             return True
         self.dropped += 1
         return False
@@ -191,6 +213,17 @@ class GameNode(Node):
         }
         self._joins = TokenBucket(float(self.limits["join_rate_per_s"]), float(self.limits["join_burst"]))
         self._flood = FloodGuard()
+        self._refused = FloodGuard(
+            REFUSED_ANSWERS_TO_SPECTATORS_PER_S, REFUSED_ANSWERS_PER_PLAYER_PER_S,
+            REFUSED_BURST_TO_SPECTATORS, REFUSED_BURST_PER_PLAYER,
+        )  # fmt: skip
+        self._stale = FloodGuard(
+            REFUSED_ANSWERS_TO_SPECTATORS_PER_S, STALE_ANSWERS_PER_PLAYER_PER_S,
+            REFUSED_BURST_TO_SPECTATORS, STALE_BURST_PER_PLAYER,
+        )  # fmt: skip
+        #: Refused commands of this batch: their seqs are spent in one journal write, then they are answered.
+        self._spent_marks: dict[int, int] = {}
+        self._refusals: list[tuple] = []
         # rclpy pins one severity per logging call site: each of these logs from its own line.
         self.warnings = RateLimitedWarnings(lambda text: self.get_logger().warning(text))
         self._rejections = RateLimitedWarnings(lambda text: self.get_logger().info(text), period=1.0)
@@ -200,6 +233,7 @@ class GameNode(Node):
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         #: When each player's client node was last seen on the network (only players seen by this process).
         self._seen_at: dict[int, float] = {}
+        self._graph_read_at = 0.0
         #: When the simulation's signed Scores last moved the rain on (wall clock, see _on_scores); from the
         #: start, so that a node started after the rain's end gives the simulation ``score_wait_s`` to be
         #: heard (Tick.sim_reporting).
@@ -236,6 +270,7 @@ class GameNode(Node):
         self.create_subscription(Scores, topics.SCORES, self._input(self._on_scores), qos.for_topic(topics.SCORES))
         self.create_timer(TICK_PERIOD_S, self._on_tick)
         self.create_timer(CURSOR_PERIOD_S, lambda: self._publish_cursors(force=True))
+        self.create_timer(REFUSALS_FLUSH_S, self._answer_refusals)
         self._publish_all()
 
     def _publisher(self, topic: str, msg_type):
@@ -362,7 +397,14 @@ class GameNode(Node):
         if not auth.verify_bytes(head.signed, head.mac, keys.key):
             why = "the command's MAC does not verify under this player's key"
             return self._refuse_unauthenticated(head, sender, ResultCode.BAD_MAC, why)
-        self._see_players(time.time(), sender=head.player)  # its publisher is matched, so in the graph
+        if head.seq <= self._seen_seq.get(head.player, -1):
+            kept = self._answers.get(head.player, {}).get(head.seq)
+            if kept is None or kept[KEPT_MAC] == head.mac:  # the same signed bytes again: a replay, cheaply
+                return self._answer_stale(head.player, raw)
+        now = time.time()
+        seen = head.player in self._seen_at or self._is_spectator(head.player)  # spectators are never away
+        if not seen or now - self._graph_read_at > GRAPH_READ_EVERY_S:
+            self._see_players(now, sender=head.player)  # its publisher is matched, so in the graph
         self._on_verified(deserialize_message(raw, PlayerCommand))
 
     def _on_verified(self, cmd) -> None:
@@ -386,37 +428,61 @@ class GameNode(Node):
             else int(cmd.orientation),
         )
         outcome = self._apply(action)
-        if not outcome.accepted:
-            self._spend(cmd)
         answers = self._answers.setdefault(int(cmd.player), OrderedDict())
         answers[int(cmd.seq)] = [_stamp_ns(cmd), _content(cmd), outcome.code, outcome.reason,
-                                 self.game.world_revision, outcome.part_id]  # fmt: skip
+                                 self.game.world_revision, outcome.part_id, bytes(bytearray(cmd.mac))]  # fmt: skip
         if len(answers) > ANSWERS_KEPT:
             answers.popitem(last=False)
-        self._answer(cmd, outcome.code, outcome.reason, outcome.part_id)
         if outcome.accepted:
-            self._publish_all()
+            self._answer(cmd, outcome.code, outcome.reason, outcome.part_id)
+            return self._publish_all()
+        # Refused: spent at once here, durably with the others of this period, and answered after that write
+        # within the sender's budget (a spectator's also within all spectators' budget).
+        self._spent_marks[int(cmd.player)] = int(cmd.seq)
+        if self._refused.allow(int(cmd.player), overall=self._is_spectator(int(cmd.player))):
+            self._refusals.append((cmd, outcome.code, outcome.reason, self.game.world_revision))
+        else:
+            self.warnings.warn("refused", f"refused commands of player {cmd.player} beyond their budget: unanswered")
 
     def _answer_again(self, cmd) -> None:
         """A seq already used. The client sends a command again, same seq and content, stamped later and so
         signed anew, when the answer did not reach it (client.RESEND_S): that gets its first answer again,
-        within the flood budget. Anything else with a used seq — a replay (the same bytes, the same stamp),
+        within the sender's budget for refusals. Anything else with a used seq — a replay (the same bytes, the same stamp),
         a command reordered, other content — is STALE_SEQ and changes nothing."""
-        kept = self._answers.get(int(cmd.player), {}).get(int(cmd.seq))
+        player = int(cmd.player)
+        kept = self._answers.get(player, {}).get(int(cmd.seq))
         if kept is None or _stamp_ns(cmd) <= kept[0] or _content(cmd) != kept[1]:
-            return self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")
-        kept[0] = _stamp_ns(cmd)  # this resend's bytes, replayed, are a replay too
-        if self._flood.allow(int(cmd.player)):
-            _stamp, _what, code, reason, revision, part_id = kept
+            return self._answer_stale(player, cmd=cmd)
+        kept[0], kept[KEPT_MAC] = _stamp_ns(cmd), bytes(bytearray(cmd.mac))  # this resend, replayed, is a replay
+        if self._refused.allow(player, overall=self._is_spectator(player)):  # replays cannot spend this one
+            _stamp, _what, code, reason, revision, part_id, _mac = kept
             self._answer(cmd, code, reason, part_id, revision)
 
-    def _spend(self, cmd) -> None:
-        """Persist a refused verified command's seq before answering (an accepted one is in the journal)."""
-        try:
-            self.journal.spend_seq(int(cmd.player), int(cmd.seq))
-        except Exception as exc:
-            self.get_logger().fatal(f"journal write failed, stopping without acknowledging: {exc}")
-            raise SystemExit(1) from exc
+    def _answer_stale(self, player: int, raw: bytes = b"", cmd=None) -> None:
+        """STALE_SEQ within a budget of its own, so a flood of replays starves no other answer (and costs
+        no message built beyond the budget)."""
+        if not self._stale.allow(player, overall=self._is_spectator(player)):
+            return self.warnings.warn("stale", f"replayed commands of player {player} beyond their budget: unanswered")
+        cmd = cmd if cmd is not None else deserialize_message(raw, PlayerCommand)
+        self._answer(cmd, ResultCode.STALE_SEQ, f"seq {cmd.seq} was already used")
+
+    def _is_spectator(self, player_id: int) -> bool:
+        player = self.game.player(player_id)
+        return player is None or player.seat is None
+
+    def _answer_refusals(self) -> None:
+        """Persist the refused seqs of the last REFUSALS_FLUSH_S in one journal write, then answer them
+        (answered before the write, a replay after a crash could make a refused command count)."""
+        if self._spent_marks:
+            try:
+                self.journal.spend_seqs(self._spent_marks)
+            except Exception as exc:
+                self.get_logger().fatal(f"journal write failed, stopping without acknowledging: {exc}")
+                raise SystemExit(1) from exc
+            self._spent_marks = {}
+        refusals, self._refusals = self._refusals, []
+        for cmd, code, reason, revision in refusals:
+            self._answer(cmd, code, reason, revision=revision)
 
     def _refuse_unauthenticated(self, cmd, sender: int, code: ResultCode, reason: str) -> None:
         """Answer within the flood budget; beyond it, count and drop (one warning per period)."""
@@ -495,11 +561,15 @@ class GameNode(Node):
 
         The name can also still be unknown when the client's first commands arrive (the node names travel
         apart from the endpoints, and may lag behind them). So at a verified command of ``sender``, a player
-        with no publisher yet, the command publishers of unknown name are taken as theirs until a name says
-        otherwise: that can only make someone look present, never a present player away."""
-        unclaimed = sender is not None and sender not in self._command_publishers.values()
-        for info in self.get_publishers_info_by_topic(topics.COMMAND):
-            gid, name = bytes(info.endpoint_gid), info.node_name.lower()
+        with no publisher yet, the one command publisher of unknown name is taken as theirs — only when there
+        is exactly one: with two (another client just started too) it could be someone else's, and the
+        player's own is bound by its name a moment later. A wrong binding can only make someone look
+        present, never a present player away."""
+        self._graph_read_at = now
+        publishers = [
+            (bytes(i.endpoint_gid), i.node_name.lower()) for i in self.get_publishers_info_by_topic(topics.COMMAND)
+        ]
+        for gid, name in publishers:
             owner = next(
                 # A client node is named <prefix>_<name>: its name ends as one of an empty prefix would.
                 (
@@ -509,16 +579,23 @@ class GameNode(Node):
                 ),
                 None,
             )
-            if owner is None and unclaimed and name == UNKNOWN_NODE_NAME and gid not in self._command_publishers:
-                owner = sender
             if owner is not None and gid not in self._command_publishers:
-                # Bound once: a name is discovery data anyone can rewrite, so a writer already bound to a
-                # player is never handed to another by a name (that once made a present player away).
-                if len(self._command_publishers) >= MAX_COMMAND_PUBLISHERS:
-                    self._command_publishers.clear()  # bounded memory; the present are seen again at once
-                self._command_publishers[gid] = owner
+                self._bind_publisher(gid, owner, f"by its node's name {name}")
+        if sender is not None and sender not in self._command_publishers.values():
+            unknown = [g for g, name in publishers if name == UNKNOWN_NODE_NAME and g not in self._command_publishers]
+            if len(unknown) == 1:
+                self._bind_publisher(unknown[0], sender, "the one of unknown name at their first command")
+        for gid, _name in publishers:
             if gid in self._command_publishers:
                 self._seen_at[self._command_publishers[gid]] = now
+
+    def _bind_publisher(self, gid: bytes, owner: int, why: str) -> None:
+        """Bound once: a name is discovery data anyone can rewrite, so a writer already bound to a player is
+        never handed to another by a name (that once made a present player away)."""
+        if len(self._command_publishers) >= MAX_COMMAND_PUBLISHERS:
+            self._command_publishers.clear()  # bounded memory; the present are seen again at once
+        self._command_publishers[gid] = owner
+        self.get_logger().info(f"command writer {gid.hex()[:32]} is player {owner}'s ({why})")
 
     def _load_replay(self, path: Path) -> list:
         """The recorded joins, commands and ticks, re-timed to start now (scores come from the live sim)."""

@@ -43,7 +43,7 @@ def test_an_away_players_turn_passes_and_they_come_back_to_their_seat(spawn, tmp
         assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
         open_clients.remove(alice)
         alice.close()  # gone without a word: no LEAVE
-        assert bob.wait_for(bob.is_my_turn, AWAY_PASS_S), f"alice's turn did not pass (log {game.log_path})"
+        assert bob.wait_for(bob.is_my_turn, AWAY_PASS_S), f"alice's turn did not pass: {game.output()[-3000:]}"
         # Bob's turn number before his part (the state after it may already be here when its answer is):
         # his part takes it to alice's turn, her pass to his next.
         turn = bob.game_state.turn

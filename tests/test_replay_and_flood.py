@@ -113,3 +113,67 @@ def test_players_are_all_answered_through_a_keyless_flood_and_joins_are_limited(
     print("spectator joins:", codes)
     assert codes == ["OK"] * 3 + ["RATE_LIMITED"] * 2
     assert sum(1 for p in alice.game_state.players if p.seat == 255) == 3
+
+
+def test_seated_players_are_answered_through_replayed_and_refused_floods_that_get_a_bounded_share(
+    probe, spawn, tmp_path, clients
+):
+    """A captured command of alice's replayed at 1 kHz (STALE_SEQ each time) and a spectator's own signed
+    commands at 1 kHz (each refused): every seated player's command is answered, the floods get no more
+    answers than their budgets allow, and every refused seq is spent in the journal all the same.
+    bench/bench_flood.py --mode replay --mode spectator times the same floods."""
+    from catchwater_msgs.msg import CommandResult
+
+    from catchwater_game import node as game_node
+    from catchwater_game.journal import Journal
+
+    results = probe.subscribe(CommandResult, topics.COMMAND_RESULT)
+    journal = tmp_path / "journal.sqlite"
+    start_game(spawn, tmp_path)
+    alice, bob = joined("alice", tmp_path / "state"), joined("bob", tmp_path / "state")
+    clients += [alice, bob]
+    wait_phase(alice, Phase.BUILDING)
+    probe.wait_for_publishers(topics.COMMAND_RESULT)
+    floods, seconds = {}, 10
+
+    def flood(mode):
+        ready = tmp_path / f"flooding-{mode}"
+        argv = [sys.executable, FLOODER, str(alice.seat.player_id), "1000", str(seconds), str(ready)]
+        floods[mode] = spawn([*argv, "--mode", mode, "--state", str(tmp_path / "keys")], name=mode)
+        return ready
+
+    captured = flood("replay")
+    deadline = time.monotonic() + 60
+    while not captured.exists():  # the replayer captures the first of alice's commands it sees
+        assert time.monotonic() < deadline, "the replayer captured none of alice's commands"
+        for step in ((1, 0, 0), (-1, 0, 0)):  # within the rules' command rate (10/s)
+            moved = alice.wait_result(alice.move(step))
+            assert moved.accepted, moved.reason
+            alice.wait_for(captured.exists, 0.5)
+    wait_until(flood("spectator").exists, 60, "the spectator's flood to start")
+    turns = 0
+    # Each player's commands stay within the rules' burst (20) without waiting: 8 turns each at most.
+    while turns < 2 or (turns < 16 and all(proc.alive() for proc in floods.values())):
+        player = alice if turns % 2 == 0 else bob
+        assert player.wait_result(player.move((1, 0, 0) if turns % 4 < 2 else (-1, 0, 0))).accepted
+        x, y = (turns // 2) % 4, turns // 8
+        placed = player.wait_result(player.place("straight", (x, y, 0) if player is alice else (x + 4, y + 4, 0), 0))
+        assert placed.accepted, placed.reason
+        turns += 1
+    sent = {}
+    for mode, proc in floods.items():
+        assert proc.wait_exit(60) == 0, proc.output()
+        sent[mode] = json.loads(proc.output().strip().splitlines()[-1])
+    spectator, last_seq = sent["spectator"]["player"], sent["spectator"]["last_seq"]
+    # Every refused seq is spent durably, answered or not (one journal write a batch).
+    wait_until(lambda: Journal(journal).spent_seqs().get(spectator) == last_seq, 30, "the spectator's last seq spent")
+
+    stale = sum(1 for r in results.messages if r.player == alice.seat.player_id and r.code == ResultCode.STALE_SEQ)
+    refused = sum(1 for r in results.messages if r.player == spectator)
+    longest = max(figures["elapsed_s"] for figures in sent.values()) + 5.0  # the floods and the last answers
+    stale_budget = game_node.STALE_BURST_PER_PLAYER + game_node.STALE_ANSWERS_PER_PLAYER_PER_S * longest
+    refused_budget = game_node.REFUSED_BURST_PER_PLAYER + game_node.REFUSED_ANSWERS_PER_PLAYER_PER_S * longest
+    print(f"floods {sent}; answered: {stale} replays (budget {stale_budget:.0f}), {refused} refusals "
+          f"(budget {refused_budget:.0f})")  # fmt: skip
+    assert sent["replay"]["sent"] > 5 * stale_budget and sent["spectator"]["sent"] > 5 * refused_budget, sent
+    assert 0 < stale <= stale_budget and 0 < refused <= refused_budget
