@@ -36,12 +36,13 @@ def _final_rows(out: str) -> list[str]:
 
 @pytest.mark.parametrize(
     ("bots", "viz"),
-    [(("a:greedy", "b:random"), False), (("a:greedy", "b:greedy", "c:random", "d:random"), True)],
-    ids=["two-bots", "four-bots-recorded"],
+    # Four bots stand for two as well (a two-bot game of these rules is test_verdict's, and `make demo`'s).
+    [(("a:greedy", "b:greedy", "c:random", "d:random"), True)],
+    ids=["four-bots-recorded"],
 )
 @pytest.mark.timeout(BOUND_S + 60)
 def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table(spawn, tmp_path, bots, viz):
-    outputs = ["--save", str(tmp_path / "game.rrd")] if viz else ["--no-viz"]  # one of them records the game
+    outputs = ["--save", str(tmp_path / "game.rrd")] if viz else ["--no-viz"]
     argv = ["up", "--runs-dir", str(tmp_path / "runs"), *outputs]
     for bot in bots:
         argv += ["--bot", bot]
