@@ -1,4 +1,4 @@
-"""``catchwater record``: every ``/catchwater`` topic, as it appears, into a rosbag2-compatible MCAP bag.
+"""``catchwater record``: the game's topics, as they appear, into a rosbag2-compatible MCAP bag.
 
 rosbag2 is not on PyPI, so this is the project's own recorder, writing what ``ros2 bag record -s mcap``
 would (:mod:`catchwater_bag.bag`). Subscriptions take the raw CDR bytes (``raw=True``): nothing is
@@ -6,7 +6,14 @@ deserialised, so recording costs little CPU and stores the bytes exactly as publ
 polled every :data:`DISCOVERY_PERIOD_S` for new topics. Each topic is subscribed with the project's QoS
 for it (:mod:`catchwater_msgs_py.qos`: latched topics transient-local, so their current value is recorded
 even if it was published before the recorder started) with a deeper history, so a busy moment does not
-drop reliable messages; a topic the project does not know gets the QoS its publishers offer.
+drop reliable messages.
+
+Anyone on the domain can publish anything, so the recorder bags only the game's own topics
+(:data:`catchwater_msgs_py.topics.TYPES`), each as its own type (a publisher of another type on a game
+topic does not match; an invented topic is refused with a warning), and at most
+:data:`MAX_BYTES_PER_S` of each topic a second (the particle clouds :data:`MAX_CLOUD_BYTES_PER_S`), a
+token bucket with one second's burst: a message beyond it is counted and not written. A default game
+sends about 0.1 MB/s of state and 4.8 MB/s of clouds (10 000 points × 16 bytes at 30 frames a second).
 
 SIGINT and SIGTERM close the bag cleanly (summary, footer, ``metadata.yaml``); after a kill -9, recover
 the file with ``catchwater bag recover``.
@@ -20,7 +27,7 @@ import time
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
 from catchwater_bag import schemas
 from catchwater_bag.bag import INFINITE, BagError, BagWriter
@@ -31,6 +38,28 @@ NODE_NAME = "recorder"
 DISCOVERY_PERIOD_S = 0.25
 #: History kept per subscription: reliable topics are never dropped while the writer catches up.
 RECORD_DEPTH = 200
+#: Most bytes a second one topic may add to the bag, and the particle clouds' (see the module docstring).
+MAX_BYTES_PER_S = 1_000_000
+MAX_CLOUD_BYTES_PER_S = 10_000_000
+
+
+class ByteBudget:
+    """A token bucket of bytes: ``rate`` a second, a burst of one second's worth."""
+
+    def __init__(self, rate: float, clock=time.monotonic):
+        self.rate, self._clock = float(rate), clock
+        self._tokens, self._at = self.rate, clock()
+        self.refused = 0
+
+    def take(self, size: int) -> bool:
+        now = self._clock()
+        self._tokens = min(self.rate, self._tokens + (now - self._at) * self.rate)
+        self._at = now
+        if size > self._tokens:
+            self.refused += 1
+            return False
+        self._tokens -= size
+        return True
 
 
 def qos_dict(profile: QoSProfile) -> dict:
@@ -53,16 +82,10 @@ def qos_dict(profile: QoSProfile) -> dict:
     }
 
 
-def recording_qos(name: str, offered: list[QoSProfile]) -> QoSProfile:
-    """What the recorder asks for on ``name``: the project's profile (or what every publisher offers), deeper."""
-    try:
-        base = qos.for_topic(name)
-        reliability, durability = base.reliability, base.durability
-    except KeyError:
-        reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
-        latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
-        reliability = ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT
-        durability = DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE
+def recording_qos(name: str) -> QoSProfile:
+    """What the recorder asks for on the game's topic ``name``: the project's profile, deeper."""
+    base = qos.for_topic(name)
+    reliability, durability = base.reliability, base.durability
     depth = 1 if durability == DurabilityPolicy.TRANSIENT_LOCAL else RECORD_DEPTH
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability, durability=durability)
 
@@ -75,25 +98,28 @@ class Recorder(Node):
         self._prefix = namespace.rstrip("/") + "/"
         self.bag = BagWriter(output)
         self._recording: dict[str, object] = {}
+        self._budgets: dict[str, ByteBudget] = {}
         self._refused: set[str] = set()
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self._discover()
-        self.get_logger().info(f"recording every {self._prefix}* topic to {self.bag.path}")
+        self.get_logger().info(f"recording every {self._prefix}* topic of the game to {self.bag.path}")
 
     def _discover(self) -> None:
         for name, types in self.get_topic_names_and_types():
             if not name.startswith(self._prefix) or name in self._recording or name in self._refused:
                 continue
-            if len(types) != 1:
-                self._refuse(name, f"published with {len(types)} types {types}")
+            type_name = topics.TYPES.get(name)
+            if type_name is None:
+                self._refuse(name, "not one of the game's topics")
                 continue
-            type_name = types[0]
+            if type_name not in types:
+                continue  # only a writer of another type so far: it cannot match, the game's may come
             try:
                 msg_type = schemas.message_class(type_name)
             except schemas.SchemaError as exc:
                 self._refuse(name, str(exc))
                 continue
-            offered = [info.qos_profile for info in self.get_publishers_info_by_topic(name)]
+            offered = [i.qos_profile for i in self.get_publishers_info_by_topic(name) if i.topic_type == type_name]
             if not offered:
                 continue  # only subscribers so far: nothing to record, and no QoS to match yet
             try:
@@ -101,8 +127,10 @@ class Recorder(Node):
             except LookupError as exc:
                 self._refuse(name, str(exc))
                 continue
+            rate = MAX_CLOUD_BYTES_PER_S if name == topics.PARTICLES else MAX_BYTES_PER_S
+            self._budgets[name] = ByteBudget(rate)
             self._recording[name] = self.create_subscription(
-                msg_type, name, self._callback(name), recording_qos(name, offered), raw=True
+                msg_type, name, self._callback(name), recording_qos(name), raw=True
             )
             self.get_logger().info(f"recording {name} ({type_name})")
 
@@ -111,7 +139,11 @@ class Recorder(Node):
         self.get_logger().warning(f"not recording {name}: {why}")
 
     def _callback(self, topic: str):
+        budget = self._budgets[topic]
+
         def on_message(data: bytes, info: dict) -> None:
+            if not budget.take(len(data)):
+                return
             received = int(info.get("received_timestamp") or time.time_ns())
             self.bag.write(topic, data, received, int(info.get("source_timestamp") or received))
 
@@ -121,8 +153,10 @@ class Recorder(Node):
         """Finish the bag (summary, footer, metadata.yaml), then leave the graph."""
         self.bag.close()
         counts = self.bag.counts()
+        over = {name: b.refused for name, b in self._budgets.items() if b.refused}
         self.get_logger().info(
-            f"bag closed: {sum(counts.values())} messages on {len(counts)} topics in {self.bag.path}"
+            f"bag closed: {sum(counts.values())} messages on {len(counts)} topics in {self.bag.path}; "
+            f"{sum(over.values())} beyond the byte limits {over}"
         )
         super().destroy_node()
 

@@ -10,6 +10,7 @@ tally.
 from __future__ import annotations
 
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -20,6 +21,7 @@ from ros_fixtures import wait_until
 
 from catchwater_game.launcher import entry_point
 from catchwater_msgs_py import topics
+from viz import cloud_limit, paths
 
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
 import viz_recording  # noqa: E402
@@ -72,6 +74,14 @@ def _bad_clouds():
     ]
 
 
+def _oversized_cloud():
+    """A well-formed cloud with more points than the bridge logs (it would grow the recording by 2 MB)."""
+    from catchwater_msgs_py.pointcloud import to_pointcloud2
+
+    xyz = np.random.default_rng(1).uniform(0, 4, (cloud_limit.DEFAULT_MAX_POINTS * 3, 3)).astype(np.float32)
+    return to_pointcloud2(xyz, stamp=1.0)
+
+
 def _next_report(scores) -> None:
     seen = len(scores.messages)
     wait_until(lambda: len(scores.messages) > seen, 60, "the next Scores")
@@ -93,11 +103,12 @@ def test_bad_sim_stats_and_clouds_from_an_outsider_do_not_end_the_game(probe, sp
     probe.wait_for_node("viz", timeout=90)
     probe.wait_for_subscribers(stats_out, timeout=60)
     scores.wait_for(lambda m: m.rain_time >= 2.0, 240, "the rain")
-    sent = 0
+    sent, rounds, big = 0, 0, _oversized_cloud()
     while up.alive() and not any(m.rain_over for m in scores.messages):
-        for msg in [*_bad_stats(), *_bad_clouds()]:
+        for msg in [*_bad_stats(), *_bad_clouds(), *([big] if rounds % 10 == 0 else [])]:
             (stats_out if isinstance(msg, SimStats) else clouds_out).publish(msg)
             sent += 1
+        rounds += 1
         _next_report(scores)
     assert up.wait_exit(120) == 0, up.output()[-4000:]
     out = up.output()
@@ -106,5 +117,9 @@ def test_bad_sim_stats_and_clouds_from_an_outsider_do_not_end_the_game(probe, sp
     assert "viz exited" not in out and "viz was killed" not in out and "stopped the others" not in out
     assert "Final scores" in out
     assert "dropped a message on /catchwater/sim_stats" in out  # the bridge said why, and went on
+    # The oversized clouds were refused, counted, and none is in the recording.
+    assert re.search(r"over the cloud limits \{'points': [1-9]", out), out[-4000:]
+    clouds = viz_recording.rows(rrd, "Points3D:positions", paths.PARTICLES)
+    assert clouds and max(len(r.value) for r in clouds) <= cloud_limit.DEFAULT_MAX_POINTS
     times = [r.sim_time for r in viz_recording.rows(rrd, "Scalars:scalars", "/scores/**") if r.sim_time]
     assert max(times) >= RAIN_S, max(times)

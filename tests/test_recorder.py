@@ -77,6 +77,40 @@ def test_sigterm_closes_a_complete_bag_with_every_message(spawn, probe, tmp_path
     assert info[topics.SCORES]["count"] == 50 and info[topics.SCORES]["qos"][0]["reliability"] == "reliable"
 
 
+def test_only_the_games_topics_as_their_own_types_are_recorded(spawn, probe, tmp_path):
+    """Anyone can publish anything under /catchwater: an invented topic, or another type on a game topic,
+    adds nothing to the bag."""
+    from std_msgs.msg import String
+
+    output = tmp_path / "bag"
+    proc = _record(spawn, output)
+    invented = probe.publisher(String, f"{topics.NAMESPACE}/invented", qos=10)
+    wrong_type = probe.publisher(String, topics.SIM_STATS)
+    pub = _publish_until_recorded(probe, proc, output, 5)
+    wait_until(lambda: "not recording /catchwater/invented" in proc.output(), TIMEOUT_S, "the invented topic refused")
+    for _ in range(5):
+        invented.publish(String(data="x" * 1000))
+        wrong_type.publish(String(data="y"))
+    assert pub.wait_for_all_acked(rclpy_duration(TIMEOUT_S))
+    proc.kill(signal.SIGTERM)
+    assert proc.wait_exit(TIMEOUT_S) == 0, proc.output()[-3000:]
+    assert "not one of the game's topics" in proc.output()
+    assert set(bag.topics(output)) == {topics.SCORES}
+    assert [m.header.stamp.sec for m in _recorded(output)] == list(range(5))
+
+
+def test_a_topic_beyond_its_byte_rate_is_cut_to_it():
+    from catchwater_bag.recorder import ByteBudget
+
+    now = [0.0]
+    budget = ByteBudget(1000, clock=lambda: now[0])
+    assert [budget.take(300) for _ in range(4)] == [True, True, True, False]
+    now[0] += 0.5  # half a second: 500 bytes more (and 100 left)
+    assert budget.take(600) and not budget.take(1) and budget.refused == 2
+    now[0] += 10.0  # never more than one second's burst
+    assert budget.take(1000) and not budget.take(1)
+
+
 def test_a_recorder_killed_with_9_leaves_a_bag_that_recover_restores(spawn, probe, tmp_path):
     output = tmp_path / "bag"
     proc = _record(spawn, output)

@@ -96,7 +96,7 @@ def game(tmp_path_factory) -> Game:
         topics.SCORES: Scores, topics.WORLD: World, topics.GAME_STATE: GameState, topics.FLOWS: FlowState,
         topics.COMMAND: PlayerCommand, topics.COMMAND_RESULT: CommandResult, topics.PARTICLES: PointCloud2,
     }  # fmt: skip
-    heard = {t: probe.subscribe(cls, t, recording_qos(t, [])) for t, cls in types.items()}
+    heard = {t: probe.subscribe(cls, t, recording_qos(t)) for t, cls in types.items()}
     try:
         argv = _catchwater_argv(
             "demo", "--params", str(params), "--runs-dir", str(tmp / "runs"), "--headless", "--build-in-rain",

@@ -160,7 +160,8 @@ SURFACE_POOL = 0.5
 #: Surfaces per second (wall clock, Rerun's log_time) the bridge must keep up while the clouds stream.
 MIN_SURFACE_RATE_HZ = 5.0
 CLOSING = re.compile(
-    r"(\d+) particle frames received, (\d+) logged, (\d+) skipped by the particle rate; (\d+) surfaces, (\d+) frames without one "
+    r"(\d+) particle frames received, (\d+) logged, (\d+) skipped by the particle rate, (\d+) over the cloud limits "
+    r"\{[^}]*\}; (\d+) surfaces, (\d+) frames without one "
     r"\((\d+) by rate, (\d+) while busy\)"
 )
 
@@ -180,7 +181,8 @@ def test_the_bridge_draws_the_water_surface_steadily_and_accounts_for_every_clou
     log = viz.log_path.read_text()
     closing = CLOSING.search(log)
     assert closing, log
-    received, logged, rate_skipped, surfaces, skipped, by_rate, busy = (int(g) for g in closing.groups())
+    received, logged, rate_skipped, over, surfaces, skipped, by_rate, busy = (int(g) for g in closing.groups())
+    assert over == 0, "a default-sized cloud stream is within the cloud limits"
     assert logged + rate_skipped == received, "every cloud received is logged as particles or counted as skipped"
     assert logged > 0
     assert surfaces + skipped == received and skipped == by_rate + busy, "every cloud has a surface or is counted"

@@ -175,3 +175,40 @@ def test_a_stale_partial_copy_does_not_stop_the_next_compaction(tmp_path):
     assert "optimised" in outputs.optimize_file(path)
     assert not outputs.partial_path(path).exists()
     assert len(viz_recording.rows(path, "Points3D:positions", paths.PARTICLES)) == 50
+
+
+def test_a_cloud_over_the_point_cap_or_beyond_the_byte_rate_is_refused_and_the_rest_logged(tmp_path):
+    """Clouds are unsigned: a forger's stamps can race simulated time ahead, so the byte budget runs on
+    the wall clock (here a fake one), and one oversized cloud is refused outright."""
+    from viz.cloud_limit import CloudLimit
+
+    now = [0.0]
+    per_frame = 200 * 16  # x, y, z, speed as float32
+    limit = CloudLimit(max_points=1000, bytes_per_s=5 * per_frame, clock=lambda: now[0])
+    rec, scene = _scene(tmp_path / "limits.rrd", cloud_limit=limit)
+    with pytest.raises(ValueError, match="1001 points, more than the 1000"):
+        scene.particles(_frame(0, n=1001)[1])
+    # Ten frames a second of simulated time apart, all at one wall-clock moment: five fit the budget.
+    refused = 0
+    for i in range(1, 11):
+        try:
+            scene.particles(_frame(i, stamp=float(i))[1])
+        except ValueError as exc:
+            assert "MB a second" in str(exc)
+            refused += 1
+    assert (scene.frames_logged, refused) == (5, 5)
+    now[0] += 1.0  # a second later the budget is whole again
+    assert scene.particles(_frame(11, stamp=11.0)[1]) is not None
+    assert limit.refused == {"points": 1, "rate": 5}
+    rec.flush()
+    rec.disconnect()
+    rows = viz_recording.rows(tmp_path / "limits.rrd", "Points3D:positions", paths.PARTICLES)
+    assert len(rows) == 6 and max(len(r.value) for r in rows) == 200
+
+
+def test_cloud_limits_must_be_positive():
+    from viz.cloud_limit import CloudLimit
+
+    for points, rate in ((0, 1.0), (10, 0.0), (10, float("nan"))):
+        with pytest.raises(ValueError):
+            CloudLimit(points, rate)

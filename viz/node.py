@@ -23,7 +23,7 @@ from sensor_msgs.msg import PointCloud2
 
 from catchwater_msgs_py import node_main, qos, topics
 from catchwater_trust.gate import Gate
-from viz import cli, surface
+from viz import cli, cloud_limit, surface
 from viz.blueprint import default_blueprint
 from viz.colours import SPEED_FULL_SCALE_M_PER_S
 from viz.outputs import (
@@ -79,6 +79,8 @@ PARAMETERS = {
     "surface_spray_neighbours": (surface.DEFAULT_SPRAY_NEIGHBOURS, "fewer neighbours than this: drawn as spray"),
     "surface_rate_hz": (surface.DEFAULT_RATE_HZ, "most surfaces per second; frames in between are skipped"),
     "particle_rate_hz": (DEFAULT_PARTICLE_RATE_HZ, "particle frames logged per second of simulated time"),
+    "max_cloud_points": (cloud_limit.DEFAULT_MAX_POINTS, "a particle cloud with more points is not logged"),
+    "max_cloud_bytes_per_s": (cloud_limit.DEFAULT_BYTES_PER_S, "most cloud bytes logged per wall-clock second"),
 }
 #: Fields of SurfaceParams, each read from the parameter surface_<field>.
 _SURFACE_FIELDS = ("particle_radius", "smoothing_length", "iso_level", "cube_size", "spray_neighbours", "rate_hz")
@@ -113,6 +115,7 @@ class VizNode(Node):
             reconstruct=self._reconstructor,
             warn=self._warn,
             particle_rate_hz=value["particle_rate_hz"],
+            cloud_limit=cloud_limit.CloudLimit(value["max_cloud_points"], value["max_cloud_bytes_per_s"]),
         )
         try:
             self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
@@ -211,7 +214,8 @@ class VizNode(Node):
         # After the node is gone (its rosout publisher too), so this also reports after a shutdown signal.
         rclpy.logging.get_logger(topics.VIZ_NODE).info(
             f"recording closed: {self.frames_received} particle frames received, {self.scene.frames_logged} logged, "
-            f"{self.scene.frames_skipped_by_rate} skipped by the particle rate; "
+            f"{self.scene.frames_skipped_by_rate} skipped by the particle rate, "
+            f"{sum(self.scene.cloud_limit.refused.values())} over the cloud limits {self.scene.cloud_limit.refused}; "
             f"{self.scene.surfaces_logged} surfaces, {self.surfaces_skipped} frames without one "
             f"({self.surfaces_skipped_by_rate} by rate, {self._surfaces.skipped} while busy)"
         )

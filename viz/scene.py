@@ -34,6 +34,7 @@ from catchwater_model import parts
 from catchwater_model.world import PlacedPart
 from catchwater_msgs_py import pointcloud, stamps
 from viz import blueprint, colours, meshes, panel, paths, surface
+from viz.cloud_limit import CloudLimit
 from viz.events import Event, EventTracker
 
 #: Cell edge assumed until the first World arrives, metres.
@@ -121,6 +122,7 @@ class Scene:
         reconstruct: Callable[[np.ndarray], surface.Surface] | None = None,
         warn: Callable[[str], None] = lambda text: None,
         particle_rate_hz: float = DEFAULT_PARTICLE_RATE_HZ,
+        cloud_limit: CloudLimit | None = None,
     ):
         if not particle_radius_m > 0:
             raise ValueError(f"particle radius must be positive, got {particle_radius_m!r} m")
@@ -133,6 +135,8 @@ class Scene:
         self._particles_at: float | None = None
         #: Frames not logged because they came sooner than the particle period after the last one.
         self.frames_skipped_by_rate = 0
+        #: What a cloud may add to the recording (points, bytes a second): beyond it, it is refused.
+        self.cloud_limit = cloud_limit or CloudLimit()
         self._radius = float(particle_radius_m)
         self._full_scale = float(speed_full_scale_m_per_s)
         self._surface = surface_params or surface.SurfaceParams()
@@ -467,6 +471,8 @@ class Scene:
         if last is not None and 0.0 <= stamp - last < self._particle_period * (1.0 - 1e-6):
             self.frames_skipped_by_rate += 1
             return None
+        if why := self.cloud_limit.problem(msg):
+            raise ValueError(why)
         fields = pointcloud.from_pointcloud2(msg)
         xyz = pointcloud.xyz_of(fields)
         self._particles_at = stamp
