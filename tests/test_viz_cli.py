@@ -5,6 +5,7 @@ from __future__ import annotations
 import socket
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from rclpy.parameter import Parameter
@@ -96,3 +97,55 @@ def test_a_taken_port_is_refused_up_front(ros_env):
         done = subprocess.run(argv, env=ros_env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert f"port {port}" in done.stderr and "not free" in done.stderr
+
+
+def test_the_web_viewer_of_view_goes_when_view_is_killed(ros_env, tmp_path):
+    """`catchwater view --web` killed with SIGKILL (nothing of it runs on) takes its `rerun --serve-web` along:
+    such orphans once kept half a core each for half an hour."""
+    import os
+    import signal
+
+    import rerun as rr
+    from launch_support import free_ports
+    from ros_fixtures import wait_until
+
+    rrd = tmp_path / "tiny.rrd"
+    rec = rr.RecordingStream("catchwater_test")
+    rec.set_sinks(rr.FileSink(rrd))
+    rec.log("point", rr.Points3D([[0.0, 0.0, 0.0]]))
+    rec.flush()
+    rec.disconnect()
+    web_port, grpc_port = free_ports(2)
+    argv = [sys.executable, "-m", "viz", "view", str(rrd), "--web", "--web-port", str(web_port)]
+    view = subprocess.Popen([*argv, "--grpc-port", str(grpc_port)], env=ros_env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+
+        def viewer() -> int | None:
+            children = Path(f"/proc/{view.pid}/task/{view.pid}/children").read_text().split()
+            return int(children[0]) if children else None
+
+        child = wait_until(viewer, 60, "the rerun viewer to start")
+
+        def serving() -> bool:
+            with socket.socket() as probe:
+                return probe.connect_ex(("127.0.0.1", web_port)) == 0
+
+        wait_until(serving, 60, "the web viewer's port")
+        view.send_signal(signal.SIGKILL)
+        view.wait(10)
+
+        def gone() -> bool:
+            try:
+                os.kill(child, 0)
+            except ProcessLookupError:
+                return True
+            return Path(f"/proc/{child}/stat").read_text().split(") ")[1].startswith("Z")  # a zombie has ended
+
+        wait_until(gone, 10, f"the viewer {child} to end with its parent")
+    finally:
+        try:
+            os.killpg(view.pid, signal.SIGKILL)  # whatever is left of the group
+        except ProcessLookupError:
+            pass
+        view.wait(10)

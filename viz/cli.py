@@ -9,12 +9,14 @@ ROS 2 discovery beyond this machine (:mod:`catchwater_msgs_py.env`).
 from __future__ import annotations
 
 import argparse
+import signal
 import subprocess
 from pathlib import Path
 
 from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
+from catchwater_msgs_py import parent_death
 from viz import outputs, view_flags
 
 #: Flags that map one-to-one onto node parameters (the destination name is the parameter name).
@@ -111,7 +113,8 @@ def view(
     if web:
         host = outputs.ALL_INTERFACES if multi_host else outputs.LOOPBACK
         print(f"Open {outputs.web_viewer_url(host, web_port, grpc_port)} in a browser (Ctrl-C to stop)", flush=True)
-    viewer = subprocess.Popen(argv)
+    # The viewer goes with this command, however it ends (a SIGKILL once left `rerun --serve-web` running).
+    viewer = subprocess.Popen(argv, preexec_fn=parent_death.on_parent_death(signal.SIGTERM))
     try:
         return viewer.wait()
     except KeyboardInterrupt:
