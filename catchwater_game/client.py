@@ -49,6 +49,9 @@ RESULT_TIMEOUT_S = 10.0
 #: server is matched: a command (or its answer) written while a link was down past the DDS lease is gone, and
 #: the server answers such a resend of a seq it has seen with its first answer. Commands kept: the latest this many.
 RESEND_S = 1.0
+#: A joined client sends a signed HEARTBEAT this often: the game knows a player is there from what only
+#: their key can sign, never from the ROS graph (docs/rules.md, away players). Never answered.
+HEARTBEAT_S = 0.5
 UNANSWERED_KEPT = 256
 #: Seconds between checks of DDS matching (no message announces a match).
 MATCH_POLL_S = 0.02
@@ -209,6 +212,7 @@ class GameClient:
         self._join_client = self.node.create_client(JoinGame, topics.JOIN)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
+        self._heartbeat_timer = self.node.create_timer(HEARTBEAT_S, self._heartbeat)
         self._thread = threading.Thread(target=self._spin, name=f"spin-{self.name}", daemon=True)
         self._thread.start()
 
@@ -382,26 +386,38 @@ class GameClient:
             raise ClientError("join the game before sending commands")
         if self.stopped:
             raise ClientError("the client has stopped")
-        cmd = self._msg_command()
         with self._send_lock:
-            cmd.header.stamp = self.node.get_clock().now().to_msg()
-            cmd.header.frame_id = topics.WORLD_FRAME
-            cmd.player = self.seat.player_id
-            cmd.seq = self._next_seq()
-            cmd.kind = int(kind)
-            cmd.part_type = int(part_type)
-            cmd.delta = [int(v) for v in delta]
-            cmd.axis = int(axis)
-            cmd.turns = int(turns)
-            cmd.cell = [int(v) for v in cell]
-            cmd.orientation = int(orientation)
-            auth.sign(cmd, self._key)
+            cmd = self._signed(kind, part_type, delta, axis, turns, cell, orientation)
             with self._changed:
                 self._unanswered[cmd.seq] = cmd
                 if len(self._unanswered) > UNANSWERED_KEPT:
                     del self._unanswered[next(iter(self._unanswered))]
             self._commands.publish(cmd)
             return cmd.seq
+
+    def _signed(self, kind, part_type=0, delta=(0, 0, 0), axis=0, turns=0, cell=(0, 0, 0), orientation=0):
+        """A new command, next seq, stamped now and signed with this player's key (under _send_lock)."""
+        cmd = self._msg_command()
+        cmd.header.stamp = self.node.get_clock().now().to_msg()
+        cmd.header.frame_id = topics.WORLD_FRAME
+        cmd.player = self.seat.player_id
+        cmd.seq = self._next_seq()
+        cmd.kind = int(kind)
+        cmd.part_type = int(part_type)
+        cmd.delta = [int(v) for v in delta]
+        cmd.axis = int(axis)
+        cmd.turns = int(turns)
+        cmd.cell = [int(v) for v in cell]
+        cmd.orientation = int(orientation)
+        auth.sign(cmd, self._key)
+        return cmd
+
+    def _heartbeat(self) -> None:
+        """Tell the game this player is here (a timer of the spin thread; nothing once left or closed)."""
+        if self.seat is None or self._key is None or self.stopped or self._closing:
+            return
+        with self._send_lock:
+            self._commands.publish(self._signed(CommandKind.HEARTBEAT))
 
     def request(self, kind: CommandKind, timeout: float = RESULT_TIMEOUT_S, **fields):
         """Send a command and wait for the server's CommandResult; raises ClientError when none comes."""

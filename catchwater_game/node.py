@@ -8,9 +8,10 @@ persisted with the journal, the join limits, the sim's signature on Scores
 action to SQLite *before* answering (:mod:`catchwater_game.journal`), and
 publishes the state, signed.
 World, GameState and RainControl are latched (transient-local), so a node that
-starts or restarts late catches up at once. Players whose client vanished
-from the network are *away* (``_see_players``): each Tick names them and the
-rules pass their turns (docs/rules.md). A command sent again with a used seq
+starts or restarts late catches up at once. A seated player whose client has
+gone silent — no verified command or heartbeat for AWAY_AFTER_S — is *away*
+(``_away``): each Tick names them and the rules pass their turns
+(docs/rules.md). Only what the player's key signs counts, never the ROS graph. A command sent again with a used seq
 but a later stamp, signed anew, is a client's resend of a command whose answer
 it missed, and gets its first answer again; a replay of the same bytes is
 STALE_SEQ. Killed with -9 and started again
@@ -25,6 +26,7 @@ taking live players, and lets the live simulation's scores decide the end.
 from __future__ import annotations
 
 import copy
+import math
 import os
 import sys
 import tempfile
@@ -41,7 +43,6 @@ from rclpy.serialization import deserialize_message
 
 from catchwater_game import messages
 from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
-from catchwater_game.client import node_name_for
 from catchwater_game.game_config import ConfigError, GameConfig
 from catchwater_game.journal import Journal, PlayerKeys
 from catchwater_game.rules import name_problem
@@ -74,9 +75,6 @@ STALE_BURST_PER_PLAYER = 10
 #: Refused commands' seqs are written to the journal together, this often, and answered after the write:
 #: one sync to disk per period under a flood instead of one per refusal.
 REFUSALS_FLUSH_S = 0.025
-#: A verified command reads the ROS graph (who is present) at most this often once its sender is seen;
-#: the tick reads it too. Reading it costs more than checking the command.
-GRAPH_READ_EVERY_S = 0.1
 #: A serialised PlayerCommand is about 150 bytes plus its frame id: anything longer is refused (MALFORMED).
 MAX_COMMAND_BYTES = 1024
 #: The game's own history of incoming commands: a second of a 1 kHz flood, so that a burst of forgeries
@@ -84,13 +82,12 @@ MAX_COMMAND_BYTES = 1024
 COMMAND_QUEUE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 #: Commands taken from the queue per executor wake-up (the rest wait for the next; timers run between).
 COMMANDS_PER_WAKE = 256
-#: A seated player whose client node the game saw and has not seen for this long is away (docs/rules.md): the
-#: DDS lease has already run out by then, so this only bridges a graph update in flight.
-AWAY_AFTER_S = 1.0
-#: The node name ROS 2 reports for an endpoint whose node it has not been told (yet, or again), lower case.
-UNKNOWN_NODE_NAME = "_node_name_unknown_"
-#: Command publishers remembered by endpoint GID (a player's client has one; impostors may make more).
-MAX_COMMAND_PUBLISHERS = 4096
+#: A seated player the game has heard from (a verified command, or the client's heartbeat every
+#: client.HEARTBEAT_S) and has not heard from for this long is away (docs/rules.md): six heartbeats missed.
+AWAY_AFTER_S = 3.0
+#: A spectator not heard from for this long no longer holds one of the ``max_spectators`` places (they
+#: keep their id: coming back with the same name and key is a rejoin).
+SPECTATOR_EXPIRY_S = 10.0
 #: Answers kept per player, so that a command sent again with the same seq (its answer was lost, e.g. on a
 #: link that went down) gets the same answer instead of STALE_SEQ.
 ANSWERS_KEPT = 64
@@ -101,6 +98,7 @@ PARAMETERS = {
     "max_spectators": (32, "spectators admitted at once; a join beyond answers TABLE_FULL"),
     "join_rate_per_s": (2.0, "new players (seated or spectators) admitted per second, sustained"),
     "join_burst": (16, "new players admitted in a burst; a join beyond answers RATE_LIMITED"),
+    "spectator_expiry_s": (SPECTATOR_EXPIRY_S, "a spectator not heard from for this long gives up its place"),
 }
 
 
@@ -231,17 +229,17 @@ class GameNode(Node):
         self.gate = Gate(lambda text: self.get_logger().warning(text))
         self.gate.bind_game(self.journal.game_id)  # Scores of another game (a replay) are dropped
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
-        #: When each player's client node was last seen on the network (only players seen by this process).
-        self._seen_at: dict[int, float] = {}
-        self._graph_read_at = 0.0
+        #: When each player was last heard from (a verified command or heartbeat, or a join) by this process.
+        self._heard_at: dict[int, float] = {}
+        #: The newest heartbeat seq per player: in memory, from the journal's seqs after a restart (a heartbeat
+        #: sent after a player's last command and replayed then can only make them look present a moment).
+        self._heartbeat_seq: dict[int, int] = dict(self._seen_seq)
         #: When the simulation's signed Scores last moved the rain on (wall clock, see _on_scores); from the
         #: start, so that a node started after the rain's end gives the simulation ``score_wait_s`` to be
         #: heard (Tick.sim_reporting).
         self._scores_at = time.time()
         #: The (rain time, sim time) of the simulation's last report.
         self._reported = (0.0, 0.0)
-        #: Command publishers seen under a player's node name: endpoint GID -> player id.
-        self._command_publishers: dict[bytes, int] = {}
         #: The latest answers per player: seq -> (code, reason, world revision, part id).
         self._answers: dict[int, OrderedDict] = {}
         self.get_logger().info(
@@ -332,7 +330,8 @@ class GameNode(Node):
             outcome = self._apply(join, PlayerKeys(client_key, derived))
             if outcome.accepted:
                 self.keys[outcome.player_id] = PlayerKeys(client_key, derived)
-        self._see_players(now)
+        if outcome.accepted:
+            self._heard_at[outcome.player_id] = now  # holds a spectator's place until the heartbeats come
         response.accepted = outcome.accepted
         response.code = int(outcome.code)
         response.reason = outcome.reason
@@ -345,7 +344,14 @@ class GameNode(Node):
 
     def _join_limit(self, spectator: bool) -> JoinOutcome | None:
         """TABLE_FULL when the spectator gallery is full, RATE_LIMITED beyond the join budget, else None."""
-        watching = sum(1 for p in self.game.players if p.spectator and p.active)
+        now = time.time()
+        watching = sum(
+            1
+            for p in self.game.players
+            if p.spectator
+            and p.active
+            and now - self._heard_at.get(p.id, -math.inf) <= float(self.limits["spectator_expiry_s"])
+        )
         if spectator and watching >= int(self.limits["max_spectators"]):
             return JoinOutcome(
                 False, JoinCode.TABLE_FULL, f"all {self.limits['max_spectators']} spectator places are taken"
@@ -397,14 +403,20 @@ class GameNode(Node):
         if not auth.verify_bytes(head.signed, head.mac, keys.key):
             why = "the command's MAC does not verify under this player's key"
             return self._refuse_unauthenticated(head, sender, ResultCode.BAD_MAC, why)
-        if head.seq <= self._seen_seq.get(head.player, -1):
+        if head.kind == CommandKind.HEARTBEAT:
+            # Presence only: never answered or journaled, and fresh by a mark of its own (a heartbeat must not
+            # make a command sent just before it, and unanswered, look like a replay when it is sent again).
+            if head.seq > self._heartbeat_seq.get(head.player, -1):
+                self._heartbeat_seq[head.player] = head.seq
+                self._heard_at[head.player] = time.time()  # only the player's key signs a fresh seq
+            return None
+        fresh = head.seq > self._seen_seq.get(head.player, -1)
+        if fresh:
+            self._heard_at[head.player] = time.time()
+        else:
             kept = self._answers.get(head.player, {}).get(head.seq)
             if kept is None or kept[KEPT_MAC] == head.mac:  # the same signed bytes again: a replay, cheaply
                 return self._answer_stale(head.player, raw)
-        now = time.time()
-        seen = head.player in self._seen_at or self._is_spectator(head.player)  # spectators are never away
-        if not seen or now - self._graph_read_at > GRAPH_READ_EVERY_S:
-            self._see_players(now, sender=head.player)  # its publisher is matched, so in the graph
         self._on_verified(deserialize_message(raw, PlayerCommand))
 
     def _on_verified(self, cmd) -> None:
@@ -541,61 +553,13 @@ class GameNode(Node):
             self._publish_all()
 
     def _away(self, now: float) -> tuple[int, ...]:
-        """Seated players whose client this process saw on the network and has not seen for AWAY_AFTER_S."""
-        self._see_players(now)
+        """Seated players this process has heard from and has not heard from for AWAY_AFTER_S: only what a
+        player's key signs counts (a forged graph message once made a present player away)."""
         return tuple(
             p.id
             for p in self.game.players
-            if p.seat is not None and p.active and now - self._seen_at.get(p.id, now) > AWAY_AFTER_S
+            if p.seat is not None and p.active and now - self._heard_at.get(p.id, now) > AWAY_AFTER_S
         )
-
-    def _see_players(self, now: float, sender: int | None = None) -> None:
-        """Note which players' clients are on the network now: at every tick, join and verified command.
-
-        A client's node is named ``<prefix>_<name>`` (client.node_name_for) and publishes commands. A node
-        of that name can make an away player look present (then their turn only waits out its time-out), but
-        nothing can make a present player look away. Players whose commands come from a node of another
-        name are never seen, and so never away. A command publisher once seen under a player's name stays
-        theirs by its endpoint GID, which does not change: a client rediscovered after its DDS lease ran out
-        has its node's name reported as unknown (ROS 2 does not send the graph's names again).
-
-        The name can also still be unknown when the client's first commands arrive (the node names travel
-        apart from the endpoints, and may lag behind them). So at a verified command of ``sender``, a player
-        with no publisher yet, the one command publisher of unknown name is taken as theirs — only when there
-        is exactly one: with two (another client just started too) it could be someone else's, and the
-        player's own is bound by its name a moment later. A wrong binding can only make someone look
-        present, never a present player away."""
-        self._graph_read_at = now
-        publishers = [
-            (bytes(i.endpoint_gid), i.node_name.lower()) for i in self.get_publishers_info_by_topic(topics.COMMAND)
-        ]
-        for gid, name in publishers:
-            owner = next(
-                # A client node is named <prefix>_<name>: its name ends as one of an empty prefix would.
-                (
-                    p.id
-                    for p in self.game.players
-                    if p.seat is not None and name.endswith(node_name_for(p.name, "").lower())
-                ),
-                None,
-            )
-            if owner is not None and gid not in self._command_publishers:
-                self._bind_publisher(gid, owner, f"by its node's name {name}")
-        if sender is not None and sender not in self._command_publishers.values():
-            unknown = [g for g, name in publishers if name == UNKNOWN_NODE_NAME and g not in self._command_publishers]
-            if len(unknown) == 1:
-                self._bind_publisher(unknown[0], sender, "the one of unknown name at their first command")
-        for gid, _name in publishers:
-            if gid in self._command_publishers:
-                self._seen_at[self._command_publishers[gid]] = now
-
-    def _bind_publisher(self, gid: bytes, owner: int, why: str) -> None:
-        """Bound once: a name is discovery data anyone can rewrite, so a writer already bound to a player is
-        never handed to another by a name (that once made a present player away)."""
-        if len(self._command_publishers) >= MAX_COMMAND_PUBLISHERS:
-            self._command_publishers.clear()  # bounded memory; the present are seen again at once
-        self._command_publishers[gid] = owner
-        self.get_logger().info(f"command writer {gid.hex()[:32]} is player {owner}'s ({why})")
 
     def _load_replay(self, path: Path) -> list:
         """The recorded joins, commands and ticks, re-timed to start now (scores come from the live sim)."""

@@ -67,6 +67,7 @@ class CommandKind(IntEnum):
     LEAVE = 10
     PASS = 11
     READY = 12
+    HEARTBEAT = 13
 
 
 class Phase(IntEnum):

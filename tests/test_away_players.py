@@ -136,3 +136,31 @@ def test_an_unanswered_command_is_sent_again_until_the_server_answers(spawn, tmp
     finally:
         alice.close()
         bob.close()
+
+
+def test_presence_is_what_the_players_key_signs_not_the_graph(spawn, tmp_path):
+    """Alice's client stays on the network (its node and writer in the ROS graph) but stops its signed
+    heartbeats: she is away, and her turn passes; heartbeats again, and she is back. The graph once
+    decided this, and a forged graph message made a present player away."""
+    journal = tmp_path / "journal.sqlite"
+    _game(spawn, journal)
+    state = tmp_path / "state"
+    alice, bob = GameClient("alice", state_dir=state), GameClient("bob", state_dir=state)
+    try:
+        alice.join(), bob.join()
+        assert alice.wait_for(alice.is_my_turn, 30)
+        assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+        alice._heartbeat_timer.cancel()
+        assert bob.wait_for(bob.is_my_turn, AWAY_PASS_S), "alice's turn did not pass while her client was silent"
+        assert alice.node.get_name() in {n for n, _ns in bob.node.get_node_names_and_namespaces()}
+        alice._heartbeat_timer.reset()
+        events = lambda: [e.text for e in bob.game_state.story]  # noqa: E731
+        assert bob.wait_for(lambda: "alice is back" in events(), AWAY_PASS_S), events()
+        assert bob.wait_result(bob.place("straight", (6, 6, 0), 0)).accepted
+        assert alice.wait_for(alice.is_my_turn, 10)
+        assert alice.wait_result(alice.place("straight", (1, 1, 0), 0)).accepted, "her turn waited for her"
+    finally:
+        alice.close(), bob.close()
+    with Journal(journal) as j:
+        away = [a.away for a, _k in j.actions() if isinstance(a, Tick) and a.away]
+    assert away and all(ids == (alice.seat.player_id,) or list(ids) == [alice.seat.player_id] for ids in away)

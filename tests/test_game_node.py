@@ -6,6 +6,7 @@ import json
 import math
 import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -383,6 +384,44 @@ def test_the_spectator_gallery_has_its_cap_and_a_seat_is_still_offered(probe, sp
 
     assert [join(f"watcher{n}", True) for n in range(4)] == ["OK", "OK", "TABLE_FULL", "TABLE_FULL"]
     assert join("player", False) == "OK"  # a full gallery takes no seat from a new player
+
+
+def test_a_silent_spectator_gives_up_its_place_and_one_that_heartbeats_keeps_it(probe, spawn, tmp_path, game_topics):
+    """Anyone can join as a spectator: places held by clients that went silent (no signed heartbeat for
+    spectator_expiry_s) go to newcomers, so an outsider cannot fill the gallery for good by joining."""
+    from catchwater_msgs.srv import JoinGame
+
+    from catchwater_game.client import GameClient, JoinRefused
+    from catchwater_msgs_py.codes import JoinCode
+
+    expiry = 2.0
+    spawn(game_argv(tmp_path / "j.sqlite", max_spectators=1, spectator_expiry_s=expiry), name="game")
+
+    def join(name):
+        request = JoinGame.Request(name=name, spectator=True, client_public_key=list(auth.KeyPair().public))
+        return JoinCode(probe.call(JoinGame, topics.JOIN, request, timeout=60).code).name
+
+    assert join("ghost") == "OK"  # joins and is never heard from again
+    assert join("late") == "TABLE_FULL"
+    watcher = None
+    deadline = time.monotonic() + 30
+    while watcher is None:  # the ghost's place frees once it has been silent for the expiry
+        assert time.monotonic() < deadline, "the silent spectator's place was never freed"
+        client = GameClient("watcher", spectator=True, state_dir=tmp_path / "keys")
+        try:
+            client.join(30)
+            watcher = client
+        except JoinRefused as refused:
+            client.close()
+            assert refused.code == JoinCode.TABLE_FULL
+            time.sleep(0.5)  # the next try; the expiry is what is waited for
+    try:
+        # Heartbeating, the watcher keeps its place well past the expiry.
+        joined_at = time.monotonic()
+        while time.monotonic() - joined_at < 3 * expiry:
+            assert join("late") == "TABLE_FULL"
+    finally:
+        watcher.close()
 
 
 def test_packaged_parameters_file_configures_the_node(probe, spawn, tmp_path, game_topics):

@@ -13,6 +13,8 @@ uint8 LEAVE=10
 uint8 PASS=11
 # In the lobby: ready to start (building starts once every seated player is ready).
 uint8 READY=12
+# Sent by a joined client every 0.5 s, never answered: the game's sign that the player is there.
+uint8 HEARTBEAT=13
 
 std_msgs/Header header
 # Player id from JoinGame.
