@@ -7,18 +7,23 @@ Closing a client takes its node off the network the way a dead link does once th
 from __future__ import annotations
 
 import copy
+import sys
+import time
+from pathlib import Path
 
-from ros_fixtures import python_module
+from ros_fixtures import python_module, wait_until
 
 from catchwater_game.actions import Tick
 from catchwater_game.client import GameClient
 from catchwater_game.journal import Journal
+from catchwater_game.node import AWAY_AFTER_S
 from catchwater_msgs_py import auth, topics
 from catchwater_msgs_py.codes import CommandKind, Phase, ResultCode
 
 #: Far longer than the test waits for the turn to pass: only the away rule can pass it in time.
 TURN_TIMEOUT_S = 120.0
 AWAY_PASS_S = 20.0
+FORGER = str(Path(__file__).parent / "peers" / "graph_forger.py")
 
 
 def _game(spawn, journal):
@@ -164,3 +169,34 @@ def test_presence_is_what_the_players_key_signs_not_the_graph(spawn, tmp_path):
     with Journal(journal) as j:
         away = [a.away for a, _k in j.actions() if isinstance(a, Tick) and a.away]
     assert away and all(ids == (alice.seat.player_id,) or list(ids) == [alice.seat.player_id] for ids in away)
+
+
+def test_a_forged_graph_that_hides_a_present_players_node_does_not_make_her_away(probe, spawn, tmp_path):
+    """An outsider with no key rewrites the graph's entry of alice's participant (raw ros_discovery_info:
+    her node renamed, her writers owned by nobody). She keeps playing; once her client is really gone,
+    she is away within the documented time."""
+    journal = tmp_path / "journal.sqlite"
+    _game(spawn, journal)
+    state = tmp_path / "state"
+    alice, bob = GameClient("alice", state_dir=state), GameClient("bob", state_dir=state)
+    open_clients = [alice, bob]
+    try:
+        alice.join(), bob.join()
+        assert alice.wait_for(alice.is_my_turn, 30)
+        assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+        ready, forge_s = tmp_path / "forging", 3 * AWAY_AFTER_S
+        forger = spawn([sys.executable, FORGER, alice.node.get_name(), str(forge_s), str(ready)], name="forger")
+        wait_until(ready.exists, 60, "the forger to find alice's node")
+        # The forgery took: the graph at the probe no longer shows alice's node.
+        wait_until(lambda: alice.node.get_name() not in probe.node_names(), 10, "alice's node hidden")
+        assert not bob.wait_for(bob.is_my_turn, 2 * AWAY_AFTER_S), "alice was made away by a forged graph"
+        assert alice.is_my_turn() and "alice is away" not in [e.text for e in bob.game_state.story]
+        assert forger.wait_exit(60) == 0, forger.output()
+        open_clients.remove(alice)
+        alice.close()  # now she is really gone
+        started = time.monotonic()
+        assert bob.wait_for(bob.is_my_turn, AWAY_PASS_S), "alice's turn did not pass once she was gone"
+        print(f"away {time.monotonic() - started:.1f} s after her client closed; forged {forger.output().strip()}")
+    finally:
+        for client in open_clients:
+            client.close()
