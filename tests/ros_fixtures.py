@@ -47,12 +47,9 @@ _DOMAIN_IDS = range(1, 101)
 _domain_lock = None
 
 
-def _pick_domain_id(first: int | None = None) -> int:
-    """A domain id no other test run on this machine holds: each run takes an exclusive lock on a file
-    named after its id (released by the OS when the run ends, however it ends), starting from one spread
-    by pid (or at ``first``), so that concurrent runs never see each other's nodes."""
-    global _domain_lock
-    start = os.getpid() % len(_DOMAIN_IDS) if first is None else _DOMAIN_IDS.index(first)
+def _lock_domain_id(start: int) -> tuple[int, object]:
+    """A domain id no other test run on this machine holds, from ``start`` on, and the open file whose
+    exclusive lock holds it (released by the OS when the file closes, however the run ends)."""
     lock_dir = Path(tempfile.gettempdir())
     for step in range(len(_DOMAIN_IDS)):
         domain = _DOMAIN_IDS[(start + step) % len(_DOMAIN_IDS)]
@@ -62,10 +59,18 @@ def _pick_domain_id(first: int | None = None) -> int:
         except OSError:
             handle.close()
             continue
-        _domain_lock = handle
-        atexit.register(handle.close)
-        return domain
+        return domain, handle
     raise RuntimeError(f"every test domain id {_DOMAIN_IDS.start}..{_DOMAIN_IDS.stop - 1} is held by another run")
+
+
+def _pick_domain_id(first: int | None = None) -> int:
+    """This run's domain id, held for the whole run, starting from one spread by pid (or at ``first``), so
+    that concurrent runs never see each other's nodes."""
+    global _domain_lock
+    start = os.getpid() % len(_DOMAIN_IDS) if first is None else _DOMAIN_IDS.index(first)
+    domain, _domain_lock = _lock_domain_id(start)
+    atexit.register(_domain_lock.close)
+    return domain
 
 
 os.environ["ROS_DOMAIN_ID"] = os.environ.get("CATCHWATER_TEST_DOMAIN_ID") or str(_pick_domain_id())
@@ -302,6 +307,19 @@ def python_module(module: str, *args: str) -> list[str]:
 @pytest.fixture
 def ros_env() -> dict[str, str]:
     return dict(os.environ)
+
+
+@pytest.fixture
+def second_env(ros_env, tmp_path):
+    """The run's environment on a second domain id of its own, with a HOME (so a key directory) of its
+    own: for a test that plays two games at once without either seeing the other."""
+    domain, handle = _lock_domain_id(_DOMAIN_IDS.index(int(ros_env["ROS_DOMAIN_ID"])) + 1)
+    home = tmp_path / "second-home"
+    home.mkdir()
+    try:
+        yield {**ros_env, "ROS_DOMAIN_ID": str(domain), "HOME": str(home), "XDG_STATE_HOME": str(home / "state")}
+    finally:
+        handle.close()
 
 
 @pytest.fixture

@@ -130,9 +130,8 @@ def test_an_unanswered_command_is_sent_again_until_the_server_answers(spawn, tmp
     try:
         alice.join(), bob.join()
         assert alice.wait_for(alice.is_my_turn, 30)
-        game.kill()  # SIGKILL: the server is gone, the command below reaches nobody
-        game.wait_exit()
-        assert alice.wait_for(lambda: not alice.connected(), 30)
+        game.kill()  # SIGKILL: the server is gone, the command below reaches nobody (its writer may still
+        game.wait_exit()  # count the dead reader as matched until the lease runs out: the sample is lost)
         seq = alice.place("straight", (1, 1, 0), 0)
         _game(spawn, journal)  # back on the same journal: same players, keys and turn
         answer = alice.wait_result(seq, timeout=60)

@@ -127,38 +127,3 @@ def test_no_bot_command_was_refused_the_bots_wait_for_their_turn(demo_run):
     placed = [line for line in bot_lines if re.search(r": placed \w+ at \(", line)]
     assert len(placed) == len(_placements(demo_run.run_dir / "journal.sqlite")) == 2 * PARTS_PER_BOT
     assert any(r["type"] == "command" and r["kind"] == CommandKind.REQUEST_RAIN for r in rows)
-
-
-def test_replay_of_the_journal_makes_the_same_placements_and_ends(demo_run, tmp_path):
-    original = demo_run.run_dir / "journal.sqlite"
-    out = _catchwater(
-        "replay",
-        str(original),
-        "--runs-dir",
-        str(tmp_path),
-        "--time-limit",
-        str(TIME_LIMIT_S),
-        log=tmp_path / "replay.log",
-    )
-    (run_dir,) = tmp_path.glob("*-replay")
-    assert _placements(run_dir / "journal.sqlite") == _placements(original)
-    with Journal(run_dir / "journal.sqlite") as j:
-        assert j.replay().game.phase.name == "OVER"
-    assert "Final scores" in out and (run_dir / "game.rrd").is_file()
-    # Same seed, same machine, the structure fixed during the rain: the same verdict, and each player's
-    # litres within 0.5 L. Not to the last digit: the verdict is taken at the tally, after the rain, and a
-    # journal replay switches to the last World at rain time 0 where the game switched 0.2 s before the
-    # rain (the bag replay of test_recordings is the bit-exact one).
-    replayed, recorded = _final_table(out), _final_table(demo_run.out)
-    why = "\n".join(["replay:", *replayed, "original:", *recorded])
-    assert replayed[-1].split(" (")[0] == recorded[-1].split(" (")[0], why  # "Winner: NAME" or "Draw"
-    litres = lambda table: {row.split()[0]: float(row.split()[1]) for row in table[2:-1]}  # noqa: E731
-    assert litres(replayed).keys() == litres(recorded).keys(), why
-    assert all(abs(litres(replayed)[k] - v) <= 0.5 for k, v in litres(recorded).items()), why
-
-
-def _final_table(out: str) -> list[str]:
-    lines = [line.split("] ", 1)[1] for line in out.splitlines() if line.startswith(("[demo] ", "[replay] "))]
-    start = next(i for i, line in enumerate(lines) if line.startswith("Final scores"))
-    end = next(i for i, line in enumerate(lines) if line.startswith(("Winner", "Draw")))
-    return lines[start : end + 1]

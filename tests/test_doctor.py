@@ -121,7 +121,9 @@ def test_doctor_on_another_domain_id_names_the_domain_the_game_is_on(spawn, ros_
     game_domain = int(env["ROS_DOMAIN_ID"])
     other = (game_domain + 1) % 100
     _game(spawn, tmp_path, env, lan, "--multi-host")
-    doctor = spawn(lan.run_in("doctor", _doctor("--multi-host", "--domain", str(other))), name="doctor", env=env)
+    # It waits its whole --wait for a game that never comes: 12 s hear the game's announcements many times.
+    argv = _doctor("--multi-host", "--domain", str(other), "--wait", "12")
+    doctor = spawn(lan.run_in("doctor", argv), name="doctor", env=env)
     assert doctor.wait_exit(120) == 1, doctor.output()
     out = doctor.output()
     assert "The game is NOT seen from this host." in out

@@ -34,31 +34,39 @@ def _final_rows(out: str) -> list[str]:
     return [line for line in table if re.match(r"^\[up\]\s+\S+\s+[\d.]+\s+[\d.]+\s+[\d.]+$", line)]
 
 
-@pytest.mark.parametrize(
-    ("bots", "viz"),
-    # Four bots stand for two as well (a two-bot game of these rules is test_verdict's, and `make demo`'s).
-    [(("a:greedy", "b:greedy", "c:random", "d:random"), True)],
-    ids=["four-bots-recorded"],
-)
+#: The two games the issue names, played at once on their own domains (two sims share this machine's two
+#: cores, so each runs a little slower than alone; the bound is the rules' own all the same).
+GAMES = {
+    "two-bots": (("a:greedy", "b:random"), False),
+    "four-bots-recorded": (("a:greedy", "b:greedy", "c:random", "d:random"), True),
+}
+
+
 @pytest.mark.timeout(BOUND_S + 60)
-def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table(spawn, tmp_path, bots, viz):
-    outputs = ["--save", str(tmp_path / "game.rrd")] if viz else ["--no-viz"]
-    argv = ["up", "--runs-dir", str(tmp_path / "runs"), *outputs]
-    for bot in bots:
-        argv += ["--bot", bot]
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
-    wait_until(lambda: not up.alive(), BOUND_S, f"`up` to end by itself within {BOUND_S:.0f} s (the rules' bound)")
-    out = up.output()
-    assert up.wait_exit(5) == 0, out[-4000:]
-    assert "Final scores" in out and re.search(r"\[up\] (Winner: \w+|Draw) \(", out), out[-4000:]
-    rows = _final_rows(out)
-    names = [bot.partition(":")[0] for bot in bots]
-    assert sorted(row.split()[1] for row in rows) == sorted(names), rows
-    # The run folder holds the game: its parameters, its journal, and the closed recording with its parts.
-    (run_dir,) = (tmp_path / "runs").iterdir()
-    assert f"the game's files are in {run_dir}/" in out
-    for name in ("params.yaml", "journal.sqlite"):
-        assert (run_dir / name).is_file(), name
-    assert yaml.safe_load((run_dir / "params.yaml").read_text())["game"]["ros__parameters"]["size"] == [8, 8, 6]
-    if viz:
-        assert viz_recording.entities(tmp_path / "game.rrd", "Mesh3D:vertex_positions", "/world/parts/**")
+def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table(spawn, tmp_path, ros_env, second_env):
+    ups = {}
+    for (name, (bots, viz)), env in zip(GAMES.items(), (ros_env, second_env), strict=True):
+        where = tmp_path / name
+        outputs = ["--save", str(where / "game.rrd")] if viz else ["--no-viz"]  # one of them records the game
+        argv = ["up", "--runs-dir", str(where / "runs"), *outputs]
+        for bot in bots:
+            argv += ["--bot", bot]
+        ups[name] = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name=name, env=env)
+    for name, up in ups.items():
+        bots, viz = GAMES[name]
+        wait_until(lambda up=up: not up.alive(), BOUND_S, f"`up` ({name}) to end by itself within {BOUND_S:.0f} s")
+        out = up.output()
+        assert up.wait_exit(5) == 0, out[-4000:]
+        assert "Final scores" in out and re.search(r"\[up\] (Winner: \w+|Draw) \(", out), out[-4000:]
+        rows = _final_rows(out)
+        names = [bot.partition(":")[0] for bot in bots]
+        assert sorted(row.split()[1] for row in rows) == sorted(names), rows
+        # The run folder holds the game: its parameters, its journal, and the closed recording with its parts.
+        (run_dir,) = (tmp_path / name / "runs").iterdir()
+        assert f"the game's files are in {run_dir}/" in out
+        for file in ("params.yaml", "journal.sqlite"):
+            assert (run_dir / file).is_file(), file
+        assert yaml.safe_load((run_dir / "params.yaml").read_text())["game"]["ros__parameters"]["size"] == [8, 8, 6]
+        if viz:
+            rrd = tmp_path / name / "game.rrd"
+            assert viz_recording.entities(rrd, "Mesh3D:vertex_positions", "/world/parts/**")

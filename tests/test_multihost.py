@@ -1,6 +1,6 @@
 """Two 'hosts' (network namespaces this test makes, on a bridge of their own, tests/netns_support.py): a
-player on one joins and plays against the game server on the other with the multi-host profile — and
-cannot even find it with the default loopback profile."""
+player on one cannot even find the game server on the other with the default loopback profile. (With the
+multi-host profile whole games are played across four such hosts: tests/test_lan_game.py.)"""
 
 from __future__ import annotations
 
@@ -44,18 +44,6 @@ def _play(spawn, ros_env, tmp_path, two_hosts, profile: str, join_timeout: str):
         env={**env, "CATCHWATER_JOIN_TIMEOUT": join_timeout},
     )
     return player
-
-
-def test_a_player_on_another_host_plays_with_the_multihost_profile(spawn, ros_env, tmp_path, two_hosts):
-    player = _play(spawn, ros_env, tmp_path, two_hosts, "multihost", "30")
-    assert player.wait_exit(60) == 0, player.output()
-    lines = [json.loads(line) for line in player.output().splitlines() if line.startswith("{")]
-    assert lines[0]["joined"] >= 1 and lines[1] == {
-        "part": "vertical_catcher",
-        "accepted": True,
-        "reason": "",
-        "part_id": 1,
-    }
 
 
 def test_the_default_loopback_profile_does_not_reach_another_host(spawn, ros_env, tmp_path, two_hosts):

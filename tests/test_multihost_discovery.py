@@ -1,6 +1,7 @@
 """Discovery across 'hosts' (network namespaces this test makes, on a switch of its own, private addresses)
-when the network drops multicast: a player finds the game through static peers, and through a discovery
-server that ``catchwater up --discovery-server`` starts; without either it finds nothing."""
+when the network drops multicast: a player finds the game through a discovery server that ``catchwater up
+--discovery-server`` starts; without it (or static peers: tests/test_lan_game.py plays a whole game through
+them with multicast dropped) it finds nothing."""
 
 from __future__ import annotations
 
@@ -71,13 +72,6 @@ def test_with_multicast_dropped_multicast_discovery_finds_nothing(spawn, ros_env
     player = _player(spawn, tmp_path, lan, env, "10")
     assert player.wait_exit(90) != 0
     assert "no game server answers" in player.output()
-
-
-def test_a_player_joins_through_static_peers_with_multicast_dropped(spawn, ros_env, tmp_path, lan):
-    game_env = multihost_env(ros_env, peers=[lan.address("player")])
-    _game(spawn, tmp_path, lan, game_env)
-    player_env = multihost_env(ros_env, peers=[lan.address("game")])
-    _played(_player(spawn, tmp_path, lan, player_env, "60"))
 
 
 def test_a_player_joins_through_the_discovery_server_up_starts(spawn, ros_env, tmp_path, lan):

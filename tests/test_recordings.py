@@ -26,8 +26,11 @@ from ros_fixtures import Probe, wait_until
 
 from catchwater_bag import bag, schemas
 from catchwater_bag.recorder import recording_qos
+from catchwater_game.actions import Command
+from catchwater_game.journal import Journal
 from catchwater_game.launcher import entry_point
 from catchwater_msgs_py import pointcloud, topics
+from catchwater_msgs_py.codes import CommandKind
 from catchwater_sim import revisions as switches
 from viz import outputs, paths
 
@@ -474,6 +477,21 @@ def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn,
 # -- exact replay -----------------------------------------------------------------------------------------
 
 
+def _placements(journal: Journal) -> list[tuple]:
+    """Every accepted PLACE of a journal: (player, part type, cell, orientation), in order."""
+    return [
+        (a.player, a.part_type, tuple(a.cell), a.orientation)
+        for a, _keys in journal.actions()
+        if isinstance(a, Command) and a.kind == CommandKind.PLACE
+    ]
+
+
+def _verdict(out: str) -> str:
+    """The final table's last line without its figures: "Winner: NAME" or "Draw"."""
+    (line,) = re.findall(r"^\[(?:demo|replay)\] ((?:Winner: \S+|Draw))", out, re.M)[-1:]
+    return line
+
+
 def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revisions(game, tmp_path):
     journal = game.run_dir / "journal.sqlite"
     revisions = game.run_dir / "revisions.jsonl"
@@ -487,6 +505,12 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
     assert done.returncode == 0, out[-4000:]
     (run_dir,) = tmp_path.glob("*-replay")
     assert (run_dir / "revisions.jsonl").read_text() == revisions.read_text()
+    # The same parts, in the same order, to the end of the game, and the same verdict.
+    with Journal(journal) as recorded, Journal(run_dir / "journal.sqlite") as replay:
+        assert _placements(replay) == _placements(recorded) and _placements(recorded)
+        assert replay.replay().game.phase.name == "OVER"
+    assert (run_dir / "game.rrd").is_file()
+    assert _verdict(out) == _verdict(game.out), (_verdict(out), _verdict(game.out))
 
     original, replayed = _rain_scores(game.bag_dir), _rain_scores(run_dir / "bag")
     decided = max(original)

@@ -37,7 +37,6 @@ BACK_S = {"sim": 8.0, "game": 8.0, "viz": 12.0}
 RAIN_S = 30.0
 
 
-@pytest.mark.timeout(420)
 def _bots(launcher_pid: int) -> list[tuple[int, str]]:
     """(pid, command line) of the ``catchwater bot`` processes below the launcher."""
     found = []
@@ -53,6 +52,7 @@ def _bots(launcher_pid: int) -> list[tuple[int, str]]:
     return found
 
 
+@pytest.mark.timeout(420)
 def test_the_sim_the_game_and_the_viz_killed_in_the_rain_come_back_and_the_game_ends(probe, spawn, tmp_path):
     from catchwater_msgs.msg import GameState, Scores, SimStats
 
