@@ -151,6 +151,7 @@ def test_the_bridge_records_parts_particles_scores_and_rejections(tmp_path, spaw
     log = viz.log_path.read_text()
     assert "particle frames received" in log
     assert "dropped a message" not in log and "RerunWarning" not in log, log
+    assert "context is invalid" not in log, log  # the closing lines are not sent to a closed /rosout
 
 
 #: The surface test: 10 000-particle clouds at 30 Hz, half of them standing as a pool, for this many frames.
@@ -201,3 +202,4 @@ def test_the_bridge_draws_the_water_surface_steadily_and_accounts_for_every_clou
         inside = np.all((v >= pool.min(axis=0) - 0.1) & (v <= pool.max(axis=0) + 0.1), axis=1)
         assert inside.mean() > 0.5, f"only {inside.mean():.0%} of the surface lies around the pool"
     assert "dropped a message" not in log and "RerunWarning" not in log, log
+    assert "context is invalid" not in log, log  # the closing lines are not sent to a closed /rosout

@@ -87,6 +87,10 @@ _SURFACE_FIELDS = ("particle_radius", "smoothing_length", "iso_level", "cube_siz
 _OUTPUT_FIELDS = ("spawn", "web", "connect", "save", "grpc_port", "web_port", "multi_host", "server_memory_limit")
 
 
+#: The logger of the closing lines (console and log file, not /rosout).
+CLOSING_LOGGER = f"{topics.VIZ_NODE}_closing"
+
+
 class VizNode(Node):
     """Bridges the game's ROS topics to one Rerun recording.
 
@@ -201,18 +205,18 @@ class VizNode(Node):
     def destroy_node(self) -> None:
         """Log what the state thread still holds, flush and finalise the recording (a complete .rrd), stop the
         web viewer, then leave the graph."""
+        # A logger of its own: the node's is also published on /rosout, which a shutdown signal has already
+        # closed by now ("publisher's context is invalid" at the end of every game).
+        closing = rclpy.logging.get_logger(CLOSING_LOGGER)
         self._surfaces.close(DRAIN_TIMEOUT_S)
         if self._reconstructor is not None:
             self._reconstructor.close()
         if not self._worker.close(DRAIN_TIMEOUT_S):
-            rclpy.logging.get_logger(topics.VIZ_NODE).error(
-                f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway"
-            )
+            closing.error(f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway")
         for note in self.outputs.close():
-            rclpy.logging.get_logger(topics.VIZ_NODE).info(note)
+            closing.info(note)
         super().destroy_node()
-        # After the node is gone (its rosout publisher too), so this also reports after a shutdown signal.
-        rclpy.logging.get_logger(topics.VIZ_NODE).info(
+        closing.info(
             f"recording closed: {self.frames_received} particle frames received, {self.scene.frames_logged} logged, "
             f"{self.scene.frames_skipped_by_rate} skipped by the particle rate, "
             f"{sum(self.scene.cloud_limit.refused.values())} over the cloud limits {self.scene.cloud_limit.refused}; "
