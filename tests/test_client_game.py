@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import signal
 import stat
+import time
 
 import pytest
 from players_support import joined, start_game, wait_phase
+from ros_fixtures import wait_until
 
 from catchwater_game.client import ClientError, GameClient, JoinRefused
 from catchwater_model.parts import CATALOGUE
@@ -160,5 +162,12 @@ def test_a_killed_bot_restarts_rejoins_its_seat_and_plays_on(spawn, tmp_path, cl
 
     assert alice.wait_result(alice.place("straight", (0, 1, 0), 0)).accepted  # robo's turn now, robo is gone
     again = spawn(bot_argv, name="robo-again")
-    assert alice.wait_for(lambda: robo_parts() == 2, 30), again.output()[-2000:]
-    assert f"joined as player {robo}" in again.output()  # the same seat, not a new player
+    wait_until(lambda: f"joined as player {robo}" in again.output(), 60, "robo back in its seat, not a new player")
+    # Silent for 3 s, robo was away and its turn may have passed to alice: she plays on until robo has.
+    deadline, column = time.monotonic() + 30, 2
+    while robo_parts() < 2:
+        assert time.monotonic() < deadline, again.output()[-2000:]
+        if alice.is_my_turn():
+            assert alice.wait_result(alice.place("straight", (0, column, 0), 0)).accepted
+            column += 1
+        alice.wait_for(lambda: robo_parts() == 2 or alice.is_my_turn(), 5)

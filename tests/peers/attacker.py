@@ -116,7 +116,9 @@ class Attacker:
             r = self.join(name, raw)
             self.note(f"join as {name!r}", accepted=bool(r.accepted), code=int(r.code), reason=r.reason)
 
-        legit = self.latest(topics.COMMAND, lambda m: m.player != me)
+        # Commands that get answers (a heartbeat never does: its replay changes nothing and is not answered).
+        legit = self.latest(topics.COMMAND, lambda m: m.player != me and m.kind != PlayerCommand.HEARTBEAT)
+        beats = self.latest(topics.COMMAND, lambda m: m.player != me and m.kind == PlayerCommand.HEARTBEAT)
         victim = legit[-1].player
         seq = int(time.time_ns())
         cmd = PlayerCommand(player=victim, seq=seq, kind=PlayerCommand.MOVE, delta=[0, 0, -1])
@@ -141,6 +143,9 @@ class Attacker:
         self.publish(topics.COMMAND, forged)
         self.note("command for a seated player signed with mallory's key", player=victim, seq=seq)
 
+        for beat in beats[:1]:
+            self.publish(topics.COMMAND, beat)
+            self.note("replay of a heartbeat (ignored, never answered)", player=int(beat.player))
         newest, oldest = legit[-1], legit[0]
         self.publish(topics.COMMAND, newest)
         self.note("replay of a legitimate command", player=newest.player, seq=int(newest.seq))
