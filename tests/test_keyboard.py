@@ -392,7 +392,7 @@ def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_
         screen = term.wait_screen("bob's turn")
         assert "[rotate] F/S turn right/left" in screen
 
-        mine = lambda: [m for m in commands.messages if m.player == alice]  # noqa: E731
+        mine = lambda: [m for m in commands.messages if m.player == alice and m.kind != CommandKind.HEARTBEAT]  # noqa: E731
         wait_until(lambda: any(m.kind == CommandKind.COMMIT for m in mine()), what="alice's commit on the topic")
         sent = [(m.kind, tuple(m.delta), m.axis, m.turns, m.part_type) for m in mine()]
         sent = sent[: [s[0] for s in sent].index(CommandKind.COMMIT) + 1]

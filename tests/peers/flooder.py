@@ -59,7 +59,8 @@ def _keyless(player: int, rate: float, duration: float, ready: Path | None, repl
     captured: list = []
     if replay:
         node.create_subscription(
-            PlayerCommand, topics.COMMAND, lambda m: captured or m.player != player or captured.append(m),
+            PlayerCommand, topics.COMMAND,
+            lambda m: captured or m.player != player or m.kind == PlayerCommand.HEARTBEAT or captured.append(m),
             qos.for_topic(topics.COMMAND),
         )  # fmt: skip
         executor = SingleThreadedExecutor()
