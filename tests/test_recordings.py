@@ -477,7 +477,7 @@ def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn,
 # -- exact replay -----------------------------------------------------------------------------------------
 
 
-def _placements(journal: Journal) -> list[tuple]:
+def _journal_placements(journal: Journal) -> list[tuple]:
     """Every accepted PLACE of a journal: (player, part type, cell, orientation), in order."""
     return [
         (a.player, a.part_type, tuple(a.cell), a.orientation)
@@ -507,7 +507,7 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
     assert (run_dir / "revisions.jsonl").read_text() == revisions.read_text()
     # The same parts, in the same order, to the end of the game, and the same verdict.
     with Journal(journal) as recorded, Journal(run_dir / "journal.sqlite") as replay:
-        assert _placements(replay) == _placements(recorded) and _placements(recorded)
+        assert _journal_placements(replay) == _journal_placements(recorded) and _journal_placements(recorded)
         assert replay.replay().game.phase.name == "OVER"
     assert (run_dir / "game.rrd").is_file()
     assert _verdict(out) == _verdict(game.out), (_verdict(out), _verdict(game.out))
