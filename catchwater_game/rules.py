@@ -524,6 +524,8 @@ class Game:
                 raise _Rejected(ResultCode.MALFORMED, f"unknown command kind {c.kind!r}") from None
             if unstorable := _unstorable(c):
                 raise _Rejected(*unstorable)
+            if kind is CommandKind.HEARTBEAT:  # the game node's presence signal: it never reaches the rules
+                raise _Rejected(ResultCode.MALFORMED, "a heartbeat tells the game node who is there; it is no move")
             self._need_seated(p, kind)
             tokens = self._tokens(p, now)
             if tokens < 1:
