@@ -112,10 +112,12 @@ def _children(pid: int) -> list[int]:
 
 
 def _optimiser(pid: int) -> int | None:
-    """The ``rerun rrd optimize`` child of ``pid``, once it runs (not while it is still a forked Python)."""
+    """The ``rerun rrd optimize`` child of ``pid``, once it runs (not while it is still a forked Python: the
+    closing process's own command line says ``optimize_file``, and a fork stopped before its parent-death
+    signal is armed would never die — the flake this once was)."""
     for child in _children(pid):
         try:
-            if b"optimize" in Path(f"/proc/{child}/cmdline").read_bytes():
+            if Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")[1:3] == [b"rrd", b"optimize"]:
                 return child
         except FileNotFoundError:
             pass
