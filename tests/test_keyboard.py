@@ -609,8 +609,8 @@ def test_the_rivals_part_is_told_and_mapped_at_once_and_every_line_fits(probe, s
         term.wait_screen(connectors)  # Esc: home, and the elbow's default orientation again
 
         term.keys("p", literal=True)  # rain; nothing simulates it, so the game ends a draw soon after
-        screen = fits(term.wait_screen("GAME OVER", timeout=30))
-        assert "Q to leave" in screen
+        fits(term.wait_screen("GAME OVER", timeout=30))
+        fits(term.wait_screen("Q to leave"))  # the same frame, but tmux may show it half written
         t0 = time.monotonic()
         term.keys("q", literal=True)
         wait_until(term.dead, 5, "the client to leave on Q")

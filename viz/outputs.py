@@ -297,7 +297,6 @@ class LiveOutputs:
             raise
 
     def _popen(self, name: str, argv: list[str], **kwargs) -> subprocess.Popen:
-        kwargs.setdefault("preexec_fn", parent_death.on_parent_death(signal.SIGTERM))  # no viewer outlives the bridge
         proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, **kwargs)
         self._viewers[name] = proc
         return proc
