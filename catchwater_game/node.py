@@ -219,7 +219,7 @@ class GameNode(Node):
             REFUSED_ANSWERS_TO_SPECTATORS_PER_S, STALE_ANSWERS_PER_PLAYER_PER_S,
             REFUSED_BURST_TO_SPECTATORS, STALE_BURST_PER_PLAYER,
         )  # fmt: skip
-        #: Refused commands of this batch: their seqs are spent in one journal write, then they are answered.
+        #: Refused commands of the last REFUSALS_FLUSH_S: their seqs go to the journal in one write, then answers.
         self._spent_marks: dict[int, int] = {}
         self._refusals: list[tuple] = []
         # rclpy pins one severity per logging call site: each of these logs from its own line.
@@ -240,7 +240,7 @@ class GameNode(Node):
         self._scores_at = time.time()
         #: The (rain time, sim time) of the simulation's last report.
         self._reported = (0.0, 0.0)
-        #: The latest answers per player: seq -> (code, reason, world revision, part id).
+        #: The latest answers per player: seq -> [stamp, content, code, reason, world revision, part id, MAC].
         self._answers: dict[int, OrderedDict] = {}
         self.get_logger().info(
             f"journal {journal_path}: {len(self.journal.actions())} actions, world revision "
