@@ -50,11 +50,16 @@ class Tick:
     While it does, the rules wait for its word that the rain is over however late that comes (a
     simulation slower than real time is still simulating); only a silent one ends the game in a draw.
     False for a journal written before the field existed: its ticks meant what they did then.
+
+    ``dismissed`` names spectators who no longer hold a place in the node's gallery (silent for
+    ``spectator_expiry_s``, or their place went to a newcomer): the rules forget them, so the players
+    the game carries stay within ``max_players`` seats and ``max_spectators`` places.
     """
 
     now: float
     away: tuple[int, ...] = ()
     sim_reporting: bool = False
+    dismissed: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,7 @@ def action_to_dict(action: Action) -> dict:
             body = asdict(action)
             if cls is ScoreReport:
                 body["volumes"] = [[int(k), float(v)] for k, v in action.volumes.items()]
-            for key in ("delta", "cell", "orientation", "away"):
+            for key in ("delta", "cell", "orientation", "away", "dismissed"):
                 if isinstance(body.get(key), tuple):
                     body[key] = list(body[key])
             return {"type": tag, **body}
@@ -101,7 +106,7 @@ def action_from_dict(data: Mapping) -> Action:
         cls = _ACTION_TYPES[body.pop("type")]
         if cls is ScoreReport:
             body["volumes"] = {int(k): float(v) for k, v in body["volumes"]}
-        for key in ("delta", "cell", "orientation", "away"):
+        for key in ("delta", "cell", "orientation", "away", "dismissed"):
             if isinstance(body.get(key), list):
                 body[key] = tuple(body[key])
         return cls(**body)

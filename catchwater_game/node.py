@@ -95,9 +95,9 @@ ANSWERS_KEPT = 64
 KEPT_MAC = 6
 #: Node parameters that are not game rules (so not part of the journal's config): name → (default, why).
 PARAMETERS = {
-    "max_spectators": (32, "spectators admitted at once; a join beyond answers TABLE_FULL"),
-    "join_rate_per_s": (2.0, "new players (seated or spectators) admitted per second, sustained"),
-    "join_burst": (16, "new players admitted in a burst; a join beyond answers RATE_LIMITED"),
+    "max_spectators": (32, "places in the gallery; when all are held, a newcomer takes the one held longest"),
+    "join_rate_per_s": (2.0, "new players admitted per second, sustained (seats and spectators each)"),
+    "join_burst": (16, "new players admitted in a burst (seats and spectators each); beyond, RATE_LIMITED"),
     "spectator_expiry_s": (SPECTATOR_EXPIRY_S, "a spectator not heard from for this long gives up its place"),
 }
 
@@ -209,7 +209,13 @@ class GameNode(Node):
             name: self.declare_parameter(name, default, ParameterDescriptor(description=why)).value
             for name, (default, why) in PARAMETERS.items()
         }
-        self._joins = TokenBucket(float(self.limits["join_rate_per_s"]), float(self.limits["join_burst"]))
+        # Seats and the gallery have a join budget each: spectators (anyone can join as one) cannot spend a seat's.
+        self._joins = {
+            spectator: TokenBucket(float(self.limits["join_rate_per_s"]), float(self.limits["join_burst"]))
+            for spectator in (False, True)
+        }
+        #: Spectators holding a place in the gallery, by id, oldest place first (see _admit_spectator).
+        self._gallery: dict[int, float] = {}
         self._flood = FloodGuard()
         self._refused = FloodGuard(
             REFUSED_ANSWERS_TO_SPECTATORS_PER_S, REFUSED_ANSWERS_PER_PLAYER_PER_S,
@@ -234,6 +240,9 @@ class GameNode(Node):
         #: The newest heartbeat seq per player: in memory, from the journal's seqs after a restart (a heartbeat
         #: sent after a player's last command and replayed then can only make them look present a moment).
         self._heartbeat_seq: dict[int, int] = dict(self._seen_seq)
+        for p in self.game.players:  # after a restart, spectators get their places back until they go silent
+            if p.seat is None:
+                self._heard_at[p.id] = self._gallery[p.id] = time.time()
         #: When the simulation's signed Scores last moved the rain on (wall clock, see _on_scores); from the
         #: start, so that a node started after the rain's end gives the simulation ``score_wait_s`` to be
         #: heard (Tick.sim_reporting).
@@ -332,6 +341,8 @@ class GameNode(Node):
                 self.keys[outcome.player_id] = PlayerKeys(client_key, derived)
         if outcome.accepted:
             self._heard_at[outcome.player_id] = now  # holds a spectator's place until the heartbeats come
+            if outcome.seat is None:
+                self._admit_spectator(outcome.player_id, request.name, now)
         response.accepted = outcome.accepted
         response.code = int(outcome.code)
         response.reason = outcome.reason
@@ -343,23 +354,31 @@ class GameNode(Node):
         return response
 
     def _join_limit(self, spectator: bool) -> JoinOutcome | None:
-        """TABLE_FULL when the spectator gallery is full, RATE_LIMITED beyond the join budget, else None."""
-        now = time.time()
-        watching = sum(
-            1
-            for p in self.game.players
-            if p.spectator
-            and p.active
-            and now - self._heard_at.get(p.id, -math.inf) <= float(self.limits["spectator_expiry_s"])
-        )
-        if spectator and watching >= int(self.limits["max_spectators"]):
-            return JoinOutcome(
-                False, JoinCode.TABLE_FULL, f"all {self.limits['max_spectators']} spectator places are taken"
-            )
-        if not self._joins.take():
+        """TABLE_FULL when there is no gallery, RATE_LIMITED beyond the join budget (the seats' or the
+        gallery's), else None."""
+        if spectator and int(self.limits["max_spectators"]) <= 0:
+            return JoinOutcome(False, JoinCode.TABLE_FULL, "this game admits no spectators")
+        if not self._joins[spectator].take():
             self.warnings.warn("join", "joins arrive faster than join_rate_per_s: refusing with RATE_LIMITED")
             return JoinOutcome(False, JoinCode.RATE_LIMITED, "too many joins just now; try again in a few seconds")
         return None
+
+    def _admit_spectator(self, player_id: int, name: str, now: float) -> None:
+        """Gives a spectator a place in the gallery. When all ``max_spectators`` places are held, the place
+        held longest goes to the newcomer, so a place is always left for a new spectator: an outsider's
+        heartbeating clients cannot fill the gallery for good, only churn it at the join budget."""
+        expiry = float(self.limits["spectator_expiry_s"])
+        for held in list(self._gallery):
+            spectator = self.game.player(held)
+            if spectator is None or not spectator.active or now - self._heard_at.get(held, -math.inf) > expiry:
+                del self._gallery[held]  # gone silent, or left
+        self._gallery.pop(player_id, None)
+        while len(self._gallery) >= int(self.limits["max_spectators"]):
+            oldest = next(iter(self._gallery))
+            del self._gallery[oldest]
+            gone = self.game.player(oldest)
+            self.get_logger().info(f"the gallery is full: {gone.name if gone else oldest}'s place goes to {name}")
+        self._gallery[player_id] = now
 
     def _returning_player(self, name: str, client_key: bytes):
         for player in self.game.players:
@@ -548,9 +567,25 @@ class GameNode(Node):
             if self._apply(action).accepted:
                 self._publish_all()
         reporting = now - self._scores_at < self.config.score_wait_s
-        outcome = self._apply(Tick(now, () if self._replay_path else self._away(now), reporting))
+        live = not self._replay_path
+        away, dismissed = (self._away(now), self._dismissed(now)) if live else ((), ())
+        outcome = self._apply(Tick(now, away, reporting, dismissed))
+        for pid in [pid for pid in self.keys if self.game.player(pid) is None]:
+            self._forget(pid)
         if outcome.accepted or self._replay:
             self._publish_all()
+
+    def _forget(self, player_id: int) -> None:
+        """Drop what this process holds of a spectator the rules forgot: their commands are UNKNOWN_PLAYER."""
+        for held in (self.keys, self._heard_at, self._heartbeat_seq, self._seen_seq, self._answers):
+            held.pop(player_id, None)
+
+    def _dismissed(self, now: float) -> tuple[int, ...]:
+        """Spectators the rules know who hold no place in the gallery now (see _admit_spectator)."""
+        expiry = float(self.limits["spectator_expiry_s"])
+        for held in [pid for pid in self._gallery if now - self._heard_at.get(pid, -math.inf) > expiry]:
+            del self._gallery[held]
+        return tuple(p.id for p in self.game.players if p.seat is None and p.id not in self._gallery)
 
     def _away(self, now: float) -> tuple[int, ...]:
         """Seated players this process has heard from and has not heard from for AWAY_AFTER_S: only what a

@@ -10,7 +10,7 @@ Actions (:mod:`catchwater_game.actions`) — the only way the state changes::
     Join(name, spectator, now)                   -> JoinOutcome   (JoinGame.srv)
     Command(player, seq, kind, now, part_type=, delta=, axis=, turns=, cell=, orientation=)
                                                  -> Outcome       (PlayerCommand.msg, MAC already checked)
-    Tick(now, away=())                           -> Outcome       (turn timeouts, away players, start, rain end)
+    Tick(now, away=(), dismissed=())             -> Outcome       (turn timeouts, away players, start, rain end)
     ScoreReport(now, volumes, delivered)         -> Outcome       (Scores.msg: may end the game)
 
     game = Game(GameConfig(...))
@@ -384,7 +384,7 @@ class Game:
         elif isinstance(action, Command):
             outcome = self._command(action)
         elif isinstance(action, Tick):
-            outcome = self._tick(_check_now(action.now), action.away, action.sim_reporting is True)
+            outcome = self._tick(_check_now(action.now), action.away, action.sim_reporting is True, action.dismissed)
         elif isinstance(action, ScoreReport):
             outcome = self._scores(action)
         else:
@@ -405,6 +405,8 @@ class Game:
         for text in events:
             if any(text == f"{p.name}'s turn" for p in names):
                 continue  # whose turn it is, every screen's turn line says; the story tells what was done
+            if text.endswith((" watches", " stops watching")):
+                continue  # the gallery's comings and goings: anyone can cause them, so they would crowd it out
             actor = next((p.id for p in names if text.startswith((p.name + " ", p.name + "'s "))), 0)
             part = part_id if part_id and f"#{part_id} " in f"{text} " else 0
             self._told += 1
@@ -745,8 +747,9 @@ class Game:
 
     # --- time and scores -----------------------------------------------------------
 
-    def _tick(self, now: float, away: tuple[int, ...] = (), sim_reporting: bool = False) -> Outcome:
+    def _tick(self, now: float, away=(), sim_reporting: bool = False, dismissed=()) -> Outcome:
         events: list[str] = []
+        self._dismiss(dismissed, events)
         lobby_deadline = None if self._min_reached_at is None else self._min_reached_at + self.config.start_delay_s
         if self._phase is Phase.LOBBY and lobby_deadline is not None and now >= lobby_deadline:
             self._start(now, events)
@@ -763,6 +766,16 @@ class Game:
             self._end_turn(now, events)
         self._note_presence(away, events)
         return self._outcome(events) if events else self._unchanged()
+
+    def _dismiss(self, dismissed, events: list[str]) -> None:
+        """Forget the spectators a Tick names (no seat, zone or score is lost; the name is free again)."""
+        if not isinstance(dismissed, (tuple, list)):
+            return
+        for pid in dismissed:
+            p = self._players.get(pid) if isinstance(pid, int) else None
+            if p is not None and p.seat is None:
+                del self._players[pid]
+                events.append(f"{p.name} stops watching")
 
     def _note_presence(self, away, events: list[str]) -> None:
         """Tell who went away and who came back since the last Tick (the game's story shows it)."""

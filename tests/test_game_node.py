@@ -14,7 +14,7 @@ from ros_fixtures import python_module, wait_until
 
 from catchwater_model import orientation
 from catchwater_msgs_py import auth, topics
-from catchwater_msgs_py.codes import CommandKind, Phase, ResultCode
+from catchwater_msgs_py.codes import NO_SEAT, CommandKind, Phase, ResultCode
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 Y90 = orientation.quarter_turn(1, 1)  # straight: ±z → ±x
@@ -371,55 +371,58 @@ def test_kill_9_mid_game_loses_nothing_accepted(probe, spawn, tmp_path, game_top
     assert world.wait_for(lambda w: w.revision == 4).revision == 4
 
 
-def test_the_spectator_gallery_has_its_cap_and_a_seat_is_still_offered(probe, spawn, tmp_path, game_topics):
+def test_a_full_gallery_gives_the_place_held_longest_to_a_newcomer_and_keeps_the_seats(
+    probe, spawn, tmp_path, game_topics
+):
+    """Anyone can join as a spectator, so places cannot be first come, first kept: a newcomer always gets
+    one, the spectator who held theirs longest is forgotten, and the gallery never takes a seat."""
     from catchwater_msgs.srv import JoinGame
 
     from catchwater_msgs_py.codes import JoinCode
 
+    _, state, _ = game_topics
     spawn(game_argv(tmp_path / "j.sqlite", max_spectators=2, max_players=3, min_players=3), name="game")
 
     def join(name, spectator):
         request = JoinGame.Request(name=name, spectator=spectator, client_public_key=list(auth.KeyPair().public))
         return JoinCode(probe.call(JoinGame, topics.JOIN, request, timeout=60).code).name
 
-    assert [join(f"watcher{n}", True) for n in range(4)] == ["OK", "OK", "TABLE_FULL", "TABLE_FULL"]
+    assert [join(f"watcher{n}", True) for n in range(4)] == ["OK"] * 4
+    listed = state.wait_for(
+        lambda s: sorted(p.name for p in s.players) == ["watcher2", "watcher3"], what="only the newest two listed"
+    )
+    assert all(p.seat == NO_SEAT for p in listed.players)
     assert join("player", False) == "OK"  # a full gallery takes no seat from a new player
+    assert join("watcher0", True) == "OK"  # a forgotten spectator's name is free again
 
 
-def test_a_silent_spectator_gives_up_its_place_and_one_that_heartbeats_keeps_it(probe, spawn, tmp_path, game_topics):
-    """Anyone can join as a spectator: places held by clients that went silent (no signed heartbeat for
-    spectator_expiry_s) go to newcomers, so an outsider cannot fill the gallery for good by joining."""
+def test_a_silent_spectator_is_forgotten_and_one_that_heartbeats_keeps_its_place(probe, spawn, tmp_path, game_topics):
+    """A spectator whose client is gone (no signed heartbeat for spectator_expiry_s) gives up its place:
+    the game forgets it. One whose client heartbeats keeps its place well past the expiry."""
     from catchwater_msgs.srv import JoinGame
 
-    from catchwater_game.client import GameClient, JoinRefused
+    from catchwater_game.client import GameClient
     from catchwater_msgs_py.codes import JoinCode
 
+    _, state, _ = game_topics
     expiry = 2.0
-    spawn(game_argv(tmp_path / "j.sqlite", max_spectators=1, spectator_expiry_s=expiry), name="game")
+    spawn(game_argv(tmp_path / "j.sqlite", max_spectators=2, spectator_expiry_s=expiry), name="game")
 
     def join(name):
         request = JoinGame.Request(name=name, spectator=True, client_public_key=list(auth.KeyPair().public))
-        return JoinCode(probe.call(JoinGame, topics.JOIN, request, timeout=60).code).name
+        assert JoinCode(probe.call(JoinGame, topics.JOIN, request, timeout=60).code) is JoinCode.OK
 
-    assert join("ghost") == "OK"  # joins and is never heard from again
-    assert join("late") == "TABLE_FULL"
-    watcher = None
-    deadline = time.monotonic() + 30
-    while watcher is None:  # the ghost's place frees once it has been silent for the expiry
-        assert time.monotonic() < deadline, "the silent spectator's place was never freed"
-        client = GameClient("watcher", spectator=True, state_dir=tmp_path / "keys")
-        try:
-            client.join(30)
-            watcher = client
-        except JoinRefused as refused:
-            client.close()
-            assert refused.code == JoinCode.TABLE_FULL
-            time.sleep(0.5)  # the next try; the expiry is what is waited for
+    join("ghost")  # and silent from then on
+    ghost_at = time.monotonic()
+    watcher = GameClient("watcher", spectator=True, state_dir=tmp_path / "keys")
     try:
-        # Heartbeating, the watcher keeps its place well past the expiry.
+        watcher.join(30)
         joined_at = time.monotonic()
-        while time.monotonic() - joined_at < 3 * expiry:
-            assert join("late") == "TABLE_FULL"
+        state.wait_for(lambda s: [p.name for p in s.players] == ["watcher"], timeout=30, what="the ghost forgotten")
+        assert time.monotonic() - ghost_at >= expiry - 0.5  # not before its expiry
+        wait_until(lambda: time.monotonic() - joined_at > 3 * expiry, 30, "three expiries")
+        join("late")  # heartbeating, the watcher still holds its place
+        state.wait_for(lambda s: [p.name for p in s.players] == ["watcher", "late"], what="watcher and late")
     finally:
         watcher.close()
 

@@ -12,7 +12,7 @@ from players_support import joined, start_game, wait_phase
 from ros_fixtures import wait_until
 
 from catchwater_msgs_py import auth, signing, topics
-from catchwater_msgs_py.codes import JoinCode, Phase, ResultCode
+from catchwater_msgs_py.codes import NO_SEAT, JoinCode, Phase, ResultCode
 
 #: How often a replay goes out again until its answer is heard.
 RESEND_S = 1.0
@@ -108,11 +108,19 @@ def test_players_are_all_answered_through_a_keyless_flood_and_joins_are_limited(
 
     assert {join("alice", spectator=False) for _ in range(20)} == {"NAME_TAKEN"}
     assert join("late", spectator=False) == "TABLE_FULL"
-    # The budget (join_burst 5: the players' two and three watchers) is spent by joins that sit down only.
-    codes = [join(f"watcher{n}") for n in range(5)]
+    # The gallery's budget (join_burst 5) is its own (the players' two joins spent the seats'), and only joins
+    # that are taken spend it; the gallery keeps its four newest.
+    codes = [join(f"watcher{n}") for n in range(7)]
     print("spectator joins:", codes)
-    assert codes == ["OK"] * 3 + ["RATE_LIMITED"] * 2
-    assert sum(1 for p in alice.game_state.players if p.seat == 255) == 3
+    assert codes == ["OK"] * 5 + ["RATE_LIMITED"] * 2
+    wait_until(
+        lambda: (
+            sorted(p.name for p in alice.game_state.players if p.seat == NO_SEAT)
+            == [f"watcher{n}" for n in (1, 2, 3, 4)]
+        ),
+        30,
+        "the gallery's four newest listed",
+    )
 
 
 def test_seated_players_are_answered_through_replayed_and_refused_floods_that_get_a_bounded_share(

@@ -168,6 +168,20 @@ def test_join_after_start_is_refused_but_spectators_may_watch():
     assert watcher.player_id == 3 and t.game.seat_order == (1, 2)
 
 
+def test_a_tick_forgets_the_spectators_it_dismisses_and_never_a_seated_player():
+    t = Table(names=("alice", "bob"), spectators=("watcher", "other"))
+    story = [told.text for told in t.game.story]
+    tick = Tick(1.0, dismissed=(t.ids["watcher"], t.ids["alice"], 99))
+    assert action_from_dict(json.loads(json.dumps(action_to_dict(tick)))) == tick  # journaled as it is
+    outcome = t.game.apply(tick)
+    assert outcome.accepted and "watcher stops watching" in outcome.events
+    assert [p.name for p in t.game.players] == ["alice", "bob", "other"]  # a seat is never dismissed
+    assert [told.text for told in t.game.story] == story  # the gallery's comings and goings stay out of the story
+    again = t.game.apply(Join("watcher", True, 2.0))  # the name is free again; ids are never reused
+    assert again.accepted and again.player_id == 5
+    assert not t.game.apply(Tick(3.0, dismissed=(t.ids["alice"],))).accepted  # changes nothing
+
+
 def test_start_delay_waits_for_more_players_unless_the_table_fills():
     g = Game(GameConfig(min_players=2, max_players=3, start_delay_s=10.0))
     g.apply(Join("a", now=0.0))
