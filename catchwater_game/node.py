@@ -415,6 +415,8 @@ class GameNode(Node):
         if len(raw) > MAX_COMMAND_BYTES:
             why = f"the command is {len(raw)} bytes, more than {MAX_COMMAND_BYTES} (header.frame_id too long)"
             return self._refuse_unauthenticated(head, sender, ResultCode.MALFORMED, why)
+        if keys is None and head.kind == CommandKind.HEARTBEAT:
+            return None  # heartbeats are never answered: a forgotten spectator's client is told nothing twice a second
         if keys is None or self.game.player(head.player) is None:
             return self._refuse_unauthenticated(
                 head, sender, ResultCode.UNKNOWN_PLAYER, f"no player with id {head.player}"

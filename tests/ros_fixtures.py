@@ -154,13 +154,14 @@ class Collector:
 class Probe:
     """A test-side ROS 2 node on its own context, spinning in a background thread."""
 
-    def __init__(self, name: str = "test_probe"):
+    def __init__(self, name: str = "test_probe", domain_id: int | None = None):
+        """On the run's ROS_DOMAIN_ID, or on ``domain_id`` (a second game's: the second_env fixture)."""
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node(name, context=self.context)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)

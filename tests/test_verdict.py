@@ -63,27 +63,33 @@ def _steal(y: int) -> list:
     ]
 
 
-def _play(probe, spawn, tmp_path, ros_env, v_plan: list, t_plan: list):
-    """Run one default game of these two plans to its end: the final GameState and every Scores."""
-    from catchwater_msgs.msg import GameState, Scores
+class _Game:
+    """One default game of two plans, started on ``env``'s domain with ``probe`` watching it."""
 
-    state = probe.subscribe(GameState, topics.GAME_STATE)
-    scores = probe.subscribe(Scores, topics.SCORES)
-    game = spawn(game_argv(tmp_path / "journal.sqlite"), name="game")
-    sim = spawn(python_module("catchwater_sim.node"), name="sim")
-    keys = str(tmp_path / "keys")
-    env = {**ros_env, "CATCHWATER_JOIN_TIMEOUT": "120"}
-    v = spawn([sys.executable, PLAYER, "v", keys, json.dumps(v_plan), "pass"], name="v", env=env)
-    state.wait_for(lambda s: any(p.name == "v" for p in s.players), 120, "V seated first")
-    t = spawn([sys.executable, PLAYER, "t", keys, json.dumps(t_plan), "pass"], name="t", env=env)
-    what = f"the game over (game log {game.log_path}, sim log {sim.log_path})"
-    final = state.wait_for(lambda s: s.phase == Phase.OVER, GAME_WALL_S, what)
-    assert v.wait_exit(30) == 0, v.output()
-    assert t.wait_exit(30) == 0, t.output()
-    scores.wait_for(lambda m: m.rain_over, 30, "the tally's Scores at the probe")
-    ids = {p.name: p.id for p in final.players}
-    history = scores.messages
-    return final, ids, history[: next(i for i, m in enumerate(history) if m.rain_over) + 1]
+    def __init__(self, probe, spawn, where: Path, env: dict, v_plan: list, t_plan: list):
+        from catchwater_msgs.msg import GameState, Scores
+
+        where.mkdir()
+        self.state = probe.subscribe(GameState, topics.GAME_STATE)
+        self.scores = probe.subscribe(Scores, topics.SCORES)
+        self.game = spawn(game_argv(where / "journal.sqlite"), name=f"{where.name}-game", env=env)
+        self.sim = spawn(python_module("catchwater_sim.node"), name=f"{where.name}-sim", env=env)
+        keys = str(where / "keys")
+        env = {**env, "CATCHWATER_JOIN_TIMEOUT": "120"}
+        self.v = spawn([sys.executable, PLAYER, "v", keys, json.dumps(v_plan), "pass"], name=f"{where.name}-v", env=env)
+        self.state.wait_for(lambda s: any(p.name == "v" for p in s.players), 120, "V seated first")
+        self.t = spawn([sys.executable, PLAYER, "t", keys, json.dumps(t_plan), "pass"], name=f"{where.name}-t", env=env)
+
+    def finish(self):
+        """Wait for the end: the final GameState, the players' ids and every Scores up to the tally."""
+        what = f"the game over (game log {self.game.log_path}, sim log {self.sim.log_path})"
+        final = self.state.wait_for(lambda s: s.phase == Phase.OVER, GAME_WALL_S, what)
+        assert self.v.wait_exit(30) == 0, self.v.output()
+        assert self.t.wait_exit(30) == 0, self.t.output()
+        self.scores.wait_for(lambda m: m.rain_over, 30, "the tally's Scores at the probe")
+        ids = {p.name: p.id for p in final.players}
+        history = self.scores.messages
+        return final, ids, history[: next(i for i, m in enumerate(history) if m.rain_over) + 1]
 
 
 def _check_fair_shares(history) -> None:
@@ -103,27 +109,46 @@ def _ratios(m, ids) -> dict[str, float]:
     return {name: by_id[pid] for name, pid in ids.items()}
 
 
-@pytest.mark.timeout(GAME_WALL_S + 180)
-def test_two_networks_that_carry_the_same_rain_draw_whatever_their_length(probe, spawn, tmp_path, ros_env):
-    final, ids, history = _play(probe, spawn, tmp_path, ros_env, _own_short(1, 1), _own_long(6, 1))
+@pytest.mark.timeout(GAME_WALL_S + 240)
+def test_same_rain_through_pipes_of_any_length_draws_and_the_thief_wins_at_the_tally(
+    probe, spawn, tmp_path, ros_env, second_env
+):
+    """Both games at once, each on a domain of its own (their rain at real time is most of the wait)."""
+    from ros_fixtures import Probe
+
+    second = Probe("second_probe", domain_id=int(second_env["ROS_DOMAIN_ID"]))
+    try:
+        same = _Game(probe, spawn, tmp_path / "same", ros_env, _own_short(1, 1), _own_long(6, 1))
+        theft = _Game(
+            second,
+            spawn,
+            tmp_path / "theft",
+            second_env,
+            _own_short(1, 1),
+            [*_steal(6), *_own_long(6, 0), *_own_long(7, 0)],
+        )
+        _check_draw(*same.finish())
+        _check_theft(*theft.finish())
+    finally:
+        second.close()
+
+
+def _check_draw(final, ids, history) -> None:
+    """Same rain, different pipes: both carry the same water home."""
     tally = history[-1]
-    print(f"tally at {tally.sim_time:.1f} s: {_ratios(tally, ids)}; {final.result}")
+    print(f"same rain: tally at {tally.sim_time:.1f} s: {_ratios(tally, ids)}; {final.result}")
     assert tally.rain_over
     assert final.winner == 0 and final.result.startswith("draw"), final.result
     _check_fair_shares(history)
 
 
-@pytest.mark.timeout(GAME_WALL_S + 180)
-def test_the_thief_wins_at_the_tally_though_the_victim_led_while_the_water_was_in_the_pipes(
-    probe, spawn, tmp_path, ros_env
-):
-    t_plan = [*_steal(6), *_own_long(6, 0), *_own_long(7, 0)]
-    final, ids, history = _play(probe, spawn, tmp_path, ros_env, _own_short(1, 1), t_plan)
+def _check_theft(final, ids, history) -> None:
+    """The thief and the early leader: V leads while T's water is still in its pipes; T wins at the tally."""
     tally = history[-1]
     raining = [m for m in history if m.delivered >= 0.5 and not m.rain_over]
     early = [m for m in raining if _ratios(m, ids)["v"] > _ratios(m, ids)["t"]]
     print(
-        f"V led in {len(early)} of {len(raining)} rain reports (first at {early[0].sim_time if early else 0:.1f} s); "
+        f"theft: V led in {len(early)} of {len(raining)} rain reports (first at {early[0].sim_time if early else 0:.1f} s); "
         f"tally at {tally.sim_time:.1f} s: {_ratios(tally, ids)}; {final.result}"
     )
     assert early, "V never led: the test does not show the early lead it is about"
