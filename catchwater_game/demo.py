@@ -171,11 +171,14 @@ def node_specs(args, params: Path) -> list[ProcessSpec]:
     sim = entry_point("catchwater-sim", "catchwater_sim.node", *host, *ros_args(params))
     # A crashed node comes back and picks up its state (journal, state file); the viewer bridge reopens
     # its recording, and a game goes on without it if it keeps failing (it only shows the game).
-    specs = [ProcessSpec(topics.GAME_NODE, game, restart=True), ProcessSpec(topics.SIM_NODE, sim, restart=True)]
+    specs = [
+        ProcessSpec(topics.GAME_NODE, game, restart=True, spare=True),
+        ProcessSpec(topics.SIM_NODE, sim, restart=True, spare=True),
+    ]
     if not args.no_viz:
         viz = [*_viz_flags(args), *host, *ros_args(params)]
         viz_argv = entry_point("catchwater-viz", "viz.node", *viz)
-        specs.append(ProcessSpec(topics.VIZ_NODE, viz_argv, restart=True, optional=True))
+        specs.append(ProcessSpec(topics.VIZ_NODE, viz_argv, restart=True, optional=True, spare=True))
     return specs
 
 

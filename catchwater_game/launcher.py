@@ -10,7 +10,12 @@ written as ``[name] line``. A child marked ``restart`` that dies (a crash, an
 out-of-memory kill) is started again at once with the same argv; each node
 picks up its own state (the game its journal, the sim its state file, the viz
 its recording, a bot its key). One that dies :data:`RESTARTS_ALLOWED` times
-within :data:`RESTART_WINDOW_S` is given up on. When a child exits that should
+within :data:`RESTART_WINDOW_S` is given up on. For a child marked ``spare``
+a warm spare waits beside it (the same argv, imports done, started
+:data:`SPARE_AFTER_S` after it, so not in the way of the launch): a restart
+wakes the spare instead of starting a cold process, which takes the imports
+(a second or two on a busy machine) off the time the game waits; a new spare
+follows. When a child exits that should
 have kept running and is not restarted, the launcher says which one and how;
 an ``optional`` child (a bot, the viewer bridge) is left out and the others go
 on, any other stops the others and the launcher returns non-zero.
@@ -26,6 +31,7 @@ runs one child the same way for the commands that wrap a single program
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -46,6 +52,8 @@ TERMINATE_GRACE_S = 3.0
 #: A restarted child that dies this many times within this many seconds is given up on.
 RESTARTS_ALLOWED = 3
 RESTART_WINDOW_S = 30.0
+#: Seconds after a ``spare`` child starts (or its spare was used) before a warm spare is started for it.
+SPARE_AFTER_S = 3.0
 #: Seconds between checks on the children (the wait also ends at once on a signal).
 POLL_S = 0.1
 #: Exit status of the launcher when a child died.
@@ -112,6 +120,8 @@ class ProcessSpec:
     optional: bool = False
     #: Started again when it dies (not for a normal exit of a ``may_exit`` child).
     restart: bool = False
+    #: A restart wakes a warm spare (a node run by node_main; module docstring).
+    spare: bool = False
 
 
 def entry_point(script: str, module: str, *args: str) -> list[str]:
@@ -133,16 +143,17 @@ def ros_args(params_file: str | os.PathLike | None, **overrides: object) -> list
 
 
 class _Child:
-    def __init__(self, spec: ProcessSpec, env: dict[str, str], sink: Callable[[str, str], None]):
+    def __init__(self, spec: ProcessSpec, env: dict[str, str], sink: Callable[[str, str], None], spare: bool = False):
         self.spec = spec
         #: An optional child's exit has been reported (once).
         self.reported = False
+        self.started = time.monotonic()
         self.popen = subprocess.Popen(
             list(spec.argv),
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            env={**env, **spec.extra_env},
+            stdin=subprocess.PIPE if spare else subprocess.DEVNULL,
+            env={**env, **spec.extra_env, **({cw_env.STANDBY_VARIABLE: "1"} if spare else {})},
             start_new_session=True,
             preexec_fn=die_with_parent,
         )
@@ -164,6 +175,17 @@ class _Child:
 
     def drain(self) -> None:
         self._reader.join(timeout=TERMINATE_GRACE_S)
+
+    def wake(self, added_env: dict[str, str]) -> bool:
+        """Tell a warm spare to start its node with ``added_env``; whether it was there to be told."""
+        if self.popen.poll() is not None:
+            return False
+        try:
+            self.popen.stdin.write(json.dumps(added_env).encode() + b"\n")
+            self.popen.stdin.close()
+        except OSError:
+            return False
+        return True
 
 
 def strays(domain_id: str, mine: int | None = None) -> list[tuple[int, str]]:
@@ -234,6 +256,9 @@ class Launcher:
         self._on_stop: list[Callable[[], None]] = []
         #: Child name → monotonic times of its deaths that were followed by a restart.
         self._restarts: dict[str, list[float]] = {}
+        #: Child name → its warm spare (module docstring); a name whose spare failed is not given another.
+        self._spares: dict[str, _Child] = {}
+        self._no_spare: set[str] = set()
 
     def say(self, name: str, line: str) -> None:
         with self._lock:
@@ -264,6 +289,7 @@ class Launcher:
     def check(self) -> str | None:
         """Why the launch must end because of a child, or None while all is well; restarts and reports the
         children that may be restarted or left out (module docstring)."""
+        self._keep_spares()
         for index, child in enumerate(self._children):
             code = child.popen.poll()
             if code is None or (code == 0 and child.spec.may_exit) or child.reported:
@@ -287,14 +313,43 @@ class Launcher:
         if len(recent) >= RESTARTS_ALLOWED:
             return False
         self._restarts[child.spec.name] = [*recent, now]
+        # A helper it started and left behind goes first: one that holds the child's output open would keep
+        # the drain waiting its whole grace (the viz's came back 3 s later for that).
+        _signal_group(child.popen.pid, signal.SIGKILL)
         child.drain()
-        _signal_group(child.popen.pid, signal.SIGKILL)  # a helper it started and left behind
         self.say(
             LAUNCHER_NAME, f"{died}; restarting it ({len(recent) + 1} of {RESTARTS_ALLOWED} in {RESTART_WINDOW_S:g} s)"
         )
-        restarted = {**self.env, cw_env.RESTARTED_VARIABLE: str(len(recent) + 1)}  # the viz adds to its recording
-        self._children[index] = _Child(child.spec, restarted, self.say)
+        added = {cw_env.RESTARTED_VARIABLE: str(len(recent) + 1)}  # the viz adds to its recording
+        spare = self._spares.pop(child.spec.name, None)
+        if spare is not None and spare.wake(added):
+            spare.started = time.monotonic()
+            self._children[index] = spare
+            self.say(LAUNCHER_NAME, f"{child.spec.name} goes on in its warm spare (pid {spare.popen.pid})")
+        else:
+            self._children[index] = _Child(child.spec, {**self.env, **added}, self.say)
         return True
+
+    def _keep_spares(self) -> None:
+        """A warm spare beside each running ``spare`` child that has run SPARE_AFTER_S; a spare that died
+        waiting is said once and not replaced (its child restarts cold)."""
+        if self.stopping.is_set():
+            return
+        for child in self._children:
+            name = child.spec.name
+            spare = self._spares.get(name)
+            if spare is not None and spare.popen.poll() is not None:
+                del self._spares[name]
+                self._no_spare.add(name)
+                self.say(LAUNCHER_NAME, f"the warm spare of {name} {describe_exit(spare.popen.returncode)}; none again")
+            elif (
+                spare is None
+                and child.spec.spare
+                and name not in self._no_spare
+                and child.popen.poll() is None
+                and time.monotonic() - child.started >= SPARE_AFTER_S
+            ):
+                self._spares[name] = _Child(child.spec, self.env, self.say, spare=True)
 
     @property
     def restarts(self) -> dict[str, int]:
@@ -326,7 +381,13 @@ class Launcher:
 
     def stop(self) -> None:
         """Stop every child that still runs: each signal goes to all of them at once (newest first), then
-        the launcher waits for all, so stopping takes as long as the slowest child, not their sum."""
+        the launcher waits for all, so stopping takes as long as the slowest child, not their sum. Warm
+        spares have nothing to close: they go at once."""
+        for spare in self._spares.values():
+            spare.signal(signal.SIGKILL)
+            spare.popen.wait()
+            spare.drain()
+        self._spares.clear()
         for index, (sig, grace) in enumerate(self.graces):
             running = [c for c in reversed(self._children) if c.popen.poll() is None]
             if not running:

@@ -40,6 +40,9 @@ PROFILE_VARIABLE = "CATCHWATER_DDS_PROFILE"
 #: Set by the launcher in a child it restarted after a crash, to the restart's number (the viz bridge then
 #: adds to its recording instead of starting it anew).
 RESTARTED_VARIABLE = "CATCHWATER_RESTARTED"
+#: Set by the launcher in a warm spare: a node process that has done its imports and waits on stdin for
+#: one JSON line (variables to add) before it starts its node (node_main), so a restart skips the imports.
+STANDBY_VARIABLE = "CATCHWATER_STANDBY"
 PROFILES = ("loopback", "multihost")
 STATIC_PEERS = "ROS_STATIC_PEERS"
 DISCOVERY_SERVER = "ROS_DISCOVERY_SERVER"

@@ -14,10 +14,19 @@ a piece of work that ends (``catchwater bag play``) gives it as ``work``, run
 in place of the spin, with the same start and shutdown. A bad parameter — the
 node's constructor raising one of ``config_errors`` — exits with status 2 and
 the reason on stderr instead of a traceback.
+
+A process started as the launcher's warm spare (``CATCHWATER_STANDBY=1``) has
+done its imports by the time it gets here; it joins the domain (``rclpy.init``:
+its DDS participant is discovered while it waits, so a restart waits only for
+its endpoints to match), does the node's ``warm`` work, and waits for one
+JSON line on stdin (environment variables to add) before it makes its node;
+end of input (the launcher no longer needs it, or is gone) and it exits 0.
 """
 
 from __future__ import annotations
 
+import ctypes
+import json
 import os
 import signal
 import sys
@@ -37,6 +46,10 @@ EXIT_BAD_PARAMETER = 2
 SHUTDOWN_DEADLINE_S = 20.0
 EXECUTOR_SHUTDOWN_S = 2.0
 EXIT_STUCK_SHUTDOWN = 70
+#: The name a waiting warm spare shows in ps and /proc/PID/comm (its own name again once woken).
+SPARE_NAME = b"cw-spare"
+#: linux/prctl.h: set the calling thread's name (the main thread's is the process's).
+PR_SET_NAME = 15
 
 
 def take_flag(args: list[str], flag: str) -> str | None:
@@ -63,10 +76,12 @@ def run(
     argv: list[str] | None = None,
     work: Callable[[object], None] | None = None,
     shutdown_deadline_s: float = SHUTDOWN_DEADLINE_S,
+    warm: Callable[[], None] | None = None,
 ) -> int:
     """Run one node to its end (``work(node)`` returning, or else shutdown); the process's exit status.
     ``shutdown_deadline_s``: how long its shutdown may take (a node that finishes a file on the way out
-    gives more than the default)."""
+    gives more than the default). ``warm``: what a warm spare does before it waits (loading what the
+    node's first work would load), so that a restart does not wait for it."""
     args = list(sys.argv if argv is None else argv)
     multi_host = MULTI_HOST_FLAG in args
     if multi_host:
@@ -79,6 +94,9 @@ def run(
         print(f"{program}: {exc}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
     rclpy.init(args=args)
+    if not _woken_if_spare(warm):
+        rclpy.try_shutdown()
+        return 0
     node = None
     executor = SingleThreadedExecutor()
     try:
@@ -93,9 +111,37 @@ def run(
     except config_errors as exc:
         print(f"{program}: bad parameter: {exc}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
+    except Exception:
+        if rclpy.ok():
+            raise
+        # A stop signal came while the node was being made: rclpy's handler shut the context down, so
+        # the next call on it failed. That is a stop like any other, not a crash.
     finally:
         _shut_down(program, executor, node, shutdown_deadline_s)
     return 0
+
+
+def _woken_if_spare(warm: Callable[[], None] | None) -> bool:
+    """False when this process is a warm spare that will not be needed; True once it is to run (at once
+    for any other process)."""
+    if os.environ.pop(env.STANDBY_VARIABLE, "") != "1":
+        return True
+    if warm is not None:
+        warm()
+    with open("/proc/self/comm", "rb") as f:
+        name = f.read().strip()
+    _set_name(SPARE_NAME)
+    line = sys.stdin.readline()
+    if not line:
+        return False
+    _set_name(name)
+    added = json.loads(line)
+    os.environ.update({str(k): str(v) for k, v in added.items()})
+    return True
+
+
+def _set_name(name: bytes) -> None:
+    ctypes.CDLL(None).prctl(PR_SET_NAME, ctypes.c_char_p(name[:15]), 0, 0, 0)
 
 
 def _shut_down(program: str, executor, node, deadline_s: float) -> None:

@@ -44,7 +44,7 @@ from catchwater_sim import messages, revisions, state_file
 from catchwater_sim.config import SPH_PREFIX, SimConfig, SimConfigError
 from catchwater_sim.policy import RainRequest, StatusClock, WorldChange, world_change
 from catchwater_sim.sph import SPHParams
-from catchwater_sim.water import Water
+from catchwater_sim.water import Water, warm_up
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec
 from catchwater_trust.gate import Gate
 
@@ -307,7 +307,7 @@ class SimNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    return node_main.run(SimNode, "catchwater-sim", (SimConfigError,), argv)
+    return node_main.run(SimNode, "catchwater-sim", (SimConfigError,), argv, warm=lambda: warm_up(SimConfig()))
 
 
 if __name__ == "__main__":

@@ -393,3 +393,21 @@ class Water:
         self.rain.elapsed_s = r.elapsed_s
         self._seed = r.seed
         self._rng = np.random.default_rng([r.seed, state.frame])
+
+
+def warm_up(config: SimConfig, frames: int = 45) -> None:
+    """Rain for ``frames`` frames on a catcher over a pipe, and drop the result: numba loads each kernel from
+    its cache on the first call, so a warm spare of the sim node (catchwater_game.launcher) does it while it
+    waits, and a restarted sim is not slowed by it."""
+    from catchwater_model.world import World, Zone
+    from catchwater_sim.world_spec import from_world
+
+    world = World((2, 2, 2))
+    world.place("vertical_catcher", (0, 0, 1), 0, owner=1)
+    world.place("straight", (0, 0, 0), 0, owner=1)
+    water = Water(config, from_world(world, [Zone(1, (0, 0), (2, 2))]))
+    water.set_rain(True, duration_s=frames * water.frame_dt)
+    for _ in range(frames):
+        water.step_frame()
+    water.scores()
+    water.saved_state()

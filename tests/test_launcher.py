@@ -19,6 +19,7 @@ from launch_support import REDUCED, free_ports, reduced, write_params
 from ros_fixtures import wait_until
 
 from catchwater_game.launcher import EXIT_CHILD_DIED, Launcher, ProcessSpec
+from catchwater_msgs_py.node_main import SPARE_NAME
 
 # A child that runs until SIGINT (then says so and exits 0), after writing its pid to a ready file.
 STEADY = textwrap.dedent(
@@ -207,6 +208,8 @@ class _Process(NamedTuple):
     parent: int
     group: int
     argv: list[str]
+    #: /proc/PID/comm: a warm spare waiting to be woken shows node_main.SPARE_NAME.
+    name: str = ""
 
 
 def _processes() -> dict[int, _Process]:
@@ -217,10 +220,11 @@ def _processes() -> dict[int, _Process]:
             continue
         try:
             with open(f"/proc/{entry}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
+                head, tail = f.read().rsplit(")", 1)
+                fields = tail.split()
             with open(f"/proc/{entry}/cmdline", "rb") as f:
                 argv = [a.decode(errors="replace") for a in f.read().split(b"\0") if a]
-            table[int(entry)] = _Process(fields[0], int(fields[1]), int(fields[2]), argv)
+            table[int(entry)] = _Process(fields[0], int(fields[1]), int(fields[2]), argv, head.split("(", 1)[1])
         except (OSError, ValueError, IndexError):
             continue
     return table
@@ -237,6 +241,7 @@ def _below(pid: int, table: dict[int, _Process]) -> set[int]:
 
 def _descendants(pid: int) -> dict[str, int]:
     """Processes below ``pid`` whose command line runs one of our console scripts: script name -> pid.
+    Warm spares waiting to be woken are left out.
 
     A venv Python may re-execute itself once at start, so this looks below children too.
     """
@@ -244,6 +249,7 @@ def _descendants(pid: int) -> dict[str, int]:
     return {
         name: p
         for p in _below(pid, table) - {pid}
+        if table[p].name != SPARE_NAME.decode()
         for name in (os.path.basename(a) for a in table[p].argv[:2])
         if name.startswith("catchwater-")
     }

@@ -30,10 +30,11 @@ from catchwater_msgs_py.codes import Phase
 sys.path.insert(0, str(Path(__file__).parent / "peers"))
 import viz_recording  # noqa: E402
 
-#: Seconds from a kill to the node publishing again. Measured on this 2-core machine in the rain: sim
-#: 2.7-3.2 s, game 1.9-2.7 s, viz 5.0 s (a Python process importing rclpy, numba's cached kernels, Rerun
-#: and its surface worker); the bounds leave room for a loaded machine. Each run prints its figures.
-BACK_S = {"sim": 8.0, "game": 8.0, "viz": 12.0}
+#: Seconds from a kill to the node publishing again. Measured on this 2-core machine in the rain, woken
+#: from its warm spare (launcher): sim 2.0-3.2 s, game 0.3-3.3 s (what is left is DDS matching its
+#: endpoints on a busy machine), viz 0.5-0.9 s; the bounds leave room for a loaded machine. Each run
+#: prints its figures.
+BACK_S = {"sim": 6.0, "game": 6.0, "viz": 4.0}
 RAIN_S = 30.0
 
 
@@ -101,6 +102,7 @@ def test_the_sim_the_game_and_the_viz_killed_in_the_rain_come_back_and_the_game_
     out = up.output()
     for node in ("sim", "game", "viz"):
         assert f"{node} was killed by SIGKILL; restarting it (1 of 3 in 30 s)" in out
+        assert f"{node} goes on in its warm spare" in out  # imports done and participant on the domain
     final = state.wait_for(lambda m: m.phase == Phase.OVER, 30, "the final GameState")
     tally = scores.wait_for(lambda m: m.rain_over, 30, "the tally")
     names = {p.id: p.name for p in final.players}
