@@ -65,7 +65,8 @@ def scores(sheet: ScoreSheet) -> Scores:
     msg = Scores(
         sim_time=sheet.sim_time,
         players=[
-            PlayerScore(player=p.player, volume=p.volume, fair_share=p.fair_share, ratio=p.ratio) for p in sheet.players
+            PlayerScore(player=p.player, volume=p.volume, fair_share=p.fair_share, ratio=p.ratio, by_pipe=p.by_pipe)
+            for p in sheet.players
         ],
         fallen=sheet.fallen,
         in_flight=sheet.in_flight,
@@ -73,6 +74,9 @@ def scores(sheet: ScoreSheet) -> Scores:
         in_pipes=sheet.in_pipes,
         delivered=sheet.delivered,
         lost=sheet.lost,
+        lost_out_of_bounds=sheet.lost_out_of_bounds,
+        lost_refused=sheet.lost_refused,
+        lost_at_restart=sheet.lost_at_restart,
         rain_time=sheet.rain_time,
         rain_over=sheet.rain_over,
     )

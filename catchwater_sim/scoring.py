@@ -8,7 +8,9 @@ the ground area; *ratio* = volume / fair share (0 while nothing has been deliver
 The ledger places every drop of rain that has fallen in exactly one of: in flight (live particles),
 in catchers (counted by a transducer, not yet released into the pipes), in pipes (held by the flow
 network, or handed back to be re-emitted and not yet a whole particle), delivered, lost (left the
-world, refused by the particle budget, or in flight when the simulation restarted).
+world, refused by the particle budget, or in flight when the simulation restarted). It also says
+where each zone's water came from (``by_pipe``: what pipes ran onto its ground) and why water was
+lost (one term per cause), so a player can see what a structure did with the rain it met.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ class PlayerScore:
     volume: float
     fair_share: float
     ratio: float
+    #: Of ``volume``, what pipes ran onto the zone's ground.
+    by_pipe: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,10 @@ class ScoreSheet:
     #: the water a long network was still carrying when the rain stopped.
     rain_time: float = 0.0
     rain_over: bool = False
+    #: ``lost`` by cause: left the world box, refused by the particle budget, on its way at a restart.
+    lost_out_of_bounds: float = 0.0
+    lost_refused: float = 0.0
+    lost_at_restart: float = 0.0
 
     @property
     def residual(self) -> float:
@@ -59,14 +67,20 @@ class ScoreSheet:
 
 
 def player_scores(
-    volumes: Mapping[int, float], delivered: float, zone_cells: Mapping[int, int], ground_cells: int
+    volumes: Mapping[int, float],
+    delivered: float,
+    zone_cells: Mapping[int, int],
+    ground_cells: int,
+    by_pipe: Mapping[int, float] | None = None,
 ) -> tuple[PlayerScore, ...]:
     """One score per player with a zone or a volume, by player id (see the module docstring)."""
+    by_pipe = by_pipe or {}
     if ground_cells <= 0:
         raise ValueError(f"ground_cells must be positive, got {ground_cells!r}")
     scores = []
     for player in sorted(set(volumes) | set(zone_cells)):
         volume = float(volumes.get(player, 0.0))
         fair = delivered * zone_cells.get(player, 0) / ground_cells
-        scores.append(PlayerScore(player, volume, fair, volume / fair if fair > 0 else 0.0))
+        ratio = volume / fair if fair > 0 else 0.0
+        scores.append(PlayerScore(player, volume, fair, ratio, float(by_pipe.get(player, 0.0))))
     return tuple(scores)

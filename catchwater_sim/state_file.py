@@ -53,6 +53,11 @@ class SavedState:
     delivered_players: dict[int, float] = field(default_factory=dict)
     delivered_unowned: float = 0.0
     rain: RainState = field(default_factory=RainState)
+    #: Of ``delivered_players``, what pipes ran onto each zone's ground.
+    by_pipe_players: dict[int, float] = field(default_factory=dict)
+    #: Of ``lost``: left the world box, and refused by the particle budget (the rest was lost at restarts).
+    lost_out_of_bounds: float = 0.0
+    lost_refused: float = 0.0
 
     def fits(self, size, cell_size: float, revision: int) -> bool:
         """Whether this state can belong to a world of that grid at that revision (revisions never go back)."""
@@ -65,6 +70,7 @@ class SavedState:
     def to_json(self) -> str:
         data = asdict(self)
         data["delivered_players"] = {str(k): v for k, v in sorted(self.delivered_players.items())}
+        data["by_pipe_players"] = {str(k): v for k, v in sorted(self.by_pipe_players.items())}
         return json.dumps({"version": STATE_VERSION, **data}, indent=1, sort_keys=True)
 
     @classmethod
@@ -75,13 +81,17 @@ class SavedState:
                 raise StateFileError(f"state file is not version {STATE_VERSION}")
             data["size"] = tuple(int(n) for n in data["size"])
             data["delivered_players"] = {int(k): float(v) for k, v in data["delivered_players"].items()}
+            data["by_pipe_players"] = {int(k): float(v) for k, v in data.get("by_pipe_players", {}).items()}
             data["rain"] = RainState(**data["rain"])
             state = cls(**data)
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
             if isinstance(exc, StateFileError):
                 raise
             raise StateFileError(f"state file does not hold a simulation state: {exc!r}") from None
-        numbers = (state.sim_time, state.fallen, state.in_flight, state.in_catchers, state.in_pipes, state.lost)
+        numbers = (
+            *(state.sim_time, state.fallen, state.in_flight, state.in_catchers, state.in_pipes, state.lost),
+            *(state.lost_out_of_bounds, state.lost_refused, *state.by_pipe_players.values()),
+        )
         if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in numbers):
             raise StateFileError("state file holds a negative or non-finite time or volume")
         return state

@@ -152,7 +152,10 @@ class Water:
         self._carried_players: dict[int, float] = {}
         self._carried_unowned = 0.0
         self._carried_fallen = 0.0
-        self._carried_lost = 0.0
+        self._carried_by_pipe: dict[int, float] = {}
+        self._carried_out_of_bounds = self._carried_refused = 0.0
+        #: Water on its way (in flight, in catchers, in pipes) when the simulation last stopped, m³.
+        self._lost_at_restarts = 0.0
         self._frame_base = 0
         self._time_base = 0.0
         self.frame = 0
@@ -323,6 +326,13 @@ class Water:
         """Owner → m³ of particles that reached the owner's ground since this Water began."""
         return {o: n * self.particle_volume for o, n in self._zone_particles.items() if o != UNOWNED}
 
+    def _by_pipe(self) -> dict[int, float]:
+        """Owner → m³ pipes ran onto the owner's ground, restarts included."""
+        by_pipe = dict(self._carried_by_pipe)
+        for owner, v in self._pipe_delivered.items():
+            by_pipe[owner] = by_pipe.get(owner, 0.0) + v
+        return by_pipe
+
     def _delivered(self) -> tuple[dict[int, float], float]:
         volumes = dict(self._carried_players)
         for owner, v in [*self.delivered_by_particles().items(), *self._pipe_delivered.items()]:
@@ -339,17 +349,24 @@ class Water:
         fallen = self._carried_fallen + self.rain.count * volume
         in_flight, in_catchers = ledger.alive * volume, self.transducers.total_held
         in_pipes = self.network.total_stored + self.reemitter.total_pending
+        out_of_bounds = self._carried_out_of_bounds + ledger.out_of_bounds * volume
+        refused = self._carried_refused + ledger.refused * volume
         return ScoreSheet(
             sim_time=self.sim_time,
-            players=player_scores(volumes, delivered, self.world.zone_areas(), self.world.ground_cells),
+            players=player_scores(
+                volumes, delivered, self.world.zone_areas(), self.world.ground_cells, self._by_pipe()
+            ),
             fallen=fallen,
             in_flight=in_flight,
             in_catchers=in_catchers,
             in_pipes=in_pipes,
             delivered=delivered,
-            lost=self._carried_lost + ledger.lost * volume,
+            lost=math.fsum((out_of_bounds, refused, self._lost_at_restarts)),
             rain_time=self.rain.elapsed_s,
             rain_over=self._settled(fallen, in_flight + in_catchers + in_pipes),
+            lost_out_of_bounds=out_of_bounds,
+            lost_refused=refused,
+            lost_at_restart=self._lost_at_restarts,
         )
 
     def _settled(self, fallen: float, on_its_way: float) -> bool:
@@ -379,13 +396,20 @@ class Water:
             delivered_players=volumes,
             delivered_unowned=unowned,
             rain=RainState(rain.key, rain.raining, rain.rate_m_s, rain.duration_s, rain.elapsed_s, self._seed),
+            by_pipe_players=self._by_pipe(),
+            lost_out_of_bounds=sheet.lost_out_of_bounds,
+            lost_refused=sheet.lost_refused,
         )
 
     def _restore(self, state: SavedState) -> None:
         self._carried_players = dict(state.delivered_players)
         self._carried_unowned = state.delivered_unowned
         self._carried_fallen = state.fallen
-        self._carried_lost = state.lost + state.in_flight + state.in_catchers + state.in_pipes
+        self._carried_by_pipe = dict(state.by_pipe_players)
+        self._carried_out_of_bounds, self._carried_refused = state.lost_out_of_bounds, state.lost_refused
+        # What was on its way when the simulation stopped is lost at the restart.
+        on_its_way = state.in_flight + state.in_catchers + state.in_pipes
+        self._lost_at_restarts = state.lost - state.lost_out_of_bounds - state.lost_refused + on_its_way
         self._frame_base = self.frame = state.frame
         self._time_base = state.sim_time
         r = state.rain

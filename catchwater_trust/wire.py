@@ -230,13 +230,15 @@ def check_scores(msg) -> str | None:
     if not finite(msg.sim_time, msg.rain_time) or msg.sim_time < 0 or msg.rain_time < 0:
         return "sim_time or rain_time is not a finite number >= 0"
     ledger = (msg.fallen, msg.in_flight, msg.in_catchers, msg.in_pipes, msg.delivered, msg.lost)
-    if not finite(*ledger) or msg.delivered < 0:
-        return "a ledger volume is not finite (or delivered < 0)"
+    causes = (msg.lost_out_of_bounds, msg.lost_refused, msg.lost_at_restart)
+    if not finite(*ledger, *causes) or msg.delivered < 0 or min(causes) < 0:
+        return "a ledger volume is not finite (or delivered or a cause of loss < 0)"
     if len(msg.players) > MAX_PLAYERS:
         return f"{len(msg.players)} players is more than {MAX_PLAYERS}"
     seen = set()
     for p in msg.players:
-        if not finite(p.volume, p.fair_share, p.ratio) or p.volume < 0 or p.fair_share < 0 or p.player in seen:
+        numbers = (p.volume, p.fair_share, p.ratio, p.by_pipe)
+        if not finite(*numbers) or min(p.volume, p.fair_share, p.by_pipe) < 0 or p.player in seen:
             return f"player {p.player}'s score is not finite and non-negative, or repeated"
         seen.add(int(p.player))
     return None

@@ -102,11 +102,12 @@ def _check_recording(recording: Path, game, actions) -> None:
     ledger: dict[float, dict[str, float]] = defaultdict(dict)
     for row in viz_recording.rows(recording, "Scalars:scalars", f"{paths.SIM_WATER}/**"):
         ledger[row.sim_time][row.entity.rsplit("/", 1)[1]] = float(row.value[0])
-    complete = {t: terms for t, terms in ledger.items() if len(terms) == len(paths.LEDGER_TERMS)}
+    complete = {t: terms for t, terms in ledger.items() if len(terms) == len(paths.LEDGER_TERMS + paths.LOSS_CAUSES)}
     assert complete, "no Scores in the recording"
     for t, terms in complete.items():
         rest = math.fsum(terms[k] for k in paths.LEDGER_TERMS if k != "fallen")
         assert abs(terms["fallen"] - rest) < LEDGER_TOLERANCE, (t, terms)
+        assert abs(terms["lost"] - math.fsum(terms[k] for k in paths.LOSS_CAUSES)) < LEDGER_TOLERANCE, (t, terms)
     final = lan_game.final_scores(actions)
     decided = min(complete, key=lambda t: abs(t - final.sim_time))
     assert abs(decided - final.sim_time) < 1e-6 and math.isclose(complete[decided]["delivered"], final.delivered)

@@ -101,7 +101,12 @@ def test_a_catcher_over_a_pipe_delivers_the_rain_on_its_rim_to_the_zone_below():
     delay = chain_delay(water, (drop(0.5), drop(1.0)), drain_height_m=1.5)
     expected = rain_rate() * 1.0 * (seconds - delay)  # the rim covers its whole 1 m × 1 m cell
     assert water.delivered_by_pipes()[2] == pytest.approx(expected, rel=0.10)
-    assert water.scores().player(2).volume == pytest.approx(expected, rel=0.10)
+    below = water.scores().player(2)
+    assert below.volume == pytest.approx(expected, rel=0.10)
+    # The ledger tells the pipe's water from the rain: the catcher shelters its cell, so nearly all of
+    # zone 2's water came by pipe, and the open zones beside it got rain only.
+    assert below.by_pipe == pytest.approx(expected, rel=0.10) and below.volume - below.by_pipe < 0.1 * expected
+    assert water.scores().player(1).by_pipe == water.scores().player(3).by_pipe == 0.0
 
 
 def test_a_tee_splits_the_catch_into_equal_halves():
@@ -139,6 +144,25 @@ def test_an_open_elbow_re_emits_its_flow_as_a_jet_at_its_mouth():
     # start of the next) and less than one particle.
     assert water.reemitter.total_pending < elbow.emission_rate * water.frame_dt + water.particle_volume
     assert water.reemitter.count > 0.5 * rain_rate() * 1.0 * 2.0 / water.particle_volume
+
+
+def test_a_jet_out_of_the_world_is_booked_lost_out_of_bounds_and_nothing_else():
+    """An elbow whose mouth opens on the world's edge: the catch it pours out leaves the box. The ledger
+    books it as lost out of bounds (the rest of the rain over open ground lands), nothing by pipe."""
+    size = (2, 1, 3)
+    world = sim_worlds.build(size, [("vertical_catcher", (1, 0, 2), 0), ("elbow", (1, 0, 1), 0)],
+                             sim_worlds.strips(size, [(1, 0, 1), (2, 1, 2)]))  # fmt: skip
+    water = Water(config(), world)
+    water.set_rain(True)
+    run(water, 4.0)
+    sheet = water.scores()
+    poured = water.reemitter.count * water.particle_volume
+    assert poured > 0.5 * rain_rate() * 1.0 * 2.0  # the catcher caught and the elbow poured
+    # What left the box is what the elbow poured (and a little rain splashed over the edge at most).
+    assert 0.5 * poured < sheet.lost_out_of_bounds <= poured + 0.02 * sheet.fallen
+    assert sheet.lost_refused == sheet.lost_at_restart == 0.0
+    assert sheet.lost == pytest.approx(sheet.lost_out_of_bounds) and abs(sheet.residual) < 1e-12
+    assert all(p.by_pipe == 0.0 for p in sheet.players)
 
 
 def test_an_open_upward_mouth_catches_the_rain_falling_into_it():
@@ -225,6 +249,10 @@ def test_the_ledger_is_exact_every_frame_through_backing_up_refusals_and_rebuild
 
     run(water, 4.5, check)
     assert water.fluid.ledger.refused > 0 and any(rim_spills)
+    sheet = water.scores()  # lost by cause: here the particle budget only
+    assert sheet.lost_refused == pytest.approx(water.fluid.ledger.refused * water.particle_volume)
+    assert sheet.lost == pytest.approx(sheet.lost_out_of_bounds + sheet.lost_refused + sheet.lost_at_restart)
+    assert sheet.lost_at_restart == 0.0
 
     before = water.scores()
     stored = water.network.stored
@@ -328,6 +356,10 @@ def test_a_restored_state_keeps_the_scores_and_books_the_water_in_flight_as_lost
     assert restored.volumes() == before.volumes()
     assert restored.fallen == before.fallen
     assert restored.lost == pytest.approx(before.lost + before.in_flight + before.in_catchers + before.in_pipes)
+    assert restored.lost_at_restart == pytest.approx(before.in_flight + before.in_catchers + before.in_pipes)
+    assert (restored.lost_out_of_bounds, restored.lost_refused) == (before.lost_out_of_bounds, before.lost_refused)
+    assert [p.by_pipe for p in restored.players] == [p.by_pipe for p in before.players]
+    assert restored.player(2).by_pipe > 0
     assert restored.in_flight == restored.in_catchers == restored.in_pipes == 0.0
     run(again, 1.0)
     later = again.scores()

@@ -27,9 +27,14 @@ def _state(phase=GameState.PHASE_BUILDING, current=1, deadline_s=0.0, raining=Fa
                      raining=raining, **kw)  # fmt: skip
 
 
-def _scores(rain_time=0.0, rain_over=False, **volumes):
-    players = [PlayerScore(player=int(k[1:]), volume=v[0], fair_share=v[1]) for k, v in volumes.items()]
-    return Scores(sim_time=5.0, rain_time=rain_time, rain_over=rain_over, players=players)
+def _scores(rain_time=0.0, rain_over=False, lost=(0.0, 0.0, 0.0), **volumes):
+    """Scores of players ``pN=(volume, fair share[, by pipe])``; ``lost``: out of bounds, refused, at restart."""
+    players = [
+        PlayerScore(player=int(k[1:]), volume=v[0], fair_share=v[1], by_pipe=v[2] if len(v) > 2 else 0.0)
+        for k, v in volumes.items()
+    ]
+    causes = dict(zip(("lost_out_of_bounds", "lost_refused", "lost_at_restart"), lost, strict=True))
+    return Scores(sim_time=5.0, rain_time=rain_time, rain_over=rain_over, players=players, lost=sum(lost), **causes)
 
 
 def test_the_panel_names_the_phase_the_player_to_play_and_the_time_left():
@@ -44,11 +49,12 @@ def test_the_panel_names_the_phase_the_player_to_play_and_the_time_left():
 
 def test_the_panel_counts_down_the_rain_and_tables_the_scores_in_litres():
     state = _state(phase=GameState.PHASE_RAINING, current=0, raining=True)
-    scores = _scores(rain_time=30.5, p1=(0.012, 0.010), p2=(0.004, 0.0))
+    scores = _scores(rain_time=30.5, lost=(0.0021, 0.0, 0.0004), p1=(0.012, 0.010, 0.009), p2=(0.004, 0.0))
     text = panel.status_markdown(state, scores, 120.0, NAMES, now_s=0.0)
     assert "Raining · turn 7" in text and "Rain: 1:30 left" in text
-    assert "| ada | 12.0 | 10.0 | 120% |" in text
-    assert "| bo | 4.0 | 0.0 | – |" in text
+    assert "| ada | 12.0 | 9.0 | 10.0 | 120% |" in text  # delivered, of it by pipe, fair share, ratio
+    assert "| bo | 4.0 | 0.0 | 0.0 | – |" in text
+    assert "Lost: 2.5 L (out of the world 2.1, on its way at a restart 0.4)" in text  # the causes there are
     over = panel.status_markdown(state, _scores(rain_time=120.0, rain_over=True), 120.0, NAMES, now_s=0.0)
     assert "Rain: over" in over
 
@@ -81,7 +87,7 @@ def test_the_scene_logs_the_panel_when_its_text_changes_and_bars_in_player_colou
     path = recorded.read()
     texts = [r.value[0] for r in rec_read.rows(path, "TextDocument:text", paths.GAME_STATUS)]
     assert len(texts) == 2 and len(set(texts)) == 2  # the rain duration alone changes nothing before scores
-    assert "Rain: 0:50 left" in texts[-1] and "| ada | 3.0 | 2.0 | 150% |" in texts[-1]
+    assert "Rain: 0:50 left" in texts[-1] and "| ada | 3.0 | 0.0 | 2.0 | 150% |" in texts[-1]
     (media,) = {r.value[0] for r in rec_read.rows(path, "TextDocument:media_type", paths.GAME_STATUS)}
     assert media == "text/markdown"
     (bar_colours,) = rec_read.rows(path, "LineStrips2D:colors", paths.GAME_VOLUME_BARS)

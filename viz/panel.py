@@ -75,13 +75,25 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
         lines.append("Nobody to play")
     lines.append(_rain_line(state, scores, rain_duration_s))
     if scores is not None and scores.players:
-        rows = ["| player | delivered (L) | fair share (L) | ratio |", "|---|---:|---:|---:|"]
+        rows = ["| player | delivered (L) | by pipe | fair share (L) | ratio |", "|---|---:|---:|---:|---:|"]
         for p in scores.players:
             ratio = f"{p.volume / p.fair_share:.0%}" if p.fair_share > 0 else "–"
-            litres, share = p.volume * LITRES_PER_M3, p.fair_share * LITRES_PER_M3
-            rows.append(f"| {name(p.player)} | {litres:.1f} | {share:.1f} | {ratio} |")
+            litres, share, piped = (x * LITRES_PER_M3 for x in (p.volume, p.fair_share, p.by_pipe))
+            rows.append(f"| {name(p.player)} | {litres:.1f} | {piped:.1f} | {share:.1f} | {ratio} |")
         lines.append("\n".join(rows))
+        lines.append(_lost_line(scores))
     return "\n\n".join(lines)
+
+
+def _lost_line(scores) -> str:
+    """Where the water no zone got went, by cause (litres): what a structure did with the rain it met."""
+    causes = (
+        ("out of the world", scores.lost_out_of_bounds),
+        ("over the particle budget", scores.lost_refused),
+        ("on its way at a restart", scores.lost_at_restart),
+    )
+    told = ", ".join(f"{what} {v * LITRES_PER_M3:.1f}" for what, v in causes if v > 0)
+    return f"Lost: {scores.lost * LITRES_PER_M3:.1f} L" + (f" ({told})" if told else "")
 
 
 def _rain_line(state, scores, rain_duration_s: float | None) -> str:

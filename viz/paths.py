@@ -49,8 +49,10 @@ SIM_WATER = f"{SIM}/water"
 SIM_STATS = ("particles", "real_time_factor", "substeps", "dt_ms")
 #: Stages of SimStats' frame time, logged as /sim/frame_ms/<stage>.
 FRAME_STAGES = ("total", "sph", "collision", "flow", "publish")
-#: Terms of the Scores water ledger, logged as /sim/water/<term>.
+#: Terms of the Scores water ledger, logged as /sim/water/<term> (fallen is the sum of the others).
 LEDGER_TERMS = ("fallen", "in_flight", "in_catchers", "in_pipes", "delivered", "lost")
+#: Scores' ``lost`` by cause (their sum), logged as /sim/water/<cause> too.
+LOSS_CAUSES = ("lost_out_of_bounds", "lost_refused", "lost_at_restart")
 
 
 def part(part_id: int) -> str:

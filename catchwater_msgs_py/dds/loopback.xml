@@ -4,7 +4,12 @@
        drops 69 % with the stock 512 KiB segment and none with this one;
      - UDPv4 restricted to 127.0.0.1: nothing leaves the machine;
      - participant announcements every 250 ms and a 4 s lease: late joiners and
-       restarted nodes are discovered in ~0.3 s, a killed peer is dropped in ~4 s. -->
+       restarted nodes are discovered in ~0.3 s, a killed peer is dropped in ~4 s;
+     - reliable writers heartbeat every 100 ms (Fast DDS: 3 s): a reader that missed a
+       sample (one sent before the reader had matched its writer, say) asks for it again
+       only at the writer's next heartbeat; with 3 s, a node restarted in the rain got its
+       first latched World, or was first heard, 0.3-3.3 s after it was killed, with 100 ms
+       0.4-2.6 s (tests/test_up_restarts.py, 2-core machine). -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -40,5 +45,10 @@
         </builtin>
       </rtps>
     </participant>
+    <data_writer profile_name="catchwater_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
   </profiles>
 </dds>

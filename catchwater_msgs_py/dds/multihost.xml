@@ -44,5 +44,11 @@
         </builtin>
       </rtps>
     </participant>
+    <!-- As in loopback.xml: reliable writers heartbeat every 100 ms, so a lost sample is asked for again soon. -->
+    <data_writer profile_name="catchwater_writer" is_default_profile="true">
+      <times>
+        <heartbeatPeriod><sec>0</sec><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+    </data_writer>
   </profiles>
 </dds>

@@ -17,5 +17,10 @@ float64 in_catchers
 float64 in_pipes
 float64 delivered
 float64 lost
+# lost by cause (their sum): water that left the world box, rain the particle budget turned away,
+# and water in flight, in catchers or in pipes when the simulation restarted.
+float64 lost_out_of_bounds
+float64 lost_refused
+float64 lost_at_restart
 # Ed25519 signature by the sim over the message with this field zeroed (catchwater_msgs_py.signing).
 uint8[64] signature
