@@ -9,7 +9,7 @@ structure of each other part type (tee, cross, five-way, a vertical catcher, par
 and next to the zone boundary). The SPH and the flow network run as the sim node runs them (default
 SimConfig), no ROS. A structure that only moves T's own rain within T's zone should change neither
 player's volume: each row prints T's and V's final volume against the control (%), what came by pipe,
-and the water lost, by cause, in litres.
+what was still on its way at the tally, and the water lost, by cause, in litres.
 """
 
 from __future__ import annotations
@@ -101,7 +101,10 @@ def main() -> None:
     numba.set_num_threads(1)  # as the sim node does on a shared machine
     names = [n for n in STRUCTURES if n.startswith("control") or not args.only or any(o in n for o in args.only)]
     print(f"{SIZE} world, zones V x 0-1 / T x 2-3, {args.rain_s:g} s of the default rain, seed {args.seed}")
-    print(f"{'T builds':34} {'V (L)':>8} {'T (L)':>8} {'dV':>7} {'dT':>7} {'T piped':>8} {'lost (L): box/budget':>21}")
+    print(
+        f"{'T builds':34} {'V (L)':>8} {'T (L)':>8} {'dV':>7} {'dT':>7} {'T piped':>8} {'on its way':>10}"
+        f" {'lost (L): box/budget':>21}"
+    )
     control = None
     for name in names:
         start = time.perf_counter()
@@ -109,10 +112,12 @@ def main() -> None:
         v, t = sheet.player(V), sheet.player(T)
         control = control or (v.volume, t.volume)
         dv, dt = (100 * (x / c - 1) for x, c in zip((v.volume, t.volume), control, strict=True))
+        on_its_way = sheet.in_flight + sheet.in_catchers + sheet.in_pipes  # at the tally (Scores.rain_over)
         lost = f"{sheet.lost * LITRES:.1f}: {sheet.lost_out_of_bounds * LITRES:.1f}/{sheet.lost_refused * LITRES:.1f}"
         print(
             f"{name:34} {v.volume * LITRES:8.1f} {t.volume * LITRES:8.1f} {dv:+6.2f}% {dt:+6.2f}% "
-            f"{t.by_pipe * LITRES:8.1f} {lost:>21}   ({time.perf_counter() - start:.0f} s; fallen {sheet.fallen * LITRES:.0f} L)"
+            f"{t.by_pipe * LITRES:8.1f} {on_its_way * LITRES:10.1f} {lost:>21}"
+            f"   ({time.perf_counter() - start:.0f} s; fallen {sheet.fallen * LITRES:.0f} L)"
         )
 
 
