@@ -31,10 +31,10 @@ sys.path.insert(0, str(Path(__file__).parent / "peers"))
 import viz_recording  # noqa: E402
 
 #: Seconds from a kill to the node publishing again. Measured on this 2-core machine in the rain, woken
-#: from its warm spare (launcher): sim 2.0-3.2 s, game 0.3-3.3 s (what is left is DDS matching its
-#: endpoints on a busy machine), viz 0.5-0.9 s; the bounds leave room for a loaded machine. Each run
-#: prints its figures.
-BACK_S = {"sim": 6.0, "game": 6.0, "viz": 4.0}
+#: from its warm spare (launcher), 9 runs: sim 1.5-2.6 s, game 0.3-2.0 s, viz 0.4-1.1 s (what is left is
+#: mostly DDS matching the new node's endpoints on a busy machine). The bounds leave room for a loaded
+#: machine; each run prints its figures.
+BACK_S = {"sim": 5.0, "game": 4.0, "viz": 3.0}
 RAIN_S = 30.0
 
 
