@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from ros_fixtures import wait_until
 
-from catchwater_game import keymap
+from catchwater_game import ghost, keymap
 from catchwater_model import orientation
 from catchwater_model.parts import CATALOGUE
 from catchwater_msgs_py import topics
@@ -600,7 +600,13 @@ def test_the_rivals_part_is_told_and_mapped_at_once_and_every_line_fits(probe, s
         screen = fits(term.wait_screen("1 alice undid straight #3 (−10 L)"))
 
         term.keys("2", literal=True)  # an elbow in its default orientation
-        default = fits(term.wait_screen("Part elbow"))
+        # Waited for by what the default faces: "Part elbow" shows as soon as the part is selected, before
+        # the turns to its default are answered (a frame then showed the unturned elbow, and Esc never
+        # brought that back).
+        elbow = CATALOGUE["elbow"]
+        faces = ghost.directions(elbow, ghost.DEFAULT_ORIENTATIONS["elbow"])
+        default = fits(term.wait_screen("Connectors: open: " + ", ".join(keymap.VIEW_WORDS[d] for d in faces)))
+        assert "Part elbow" in default
         connectors = next(line for line in default.splitlines() if line.startswith("Connectors:"))
         term.keys("Tab")
         term.keys("ff", literal=True)
