@@ -151,6 +151,10 @@ class Collector:
         return wait_until(find, timeout, what)[0]
 
 
+#: Seconds a Probe.call waits for a reply before it sends its request again.
+CALL_RESEND_S = 2.0
+
+
 class Probe:
     """A test-side ROS 2 node on its own context, spinning in a background thread."""
 
@@ -208,13 +212,25 @@ class Probe:
         wait_until(lambda: subscription.get_publisher_count() >= count, timeout, f"{count} publisher(s) on {topic}")
 
     def call(self, srv_type, name: str, request, timeout: float = DEFAULT_TIMEOUT):
+        """The reply to ``request``, sent again every CALL_RESEND_S until one comes (as GameClient.join does):
+        a server that has not yet matched this client's reply reader answers into the void, so the first
+        call to a node just started can go unanswered. Only for idempotent requests (a join with one key)."""
         client = self.node.create_client(srv_type, name)
         try:
             if not client.wait_for_service(timeout_sec=timeout):
                 raise AssertionError(f"service {name} not available after {timeout} s")
-            future = client.call_async(request)
-            wait_until(future.done, timeout, f"reply from {name}")
-            return future.result()
+            deadline = time.monotonic() + timeout
+            futures = [client.call_async(request)]
+            resend_at = time.monotonic() + CALL_RESEND_S
+            while not any(f.done() for f in futures):
+                now = time.monotonic()
+                if now > deadline:
+                    raise AssertionError(f"timed out after {timeout:.1f} s waiting for a reply from {name}")
+                if now >= resend_at:
+                    futures.append(client.call_async(request))
+                    resend_at = now + CALL_RESEND_S
+                time.sleep(0.02)  # polls the futures the spin thread completes, as wait_until does
+            return next(f for f in futures if f.done()).result()
         finally:
             self.node.destroy_client(client)
 

@@ -73,15 +73,16 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
         lines.append(f"**{name(state.current_player)}** to play{left}")
     else:
         lines.append("Nobody to play")
-    lines.append(_rain_line(state, scores, rain_duration_s))
+    rain = _rain_line(state, scores, rain_duration_s)
+    lines.append(rain if scores is None else f"{rain} · {_lost_line(scores)}")
     if scores is not None and scores.players:
-        rows = ["| player | delivered (L) | by pipe | fair share (L) | ratio |", "|---|---:|---:|---:|---:|"]
+        # Short headers: the panel is a quarter of the window, and a fifth column must not push out the ratio.
+        rows = ["| player | litres | piped | fair | ratio |", "|---|---:|---:|---:|---:|"]
         for p in scores.players:
             ratio = f"{p.volume / p.fair_share:.0%}" if p.fair_share > 0 else "–"
             litres, share, piped = (x * LITRES_PER_M3 for x in (p.volume, p.fair_share, p.by_pipe))
             rows.append(f"| {name(p.player)} | {litres:.1f} | {piped:.1f} | {share:.1f} | {ratio} |")
         lines.append("\n".join(rows))
-        lines.append(_lost_line(scores))
     return "\n\n".join(lines)
 
 
@@ -93,7 +94,7 @@ def _lost_line(scores) -> str:
         ("on its way at a restart", scores.lost_at_restart),
     )
     told = ", ".join(f"{what} {v * LITRES_PER_M3:.1f}" for what, v in causes if v > 0)
-    return f"Lost: {scores.lost * LITRES_PER_M3:.1f} L" + (f" ({told})" if told else "")
+    return f"lost {scores.lost * LITRES_PER_M3:.1f} L" + (f" ({told})" if told else "")
 
 
 def _rain_line(state, scores, rain_duration_s: float | None) -> str:
