@@ -197,7 +197,10 @@ class GameNode(Node):
         self.journal = Journal(journal_path, self.config)
         restored = self.journal.replay()
         self.game = restored.game
-        self.keys: dict[int, PlayerKeys] = dict(restored.keys)
+        # Keys of the players the rules still know (a spectator they forgot stays forgotten across a restart).
+        self.keys: dict[int, PlayerKeys] = {
+            pid: k for pid, k in restored.keys.items() if self.game.player(pid) is not None
+        }
         self.server_key = _load_server_key(Path(journal_path + SERVER_KEY_SUFFIX))
         signing.publish_server_key(self.server_key.public)
         # Every verified seq is spent, persisted with the journal (refused commands' seqs too).
@@ -572,13 +575,14 @@ class GameNode(Node):
         live = not self._replay_path
         away, dismissed = (self._away(now), self._dismissed(now)) if live else ((), ())
         outcome = self._apply(Tick(now, away, reporting, dismissed))
-        for pid in [pid for pid in self.keys if self.game.player(pid) is None]:
+        for pid in dismissed:
             self._forget(pid)
         if outcome.accepted or self._replay:
             self._publish_all()
 
     def _forget(self, player_id: int) -> None:
-        """Drop what this process holds of a spectator the rules forgot: their commands are UNKNOWN_PLAYER."""
+        """Drop what this process holds of a spectator the rules forgot (a Tick dismissed them): their commands
+        are UNKNOWN_PLAYER from now on."""
         for held in (self.keys, self._heard_at, self._heartbeat_seq, self._seen_seq, self._answers):
             held.pop(player_id, None)
 

@@ -102,7 +102,7 @@ def _check_recording(recording: Path, game, actions) -> None:
     ledger: dict[float, dict[str, float]] = defaultdict(dict)
     for row in viz_recording.rows(recording, "Scalars:scalars", f"{paths.SIM_WATER}/**"):
         ledger[row.sim_time][row.entity.rsplit("/", 1)[1]] = float(row.value[0])
-    complete = {t: terms for t, terms in ledger.items() if len(terms) == len(paths.LEDGER_TERMS + paths.LOSS_CAUSES)}
+    complete = {t: terms for t, terms in ledger.items() if len(terms) == len(paths.WATER_SERIES)}
     assert complete, "no Scores in the recording"
     for t, terms in complete.items():
         rest = math.fsum(terms[k] for k in paths.LEDGER_TERMS if k != "fallen")

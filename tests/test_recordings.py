@@ -396,7 +396,7 @@ def _scores_published(bag_dir: Path) -> dict[float, dict[str, float]]:
     """The same of every Scores in the bag, as the bridge would log it."""
     found = {}
     for m in _bag_messages(bag_dir, topics.SCORES):
-        entry = {paths.ledger(term): getattr(m, term) for term in (*paths.LEDGER_TERMS, *paths.LOSS_CAUSES)}
+        entry = {paths.ledger(term): getattr(m, term) for term in paths.WATER_SERIES}
         for p in m.players:
             entry[paths.score(p.player)], entry[paths.fair_share(p.player)] = p.volume, p.fair_share
         found[round(m.sim_time, 6)] = entry

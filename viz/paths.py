@@ -53,6 +53,8 @@ FRAME_STAGES = ("total", "sph", "collision", "flow", "publish")
 LEDGER_TERMS = ("fallen", "in_flight", "in_catchers", "in_pipes", "delivered", "lost")
 #: Scores' ``lost`` by cause (their sum), logged as /sim/water/<cause> too.
 LOSS_CAUSES = ("lost_out_of_bounds", "lost_refused", "lost_at_restart")
+#: Every Scores figure logged under /sim/water/: the ledger, then the causes of its loss.
+WATER_SERIES = (*LEDGER_TERMS, *LOSS_CAUSES)
 
 
 def part(part_id: int) -> str:

@@ -188,7 +188,7 @@ class Scene:
         """Log what never changes (the z-up world axes, the ledger series' names); build the part meshes once."""
         meshes.warm_up()
         self._rec.log(paths.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for term in (*paths.LEDGER_TERMS, *paths.LOSS_CAUSES):
+        for term in paths.WATER_SERIES:
             self._rec.log(paths.ledger(term), rr.SeriesLines(names=[term.replace("_", " ")]), static=True)
 
     # -- world: bounds, parts, zones ----------------------------------------------------------
@@ -545,7 +545,7 @@ class Scene:
             self._style_series(player)
             self._rec.log(paths.score(player), rr.Scalars(float(score.volume)))
             self._rec.log(paths.fair_share(player), rr.Scalars(float(score.fair_share)))
-        for term in (*paths.LEDGER_TERMS, *paths.LOSS_CAUSES):
+        for term in paths.WATER_SERIES:
             self._rec.log(paths.ledger(term), rr.Scalars(float(getattr(msg, term))))
         self._log_zone_water(msg)
         self._scores = msg
