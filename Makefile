@@ -10,7 +10,7 @@ demo: bootstrap
 	@.venv/bin/catchwater demo $(ARGS)
 
 test: bootstrap
-	@scripts/ensure-browser.sh
+	@scripts/ensure-system-packages.sh
 	@$(PY) -m pytest $(ARGS)
 
 lint: bootstrap

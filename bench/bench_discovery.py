@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from netns_support import Lan  # noqa: E402
 
-from catchwater_game import launcher  # noqa: E402
+from catchwater_game.ops import launcher  # noqa: E402
 from catchwater_msgs_py import env as cw_env  # noqa: E402
 
 PLAYER = Path(__file__).resolve().parent.parent / "tests" / "peers" / "scripted_player.py"
@@ -77,7 +77,7 @@ def _measure(mode: str, work: Path, domain: int, lan: Lan, procs: list[subproces
         game_env = cw_env.ros_environment(base, discovery_server=cw_env.LOCAL_SERVER_ADDRESS)
         player_env = cw_env.ros_environment(base, discovery_server=lan.address(game_host))
     journal = work / f"j-{time.monotonic_ns()}.sqlite"
-    argv = [sys.executable, "-m", "catchwater_game.node", "--ros-args", "-p", f"journal_path:={journal}"]
+    argv = [sys.executable, "-m", "catchwater_game.server.node", "--ros-args", "-p", f"journal_path:={journal}"]
     game = subprocess.Popen(
         lan.run_in(game_host, argv), env=game_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
@@ -94,7 +94,7 @@ def _measure(mode: str, work: Path, domain: int, lan: Lan, procs: list[subproces
     procs.append(player)
     seat_s = _wait_line(player, r'^\{"joined"', 90)
     doctor = subprocess.run(
-        lan.run_in(player_host, [sys.executable, "-m", "catchwater_game.cli", "doctor", "--wait", "30"]),
+        lan.run_in(player_host, [sys.executable, "-m", "catchwater_game.ops.cli", "doctor", "--wait", "30"]),
         env=player_env,
         capture_output=True,
         text=True,

@@ -23,6 +23,7 @@ import threading
 import time
 from pathlib import Path
 
+from catchwater_msgs.msg import CommandResult
 from game_bench import TARGET_MEDIAN_MS, game_with_players, isolated_run, place_all, summary
 
 from catchwater_msgs_py import qos, topics
@@ -57,7 +58,6 @@ def main() -> None:
     modes = args.mode or ["forged"]
     tmp = isolated_run("catchwater-bench-flood-")
     log = open(tmp / "game.log", "w")
-    from catchwater_msgs.msg import CommandResult
 
     flood_answers = dict.fromkeys(modes, 0)
     with game_with_players(tmp, log) as (game, players):

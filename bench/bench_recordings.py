@@ -24,7 +24,7 @@ from pathlib import Path
 from rerun.chunk import RrdReader
 
 from catchwater_bag import bag
-from catchwater_game.launcher import entry_point
+from catchwater_game.ops.launcher import entry_point
 from catchwater_msgs_py import topics
 from viz import paths
 
@@ -68,7 +68,7 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     recorder = subprocess.Popen(
-        entry_point("catchwater", "catchwater_game.cli", "record", "--output", str(out / "bench-bag")),
+        entry_point("catchwater", "catchwater_game.ops.cli", "record", "--output", str(out / "bench-bag")),
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
@@ -87,7 +87,7 @@ def main() -> int:
         demo += ["--params", str(args.params)]
     if args.time_limit is not None:
         demo += ["--time-limit", str(args.time_limit)]
-    done = subprocess.run(entry_point("catchwater", "catchwater_game.cli", *demo), env=env, capture_output=True)
+    done = subprocess.run(entry_point("catchwater", "catchwater_game.ops.cli", *demo), env=env, capture_output=True)
     (out / "demo.log").write_bytes(done.stdout + done.stderr)
     print(f"demo exited {done.returncode} after {time.monotonic() - started:.0f} s (its output: {out}/demo.log)")
     if compare is not None:

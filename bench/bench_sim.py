@@ -21,9 +21,20 @@ import subprocess
 import sys
 import time
 
+import numba
 import numpy as np
+import rclpy
+from catchwater_msgs.msg import FlowState, Scores, SimStats
+from sensor_msgs.msg import PointCloud2
 
+from catchwater_model import orientation
+from catchwater_model.parts import by_name
+from catchwater_model.world import World, ground_zones
+from catchwater_msgs_py import env, qos, stamps, topics
+from catchwater_sim import messages
 from catchwater_sim.config import SimConfig
+from catchwater_sim.water import Water
+from catchwater_sim.world_spec import from_world
 
 FRAME_RATE_HZ = 30.0
 DEFAULT_SECONDS = 5.0
@@ -41,10 +52,6 @@ TOWER_HEIGHT = 4
 def structure():
     """40 parts: six catcher towers (a catcher on four straights to the ground), a catcher over a tee whose
     arms turn down through elbows and pipes, and two level pipes high up catching nothing but splashes."""
-    from catchwater_model import orientation
-    from catchwater_model.parts import by_name
-    from catchwater_model.world import World, ground_zones
-    from catchwater_sim.world_spec import from_world
 
     def facing(part, directions):
         wanted = set(directions)
@@ -75,10 +82,6 @@ def structure():
 
 def count(end_stamp_s: float, start_stamp_s: float) -> None:
     """Subscriber process: count clouds stamped in [start, end] sim seconds; print JSON when the last arrives."""
-    import rclpy
-    from sensor_msgs.msg import PointCloud2
-
-    from catchwater_msgs_py import env, qos, stamps, topics
 
     env.apply()
     rclpy.init()
@@ -119,14 +122,6 @@ def count(end_stamp_s: float, start_stamp_s: float) -> None:
 
 
 def run(seconds: float, particles: int, intensity: float, threads: int) -> None:
-    import numba
-    import rclpy
-    from catchwater_msgs.msg import FlowState, Scores, SimStats
-    from sensor_msgs.msg import PointCloud2
-
-    from catchwater_msgs_py import env, qos, topics
-    from catchwater_sim import messages
-    from catchwater_sim.water import Water
 
     if threads:
         numba.set_num_threads(threads)

@@ -17,10 +17,13 @@ from __future__ import annotations
 import argparse
 import time
 
+import numba
+
 from catchwater_model import orientation
 from catchwater_model.parts import by_name
 from catchwater_model.world import World, ground_zones
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
+from catchwater_sim.flow import FlowNetwork, FlowParams, TransducerAverage
 from catchwater_sim.water import Water
 from catchwater_sim.world_spec import from_world
 
@@ -61,7 +64,6 @@ def flow_only(spec, catcher: int, column: float, rain_s: float, tau_s: float, ev
     """The same structure without the SPH: T's catcher counts ``column`` m³/s for ``rain_s``, then nothing.
 
     Shows what the network alone does with the catch (the transducer average, then the pipe)."""
-    from catchwater_sim.flow import FlowNetwork, FlowParams, TransducerAverage
 
     config = SimConfig()
     dt = config.frame_period_s
@@ -107,7 +109,6 @@ def main() -> None:
     args = parser.parse_args()
     size, budget = WORLDS[args.world]
     config = SimConfig(particle_budget=budget)
-    import numba
 
     numba.set_num_threads(max(1, config.threads))  # as the sim node does: one thread on a shared machine
     spec, catcher = steal_world(size, args.pipe)

@@ -28,7 +28,7 @@ READY = {"game": "journal ", "sim": "waiting for the world", "viz": "logging to 
 
 
 def argv(node: str, work: Path, k: int) -> list[str]:
-    module = {"game": "catchwater_game.node", "sim": "catchwater_sim.node", "viz": "viz.node"}[node]
+    module = {"game": "catchwater_game.server.node", "sim": "catchwater_sim.node", "viz": "viz.node"}[node]
     params = {"game": f"journal_path:={work / f'j{k}.sqlite'}", "viz": f"save:={work / f'v{k}.rrd'}"}.get(node)
     return [sys.executable, "-m", module, *(["--ros-args", "-p", params] if params else [])]
 

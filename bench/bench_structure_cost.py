@@ -17,6 +17,8 @@ from __future__ import annotations
 import argparse
 import time
 
+import numba
+
 from catchwater_model import orientation
 from catchwater_model.parts import by_name
 from catchwater_model.world import World, Zone
@@ -96,7 +98,6 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--only", nargs="*", help="structure names (substrings) to run besides the control")
     args = parser.parse_args()
-    import numba
 
     numba.set_num_threads(1)  # as the sim node does on a shared machine
     names = [n for n in STRUCTURES if n.startswith("control") or not args.only or any(o in n for o in args.only)]

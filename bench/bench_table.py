@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from catchwater_bag import bag
-from catchwater_game.launcher import entry_point
+from catchwater_game.ops.launcher import entry_point
 from catchwater_msgs_py import topics
 
 STRATEGIES = ("greedy", "greedy", "random", "random")
@@ -37,7 +37,7 @@ def main() -> int:
     for name, strategy in zip(NAMES[: args.bots], STRATEGIES, strict=False):
         argv += ["--bot", f"{name}:{strategy}"]
     started = time.monotonic()
-    done = subprocess.run(entry_point("catchwater", "catchwater_game.cli", *argv), env=env, capture_output=True,
+    done = subprocess.run(entry_point("catchwater", "catchwater_game.ops.cli", *argv), env=env, capture_output=True,
                           text=True)  # fmt: skip
     wall = time.monotonic() - started
     if done.returncode != 0:

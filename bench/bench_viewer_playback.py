@@ -29,6 +29,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+import socket
+
 from launch_support import descendants, free_ports  # noqa: E402
 from test_viz_browser import CHROMIUM, CHROMIUM_FLAGS, DevToolsPipe  # noqa: E402
 from viewer_state import READ_STATE, Cursor, cursor  # noqa: E402
@@ -79,7 +81,6 @@ class Viewer:
         self.browser.call("Page.navigate", {"url": url}, session=self.tab)
 
     def _wait_for_port(self, port: int) -> None:
-        import socket
 
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
@@ -240,7 +241,7 @@ def main() -> int:
     parser.add_argument("--screenshots", type=Path, default=None, help="keep a screenshot of each step here")
     args = parser.parse_args()
     if not CHROMIUM.exists():
-        print(f"no browser at {CHROMIUM} (scripts/ensure-browser.sh installs Debian's chromium)")
+        print(f"no browser at {CHROMIUM} (scripts/ensure-system-packages.sh installs Debian's chromium)")
         return 2
     window = tuple(int(v) for v in args.window.split("x"))
     for rrd in args.rrd:

@@ -28,6 +28,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import PointCloud2
+
+from catchwater_msgs_py import env, qos, topics
+from catchwater_msgs_py.pointcloud import to_pointcloud2
+from viz.node import VizNode
+from viz.surface import reconstruct
 
 DEFAULT_POINTS = 20_000
 #: Share of each frame's particles standing as a block of water (the rest is spray).
@@ -61,7 +70,6 @@ def cloud(rng, points: int, pool: float) -> np.ndarray:
 
 
 def bench_surface(pool: float) -> None:
-    from viz.surface import reconstruct
 
     rng = np.random.default_rng(1)
     for points in SURFACE_SIZES:
@@ -81,11 +89,6 @@ def bench_surface(pool: float) -> None:
 
 
 def publish(points: int, rate: float, frames: int, pool: float) -> None:
-    import rclpy
-    from sensor_msgs.msg import PointCloud2
-
-    from catchwater_msgs_py import env, qos, topics
-    from catchwater_msgs_py.pointcloud import to_pointcloud2
 
     env.apply()
     rclpy.init()
@@ -111,12 +114,6 @@ def publish(points: int, rate: float, frames: int, pool: float) -> None:
 
 
 def bench(points: int, rate: float, seconds: float, pool: float, surface: bool) -> None:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-
-    from catchwater_msgs_py import env
-    from viz.node import VizNode
 
     frames = round(rate * seconds)
     env.apply()

@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from catchwater_game.client import ClientError, GameClient
+from catchwater_game.players.client import ClientError, GameClient
 from catchwater_msgs_py import env
 
 #: Edge of the benchmarks' cubic world, cells: room for 8000 placements.
@@ -53,7 +53,9 @@ def start_game(tmp: Path, output=subprocess.DEVNULL, seats: int = 2) -> subproce
     }
     args = [item for key, value in params.items() for item in ("-p", f"{key}:={value}")]
     return subprocess.Popen(
-        [sys.executable, "-m", "catchwater_game.node", "--ros-args", *args], stdout=output, stderr=subprocess.STDOUT
+        [sys.executable, "-m", "catchwater_game.server.node", "--ros-args", *args],
+        stdout=output,
+        stderr=subprocess.STDOUT,
     )
 
 

@@ -27,6 +27,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
+from mcap_ros2.decoder import DecoderFactory
 
 from catchwater_bag import schemas
 
@@ -258,7 +259,6 @@ def read(bag: Path) -> Iterator[BagMessage]:
 def decoded(bag: Path, only: set[str] | None = None) -> Iterator[tuple[BagMessage, object]]:
     """Every message of a complete bag with its decoded content (attribute access), decoded from the embedded
     schemas by ``mcap-ros2-support``: no ROS needed. ``only``: just these topics."""
-    from mcap_ros2.decoder import DecoderFactory
 
     factory = DecoderFactory()
     path = find_mcap(bag)

@@ -154,7 +154,7 @@ class Recorder(Node):
         self.bag.close()
         counts = self.bag.counts()
         over = {name: b.refused for name, b in self._budgets.items() if b.refused}
-        self.get_logger().info(
+        node_main.closing_logger(self.get_name()).info(
             f"bag closed: {sum(counts.values())} messages on {len(counts)} topics in {self.bag.path}; "
             f"{sum(over.values())} beyond the byte limits {over}"
         )

@@ -9,11 +9,14 @@ included); the hash from the ``.json`` type description beside them, the same on
 
 from __future__ import annotations
 
+import importlib
 import json
 import re
 import sys
 from functools import cache
 from pathlib import Path
+
+from ament_index_python.packages import get_package_share_directory
 
 SEPARATOR = "=" * 80
 BUILTIN_TYPES = frozenset(
@@ -60,10 +63,8 @@ def _share(package: str) -> Path:
     if local.is_dir():
         return local
     try:
-        from ament_index_python.packages import get_package_share_directory
-
         return Path(get_package_share_directory(package))
-    except (ImportError, LookupError, OSError):
+    except (LookupError, OSError):
         return local
 
 
@@ -130,8 +131,6 @@ def type_hash(type_name: str) -> str:
 
 def message_class(type_name: str):
     """The generated Python class of ``pkg/msg/Type`` (rclpy needs it even for raw subscriptions)."""
-    import importlib
-
     package, name = _split(type_name)
     try:
         return getattr(importlib.import_module(f"{package}.msg"), name)

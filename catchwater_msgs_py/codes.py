@@ -1,6 +1,6 @@
 """The message constants the game core speaks, mirrored once as Python enums.
 
-The pure core (:mod:`catchwater_model.world`, :mod:`catchwater_game.rules`)
+The pure core (:mod:`catchwater_model.world`, :mod:`catchwater_game.rules.game`)
 must not import ROS, yet its answers travel in ROS messages. So every number
 it shares with an interface lives here, with the same name and value as in
 the ``.msg``/``.srv`` file it mirrors; ``tests/test_rules.py`` reads those

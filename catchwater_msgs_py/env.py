@@ -36,6 +36,8 @@ import re
 import sys
 from importlib import resources
 
+from catchwater_msgs_py import host_network
+
 PROFILE_VARIABLE = "CATCHWATER_DDS_PROFILE"
 #: Set by the launcher in a child it restarted after a crash, to the restart's number (the viz bridge then
 #: adds to its recording instead of starting it anew).
@@ -210,8 +212,6 @@ def apply(
             os.environ.pop(name, None)
     os.environ.update(env)
     if env[PROFILE_VARIABLE] == "multihost" and os.environ.get(BUFFER_CHECKED) != "1":
-        from catchwater_msgs_py import host_network
-
         warning = host_network.buffer_warning(host_network.profile_buffer_sizes(env["FASTRTPS_DEFAULT_PROFILES_FILE"]))
         if warning is not None:
             print(warning, file=sys.stderr, flush=True)

@@ -36,16 +36,19 @@ from pathlib import Path
 
 import numba
 import numpy as np
+from catchwater_msgs.msg import FlowState, RainControl, Scores, SimStats, World
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
 
-from catchwater_msgs_py import node_main, qos, signing, topics
+from catchwater_msgs_py import node_main, qos, topics
 from catchwater_sim import messages, revisions, state_file
 from catchwater_sim.config import SPH_PREFIX, SimConfig, SimConfigError
 from catchwater_sim.policy import RainRequest, StatusClock, WorldChange, world_change
 from catchwater_sim.sph import SPHParams
 from catchwater_sim.water import Water, warm_up
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec
+from catchwater_trust import signing
 from catchwater_trust.gate import Gate
 
 #: Frames over which the real-time factor is measured (about one second at the default rate).
@@ -93,8 +96,6 @@ class SimNode(Node):
         if self.config.threads:
             numba.set_num_threads(min(self.config.threads, numba.config.NUMBA_NUM_THREADS))
         self.add_on_set_parameters_callback(self._refuse_changes)
-        from catchwater_msgs.msg import FlowState, RainControl, Scores, SimStats, World
-        from sensor_msgs.msg import PointCloud2
 
         self._particles_pub = self.create_publisher(PointCloud2, topics.PARTICLES, qos.for_topic(topics.PARTICLES))
         self._flows_pub = self.create_publisher(FlowState, topics.FLOWS, qos.for_topic(topics.FLOWS))

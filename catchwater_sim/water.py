@@ -35,6 +35,7 @@ import numpy as np
 from catchwater_model.geometry import GeometryError, Surfaces, collision_surfaces, transducers
 from catchwater_model.geometry.catcher import RIM_HALF_SIDE
 from catchwater_model.parts import WALL_THICKNESS
+from catchwater_model.world import World, Zone
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S, SimConfig
 from catchwater_sim.flow import (
     RIM,
@@ -50,7 +51,7 @@ from catchwater_sim.scoring import ScoreSheet, player_scores
 from catchwater_sim.sources import DROP_SPREAD_CELLS, Outlet, Rain, ReEmitter, Shape
 from catchwater_sim.sph import Fluid
 from catchwater_sim.state_file import RainState, SavedState
-from catchwater_sim.world_spec import InvalidWorld, WorldSpec
+from catchwater_sim.world_spec import InvalidWorld, WorldSpec, from_world
 
 #: Sink ids: part id × SINK_SLOTS + slot, slot 0 the catcher's transducer, 1 + c the mouth of connector c
 #: (parts have at most 5 connectors), so ids are unique and stable across world revisions.
@@ -421,11 +422,8 @@ class Water:
 
 def warm_up(config: SimConfig, frames: int = 45) -> None:
     """Rain for ``frames`` frames on a catcher over a pipe, and drop the result: numba loads each kernel from
-    its cache on the first call, so a warm spare of the sim node (catchwater_game.launcher) does it while it
+    its cache on the first call, so a warm spare of the sim node (catchwater_game.ops.launcher) does it while it
     waits, and a restarted sim is not slowed by it."""
-    from catchwater_model.world import World, Zone
-    from catchwater_sim.world_spec import from_world
-
     world = World((2, 2, 2))
     world.place("vertical_catcher", (0, 0, 1), 0, owner=1)
     world.place("straight", (0, 0, 0), 0, owner=1)

@@ -2,7 +2,7 @@
 
 Every node and client that acts on the game's state passes each message
 through one :class:`Gate` before it keeps it: the signature of the node that
-owns the topic (:data:`catchwater_msgs_py.signing.SIGNER_OF`), the content
+owns the topic (:data:`catchwater_trust.signing.SIGNER_OF`), the content
 checks of :mod:`catchwater_trust.wire`, and — for the latched state — that it
 is not older than the one already held (a recorded, validly signed World or
 GameState replayed later would otherwise turn the game back). A refused
@@ -19,8 +19,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from catchwater_msgs_py import signing, topics
-from catchwater_trust import wire
+from catchwater_msgs_py import topics
+from catchwater_trust import signing, wire
 
 WARN_PERIOD_S = 5.0
 #: topic → content check.

@@ -1,3 +1,13 @@
-"""Test isolation for every run (tests/ros_fixtures.py), the player tests' helpers (tests/players_support.py), numba on one thread (tests/numba_support.py)."""
+"""How the tests find their support, and the fixtures every test can use.
+
+pytest puts this directory (tests/) on ``sys.path`` (its default ``prepend`` import mode: tests/ has no
+``__init__.py``), and that is the one way a test imports its support: by module name, ``import ros_fixtures``,
+``from viz_support import start_viz``, ``from peers import samples``. Support modules are the files here not
+named ``test_*`` (a test module never imports another test module); tests/peers/ holds the processes the
+tests start, each run as a script.
+
+The fixtures: test isolation for every run (ros_fixtures), the player tests' helpers (players_support),
+numba on one thread (numba_support).
+"""
 
 pytest_plugins = ["ros_fixtures", "players_support", "numba_support"]

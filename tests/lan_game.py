@@ -35,8 +35,8 @@ from pathlib import Path
 import netns_support
 from ros_fixtures import python_module, wait_until
 
-from catchwater_game import launcher
-from catchwater_game.actions import Command, Join, ScoreReport, action_from_dict
+from catchwater_game.ops import launcher
+from catchwater_game.rules.actions import Command, Join, ScoreReport, action_from_dict
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind
 
@@ -157,7 +157,9 @@ def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: 
         return start(lan.run_in(host, [sys.executable, str(PEERS / script), *args, *flags]), name=name, env=env)
 
     game = GAME_WITH_FAULTS if faults else GAME
-    node("game", "catchwater_game.node", "game", "--ros-args", *_params({**game, "journal_path": played.journal}))
+    node(
+        "game", "catchwater_game.server.node", "game", "--ros-args", *_params({**game, "journal_path": played.journal})
+    )
     node("game", "catchwater_sim.node", "sim", "--ros-args", *_params(SIM))
     viz = node("viz", "viz", "viz", "--save", str(played.recording))
     sink = source = None

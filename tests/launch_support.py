@@ -4,10 +4,14 @@ processes a launch started."""
 
 from __future__ import annotations
 
+import os
 import socket
 from pathlib import Path
+from typing import NamedTuple
 
 import yaml
+
+from catchwater_msgs_py.node_main import SPARE_NAME
 
 #: A reduced game that ends in minutes on a loaded machine: 4 x 4 x 3 cells, 12 s of rain, a low bar for a
 #: decision, two seats and a small particle budget. Per node, as in a ROS parameter file.
@@ -60,3 +64,55 @@ def descendants(pid: int) -> list[int]:
             except OSError:
                 continue  # the thread or process ended meanwhile
     return found
+
+
+class ProcessRow(NamedTuple):
+    state: str
+    parent: int
+    group: int
+    argv: list[str]
+    #: /proc/PID/comm: a warm spare waiting to be woken shows node_main.SPARE_NAME.
+    name: str = ""
+
+
+def processes() -> dict[int, ProcessRow]:
+    """Every process now, from /proc: pid -> state, parent, process group, argv (one that ends meanwhile is left out)."""
+    table = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                head, tail = f.read().rsplit(")", 1)
+                fields = tail.split()
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                argv = [a.decode(errors="replace") for a in f.read().split(b"\0") if a]
+            table[int(entry)] = ProcessRow(fields[0], int(fields[1]), int(fields[2]), argv, head.split("(", 1)[1])
+        except (OSError, ValueError, IndexError):
+            continue
+    return table
+
+
+def below(pid: int, table: dict[int, ProcessRow]) -> set[int]:
+    """``pid`` and every process below it in ``table``."""
+    below, frontier = {pid}, {pid}
+    while frontier:
+        frontier = {p for p, proc in table.items() if proc.parent in frontier} - below
+        below |= frontier
+    return below
+
+
+def scripts_below(pid: int) -> dict[str, int]:
+    """Processes below ``pid`` whose command line runs one of our console scripts: script name -> pid.
+    Warm spares waiting to be woken are left out.
+
+    A venv Python may re-execute itself once at start, so this looks below children too.
+    """
+    table = processes()
+    return {
+        name: p
+        for p in below(pid, table) - {pid}
+        if table[p].name != SPARE_NAME.decode()
+        for name in (os.path.basename(a) for a in table[p].argv[:2])
+        if name.startswith("catchwater-")
+    }

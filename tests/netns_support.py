@@ -16,7 +16,7 @@ Everything is removed when the ``with`` block ends, also after a failure; namesp
 was killed (their creator's pid is gone) are removed when the next one starts.
 
     with Lan(["game", "viz", "p1", "p2"]) as lan:
-        argv = lan.run_in("game", [sys.executable, "-m", "catchwater_game.node"])
+        argv = lan.run_in("game", [sys.executable, "-m", "catchwater_game.server.node"])
 """
 
 from __future__ import annotations
@@ -25,13 +25,14 @@ import itertools
 import json
 import os
 import re
-import shutil
 import socket
 import subprocess
 import sys
 from dataclasses import dataclass
 
-import pytest
+import machine
+
+from catchwater_msgs_py import env as cw_env
 
 #: The hosts' subnet: private, and only ever inside this module's namespaces.
 SUBNET = "10.231.8"
@@ -51,15 +52,11 @@ MULTICAST_NET = "224.0.0.0/4"
 
 def available() -> str | None:
     """Why these tests cannot run here (not root, no iproute2), or None."""
-    if os.geteuid() != 0:
-        return "network namespaces need root"
-    if shutil.which("ip") is None or shutil.which("bridge") is None:
-        return "network namespaces need iproute2 (ip, bridge)"
-    return None
+    return machine.missing("netns")
 
 
 #: Marks a test that needs network namespaces (skipped, saying why, where they cannot be made).
-needs_netns = pytest.mark.skipif(available() is not None, reason=str(available()))
+needs_netns = machine.needs("netns")
 
 
 def _ip(*args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -233,3 +230,9 @@ if __name__ == "__main__":
         _receive(sys.argv[2], int(sys.argv[3]), sys.argv[4])
     else:
         _send(sys.argv[2], int(sys.argv[3]))
+
+
+def multihost_env(ros_env: dict[str, str], **discovery) -> dict[str, str]:
+    """The test run's environment (its domain id, logs, home) with the multi-host profile and ``discovery``."""
+    base = {k: v for k, v in ros_env.items() if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE", cw_env.DISCOVERY_RANGE)}
+    return cw_env.ros_environment(base, multi_host=True, **discovery)

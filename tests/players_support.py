@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from catchwater_game.client import GameClient
-from catchwater_game.launcher import entry_point, ros_args
+from catchwater_game.ops.launcher import entry_point, ros_args
+from catchwater_game.players.client import GameClient
 from catchwater_msgs_py.codes import Phase
 
 #: Seconds for the game node to start and answer the join service (first start imports rclpy and rosidl).
@@ -20,7 +20,9 @@ SERVER_START_S = 30.0
 
 def game_argv(journal: Path, **params) -> list[str]:
     """argv of the real game node on ``journal`` with parameter overrides (values as ROS would parse them)."""
-    return entry_point("catchwater-game", "catchwater_game.node", *ros_args(None, journal_path=journal, **params))
+    return entry_point(
+        "catchwater-game", "catchwater_game.server.node", *ros_args(None, journal_path=journal, **params)
+    )
 
 
 def start_game(spawn, tmp_path: Path, name: str = "game", **params):

@@ -34,9 +34,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-from catchwater_game.launcher import die_with_parent
+from catchwater_game.ops.launcher import die_with_parent
 from catchwater_msgs_py import env as cw_env
+from catchwater_msgs_py import qos as cw_qos
+from catchwater_trust import signing
 
 _RUN_DIR = Path(tempfile.mkdtemp(prefix="catchwater-test-"))
 
@@ -160,8 +164,6 @@ class Probe:
 
     def __init__(self, name: str = "test_probe", domain_id: int | None = None):
         """On the run's ROS_DOMAIN_ID, or on ``domain_id`` (a second game's: the second_env fixture)."""
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
@@ -173,7 +175,6 @@ class Probe:
         self._thread.start()
 
     def _spin(self):
-        from rclpy.executors import ExternalShutdownException
 
         try:
             self._executor.spin()
@@ -181,14 +182,12 @@ class Probe:
             pass
 
     def subscribe(self, msg_type, topic: str, qos=None) -> Collector:
-        from catchwater_msgs_py import qos as cw_qos
 
         collector = Collector()
         self.node.create_subscription(msg_type, topic, collector, qos or cw_qos.for_topic(topic))
         return collector
 
     def publisher(self, msg_type, topic: str, qos=None):
-        from catchwater_msgs_py import qos as cw_qos
 
         return self.node.create_publisher(msg_type, topic, qos or cw_qos.for_topic(topic))
 
@@ -306,7 +305,6 @@ def signed(msg, topic: str):
     """``msg`` signed as the node that owns ``topic`` would sign it, with this run's keys (the key
     directory under the run's HOME, shared by every process of the run): for a test that plays the
     game or the simulation. Unsigned topics pass through."""
-    from catchwater_msgs_py import signing
 
     role = signing.SIGNER_OF.get(topic)
     if role is None:

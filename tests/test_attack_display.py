@@ -11,26 +11,24 @@ from __future__ import annotations
 
 import math
 import re
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+import viz_recording
+from catchwater_msgs.msg import Scores, SimStats
 from launch_support import reduced, write_params
 from ros_fixtures import wait_until
+from sensor_msgs.msg import PointCloud2, PointField
 
-from catchwater_game.launcher import entry_point
+from catchwater_game.ops.launcher import entry_point
 from catchwater_msgs_py import topics
+from catchwater_msgs_py.pointcloud import to_pointcloud2
 from viz import cloud_limit, paths
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording  # noqa: E402
 
 RAIN_S = 12.0
 
 
 def _bad_stats():
-    from catchwater_msgs.msg import SimStats
 
     base = dict(particles=10, step=1, sim_time=1.0, frame_ms=1.0, substeps=1, dt=1e-3, real_time_factor=1.0)
     bad = [
@@ -47,7 +45,6 @@ def _bad_stats():
 
 
 def _bad_clouds():
-    from sensor_msgs.msg import PointCloud2, PointField
 
     def cloud(points: int = 4, point_step: int = 12, data: bytes | None = None, fields=None, **kw):
         f32 = PointField.FLOAT32
@@ -76,7 +73,6 @@ def _bad_clouds():
 
 def _oversized_cloud():
     """A well-formed cloud with more points than the bridge logs (it would grow the recording by 2 MB)."""
-    from catchwater_msgs_py.pointcloud import to_pointcloud2
 
     xyz = np.random.default_rng(1).uniform(0, 4, (cloud_limit.DEFAULT_MAX_POINTS * 3, 3)).astype(np.float32)
     return to_pointcloud2(xyz, stamp=1.0)
@@ -89,15 +85,13 @@ def _next_report(scores) -> None:
 
 @pytest.mark.timeout(400)
 def test_bad_sim_stats_and_clouds_from_an_outsider_do_not_end_the_game(probe, spawn, tmp_path):
-    from catchwater_msgs.msg import Scores, SimStats
-    from sensor_msgs.msg import PointCloud2
 
     params = write_params(tmp_path / "game.yaml", reduced(rain_duration_s=RAIN_S))
     rrd = tmp_path / "game.rrd"
     argv = ["up", "--params", str(params), "--save", str(rrd), "--runs-dir", str(tmp_path / "runs")]
     argv += ["--bot", "ann:greedy", "--bot", "ben:random", "--bot-rain-after", "2"]
     scores = probe.subscribe(Scores, topics.SCORES)
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    up = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name="up")
     stats_out = probe.publisher(SimStats, topics.SIM_STATS)
     clouds_out = probe.publisher(PointCloud2, topics.PARTICLES)
     probe.wait_for_node("viz", timeout=90)

@@ -13,12 +13,15 @@ import sys
 from pathlib import Path
 
 import pytest
+from catchwater_msgs.msg import CommandResult
+from catchwater_msgs.srv import JoinGame
 from players_support import joined, start_game, wait_phase
 from ros_fixtures import python_module, wait_until
 
-from catchwater_game.client import GameClient
-from catchwater_msgs_py import signing, topics
+from catchwater_game.players.client import ClientError, GameClient
+from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, Phase, ResultCode
+from catchwater_trust import auth, signing
 
 ATTACKER = str(Path(__file__).parent / "peers" / "attacker.py")
 #: Seconds for the attacker to finish a phase, and for the sim to start (numba, on a shared machine).
@@ -44,7 +47,6 @@ def _plain(world) -> tuple:
 
 
 def test_every_attack_is_refused_or_ignored_and_the_game_reaches_its_end(probe, spawn, tmp_path, clients):
-    from catchwater_msgs.msg import CommandResult
 
     work = tmp_path / "attack"
     work.mkdir()
@@ -173,10 +175,6 @@ def test_every_attack_is_refused_or_ignored_and_the_game_reaches_its_end(probe, 
 
 def test_a_join_answered_by_an_impostor_service_is_refused_by_the_client(probe, tmp_path):
     """Anyone can offer the join service; the client believes only an answer with the game's published key."""
-    from catchwater_msgs.srv import JoinGame
-
-    from catchwater_game.client import ClientError
-    from catchwater_msgs_py import auth
 
     signing.publish_server_key(auth.KeyPair().public)  # the (real) game's key, as a game node writes it
     impostor = auth.KeyPair()

@@ -11,14 +11,16 @@ import sys
 import time
 from pathlib import Path
 
+from catchwater_msgs.msg import CommandResult, PlayerCommand
 from ros_fixtures import python_module, wait_until
 
-from catchwater_game.actions import Tick
-from catchwater_game.client import GameClient
-from catchwater_game.journal import Journal
-from catchwater_game.node import AWAY_AFTER_S
-from catchwater_msgs_py import auth, topics
+from catchwater_game.players.client import GameClient
+from catchwater_game.rules.actions import Tick
+from catchwater_game.server.journal import Journal
+from catchwater_game.server.node import AWAY_AFTER_S
+from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, Phase, ResultCode
+from catchwater_trust import auth
 
 #: Far longer than the test waits for the turn to pass: only the away rule can pass it in time.
 TURN_TIMEOUT_S = 120.0
@@ -29,7 +31,7 @@ FORGER = str(Path(__file__).parent / "peers" / "graph_forger.py")
 def _game(spawn, journal):
     params = {"journal_path": str(journal), "turn_timeout_s": TURN_TIMEOUT_S, "max_players": 2}
     ros = [arg for k, v in params.items() for arg in ("-p", f"{k}:={v}")]
-    return spawn(python_module("catchwater_game.node", "--ros-args", *ros), name="game")
+    return spawn(python_module("catchwater_game.server.node", "--ros-args", *ros), name="game")
 
 
 def test_an_away_players_turn_passes_and_they_come_back_to_their_seat(spawn, tmp_path):
@@ -75,7 +77,6 @@ def test_an_away_players_turn_passes_and_they_come_back_to_their_seat(spawn, tmp
 
 
 def test_a_command_sent_again_gets_its_first_answer_and_a_replay_does_not(probe, spawn, tmp_path):
-    from catchwater_msgs.msg import CommandResult, PlayerCommand
 
     _game(spawn, tmp_path / "journal.sqlite")
     answers = probe.subscribe(CommandResult, topics.COMMAND_RESULT)

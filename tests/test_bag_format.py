@@ -11,6 +11,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
+from rosbags.rosbag2 import Reader
 
 from catchwater_bag import bag, schemas
 
@@ -84,7 +85,6 @@ def test_a_written_bag_decodes_without_ros_and_has_rosbag2_metadata(tmp_path):
 def test_a_written_bag_opens_with_rosbags_with_every_qos_field(tmp_path):
     """rosbags refuses a profile without deadline, lifespan, ... (rosbag2 writes them all): a partial one given
     to the writer is completed, and metadata version 9 holds the profiles as a YAML list."""
-    from rosbags.rosbag2 import Reader
 
     cloud = _encoder(CLOUD)
     with bag.BagWriter(tmp_path / "b") as writer:

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from catchwater_game.bots import STRATEGIES, greedy_strategy, random_strategy
+from catchwater_game.players.bots import STRATEGIES, greedy_strategy, random_strategy
 from catchwater_model import orientation
 from catchwater_model.parts import CATALOGUE
 from catchwater_model.world import World, ground_zones

@@ -7,10 +7,12 @@ import stat
 import time
 
 import pytest
+from catchwater_msgs.msg import CommandResult, PlayerCommand
 from players_support import joined, start_game, wait_phase
 from ros_fixtures import wait_until
 
-from catchwater_game.client import ClientError, GameClient, JoinRefused
+from catchwater_game.ops.launcher import entry_point
+from catchwater_game.players.client import ClientError, GameClient, JoinRefused
 from catchwater_model.parts import CATALOGUE
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, Phase, ResultCode
@@ -49,7 +51,6 @@ def test_join_keeps_the_key_on_disk_and_a_rejoin_gets_the_seat_back(spawn, tmp_p
 def test_a_tampered_or_replayed_command_is_refused_and_seq_keeps_rising_across_restarts(
     probe, spawn, tmp_path, clients
 ):
-    from catchwater_msgs.msg import CommandResult, PlayerCommand
 
     start_game(spawn, tmp_path)
     seen = probe.subscribe(PlayerCommand, topics.COMMAND)
@@ -131,14 +132,13 @@ def test_the_game_goes_on_when_the_game_server_is_killed_and_restarted(spawn, tm
 
 
 def test_a_killed_bot_restarts_rejoins_its_seat_and_plays_on(spawn, tmp_path, clients):
-    from catchwater_game.launcher import entry_point
 
     start_game(spawn, tmp_path)
     alice = joined("alice", tmp_path / "alice")
     clients.append(alice)
     bot_argv = entry_point(
         "catchwater",
-        "catchwater_game.cli",
+        "catchwater_game.ops.cli",
         "bot",
         "--name",
         "robo",

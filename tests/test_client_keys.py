@@ -5,8 +5,9 @@ from __future__ import annotations
 import stat
 
 import pytest
+from catchwater_msgs.msg import Part, World
 
-from catchwater_game.client import ClientError, KeyStore, check_name, node_name_for, world_from_msg
+from catchwater_game.players.client import ClientError, KeyStore, check_name, node_name_for, world_from_msg
 from catchwater_model.parts import CATALOGUE
 
 
@@ -39,7 +40,6 @@ def test_player_names_make_valid_node_names():
 
 
 def test_a_world_message_reads_back_with_its_links_recomputed():
-    from catchwater_msgs.msg import Part, World
 
     # An elbow (arms +z, +x at orientation 0) under a straight: the elbow's +z arm meets the straight's -z.
     msg = World(revision=7, size=[3, 3, 3])

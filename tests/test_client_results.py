@@ -7,13 +7,15 @@ flipped to refused). The answers here are real signed CommandResults, put throug
 
 from __future__ import annotations
 
-from catchwater_game.client import GameClient, Seat
+from catchwater_msgs.msg import CommandResult
+
+from catchwater_game.players.client import GameClient, Seat
 from catchwater_model.world import Zone
-from catchwater_msgs_py import signing, stamps, topics
+from catchwater_msgs_py import stamps, topics
+from catchwater_trust import signing
 
 
 def _result(player: int, seq: int, accepted: bool, code: int):
-    from catchwater_msgs.msg import CommandResult
 
     msg = CommandResult(player=player, seq=seq, accepted=accepted, code=code, reason="" if accepted else "stale")
     msg.header = stamps.header(1.0)
@@ -21,7 +23,6 @@ def _result(player: int, seq: int, accepted: bool, code: int):
 
 
 def test_a_stale_seq_answer_to_a_replay_does_not_overwrite_the_acceptance(tmp_path):
-    from catchwater_msgs.msg import CommandResult
 
     client = GameClient("alice", state_dir=tmp_path)
     try:

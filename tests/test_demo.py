@@ -12,19 +12,16 @@ import os
 import re
 import sqlite3
 import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+import viz_recording
 from launch_support import REDUCED, write_params
 
-from catchwater_game.journal import Journal
-from catchwater_game.launcher import entry_point
+from catchwater_game.ops.launcher import entry_point
+from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.codes import CommandKind
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording  # noqa: E402
 
 TIME_LIMIT_S = 120
 PARTS_PER_BOT = 8
@@ -37,7 +34,7 @@ def _journal_rows(path: Path) -> list[dict]:
 
 def _catchwater(*args: str, log: Path) -> str:
     """Run ``catchwater ARGS`` to its end in the test environment; its output (kept in ``log``)."""
-    argv = entry_point("catchwater", "catchwater_game.cli", *args)
+    argv = entry_point("catchwater", "catchwater_game.ops.cli", *args)
     done = subprocess.run(argv, env=dict(os.environ), capture_output=True, text=True, timeout=TIME_LIMIT_S + 60)
     out = done.stdout + done.stderr
     log.write_text(out)
@@ -85,6 +82,8 @@ def test_the_demo_plays_a_recorded_game_to_a_result(demo_run):
 
     recording, journal = run_dir / "game.rrd", run_dir / "journal.sqlite"
     assert f"catchwater view {recording}" in out
+    # Every node, bot and the recorder stopped cleanly: nothing logged through a context the stop had closed.
+    assert "context is invalid" not in out, [line for line in out.splitlines() if "context is invalid" in line]
 
     # The journal: both bots joined, each placed its parts, the first one called the rain, and it
     # replays (pure rules, no ROS) to the same end the demo printed.

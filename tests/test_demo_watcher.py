@@ -10,16 +10,16 @@ from __future__ import annotations
 import threading
 
 import pytest
+from catchwater_msgs.msg import GameState, PlayerScore, Scores, World
 from ros_fixtures import signed, wait_until
 
-from catchwater_game.demo import Watcher
+from catchwater_game.ops.watcher import Watcher
 from catchwater_msgs_py import topics
 
 DECIDED_AT_S = 12.0
 
 
 def _scores(sim_time: float, volume: float):
-    from catchwater_msgs.msg import PlayerScore, Scores
 
     players = [PlayerScore(player=1, volume=volume)]
     return Scores(sim_time=sim_time, rain_over=sim_time >= DECIDED_AT_S, players=players, game_id=77)
@@ -33,7 +33,6 @@ def watcher():
 
 
 def test_the_final_table_waits_for_the_report_that_decided_the_game(probe, watcher):
-    from catchwater_msgs.msg import GameState, World
 
     scores_pub = probe.publisher(type(_scores(0.0, 0.0)), topics.SCORES)
     state_pub = probe.publisher(GameState, topics.GAME_STATE)

@@ -10,8 +10,9 @@ import sys
 from pathlib import Path
 
 import pytest
+import rclpy
 
-from catchwater_game import cli, launcher
+from catchwater_game.ops import cli, launcher
 from catchwater_msgs_py import env, host_network, node_main
 
 BASE = {"PATH": "/usr/bin", "ROS_DOMAIN_ID": "7"}
@@ -139,7 +140,7 @@ def test_up_alone_with_discovery_server_starts_one_and_uses_it(monkeypatch):
 
 def test_a_bad_address_on_the_command_line_is_a_usage_error_naming_it():
     run = subprocess.run(
-        [sys.executable, "-m", "catchwater_game.cli", "bot", "--name", "a", "--peers", "10.0.0.300"],
+        [sys.executable, "-m", "catchwater_game.ops.cli", "bot", "--name", "a", "--peers", "10.0.0.300"],
         capture_output=True,
         text=True,
         timeout=60,
@@ -157,7 +158,6 @@ def test_a_node_rejects_a_bad_address_before_ros_starts(capsys):
 def test_a_node_whose_work_ends_runs_it_in_place_of_the_spin_then_shuts_down(monkeypatch):
     """``catchwater bag play``'s shape: the environment applied first, the work given the node, the node
     destroyed and rclpy shut down after it, status 0; Ctrl-C during the work ends it the same way."""
-    import rclpy
 
     applied, worked = [], []
     monkeypatch.setattr(node_main.env, "apply", lambda **kw: applied.append(kw))

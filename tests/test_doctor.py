@@ -10,23 +10,25 @@ import struct
 from pathlib import Path
 
 import pytest
-from netns_support import Lan, needs_netns
+from netns_support import Lan, multihost_env, needs_netns
 from ros_fixtures import python_module, wait_until
-from test_multihost_discovery import multihost_env
 
+from catchwater_game.ops import rtps
 from catchwater_msgs_py import env as cw_env
-from catchwater_msgs_py import host_network, rtps, topics
+from catchwater_msgs_py import host_network, topics
 
 WAIT = "30"
 
 
 def _doctor(*flags: str) -> list[str]:
-    return python_module("catchwater_game.cli", "doctor", "--wait", WAIT, *flags)
+    return python_module("catchwater_game.ops.cli", "doctor", "--wait", WAIT, *flags)
 
 
 def _game(spawn, tmp_path, env, lan: Lan | None = None, *flags: str):
     """The game node, on this machine or (``lan``) on the LAN's game host."""
-    argv = python_module("catchwater_game.node", *flags, "--ros-args", "-p", f"journal_path:={tmp_path / 'j.sqlite'}")
+    argv = python_module(
+        "catchwater_game.server.node", *flags, "--ros-args", "-p", f"journal_path:={tmp_path / 'j.sqlite'}"
+    )
     return spawn(lan.run_in("game", argv) if lan else argv, name="game", env=env)
 
 
@@ -44,7 +46,7 @@ def test_doctor_on_this_machine_lists_the_game_and_the_round_trip(spawn, ros_env
 
 
 def test_doctor_without_a_game_says_so_and_points_to_multi_host(spawn, ros_env):
-    doctor = spawn(python_module("catchwater_game.cli", "doctor", "--wait", "3"), name="doctor")
+    doctor = spawn(python_module("catchwater_game.ops.cli", "doctor", "--wait", "3"), name="doctor")
     assert doctor.wait_exit(60) == 1, doctor.output()
     out = doctor.output()
     assert "The game is NOT seen from this host." in out
@@ -52,7 +54,7 @@ def test_doctor_without_a_game_says_so_and_points_to_multi_host(spawn, ros_env):
 
 
 def test_doctor_rejects_a_bad_domain_id(spawn):
-    doctor = spawn(python_module("catchwater_game.cli", "doctor", "--domain", "300"), name="doctor")
+    doctor = spawn(python_module("catchwater_game.ops.cli", "doctor", "--domain", "300"), name="doctor")
     assert doctor.wait_exit(60) == 2
     assert "domain id '300' must be a whole number 0-232" in doctor.output()
 
@@ -162,7 +164,9 @@ def test_a_profile_asking_more_than_the_kernel_allows_warns_once_per_launch_and_
     up = spawn(
         lan.run_in(
             "game",
-            python_module("catchwater_game.cli", "up", "--multi-host", "--no-viz", "--runs-dir", str(tmp_path / "r")),
+            python_module(
+                "catchwater_game.ops.cli", "up", "--multi-host", "--no-viz", "--runs-dir", str(tmp_path / "r")
+            ),
         ),
         name="up",
         env=env,

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import math
 
+from flow_support import links_by_rule
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_flow_support import links_by_rule
 
 from catchwater_model import orientation
 from catchwater_model.parts import CATALOGUE

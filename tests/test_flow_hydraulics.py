@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from test_flow_support import DOWN, EAST, NORTH, SOUTH, UP, assert_ledger, build, emission_at, part
+from flow_support import DOWN, EAST, NORTH, SOUTH, UP, assert_ledger, build, emission_at, part
 
 from catchwater_model.geometry.pipe_water import level_for_fill
 from catchwater_model.parts import PIPE_RADIUS

@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from flow_support import assert_ledger, links_by_rule
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_flow_support import assert_ledger, links_by_rule
 
 from catchwater_model import orientation
 from catchwater_model.parts import CATALOGUE

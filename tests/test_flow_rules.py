@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_flow_support import (
+from flow_support import (
     DOWN,
     EAST,
     NORTH,

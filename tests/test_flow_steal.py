@@ -14,11 +14,15 @@ import sys
 from pathlib import Path
 
 import pytest
+from catchwater_msgs.msg import Cursor, FlowState, GameState, Scores, World
+from flow_support import DOWN, EAST, WEST, orientation_for
 from players_support import start_game
 from ros_fixtures import python_module
-from test_flow_support import DOWN, EAST, WEST, orientation_for
 
+from catchwater_game.players.client import Seat, world_from_msg
+from catchwater_game.players.screen import Screen, render
 from catchwater_msgs_py import topics
+from catchwater_msgs_py.codes import CursorMode
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 SIZE = (4, 4, 4)
@@ -56,7 +60,6 @@ def _part(msg, pid: int):
 
 @pytest.mark.timeout(BUILD_S * 2 + RAIN_WALL_S + 120)
 def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_path, ros_env):
-    from catchwater_msgs.msg import FlowState, GameState, Scores, World
 
     world = probe.subscribe(World, topics.WORLD)
     state = probe.subscribe(GameState, topics.GAME_STATE)
@@ -125,11 +128,6 @@ def test_a_thief_pipes_the_victims_rain_home_within_seconds(probe, spawn, tmp_pa
 
 def _drains_to_as_ghost(world_msg, state_msg, player: int, part_id: int) -> str:
     """The keyboard's Drains to: line for ``player`` with a ghost where ``part_id`` stands (it removed)."""
-    from catchwater_msgs.msg import Cursor
-
-    from catchwater_game.client import Seat, world_from_msg
-    from catchwater_game.screen import Screen, render
-    from catchwater_msgs_py.codes import CursorMode
 
     world = world_from_msg(world_msg)
     part = world.remove(part_id)

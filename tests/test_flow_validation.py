@@ -6,7 +6,7 @@ import math
 from types import SimpleNamespace
 
 import pytest
-from test_flow_support import EAST, OWNER, UP, links_by_rule, part
+from flow_support import EAST, OWNER, UP, links_by_rule, part
 
 from catchwater_model.world import Link, Zone
 from catchwater_sim.flow import FlowNetwork, FlowParams, InvalidInflow, InvalidNetwork

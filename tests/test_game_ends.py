@@ -9,18 +9,14 @@ silent simulation, plus the start of the processes.
 from __future__ import annotations
 
 import re
-import sys
-from pathlib import Path
 
 import pytest
+import viz_recording
 import yaml
 from ros_fixtures import wait_until
 
-from catchwater_game.game_config import GameConfig
-from catchwater_game.launcher import entry_point
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording  # noqa: E402
+from catchwater_game.ops.launcher import entry_point
+from catchwater_game.rules.config import GameConfig
 
 RULES = GameConfig()
 #: Seconds for the processes to start and the lobby to fill (numba loads its cache, the viz opens its file).
@@ -51,7 +47,7 @@ def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table
         argv = ["up", "--runs-dir", str(where / "runs"), *outputs]
         for bot in bots:
             argv += ["--bot", bot]
-        ups[name] = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name=name, env=env)
+        ups[name] = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name=name, env=env)
     for name, up in ups.items():
         bots, viz = GAMES[name]
         wait_until(lambda up=up: not up.alive(), BOUND_S, f"`up` ({name}) to end by itself within {BOUND_S:.0f} s")

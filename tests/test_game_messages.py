@@ -1,15 +1,15 @@
-"""The game's outgoing messages (catchwater_game.messages) carry the rules' state whole: what the sim
+"""The game's outgoing messages (catchwater_game.server.messages) carry the rules' state whole: what the sim
 reads back from a World is the game's world, and a GameState differs exactly when the state does."""
 
 from __future__ import annotations
 
 import pytest
-from test_rules import play_random_game
+from rules_support import play_random_game
 
-from catchwater_game import messages
-from catchwater_game.actions import Join
-from catchwater_game.game_config import GameConfig
-from catchwater_game.rules import Game
+from catchwater_game.rules.actions import Join
+from catchwater_game.rules.config import GameConfig
+from catchwater_game.rules.game import Game
+from catchwater_game.server import messages
 from catchwater_msgs_py.codes import NO_SEAT
 from catchwater_sim.messages import world_spec
 

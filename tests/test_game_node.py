@@ -10,11 +10,17 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
+from catchwater_msgs.msg import CommandResult, GameState, PlayerCommand, PlayerScore, RainControl, Scores, World
+from catchwater_msgs.srv import JoinGame
+from geometry_msgs.msg import Quaternion
 from ros_fixtures import python_module, wait_until
 
+from catchwater_game.players.client import GameClient
 from catchwater_model import orientation
-from catchwater_msgs_py import auth, topics
-from catchwater_msgs_py.codes import NO_SEAT, CommandKind, Phase, ResultCode
+from catchwater_msgs_py import stamps, topics
+from catchwater_msgs_py.codes import NO_SEAT, CommandKind, JoinCode, Phase, ResultCode
+from catchwater_trust import auth, signing
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 Y90 = orientation.quarter_turn(1, 1)  # straight: ±z → ±x
@@ -25,7 +31,7 @@ def game_argv(journal: Path, **params) -> list[str]:
     # Building starts as soon as two are seated (the lobby's waiting has its own tests in test_rules).
     values = {"journal_path": str(journal), "turn_timeout_s": 0.0, "start_delay_s": 0.0, **params}
     ros = [arg for k, v in values.items() for arg in ("-p", f"{k}:={v}")]
-    return python_module("catchwater_game.node", "--ros-args", *ros)
+    return python_module("catchwater_game.server.node", "--ros-args", *ros)
 
 
 def _plain_world(msg):
@@ -38,7 +44,6 @@ def _plain_world(msg):
 
 @pytest.fixture
 def game_topics(probe):
-    from catchwater_msgs.msg import CommandResult, GameState, World
 
     return (
         probe.subscribe(World, topics.WORLD),
@@ -86,8 +91,6 @@ class RawPlayer:
     """The test itself as a player: joins with its own key and crafts any command it likes."""
 
     def __init__(self, probe, name: str):
-        from catchwater_msgs.msg import PlayerCommand
-        from catchwater_msgs.srv import JoinGame
 
         self.probe = probe
         self.keys = auth.KeyPair()
@@ -117,8 +120,6 @@ class RawPlayer:
 
 
 def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spawn, tmp_path, game_topics):
-    from catchwater_msgs.msg import RainControl
-    from geometry_msgs.msg import Quaternion
 
     world, state, results = game_topics
     spawn(
@@ -231,7 +232,6 @@ def test_every_bad_command_gets_its_specific_code_and_changes_nothing(probe, spa
 
 def _two_in_the_rain(tmp_path, state):
     """alice and bob, joined (in that order) to the game node under test, once alice's rain has started."""
-    from catchwater_game.client import GameClient
 
     alice, bob = GameClient("alice", state_dir=tmp_path / "keys"), GameClient("bob", state_dir=tmp_path / "keys")
     try:
@@ -251,11 +251,6 @@ def test_a_simulation_reporting_past_the_rain_time_is_waited_for_and_a_silent_on
     """The simulation's signed Scores keep coming, its rain not yet over, for twice ``score_wait_s`` past the
     game's rain time: the game waits. Then they stop: the game draws once they have been silent that long.
     A simulation whose reports keep coming but never rain (it missed the rain) is as good as silent."""
-    import time
-
-    from catchwater_msgs.msg import PlayerScore, Scores
-
-    from catchwater_msgs_py import signing, stamps
 
     wait_s = 2.0
     world, state, _ = game_topics
@@ -306,9 +301,6 @@ def test_a_verdict_signed_in_another_game_does_not_decide_this_one(probe, spawn,
     """Scores are signed with the sim's key, which outlives a game (the key directory); a tally captured in
     game A and published during game B's rain must not end B: the report names the game it was simulated
     in (World.game_id, made with each journal), and B's game node drops A's."""
-    from catchwater_msgs.msg import PlayerScore, Scores
-
-    from catchwater_msgs_py import signing, stamps
 
     world, state, _ = game_topics
     a = spawn(game_argv(tmp_path / "a.sqlite", size="[4,4,3]"), name="game-a")
@@ -376,9 +368,6 @@ def test_a_full_gallery_gives_the_place_held_longest_to_a_newcomer_and_keeps_the
 ):
     """Anyone can join as a spectator, so places cannot be first come, first kept: a newcomer always gets
     one, the spectator who held theirs longest is forgotten, and the gallery never takes a seat."""
-    from catchwater_msgs.srv import JoinGame
-
-    from catchwater_msgs_py.codes import JoinCode
 
     _, state, _ = game_topics
     spawn(game_argv(tmp_path / "j.sqlite", max_spectators=2, max_players=3, min_players=3), name="game")
@@ -399,10 +388,6 @@ def test_a_full_gallery_gives_the_place_held_longest_to_a_newcomer_and_keeps_the
 def test_a_silent_spectator_is_forgotten_and_one_that_heartbeats_keeps_its_place(probe, spawn, tmp_path, game_topics):
     """A spectator whose client is gone (no signed heartbeat for spectator_expiry_s) gives up its place:
     the game forgets it. One whose client heartbeats keeps its place well past the expiry."""
-    from catchwater_msgs.srv import JoinGame
-
-    from catchwater_game.client import GameClient
-    from catchwater_msgs_py.codes import JoinCode
 
     _, state, _ = game_topics
     expiry = 2.0
@@ -428,14 +413,13 @@ def test_a_silent_spectator_is_forgotten_and_one_that_heartbeats_keeps_its_place
 
 
 def test_packaged_parameters_file_configures_the_node(probe, spawn, tmp_path, game_topics):
-    import yaml
 
     params = Path(__file__).parents[1] / "catchwater_game" / "game.yaml"
     values = yaml.safe_load(params.read_text())["game"]["ros__parameters"]
     world, state, _ = game_topics
     spawn(
         python_module(
-            "catchwater_game.node",
+            "catchwater_game.server.node",
             "--ros-args",
             "--params-file",
             str(params),

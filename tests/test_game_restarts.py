@@ -6,9 +6,10 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
+from catchwater_msgs.msg import GameState, Scores
 from ros_fixtures import python_module
 
-from catchwater_game.client import GameClient
+from catchwater_game.players.client import GameClient
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, Phase
 
@@ -28,12 +29,11 @@ def _sim(spawn, state: Path, name: str):
 
 
 def test_the_game_goes_on_when_the_sim_is_killed_and_restarted_during_the_rain(probe, spawn, tmp_path):
-    from catchwater_msgs.msg import GameState, Scores
 
     scores = probe.subscribe(Scores, topics.SCORES)
     states = probe.subscribe(GameState, topics.GAME_STATE)
     game = python_module(
-        "catchwater_game.node",
+        "catchwater_game.server.node",
         *_params(
             journal_path=str(tmp_path / "j.sqlite"),
             size="[4,4,3]",

@@ -7,19 +7,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from catchwater_msgs.srv import JoinGame
+from peers import samples
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import PointCloud2
 
-from catchwater_msgs_py.pointcloud import from_pointcloud2, xyz_of
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import samples  # noqa: E402
+from catchwater_msgs_py.pointcloud import PointCloudError, from_pointcloud2, to_pointcloud2, xyz_of
 
 PEER = str(Path(__file__).parent / "peers" / "interface_peer.py")
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def test_every_message_type_arrives_intact_from_another_process(probe, spawn):
-    from sensor_msgs.msg import PointCloud2
 
     collectors = {
         name: probe.subscribe(samples.get_message(f"catchwater_msgs/msg/{name}"), f"/itest/{name}", LATCHED)
@@ -43,7 +42,6 @@ def test_every_message_type_arrives_intact_from_another_process(probe, spawn):
 
 
 def test_join_game_is_a_real_service_across_processes(probe, spawn):
-    from catchwater_msgs.srv import JoinGame
 
     spawn([sys.executable, PEER, "join"], name="join-server")
     key = list(range(32))
@@ -56,7 +54,6 @@ def test_join_game_is_a_real_service_across_processes(probe, spawn):
 
 @pytest.mark.parametrize("kind", ["point_step", "data_length", "field_offset", "row_step", "datatype"])
 def test_inconsistent_cloud_is_rejected_not_read_out_of_bounds(kind):
-    from catchwater_msgs_py.pointcloud import PointCloudError, to_pointcloud2
 
     cloud = to_pointcloud2(np.zeros((10, 3), np.float32), {"speed": np.ones(10, np.float32)})
     if kind == "point_step":

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -30,14 +32,13 @@ def test_other_domain_is_invisible(probe, spawn, ros_env):
 def test_a_concurrent_test_run_takes_another_domain_id():
     """Two test runs on one machine at once never share a domain: another run that starts its search at
     our id finds it locked and takes the next free one."""
-    import subprocess
 
     if "CATCHWATER_TEST_DOMAIN_ID" in os.environ:
         pytest.skip("this run's domain id was given, not picked (and locked)")
     own = int(os.environ["ROS_DOMAIN_ID"])
     here = str(Path(__file__).parent)
-    code = f"import sys; sys.path.insert(0, {here!r}); import ros_fixtures; print(ros_fixtures._pick_domain_id(first={own}))"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60)
+    code = f"import ros_fixtures; print(ros_fixtures._pick_domain_id(first={own}))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60, cwd=here)
     other = int(out.stdout.strip().splitlines()[-1])
     assert other != own, f"a concurrent run took our domain {own}"
     assert 1 <= other <= 100
@@ -46,16 +47,14 @@ def test_a_concurrent_test_run_takes_another_domain_id():
 def test_a_test_run_that_is_killed_takes_its_child_processes_with_it(tmp_path):
     """A run killed from outside (a CI time-out, kill -9) must not leave nodes running into a domain that a
     later run may take: the children a test spawns get a parent-death signal."""
-    import signal
-    import subprocess
 
     here = str(Path(__file__).parent)
     code = (
-        f"import os, signal, sys; sys.path.insert(0, {here!r}); import ros_fixtures; "
+        "import os, signal; import ros_fixtures; "
         f"p = ros_fixtures.Proc(['sleep', '120'], __import__('pathlib').Path({str(tmp_path / 'log')!r}), dict(os.environ)); "
         "print(p.popen.pid, flush=True); os.kill(os.getpid(), signal.SIGKILL)"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=here)
     assert out.returncode == -signal.SIGKILL, out.stderr
     child = int(out.stdout.split()[0])
 

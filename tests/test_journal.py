@@ -4,19 +4,15 @@ from __future__ import annotations
 
 import sqlite3
 import stat
-import sys
-from pathlib import Path
 
 import pytest
+from rules_support import play_random_game
 
-from catchwater_game.actions import Command, Join, ScoreReport, Tick
-from catchwater_game.game_config import GameConfig
-from catchwater_game.journal import Journal, JournalError, PlayerKeys
-from catchwater_game.rules import Game
+from catchwater_game.rules.actions import Command, Join, ScoreReport, Tick
+from catchwater_game.rules.config import GameConfig
+from catchwater_game.rules.game import Game
+from catchwater_game.server.journal import Journal, JournalError, PlayerKeys
 from catchwater_msgs_py.codes import CommandKind, Phase
-
-sys.path.insert(0, str(Path(__file__).parent))
-from test_rules import play_random_game  # noqa: E402
 
 K = CommandKind
 CONFIG = GameConfig(size=(6, 6, 4), turn_timeout_s=5.0, undo_penalty_m3=0.02, start_delay_s=0.0)

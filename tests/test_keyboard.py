@@ -3,23 +3,40 @@
 from __future__ import annotations
 
 import re
-import shutil
-import sys
 import time
-from pathlib import Path
 
 import pytest
+from builtin_interfaces.msg import Time
+from catchwater_msgs.msg import CommandResult, Cursor, GameState, Player, PlayerCommand, PlayerScore, Scores, Zone
+from machine import needs
+from players_support import joined, start_game
 from ros_fixtures import wait_until
+from terminal_support import Terminal
 
-from catchwater_game import ghost, keymap
+from catchwater_game.ops.launcher import entry_point
+from catchwater_game.players import ghost, keymap
+from catchwater_game.players.client import Seat
+from catchwater_game.players.ghost import (
+    DEFAULT_ORIENTATIONS,
+    OrientationMemory,
+    connector_report,
+    layer_map,
+    move_path,
+    next_cell,
+    rotation_path,
+)
+from catchwater_game.players.keyboard import REFUSAL_SHOW_S, TurnAlarm, TurnWatch
+from catchwater_game.players.screen import VIEW_NOTE, Screen, render
+from catchwater_game.rules.actions import Command, Join
+from catchwater_game.rules.config import GameConfig
+from catchwater_game.rules.game import Game
+from catchwater_game.server.messages import game_state
 from catchwater_model import orientation
 from catchwater_model.parts import CATALOGUE
+from catchwater_model.world import World
+from catchwater_model.world import Zone as GroundZone
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, CursorMode
-
-sys.path.insert(0, str(Path(__file__).parent))
-from players_support import joined, start_game  # noqa: E402
-from terminal_support import Terminal  # noqa: E402
 
 FRONT, TOP = (-1, 0, 0), (0, 0, 1)
 RIGHT, LEFT, BOTTOM = (0, -1, 0), (0, 1, 0), (0, 0, -1)
@@ -99,7 +116,6 @@ def _arms(name: str, orient: int) -> set:
 
 
 def test_each_part_type_starts_in_a_useful_orientation_unless_the_player_turned_that_type():
-    from catchwater_game.ghost import DEFAULT_ORIENTATIONS, OrientationMemory
 
     defaults = DEFAULT_ORIENTATIONS
     for catcher in ("vertical_catcher", "horizontal_catcher"):  # upright: the mouth to the sky
@@ -124,7 +140,6 @@ def test_each_part_type_starts_in_a_useful_orientation_unless_the_player_turned_
 
 
 def test_the_rotation_path_reaches_every_orientation_from_every_other_in_at_most_three_turns():
-    from catchwater_game.ghost import rotation_path
 
     for start in range(orientation.COUNT):
         for target in range(orientation.COUNT):
@@ -136,8 +151,6 @@ def test_the_rotation_path_reaches_every_orientation_from_every_other_in_at_most
 
 
 def test_after_a_commit_the_ghost_goes_to_the_nearest_free_cell_that_links_to_the_part_just_placed():
-    from catchwater_game.ghost import DEFAULT_ORIENTATIONS, connector_report, move_path, next_cell
-    from catchwater_model.world import World
 
     world = World((4, 8, 6))
     catcher = world.place("vertical_catcher", (1, 3, 5), DEFAULT_ORIENTATIONS["vertical_catcher"], owner=1)
@@ -173,8 +186,6 @@ def test_after_a_commit_the_ghost_goes_to_the_nearest_free_cell_that_links_to_th
 
 
 def test_the_layer_map_shows_each_part_type_and_owner_and_the_ghost_as_the_viewer_faces_it():
-    from catchwater_game.ghost import layer_map
-    from catchwater_model.world import World
 
     world = World((3, 4, 2))
     world.place("straight", (0, 0, 1), 0, owner=7)  # nearest the viewer (x = 0), at the right edge (y = 0)
@@ -192,7 +203,6 @@ def test_the_layer_map_shows_each_part_type_and_owner_and_the_ghost_as_the_viewe
 
 
 def test_the_turn_alarm_rings_once_at_ten_and_once_at_three_seconds_each_turn():
-    from catchwater_game.keyboard import TurnAlarm
 
     alarm = TurnAlarm()
     rings = [alarm.update(4, left) for left in (25.0, 12.0, 10.0, 9.5, 4.0, 3.0, 2.0, 0.5)]
@@ -202,10 +212,6 @@ def test_the_turn_alarm_rings_once_at_ten_and_once_at_three_seconds_each_turn():
 
 
 def test_a_turn_that_ends_at_its_deadline_without_a_commit_is_reported_as_timed_out():
-    from builtin_interfaces.msg import Time
-    from catchwater_msgs.msg import GameState
-
-    from catchwater_game.keyboard import TurnWatch
 
     def state(turn, current, deadline):
         return GameState(
@@ -223,11 +229,6 @@ def test_a_turn_that_ends_at_its_deadline_without_a_commit_is_reported_as_timed_
 
 
 def _screen(**changes):
-    from catchwater_msgs.msg import CommandResult, Cursor, GameState, Player, PlayerScore, Scores
-
-    from catchwater_game.client import Seat
-    from catchwater_game.screen import Screen
-    from catchwater_model.world import Zone
 
     state = GameState(phase=GameState.PHASE_BUILDING, seat_order=[1, 2], current_player=2, turn=3)
     state.players = [Player(id=1, name="alice", seat=0), Player(id=2, name="bob", seat=1)]
@@ -236,7 +237,7 @@ def _screen(**changes):
     refusal = CommandResult(player=1, accepted=False, code=CommandResult.NOT_YOUR_TURN, reason="it is bob's turn")
     fields = dict(
         name="alice",
-        seat=Seat(1, 0, Zone(1, (0, 0), (4, 8)), False),
+        seat=Seat(1, 0, GroundZone(1, (0, 0), (4, 8)), False),
         state=state,
         cursor=cursor,
         scores=scores,
@@ -249,13 +250,6 @@ def _screen(**changes):
 
 def _played(width: int, height: int, reason: str = "it is bob's turn"):
     """A frame of a game a few turns in (the rules' own story and World), as alice at ``width`` x ``height``."""
-    from catchwater_msgs.msg import CommandResult
-
-    from catchwater_game.actions import Command, Join
-    from catchwater_game.game_config import GameConfig
-    from catchwater_game.messages import game_state
-    from catchwater_game.rules import Game
-    from catchwater_game.screen import render
 
     game = Game(GameConfig(size=(8, 8, 6), start_delay_s=0.0, turn_timeout_s=30.0))
     for name in ("alice", "bob"):
@@ -297,7 +291,6 @@ def test_a_long_refusal_wraps_at_spaces_in_full_on_a_narrow_screen():
 
 
 def test_esc_forgets_a_turned_orientation_and_gives_the_parts_default():
-    from catchwater_game.ghost import DEFAULT_ORIENTATIONS, OrientationMemory
 
     memory = OrientationMemory()
     elbow = CATALOGUE["elbow"].code
@@ -310,7 +303,6 @@ def test_esc_forgets_a_turned_orientation_and_gives_the_parts_default():
 
 
 def test_status_screen_shows_turn_part_legality_refusal_scores_and_the_help_line():
-    from catchwater_game.screen import VIEW_NOTE, render
 
     body, help_lines = render(_screen(), now_s=0.0, width=200)
     text = "\n".join(body)
@@ -332,11 +324,6 @@ def test_status_screen_shows_turn_part_legality_refusal_scores_and_the_help_line
 
 
 def test_the_screen_shows_the_ghosts_connectors_in_view_words_its_lowest_cell_the_layer_and_the_last_part():
-    from catchwater_msgs.msg import Cursor, Zone
-
-    from catchwater_game.ghost import DEFAULT_ORIENTATIONS
-    from catchwater_game.screen import render
-    from catchwater_model.world import World
 
     world = World((4, 8, 6))
     world.place("vertical_catcher", (1, 2, 4), 0, owner=1)
@@ -364,15 +351,12 @@ def test_the_screen_shows_the_ghosts_connectors_in_view_words_its_lowest_cell_th
     ]
 
 
-@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+@needs("tmux")
 def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_path, ros_env):
-    from catchwater_msgs.msg import PlayerCommand
-
-    from catchwater_game.launcher import entry_point
 
     start_game(spawn, tmp_path)
     commands = probe.subscribe(PlayerCommand, topics.COMMAND)
-    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    play = entry_point("catchwater", "catchwater_game.ops.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
     term = Terminal(play, ros_env, tmp_path / "play.stderr")
     bob = None
     try:
@@ -438,14 +422,12 @@ def _cell_on(screen: str, label: str = "cell ") -> tuple[int, ...]:
     return tuple(int(v) for v in found.groups())
 
 
-@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+@needs("tmux")
 def test_a_person_plays_a_catcher_then_an_elbow_into_it_reading_only_the_screen(probe, spawn, tmp_path, ros_env):
     """Only the screen is read for alice: the directions her ghost opens to, where it went, the link, a refusal."""
-    from catchwater_game.keyboard import REFUSAL_SHOW_S
-    from catchwater_game.launcher import entry_point
 
     start_game(spawn, tmp_path)
-    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    play = entry_point("catchwater", "catchwater_game.ops.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
     term = Terminal(play, ros_env, tmp_path / "play.stderr")
     bob = None
     try:
@@ -491,12 +473,11 @@ def test_a_person_plays_a_catcher_then_an_elbow_into_it_reading_only_the_screen(
         term.close()
 
 
-@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+@needs("tmux")
 def test_the_screen_counts_the_turn_down_warns_and_reports_a_timed_out_turn(probe, spawn, tmp_path, ros_env):
-    from catchwater_game.launcher import entry_point
 
     start_game(spawn, tmp_path, turn_timeout_s=6.0)
-    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    play = entry_point("catchwater", "catchwater_game.ops.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
     term = Terminal(play, ros_env, tmp_path / "play.stderr")
     bob = None
     try:
@@ -518,12 +499,11 @@ def test_the_screen_counts_the_turn_down_warns_and_reports_a_timed_out_turn(prob
         term.close()
 
 
-@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+@needs("tmux")
 def test_the_lobby_screen_names_who_sits_and_what_the_start_waits_for(probe, spawn, tmp_path, ros_env):
-    from catchwater_game.launcher import entry_point
 
     start_game(spawn, tmp_path, max_players=4, start_delay_s=60.0)
-    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    play = entry_point("catchwater", "catchwater_game.ops.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
     term = Terminal(play, ros_env, tmp_path / "play.stderr")
     bob = None
     try:
@@ -548,16 +528,15 @@ def _joined_text(screen: str) -> str:
     return " ".join(line.strip() for line in screen.splitlines())
 
 
-@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the client through tmux, which is not installed")
+@needs("tmux")
 @pytest.mark.parametrize(("width", "height"), [(80, 24), (120, 40)])
 def test_the_rivals_part_is_told_and_mapped_at_once_and_every_line_fits(probe, spawn, tmp_path, ros_env, width, height):
     """Only alice's screen is read: the first turn's full time, bob's part in the log and on the map within a
     second, a refusal in full, the undo's penalty, Esc's default orientation, and Q leaving the end at once."""
-    from catchwater_game.launcher import entry_point
 
     timeout_s = 30.0
     start_game(spawn, tmp_path, turn_timeout_s=timeout_s, rain_duration_s=1.0, score_wait_s=1.0)
-    play = entry_point("catchwater", "catchwater_game.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
+    play = entry_point("catchwater", "catchwater_game.ops.cli", "play", "--name", "alice", "--state-dir", str(tmp_path))
     term = Terminal(play, ros_env, tmp_path / "play.stderr", width, height)
     bob = None
 
@@ -628,10 +607,6 @@ def test_the_rivals_part_is_told_and_mapped_at_once_and_every_line_fits(probe, s
 
 
 def test_the_drains_to_line_says_whose_ground_the_ghosts_water_reaches():
-    from catchwater_msgs.msg import Cursor, Zone
-
-    from catchwater_game.screen import render
-    from catchwater_model.world import World
 
     world = World((8, 8, 6))
     world.place("vertical_catcher", (5, 3, 0), 0, owner=2)  # bob's catcher on his ground
@@ -658,11 +633,6 @@ def test_the_drains_to_line_says_whose_ground_the_ghosts_water_reaches():
 
 
 def test_in_rotate_mode_the_screen_says_what_each_rotate_key_would_make_of_the_connectors():
-    from catchwater_msgs.msg import Cursor
-
-    from catchwater_game.ghost import DEFAULT_ORIENTATIONS
-    from catchwater_game.screen import render
-    from catchwater_model.world import World
 
     elbow = DEFAULT_ORIENTATIONS["elbow"]  # arms up and right
     cursor = Cursor(player=1, part_type=CATALOGUE["elbow"].code, cell=[1, 2, 3], orientation=elbow, legal=True)

@@ -12,28 +12,25 @@ the viz host, must close exactly.
 from __future__ import annotations
 
 import math
-import sys
 from collections import defaultdict
 from pathlib import Path
 
 import lan_game
 import netns_support
 import pytest
+import viz_recording
 
-from catchwater_game.actions import Command, Join
-from catchwater_game.journal import Journal
+from catchwater_game.rules.actions import Command, Join
+from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.codes import Phase
 from viz import paths
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording  # noqa: E402
 
 #: How exactly a Scores ledger must close (m³): float64 sums of volumes below 1 m³ (as in test_sim_node).
 LEDGER_TOLERANCE = 1e-9
 CLOUDS_RECEIVED = 0.99
 
 pytestmark = [
-    pytest.mark.skipif(netns_support.available() is not None, reason=str(netns_support.available())),
+    netns_support.needs_netns,
     pytest.mark.multihost,
 ]
 

@@ -13,13 +13,23 @@ import textwrap
 import time
 from contextlib import closing
 from pathlib import Path
-from typing import NamedTuple
 
-from launch_support import REDUCED, free_ports, reduced, write_params
+import rerun as rr
+from catchwater_msgs.msg import SimStats
+from launch_support import REDUCED, below, free_ports, processes, reduced, scripts_below, write_params
 from ros_fixtures import wait_until
 
-from catchwater_game.launcher import EXIT_CHILD_DIED, Launcher, ProcessSpec
-from catchwater_msgs_py.node_main import SPARE_NAME
+from catchwater_game.ops.launcher import (
+    EXIT_CHILD_DIED,
+    RESTART_WINDOW_S,
+    RESTARTS_ALLOWED,
+    Launcher,
+    ProcessSpec,
+    entry_point,
+    strays,
+)
+from catchwater_game.ops.session import LINGER_NOTE
+from catchwater_game.server.journal import Journal
 
 # A child that runs until SIGINT (then says so and exits 0), after writing its pid to a ready file.
 STEADY = textwrap.dedent(
@@ -88,7 +98,6 @@ def test_a_dying_child_ends_the_launch_non_zero_naming_it_and_stops_the_others(t
 
 
 def test_a_restartable_child_that_dies_comes_back_and_one_that_always_dies_is_given_up(tmp_path, ros_env):
-    from catchwater_game.launcher import RESTART_WINDOW_S, RESTARTS_ALLOWED
 
     ready = tmp_path / "steady.pid"
     out = io.StringIO()
@@ -151,7 +160,7 @@ def _launching_steady(ready: Path) -> str:
     return textwrap.dedent(
         f"""
         import sys
-        from catchwater_game.launcher import Launcher, ProcessSpec
+        from catchwater_game.ops.launcher import Launcher, ProcessSpec
         launcher = Launcher()
         launcher.start(ProcessSpec("steady", [sys.executable, "-c", {STEADY!r}, {str(ready)!r}]))
         sys.exit(launcher.run())
@@ -203,73 +212,18 @@ def _zombie(pid: int) -> bool:
         return True
 
 
-class _Process(NamedTuple):
-    state: str
-    parent: int
-    group: int
-    argv: list[str]
-    #: /proc/PID/comm: a warm spare waiting to be woken shows node_main.SPARE_NAME.
-    name: str = ""
-
-
-def _processes() -> dict[int, _Process]:
-    """Every process now, from /proc: pid -> state, parent, process group, argv (one that ends meanwhile is left out)."""
-    table = {}
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as f:
-                head, tail = f.read().rsplit(")", 1)
-                fields = tail.split()
-            with open(f"/proc/{entry}/cmdline", "rb") as f:
-                argv = [a.decode(errors="replace") for a in f.read().split(b"\0") if a]
-            table[int(entry)] = _Process(fields[0], int(fields[1]), int(fields[2]), argv, head.split("(", 1)[1])
-        except (OSError, ValueError, IndexError):
-            continue
-    return table
-
-
-def _below(pid: int, table: dict[int, _Process]) -> set[int]:
-    """``pid`` and every process below it in ``table``."""
-    below, frontier = {pid}, {pid}
-    while frontier:
-        frontier = {p for p, proc in table.items() if proc.parent in frontier} - below
-        below |= frontier
-    return below
-
-
-def _descendants(pid: int) -> dict[str, int]:
-    """Processes below ``pid`` whose command line runs one of our console scripts: script name -> pid.
-    Warm spares waiting to be woken are left out.
-
-    A venv Python may re-execute itself once at start, so this looks below children too.
-    """
-    table = _processes()
-    return {
-        name: p
-        for p in _below(pid, table) - {pid}
-        if table[p].name != SPARE_NAME.decode()
-        for name in (os.path.basename(a) for a in table[p].argv[:2])
-        if name.startswith("catchwater-")
-    }
-
-
 def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_viewer_that_keeps_dying(
     probe, spawn, tmp_path
 ):
-    from catchwater_msgs.msg import SimStats
-
-    from catchwater_game.launcher import entry_point
 
     rrd = tmp_path / "up.rrd"
     argv = ["up", "--save", str(rrd), "--runs-dir", str(tmp_path / "runs")]
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    up = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name="up")
     stats = probe.subscribe(SimStats, "/catchwater/sim_stats")
     for node in ("game", "sim", "viz"):
         probe.wait_for_node(node, timeout=60)
     wait_until(lambda: "logging to Rerun" in up.output(), 60, "the viz bridge to open its recording")
-    children = _descendants(up.pid)
+    children = scripts_below(up.pid)
     assert {"catchwater-game", "catchwater-sim", "catchwater-viz"} <= set(children), children
 
     stats.wait_for(lambda m: True, 60, "the sim's first SimStats")
@@ -279,8 +233,15 @@ def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_vie
     stats.wait_for(lambda m: True, 60, "SimStats from the restarted sim")
     assert up.alive() and _alive(children["catchwater-game"]) and _alive(children["catchwater-viz"])
     # The viewer bridge killed again and again: given up after the stated tries, the game goes on.
+    killed: set[int] = set()
     for _ in range(4):
-        viz = wait_until(lambda: _descendants(up.pid).get("catchwater-viz"), 60, "a viz bridge to run")
+        # A new one each time: the one just killed can still be listed (a zombie not yet reaped) under load.
+        def new_viz():
+            pid = scripts_below(up.pid).get("catchwater-viz")
+            return pid if pid not in killed and pid is not None and not _zombie(pid) else None
+
+        viz = wait_until(new_viz, 60, "a new viz bridge to run")
+        killed.add(viz)
         os.kill(viz, signal.SIGKILL)
         wait_until(lambda v=viz: not _alive(v) or _zombie(v), 10, "the viz bridge to die")
     wait_until(lambda: "the others go on without it" in up.output(), 30, "the launcher to give the viz up")
@@ -291,23 +252,27 @@ def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_vie
 
 
 def test_view_hands_the_file_and_its_flags_to_the_viz_view_command(tmp_path, ros_env):
-    from catchwater_game.launcher import entry_point
 
     missing = tmp_path / "missing.rrd"
-    argv = entry_point("catchwater", "catchwater_game.cli", "view", str(missing), "--web")
+    argv = entry_point("catchwater", "catchwater_game.ops.cli", "view", str(missing), "--web")
     done = subprocess.run(argv, env=ros_env, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and f"no recording at '{missing}'" in done.stderr
     bad = subprocess.run(
-        entry_point("catchwater", "catchwater_game.cli", "up", "--bogus"), env=ros_env, capture_output=True, text=True
+        entry_point("catchwater", "catchwater_game.ops.cli", "up", "--bogus"),
+        env=ros_env,
+        capture_output=True,
+        text=True,
     )
     assert bad.returncode == 2 and "unrecognized arguments: --bogus" in bad.stderr
 
 
 def test_view_help_lists_every_flag_it_takes(ros_env):
-    from catchwater_game.launcher import entry_point
 
     done = subprocess.run(
-        entry_point("catchwater", "catchwater_game.cli", "view", "--help"), env=ros_env, capture_output=True, text=True
+        entry_point("catchwater", "catchwater_game.ops.cli", "view", "--help"),
+        env=ros_env,
+        capture_output=True,
+        text=True,
     )
     assert done.returncode == 0
     for flag in ("--web", "--web-port", "--grpc-port"):
@@ -316,17 +281,22 @@ def test_view_help_lists_every_flag_it_takes(ros_env):
 
 def _tree(pid: int) -> dict[int, int]:
     """``pid`` and every process below it: pid -> process group."""
-    table = _processes()
-    return {p: table[p].group for p in _below(pid, table) if p in table}
+    table = processes()
+    return {p: table[p].group for p in below(pid, table) if p in table}
 
 
 def _live_in(pids: set[int], groups: set[int]) -> list[str]:
     """Processes still running (not zombies) among ``pids`` or in ``groups``: 'pid command' each."""
     return [
         f"{p} {' '.join(proc.argv)[:120]}"
-        for p, proc in _processes().items()
+        for p, proc in processes().items()
         if proc.state != "Z" and (p in pids or proc.group in groups)
     ]
+
+
+#: How soon `up` and everything it started are gone after a SIGTERM, whatever the load: a node stops in
+#: 0.2-1.3 s (bench/bench_stop.py), the viz bridge then compacts a short recording; five times that.
+UP_STOP_S = 10.0
 
 
 def _sigterm_leaves_nothing(proc, within_s: float = 5.0) -> None:
@@ -342,7 +312,6 @@ def _sigterm_leaves_nothing(proc, within_s: float = 5.0) -> None:
 
 
 def _small_recording(path: Path) -> Path:
-    import rerun as rr
 
     rec = rr.RecordingStream("catchwater_test")
     rec.save(str(path))
@@ -353,12 +322,11 @@ def _small_recording(path: Path) -> Path:
 
 
 def test_sigterm_to_catchwater_view_web_stops_the_viewer_it_started(spawn, tmp_path):
-    from catchwater_game.launcher import entry_point
 
     rrd = _small_recording(tmp_path / "small.rrd")
     web_port, grpc_port = free_ports(2)
     argv = ["view", str(rrd), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
-    view = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="view")
+    view = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name="view")
 
     def serving() -> bool:
         with socket.socket() as s:
@@ -372,8 +340,6 @@ def test_sigterm_to_catchwater_view_web_stops_the_viewer_it_started(spawn, tmp_p
 
 
 def test_up_web_keeps_the_viewer_after_the_game_and_sigterm_stops_every_process_it_started(probe, spawn, tmp_path):
-    from catchwater_game.demo import LINGER_NOTE
-    from catchwater_game.launcher import entry_point
 
     web_port, grpc_port = free_ports(2)
     params = {**reduced(), "viz": {"web_port": web_port, "grpc_port": grpc_port}}
@@ -388,7 +354,7 @@ def test_up_web_keeps_the_viewer_after_the_game_and_sigterm_stops_every_process_
         "--bot-rain-after",
         "2",
     ]
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    up = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name="up")
     for node in ("game", "sim", "viz"):
         probe.wait_for_node(node, timeout=60)
     wait_until(lambda: "Open the Catchwater viewer in a browser" in up.output(), 60, "the web viewer to serve")
@@ -399,23 +365,19 @@ def test_up_web_keeps_the_viewer_after_the_game_and_sigterm_stops_every_process_
         pass  # the web viewer still serves the recording's end
     assert "--serve-web" in " ".join(_live_in(set(_tree(up.pid)), set()))
     # Each node first finishes the callback it is in (a simulation step), then shuts down cleanly (the viz
-    # bridge closes its recording), all at once: 5 s on a machine with a core per runnable process; on an
-    # overloaded one (the load average above the core count) the bound stretches with the load.
-    load = os.getloadavg()[0] / (os.cpu_count() or 1)
-    _sigterm_leaves_nothing(up, within_s=5.0 * max(1.0, load))
+    # bridge closes its recording), all at once.
+    _sigterm_leaves_nothing(up, within_s=UP_STOP_S)
     assert "[catchwater] SIGTERM: stopping" in up.output()
+    assert "context is invalid" not in up.output()  # every node stopped without logging through a closed context
 
 
 def test_catchwater_up_keep_starts_a_new_game_in_a_new_run_folder_after_one_ends(probe, spawn, tmp_path):
-
-    from catchwater_game.journal import Journal
-    from catchwater_game.launcher import entry_point
 
     params = write_params(tmp_path / "reduced.yaml", REDUCED)
     runs = tmp_path / "runs"
     argv = ["up", "--keep", "--no-viz", "--params", str(params), "--runs-dir", str(runs)]
     argv += ["--bot", "ann:greedy", "--bot", "ben:random", "--bot-rain-after", "4"]
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    up = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name="up")
     wait_until(lambda: "--keep: a new game starts" in up.output(), 240, "the first game to end")
     assert "Final scores" in up.output()
 
@@ -440,7 +402,6 @@ def test_catchwater_up_keep_starts_a_new_game_in_a_new_run_folder_after_one_ends
 
 
 def test_processes_of_an_earlier_game_on_the_domain_are_named_with_how_to_stop_them(ros_env):
-    from catchwater_game.launcher import strays
 
     domain = ros_env["ROS_DOMAIN_ID"]
     code = "import time  # catchwater_stray\ntime.sleep(60)"
@@ -457,7 +418,7 @@ def test_processes_of_an_earlier_game_on_the_domain_are_named_with_how_to_stop_t
         stray.kill()
         stray.wait()
     # What started this launch (a `timeout` or shell around `catchwater up`) is not an earlier game either.
-    probe = "from catchwater_game.launcher import strays; import os; print(strays(os.environ['ROS_DOMAIN_ID']))"
+    probe = "from catchwater_game.ops.launcher import strays; import os; print(strays(os.environ['ROS_DOMAIN_ID']))"
     wrapper = subprocess.run(["sh", "-c", f'{sys.executable} -c "{probe}"; true', "catchwater_wrapper"],
                              env=ros_env, capture_output=True, text=True, timeout=60)  # fmt: skip
     assert wrapper.returncode == 0 and wrapper.stdout.strip() == "[]", (wrapper.stdout, wrapper.stderr)

@@ -28,7 +28,7 @@ def _play(spawn, ros_env, tmp_path, two_hosts, profile: str, join_timeout: str):
     env.pop("FASTRTPS_DEFAULT_PROFILES_FILE")
     env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE")
     game = python_module(
-        "catchwater_game.node",
+        "catchwater_game.server.node",
         *(["--multi-host"] if profile == "multihost" else []),
         "--ros-args",
         "-p",

@@ -11,10 +11,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from netns_support import Lan, needs_netns
+from netns_support import Lan, multihost_env, needs_netns
 from ros_fixtures import python_module
-
-from catchwater_msgs_py import env as cw_env
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 PLAN = json.dumps([["vertical_catcher", [1, 1, 3], 0]])
@@ -29,15 +27,9 @@ def lan():
         yield hosts
 
 
-def multihost_env(ros_env: dict[str, str], **discovery) -> dict[str, str]:
-    """The test run's environment (its domain id, logs, home) with the multi-host profile and ``discovery``."""
-    base = {k: v for k, v in ros_env.items() if k not in ("FASTRTPS_DEFAULT_PROFILES_FILE", cw_env.DISCOVERY_RANGE)}
-    return cw_env.ros_environment(base, multi_host=True, **discovery)
-
-
 def _game(spawn, tmp_path, lan: Lan, env: dict[str, str], *flags: str):
     argv = python_module(
-        "catchwater_game.node",
+        "catchwater_game.server.node",
         "--multi-host",
         *flags,
         "--ros-args",
@@ -81,7 +73,7 @@ def test_a_player_joins_through_the_discovery_server_up_starts(spawn, ros_env, t
         lan.run_in(
             "game",
             python_module(
-                "catchwater_game.cli",
+                "catchwater_game.ops.cli",
                 "up",
                 "--discovery-server",
                 "--no-viz",
@@ -101,7 +93,7 @@ def test_a_player_joins_through_the_discovery_server_up_starts(spawn, ros_env, t
     assert up.alive(), log
     # A super client sees the whole graph through the server, also topics it neither reads nor writes.
     doctor = spawn(
-        lan.run_in("player", python_module("catchwater_game.cli", "doctor", "--wait", "60")),
+        lan.run_in("player", python_module("catchwater_game.ops.cli", "doctor", "--wait", "60")),
         name="doctor",
         env=player_env,
     )

@@ -16,8 +16,10 @@ import time
 from pathlib import Path
 
 import pytest
+from launch_support import REDUCED, write_params
 from ros_fixtures import python_module, wait_until
 
+from catchwater_game.ops.launcher import entry_point, strays
 from catchwater_msgs_py import node_main
 
 #: Seconds from the signal to the exit (issue: within 3 s every time).
@@ -28,7 +30,9 @@ SLOW = str(Path(__file__).parent / "peers" / "slow_to_stop.py")
 
 def _node_argv(node: str, tmp_path: Path, k: int) -> list[str]:
     if node == "game":
-        return python_module("catchwater_game.node", "--ros-args", "-p", f"journal_path:={tmp_path / f'j{k}.sqlite'}")
+        return python_module(
+            "catchwater_game.server.node", "--ros-args", "-p", f"journal_path:={tmp_path / f'j{k}.sqlite'}"
+        )
     if node == "sim":
         return python_module("catchwater_sim.node")
     return python_module("viz.node", "--ros-args", "-p", f"save:={tmp_path / f'v{k}.rrd'}")
@@ -77,14 +81,11 @@ def test_a_shutdown_past_its_deadline_ends_the_process(spawn):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGKILL], ids=lambda s: s.name)
 def test_catchwater_up_ended_at_a_random_moment_leaves_no_process_behind(sig, spawn, tmp_path, ros_env):
-    from launch_support import REDUCED, write_params
-
-    from catchwater_game.launcher import entry_point, strays
 
     params = write_params(tmp_path / "game.yaml", REDUCED)
     argv = ["up", "--params", str(params), "--runs-dir", str(tmp_path / "runs"), "--save", str(tmp_path / "g.rrd")]
     argv += ["--bot", "ann:greedy", "--bot", "ben:random", "--bot-rain-after", "3"]
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    up = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name="up")
     wait_until(lambda: "ann: joined as player" in up.output(), 90, "the bots to sit down")
     time.sleep(random.Random(sig.name).uniform(0.0, 8.0))  # the random moment: building, rain or the end
     domain = ros_env["ROS_DOMAIN_ID"]

@@ -7,29 +7,31 @@ import signal
 import time
 
 import pytest
+from catchwater_msgs.msg import PlayerScore, Scores, World
+from rclpy.duration import Duration
 from ros_fixtures import wait_until
+from std_msgs.msg import String
 
 from catchwater_bag import bag
-from catchwater_game.launcher import entry_point
+from catchwater_bag.recorder import ByteBudget
+from catchwater_game.ops.launcher import entry_point
 from catchwater_msgs_py import topics
 
 TIMEOUT_S = 60.0
 
 
 def rclpy_duration(seconds: float):
-    from rclpy.duration import Duration
 
     return Duration(seconds=seconds)
 
 
 def _record(spawn, output):
-    proc = spawn(entry_point("catchwater", "catchwater_game.cli", "record", "--output", str(output)), name="record")
+    proc = spawn(entry_point("catchwater", "catchwater_game.ops.cli", "record", "--output", str(output)), name="record")
     wait_until(lambda: "recording every" in proc.output(), TIMEOUT_S, f"the recorder to start ({proc.log_path})")
     return proc
 
 
 def _scores(i: int):
-    from catchwater_msgs.msg import PlayerScore, Scores
 
     msg = Scores(sim_time=0.1 * i, rain_time=0.1 * i, delivered=0.001 * i, fallen=0.002 * i)
     msg.players = [PlayerScore(player=1, volume=0.0005 * i, fair_share=0.0004 * i, ratio=1.25)]
@@ -39,7 +41,6 @@ def _scores(i: int):
 
 def _publish_until_recorded(probe, proc, output, count: int, first: int = 0):
     """Publish Scores ``first`` .. ``first + count - 1`` once the recorder has subscribed to the topic."""
-    from catchwater_msgs.msg import Scores
 
     pub = probe.publisher(Scores, topics.SCORES)
     wait_until(lambda: f"recording {topics.SCORES}" in proc.output(), TIMEOUT_S, "the recorder to find the topic")
@@ -55,7 +56,6 @@ def _recorded(directory) -> list:
 
 
 def test_sigterm_closes_a_complete_bag_with_every_message(spawn, probe, tmp_path):
-    from catchwater_msgs.msg import World
 
     output = tmp_path / "bag"
     proc = _record(spawn, output)
@@ -80,7 +80,6 @@ def test_sigterm_closes_a_complete_bag_with_every_message(spawn, probe, tmp_path
 def test_only_the_games_topics_as_their_own_types_are_recorded(spawn, probe, tmp_path):
     """Anyone can publish anything under /catchwater: an invented topic, or another type on a game topic,
     adds nothing to the bag."""
-    from std_msgs.msg import String
 
     output = tmp_path / "bag"
     proc = _record(spawn, output)
@@ -100,7 +99,6 @@ def test_only_the_games_topics_as_their_own_types_are_recorded(spawn, probe, tmp
 
 
 def test_a_topic_beyond_its_byte_rate_is_cut_to_it():
-    from catchwater_bag.recorder import ByteBudget
 
     now = [0.0]
     budget = ByteBudget(1000, clock=lambda: now[0])
@@ -127,7 +125,7 @@ def test_a_recorder_killed_with_9_leaves_a_bag_that_recover_restores(spawn, prob
         bag.topics(output)
 
     fixed = tmp_path / "fixed"
-    cli = entry_point("catchwater", "catchwater_game.cli", "bag", "recover", str(output), str(fixed))
+    cli = entry_point("catchwater", "catchwater_game.ops.cli", "bag", "recover", str(output), str(fixed))
     recover = spawn(cli, name="recover")
     assert recover.wait_exit(TIMEOUT_S) == 0, recover.output()
     assert "recovered" in recover.output()
@@ -143,7 +141,7 @@ def test_record_refuses_a_directory_in_use(spawn, tmp_path):
     output = tmp_path / "bag"
     output.mkdir()
     (output / "something").write_text("x")
-    proc = spawn(entry_point("catchwater", "catchwater_game.cli", "record", "--output", str(output)), name="record")
+    proc = spawn(entry_point("catchwater", "catchwater_game.ops.cli", "record", "--output", str(output)), name="record")
     assert proc.wait_exit(TIMEOUT_S) == 2
     assert "not empty" in proc.output()
 
@@ -151,7 +149,7 @@ def test_record_refuses_a_directory_in_use(spawn, tmp_path):
 def test_up_with_record_leaves_a_bag_beside_the_recording(spawn, tmp_path):
     rrd = tmp_path / "game.rrd"
     argv = ["up", "--save", str(rrd), "--record", "--runs-dir", str(tmp_path / "runs")]
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    up = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name="up")
 
     def started() -> bool:
         out = up.output()

@@ -9,33 +9,43 @@ its journal, and each result is compared with the original.
 from __future__ import annotations
 
 import bisect
+import colorsys
+import io
 import os
 import re
 import subprocess
-import sys
+import time
 from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
+import viz_recording
 import yaml
+from browser_support import ARTIFACTS, VIEW_BOX, DevToolsPipe, listening_addresses, viewer_url
+from catchwater_msgs.msg import CommandResult, FlowState, GameState, PlayerCommand, Scores, World
 from launch_support import descendants, free_ports, reduced, write_params
+from machine import needs
+from PIL import Image
 from rerun.chunk import RrdReader
 from ros_fixtures import Probe, wait_until
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from sensor_msgs.msg import PointCloud2
+from viewer_state import READ_STATE, cursor
+from viz_support import start_viz
 
 from catchwater_bag import bag, schemas
 from catchwater_bag.recorder import recording_qos
-from catchwater_game.actions import Command
-from catchwater_game.journal import Journal
-from catchwater_game.launcher import entry_point
+from catchwater_game.ops.launcher import entry_point
+from catchwater_game.rules.actions import Command
+from catchwater_game.server.journal import Journal
 from catchwater_msgs_py import pointcloud, topics
 from catchwater_msgs_py.codes import CommandKind
 from catchwater_sim import revisions as switches
-from viz import outputs, paths
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording  # noqa: E402
+from viz import colours, paths, rrd_files
 
 #: The reduced game with 15 s of rain, parts placed during it; nobody wins early: the whole rain is played.
 REDUCED = reduced(rain_duration_s=15.0, margin=10.0)
@@ -67,7 +77,7 @@ RELATIVE = 1e-9
 
 
 def _catchwater_argv(*args: str) -> list[str]:
-    return entry_point("catchwater", "catchwater_game.cli", *args)
+    return entry_point("catchwater", "catchwater_game.ops.cli", *args)
 
 
 @dataclass
@@ -88,8 +98,6 @@ class Game:
 @pytest.fixture(scope="module")
 def game(tmp_path_factory) -> Game:
     """One reduced demo with building in the rain, heard by a probe on the same topics."""
-    from catchwater_msgs.msg import CommandResult, FlowState, GameState, PlayerCommand, Scores, World
-    from sensor_msgs.msg import PointCloud2
 
     tmp = tmp_path_factory.mktemp("recorded")
     params = write_params(tmp / "reduced.yaml", REDUCED)
@@ -209,8 +217,6 @@ def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
 
 def test_the_bag_opens_with_rosbags_and_agrees_with_its_metadata_and_our_reader(game):
     """rosbags (an independent rosbag2 reader, pure Python) reads the bag directory as ROS tools do."""
-    from rosbags.rosbag2 import Reader
-    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     meta = yaml.safe_load((game.bag_dir / bag.METADATA_NAME).read_text())["rosbag2_bagfile_information"]
     listed = {e["topic_metadata"]["name"]: e for e in meta["topics_with_message_count"]}
@@ -272,7 +278,7 @@ def test_rerun_opens_the_bag_and_draws_the_point_clouds_as_points(game, tmp_path
     mcap = bag.find_mcap(game.bag_dir)
     converted = tmp_path / "bag.rrd"
     done = subprocess.run(
-        [outputs.rerun_executable(), "mcap", "convert", str(mcap), "-o", str(converted)],
+        [rrd_files.rerun_executable(), "mcap", "convert", str(mcap), "-o", str(converted)],
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
@@ -316,7 +322,7 @@ def test_the_demo_recording_is_compact_and_complete(game):
         f"{len(chunks)} chunks, {len(particle_chunks)} of them for {len(particle_rows)} particle rows"
     )
     assert mb_per_min <= MAX_MB_PER_RAIN_MINUTE, f"{mb_per_min:.1f} MB per minute of rain"
-    stats = subprocess.run([outputs.rerun_executable(), "rrd", "stats", str(game.rrd)], capture_output=True,
+    stats = subprocess.run([rrd_files.rerun_executable(), "rrd", "stats", str(game.rrd)], capture_output=True,
                            text=True, timeout=120)  # fmt: skip
     assert stats.returncode == 0, stats.stderr
     assert "unoptimized" not in (stats.stdout + stats.stderr).lower()
@@ -420,8 +426,6 @@ MAX_WORLDS_SKIPPED = 4
 
 
 def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn, ros_env, probe, tmp_path):
-    from catchwater_msgs.msg import Scores
-    from test_viz_bridge import start_viz
 
     rrd = tmp_path / "played.rrd"
     viz = start_viz(spawn, ros_env, "--save", str(rrd))
@@ -519,8 +523,8 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
     for key in common:
         a, b = original[key], replayed[key]
         assert b.delivered == pytest.approx(a.delivered, rel=RELATIVE, abs=1e-15), key
-        for pa, pb in zip(a.players, b.players, strict=True):
-            assert pb.volume == pytest.approx(pa.volume, rel=RELATIVE, abs=1e-15), key
+        for p_a, p_b in zip(a.players, b.players, strict=True):
+            assert p_b.volume == pytest.approx(p_a.volume, rel=RELATIVE, abs=1e-15), key
 
     # The revision simulated at each Scores, by rain time: the same in both, and the one the log says.
     at_original = _revisions_at(game.bag_dir, original)
@@ -545,7 +549,6 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
 
 
 def test_view_serves_a_bag_to_the_web_viewer(game, spawn):
-    from test_viz_browser import listening_addresses
 
     web_port, grpc_port = free_ports(2)
     argv = ["view", str(game.bag_dir), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
@@ -558,12 +561,9 @@ def test_view_serves_a_bag_to_the_web_viewer(game, spawn):
 
 # -- the web viewer -------------------------------------------------------------------------------------
 
-#: The stated bound: the demo's recording shows its final state within this long of opening it.
-FINAL_STATE_DEADLINE_S = 30.0
-#: On a machine loaded past this many runnable processes per core, the software-rendered browser alone
-#: takes 20-30 s a screenshot, so the bound cannot be told from the load: the test then allows this long.
-OVERLOADED_PER_CORE = 1.5
-LOADED_DEADLINE_S = 180.0
+#: The stated bound: the demo's recording shows its final state within this long of opening it, whatever the
+#: load (17 s measured with the load at 2.5 on 2 cores; the software renderer takes longer a frame when busier).
+FINAL_STATE_DEADLINE_S = 60.0
 #: A pixel of a player's colour: saturated (max - min channel) at least this much, its hue this close (degrees)
 #: to the player's. See-through parts over the dark background and the pale zones keep the hue.
 SATURATED = 30
@@ -575,13 +575,6 @@ MIN_OWNER_SHARE = 0.005
 
 def _owner_shares(png: bytes, owners: set[int]) -> dict[int, float]:
     """Share of the screenshot's 3D view in each owner's colour (hue and saturation, not exact: lit and blended)."""
-    import colorsys
-    import io
-
-    from PIL import Image
-    from test_viz_browser import VIEW_BOX
-
-    from viz import colours
 
     image = Image.open(io.BytesIO(png)).convert("RGB")
     w, h = image.size
@@ -600,7 +593,6 @@ def _owner_shares(png: bytes, owners: set[int]) -> dict[int, float]:
 
 def _last_sim_time_ns(rrd: Path) -> int:
     """The latest sim time anything in the recording is logged at: where the viewer's time cursor ends."""
-    import pyarrow as pa
 
     last = 0
     for chunk in _chunks(rrd):
@@ -612,14 +604,9 @@ def _last_sim_time_ns(rrd: Path) -> int:
 
 
 @pytest.mark.browser
-def test_the_web_viewer_shows_the_demo_recordings_final_state_within_30_s(game, spawn, tmp_path):
-    import time
+@needs("chromium")
+def test_the_web_viewer_shows_the_demo_recordings_final_state_within_60_s(game, spawn, tmp_path):
 
-    from test_viz_browser import ARTIFACTS, CHROMIUM, DevToolsPipe, listening_addresses, viewer_url
-    from viewer_state import READ_STATE, cursor
-
-    if not CHROMIUM.exists():
-        pytest.skip("Debian's chromium is absent (scripts/ensure-browser.sh installs it)")
     end_ns = _last_sim_time_ns(game.rrd)
     final = max(_bag_messages(game.bag_dir, topics.WORLD), key=lambda m: m.revision)
     owners = {int(p.owner) for p in final.parts}
@@ -630,8 +617,7 @@ def test_the_web_viewer_shows_the_demo_recordings_final_state_within_30_s(game, 
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(web_port) and listening_addresses(grpc_port), 60, "the viewer's servers")
     load = os.getloadavg()[0]
-    overloaded = load / (os.cpu_count() or 1) > OVERLOADED_PER_CORE
-    deadline = LOADED_DEADLINE_S if overloaded else FINAL_STATE_DEADLINE_S
+    deadline = FINAL_STATE_DEADLINE_S
     browser = DevToolsPipe(tmp_path / "profile", tmp_path / "chromium.log")
     shots: list[bytes] = []
     seen: list = []

@@ -8,11 +8,16 @@ import sys
 import time
 from pathlib import Path
 
+from catchwater_msgs.msg import CommandResult, PlayerCommand
+from catchwater_msgs.srv import JoinGame
 from players_support import joined, start_game, wait_phase
 from ros_fixtures import wait_until
 
-from catchwater_msgs_py import auth, signing, topics
+from catchwater_game.server import node as game_node
+from catchwater_game.server.journal import Journal
+from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import NO_SEAT, JoinCode, Phase, ResultCode
+from catchwater_trust import auth, signing
 
 #: How often a replay goes out again until its answer is heard.
 RESEND_S = 1.0
@@ -40,7 +45,6 @@ def _signed_answer(results, cmd, after: int = 0, resend=None):
 
 
 def test_a_refused_but_verified_command_replayed_after_a_game_restart_is_stale(probe, spawn, tmp_path, clients):
-    from catchwater_msgs.msg import CommandResult, PlayerCommand
 
     seen = probe.subscribe(PlayerCommand, topics.COMMAND)
     results = probe.subscribe(CommandResult, topics.COMMAND_RESULT)
@@ -80,7 +84,6 @@ def test_a_refused_but_verified_command_replayed_after_a_game_restart_is_stale(p
 
 
 def test_players_are_all_answered_through_a_keyless_flood_and_joins_are_limited(probe, spawn, tmp_path, clients):
-    from catchwater_msgs.srv import JoinGame
 
     start_game(spawn, tmp_path, max_spectators=4, join_burst=5, join_rate_per_s=0.001)
     alice, bob = joined("alice", tmp_path / "state"), joined("bob", tmp_path / "state")
@@ -130,10 +133,6 @@ def test_seated_players_are_answered_through_replayed_and_refused_floods_that_ge
     commands at 1 kHz (each refused): every seated player's command is answered, the floods get no more
     answers than their budgets allow, and every refused seq is spent in the journal all the same.
     bench/bench_flood.py --mode replay --mode spectator times the same floods."""
-    from catchwater_msgs.msg import CommandResult
-
-    from catchwater_game import node as game_node
-    from catchwater_game.journal import Journal
 
     results = probe.subscribe(CommandResult, topics.COMMAND_RESULT)
     journal = tmp_path / "journal.sqlite"

@@ -5,16 +5,12 @@ up on after the limit; unscheduled and skipped revisions."""
 from __future__ import annotations
 
 import dataclasses
-import sys
-from pathlib import Path
 
 import pytest
+import sim_worlds
 
 from catchwater_sim import revisions
 from catchwater_sim.revisions import Arrival, GiveUp, Release, Run, Schedule, Switch, Wait
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import sim_worlds  # noqa: E402
 
 FRAME_DT = 1.0 / 30.0
 BASE = sim_worlds.catcher_over_pipe()

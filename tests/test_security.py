@@ -5,13 +5,17 @@ from __future__ import annotations
 import math
 
 import pytest
+from catchwater_msgs.msg import Part, PlayerCommand, PlayerScore, Scores, SimStats, World
+from rclpy.serialization import deserialize_message, serialize_message
 
-from catchwater_game.actions import Command, Join, ScoreReport
-from catchwater_game.game_config import GameConfig
-from catchwater_game.journal import Journal
-from catchwater_game.rules import Game, name_skeleton
-from catchwater_msgs_py import auth, signing, topics
+from catchwater_game.rules.actions import Command, Join, ScoreReport
+from catchwater_game.rules.config import ConfigError, GameConfig
+from catchwater_game.rules.game import Game, name_skeleton
+from catchwater_game.server.journal import Journal
+from catchwater_game.server.node import FloodGuard, TokenBucket
+from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, Phase, ResultCode
+from catchwater_trust import auth, signing, wire
 from catchwater_trust.gate import Gate, RateLimitedWarnings
 
 P = 2**255 - 19
@@ -25,7 +29,6 @@ def _game(**config) -> Game:
 
 
 def test_a_frame_id_of_65536_bytes_or_more_has_a_mac_and_it_verifies():
-    from catchwater_msgs.msg import PlayerCommand
 
     key = bytes(range(32))
     for length in (65_535, 65_536, 200_000):
@@ -156,7 +159,6 @@ def test_spent_seqs_survive_reopening_the_journal_and_never_go_down(tmp_path):
 
 
 def _signed_world(signer, revision=3, sec=100):
-    from catchwater_msgs.msg import Part, World
 
     msg = World(revision=revision, size=[4, 4, 4], cell_size=0.5)
     msg.header.stamp.sec = sec
@@ -172,8 +174,6 @@ def keys(tmp_path):
 
 
 def test_every_bit_of_a_signed_world_is_covered(keys):
-    from catchwater_msgs.msg import World
-    from rclpy.serialization import deserialize_message, serialize_message
 
     signer = signing.Signer(signing.GAME, keys)
     verifier = signing.Verifier(signing.GAME, keys)
@@ -199,7 +199,6 @@ def test_every_bit_of_a_signed_world_is_covered(keys):
 
 
 def test_the_gate_drops_forgeries_replays_and_bad_content_with_one_warning_per_topic_per_period(keys):
-    from catchwater_msgs.msg import Scores
 
     lines: list[str] = []
     gate = Gate(lines.append, keys)
@@ -222,7 +221,6 @@ def test_the_gate_drops_forgeries_replays_and_bad_content_with_one_warning_per_t
 
 def test_a_report_before_any_world_is_dropped_without_a_warning_and_one_of_the_game_is_admitted_after(keys):
     """The sim is often heard before the game's World (start-up order): no game to check it against yet."""
-    from catchwater_msgs.msg import Scores
 
     lines: list[str] = []
     gate = Gate(lines.append, keys)
@@ -260,7 +258,6 @@ def test_rate_limited_warnings_count_what_they_hold_back():
 
 
 def _world_msg(**fields):
-    from catchwater_msgs.msg import Part, World
 
     msg = World(revision=2, size=[4, 4, 4], cell_size=1.0)
     msg.parts = [Part(id=1, type=1, cell=[0, 0, 0])]
@@ -280,14 +277,12 @@ def _world_msg(**fields):
     ],
 )
 def test_a_world_no_game_could_send_is_refused_before_anything_is_built(change, words):
-    from catchwater_trust import wire
 
     assert wire.check_world(_world_msg()) is None
     assert words in wire.check_world(_world_msg(**change))
 
 
 def test_a_world_with_an_unknown_part_type_is_refused_and_clients_never_see_it():
-    from catchwater_trust import wire
 
     msg = _world_msg()
     msg.parts[0].type = 99
@@ -295,7 +290,6 @@ def test_a_world_with_an_unknown_part_type_is_refused_and_clients_never_see_it()
 
 
 def test_a_game_config_beyond_what_receivers_build_is_refused():
-    from catchwater_game.game_config import ConfigError
 
     with pytest.raises(ConfigError, match="beyond"):
         GameConfig(size=(2048, 4, 4))
@@ -304,7 +298,6 @@ def test_a_game_config_beyond_what_receivers_build_is_refused():
 
 
 def test_the_flood_budget_answers_a_burst_then_a_rate_per_sender_and_overall():
-    from catchwater_game.node import FloodGuard, TokenBucket
 
     now = [0.0]
     bucket = TokenBucket(2.0, 3.0, clock=lambda: now[0])
@@ -336,9 +329,6 @@ def test_the_flood_budget_answers_a_burst_then_a_rate_per_sender_and_overall():
 def test_sim_stats_a_display_cannot_hold_are_dropped_at_the_gate(field, value):
     """One unsigned SimStats with step 2**63 once ended a game: the viz took it as its Rerun step, the next
     particle frame overflowed and the bridge exited. Every field is range-checked before anyone acts on it."""
-    from catchwater_msgs.msg import SimStats
-
-    from catchwater_trust.gate import Gate
 
     good = SimStats(particles=900, step=4000, sim_time=12.5, frame_ms=20.0, substeps=10, dt=3e-3, real_time_factor=1.0)
     gate = Gate(lambda text: None)
@@ -349,9 +339,6 @@ def test_sim_stats_a_display_cannot_hold_are_dropped_at_the_gate(field, value):
 
 def test_an_oversized_unsigned_scores_is_refused_by_its_size_before_its_signature_is_checked(tmp_path):
     """A 10 MB forged Scores once held the game node 2.2 s while its signature was hashed."""
-    from catchwater_msgs.msg import PlayerScore, Scores
-
-    from catchwater_trust.gate import Gate
 
     class Counting:
         calls = 0

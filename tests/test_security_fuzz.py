@@ -9,17 +9,40 @@ from __future__ import annotations
 
 import math
 
+from catchwater_msgs.msg import (
+    CommandResult,
+    Cursor,
+    Cursors,
+    FlowState,
+    GameEvent,
+    GameState,
+    Link,
+    Part,
+    PartFlow,
+    Player,
+    PlayerCommand,
+    PlayerScore,
+    RainControl,
+    Scores,
+    SimStats,
+    World,
+    Zone,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from rclpy.serialization import serialize_message
 
-from catchwater_game.actions import Command, Join, ScoreReport, Tick
-from catchwater_game.game_config import GameConfig
-from catchwater_game.journal import Journal
-from catchwater_game.rules import Game
-from catchwater_msgs_py import auth, command_cdr, topics
+from catchwater_game.players.client import world_from_msg, zone_from_msg
+from catchwater_game.rules.actions import Command, Join, ScoreReport, Tick
+from catchwater_game.rules.config import GameConfig
+from catchwater_game.rules.game import Game
+from catchwater_game.server.journal import Journal
+from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind
-from catchwater_trust import wire
+from catchwater_sim import messages
+from catchwater_trust import auth, command_cdr, wire
 from catchwater_trust.gate import CHECKS, Gate
+from catchwater_trust.signing import SIGNER_OF
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 floats = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, 1.0, -0.0, 0.5, 1e308])
@@ -82,7 +105,6 @@ def test_the_command_path_never_raises_and_journals_exactly_what_it_accepts(tmp_
 
 
 def _command_msg(draw):
-    from catchwater_msgs.msg import PlayerCommand
 
     cmd = PlayerCommand(
         player=draw(u32), seq=draw(u64), kind=draw(u8), part_type=draw(u8), axis=draw(u8), orientation=draw(u8)
@@ -102,7 +124,6 @@ def _command_msg(draw):
 @SETTINGS
 @given(data=st.data())
 def test_the_raw_command_reader_agrees_with_rclpy_and_never_raises(data):
-    from rclpy.serialization import serialize_message
 
     cmd = _command_msg(data.draw)
     raw = serialize_message(cmd)
@@ -133,7 +154,6 @@ def _quaternion(draw, q):
 
 
 def _world(draw):
-    from catchwater_msgs.msg import Link, Part, World, Zone
 
     size = draw(st.lists(st.integers(-2, 12) | st.integers(-(2**31), 2**31 - 1), min_size=3, max_size=3))
     msg = World(revision=draw(u64 | st.integers(0, 5)), size=size, cell_size=draw(floats | st.sampled_from([1.0])))
@@ -153,7 +173,6 @@ def _world(draw):
 
 
 def _game_state(draw):
-    from catchwater_msgs.msg import GameEvent, GameState, Player
 
     msg = GameState(
         phase=draw(st.integers(0, 6)), current_player=draw(st.integers(0, 5)), winner=draw(st.integers(0, 5))
@@ -170,7 +189,6 @@ def _game_state(draw):
 
 
 def _scores(draw):
-    from catchwater_msgs.msg import PlayerScore, Scores
 
     msg = Scores(sim_time=draw(floats), rain_time=draw(floats), rain_over=draw(st.booleans()))
     msg.fallen, msg.in_flight, msg.in_catchers, msg.in_pipes, msg.delivered, msg.lost = (draw(floats) for _ in range(6))
@@ -183,7 +201,6 @@ def _scores(draw):
 
 
 def _flows(draw):
-    from catchwater_msgs.msg import FlowState, PartFlow
 
     msg = FlowState(world_revision=draw(u64), sim_time=draw(floats))
     for _ in range(draw(st.integers(0, 4))):
@@ -195,7 +212,6 @@ def _flows(draw):
 
 
 def _rain(draw):
-    from catchwater_msgs.msg import RainControl
 
     return RainControl(
         raining=draw(st.booleans()),
@@ -207,7 +223,6 @@ def _rain(draw):
 
 
 def _result(draw):
-    from catchwater_msgs.msg import CommandResult
 
     return CommandResult(
         player=draw(u32), seq=draw(u64), kind=draw(u8), accepted=draw(st.booleans()), code=draw(u8), reason=draw(text)
@@ -215,7 +230,6 @@ def _result(draw):
 
 
 def _cursors(draw):
-    from catchwater_msgs.msg import Cursor, Cursors
 
     msg = Cursors()
     for _ in range(draw(st.integers(0, 3))):
@@ -225,7 +239,6 @@ def _cursors(draw):
 
 
 def _sim_stats(draw):
-    from catchwater_msgs.msg import SimStats
 
     msg = SimStats(particles=draw(u32), step=draw(u64), substeps=draw(u32))
     msg.sim_time, msg.frame_ms, msg.sph_ms, msg.dt, msg.real_time_factor = (draw(floats) for _ in range(5))
@@ -248,8 +261,6 @@ UNSIGNED = frozenset({topics.SIM_STATS})
 
 def _use(topic: str, msg) -> None:
     """What each consumer does with an admitted message; must not raise."""
-    from catchwater_game.client import world_from_msg, zone_from_msg
-    from catchwater_sim import messages
 
     if topic == topics.WORLD:
         world_from_msg(msg)
@@ -294,7 +305,6 @@ def test_the_gate_drops_every_unsigned_message_on_a_signed_topic_without_raising
 
 
 def test_every_signed_topic_has_a_check_and_a_fuzzer():
-    from catchwater_msgs_py.signing import SIGNER_OF
 
     assert set(SIGNER_OF) <= set(CHECKS) == set(BUILDERS)
     assert CommandKind.LEAVE in set(CommandKind)

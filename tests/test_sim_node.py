@@ -5,20 +5,22 @@ carries on after kill -9 without its scores ever going backwards."""
 from __future__ import annotations
 
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+import sim_worlds
+from catchwater_msgs.msg import FlowState, RainControl, Scores, SimStats, World
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from ros_fixtures import python_module, signed, wait_until
+from sensor_msgs.msg import PointCloud2
 
 from catchwater_model.parts import PIPE_RADIUS
 from catchwater_msgs_py import stamps, topics
 from catchwater_msgs_py.pointcloud import from_pointcloud2, xyz_of
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import sim_worlds  # noqa: E402
+from catchwater_sim.config import MM_PER_H_IN_M_PER_S
+from catchwater_sim.node import RealTimeMeter
 
 INTENSITY_MM_H = 200_000.0
 FRAME_RATE_HZ = 30.0
@@ -47,7 +49,6 @@ def start_sim(spawn, state_file: Path, name: str):
 def feed(probe, spec, duration_s: float = 0.0, seed: int = 4, rain_revision: int = 0):
     """Publish the world and a rain of ``duration_s`` simulated seconds (0: until switched off) on world
     revision ``rain_revision`` (0: any) as the game does: latched, once."""
-    from catchwater_msgs.msg import RainControl, World
 
     world_pub = probe.publisher(World, topics.WORLD)
     rain_pub = probe.publisher(RainControl, topics.RAIN)
@@ -76,8 +77,6 @@ def volume(scores, player: int) -> float:
 
 
 def test_sim_publishes_scores_with_an_exact_ledger_and_particles_at_its_frame_rate(probe, spawn, tmp_path):
-    from catchwater_msgs.msg import FlowState, Scores, SimStats
-    from sensor_msgs.msg import PointCloud2
 
     spec = sim_worlds.catcher_over_pipe()
     flows = probe.subscribe(FlowState, topics.FLOWS)
@@ -129,7 +128,6 @@ def test_a_rain_on_a_world_revision_the_sim_lacks_waits_for_it(probe, spawn, tmp
     """The game publishes the World before the rain, but a busy sim may read the rain first: it must not
     rain on the older world meanwhile (the scores would depend on its timing), and must start once the
     revision arrives."""
-    from catchwater_msgs.msg import Scores
 
     spec = sim_worlds.catcher_over_pipe()
     scores = probe.subscribe(Scores, topics.SCORES)
@@ -144,7 +142,6 @@ def test_a_rain_on_a_world_revision_the_sim_lacks_waits_for_it(probe, spawn, tmp
 
 
 def test_sim_killed_during_rain_carries_on_and_its_scores_never_go_backwards(probe, spawn, tmp_path):
-    from catchwater_msgs.msg import Scores
 
     spec = sim_worlds.catcher_over_pipe()
     state = tmp_path / "sim-state.json"
@@ -184,7 +181,6 @@ def test_a_bad_parameter_stops_the_node_with_its_name(spawn):
 
 
 def test_the_real_time_factor_is_frame_time_over_wall_time_between_frame_starts():
-    from catchwater_sim.node import RealTimeMeter
 
     dt = 1.0 / FRAME_RATE_HZ
     paced = RealTimeMeter(dt, window=10)
@@ -203,9 +199,6 @@ def test_the_real_time_factor_is_frame_time_over_wall_time_between_frame_starts(
 def test_in_real_processes_the_catcher_delivers_the_rain_on_its_rim_to_its_zone(probe, spawn, tmp_path):
     """Rain for a fixed simulated time over the catcher world; once it has all drained, each 1 m² zone holds
     intensity × 1 m² × duration: zones 1 and 3 from the sky, zone 2 through the catcher and its pipe."""
-    from catchwater_msgs.msg import Scores
-
-    from catchwater_sim.config import MM_PER_H_IN_M_PER_S
 
     duration_s = 3.0
     spec = sim_worlds.catcher_over_pipe()
@@ -232,7 +225,6 @@ def test_in_real_processes_a_tee_splits_the_catch_into_equal_halves(probe, spawn
     """The catcher over the tee: over the steady second of the rain each pipe under the tee's arms carries
     half the catcher's transducer flow (FlowState), and the two mirror-image zones end up with equal water
     (Scores: sky rain plus their half; all of the catch to one side would make them differ by 40 %)."""
-    from catchwater_msgs.msg import FlowState, Scores
 
     duration_s = 4.0
     spec = sim_worlds.tee_split()
@@ -262,8 +254,6 @@ def test_in_real_processes_an_open_elbow_re_emits_its_flow_at_its_mouth(probe, s
     """The catcher over an elbow opening level towards +x at (2, 0.5, 1.5), sheltered from the rain: FlowState
     shows the elbow emitting what it receives, and the clouds show water just outside its mouth moving
     slower than any raindrop (the jet leaves at ~2 m/s, rain falls at 9 m/s)."""
-    from catchwater_msgs.msg import FlowState
-    from sensor_msgs.msg import PointCloud2
 
     spec = sim_worlds.open_elbow()
     elbow = part_at(spec, (1, 0, 1))
@@ -293,9 +283,6 @@ def test_in_real_processes_no_particle_is_ever_inside_a_pipe_wall(probe, spawn, 
     """Straight pipes in the rain (one catching it through its open top): every cloud that arrives over two
     simulated seconds of rain is checked (the stream is best effort; at least 90 % of the frames must
     arrive), none holds a particle inside a wall, while plenty of water comes near the walls."""
-    from catchwater_msgs.msg import Scores
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import PointCloud2
 
     spec = sim_worlds.pipes_in_the_rain()
     # Best effort as published, with room to queue: the test's own spinning must not drop clouds.

@@ -4,20 +4,16 @@ revision, and the frames that report status."""
 from __future__ import annotations
 
 import dataclasses
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+import sim_worlds
 
 from catchwater_sim.config import SimConfig
 from catchwater_sim.policy import RainRequest, StatusClock, WorldChange, world_change
 from catchwater_sim.sources import Rain
 from catchwater_sim.water import Water
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import sim_worlds  # noqa: E402
 
 FRAME_RATE_HZ = 30.0
 FRAME_DT = 1.0 / FRAME_RATE_HZ

@@ -10,11 +10,10 @@ discrete release being dt·e^(−dt/τ)/(1 − e^(−dt/τ)).
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+import sim_worlds
 
 from catchwater_model.parts import PIPE_RADIUS
 from catchwater_model.world import World
@@ -23,9 +22,6 @@ from catchwater_sim.flow import fill_for_flow
 from catchwater_sim.state_file import SavedState, StateFileError
 from catchwater_sim.water import SETTLE_LIMIT_S, Water
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec, from_world
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import sim_worlds  # noqa: E402
 
 #: Heavy rain: a 1 m² catcher counts ~440 particles/s, so a few seconds give percent statistics.
 INTENSITY_MM_H = 200_000.0

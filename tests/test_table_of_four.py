@@ -8,18 +8,14 @@ game (the lobby's start delay, the zones, the turns).
 from __future__ import annotations
 
 import re
-import shutil
-import sys
-from pathlib import Path
 
 import pytest
 import yaml
+from machine import needs
 from ros_fixtures import wait_until
+from terminal_support import Terminal
 
-from catchwater_game.launcher import entry_point
-
-sys.path.insert(0, str(Path(__file__).parent))
-from terminal_support import Terminal  # noqa: E402
+from catchwater_game.ops.launcher import entry_point
 
 PEOPLE = ("alice", "bob", "carol")
 BOT = "dora"
@@ -28,21 +24,21 @@ RULES = {"rain_duration_s": 8.0, "max_build_turns": 12, "min_delivered_m3": 0.2}
 BOUND_S = 240.0
 
 
-@pytest.mark.skipif(shutil.which("tmux") is None, reason="drives the clients through tmux, which is not installed")
+@needs("tmux")
 @pytest.mark.timeout(BOUND_S + 120)
 def test_three_people_in_terminals_and_a_bot_sit_down_one_by_one_and_play_to_a_four_row_table(spawn, tmp_path, ros_env):
     params = tmp_path / "short.yaml"
     params.write_text(yaml.safe_dump({"game": {"ros__parameters": RULES}}))
     up_argv = ["up", "--no-viz", "--params", str(params), "--runs-dir", str(tmp_path / "runs")]
     up = spawn(
-        entry_point("catchwater", "catchwater_game.cli", *up_argv, "--players", "3", "--bot", f"{BOT}:greedy"),
+        entry_point("catchwater", "catchwater_game.ops.cli", *up_argv, "--players", "3", "--bot", f"{BOT}:greedy"),
         name="up",
     )
     terms: dict[str, Terminal] = {}
     try:
         for i, name in enumerate(PEOPLE):
             play = ["play", "--name", name, "--state-dir", str(tmp_path / name)]
-            terms[name] = Terminal(entry_point("catchwater", "catchwater_game.cli", *play), ros_env,
+            terms[name] = Terminal(entry_point("catchwater", "catchwater_game.ops.cli", *play), ros_env,
                                    tmp_path / f"{name}.stderr")  # fmt: skip
             if i == len(PEOPLE) - 1:
                 break  # the last seat fills the table: building starts at once

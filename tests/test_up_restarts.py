@@ -12,23 +12,20 @@ from __future__ import annotations
 import os
 import re
 import signal
-import sys
 import time
 from pathlib import Path
 
 import pytest
-from launch_support import reduced, write_params
+import viz_recording
+from catchwater_msgs.msg import GameState, Scores, SimStats
+from launch_support import reduced, scripts_below, write_params
 from ros_fixtures import wait_until
-from test_launcher import _descendants
 
-from catchwater_game.actions import Command
-from catchwater_game.journal import Journal
-from catchwater_game.launcher import entry_point
+from catchwater_game.ops.launcher import entry_point
+from catchwater_game.rules.actions import Command
+from catchwater_game.server.journal import Journal
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import Phase
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording  # noqa: E402
 
 #: Seconds from a kill to the node publishing again. Measured on this 2-core machine in the rain, woken
 #: from its warm spare (launcher), 9 runs: sim 1.5-2.6 s, game 0.3-2.0 s, viz 0.4-1.1 s (what is left is
@@ -55,7 +52,6 @@ def _bots(launcher_pid: int) -> list[tuple[int, str]]:
 
 @pytest.mark.timeout(420)
 def test_the_sim_the_game_and_the_viz_killed_in_the_rain_come_back_and_the_game_ends(probe, spawn, tmp_path):
-    from catchwater_msgs.msg import GameState, Scores, SimStats
 
     params = write_params(tmp_path / "game.yaml", reduced(rain_duration_s=RAIN_S, score_wait_s=90.0))
     rrd, runs = tmp_path / "game.rrd", tmp_path / "runs"
@@ -64,11 +60,11 @@ def test_the_sim_the_game_and_the_viz_killed_in_the_rain_come_back_and_the_game_
     state = probe.subscribe(GameState, topics.GAME_STATE)
     scores = probe.subscribe(Scores, topics.SCORES)
     stats = probe.subscribe(SimStats, topics.SIM_STATS)
-    up = spawn(entry_point("catchwater", "catchwater_game.cli", *argv), name="up")
+    up = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name="up")
     scores.wait_for(lambda m: m.rain_time >= 3.0, 240, "3 s of rain")
 
     def kill(script: str) -> float:
-        pid = _descendants(up.pid)[script]
+        pid = scripts_below(up.pid)[script]
         os.kill(pid, signal.SIGKILL)
         return time.monotonic()
 

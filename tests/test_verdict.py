@@ -20,9 +20,10 @@ import sys
 from pathlib import Path
 
 import pytest
+from catchwater_msgs.msg import GameState, Scores
+from flow_support import DOWN, EAST, NORTH, SOUTH, WEST, orientation_for
 from players_support import game_argv
-from ros_fixtures import python_module
-from test_flow_support import DOWN, EAST, NORTH, SOUTH, WEST, orientation_for
+from ros_fixtures import Probe, python_module
 
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import Phase
@@ -67,7 +68,6 @@ class _Game:
     """One default game of two plans, started on ``env``'s domain with ``probe`` watching it."""
 
     def __init__(self, probe, spawn, where: Path, env: dict, v_plan: list, t_plan: list):
-        from catchwater_msgs.msg import GameState, Scores
 
         where.mkdir()
         self.state = probe.subscribe(GameState, topics.GAME_STATE)
@@ -114,7 +114,6 @@ def test_same_rain_through_pipes_of_any_length_draws_and_the_thief_wins_at_the_t
     probe, spawn, tmp_path, ros_env, second_env
 ):
     """Both games at once, each on a domain of its own (their rain at real time is most of the wait)."""
-    from ros_fixtures import Probe
 
     second = Probe("second_probe", domain_id=int(second_env["ROS_DOMAIN_ID"]))
     try:

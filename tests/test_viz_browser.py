@@ -10,125 +10,39 @@ the deadline. The PNGs are kept under test-artifacts/ and tmp_path.
 
 from __future__ import annotations
 
-import base64
-import fcntl
 import io
-import json
-import os
-import re
-import select
-import shutil
-import subprocess
-import sys
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
+import viz_recording as rec_read
+from browser_support import (
+    VIEW_BOX,
+    listening_addresses,
+    screenshot_when_rendered,
+    viewer_url,
+)
 from launch_support import free_ports
+from machine import needs
+from peers import viz_feeder as feed
 from PIL import Image
 from ros_fixtures import python_module, wait_until
-from test_viz_bridge import TIMEOUT_S, feeder, start_viz
-from test_viz_camera import project
+from viz_support import TIMEOUT_S, feeder, project, start_viz
 
 from viz import paths
 from viz.blueprint import camera
 
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_feeder as feed  # noqa: E402
-import viz_recording as rec_read  # noqa: E402
-
 pytestmark = pytest.mark.browser
 
-CHROMIUM = Path("/usr/bin/chromium")
-ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
-#: Software WebGL; WebGPU crashes headless here.
-CHROMIUM_FLAGS = [
-    "--headless=new", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-    "--ignore-gpu-blocklist", "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--no-first-run", "--window-size=1280,800", "--remote-debugging-pipe",
-]  # fmt: skip
 #: Particles per frame, all of them standing as one block of water (the feeder's pool).
 POINTS = 8000
 #: Frames per second of the feeder here: the picture needs a few, the browser needs the CPU.
 FEED_RATE_HZ = 5
-#: The 3D view's part of the 1280 × 800 window (fractions): left of the side column, between the top bar and
-#: the time panel.
-VIEW_BOX = (0.0, 0.045, 0.75, 0.955)
 #: Of the block's projected area (shrunk to its central part, so an edge pixel or two of framing does not
 #: matter), at least this share must show water; outside it (grown), at most the other share may.
 MIN_WATER_OVER_BLOCK = 0.6
 MAX_WATER_ELSEWHERE = 0.02
 #: Shrink / growth of the projected block about its centre for the two measurements.
 INNER_SCALE, OUTER_SCALE = 0.6, 1.5
-RENDER_TIMEOUT_S = 120.0
-SCREENSHOT_INTERVAL_S = 1.0
-
-
-def _above_4(fd: int) -> int:
-    """``fd`` moved to a number above 4 (close-on-exec, as os.pipe makes it)."""
-    moved = fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 5)
-    os.close(fd)
-    return moved
-
-
-class DevToolsPipe:
-    """A headless chromium driven over --remote-debugging-pipe (NUL-separated JSON, we write fd 3, read fd 4)."""
-
-    def __init__(self, profile: Path, log: Path, flags: list[str] | None = None):
-        # Above fd 4, so that wiring them to fds 3/4 in the child cannot overwrite one with the other.
-        to_child, self._write = (_above_4(fd) for fd in os.pipe())
-        self._read, from_child = (_above_4(fd) for fd in os.pipe())
-
-        def wire_fds():
-            os.dup2(to_child, 3)
-            os.dup2(from_child, 4)
-
-        self._log = open(log, "wb")  # noqa: SIM115 — closed in close()
-        argv = [str(CHROMIUM), *(flags or CHROMIUM_FLAGS), f"--user-data-dir={profile}", "about:blank"]
-        self.proc = subprocess.Popen(argv, preexec_fn=wire_fds, close_fds=False, stdin=subprocess.DEVNULL,
-                                     stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)  # fmt: skip
-        os.close(to_child)
-        os.close(from_child)
-        self._buffer = b""
-        self._id = 0
-
-    def call(self, method: str, params: dict | None = None, session: str | None = None, timeout: float = 60.0):
-        self._id += 1
-        message = {"id": self._id, "method": method, "params": params or {}}
-        if session:
-            message["sessionId"] = session
-        os.write(self._write, json.dumps(message).encode() + b"\0")
-        deadline = time.monotonic() + timeout
-        while True:
-            while b"\0" in self._buffer:
-                raw, self._buffer = self._buffer.split(b"\0", 1)
-                reply = json.loads(raw)
-                if reply.get("id") == self._id:
-                    if "error" in reply:
-                        raise RuntimeError(f"{method}: {reply['error']}")
-                    return reply["result"]
-            left = deadline - time.monotonic()
-            if left <= 0 or self.proc.poll() is not None:
-                raise AssertionError(f"chromium gave no answer to {method} (exit code {self.proc.poll()})")
-            ready, _, _ = select.select([self._read], [], [], left)
-            if ready:
-                self._buffer += os.read(self._read, 1 << 20)
-
-    def open(self, url: str) -> str:
-        """Open ``url`` in a new tab; returns the session that drives it."""
-        target = self.call("Target.createTarget", {"url": url})["targetId"]
-        return self.call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
-
-    def screenshot(self, session: str) -> bytes:
-        return base64.b64decode(self.call("Page.captureScreenshot", {"format": "png"}, session=session)["data"])
-
-    def close(self) -> None:
-        os.close(self._write)
-        os.close(self._read)
-        self.proc.kill()
-        self.proc.wait(timeout=10)
-        self._log.close()
 
 
 def water_pixels(pixels: np.ndarray) -> np.ndarray:
@@ -199,47 +113,7 @@ def water_over_block(png: bytes) -> bool:
     return over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE
 
 
-def listening_addresses(port: int) -> set[str]:
-    """Local IPv4 addresses with a TCP socket listening on ``port`` (from /proc/net/tcp)."""
-    found = set()
-    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
-        local, _remote, state = line.split()[1:4]
-        address, hex_port = local.split(":")
-        if state == "0A" and int(hex_port, 16) == port:  # 0A: LISTEN
-            found.add(".".join(str(b) for b in reversed(bytes.fromhex(address))))
-    return found
-
-
-def screenshot_when_rendered(url: str, tmp_path: Path, name: str) -> bytes:
-    """The first screenshot of ``url`` whose 3D view shows the water over the block (fails at the deadline);
-    the last one taken is kept as PNG."""
-    browser = DevToolsPipe(tmp_path / f"{name}-profile", tmp_path / f"{name}-chromium.log")
-    shots: list[bytes] = []
-    try:
-        tab = browser.open(url + "&renderer=webgl")
-
-        def rendered():
-            shots.append(browser.screenshot(tab))
-            return water_over_block(shots[-1])
-
-        wait_until(rendered, RENDER_TIMEOUT_S, f"the water over the block in the browser ({name})",
-                   SCREENSHOT_INTERVAL_S)  # fmt: skip
-    finally:
-        browser.close()
-        if shots:
-            ARTIFACTS.mkdir(exist_ok=True)
-            (tmp_path / f"{name}.png").write_bytes(shots[-1])
-            shutil.copy(tmp_path / f"{name}.png", ARTIFACTS / f"{name}.png")
-    return shots[-1]
-
-
-def viewer_url(proc) -> str:
-    found = wait_until(lambda: re.search(r"(http://127\.0\.0\.1:\d+/\?url=\S+)", proc.output()), TIMEOUT_S,
-                       f"the web viewer URL (log: {proc.log_path})")  # fmt: skip
-    return found.group(1)
-
-
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian's chromium is absent (scripts/ensure-browser.sh installs it)")
+@needs("chromium")
 def test_the_web_viewer_shows_the_water_and_the_game_live_and_from_the_saved_recording(tmp_path, spawn, ros_env):
     web_port, grpc_port = free_ports(2)
     rrd = tmp_path / "browser.rrd"
@@ -253,7 +127,7 @@ def test_the_web_viewer_shows_the_water_and_the_game_live_and_from_the_saved_rec
     wait_until(lambda: "FEEDER DONE 1" in source.proc.output(), TIMEOUT_S, "the feeder to publish")
     source.proc.stop()  # the bridge's server holds what it logged; the browser gets the CPU
 
-    live = screenshot_when_rendered(url, tmp_path, "web_viewer_live")
+    live = screenshot_when_rendered(url, tmp_path, "web_viewer_live", water_over_block, "the water over the block")
     over, elsewhere = water_shares(live)
     assert over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE, (over, elsewhere)
     assert viz.alive()
@@ -273,6 +147,6 @@ def test_the_web_viewer_shows_the_water_and_the_game_live_and_from_the_saved_rec
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(grpc_port) and listening_addresses(web_port), TIMEOUT_S, "view's servers")
     assert listening_addresses(web_port) | listening_addresses(grpc_port) == {"127.0.0.1"}
-    saved = screenshot_when_rendered(url, tmp_path, "web_viewer_saved")
+    saved = screenshot_when_rendered(url, tmp_path, "web_viewer_saved", water_over_block, "the water over the block")
     over, elsewhere = water_shares(saved)
     assert over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE, (over, elsewhere)

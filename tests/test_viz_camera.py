@@ -9,19 +9,13 @@ sends the layout framed for each World size it meets (read back from the .rrd).
 
 from __future__ import annotations
 
-import math
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+import viz_recording as rec_read
 from catchwater_msgs.msg import World
-from test_viz_scene import Recorded, strict_rerun  # noqa: F401 — the fixture applies to this module too
+from viz_support import Recorded, project, strict_rerun  # noqa: F401 — the fixture applies to this module too
 
-from viz.blueprint import DEFAULT_WORLD_EXTENT_M, FOV_Y_RAD, camera
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording as rec_read  # noqa: E402
+from viz.blueprint import DEFAULT_WORLD_EXTENT_M, camera
 
 #: Width / height of the 3D view: 3/4 of a 1280 × 800 window beside the side column, less the top and time bars
 #: (about 1.5); a square view and a wide one bracket it.
@@ -29,20 +23,6 @@ ASPECTS = (1.0, 1.5, 2.0)
 WORLDS_M = ((8.0, 8.0, 6.0), (4.0, 4.0, 4.0))
 #: The world must fill at least this share of the view's height or width: framed, not a speck.
 MIN_FILL = 0.45
-
-
-def project(points: np.ndarray, eye, target, aspect: float) -> np.ndarray:
-    """Normalised device coordinates (x right, y up, both -1..1 inside the view) of world points."""
-    forward = np.asarray(target, float) - np.asarray(eye, float)
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, [0.0, 0.0, 1.0])
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    rel = np.asarray(points, float) - eye
-    depth = rel @ forward
-    assert np.all(depth > 0), "a corner of the world is behind the camera"
-    f = 1.0 / math.tan(FOV_Y_RAD / 2)
-    return np.stack([(rel @ right) * f / (aspect * depth), (rel @ up) * f / depth], axis=1)
 
 
 def corners(extent) -> np.ndarray:

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+import rerun as rr
+from launch_support import free_ports
 from rclpy.parameter import Parameter
+from ros_fixtures import wait_until
 
 from viz import cli, outputs
 from viz.outputs import OutputError, Outputs
@@ -102,12 +107,6 @@ def test_a_taken_port_is_refused_up_front(ros_env):
 def test_the_web_viewer_of_view_goes_when_view_is_killed(ros_env, tmp_path):
     """`catchwater view --web` killed with SIGKILL (nothing of it runs on) takes its `rerun --serve-web` along:
     such orphans once kept half a core each for half an hour."""
-    import os
-    import signal
-
-    import rerun as rr
-    from launch_support import free_ports
-    from ros_fixtures import wait_until
 
     rrd = tmp_path / "tiny.rrd"
     rec = rr.RecordingStream("catchwater_test")

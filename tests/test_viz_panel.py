@@ -2,19 +2,15 @@
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import pytest
+import viz_recording as rec_read
 from builtin_interfaces.msg import Time
 from catchwater_msgs.msg import GameState, Player, PlayerScore, RainControl, Scores
-from test_viz_scene import Recorded, strict_rerun  # noqa: F401 — the fixture applies to this module too
+from viz_support import Recorded, strict_rerun  # noqa: F401 — the fixture applies to this module too
 
 from viz import colours, panel, paths
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording as rec_read  # noqa: E402
 
 NAMES = {1: "ada", 2: "bo"}
 

@@ -12,15 +12,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+import viz_recording
 from rerun.chunk import RrdReader
 from ros_fixtures import wait_until
 
 from catchwater_msgs_py.pointcloud import to_pointcloud2
-from viz import outputs, paths
+from viz import outputs, paths, rrd_files
+from viz.cloud_limit import CloudLimit
 from viz.scene import Scene
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording  # noqa: E402
 
 FRAME_S = 1.0 / 30.0
 
@@ -80,7 +79,7 @@ def test_the_saved_file_is_compacted_in_place_and_keeps_every_row(tmp_path):
     path = tmp_path / "p.rrd"
     _tiny_chunks(path)
     before = len(RrdReader(path).stream().to_chunks())
-    note = outputs.optimize_file(path)
+    note = rrd_files.optimize_file(path)
     assert "optimised" in note, note
     chunks = RrdReader(path).stream().to_chunks()
     assert before >= 600 and len(chunks) <= 10, (before, len(chunks))
@@ -94,13 +93,13 @@ def test_the_saved_file_is_compacted_in_place_and_keeps_every_row(tmp_path):
 def test_a_file_that_cannot_be_optimised_is_kept(tmp_path):
     path = tmp_path / "broken.rrd"
     path.write_bytes(b"not a recording")
-    note = outputs.optimize_file(path)
+    note = rrd_files.optimize_file(path)
     assert "kept the unoptimised file" in note
     assert path.read_bytes() == b"not a recording"
 
 
 #: A process that does what the bridge does when its recording closes: compact the saved file.
-CLOSING = "import sys; from viz import outputs; print(outputs.optimize_file(sys.argv[1]), flush=True)"
+CLOSING = "import sys; from viz import rrd_files; print(rrd_files.optimize_file(sys.argv[1]), flush=True)"
 KILL_DEADLINE_S = 120.0
 
 
@@ -136,7 +135,7 @@ def test_a_compaction_killed_midway_keeps_the_whole_recording_and_is_finished_la
     path = tmp_path / "game.rrd"
     _tiny_chunks(path, frames=600, points=400)
     original = path.read_bytes()
-    partial = outputs.partial_path(path)
+    partial = rrd_files.partial_path(path)
     closing = subprocess.Popen([sys.executable, "-c", CLOSING, str(path)], stdout=subprocess.DEVNULL)
     try:
         optimiser = wait_until(lambda: _optimiser(closing.pid), KILL_DEADLINE_S, "the optimiser to start")
@@ -162,27 +161,26 @@ def test_a_compaction_killed_midway_keeps_the_whole_recording_and_is_finished_la
     assert partial.exists(), "the kill left no partial copy: the test did not kill during the compaction"
     assert len(viz_recording.rows(path, "Points3D:positions", paths.PARTICLES)) == 600
 
-    note = outputs.recover_file(path)  # what `catchwater view` does first
+    note = rrd_files.recover_file(path)  # what `catchwater view` does first
     assert note is not None and "optimised" in note, note
     assert not partial.exists()
     assert len(RrdReader(path).stream().to_chunks()) <= 10
     assert len(viz_recording.rows(path, "Points3D:positions", paths.PARTICLES)) == 600
-    assert outputs.recover_file(path) is None
+    assert rrd_files.recover_file(path) is None
 
 
 def test_a_stale_partial_copy_does_not_stop_the_next_compaction(tmp_path):
     path = tmp_path / "game.rrd"
     _tiny_chunks(path, frames=50)
-    outputs.partial_path(path).write_bytes(b"half a copy from a killed bridge")
-    assert "optimised" in outputs.optimize_file(path)
-    assert not outputs.partial_path(path).exists()
+    rrd_files.partial_path(path).write_bytes(b"half a copy from a killed bridge")
+    assert "optimised" in rrd_files.optimize_file(path)
+    assert not rrd_files.partial_path(path).exists()
     assert len(viz_recording.rows(path, "Points3D:positions", paths.PARTICLES)) == 50
 
 
 def test_a_cloud_over_the_point_cap_or_beyond_the_byte_rate_is_refused_and_the_rest_logged(tmp_path):
     """Clouds are unsigned: a forger's stamps can race simulated time ahead, so the byte budget runs on
     the wall clock (here a fake one), and one oversized cloud is refused outright."""
-    from viz.cloud_limit import CloudLimit
 
     now = [0.0]
     per_frame = 200 * 16  # x, y, z, speed as float32
@@ -209,7 +207,6 @@ def test_a_cloud_over_the_point_cap_or_beyond_the_byte_rate_is_refused_and_the_r
 
 
 def test_cloud_limits_must_be_positive():
-    from viz.cloud_limit import CloudLimit
 
     for points, rate in ((0, 1.0), (10, 0.0), (10, float("nan"))):
         with pytest.raises(ValueError):

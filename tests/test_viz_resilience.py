@@ -4,18 +4,14 @@ from __future__ import annotations
 
 import signal
 import socket
-import sys
-from pathlib import Path
 
+import viz_recording as rec_read
 from launch_support import free_ports
+from peers import viz_feeder as feed
 from ros_fixtures import wait_until
-from test_viz_bridge import TIMEOUT_S, check_epoch, feeder, start_viz, wait_for_epoch
+from viz_support import TIMEOUT_S, check_epoch, feeder, start_viz, wait_for_epoch
 
-from viz import outputs, paths
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_feeder as feed  # noqa: E402
-import viz_recording as rec_read  # noqa: E402
+from viz import outputs, paths, rrd_files
 
 #: The line the bridge logs when a sink fails (once, however often flushing fails afterwards).
 SINK_FAILED = "a Rerun sink failed"
@@ -57,7 +53,7 @@ def test_the_bridge_picks_up_restarted_publishers(tmp_path, spawn, ros_env):
 def test_a_dead_rerun_server_is_reported_once_and_recording_goes_on(tmp_path, spawn, ros_env):
     port = free_port()
     server = spawn(
-        [outputs.rerun_executable(), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port)], name="rerun-server"
+        [rrd_files.rerun_executable(), "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port)], name="rerun-server"
     )
     wait_until(lambda: port_open(port), TIMEOUT_S, f"the Rerun server on port {port}")
     rrd = tmp_path / "sink.rrd"

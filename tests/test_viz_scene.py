@@ -5,12 +5,10 @@ A real Rerun recording to a file in tmp_path, read back; no ROS graph needed.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 import rerun as rr
+import viz_recording as rec_read
 from catchwater_msgs.msg import (
     Cursor,
     Cursors,
@@ -25,41 +23,15 @@ from catchwater_msgs.msg import (
     World,
     Zone,
 )
+from viz_support import Recorded
 
 from catchwater_msgs_py.pointcloud import PointCloudError, to_pointcloud2
 from viz import colours, paths
-from viz.scene import WATER_LEVELS, Scene
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording as rec_read  # noqa: E402
+from viz.scene import WATER_LEVELS, ZONE_LEVEL_SCALE
 
 MESH = "Mesh3D:vertex_positions"
 ALBEDO = "Mesh3D:albedo_factor"
 CLEAR = "Clear:is_recursive"
-
-
-@pytest.fixture(autouse=True)
-def strict_rerun():
-    rr.set_strict_mode(True)
-    yield
-    rr.set_strict_mode(False)
-
-
-class Recorded:
-    """A Scene logging to a file; ``read()`` finalises the file and returns it."""
-
-    def __init__(self, path: Path, **scene_args):
-        self.path = path
-        self.warnings: list[str] = []
-        self.rec = rr.RecordingStream("catchwater_test")
-        self.rec.set_sinks(rr.FileSink(path))
-        self.scene = Scene(self.rec, warn=self.warnings.append, **scene_args)
-        self.scene.start()
-
-    def read(self) -> Path:
-        self.rec.flush()
-        self.rec.disconnect()
-        return self.path
 
 
 @pytest.fixture
@@ -248,9 +220,6 @@ def test_zones_are_ground_slabs_labelled_with_the_owner(recorded):
 
 
 def test_each_zones_water_level_follows_the_players_delivered_volume_at_the_documented_scale(recorded):
-    from catchwater_msgs.msg import PlayerScore, Scores
-
-    from viz.scene import ZONE_LEVEL_SCALE
 
     zones = [Zone(owner=1, min_cell=[0, 0], max_cell=[4, 8]), Zone(owner=2, min_cell=[4, 0], max_cell=[8, 8])]
     recorded.scene.world(_world(1, [], zones=zones))

@@ -6,19 +6,14 @@ result to a real recording that is read back.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-from test_viz_scene import Recorded, strict_rerun  # noqa: F401 — the fixture applies to this module too
+import viz_recording as rec_read
+from viz_support import Recorded, strict_rerun  # noqa: F401 — the fixture applies to this module too
 
 from viz import colours, paths
 from viz.scene import STREAK_EXPOSURE_S, STREAK_RADIUS_FRACTION
 from viz.surface import SurfaceParams, reconstruct, spray_mask
-
-sys.path.insert(0, str(Path(__file__).parent / "peers"))
-import viz_recording as rec_read  # noqa: E402
 
 #: The simulation's particle spacing, m: one particle per spacing³ of water.
 SPACING_M = 0.05

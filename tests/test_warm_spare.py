@@ -20,7 +20,7 @@ from catchwater_msgs_py.node_main import SPARE_NAME
 
 def _spare(tmp_path, ros_env, k: int) -> tuple[subprocess.Popen, object]:
     journal = tmp_path / f"j{k}.sqlite"
-    argv = python_module("catchwater_game.node", "--ros-args", "-p", f"journal_path:={journal}")
+    argv = python_module("catchwater_game.server.node", "--ros-args", "-p", f"journal_path:={journal}")
     with open(tmp_path / f"spare{k}.log", "wb") as log:
         proc = subprocess.Popen(
             argv,

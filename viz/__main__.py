@@ -2,11 +2,8 @@
 
 import sys
 
-if len(sys.argv) > 1 and sys.argv[1] == "view":
-    from viz.cli import view_main
-
-    sys.exit(view_main(sys.argv[2:]))
-
+from viz.cli import view_main
 from viz.node import main
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(view_main(sys.argv[2:]) if len(sys.argv) > 1 and sys.argv[1] == "view" else main())

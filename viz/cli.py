@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
 from catchwater_msgs_py import parent_death
-from viz import outputs, view_flags
+from viz import outputs, rrd_files, view_flags
 
 #: Flags that map one-to-one onto node parameters (the destination name is the parameter name).
 _PARAMETER_FLAGS = ("spawn", "web", "connect", "save", "grpc_port", "web_port", "multi_host", "recording_id")
@@ -83,7 +83,7 @@ def view_command(
     bind = outputs.ALL_INTERFACES if multi_host else outputs.LOOPBACK
     if web:
         return [
-            outputs.rerun_executable(),
+            rrd_files.rerun_executable(),
             "--serve-web",
             "--bind",
             bind,
@@ -93,7 +93,7 @@ def view_command(
             str(web_port),
             str(file),
         ]
-    return [outputs.rerun_executable(), "--bind", bind, "--port", str(grpc_port), str(file)]
+    return [rrd_files.rerun_executable(), "--bind", bind, "--port", str(grpc_port), str(file)]
 
 
 def view(
@@ -105,9 +105,9 @@ def view(
     multi_host: bool = False,
 ) -> int:
     """Open a saved recording and wait until the viewer closes; the exit code is the viewer's. A compaction
-    that a killed bridge left undone is finished first (:func:`outputs.recover_file`)."""
+    that a killed bridge left undone is finished first (:func:`rrd_files.recover_file`)."""
     argv = view_command(path, web=web, web_port=web_port, grpc_port=grpc_port, multi_host=multi_host)
-    recovered = outputs.recover_file(Path(path))
+    recovered = rrd_files.recover_file(Path(path))
     if recovered:
         print(recovered, flush=True)
     if web:
@@ -132,5 +132,5 @@ def view_main(argv: list[str]) -> int:
         return view(
             args.file, web=args.web, web_port=args.web_port, grpc_port=args.grpc_port, multi_host=args.multi_host
         )
-    except outputs.OutputError as exc:
+    except (outputs.OutputError, FileNotFoundError) as exc:
         p.error(str(exc))

@@ -14,7 +14,6 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
 import rerun as rr
 from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, RainControl, Scores, SimStats, World
 from rcl_interfaces.msg import ParameterDescriptor
@@ -31,11 +30,11 @@ from viz.outputs import (
     DEFAULT_GRPC_PORT,
     DEFAULT_SERVER_MEMORY_LIMIT,
     DEFAULT_WEB_PORT,
-    OPTIMIZE_TIMEOUT_S,
     LiveOutputs,
     Outputs,
     batcher_config,
 )
+from viz.rrd_files import OPTIMIZE_TIMEOUT_S
 from viz.scene import DEFAULT_PARTICLE_RADIUS_M, DEFAULT_PARTICLE_RATE_HZ, Scene
 from viz.work import StateWorker
 
@@ -87,8 +86,6 @@ _SURFACE_FIELDS = ("particle_radius", "smoothing_length", "iso_level", "cube_siz
 _OUTPUT_FIELDS = ("spawn", "web", "connect", "save", "grpc_port", "web_port", "multi_host", "server_memory_limit")
 
 
-#: The logger of the closing lines (console and log file, not /rosout).
-CLOSING_LOGGER = f"{topics.VIZ_NODE}_closing"
 
 
 class VizNode(Node):
@@ -205,9 +202,7 @@ class VizNode(Node):
     def destroy_node(self) -> None:
         """Log what the state thread still holds, flush and finalise the recording (a complete .rrd), stop the
         web viewer, then leave the graph."""
-        # A logger of its own: the node's is also published on /rosout, which a shutdown signal has already
-        # closed by now ("publisher's context is invalid" at the end of every game).
-        closing = rclpy.logging.get_logger(CLOSING_LOGGER)
+        closing = node_main.closing_logger(self.get_name())
         self._surfaces.close(DRAIN_TIMEOUT_S)
         if self._reconstructor is not None:
             self._reconstructor.close()

@@ -40,7 +40,8 @@ from catchwater_msgs.msg import (
 from catchwater_msgs.srv import JoinGame
 from rclpy.executors import SingleThreadedExecutor
 
-from catchwater_msgs_py import auth, env, qos, topics
+from catchwater_msgs_py import env, qos, topics
+from catchwater_trust import auth
 
 STATE_TOPICS = {
     topics.WORLD: World,

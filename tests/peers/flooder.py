@@ -28,6 +28,7 @@ import rclpy
 from catchwater_msgs.msg import PlayerCommand
 from rclpy.executors import SingleThreadedExecutor
 
+from catchwater_game.players.client import GameClient
 from catchwater_msgs_py import env, qos, topics
 from catchwater_msgs_py.codes import CommandKind
 
@@ -89,7 +90,6 @@ def _keyless(player: int, rate: float, duration: float, ready: Path | None, repl
 
 
 def _spectator(rate: float, duration: float, ready: Path | None, state: Path) -> dict:
-    from catchwater_game.client import GameClient
 
     client = GameClient("flood", spectator=True, state_dir=state, node_prefix="flooder")
     try:

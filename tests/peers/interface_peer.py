@@ -14,10 +14,8 @@ import os
 import sys
 
 import rclpy
+import samples  # beside this script
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-sys.path.insert(0, os.path.dirname(__file__))
-import samples  # noqa: E402
 
 from catchwater_msgs_py import node_main  # noqa: E402
 

@@ -2,7 +2,7 @@
 
     lan_bot.py NAME STATE_DIR REPORT_JSON SEED RAIN_AFTER MAX_PARTS THINK_S
 
-Plays through the real client (catchwater_game.bots.BotPlayer) until the game is over, then writes
+Plays through the real client (catchwater_game.players.bots.BotPlayer) until the game is over, then writes
 REPORT_JSON: its player id; every answer the server gave it (seq, accepted, code, part id, revision); when
 each command was sent; when each World revision arrived; and when its command link to the server came and
 went (the client's DDS match). All times are this machine's wall clock, which every "host" shares.
@@ -18,8 +18,8 @@ import time
 
 import peer_env  # tests/peers, beside this script
 
-from catchwater_game import bots
-from catchwater_game.client import GameClient
+from catchwater_game.players import bots
+from catchwater_game.players.client import GameClient
 from catchwater_msgs_py import topics
 
 LINK_POLL_S = 0.02

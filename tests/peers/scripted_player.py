@@ -17,7 +17,7 @@ import json
 import os
 import sys
 
-from catchwater_game.client import GameClient
+from catchwater_game.players.client import GameClient
 from catchwater_msgs_py import env
 from catchwater_msgs_py.codes import CommandKind
 

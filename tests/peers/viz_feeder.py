@@ -49,10 +49,11 @@ from rclpy.executors import ExternalShutdownException
 from sensor_msgs.msg import PointCloud2
 
 from catchwater_model import orientation
-from catchwater_msgs_py import env, qos, signing, topics
+from catchwater_msgs_py import env, qos, topics
 from catchwater_msgs_py.convert import quaternion_msg
 from catchwater_msgs_py.pointcloud import to_pointcloud2
 from catchwater_msgs_py.stamps import header
+from catchwater_trust import signing
 
 PLAYERS = {1: "ada", 2: "bo"}
 WORLD_SIZE = (8, 8, 6)

@@ -7,7 +7,7 @@ an ordinary participant and lists the nodes and /catchwater topics it
 discovers, each node with its host, and the round-trip to the game. A node's
 host comes from DDS participant discovery: the first 12 bytes of the node's
 endpoint GIDs (rclpy graph) are its participant's GUID prefix, and that
-participant's own multicast announcement (:mod:`catchwater_msgs_py.rtps`)
+participant's own multicast announcement (:mod:`catchwater_game.ops.rtps`)
 carries the addresses it listens on. Where no announcement comes by
 multicast (static peers, discovery server, a network that drops it), bytes
 2-3 of the prefix, Fast DDS's hash of its host's addresses, still tell this
@@ -27,9 +27,13 @@ import threading
 import time
 from dataclasses import dataclass
 
+import rclpy
 from catchwater_msgs.msg import GameState
+from catchwater_msgs.srv import JoinGame
+from rclpy.executors import SingleThreadedExecutor
 
-from catchwater_msgs_py import env, host_network, qos, rtps, topics
+from catchwater_game.ops import rtps
+from catchwater_msgs_py import env, host_network, qos, topics
 from catchwater_msgs_py.codes import Phase
 from catchwater_msgs_py.lobby import lobby_line
 from catchwater_trust.gate import Gate
@@ -90,7 +94,6 @@ def _graph(node) -> tuple[list[NodeSeen], dict[str, tuple[list[str], list[str]]]
 
 def _ping(node, executor) -> tuple[list[float], str | None]:
     """Round-trips (ms) of nameless join requests, and the game's answer; ([], None) without one."""
-    from catchwater_msgs.srv import JoinGame
 
     client = node.create_client(JoinGame, topics.JOIN)
     times: list[float] = []
@@ -237,8 +240,6 @@ def game_line(state, now_s: float) -> str:
 
 def _look(wait_s: float):
     """Join the domain; wait up to ``wait_s`` for the game; then the graph and the round-trip."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     context = rclpy.Context()
     rclpy.init(context=context)

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from catchwater_game.server import messages
 from catchwater_model import orientation
 from catchwater_model.geometry import COLLISION_SECTIONS
 from catchwater_model.parts import PIPE_RADIUS, WALL_THICKNESS, by_name
@@ -116,7 +117,6 @@ def near_a_pipe_wall(positions: np.ndarray, world: WorldSpec, margin: float = 0.
 
 def world_msg(spec: WorldSpec, revision: int | None = None):
     """The ``World`` message of ``spec`` (stamped 0), as the game node would publish it."""
-    from catchwater_game import messages
 
     revision = spec.revision if revision is None else revision
     return messages.world_of(revision, spec.size, spec.cell_size, spec.parts, spec.links, spec.zones)

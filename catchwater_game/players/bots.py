@@ -6,7 +6,7 @@ pure :class:`~catchwater_model.world.World`, this bot's ground zone (its
 ``random.Random`` (open_spiel's bots take their randomness the same way). It
 returns one absolute placement, or None when no free cell is left. It reads
 nothing else, so it is tested without ROS; :class:`BotPlayer` plays it
-through the same :class:`~catchwater_game.client.GameClient` people use, so
+through the same :class:`~catchwater_game.players.client.GameClient` people use, so
 bots obey the same rules and keys.
 
 ``greedy`` tries to win. Scoring counts water that reaches one's own ground
@@ -33,9 +33,11 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from functools import cache
 
+from catchwater_game.players.client import ClientError, world_from_msg
 from catchwater_model import orientation
 from catchwater_model.parts import CATALOGUE, UP
 from catchwater_model.world import Cell, Vec, World, Zone
+from catchwater_msgs_py.codes import CommandKind, Phase
 
 DOWN: Vec = (0, 0, -1)
 HORIZONTAL: tuple[Vec, ...] = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0))
@@ -302,8 +304,6 @@ class BotPlayer:
 
     def play(self, stop=None):
         """Take turns until the game is over; the final GameState, or None when stopped first (``stop``, a signal)."""
-        from catchwater_game.client import world_from_msg
-        from catchwater_msgs_py.codes import CommandKind
 
         me = self.client.seat.player_id
         while not self.client.stopped and (stop is None or not stop.is_set()):
@@ -360,7 +360,6 @@ class BotPlayer:
     def _answer(self, seq: int, stop):
         """The server's answer to ``seq``, waiting through a restart of the server or a link that is down (the
         client sends the command again, same seq, once matched); None if the bot is stopped or gives up."""
-        from catchwater_game.client import ClientError
 
         for _ in range(MAX_ANSWER_WAITS):
             try:
@@ -374,7 +373,6 @@ class BotPlayer:
 
     def _say_ready(self, stop) -> None:
         """In the lobby, say READY once: a table of bots starts as soon as everyone expected sits down."""
-        from catchwater_msgs_py.codes import CommandKind, Phase
 
         state = self.client.game_state
         if self._said_ready or state is None or state.phase != Phase.LOBBY:
@@ -391,7 +389,6 @@ class BotPlayer:
     def _pass(self, why: str, stop) -> None:
         """End this turn with PASS (a whole round of passes starts the rain); say why once. In the rain a
         pass would only hand the turn round and round, so the turn times out instead."""
-        from catchwater_msgs_py.codes import CommandKind
 
         if self.client.game_state.raining:
             self._idle(why.replace("passing", "letting the turns pass"))
@@ -416,7 +413,6 @@ class BotPlayer:
         self._acted_turn = self.client.game_state.turn
 
     def _maybe_rain(self, request_rain) -> None:
-        from catchwater_game.client import ClientError
 
         state = self.client.game_state
         due = self.rain_after is not None and self.placed >= self.rain_after

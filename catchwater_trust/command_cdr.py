@@ -5,7 +5,7 @@ decides whether a player's real command is taken before the queue overwrites
 it, and building the Python message (numpy arrays for ``delta``, ``cell`` and
 ``mac``) costs several times the MAC check. So the node takes commands raw,
 reads the fields here with fixed-offset unpacks, checks the MAC on the same
-canonical bytes as :func:`catchwater_msgs_py.auth.command_bytes`, and builds
+canonical bytes as :func:`catchwater_trust.auth.command_bytes`, and builds
 the message only for a command that verified. ``tests/test_security_fuzz.py``
 checks this reader against rclpy's deserialiser on random commands.
 
@@ -22,7 +22,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass
 
-from catchwater_msgs_py.auth import MAC_BYTES, canonical_command_bytes
+from catchwater_trust.auth import MAC_BYTES, canonical_command_bytes
 
 _HEADER = 4
 _CDR_LE = b"\x00\x01"

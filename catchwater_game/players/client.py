@@ -27,10 +27,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import rclpy
+from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, PlayerCommand, Scores, World
+from catchwater_msgs.srv import JoinGame
+from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
+
 from catchwater_model import world as world_core
 from catchwater_model.parts import by_code, by_name
-from catchwater_msgs_py import auth, qos, signing, topics
+from catchwater_msgs_py import qos, topics
 from catchwater_msgs_py.codes import NO_SEAT, CommandKind, JoinCode, Phase, ResultCode
+from catchwater_trust import auth, signing
 from catchwater_trust.gate import Gate
 from catchwater_trust.wire import NAME_PATTERN
 
@@ -167,10 +173,6 @@ class GameClient:
         state_dir: Path | str | None = None,
         node_prefix: str = "player",
     ):
-        import rclpy
-        from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, PlayerCommand, Scores, World
-        from catchwater_msgs.srv import JoinGame
-        from rclpy.executors import SingleThreadedExecutor
 
         self.name = check_name(name)
         self.spectator = spectator
@@ -229,7 +231,6 @@ class GameClient:
             self._listeners.setdefault(topic, []).append(callback)
 
     def _spin(self) -> None:
-        from rclpy.executors import ExternalShutdownException, ShutdownException
 
         try:
             self._executor.spin()

@@ -1,8 +1,8 @@
 """``catchwater``: the umbrella command (play, bot, up, demo, replay, record, bag, view, doctor, gallery).
 
 Each subcommand is a thin shell: argument parsing here, the work in
-:mod:`~catchwater_game.keyboard`, :mod:`~catchwater_game.bots`,
-:mod:`~catchwater_game.launcher` and :mod:`~catchwater_game.demo`. Every
+:mod:`~catchwater_game.players.keyboard`, :mod:`~catchwater_game.players.bots`,
+:mod:`~catchwater_game.ops.launcher` and :mod:`~catchwater_game.ops.session`. Every
 subcommand that talks ROS sets the project's environment
 (:func:`catchwater_msgs_py.env.apply`) before anything initialises rclpy.
 """
@@ -16,7 +16,13 @@ import signal
 import sys
 from pathlib import Path
 
-from catchwater_game.launcher import START_DISCOVERY_SERVER
+from catchwater_bag import bag, recorder
+from catchwater_bag import player as bag_player
+from catchwater_bag.bag import BagError, find_mcap
+from catchwater_game.ops import doctor, session
+from catchwater_game.ops.launcher import START_DISCOVERY_SERVER, run_foreground
+from catchwater_game.players import bots, keyboard
+from catchwater_game.players.client import ClientError, GameClient, JoinRefused
 from catchwater_msgs_py import env as cw_env
 from catchwater_msgs_py.codes import JoinCode
 from viz import view_flags
@@ -118,8 +124,6 @@ def _close_quietly(client) -> None:
 
 def _join(client, timeout: float, command: str):
     """The seat, or None after saying on stderr why the server refused or did not answer."""
-    from catchwater_game.client import ClientError, JoinRefused
-
     try:
         return client.join(timeout)
     except ClientError as exc:
@@ -131,9 +135,6 @@ def _join(client, timeout: float, command: str):
 
 
 def _cmd_play(args) -> int:
-    from catchwater_game import keyboard
-    from catchwater_game.client import GameClient
-
     os.environ.setdefault("ESCDELAY", ESCAPE_DELAY_MS)
     _stop_on_signals()
     client = GameClient(args.name, spectator=args.spectator, state_dir=args.state_dir)
@@ -162,9 +163,6 @@ def _stderr_to_log(path: Path) -> Path:
 
 
 def _cmd_bot(args) -> int:
-    from catchwater_game import bots
-    from catchwater_game.client import GameClient
-
     def log(line: str) -> None:
         print(f"{args.name}: {line}", flush=True)
 
@@ -198,52 +196,38 @@ def _cmd_bot(args) -> int:
 
 
 def _cmd_up(args) -> int:
-    from catchwater_game import demo
-
-    return demo.up(args)
+    return session.up(args)
 
 
 def _cmd_demo(args) -> int:
-    from catchwater_game import demo
-
-    return demo.demo(args)
+    return session.demo(args)
 
 
 def _cmd_replay(args) -> int:
-    from catchwater_game import demo
-
-    return demo.replay(args)
+    return session.replay(args)
 
 
 def _cmd_view(args) -> int:
     target = args.file
     if target.is_dir() or target.suffix == ".mcap":  # a bag: Rerun opens its MCAP file directly
-        from catchwater_bag.bag import BagError, find_mcap
-
         try:
             target = find_mcap(target)
         except BagError as exc:
             print(f"catchwater view: {exc}", file=sys.stderr)
             return EXIT_REFUSED
-    from catchwater_game.launcher import run_foreground
-
     # In its own group, stopped as one with this command: the viewer it starts (rerun --serve-web) too.
     return run_foreground([sys.executable, "-m", "viz", "view", str(target), *view_flags.view_argv(args)])
 
 
 def _cmd_record(args) -> int:
-    from catchwater_bag import recorder
-
     argv = [] if args.output is None else ["--output", str(args.output)]
     return recorder.main(argv + (["--multi-host"] if args.multi_host else []))
 
 
 def _cmd_bag(args) -> int:
-    from catchwater_bag import bag, player
-
     if args.bag_command == "play":
         argv = [str(args.bag), "--rate", str(args.rate), "--start-delay", str(args.start_delay)]
-        return player.main(argv + (["--multi-host"] if args.multi_host else []))
+        return bag_player.main(argv + (["--multi-host"] if args.multi_host else []))
     try:
         counts = bag.recover(args.damaged, args.output)
     except bag.BagError as exc:
@@ -254,8 +238,6 @@ def _cmd_bag(args) -> int:
 
 
 def _cmd_doctor(args) -> int:
-    from catchwater_game import doctor
-
     try:
         return doctor.run(args)
     except ValueError as exc:
@@ -264,14 +246,10 @@ def _cmd_doctor(args) -> int:
 
 
 def _cmd_gallery(args) -> int:
-    from catchwater_game.launcher import run_foreground
-
     return run_foreground([sys.executable, "-m", "viz.gallery", *args.rest])
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from catchwater_game import bots, demo
-
     parser = argparse.ArgumentParser(prog="catchwater", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -293,7 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_bot)
 
     p = sub.add_parser("up", help="start the game server, simulation and viz bridge")
-    demo.add_launch_args(p)
+    session.add_launch_args(p)
     _add_common(p, launches=True)
     p.add_argument("--bot", action="append", default=[], metavar="NAME:STRATEGY", help="also start a bot (repeatable)")
     p.add_argument(
@@ -307,7 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="people expected to sit down besides the bots: building waits for them (or the start delay)",
     )
     p.add_argument(
-        "--runs-dir", type=Path, default=demo.DEFAULT_RUNS_DIR, help="where runs/<timestamp>/ of each game is made"
+        "--runs-dir", type=Path, default=session.DEFAULT_RUNS_DIR, help="where runs/<timestamp>/ of each game is made"
     )
     p.add_argument(
         "--keep", action="store_true", help="after a game, start a new one (new run folder) instead of stopping"
@@ -316,18 +294,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_up)
 
     p = sub.add_parser("demo", help="a whole game between two bots, recorded to runs/<timestamp>/")
-    demo.add_launch_args(p)
-    demo.add_demo_args(p)
+    session.add_launch_args(p)
+    session.add_demo_args(p)
     _add_common(p, launches=True)
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("replay", help="re-run a recorded game from its journal")
     p.add_argument("journal", type=Path, help="journal.sqlite of a finished game")
-    demo.add_launch_args(p)
+    session.add_launch_args(p)
     _add_common(p, launches=True)
-    p.add_argument("--time-limit", type=float, default=demo.DEFAULT_TIME_LIMIT_S, help="seconds before giving up")
+    p.add_argument("--time-limit", type=float, default=session.DEFAULT_TIME_LIMIT_S, help="seconds before giving up")
     p.add_argument(
-        "--runs-dir", type=Path, default=demo.DEFAULT_RUNS_DIR, help="where runs/<timestamp>-replay/ is made"
+        "--runs-dir", type=Path, default=session.DEFAULT_RUNS_DIR, help="where runs/<timestamp>-replay/ is made"
     )
     p.set_defaults(func=_cmd_replay)
 
@@ -355,8 +333,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("doctor", help="what this host sees of the game, and what to do when it sees nothing")
     _add_common(p)
-    from catchwater_game import doctor
-
     doctor.add_arguments(p)
     p.set_defaults(func=_cmd_doctor)
 

@@ -41,9 +41,9 @@ import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 
-from catchwater_game.actions import Action, Join, JoinOutcome, Outcome, action_from_dict, action_to_dict
-from catchwater_game.game_config import GameConfig
-from catchwater_game.rules import Game
+from catchwater_game.rules.actions import Action, Join, JoinOutcome, Outcome, action_from_dict, action_to_dict
+from catchwater_game.rules.config import GameConfig
+from catchwater_game.rules.game import Game
 from catchwater_msgs_py.codes import JoinCode, ResultCode
 
 #: Bumped when the table layout or the row body changes.

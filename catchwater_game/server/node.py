@@ -1,11 +1,11 @@
 """The ``game`` node: the single authority over the pipe structure, the players and the turns.
 
-A thin shell around the pure rules (:mod:`catchwater_game.rules`): it checks
+A thin shell around the pure rules (:mod:`catchwater_game.rules.game`): it checks
 what the rules cannot — the command's HMAC under the player's key, read from
 the raw bytes so that a flood of forgeries costs little, the seq guard
 persisted with the journal, the join limits, the sim's signature on Scores
 (docs/security.md) — turns messages into actions, journals every accepted
-action to SQLite *before* answering (:mod:`catchwater_game.journal`), and
+action to SQLite *before* answering (:mod:`catchwater_game.server.journal`), and
 publishes the state, signed.
 World, GameState and RainControl are latched (transient-local), so a node that
 starts or restarts late catches up at once. A seated player whose client has
@@ -41,13 +41,14 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from catchwater_game import messages
-from catchwater_game.actions import Command, Join, JoinOutcome, ScoreReport, Tick
-from catchwater_game.game_config import ConfigError, GameConfig
-from catchwater_game.journal import Journal, PlayerKeys
-from catchwater_game.rules import name_problem
-from catchwater_msgs_py import auth, command_cdr, node_main, qos, signing, stamps, topics
+from catchwater_game.rules.actions import Command, Join, JoinOutcome, ScoreReport, Tick
+from catchwater_game.rules.config import ConfigError, GameConfig
+from catchwater_game.rules.game import name_problem
+from catchwater_game.server import messages
+from catchwater_game.server.journal import Journal, PlayerKeys
+from catchwater_msgs_py import node_main, qos, stamps, topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, ResultCode
+from catchwater_trust import auth, command_cdr, signing
 from catchwater_trust.gate import Gate, RateLimitedWarnings
 
 #: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.

@@ -1,6 +1,6 @@
 """What ``catchwater up``, ``catchwater demo`` and ``catchwater replay`` start and watch.
 
-``up`` starts the three nodes (game, sim, viz) with :class:`~catchwater_game.launcher.Launcher`
+``up`` starts the three nodes (game, sim, viz) with :class:`~catchwater_game.ops.launcher.Launcher`
 (and any bots) and runs one game: when it is over it prints the final table and the winner,
 stops everything (the viz bridge closes the recording) and leaves the parameters, the journal
 and the recording in ``runs/<timestamp>/``; ``--keep`` then starts a new game in a new folder
@@ -21,16 +21,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 from dataclasses import dataclass
 from datetime import datetime
-from importlib import resources
 from pathlib import Path
 
-import yaml
-
-from catchwater_game.bots import STRATEGIES
-from catchwater_game.launcher import (
+from catchwater_game.ops.launcher import (
     Launcher,
     ProcessSpec,
     discovery_server_spec,
@@ -38,12 +33,15 @@ from catchwater_game.launcher import (
     ros_args,
     starts_discovery_server,
 )
-from catchwater_msgs_py import signing, topics
+from catchwater_game.ops.params import demo_params_file, merged_params, write_params
+from catchwater_game.ops.watcher import Watcher, watch
+from catchwater_game.players.bots import STRATEGIES
+from catchwater_msgs_py import topics
+from catchwater_trust import signing
+from viz import rrd_files
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
 DEFAULT_TIME_LIMIT_S = 300.0
-#: Seconds between progress lines.
-PROGRESS_PERIOD_S = 2.0
 #: Seconds the bots and the watcher wait for the game server to come up.
 SERVER_TIMEOUT_S = 60.0
 DEFAULT_RUNS_DIR = Path("runs")
@@ -52,16 +50,11 @@ DEFAULT_STRATEGIES = ("greedy", "random")
 DEFAULT_RAIN_AFTER = 10
 #: What `up --web` says after the game: it keeps the viewer up (and the idle nodes) for the spectators.
 LINGER_NOTE = "the game is over; the web viewer keeps showing it until Ctrl-C"
-#: Score reports the watcher keeps (10 Hz: the last minute of simulated time).
-SCORES_KEPT = 600
-#: Seconds the final table waits for the score report that decided the game to arrive.
-DECIDING_SCORES_WAIT_S = 5.0
 RECORDING_NAME = "game.rrd"
 #: The bag of every topic (``catchwater record``) beside the recording.
 BAG_NAME = "bag"
 JOURNAL_NAME = "journal.sqlite"
 PARAMS_NAME = "params.yaml"
-LITRES_PER_M3 = 1000.0
 #: Seconds a demo bot waits on its turn before placing, so that a person can follow the game.
 DEFAULT_THINK_S = 0.5
 #: Parts each demo bot builds: enough for a few catchers with their pipes, few enough that the simulation
@@ -74,50 +67,6 @@ REVISIONS_NAME = "revisions.jsonl"
 MAX_SAME_SECOND_RUNS = 100
 #: Exit status when the game reached no result within the time limit.
 EXIT_TIMED_OUT = 3
-
-
-def demo_params_file() -> Path:
-    """The demo's own game (catchwater_game/demo.yaml): a small world that is decided in minutes."""
-    return Path(str(resources.files("catchwater_game") / "demo.yaml"))
-
-
-def packaged_params() -> list[Path]:
-    """The nodes' packaged defaults (catchwater_game/game.yaml, catchwater_sim/sim.yaml) that exist."""
-    found = []
-    for package, name in (("catchwater_game", "game.yaml"), ("catchwater_sim", "sim.yaml")):
-        try:
-            path = Path(str(resources.files(package) / name))
-        except ModuleNotFoundError:
-            continue
-        if path.is_file():
-            found.append(path)
-    return found
-
-
-def _read_params(path: Path) -> dict:
-    data = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
-        raise SystemExit(f"catchwater: {path} is not a ROS 2 parameters file (node name: ros__parameters: ...)")
-    return data
-
-
-def merged_params(user: Path | None, overrides: dict[str, dict] | None = None) -> dict:
-    """The packaged defaults, then ``user``'s values, then ``overrides`` ({node: {name: value}}), per node."""
-    if user is not None and not user.is_file():
-        raise SystemExit(f"catchwater: parameters file {user} does not exist")
-    merged: dict = {}
-    sources = [_read_params(p) for p in [*packaged_params(), *([user] if user is not None else [])]]
-    sources.append({node: {"ros__parameters": values} for node, values in (overrides or {}).items()})
-    for source in sources:
-        for node, section in source.items():
-            target = merged.setdefault(node, {}).setdefault("ros__parameters", {})
-            target.update(section.get("ros__parameters") or {})
-    return merged
-
-
-def write_params(data: dict, target: Path) -> Path:
-    target.write_text(yaml.safe_dump(data, sort_keys=False))
-    return target
 
 
 def add_launch_args(p: argparse.ArgumentParser) -> None:
@@ -167,7 +116,7 @@ def _viz_flags(args) -> list[str]:
 def node_specs(args, params: Path) -> list[ProcessSpec]:
     """game, sim and (unless --no-viz) viz, all with the same parameters file."""
     host = ["--multi-host"] if args.multi_host else []
-    game = entry_point("catchwater-game", "catchwater_game.node", *host, *ros_args(params))
+    game = entry_point("catchwater-game", "catchwater_game.server.node", *host, *ros_args(params))
     sim = entry_point("catchwater-sim", "catchwater_sim.node", *host, *ros_args(params))
     # A crashed node comes back and picks up its state (journal, state file); the viewer bridge reopens
     # its recording, and a game goes on without it if it keeps failing (it only shows the game).
@@ -209,7 +158,7 @@ def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
         argv.append("--no-build-in-rain")
     if multi_host:
         argv.append("--multi-host")
-    argv = entry_point("catchwater", "catchwater_game.cli", *argv)
+    argv = entry_point("catchwater", "catchwater_game.ops.cli", *argv)
     return ProcessSpec(bot.name, argv, may_exit=True, optional=bot.optional, restart=True)
 
 
@@ -237,7 +186,7 @@ def _signing_keys(launcher: Launcher, label: str) -> None:
 def recorder_spec(output: Path, multi_host: bool) -> ProcessSpec:
     """``catchwater record --output OUTPUT``: every topic into a bag; started first, so stopped last."""
     argv = ["record", "--output", str(output), *(["--multi-host"] if multi_host else [])]
-    return ProcessSpec("record", entry_point("catchwater", "catchwater_game.cli", *argv))
+    return ProcessSpec("record", entry_point("catchwater", "catchwater_game.ops.cli", *argv))
 
 
 def _new_bag_dir(parent: Path) -> Path:
@@ -338,130 +287,6 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
         watcher.close()
 
 
-class Watcher:
-    """The demo's eyes: a GameClient that never joins, plus the simulation's stats."""
-
-    def __init__(self, name: str = "demo"):
-        from catchwater_msgs.msg import SimStats
-
-        from catchwater_game.client import GameClient
-
-        self.client = GameClient(name, node_prefix="watch")
-        self.client.watch(topics.SIM_STATS, SimStats)
-        #: Scores by simulation time, so the final table is the report that decided the game (kept under
-        #: the client's lock: :meth:`GameClient.listen`).
-        self._scores_by_time: dict[float, object] = {}
-        self._closed = False
-        self.client.listen(topics.SCORES, self._keep_scores)
-
-    def _keep_scores(self, msg) -> None:
-        self._scores_by_time[round(msg.sim_time, 6)] = msg
-        while len(self._scores_by_time) > SCORES_KEPT:
-            self._scores_by_time.pop(next(iter(self._scores_by_time)))
-
-    def deciding_scores(self, timeout_s: float = DECIDING_SCORES_WAIT_S):
-        """The Scores that decided the game (GameState.decided_sim_time), else the latest.
-
-        The game's verdict and the report it judged reach the watcher on two topics, and either may come
-        first; taking the latest report when the verdict wins the race would print a neighbouring report
-        (one that differs in the last digit). So wait up to ``timeout_s`` for the deciding one."""
-
-        def decided():
-            state = self.client.game_state
-            if state is None or state.decided_sim_time <= 0:
-                return None
-            return self._scores_by_time.get(round(state.decided_sim_time, 6))
-
-        found = self.client.wait_for(decided, timeout_s)
-        return found if found is not None else self.client.scores
-
-    def over(self) -> bool:
-        return self.client.is_over()
-
-    def phase(self) -> int | None:
-        """The game's phase now (None before the first GameState)."""
-        state = self.client.game_state
-        return None if state is None else state.phase
-
-    def progress(self, elapsed_s: float) -> str:
-        c = self.client
-        state = c.game_state
-        if state is None:
-            return f"{elapsed_s:6.1f} s  waiting for the game server"
-        from catchwater_msgs_py.codes import Phase
-
-        names = c.player_names()
-        whose = names.get(state.current_player, "-")
-        world = c.world
-        parts = len(world.parts) if world is not None else 0
-        stats = c.latest(topics.SIM_STATS)
-        sim = (
-            "sim -"
-            if stats is None
-            else f"sim {stats.sim_time:5.1f} s x{stats.real_time_factor:.2f} {stats.particles} particles"
-        )
-        return (
-            f"{elapsed_s:6.1f} s  {Phase(state.phase).name.lower():<8} turn {state.turn:<3} ({whose}'s turn)  "
-            f"parts {parts:<3} {sim}  {self.score_summary()}"
-        )
-
-    def score_summary(self) -> str:
-        scores = self.client.scores
-        if scores is None:
-            return "scores: -"
-        names = self.client.player_names()
-        return "scores: " + "  ".join(
-            f"{names.get(p.player, p.player)} {p.volume * LITRES_PER_M3:.1f} L" for p in scores.players
-        )
-
-    def final_table(self, wait_s: float = DECIDING_SCORES_WAIT_S) -> list[str]:
-        """The table of the report that decided the game (waiting up to ``wait_s`` for it) and the verdict."""
-        c = self.client
-        state, scores = c.game_state, self.deciding_scores(wait_s)
-        names = c.player_names()
-        lines = ["Final scores (litres reaching each zone; fair share = all delivered x zone's share of the ground)"]
-        lines.append(f"  {'player':<16} {'volume':>9} {'fair share':>11} {'ratio':>7}")
-        for p in scores.players if scores is not None else ():
-            name = names.get(p.player, str(p.player))
-            lines.append(
-                f"  {name:<16} {p.volume * LITRES_PER_M3:9.1f} {p.fair_share * LITRES_PER_M3:11.1f} {p.ratio:7.2f}"
-            )
-        if state.winner:
-            lines.append(f"Winner: {names.get(state.winner, state.winner)} ({state.result})")
-        else:
-            lines.append(f"Draw ({state.result})")
-        return lines
-
-    def close(self) -> None:
-        """Close the client (once; what it last received stays readable)."""
-        if not self._closed:
-            self._closed = True
-            self.client.close()
-
-
-def _watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str) -> int:
-    """Run the launch until the game is over, a child dies or the time limit passes, printing progress
-    every PROGRESS_PERIOD_S and at once when the phase changes (a short rain still gets its line)."""
-    started = time.monotonic()
-    next_line = started
-    shown_phase = None
-
-    def until() -> bool:
-        nonlocal next_line, shown_phase
-        now = time.monotonic()
-        phase = watcher.phase()
-        if now >= next_line or phase != shown_phase:
-            launcher.say(label, watcher.progress(now - started))
-            next_line = now + PROGRESS_PERIOD_S
-            shown_phase = phase
-        if watcher.over():
-            watcher.deciding_scores()  # let the deciding report arrive while the sim still runs
-            return True
-        return now - started > time_limit_s
-
-    return launcher.run(until=until)
-
-
 def _play(launcher: Launcher, specs, time_limit_s: float, label: str) -> int:
     """Start ``specs`` in order, watch the game to its end and print the final table; the exit status."""
     watcher = Watcher()
@@ -469,7 +294,7 @@ def _play(launcher: Launcher, specs, time_limit_s: float, label: str) -> int:
     try:
         for spec in specs:
             launcher.start(spec)
-        return _finish(launcher, watcher, _watch(launcher, watcher, time_limit_s, label), time_limit_s, label)
+        return _finish(launcher, watcher, watch(launcher, watcher, time_limit_s, label), time_limit_s, label)
     finally:
         watcher.close()
 
@@ -488,10 +313,8 @@ def _finish(launcher: Launcher, watcher: Watcher, status: int, time_limit_s: flo
 
 def finish_recording(launcher: Launcher, label: str, recording: Path) -> None:
     """Finish the compaction of ``recording`` if the viz bridge was stopped in the middle of it: a long game's
-    compaction can outlast the launcher's stop grace (viz.outputs.recover_file)."""
-    from viz import outputs
-
-    note = outputs.recover_file(recording)
+    compaction can outlast the launcher's stop grace (viz.rrd_files.recover_file)."""
+    note = rrd_files.recover_file(recording)
     if note:
         launcher.say(label, note)
 

@@ -1,13 +1,13 @@
-"""The keyboard player: a curses loop over the shared GameClient, drawing :mod:`catchwater_game.screen`.
+"""The keyboard player: a curses loop over the shared GameClient, drawing :mod:`catchwater_game.players.screen`.
 
 The terminal holds no 3D view: the Rerun viewer is the view (the viz bridge draws this player's ghost
-there), and the screen says so. What a frame shows is :func:`catchwater_game.screen.render`'s; here are
+there), and the screen says so. What a frame shows is :func:`catchwater_game.players.screen.render`'s; here are
 the keys, the turn warnings (highlight and terminal bell at 10 s and 3 s, a turn that timed out reported),
 what is shown of refusals and notices, and the players' colours.
 
-Keys are interpreted by :mod:`catchwater_game.keymap` in the mode this client is in: Tab flips it at once
+Keys are interpreted by :mod:`catchwater_game.players.keymap` in the mode this client is in: Tab flips it at once
 (so a fast Tab-F turns rather than moves) and sends TOGGLE_MODE, and a refused toggle flips it back.
-Selecting a part also turns the ghost to that part's orientation (:mod:`catchwater_game.ghost`: the
+Selecting a part also turns the ghost to that part's orientation (:mod:`catchwater_game.players.ghost`: the
 default, or the player's own for a type turned before); Esc takes it home in its default orientation;
 after an accepted commit the ghost moves to the nearest free cell that would link to the part just placed.
 [ and ] show another layer on the map without moving the ghost.
@@ -18,9 +18,9 @@ from __future__ import annotations
 import curses
 import time
 
-from catchwater_game import ghost, keymap
-from catchwater_game.client import GameClient, world_from_msg
-from catchwater_game.screen import WARN_AT_S, Screen, hurry, my_turn_left, render, seconds_left
+from catchwater_game.players import ghost, keymap
+from catchwater_game.players.client import GameClient, world_from_msg
+from catchwater_game.players.screen import WARN_AT_S, Screen, hurry, my_turn_left, render, seconds_left
 from catchwater_model import orientation
 from catchwater_model.parts import by_name
 from catchwater_model.world import World

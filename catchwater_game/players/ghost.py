@@ -4,7 +4,7 @@ where the ghost goes next.
 No ROS and no I/O, so it is tested on plain values (``tests/test_keyboard.py``):
 
 - :func:`connector_report` — each open connector of a ghost as a view word
-  (:data:`catchwater_game.keymap.VIEW_WORDS`) and the part it would link to;
+  (:data:`catchwater_game.players.keymap.VIEW_WORDS`) and the part it would link to;
   :func:`lowest_connector` — the connector water leaves by, and the cell it faces.
 - :class:`OrientationMemory` — each part type starts in a useful orientation
   (:data:`DEFAULT_ORIENTATIONS`) unless the player turned that type before,
@@ -20,7 +20,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from functools import cache
 
-from catchwater_game import keymap
+from catchwater_game.players import keymap
 from catchwater_model import orientation
 from catchwater_model.parts import CATALOGUE, PartType
 from catchwater_model.world import Cell, PlacedPart, Vec, World

@@ -27,6 +27,7 @@ import numpy as np
 from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
+from rclpy.serialization import deserialize_message, serialize_message
 
 from catchwater_msgs_py import topics
 
@@ -202,7 +203,6 @@ class Signer:
 
         What is signed is the message as it will arrive: serialised and read back, because the wire is
         what the receiver checks (a numpy float32 in a float64 field, say, does not travel as it reads)."""
-        from rclpy.serialization import deserialize_message, serialize_message
 
         if SIGNER_OF.get(topic) != self.role:
             raise ValueError(f"{topic} is not signed by {self.role}")

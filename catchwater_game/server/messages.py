@@ -21,7 +21,7 @@ from catchwater_msgs.msg import (
     Zone,
 )
 
-from catchwater_game.rules import Game
+from catchwater_game.rules.game import Game
 from catchwater_model import orientation
 from catchwater_model.world import PlacedPart
 from catchwater_model.world import Zone as GroundZone

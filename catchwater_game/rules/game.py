@@ -3,9 +3,9 @@
 No ROS, no clock, no I/O. Every action carries ``now``: seconds on the game
 node's clock, one that does not go back across restarts (``time.time()``).
 The same actions applied to a fresh :class:`Game` give the same state, which
-is what the journal (:mod:`catchwater_game.journal`) relies on.
+is what the journal (:mod:`catchwater_game.server.journal`) relies on.
 
-Actions (:mod:`catchwater_game.actions`) — the only way the state changes::
+Actions (:mod:`catchwater_game.rules.actions`) — the only way the state changes::
 
     Join(name, spectator, now)                   -> JoinOutcome   (JoinGame.srv)
     Command(player, seq, kind, now, part_type=, delta=, axis=, turns=, cell=, orientation=)
@@ -32,55 +32,10 @@ Queries for the node: ``phase``, ``players``, ``player(id)``, ``seat_order``,
 ``cursors()`` (ghosts with legality and would-be links), ``check_commit(id)``,
 ``standings(volumes, delivered)``. Value semantics: ``to_dict()``,
 ``Game.from_dict(d)``, ``clone()``, ``==``. Actions: ``actions.action_to_dict``,
-``actions.action_from_dict``. Parameters: :class:`catchwater_game.game_config.GameConfig`.
+``actions.action_from_dict``. Parameters: :class:`catchwater_game.rules.config.GameConfig`.
 
-Rules in brief:
-
-- Joining: names are 1–32 letters, digits, ``_`` or ``-``, unique ignoring
-  case. Seats are given in join order up to ``max_players``, only in the
-  lobby; spectators may join any time and get no seat, zone or turn. At each
-  seated join or lobby leave the ground is re-divided among the seated
-  (:func:`catchwater_model.world.ground_zones`), so the zone a JoinOutcome
-  gives is provisional until building starts (then read ``zones()``). A
-  full table answers TABLE_FULL, a started one GAME_STARTED. Player ids
-  start at 1 and are never reused; a player who leaves a lobby is removed.
-- LOBBY → BUILDING once ``min_players`` are seated and ``start_delay_s`` has
-  passed since (at once with the default delay 0), or at once when the table
-  is full. BUILDING → RAINING on REQUEST_RAIN per ``rain_rule`` (any player,
-  or all active players ready), or by itself once every active seated player
-  let a whole round pass without placing (PASS, time-outs, away turns) or
-  after ``max_build_turns`` turns. Building goes on while it rains. → OVER at
-  the simulation's tally after the rain (a ScoreReport with ``rain_over``;
-  without the field, one at or after the rain time), at a Tick
-  ``score_wait_s`` or more after the rain time while the simulation is silent
-  (``Tick.sim_reporting`` false: no Scores for ``score_wait_s``; a draw), or
-  when every seated player has left (draw).
-- Turns go by seat, skipping players who left. COMMIT (the cursor's ghost) or
-  PLACE (absolute, for bots) puts one part and ends the turn; a turn silent
-  for ``turn_timeout_s`` is passed by Tick. A Tick's ``away`` names seated
-  players whose client the node no longer sees on the network: an away
-  player's turn passes at that Tick, unless every active seated player is
-  away (then the turn waits out its time-out). Away players keep seat, zone,
-  score and keys; they play again at their next turn once back. UNDO takes back one's own most
-  recent standing part on one's turn, costs ``undo_penalty_m3`` of score, and
-  does not end the turn. Cursor commands (SELECT_PART, MOVE, ROTATE,
-  TOGGLE_MODE, CANCEL) work off-turn, so a player can prepare; MOVE keeps the
-  ghost inside the world; CANCEL puts it back at its home (above the zone's
-  middle, top layer, identity orientation, move mode). The mode only tells
-  the keyboard client which key map to show: ROTATE works in either mode.
-- A seat's commands need ``seq`` strictly above the last accepted one and
-  spend one token of a bucket (``command_burst`` deep, refilled at
-  ``command_rate_per_s``). Only accepted commands advance the seq mark and
-  spend tokens, so that a rejection changes nothing and replay is exact (a
-  rejected command's seq stays usable until the player's next accepted one).
-- A command arriving at or after the turn deadline is refused (NOT_YOUR_TURN)
-  even before the Tick that passes the turn; the node ticks on a timer.
-- Scoring: score = volume delivered to one's zone − undos × penalty; fair
-  share = total delivered to the ground × zone area / ground area. At the
-  tally the unique leader wins if their score exceeds fair share × (1 +
-  margin) and the total reached ``min_delivered_m3``; otherwise a draw.
-  Reports before the tally change nothing, however far ahead a player is.
-  PASS ends one's turn without placing. docs/rules.md is the prose version.
+The rules themselves (joining, the lobby, phases, turns, every command's checks, the rain, scoring and the
+verdict, and every parameter) are written once, in docs/rules.md; this module is held to that text.
 """
 
 from __future__ import annotations
@@ -90,8 +45,8 @@ import unicodedata
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 
-from catchwater_game.actions import Action, Command, Join, JoinOutcome, Outcome, ScoreReport, Tick
-from catchwater_game.game_config import GameConfig, RainRule, finite_number, integer
+from catchwater_game.rules.actions import Action, Command, Join, JoinOutcome, Outcome, ScoreReport, Tick
+from catchwater_game.rules.config import GameConfig, RainRule, finite_number, integer
 from catchwater_model import orientation
 from catchwater_model.parts import BY_CODE, CATALOGUE
 from catchwater_model.world import (

@@ -1,4 +1,4 @@
-"""The actions that change a :class:`~catchwater_game.rules.Game` and the outcomes it answers with.
+"""The actions that change a :class:`~catchwater_game.rules.game.Game` and the outcomes it answers with.
 
 Actions are plain frozen values, so that the journal can store them
 (:func:`action_to_dict`) and replay them (:func:`action_from_dict`) exactly.

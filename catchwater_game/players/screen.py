@@ -7,7 +7,7 @@ where its lowest connector leads, where its water drains by the flow network's o
 what each rotate key would make of it), one's last part, a refusal, the scores, the layer map (a letter per
 part type and the owner's number) with the game's log beside it (GameState.story, newest first), and the
 key help. Long lines wrap at spaces; the log takes the rows the rest leaves. :class:`Marked` lines carry the
-player whose colour the curses loop draws them in (:mod:`catchwater_game.keyboard`).
+player whose colour the curses loop draws them in (:mod:`catchwater_game.players.keyboard`).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass
 
-from catchwater_game import ghost, keymap
-from catchwater_game.client import describe_result
+from catchwater_game.players import ghost, keymap
+from catchwater_game.players.client import describe_result
 from catchwater_model import orientation
 from catchwater_model.parts import BY_CODE, name_of
 from catchwater_model.world import World, Zone
