@@ -52,11 +52,11 @@ SPARE_NAME = b"cw-spare"
 PR_SET_NAME = 15
 
 
-
 def closing_logger(node_name: str):
     """The logger for what a node says while it closes (console and log file, not /rosout): a stop signal has
     already shut down the context that /rosout is published through ("publisher's context is invalid")."""
     return rclpy.logging.get_logger(f"{node_name}_closing")
+
 
 def take_flag(args: list[str], flag: str) -> str | None:
     """Remove ``flag VALUE`` or ``flag=VALUE`` from ``args``; the value, or None when absent.

@@ -86,8 +86,6 @@ _SURFACE_FIELDS = ("particle_radius", "smoothing_length", "iso_level", "cube_siz
 _OUTPUT_FIELDS = ("spawn", "web", "connect", "save", "grpc_port", "web_port", "multi_host", "server_memory_limit")
 
 
-
-
 class VizNode(Node):
     """Bridges the game's ROS topics to one Rerun recording.
 
