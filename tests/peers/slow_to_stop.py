@@ -3,7 +3,8 @@
     slow_to_stop.py SECONDS DEADLINE
 
 Run through node_main.run like every Catchwater node, with a shutdown deadline of DEADLINE seconds;
-prints "up" once made.
+prints "up" once it spins (from its first timer callback: a signal while the node is still being made is
+a stop before there is anything to destroy, and the tests here mean to stop a running node).
 """
 
 from __future__ import annotations
@@ -19,6 +20,10 @@ from catchwater_msgs_py import node_main
 class SlowToStop(Node):
     def __init__(self):
         super().__init__("slow_to_stop")
+        self._up = self.create_timer(0.01, self._say_up)
+
+    def _say_up(self):
+        self._up.cancel()
         print("up", flush=True)
 
     def destroy_node(self):
