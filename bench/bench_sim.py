@@ -121,7 +121,7 @@ def count(end_stamp_s: float, start_stamp_s: float) -> None:
     rclpy.try_shutdown()
 
 
-def run(seconds: float, particles: int, intensity: float, threads: int) -> None:
+def run(seconds: float, particles: int, intensity: float, threads: int, free_flight: bool = True) -> None:
 
     if threads:
         numba.set_num_threads(threads)
@@ -129,6 +129,7 @@ def run(seconds: float, particles: int, intensity: float, threads: int) -> None:
     world = structure()
     clock = time.perf_counter()
     water = Water(config, world)
+    water.fluid.free_flight = free_flight
     water.set_rain(True)
     setup_s = time.perf_counter() - clock
 
@@ -181,7 +182,9 @@ def run(seconds: float, particles: int, intensity: float, threads: int) -> None:
     clock = time.perf_counter()
     for _ in range(frames):
         report, publish_ms = frame()
-        rows.append((report.sph_ms, report.collision_ms, report.flow_ms, publish_ms, report.alive, report.substeps))
+        rows.append(
+            (report.sph_ms, report.collision_ms, report.flow_ms, publish_ms, report.alive, report.substeps, report.free)
+        )
     wall = time.perf_counter() - clock
     try:
         result = json.loads(counter.communicate(timeout=2 * SUBSCRIBER_TIMEOUT_S)[0].strip().splitlines()[-1])
@@ -201,7 +204,7 @@ def run(seconds: float, particles: int, intensity: float, threads: int) -> None:
     )
     print(f"setup {setup_s:.2f} s, warm-up {warmup_sim:.2f} s sim in {warmup_wall:.1f} s wall")
     print(
-        f"particles alive: mean {alive.mean():.0f}, min {alive.min():.0f}, max {alive.max():.0f}; substeps {data[:, 5].mean():.1f}"
+        f"particles alive: mean {alive.mean():.0f}, min {alive.min():.0f}, max {alive.max():.0f}; substeps {data[:, 5].mean():.1f}; in free flight {data[:, 6].mean():.0f}"
     )
     print(
         f"real-time factor (flat out): {seconds / wall:.2f}  ({frame_ms:.1f} ms per frame, budget {1e3 / FRAME_RATE_HZ:.1f} ms)"
@@ -224,12 +227,13 @@ def main() -> None:
     parser.add_argument(
         "--threads", type=int, default=SimConfig().threads, help="numba threads (0: one per core; default: the node's)"
     )
+    parser.add_argument("--no-free-flight", action="store_true", help="every particle through every SPH pass")
     parser.add_argument("--count", nargs=2, type=float, metavar=("START", "END"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.count:
         count(args.count[1], args.count[0])
     else:
-        run(args.seconds, args.particles, args.intensity, args.threads)
+        run(args.seconds, args.particles, args.intensity, args.threads, not args.no_free_flight)
 
 
 if __name__ == "__main__":

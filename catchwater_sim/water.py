@@ -87,6 +87,8 @@ class FrameReport:
     collision_ms: float
     flow_ms: float
     max_speed: float
+    #: Particles that started the frame in free flight (outside the SPH's substep passes).
+    free: int = 0
 
 
 class _Surfaces(NamedTuple):
@@ -274,6 +276,7 @@ class Water:
             collision_ms=collision_ms,
             flow_ms=flow_ms,
             max_speed=stats.max_speed,
+            free=stats.free,
         )
 
     def _flow_step(self, dt: float) -> None:

@@ -8,6 +8,10 @@ and force limits), each running the physics kernels in order:
 emit → grid (counting sort, reorder) → density + pressure → pair forces →
 symplectic Euler → continuous collisions → accounting (and compaction).
 
+Drops that will meet nothing during the frame (most of a rain) are taken out of it at the frame's start
+and advanced on their own, exactly as the substeps would have moved them (:mod:`free_flight`); one that
+comes within reach of other water rejoins the substeps at once.
+
 Nothing in a step loops over particles in Python: the kernels are numba
 ``parallel=True`` loops and the glue is whole-array NumPy.
 """
@@ -21,6 +25,7 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
+from . import free_flight as flight
 from .boundary import (
     BOUNDARY_DEPTH,
     BoundarySet,
@@ -34,7 +39,7 @@ from .density import NeighbourLists, PairSums, density_and_pressure, density_sum
 from .emitters import BoxEmitter, DiscEmitter, Emitter, checked_rate, finite_vector
 from .forces import ADHESION_AT_CONTACT, pair_forces, surface_tension
 from .grid import Grid, assign_cells, compact, counting_sort, gather_float, gather_int
-from .integrate import symplectic_euler
+from .integrate import airborne_weight, symplectic_euler
 from .ledger import Accounts, Ledger
 from .params import SPHParams
 from .triangle_bins import SOLID, SurfaceSet, as_triangles, build_surface_set, pack_triangles
@@ -88,6 +93,8 @@ class FrameStats:
     max_density_ratio: float = 0.0
     #: Mean neighbours per particle in the last substep (self excluded; each pair is listed once).
     mean_neighbours: float = 0.0
+    #: Particles that started the frame in free flight (:mod:`free_flight`), outside the substeps' passes.
+    free: int = 0
 
     @property
     def total_ms(self) -> float:
@@ -110,7 +117,9 @@ class Fluid:
 
     ``capacity`` is the hard particle budget; ``seed`` seeds the only random source (emission), so a run
     with the same inputs is reproducible bit for bit (the kernels sum in a fixed order per particle,
-    so this holds for any thread count).
+    so this holds for any thread count). ``free_flight`` (default on) advances drops that meet nothing
+    outside the substeps' grid and pair passes (:mod:`free_flight`): the same motion, for a fraction of
+    the work; off, every particle takes every pass (the solver as it was, kept to compare against).
     """
 
     def __init__(
@@ -120,6 +129,7 @@ class Fluid:
         bounds_max=(8.0, 8.0, 6.0),
         capacity: int = 20_000,
         seed: int = 0,
+        free_flight: bool = True,
     ) -> None:
         self.params = SPHParams() if params is None else params
         if not isinstance(self.params, SPHParams):
@@ -180,6 +190,31 @@ class Fluid:
             boundary_count=np.zeros(cap, dtype=np.int32),
         )
         self._last_max_acceleration = 0.0
+
+        # Free flight (see free_flight): the drops taken out of this frame, and the work arrays of the plan.
+        self.free_flight = bool(free_flight)
+        self._n_free = 0
+        self._free_pos = np.zeros((3, cap))
+        self._free_vel = np.zeros((3, cap))
+        self._free_ids = np.zeros(cap, dtype=np.int64)
+        self._free_flag = np.zeros(cap, dtype=np.uint8)
+        self._deviation = np.zeros(cap)
+        self._free_acc = np.zeros(cap)
+        self._drag_coefficient = p.gravity / (p.terminal_speed * p.terminal_speed)
+        #: A lone drop's density (its own kernel share, as the density pass computes it) and its air drag.
+        self._lone_density = self._mass * (315.0 / (64.0 * math.pi * h**9)) * (h * h * h * h * h * h)
+        self._lone_drag = float(airborne_weight(self._lone_density, self._airborne_density, p.rest_density))
+        #: Fluid-grid cells where a free drop could meet a wall (free_flight.blocked_cells), after each change.
+        self._blocked = np.zeros(n_cells, dtype=np.uint8)
+        self._blocked_stale = True
+        #: The coarse grid of the free drops' checks: cells of h + twice the largest deviation (≥ h).
+        crowd_cell = h * (1.0 + 2.0 * flight.DEVIATION_CAP)
+        self._crowd_cell = crowd_cell
+        self._crowd_dims = np.maximum(np.ceil((self.bounds_max - self.bounds_min) / crowd_cell).astype(np.int64), 1)
+        self._crowd_start = np.zeros(int(np.prod(self._crowd_dims)) + 1, dtype=np.int64)
+        self._crowd_keys = np.zeros(cap, dtype=np.int64)
+        self._crowd_order = np.zeros(cap, dtype=np.int64)
+        self._occupied = np.zeros(int(np.prod(self._crowd_dims)), dtype=np.uint8)
 
         self._accounts = Accounts()
         self._emitters: dict[int, Emitter] = {}
@@ -365,13 +400,14 @@ class Fluid:
     def _append(self, pos: np.ndarray, vel: np.ndarray) -> int:
         """Store as many of the new particles as the budget allows; the ledger records all of them."""
         wanted = len(pos)
-        taken = min(wanted, self.capacity - self._n)
+        taken = min(wanted, self.capacity - self._n - self._n_free)
         self._accounts.emitted += wanted
         self._accounts.refused += wanted - taken
         lo, hi = self._n, self._n + taken
         self._pos[:, lo:hi] = pos[:taken].T
         self._vel[:, lo:hi] = vel[:taken].T
         self._ids[lo:hi] = np.arange(self._next_id, self._next_id + taken)
+        self._lists.fluid_count[lo:hi] = 0  # no neighbours counted yet (free_flight.plan reads it)
         self._next_id += taken
         self._n = hi
         return taken
@@ -395,13 +431,24 @@ class Fluid:
         if self._surfaces_stale:
             self._surfaces = self._rebuild_surfaces()
             self._surfaces_stale = False
+            self._blocked_stale = True
         if self._boundary_stale:
             self._boundary = self._rebuild_boundary(self._boundary)
             self._boundary_stale = False
+            self._blocked_stale = True
+        if self._blocked_stale:
+            cells_per_bin = round(self._bin_size / self._h)
+            flight.blocked_cells(self._boundary.near, self._surfaces, cells_per_bin, self._grid_dims, self._blocked)
+            self._blocked_stale = False
         substeps, dt = self.frame_time_step(frame_dt)
         stage_ms = dict.fromkeys(STAGES, 0.0)
+        clock = time.perf_counter()
+        self._take_free(substeps, dt)
+        free = self._n_free
+        stage_ms["grid"] += 1e3 * (time.perf_counter() - clock)
         for _ in range(substeps):
             self._substep(dt, stage_ms)
+        self._return_free()
         n = self._n
         return FrameStats(
             substeps=substeps,
@@ -411,6 +458,7 @@ class Fluid:
             max_speed=self._max_speed(),
             max_density_ratio=float(self._density[:n].max() / self.params.rest_density) if n else 0.0,
             mean_neighbours=2.0 * float(self._lists.fluid_count[:n].mean()) if n else 0.0,
+            free=free,
         )
 
     def _substep(self, dt: float, stage_ms: dict[str, float]) -> None:
@@ -429,18 +477,11 @@ class Fluid:
                 self._append(*emitter.sample(count, dt, self._rng))
         lap("emit")
 
-        # Neighbour grid: cell keys, counting sort, physical reorder of the particle arrays.
+        if self._n_free:
+            # A free drop that another particle may have come within reach of rejoins the substeps here.
+            self._rejoin_touched()
+        self._sort_into_grid()
         n = self._n
-        x, y, z = self._pos
-        inverse_h = 1.0 / self._h
-        assign_cells(x, y, z, n, self.bounds_min, inverse_h, self._grid_dims, self._keys)
-        counting_sort(self._keys, n, self._n_cells, self._grid.cell_start, self._order)
-        gather_float(self._pos, self._order, n, self._pos_spare)
-        gather_float(self._vel, self._order, n, self._vel_spare)
-        gather_int(self._ids, self._order, n, self._ids_spare)
-        self._pos, self._pos_spare = self._pos_spare, self._pos
-        self._vel, self._vel_spare = self._vel_spare, self._vel
-        self._ids, self._ids_spare = self._ids_spare, self._ids
         lap("grid")
 
         self._density_pass(n)
@@ -500,6 +541,20 @@ class Fluid:
             self._acc_magnitude,
         )
         self._last_max_acceleration = float(self._acc_magnitude[:n].max()) if n else 0.0
+        if self._n_free:
+            flight.advance(
+                self._free_pos,
+                self._free_vel,
+                self._n_free,
+                dt,
+                p.gravity,
+                self._drag_coefficient,
+                self._lone_drag,
+                p.max_speed,
+                self._free_acc,
+            )
+            free_most = float(self._free_acc[: self._n_free].max())
+            self._last_max_acceleration = max(self._last_max_acceleration, free_most)
         lap("integrate")
 
         collide(
@@ -526,6 +581,105 @@ class Fluid:
 
         self._account(n)
         lap("account")
+
+    def _sort_into_grid(self) -> None:
+        """Neighbour grid: cell keys, counting sort, physical reorder of the particle arrays."""
+        n = self._n
+        x, y, z = self._pos
+        assign_cells(x, y, z, n, self.bounds_min, 1.0 / self._h, self._grid_dims, self._keys)
+        counting_sort(self._keys, n, self._n_cells, self._grid.cell_start, self._order)
+        gather_float(self._pos, self._order, n, self._pos_spare)
+        gather_float(self._vel, self._order, n, self._vel_spare)
+        gather_int(self._ids, self._order, n, self._ids_spare)
+        self._pos, self._pos_spare = self._pos_spare, self._pos
+        self._vel, self._vel_spare = self._vel_spare, self._vel
+        self._ids, self._ids_spare = self._ids_spare, self._ids
+
+    def _rejoin_touched(self) -> None:
+        """Free drops with a particle of the substeps in one of the 27 coarse cells around them rejoin them."""
+        origin, inverse, dims = self.bounds_min, 1.0 / self._crowd_cell, self._crowd_dims
+        flight.occupy(self._pos, self._n, origin, inverse, dims, self._occupied)
+        flight.contacts(self._free_pos, self._n_free, origin, inverse, dims, self._occupied, self._free_flag)
+        self._n, self._n_free = flight.rejoin(
+            self._free_flag,
+            self._n_free,
+            self._free_pos,
+            self._free_vel,
+            self._free_ids,
+            self._n,
+            self._pos,
+            self._vel,
+            self._ids,
+            self._density,
+            self._lone_density,
+        )
+
+    def _take_free(self, substeps: int, dt: float) -> None:
+        """Move the particles that meet nothing in the next ``substeps`` substeps out of the arrays, into the
+        free store (:mod:`free_flight`), keeping the others' order."""
+        n = self._n
+        self._n_free = 0
+        if not self.free_flight or n == 0:
+            return
+        p = self.params
+        flight.plan(
+            self._pos,
+            self._vel,
+            n,
+            substeps,
+            dt,
+            p.gravity,
+            self._drag_coefficient,
+            self._lone_drag,
+            p.max_speed,
+            p.terminal_speed,
+            self.bounds_min,
+            1.0 / self._h,
+            self._grid_dims,
+            self._blocked,
+            self._lists.fluid_count,
+            self.bounds_min,
+            self.bounds_max,
+            flight.DEVIATION_CAP * self._h,
+            self._free_flag,
+            self._deviation,
+        )
+        flight.crowded(
+            self._pos,
+            n,
+            self._free_flag,
+            self._deviation,
+            self._h,
+            self._crowd_cell,
+            self.bounds_min,
+            self._crowd_dims,
+            self._crowd_keys,
+            self._crowd_start,
+            self._crowd_order,
+        )
+        free = self._free_flag[:n].astype(bool)
+        m = int(free.sum())
+        if m == 0:
+            return
+        self._free_pos[:, :m] = self._pos[:, :n][:, free]
+        self._free_vel[:, :m] = self._vel[:, :n][:, free]
+        self._free_ids[:m] = self._ids[:n][free]
+        kept = ~free
+        b = n - m
+        self._pos[:, :b] = self._pos[:, :n][:, kept]
+        self._vel[:, :b] = self._vel[:, :n][:, kept]
+        self._ids[:b] = self._ids[:n][kept]
+        self._n, self._n_free = b, m
+
+    def _return_free(self) -> None:
+        """Put every free particle back at the end of the arrays (the frame's end)."""
+        n, k = self._n, self._n_free
+        self._pos[:, n : n + k] = self._free_pos[:, :k]
+        self._vel[:, n : n + k] = self._free_vel[:, :k]
+        self._ids[n : n + k] = self._free_ids[:k]
+        self._density[n : n + k] = self._lone_density
+        self._lists.fluid_count[n : n + k] = 0
+        self._n, self._n_free = n + k, 0
 
     @staticmethod
     def _unit_groups() -> int:
