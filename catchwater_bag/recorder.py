@@ -32,6 +32,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 from catchwater_bag import schemas
 from catchwater_bag.bag import INFINITE, BagError, BagWriter
 from catchwater_msgs_py import node_main, qos, topics
+from catchwater_trust.budget import TokenBucket
 
 NODE_NAME = "recorder"
 #: How often the graph is searched for new topics, seconds.
@@ -41,25 +42,6 @@ RECORD_DEPTH = 200
 #: Most bytes a second one topic may add to the bag, and the particle clouds' (see the module docstring).
 MAX_BYTES_PER_S = 1_000_000
 MAX_CLOUD_BYTES_PER_S = 10_000_000
-
-
-class ByteBudget:
-    """A token bucket of bytes: ``rate`` a second, a burst of one second's worth."""
-
-    def __init__(self, rate: float, clock=time.monotonic):
-        self.rate, self._clock = float(rate), clock
-        self._tokens, self._at = self.rate, clock()
-        self.refused = 0
-
-    def take(self, size: int) -> bool:
-        now = self._clock()
-        self._tokens = min(self.rate, self._tokens + (now - self._at) * self.rate)
-        self._at = now
-        if size > self._tokens:
-            self.refused += 1
-            return False
-        self._tokens -= size
-        return True
 
 
 def qos_dict(profile: QoSProfile) -> dict:
@@ -98,7 +80,7 @@ class Recorder(Node):
         self._prefix = namespace.rstrip("/") + "/"
         self.bag = BagWriter(output)
         self._recording: dict[str, object] = {}
-        self._budgets: dict[str, ByteBudget] = {}
+        self._budgets: dict[str, TokenBucket] = {}
         self._refused: set[str] = set()
         self.create_timer(DISCOVERY_PERIOD_S, self._discover)
         self._discover()
@@ -128,7 +110,7 @@ class Recorder(Node):
                 self._refuse(name, str(exc))
                 continue
             rate = MAX_CLOUD_BYTES_PER_S if name == topics.PARTICLES else MAX_BYTES_PER_S
-            self._budgets[name] = ByteBudget(rate)
+            self._budgets[name] = TokenBucket(rate)
             self._recording[name] = self.create_subscription(
                 msg_type, name, self._callback(name), recording_qos(name), raw=True
             )

@@ -25,7 +25,7 @@ from catchwater_msgs_py import topics
 from catchwater_msgs_py.pointcloud import to_pointcloud2
 from viz import cloud_limit, paths
 
-RAIN_S = 12.0
+RAIN_S = 8.0
 
 
 def _bad_stats():

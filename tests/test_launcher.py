@@ -30,6 +30,7 @@ from catchwater_game.ops.launcher import (
 )
 from catchwater_game.ops.session import LINGER_NOTE
 from catchwater_game.server.journal import Journal
+from catchwater_msgs_py.node_main import SPARE_NAME
 
 # A child that runs until SIGINT (then says so and exits 0), after writing its pid to a ready file.
 STEADY = textwrap.dedent(
@@ -246,6 +247,16 @@ def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_vie
         wait_until(lambda v=viz: not _alive(v) or _zombie(v), 10, "the viz bridge to die")
     wait_until(lambda: "the others go on without it" in up.output(), 30, "the launcher to give the viz up")
     assert "viz was killed by SIGKILL, 3 times within 30 s; given up" in up.output()
+
+    def viz_spares() -> list[int]:
+        table = processes()
+        return [
+            p
+            for p in below(up.pid, table)
+            if table[p].name == SPARE_NAME.decode() and any("catchwater-viz" in a for a in table[p].argv[:2])
+        ]
+
+    wait_until(lambda: not viz_spares(), 10, "the given-up viz's warm spare to go")
     assert up.alive() and _alive(children["catchwater-game"])
     os.kill(up.pid, signal.SIGINT)
     assert up.wait_exit(60) == 0, up.output()[-3000:]

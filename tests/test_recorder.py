@@ -13,9 +13,9 @@ from ros_fixtures import wait_until
 from std_msgs.msg import String
 
 from catchwater_bag import bag
-from catchwater_bag.recorder import ByteBudget
 from catchwater_game.ops.launcher import entry_point
 from catchwater_msgs_py import topics
+from catchwater_trust.budget import TokenBucket
 
 TIMEOUT_S = 60.0
 
@@ -101,7 +101,7 @@ def test_only_the_games_topics_as_their_own_types_are_recorded(spawn, probe, tmp
 def test_a_topic_beyond_its_byte_rate_is_cut_to_it():
 
     now = [0.0]
-    budget = ByteBudget(1000, clock=lambda: now[0])
+    budget = TokenBucket(1000, clock=lambda: now[0])
     assert [budget.take(300) for _ in range(4)] == [True, True, True, False]
     now[0] += 0.5  # half a second: 500 bytes more (and 100 left)
     assert budget.take(600) and not budget.take(1) and budget.refused == 2

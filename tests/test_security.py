@@ -12,10 +12,11 @@ from catchwater_game.rules.actions import Command, Join, ScoreReport
 from catchwater_game.rules.config import ConfigError, GameConfig
 from catchwater_game.rules.game import Game, name_skeleton
 from catchwater_game.server.journal import Journal
-from catchwater_game.server.node import FloodGuard, TokenBucket
+from catchwater_game.server.node import FloodGuard
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, Phase, ResultCode
 from catchwater_trust import auth, signing, wire
+from catchwater_trust.budget import TokenBucket
 from catchwater_trust.gate import Gate, RateLimitedWarnings
 
 P = 2**255 - 19

@@ -114,7 +114,9 @@ def _command_msg(draw):
     cmd.cell = draw(st.lists(any_ints, min_size=3, max_size=3))
     cmd.use_rotation = draw(st.booleans())
     cmd.rotation.x, cmd.rotation.y, cmd.rotation.z, cmd.rotation.w = (draw(floats) for _ in range(4))
-    cmd.header.frame_id = draw(st.text(alphabet=st.characters(min_codepoint=1), max_size=300))
+    cmd.header.frame_id = draw(
+        st.text(alphabet=st.characters(min_codepoint=1, exclude_categories=["Cs"]), max_size=300)
+    )
     cmd.header.stamp.sec = draw(st.integers(-(2**31), 2**31 - 1))
     cmd.header.stamp.nanosec = draw(u32)
     cmd.mac = draw(st.lists(u8, min_size=32, max_size=32))

@@ -13,6 +13,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+from catchwater_trust.budget import TokenBucket
+
 #: Most points in one logged cloud: five times the sim's default particle budget.
 DEFAULT_MAX_POINTS = 50_000
 #: Most bytes of cloud data logged per wall-clock second (with a burst of one second's worth).
@@ -31,8 +33,7 @@ class CloudLimit:
         if not (max_points >= 1 and bytes_per_s > 0):
             raise ValueError(f"cloud limits must be positive, got {max_points!r} points, {bytes_per_s!r} B/s")
         self.max_points, self.bytes_per_s = int(max_points), float(bytes_per_s)
-        self._clock = clock
-        self._tokens, self._at = self.bytes_per_s, clock()
+        self._bytes = TokenBucket(self.bytes_per_s, clock=clock)
         #: Clouds refused so far, by reason: "points" or "rate".
         self.refused = {"points": 0, "rate": 0}
 
@@ -41,11 +42,7 @@ class CloudLimit:
         if points > self.max_points:
             self.refused["points"] += 1
             return f"{points} points, more than the {self.max_points} a cloud may have (max_cloud_points)"
-        now = self._clock()
-        self._tokens = min(self.bytes_per_s, self._tokens + (now - self._at) * self.bytes_per_s)
-        self._at = now
-        if size > self._tokens:
+        if not self._bytes.take(size):
             self.refused["rate"] += 1
             return f"clouds beyond {self.bytes_per_s / 1e6:g} MB a second (max_cloud_bytes_per_s)"
-        self._tokens -= size
         return None

@@ -299,12 +299,22 @@ class Launcher:
                 if self._restart(index, died):
                     continue
                 died += f", {RESTARTS_ALLOWED} times within {RESTART_WINDOW_S:g} s; given up"
+                self._drop_spare(child.spec.name)
             if child.spec.optional:
                 child.reported = True
                 self.say(LAUNCHER_NAME, f"{died}; the others go on without it")
                 continue
             return died
         return None
+
+    def _drop_spare(self, name: str) -> None:
+        """A child given up on needs no spare: its waiting one goes now, not at the end of the launch."""
+        self._no_spare.add(name)
+        spare = self._spares.pop(name, None)
+        if spare is not None:
+            spare.signal(signal.SIGKILL)
+            spare.popen.wait()
+            spare.drain()
 
     def _restart(self, index: int, died: str) -> bool:
         """Start the child at ``index`` again unless it died too often lately; whether it was started."""

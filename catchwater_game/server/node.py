@@ -49,6 +49,7 @@ from catchwater_game.server.journal import Journal, PlayerKeys
 from catchwater_msgs_py import node_main, qos, stamps, topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, ResultCode
 from catchwater_trust import auth, command_cdr, signing
+from catchwater_trust.budget import TokenBucket
 from catchwater_trust.gate import Gate, RateLimitedWarnings
 
 #: How often the node ticks the rules (turn timeouts, rain end) and republishes cursors, s.
@@ -101,23 +102,6 @@ PARAMETERS = {
     "join_burst": (16, "new players admitted in a burst (seats and spectators each); beyond, RATE_LIMITED"),
     "spectator_expiry_s": (SPECTATOR_EXPIRY_S, "a spectator not heard from for this long gives up its place"),
 }
-
-
-class TokenBucket:
-    """``rate`` tokens per second up to ``burst``; :meth:`take` spends one if there is one."""
-
-    def __init__(self, rate: float, burst: float, clock=time.monotonic):
-        self.rate, self.burst, self._clock = rate, burst, clock
-        self._tokens, self._at = burst, clock()
-
-    def take(self) -> bool:
-        now = self._clock()
-        self._tokens = min(self.burst, self._tokens + (now - self._at) * self.rate)
-        self._at = now
-        if self._tokens < 1:
-            return False
-        self._tokens -= 1
-        return True
 
 
 class FloodGuard:

@@ -22,7 +22,9 @@ the frame's end. The result is the SPH's own, not an approximation of it:
 
 A drop that rejoins sits at the end of the arrays instead of among its cell's particles, which changes
 the order in which some pair sums are added: the physics is the same to rounding, and a run is still
-reproducible bit for bit at any thread count.
+reproducible bit for bit at any thread count. The kernels here are serial: they cost a few tens of
+nanoseconds a drop, the simulation runs on one thread by default, and a parallel kernel takes seconds
+longer to compile.
 """
 
 from __future__ import annotations
@@ -30,7 +32,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from .integrate import velocity_step
 
 #: A drop whose path leaves a fall at the rain's speed by more than this many kernel radii stays in the SPH
 #: (a splash droplet flying free): the pair test among free drops then needs only the 27 cells around each.
@@ -76,30 +80,11 @@ def blocked_cells(near, surfaces, cells_per_bin, grid_dims, blocked):
 
 @njit(cache=True)
 def _fly(ux, uy, uz, dt, gravity, drag_coefficient, drag_weight, max_speed):
-    """One substep's velocity of a drop with no pair force: :func:`integrate.symplectic_euler`'s arithmetic
-    with zero pair accelerations (bit for bit); returns (ux, uy, uz, |a|)."""
-    ax = 0.0 + 0.0 + 0.0
-    ay = 0.0 + 0.0 + 0.0
-    az = 0.0 + 0.0 + 0.0 - gravity
-    speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-    drag = drag_coefficient * speed * drag_weight
-    ax -= drag * ux
-    ay -= drag * uy
-    az -= drag * uz
-    magnitude = math.sqrt(ax * ax + ay * ay + az * az)
-    ux += ax * dt
-    uy += ay * dt
-    uz += az * dt
-    speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-    if speed > max_speed:
-        scale = max_speed / speed
-        ux *= scale
-        uy *= scale
-        uz *= scale
-    return ux, uy, uz, magnitude
+    """One substep's velocity of a drop with no pair force (the integrator's own step): (ux, uy, uz, |a|)."""
+    return velocity_step(0.0, 0.0, 0.0, ux, uy, uz, dt, gravity, drag_coefficient, drag_weight, max_speed)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def plan(
     positions,
     velocities,
@@ -131,7 +116,7 @@ def plan(
     between two such ends is too). A particle with ``neighbours`` (the last substep's neighbour count, ≥ n
     entries) is left out at once. positions, velocities (3, ≥n)."""
     nx, ny = grid_dims[0], grid_dims[1]
-    for i in prange(n):
+    for i in range(n):
         x, y, z = positions[0, i], positions[1, i], positions[2, i]
         free[i] = 0
         deviation[i] = 0.0
@@ -221,12 +206,12 @@ def occupy(positions, n, origin, inverse_cell, dims, occupied):
         occupied[_cell(positions[0, i], positions[1, i], positions[2, i], origin, inverse_cell, dims)] = 1
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def contacts(free_positions, n_free, origin, inverse_cell, dims, occupied, touched):
     """touched[f] = 1 where a cell of ``occupied`` (:func:`occupy`) is among the 27 around free particle f: then
     a particle may be within h of it (the cells are at least h wide), and it rejoins the substeps; else 0."""
     nx, ny, nz = dims[0], dims[1], dims[2]
-    for f in prange(n_free):
+    for f in range(n_free):
         c = _cell(free_positions[0, f], free_positions[1, f], free_positions[2, f], origin, inverse_cell, dims)
         cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
         hit = 0
@@ -260,11 +245,11 @@ def rejoin(touched, n_free, free_positions, free_velocities, free_ids, n, positi
     return n, kept
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def advance(positions, velocities, n, dt, gravity, drag_coefficient, drag_weight, max_speed, acceleration):
     """One substep of free flight for particles [0, n): velocities, then positions, in place; |a| (m/s²)
     into ``acceleration`` for the time-step limit."""
-    for i in prange(n):
+    for i in range(n):
         ux, uy, uz, a = _fly(
             velocities[0, i], velocities[1, i], velocities[2, i], dt, gravity, drag_coefficient, drag_weight, max_speed
         )

@@ -26,6 +26,30 @@ def airborne_weight(density, airborne_density, bulk_density):
     return (bulk_density - density) / (bulk_density - airborne_density)
 
 
+@njit(cache=True)
+def velocity_step(ax, ay, az, ux, uy, uz, dt, gravity, drag_coefficient, drag_weight, max_speed):
+    """One substep's new velocity from the pair accelerations (ax, ay, az) (m/s²), gravity and air drag
+    felt at ``drag_weight`` (:func:`airborne_weight`), clamped to ``max_speed``: (ux, uy, uz, |a|).
+    One place for this arithmetic, so a drop in free flight (:mod:`free_flight`) moves bit for bit as here."""
+    az -= gravity
+    speed = math.sqrt(ux * ux + uy * uy + uz * uz)
+    drag = drag_coefficient * speed * drag_weight
+    ax -= drag * ux
+    ay -= drag * uy
+    az -= drag * uz
+    magnitude = math.sqrt(ax * ax + ay * ay + az * az)
+    ux += ax * dt
+    uy += ay * dt
+    uz += az * dt
+    speed = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if speed > max_speed:
+        scale = max_speed / speed
+        ux *= scale
+        uy *= scale
+        uz *= scale
+    return ux, uy, uz, magnitude
+
+
 @njit(cache=True, parallel=True)
 def symplectic_euler(
     positions,
@@ -61,23 +85,11 @@ def symplectic_euler(
     for i in prange(n):
         ax = pressure_acceleration[0, i] + viscosity_acceleration[0, i] + surface_acceleration[0, i]
         ay = pressure_acceleration[1, i] + viscosity_acceleration[1, i] + surface_acceleration[1, i]
-        az = pressure_acceleration[2, i] + viscosity_acceleration[2, i] + surface_acceleration[2, i] - gravity
-        ux, uy, uz = vx[i], vy[i], vz[i]
-        speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-        drag = drag_coefficient * speed * airborne_weight(density[i], airborne_density, bulk_density)
-        ax -= drag * ux
-        ay -= drag * uy
-        az -= drag * uz
-        acceleration_magnitude[i] = math.sqrt(ax * ax + ay * ay + az * az)
-        ux += ax * dt
-        uy += ay * dt
-        uz += az * dt
-        speed = math.sqrt(ux * ux + uy * uy + uz * uz)
-        if speed > max_speed:
-            scale = max_speed / speed
-            ux *= scale
-            uy *= scale
-            uz *= scale
+        az = pressure_acceleration[2, i] + viscosity_acceleration[2, i] + surface_acceleration[2, i]
+        weight = airborne_weight(density[i], airborne_density, bulk_density)
+        ux, uy, uz, acceleration_magnitude[i] = velocity_step(
+            ax, ay, az, vx[i], vy[i], vz[i], dt, gravity, drag_coefficient, weight, max_speed
+        )
         vx[i], vy[i], vz[i] = ux, uy, uz
         x_new[i] = x[i] + ux * dt
         y_new[i] = y[i] + uy * dt
