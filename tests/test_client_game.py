@@ -168,6 +168,8 @@ def test_a_killed_bot_restarts_rejoins_its_seat_and_plays_on(spawn, tmp_path, cl
     while robo_parts() < 2:
         assert time.monotonic() < deadline, again.output()[-2000:]
         if alice.is_my_turn():
-            assert alice.wait_result(alice.place("straight", (0, column, 0), 0)).accepted
-            column += 1
+            result = alice.wait_result(alice.place("straight", (0, column, 0), 0))
+            # Her state can be a turn behind: robo, back, may have got the turn as she sent it.
+            assert result.accepted or result.code == ResultCode.NOT_YOUR_TURN, result.reason
+            column += int(result.accepted)
         alice.wait_for(lambda: robo_parts() == 2 or alice.is_my_turn(), 5)

@@ -23,8 +23,9 @@ from catchwater_msgs.msg import (
     World,
     Zone,
 )
-from viz_support import Recorded
+from viz_support import Recorded, strict_rerun  # noqa: F401 — the fixture applies to this module too
 
+from catchwater_msgs_py.codes import Phase
 from catchwater_msgs_py.pointcloud import PointCloudError, to_pointcloud2
 from viz import colours, paths
 from viz.scene import WATER_LEVELS, ZONE_LEVEL_SCALE
@@ -187,6 +188,18 @@ def test_cursor_ghost_is_its_players_colour_tinted_by_legality_with_its_links_an
     np.testing.assert_allclose(box.value[0], [2.5, 2.5, 1.5])
     wire = rr.components.FillMode.MajorWireframe.value
     assert [r.value for r in rec_read.rows(path, "Boxes3D:fill_mode", paths.cursor_box(1))] == [[wire]]
+
+
+def test_the_ghosts_leave_the_scene_when_the_game_is_over(recorded):
+    recorded.scene.game_state(GameState(players=[Player(id=1, name="ada", seat=0, active=True)], phase=Phase.RAINING))
+    ghost = Cursor(player=1, part_type=1, cell=[2, 2, 1], orientation=0, legal=True)
+    recorded.scene.cursors(Cursors(cursors=[ghost]))
+    recorded.scene.game_state(GameState(players=[Player(id=1, name="ada", seat=0, active=True)], phase=Phase.OVER))
+    recorded.scene.cursors(Cursors(cursors=[ghost]))  # the last cursors, sent again after the end
+    path = recorded.read()
+    assert _count(rec_read.rows(path, MESH, "/world/cursors/**"), paths.cursor(1)) == 1  # drawn once, in the rain
+    cleared = [(r.entity, r.value) for r in rec_read.rows(path, CLEAR, "/world/cursors/**")]
+    assert (paths.cursor(1), [True]) in cleared  # then gone (the whole ghost, recursively), and not drawn again
 
 
 def test_scores_are_series_per_player_on_the_sim_time_line(recorded):

@@ -56,7 +56,12 @@ def default_blueprint(world_extent_m=DEFAULT_WORLD_EXTENT_M) -> rrb.Blueprint:
     side = rrb.Vertical(
         rrb.TextDocumentView(origin=paths.GAME_STATUS, name="Game"),
         rrb.Spatial2DView(origin=paths.GAME_BARS, name="Delivered vs fair share"),
-        rrb.TextLogView(origin=paths.EVENTS, name="Events"),
+        # The story's text needs the room: the sim time and the sentence, not the entity path or the level.
+        rrb.TextLogView(
+            origin=paths.EVENTS,
+            name="Events",
+            columns=rrb.TextLogColumns(timeline_columns=[paths.SIM_TIME], text_log_columns=["body"]),
+        ),
         rrb.Tabs(
             rrb.TimeSeriesView(origin=paths.SCORES, name="Scores (m³)", plot_legend=_LEGEND),
             rrb.TimeSeriesView(origin=paths.SIM_WATER, name="Water ledger (m³)", plot_legend=_LEGEND),

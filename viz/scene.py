@@ -33,6 +33,7 @@ from catchwater_model import orientation as rotations
 from catchwater_model import parts
 from catchwater_model.world import PlacedPart
 from catchwater_msgs_py import pointcloud, stamps
+from catchwater_msgs_py.codes import Phase
 from viz import blueprint, colours, meshes, panel, paths, surface
 from viz.cloud_limit import CloudLimit
 from viz.events import Event, EventTracker
@@ -322,6 +323,8 @@ class Scene:
         self._log_zones()
         self._state = msg
         self._log_panel()
+        if self._over():
+            self._clear_cursors(set())
 
     def rain(self, msg) -> None:
         """The rain's duration, for the time left on the panel."""
@@ -376,7 +379,7 @@ class Scene:
         changed. No sentences in the scene: why a placement is illegal is the client's line and the event log's."""
         self._at()
         seen = set()
-        for c in msg.cursors:
+        for c in () if self._over() else msg.cursors:  # after the game nobody is about to place anything
             player = int(c.player)
             seen.add(player)
             cell = _cell(c.cell)
@@ -397,7 +400,14 @@ class Scene:
             if before[3] != linked:
                 self._log_cursor_links(player, *linked)
             self._cursors[player] = (ghost, label, ends, linked)
-        for player in self._cursors.keys() - seen:
+        self._clear_cursors(seen)
+
+    def _over(self) -> bool:
+        return self._state is not None and int(self._state.phase) == Phase.OVER
+
+    def _clear_cursors(self, keep: set[int]) -> None:
+        """Take every ghost but those of the players in ``keep`` out of the scene."""
+        for player in self._cursors.keys() - keep:
             self._clear(paths.cursor(player))
             del self._cursors[player]
 

@@ -269,7 +269,7 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
                 return False
             watcher.deciding_scores()  # let the report that decided it arrive while the simulation still runs
             if not lingers:
-                return True
+                return watcher.settled()  # and reach the viz bridge and the recorder too
             if not told:  # a spectator in the browser still sees the end: the viewer stays up
                 told.append(True)
                 for line in watcher.final_table(wait_s=0.0):

@@ -19,6 +19,9 @@ SCORES_KEPT = 600
 #: Seconds the final table waits for the score report that decided the game to arrive.
 DECIDING_SCORES_WAIT_S = 5.0
 LITRES_PER_M3 = 1000.0
+#: Seconds a launch goes on once the watcher has the deciding report, before it is stopped: the viz bridge
+#: and the recorder hear the same report over DDS, and a busy bridge takes it a little later.
+SETTLE_S = 1.0
 
 
 class Watcher:
@@ -31,6 +34,7 @@ class Watcher:
         #: the client's lock: :meth:`GameClient.listen`).
         self._scores_by_time: dict[float, object] = {}
         self._closed = False
+        self._over_at: float | None = None
         self.client.listen(topics.SCORES, self._keep_scores)
 
     def _keep_scores(self, msg) -> None:
@@ -56,6 +60,13 @@ class Watcher:
 
     def over(self) -> bool:
         return self.client.is_over()
+
+    def settled(self) -> bool:
+        """Whether SETTLE_S have passed since this was first asked (once the game is over)."""
+        now = time.monotonic()
+        if self._over_at is None:
+            self._over_at = now
+        return now - self._over_at >= SETTLE_S
 
     def phase(self) -> int | None:
         """The game's phase now (None before the first GameState)."""
@@ -133,7 +144,7 @@ def watch(launcher: Launcher, watcher: Watcher, time_limit_s: float, label: str)
             shown_phase = phase
         if watcher.over():
             watcher.deciding_scores()  # let the deciding report arrive while the sim still runs
-            return True
+            return watcher.settled()  # and reach the viz bridge and the recorder too
         return now - started > time_limit_s
 
     return launcher.run(until=until)
