@@ -34,6 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .grid import cell_coordinate
 from .integrate import velocity_step
 
 #: A drop whose path leaves a fall at the rain's speed by more than this many kernel radii stays in the SPH
@@ -47,9 +48,9 @@ DISTANCE_SLACK = 1.0e-9
 @njit(cache=True)
 def _cell(x, y, z, origin, inverse_cell, dims):
     """The cell of (x, y, z) as :func:`grid.assign_cells` computes it (clamped to the border cells)."""
-    ix = min(max(int(np.floor((x - origin[0]) * inverse_cell)), 0), dims[0] - 1)
-    iy = min(max(int(np.floor((y - origin[1]) * inverse_cell)), 0), dims[1] - 1)
-    iz = min(max(int(np.floor((z - origin[2]) * inverse_cell)), 0), dims[2] - 1)
+    ix = cell_coordinate(x, origin[0], inverse_cell, dims[0])
+    iy = cell_coordinate(y, origin[1], inverse_cell, dims[1])
+    iz = cell_coordinate(z, origin[2], inverse_cell, dims[2])
     return ix + dims[0] * (iy + dims[1] * iz)
 
 
