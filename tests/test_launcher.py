@@ -233,19 +233,24 @@ def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_vie
     stats.clear()
     stats.wait_for(lambda m: True, 60, "SimStats from the restarted sim")
     assert up.alive() and _alive(children["catchwater-game"]) and _alive(children["catchwater-viz"])
-    # The viewer bridge killed again and again: given up after the stated tries, the game goes on.
+    # The viewer bridge killed again and again: given up after the stated tries, the game goes on. Killed
+    # until given up, not a fixed four times: on a loaded machine four kills can span more than the window.
     killed: set[int] = set()
-    for _ in range(4):
-        # A new one each time: the one just killed can still be listed (a zombie not yet reaped) under load.
-        def new_viz():
-            pid = scripts_below(up.pid).get("catchwater-viz")
-            return pid if pid not in killed and pid is not None and not _zombie(pid) else None
+    gave_up = "the others go on without it"
 
-        viz = wait_until(new_viz, 60, "a new viz bridge to run")
+    def new_viz_or_given_up():
+        # A new one each time: the one just killed can still be listed (a zombie not yet reaped) under load.
+        if gave_up in up.output():
+            return "given up"
+        pid = scripts_below(up.pid).get("catchwater-viz")
+        return pid if pid not in killed and pid is not None and not _zombie(pid) else None
+
+    while (viz := wait_until(new_viz_or_given_up, 60, "a new viz bridge or the launcher giving it up")) != "given up":
+        assert len(killed) < 12, "the launcher never gave the viz up"
         killed.add(viz)
         os.kill(viz, signal.SIGKILL)
         wait_until(lambda v=viz: not _alive(v) or _zombie(v), 10, "the viz bridge to die")
-    wait_until(lambda: "the others go on without it" in up.output(), 30, "the launcher to give the viz up")
+    assert len(killed) >= 4, killed
     assert "viz was killed by SIGKILL, 3 times within 30 s; given up" in up.output()
 
     def viz_spares() -> list[int]:
