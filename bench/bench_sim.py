@@ -150,7 +150,10 @@ def run(seconds: float, particles: int, intensity: float, threads: int, free_fli
     def frame():
         report = water.step_frame()
         clock = time.perf_counter()
-        cloud = messages.particles(np.asarray(water.positions, np.float32), water.speeds, report.sim_time)
+        streams, order = water.stream_tags()
+        cloud = messages.particles(
+            np.asarray(water.positions, np.float32), water.speeds, streams, order, report.sim_time
+        )
         pubs[topics.PARTICLES].publish(cloud)
         if report.frame % status_every == 0:
             pubs[topics.SCORES].publish(messages.scores(water.scores()))

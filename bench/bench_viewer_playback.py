@@ -31,8 +31,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 import socket
 
+from browser_support import CHROMIUM_FLAGS, DevToolsPipe  # noqa: E402
 from launch_support import descendants, free_ports  # noqa: E402
-from test_viz_browser import CHROMIUM, CHROMIUM_FLAGS, DevToolsPipe  # noqa: E402
+from machine import CHROMIUM  # noqa: E402
 from viewer_state import READ_STATE, Cursor, cursor  # noqa: E402
 
 from viz import outputs, paths  # noqa: E402

@@ -38,9 +38,11 @@ def world_spec(msg) -> WorldSpec:
         raise InvalidWorld(f"World message: {exc}") from None
 
 
-def particles(positions: np.ndarray, speeds: np.ndarray, sim_time: float):
-    """The particle cloud: x, y, z (m) and speed (m/s), float32, in frame ``world``."""
-    return to_pointcloud2(positions, {"speed": speeds}, stamp=sim_time)
+def particles(positions: np.ndarray, speeds: np.ndarray, streams: np.ndarray, order: np.ndarray, sim_time: float):
+    """The particle cloud, float32, in frame ``world``: x, y, z (m), speed (m/s), ``stream`` (the outlet a
+    particle came from, 0 for none: :mod:`catchwater_sim.stream_tags`) and ``order`` (emission order among
+    the live particles, 0 the oldest), so a viewer can join a jet's particles from its mouth down."""
+    return to_pointcloud2(positions, {"speed": speeds, "stream": streams, "order": order}, stamp=sim_time)
 
 
 def flow_state(result: FlowResult | None, revision: int, sim_time: float) -> FlowState:

@@ -273,7 +273,8 @@ class SimNode(Node):
             return  # shut down (SIGINT/SIGTERM) during the frame: nothing may be published any more
         publish_start = time.perf_counter()
         positions = np.asarray(water.positions, dtype=np.float32)
-        self._particles_pub.publish(messages.particles(positions, water.speeds, report.sim_time))
+        streams, order = water.stream_tags()
+        self._particles_pub.publish(messages.particles(positions, water.speeds, streams, order, report.sim_time))
         if self._status_clock.due(water.rain, report.frame, water.frame_dt):
             self._publish_status(water, report, start, publish_start)
 

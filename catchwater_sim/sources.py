@@ -166,6 +166,8 @@ class ReEmitter:
         self._pending: dict[tuple[int, int], float] = {}
         #: Particles made so far.
         self.count = 0
+        #: The outlets of the last :meth:`particles` call and how many each emitted, in the order returned.
+        self.last_emitted: list[tuple[tuple[int, int], Shape, int]] = []
 
     @property
     def total_pending(self) -> float:
@@ -182,12 +184,14 @@ class ReEmitter:
     def particles(self, dt: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """This frame's particles from every outlet holding at least one particle's volume, by key order."""
         chunks = []
+        self.last_emitted = []
         for key in sorted(self._pending):
             count = int(self._pending[key] // self.particle_volume)
             if count == 0:
                 continue
             self._pending[key] -= count * self.particle_volume
             self.count += count
+            self.last_emitted.append((key, self._outlets[key].shape, count))
             chunks.append(self._sample(self._outlets[key], count, dt, rng))
         if not chunks:
             return _empty()

@@ -51,6 +51,7 @@ from catchwater_sim.scoring import ScoreSheet, player_scores
 from catchwater_sim.sources import DROP_SPREAD_CELLS, Outlet, Rain, ReEmitter, Shape
 from catchwater_sim.sph import Fluid
 from catchwater_sim.state_file import RainState, SavedState
+from catchwater_sim.stream_tags import NO_STREAM, StreamTags
 from catchwater_sim.world_spec import InvalidWorld, WorldSpec, from_world
 
 #: Sink ids: part id × SINK_SLOTS + slot, slot 0 the catcher's transducer, 1 + c the mouth of connector c
@@ -147,6 +148,7 @@ class Water:
         top = extent[2] + headroom - self.params.spacing
         self.rain = Rain((extent[0], extent[1]), top, self.params.terminal_speed, self.particle_volume)
         self.reemitter = ReEmitter(self.params.spacing, self.params.max_speed)
+        self.streams = StreamTags()
         self._seed = config.seed
         self._rng = np.random.default_rng(self._seed)
         self._zone_particles: Counter = Counter()
@@ -251,7 +253,9 @@ class Water:
         velocities = np.concatenate([rain_vel, back_vel])
         if len(positions):
             np.clip(positions, self.fluid.bounds_min, self.fluid.bounds_max, out=positions)
-            self.fluid.add_particles(positions, velocities)
+            first_id = self.fluid.next_id
+            taken = self.fluid.add_particles(positions, velocities)
+            self.streams.added(first_id, self._stream_numbers(len(rain_pos))[:taken])
         emit_ms = 1e3 * (time.perf_counter() - clock)
 
         stats = self.fluid.step_frame(dt)
@@ -278,6 +282,15 @@ class Water:
             max_speed=stats.max_speed,
             free=stats.free,
         )
+
+    def _stream_numbers(self, rain: int) -> np.ndarray:
+        """The stream of each particle of this frame: none for the rain and a removed part's water, its
+        outlet's for a jet or a spill (:mod:`catchwater_sim.stream_tags`)."""
+        numbers = [np.full(rain, NO_STREAM, np.int32)]
+        for key, shape, count in self.reemitter.last_emitted:
+            number = NO_STREAM if shape is Shape.DROP else self.streams.number(key)
+            numbers.append(np.full(count, number, np.int32))
+        return np.concatenate(numbers)
 
     def _flow_step(self, dt: float) -> None:
         """Sink counts → transducer rates and mouth inflows → one network step → deliveries and outlets."""
@@ -321,6 +334,16 @@ class Water:
     def speeds(self) -> np.ndarray:
         """(N,) live particle speeds (m/s)."""
         return np.linalg.norm(self.fluid.velocities, axis=1)
+
+    def stream_tags(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each live particle's stream (0: none; :mod:`catchwater_sim.stream_tags`) and its emission order
+        among the live particles (0 for the oldest; float32-exact while fewer than 2**24 ids apart)."""
+        ids = self.fluid.ids
+        if len(ids) == 0:
+            return np.zeros(0, np.int32), np.zeros(0, np.int64)
+        oldest = int(ids.min())
+        self.streams.forget_before(oldest)
+        return self.streams.of(ids), ids - oldest
 
     def delivered_by_pipes(self) -> dict[int, float]:
         """Owner → m³ the network delivered through ground connectors since this Water began."""

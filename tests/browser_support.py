@@ -15,9 +15,12 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 from machine import CHROMIUM
 from ros_fixtures import wait_until
-from viz_support import TIMEOUT_S
+from viz_support import TIMEOUT_S, project
+
+from viz.blueprint import camera
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
 #: Software WebGL; WebGPU crashes headless here.
@@ -97,6 +100,23 @@ class DevToolsPipe:
         self.proc.kill()
         self.proc.wait(timeout=10)
         self._log.close()
+
+
+def view_pixels(points_m: np.ndarray, extent_m, shape: tuple[int, int]) -> np.ndarray:
+    """Pixel coordinates (x right, y down) in a screenshot of ``shape`` (h, w) of world points seen by the camera
+    the bridge frames for a world of ``extent_m``, inside the 3D view's :data:`VIEW_BOX`."""
+    h, w = shape
+    x0, y0, x1, y1 = VIEW_BOX
+    left, top, width, height = x0 * w, y0 * h, (x1 - x0) * w, (y1 - y0) * h
+    eye, target = camera(np.asarray(extent_m, float))
+    ndc = project(np.asarray(points_m, float), eye, target, width / height)
+    return np.stack([left + (ndc[:, 0] + 1) / 2 * width, top + (1 - ndc[:, 1]) / 2 * height], axis=1)
+
+
+def water_pixels(pixels: np.ndarray) -> np.ndarray:
+    """Pixels of the water's blue, lit or in shade, over the dark background: blue well above red and green."""
+    r, g, b = (pixels[..., i].astype(np.int16) for i in range(3))
+    return (b >= 90) & (b - r >= 60) & (b - g >= 25)
 
 
 def listening_addresses(port: int) -> set[str]:

@@ -217,14 +217,16 @@ def test_the_walk_catches_an_upward_import_a_peer_import_and_a_cycle(tmp_path):
 
 
 def test_tests_import_their_support_one_way():
-    """No ``sys.path`` edits and no test module importing another: support lives in modules of its own."""
+    """No ``sys.path`` edits in the tests and no test module imported by another or by a benchmark (which may
+    put tests/ on its path for the support modules): support lives in modules of its own."""
     tests = ROOT / "tests"
     edits, crossed = [], []
-    for path in sorted(tests.rglob("*.py")):
+    for path in sorted([*tests.rglob("*.py"), *(ROOT / "bench").glob("*.py")]):
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
         for node in ast.walk(tree):
             if (
-                isinstance(node, ast.Attribute)
+                path.is_relative_to(tests)
+                and isinstance(node, ast.Attribute)
                 and node.attr in ("insert", "append")
                 and ast.unparse(node.value) == "sys.path"
             ):

@@ -115,8 +115,11 @@ def test_sim_publishes_scores_with_an_exact_ledger_and_particles_at_its_frame_ra
 
     cloud = got[-1]
     assert cloud.header.frame_id == "world"
-    assert [f.name for f in cloud.fields][:4] == ["x", "y", "z", "speed"]
+    assert [f.name for f in cloud.fields] == ["x", "y", "z", "speed", "stream", "order"]
     fields = from_pointcloud2(cloud)
+    # Emission order among the live particles: distinct whole numbers from 0 (the oldest).
+    order = np.asarray(fields["order"], np.float64)
+    assert order.min() == 0 and len(np.unique(order)) == len(order) and np.all(order == np.round(order))
     xyz = xyz_of(fields)
     assert len(xyz) > 0
     extent = spec.extent_m

@@ -19,17 +19,18 @@ from browser_support import (
     VIEW_BOX,
     listening_addresses,
     screenshot_when_rendered,
+    view_pixels,
     viewer_url,
+    water_pixels,
 )
 from launch_support import free_ports
 from machine import needs
 from peers import viz_feeder as feed
 from PIL import Image
 from ros_fixtures import python_module, wait_until
-from viz_support import TIMEOUT_S, feeder, project, start_viz
+from viz_support import TIMEOUT_S, feeder, start_viz
 
 from viz import paths
-from viz.blueprint import camera
 
 pytestmark = pytest.mark.browser
 
@@ -45,21 +46,13 @@ MAX_WATER_ELSEWHERE = 0.02
 INNER_SCALE, OUTER_SCALE = 0.6, 1.5
 
 
-def water_pixels(pixels: np.ndarray) -> np.ndarray:
-    """Pixels of the water's blue, lit or in shade, over the dark background: blue well above red and green."""
-    r, g, b = (pixels[..., i].astype(np.int16) for i in range(3))
-    return (b >= 90) & (b - r >= 60) & (b - g >= 25)
-
-
 def block_masks(shape, extent_m, corner_m, size_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(view, inner, outer) pixel masks: the 3D view, the block's projection shrunk and grown about its centre."""
     h, w = shape
     x0, y0, x1, y1 = VIEW_BOX
     left, top, width, height = x0 * w, y0 * h, (x1 - x0) * w, (y1 - y0) * h
-    eye, target = camera(extent_m)
     box = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float) * size_m + corner_m
-    ndc = project(box, eye, target, width / height)
-    px = np.stack([left + (ndc[:, 0] + 1) / 2 * width, top + (1 - ndc[:, 1]) / 2 * height], axis=1)
+    px = view_pixels(box, extent_m, shape)
     hull = px[_hull(px)]
     yy, xx = np.mgrid[0:h, 0:w]
     view = (xx >= left) & (xx < left + width) & (yy >= top) & (yy < top + height)

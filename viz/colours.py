@@ -38,6 +38,8 @@ GHOST_ILLEGAL: RGB = (230, 40, 40)
 GHOST_LEGAL_TINT = 0.3
 GHOST_ILLEGAL_TINT = 0.6
 WATER: RGBA = (30, 110, 230, 200)
+#: A stream from an outlet: the water's blue, opaque (a thin tube must show from across the world).
+STREAM: RGBA = (40, 120, 235, 255)
 #: Drops in flight: the water's blue, nearly opaque (a drop is small, a see-through one would vanish).
 SPRAY: RGBA = (60, 140, 240, 230)
 BOUNDS: RGB = (140, 140, 150)

@@ -177,7 +177,7 @@ class VizNode(Node):
             return
         # On schedule (a frame a little late does not push the next one back), with no debt after a pause.
         self._next_surface_at = max(self._next_surface_at, now - period) + period
-        frame = (xyz, self.scene.sim_time, self.scene.last_speeds)
+        frame = (xyz, self.scene.sim_time, self.scene.last_speeds, self.scene.last_tags)
         self._surfaces.submit(SURFACE_JOB, lambda f: self.scene.free_water(*f), frame, latest_only=True)
 
     @property

@@ -20,10 +20,12 @@ BOUNDS = f"{WORLD}/bounds"
 PARTS = f"{WORLD}/parts"
 WATER = f"{WORLD}/water"
 PARTICLES = f"{WORLD}/particles"
-#: The free water reconstructed from the particles: its surface mesh and the spray drawn as drops.
+#: The free water reconstructed from the particles: its surface mesh, the streams, and the spray as streaks.
 FREE_WATER = f"{WORLD}/free_water"
 SURFACE = f"{FREE_WATER}/surface"
 SPRAY = f"{FREE_WATER}/spray"
+#: Jets and spills joined into streams, each from its outlet's mouth (viz.streams).
+STREAMS = f"{FREE_WATER}/streams"
 CURSORS = f"{WORLD}/cursors"
 ZONES = f"{WORLD}/zones"
 

@@ -34,7 +34,7 @@ from catchwater_model import parts
 from catchwater_model.world import PlacedPart
 from catchwater_msgs_py import pointcloud, stamps
 from catchwater_msgs_py.codes import Phase
-from viz import blueprint, colours, meshes, panel, paths, surface
+from viz import blueprint, colours, meshes, panel, paths, streams, surface
 from viz.cloud_limit import CloudLimit
 from viz.events import Event, EventTracker
 
@@ -53,6 +53,8 @@ ZONE_THICKNESS_M = 0.01
 #: as this fraction of the drawn particle radius.
 STREAK_EXPOSURE_S = 1.0 / 30.0
 STREAK_RADIUS_FRACTION = 0.5
+#: A stream's tube is never drawn thicker than this many particle radii (slow water close together).
+STREAM_MAX_RADIUS_FRACTION = 2.0
 #: A zone's collected water is drawn as a level on its ground this many times the depth it would stand at if
 #: it pooled there (volume / zone area): a default game's 5 m³ on a 32 m² zone is 0.16 m deep, 0.5 m drawn
 #: (at 5x it hid the parts standing on the ground).
@@ -90,12 +92,16 @@ def drawn_fill(flow) -> float:
     return float(flow.fill)
 
 
-def _rain_streaks(found, speeds: np.ndarray | None, radius: float) -> rr.LineStrips3D:
+def _rain_streaks(found, speeds: np.ndarray | None, radius: float, in_streams: np.ndarray) -> rr.LineStrips3D:
     """Spray as rain reads: each drop a short streak up from it, as long as the way it fell in
     :data:`STREAK_EXPOSURE_S` at its speed (the cloud has no directions: rain falls, and a splash's short
-    streak is hardly more than a dot), at least its diameter."""
+    streak is hardly more than a dot), at least its diameter. Drops drawn in a stream (``in_streams``, cloud
+    indices) are left out."""
     drops = np.asarray(found.spray, np.float32).reshape(-1, 3)
     index = np.asarray(found.spray_index)
+    if len(in_streams) and len(index) == len(drops):
+        alone = ~np.isin(index, in_streams)
+        drops, index = drops[alone], index[alone]
     if speeds is not None and len(index) == len(drops) and (len(index) == 0 or index.max() < len(speeds)):
         length = np.maximum(np.asarray(speeds, np.float32)[index] * STREAK_EXPOSURE_S, 2 * radius)
     else:
@@ -160,8 +166,10 @@ class Scene:
         self._styled: dict[int, str] = {}
         self._state = None
         self._scores = None
-        #: The speeds of the last particle frame logged (the viz node hands them to free_water with it).
+        #: The speeds and the stream tags (stream, order) of the last particle frame logged (the viz node
+        #: hands them to free_water with it).
         self.last_speeds: np.ndarray | None = None
+        self.last_tags: tuple[np.ndarray, np.ndarray] | None = None
         self._zone_levels: dict[int, float] = {}
         self._rain_duration_s: float | None = None
         self._panel_text: str | None = None
@@ -495,20 +503,38 @@ class Scene:
         self._rec.log(paths.PARTICLES, rr.Points3D(xyz.astype(np.float32, copy=False), colors=tint, radii=self._radius))
         self.frames_logged += 1
         self.last_speeds = None if speed is None else np.asarray(speed, np.float32)
+        stream, order = fields.get("stream"), fields.get("order")
+        self.last_tags = None if stream is None or order is None else (np.array(stream), np.array(order))
         return xyz
 
-    def free_water(self, xyz: np.ndarray, sim_time: float, speeds: np.ndarray | None = None) -> None:
-        """The surface of one particle frame and its spray, at the frame's time (the state thread's time
-        stays the game's). An empty cloud logs an empty mesh: the last surface does not linger."""
+    def free_water(
+        self,
+        xyz: np.ndarray,
+        sim_time: float,
+        speeds: np.ndarray | None = None,
+        tags: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
+        """The surface of one particle frame, its streams and its spray, at the frame's time (the state
+        thread's time stays the game's). An empty cloud logs empty ones: the last surface does not linger."""
         started = time.perf_counter()
         found = self._reconstruct(xyz)
         reconstruct_ms = 1e3 * (time.perf_counter() - started)
+        jets = self._streams(xyz, speeds, tags)
         self._rec.set_time(paths.SIM_TIME, duration=sim_time)
         self._rec.set_time(paths.STEP, sequence=self.step)
         self._log_mesh(paths.SURFACE, found.mesh, colours.WATER)
-        self._rec.log(paths.SPRAY, _rain_streaks(found, speeds, self._surface.particle_radius))
+        self._rec.log(paths.STREAMS, rr.LineStrips3D(jets.joints, colors=[colours.STREAM], radii=jets.radii))
+        self._rec.log(paths.SPRAY, _rain_streaks(found, speeds, self._surface.particle_radius, jets.joined))
         self._rec.log(paths.viz_stat("surface_ms"), rr.Scalars(reconstruct_ms))
         self.surfaces_logged += 1
+
+    def _streams(self, xyz, speeds, tags) -> streams.Streams:
+        """The cloud's jets joined into streams (viz.streams), as thick as their water, at least a drawn drop."""
+        if tags is None or speeds is None or not (len(tags[0]) == len(tags[1]) == len(xyz) == len(speeds)):
+            return streams.Streams.empty()
+        radius = self._surface.particle_radius
+        volume = 4.0 / 3.0 * math.pi * radius**3
+        return streams.join(xyz, *tags, speeds, volume, self._radius, STREAM_MAX_RADIUS_FRACTION * radius)
 
     def flows(self, msg) -> None:
         """Water inside each part, from its fill level; re-logged only when the level moves a step."""

@@ -756,6 +756,11 @@ class Fluid:
         return self._n
 
     @property
+    def next_id(self) -> int:
+        """The id the next particle added will get (ids are consecutive in the order particles are added)."""
+        return self._next_id
+
+    @property
     def positions(self) -> np.ndarray:
         """(N, 3) read-only view of the live particles' positions (m); valid until the next step."""
         return self._view(self._pos)
