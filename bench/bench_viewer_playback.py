@@ -53,16 +53,29 @@ TIME_FIELD_FROM_RIGHT = (100, 14)
 
 
 class Viewer:
-    """One recording served to one headless chromium tab."""
+    """One headless chromium tab on a web viewer's URL; with ``rrd``, a recording served to it as ``catchwater
+    view FILE --web`` serves it (``url`` is then made here)."""
 
-    def __init__(self, rrd: Path, window: tuple[int, int], workdir: Path, scale: float = 1.0, gl: tuple[str, ...] = ()):
-        web_port, grpc_port = free_ports(2)
-        self.server = subprocess.Popen(
-            view_command(str(rrd), web=True, web_port=web_port, grpc_port=grpc_port),
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-        )
+    def __init__(
+        self,
+        rrd: Path | None,
+        window: tuple[int, int],
+        workdir: Path,
+        scale: float = 1.0,
+        gl: tuple[str, ...] = (),
+        url: str | None = None,
+    ):
+        self.server = None
+        if rrd is not None:
+            web_port, grpc_port = free_ports(2)
+            self.server = subprocess.Popen(
+                view_command(str(rrd), web=True, web_port=web_port, grpc_port=grpc_port),
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+                start_new_session=True,
+            )
+            self._wait_for_port(web_port)
+            url = outputs.web_viewer_url(outputs.LOOPBACK, web_port, grpc_port)
         self.window = window
         flags = [
             f
@@ -76,10 +89,8 @@ class Viewer:
         self.tab = self.browser.call("Target.attachToTarget", {"targetId": self.tab, "flatten": True})["sessionId"]
         self.browser.call("Page.enable", session=self.tab)
         self.browser.call("Page.addScriptToEvaluateOnNewDocument", {"source": FRAME_COUNTER}, session=self.tab)
-        self._wait_for_port(web_port)
-        url = outputs.web_viewer_url(outputs.LOOPBACK, web_port, grpc_port) + "&renderer=webgl"
         self.opened = time.monotonic()
-        self.browser.call("Page.navigate", {"url": url}, session=self.tab)
+        self.browser.call("Page.navigate", {"url": url + "&renderer=webgl"}, session=self.tab)
 
     def _wait_for_port(self, port: int) -> None:
 
@@ -139,6 +150,8 @@ class Viewer:
 
     def close(self) -> None:
         self.browser.close()
+        if self.server is None:
+            return
         self.server.terminate()
         try:
             self.server.wait(timeout=10)

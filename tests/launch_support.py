@@ -104,7 +104,7 @@ def below(pid: int, table: dict[int, ProcessRow]) -> set[int]:
 
 def scripts_below(pid: int) -> dict[str, int]:
     """Processes below ``pid`` whose command line runs one of our console scripts: script name -> pid.
-    Warm spares waiting to be woken are left out.
+    Warm spares waiting to be woken are left out (:func:`_waiting_spare`).
 
     A venv Python may re-execute itself once at start, so this looks below children too.
     """
@@ -112,7 +112,18 @@ def scripts_below(pid: int) -> dict[str, int]:
     return {
         name: p
         for p in below(pid, table) - {pid}
-        if table[p].name != SPARE_NAME.decode()
+        if not _waiting_spare(p, table[p])
         for name in (os.path.basename(a) for a in table[p].argv[:2])
         if name.startswith("catchwater-")
     }
+
+
+def _waiting_spare(pid: int, row: ProcessRow) -> bool:
+    """A warm spare not yet woken: named so once its imports are done, and from its start the one child of the
+    launcher whose stdin is a pipe (the launcher's word to wake it; a woken spare's input is /dev/null)."""
+    if row.name == SPARE_NAME.decode():
+        return True
+    try:
+        return os.readlink(f"/proc/{pid}/fd/0").startswith("pipe:")
+    except OSError:
+        return False

@@ -91,6 +91,13 @@ def test_a_command_sent_again_gets_its_first_answer_and_a_replay_does_not(probe,
         first = alice.wait_result(seq)
         assert first.accepted and first.part_id == 1
         original = seen.wait_for(lambda m: m.seq == seq, what="alice's command on the topic")
+        # Under load alice's client may have sent it again before its answer came (RESEND_S): every send of hers
+        # is answered before the test sends its own, so that no late answer is taken for one of the test's.
+        wait_until(
+            lambda: sum(r.seq == seq for r in answers.messages) >= sum(m.seq == seq for m in seen.messages),
+            30,
+            "an answer to each of alice's own sends",
+        )
         pub = probe.publisher(PlayerCommand, topics.COMMAND)
         probe.wait_for_subscribers(pub)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import signal
 import socket
 import sqlite3
@@ -143,6 +144,49 @@ def test_a_child_that_ignores_sigint_is_terminated(ros_env):
     log = out.getvalue()
     assert "stubborn ignored SIGINT" in log and "[stubborn] stubborn: terminated" in log
     assert not launcher.running("stubborn")
+
+
+# A producer that takes a while to stop and says when it is done (its last words, as a node's last message).
+SLOW_TO_STOP = textwrap.dedent(
+    """
+    import signal, sys, time
+    def stop(signum, frame):
+        time.sleep(0.5)
+        print(f"producer: last words at {time.monotonic():.6f}", flush=True)
+        sys.exit(0)
+    signal.signal(signal.SIGINT, stop)
+    print("producer: up", flush=True)
+    while True:
+        signal.pause()
+    """
+)
+# A listener that says when it was told to stop.
+LISTENER = textwrap.dedent(
+    """
+    import signal, sys, time
+    def stop(signum, frame):
+        print(f"listener: told to stop at {time.monotonic():.6f}", flush=True)
+        sys.exit(0)
+    signal.signal(signal.SIGINT, stop)
+    print("listener: up", flush=True)
+    while True:
+        signal.pause()
+    """
+)
+
+
+def test_the_listeners_are_stopped_only_once_the_others_have_exited(ros_env):
+    out = io.StringIO()
+    launcher = Launcher(env=ros_env, out=out)
+    launcher.start(ProcessSpec("listener", [sys.executable, "-c", LISTENER], stop_stage=1))
+    launcher.start(ProcessSpec("producer", [sys.executable, "-c", SLOW_TO_STOP]))
+    up = ("[producer] producer: up", "[listener] listener: up")
+    wait_until(lambda: all(line in out.getvalue() for line in up), what="both up")
+    launcher.stop()
+    log = out.getvalue()
+    last = float(re.search(r"last words at ([0-9.]+)", log).group(1))
+    told = float(re.search(r"told to stop at ([0-9.]+)", log).group(1))
+    assert told > last, log  # the listener heard the producer to its end
 
 
 def test_a_child_allowed_to_finish_does_not_end_the_launch(tmp_path, ros_env):

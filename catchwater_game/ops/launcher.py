@@ -4,7 +4,9 @@ There is no ``ros2 launch`` in the PyPI ROS 2, so this is the
 project's own: every node is a separate OS process in its own session (so a
 terminal's Ctrl-C reaches the launcher only, which then stops the children:
 SIGINT, which rclpy turns into a clean shutdown, then SIGTERM, then SIGKILL,
-each signal to all of them at once, newest first). SIGINT, SIGTERM and
+each signal to all of them at once, newest first; the ones that record what
+the others publish, the viz bridge and the recorder, only once the others have
+exited, so they hold the last messages too). SIGINT, SIGTERM and
 SIGHUP (a closed terminal) all stop the launch that way. Each output line is
 written as ``[name] line``. A child marked ``restart`` that dies (a crash, an
 out-of-memory kill) is started again at once with the same argv; each node
@@ -122,6 +124,9 @@ class ProcessSpec:
     restart: bool = False
     #: A restart wakes a warm spare (a node run by node_main; module docstring).
     spare: bool = False
+    #: Children are stopped stage by stage, lowest first: the listeners that record what the others publish
+    #: (the viz bridge, the recorder) after the others have exited, so they hold the last messages too.
+    stop_stage: int = 0
 
 
 def entry_point(script: str, module: str, *args: str) -> list[str]:
@@ -390,28 +395,16 @@ class Launcher:
         self.stopping.set()
 
     def stop(self) -> None:
-        """Stop every child that still runs: each signal goes to all of them at once (newest first), then
-        the launcher waits for all, so stopping takes as long as the slowest child, not their sum. Warm
-        spares have nothing to close: they go at once."""
+        """Stop every child that still runs, stage by stage (:attr:`ProcessSpec.stop_stage`): within a stage
+        each signal goes to all of them at once (newest first), then the launcher waits for all, so a stage
+        takes as long as its slowest child, not their sum. Warm spares have nothing to close: they go at once."""
         for spare in self._spares.values():
             spare.signal(signal.SIGKILL)
             spare.popen.wait()
             spare.drain()
         self._spares.clear()
-        for index, (sig, grace) in enumerate(self.graces):
-            running = [c for c in reversed(self._children) if c.popen.poll() is None]
-            if not running:
-                break
-            for child in running:
-                child.signal(sig)
-            if index == 0:
-                self._run_on_stop()
-            deadline = time.monotonic() + grace
-            for child in running:
-                try:
-                    child.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
-                except subprocess.TimeoutExpired:
-                    self.say(LAUNCHER_NAME, f"{child.spec.name} ignored {signal.Signals(sig).name}")
+        for stage in sorted({c.spec.stop_stage for c in self._children}):
+            self._stop_stage([c for c in reversed(self._children) if c.spec.stop_stage == stage])
         for child in reversed(self._children):
             if child.popen.poll() is None:
                 total = sum(grace for _, grace in self.graces)
@@ -422,6 +415,22 @@ class Launcher:
             child.drain()
         self._run_on_stop()
         self.stopping.set()
+
+    def _stop_stage(self, children: list[_Child]) -> None:
+        """SIGINT, then SIGTERM, to ``children`` at once, each after the grace of the one before."""
+        for sig, grace in self.graces:
+            running = [c for c in children if c.popen.poll() is None]
+            if not running:
+                break
+            for child in running:
+                child.signal(sig)
+            self._run_on_stop()
+            deadline = time.monotonic() + grace
+            for child in running:
+                try:
+                    child.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    self.say(LAUNCHER_NAME, f"{child.spec.name} ignored {signal.Signals(sig).name}")
 
     def on_stop(self, callback: Callable[[], None]) -> None:
         """Also run ``callback`` once when stopping, while the children shut down (the caller's own ROS
@@ -460,4 +469,4 @@ def discovery_server_spec(port: int) -> ProcessSpec:
             "run one elsewhere and give --discovery-server HOST[:PORT] instead"
         )
     argv = [str(binary), "-i", "0", "-l", "0.0.0.0", "-p", str(port)]
-    return ProcessSpec(DISCOVERY_SERVER_NAME, argv, extra_env={"LD_LIBRARY_PATH": path})
+    return ProcessSpec(DISCOVERY_SERVER_NAME, argv, extra_env={"LD_LIBRARY_PATH": path}, stop_stage=2)

@@ -127,7 +127,7 @@ def node_specs(args, params: Path) -> list[ProcessSpec]:
     if not args.no_viz:
         viz = [*_viz_flags(args), *host, *ros_args(params)]
         viz_argv = entry_point("catchwater-viz", "viz.node", *viz)
-        specs.append(ProcessSpec(topics.VIZ_NODE, viz_argv, restart=True, optional=True, spare=True))
+        specs.append(ProcessSpec(topics.VIZ_NODE, viz_argv, restart=True, optional=True, spare=True, stop_stage=1))
     return specs
 
 
@@ -186,7 +186,7 @@ def _signing_keys(launcher: Launcher, label: str) -> None:
 def recorder_spec(output: Path, multi_host: bool) -> ProcessSpec:
     """``catchwater record --output OUTPUT``: every topic into a bag; started first, so stopped last."""
     argv = ["record", "--output", str(output), *(["--multi-host"] if multi_host else [])]
-    return ProcessSpec("record", entry_point("catchwater", "catchwater_game.ops.cli", *argv))
+    return ProcessSpec("record", entry_point("catchwater", "catchwater_game.ops.cli", *argv), stop_stage=1)
 
 
 def _new_bag_dir(parent: Path) -> Path:

@@ -1,0 +1,165 @@
+"""How far behind the game a spectator's live web viewer is, and how many bytes a second it is sent.
+
+Runs ``catchwater up --web --save`` with two bots at the packaged default settings (or ``--params``), opens
+the printed viewer URL in Debian's chromium, headless with software WebGL, at ``--window`` (the issue's
+640 × 400 by default), and samples once a second until the game is over and a few seconds after:
+
+- the simulation time the viewer shows (its own time cursor on ``sim_time``, read from the page as
+  bench_viewer_playback.py does) against the newest simulation time published (Scores, heard by a probe in
+  this process); the *latency* is how long ago, in wall seconds, the time shown was published;
+- the viewer's play state (``following`` keeps it at the newest data) and the frames its page drew;
+- the bytes a second the bridge sends: the growth of the ``.rrd`` it writes beside the live stream (the same
+  rows go to both).
+
+    .venv/bin/python bench/bench_live_viewer.py [--window 640x400] [--params P] [--limit 600]
+"""
+
+from __future__ import annotations
+
+import argparse
+import bisect
+import os
+import random
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+import rclpy  # noqa: E402
+from bench_viewer_playback import Viewer  # noqa: E402
+from catchwater_msgs.msg import GameState, Scores  # noqa: E402
+from machine import CHROMIUM  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+
+from catchwater_msgs_py import env, qos, topics  # noqa: E402
+from catchwater_msgs_py.codes import Phase  # noqa: E402
+from viz import paths  # noqa: E402
+
+URL = re.compile(r"(http://127\.0\.0\.1:\d+/\?url=\S+)")
+SAMPLE_S = 1.0
+#: Seconds sampled after the game is over (the viewer should still show its end).
+AFTER_S = 10.0
+
+
+class Published:
+    """(wall, sim time) of every Scores the simulation published, and whether the game is over."""
+
+    def __init__(self):
+        self.node = rclpy.create_node("bench_live_viewer")
+        self.times: list[tuple[float, float]] = []
+        self.over_at: float | None = None
+        self.node.create_subscription(Scores, topics.SCORES, self._scores, qos.reader(topics.SCORES))
+        self.node.create_subscription(GameState, topics.GAME_STATE, self._state, qos.reader(topics.GAME_STATE))
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        threading.Thread(target=self.executor.spin, daemon=True).start()
+
+    def _scores(self, msg) -> None:
+        self.times.append((time.monotonic(), float(msg.sim_time)))
+
+    def _state(self, msg) -> None:
+        if msg.phase == Phase.OVER and self.over_at is None:
+            self.over_at = time.monotonic()
+
+    def newest(self) -> float | None:
+        return self.times[-1][1] if self.times else None
+
+    def published_at(self, sim_time: float) -> float | None:
+        """Wall time at which the first Scores at or after ``sim_time`` was published."""
+        sims = [s for _, s in self.times]
+        at = bisect.bisect_left(sims, sim_time)
+        return self.times[at][0] if at < len(self.times) else None
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--window", default="640x400", help="browser window size, WxH")
+    parser.add_argument("--params", type=Path, help="parameters file for `up` (default: the packaged ones)")
+    parser.add_argument("--limit", type=float, default=600.0, help="wall seconds before giving up")
+    args = parser.parse_args()
+    if not CHROMIUM.exists():
+        print(f"no browser at {CHROMIUM} (scripts/ensure-system-packages.sh installs Debian's chromium)")
+        return 2
+    window = tuple(int(v) for v in args.window.split("x"))
+    environ = env.ros_environment(dict(os.environ))
+    environ["ROS_DOMAIN_ID"] = os.environ.get("ROS_DOMAIN_ID", str(random.randint(120, 160)))
+    os.environ.update(environ)
+    with tempfile.TemporaryDirectory(prefix="bench-live-") as tmp:
+        work = Path(tmp)
+        environ["ROS_LOG_DIR"] = str(work / "log")
+        rrd = work / "live.rrd"
+        argv = [str(Path(sys.executable).with_name("catchwater")), "up", "--web", "--save", str(rrd)]
+        argv += ["--bot", "a:greedy", "--bot", "b:random", "--runs-dir", str(work / "runs")]
+        argv += ["--params", str(args.params)] if args.params else []
+        up = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=environ,
+                              start_new_session=True)  # fmt: skip
+        lines: list[str] = []
+        threading.Thread(target=lambda: lines.extend(up.stdout), daemon=True).start()
+        rclpy.init()
+        published = Published()
+        viewer = None
+        try:
+            deadline = time.monotonic() + 120
+            while not (found := URL.search("".join(lines))) and time.monotonic() < deadline:
+                time.sleep(0.2)
+            if not found:
+                print("no viewer URL from `up`:\n" + "".join(lines[-30:]))
+                return 1
+            viewer = Viewer(None, window, work, url=found.group(1))
+            rows = []
+            started = time.monotonic()
+            print(" wall s | newest sim | shown sim | latency s | state     | frames/s | MB sent | load")
+            last = (started, 0, 0)
+            while time.monotonic() - started < args.limit:
+                time.sleep(SAMPLE_S)
+                try:
+                    wall, cursor, frames = viewer.sample()
+                except AssertionError:
+                    continue  # the page did not answer in time: busy
+                newest = published.newest()
+                size = rrd.stat().st_size if rrd.exists() else 0
+                fps = (frames - last[1]) / (wall - last[0])
+                rate = (size - last[2]) / (wall - last[0])
+                last = (wall, frames, size)
+                if cursor is None or cursor.timeline != paths.SIM_TIME or newest is None:
+                    continue
+                sent_at = published.published_at(cursor.time_s)
+                latency = 0.0 if sent_at is None else wall - sent_at
+                rows.append((wall - started, newest, cursor.time_s, latency, cursor.play_state, fps, size, rate))
+                print(f" {wall - started:6.0f} | {newest:10.1f} | {cursor.time_s:9.1f} | {latency:9.1f} | "
+                      f"{cursor.play_state:9s} | {fps:8.1f} | {size / 1e6:7.1f} | {os.getloadavg()[0]:.1f}",
+                      flush=True)  # fmt: skip
+                if published.over_at is not None and time.monotonic() - published.over_at > AFTER_S:
+                    break
+        finally:
+            if viewer is not None:
+                viewer.close()
+            os.killpg(up.pid, 2)
+            try:
+                up.wait(60)
+            except subprocess.TimeoutExpired:
+                os.killpg(up.pid, 9)
+            published.node.destroy_node()
+            rclpy.shutdown()
+        if not rows:
+            print("no samples")
+            return 1
+        latencies = [r[3] for r in rows]
+        span = rows[-1][0] - rows[0][0]
+        print(
+            f"window {args.window}: latency median {statistics.median(latencies):.1f} s, max {max(latencies):.1f} s "
+            f"over {len(rows)} samples; frames/s median {statistics.median(r[5] for r in rows):.1f}; "
+            f"{(rows[-1][6] - rows[0][6]) / span / 1e3:.0f} kB/s sent on average "
+            f"(max {max(r[7] for r in rows) / 1e3:.0f} kB/s in one second); the game over: "
+            f"{'yes' if published.over_at else 'no'}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
