@@ -11,7 +11,6 @@ from __future__ import annotations
 import re
 
 import pytest
-import viz_recording
 import yaml
 from ros_fixtures import wait_until
 
@@ -31,25 +30,29 @@ def _final_rows(out: str) -> list[str]:
 
 
 #: The two games the issue names, played at once on their own domains (two sims share this machine's two
-#: cores, so each runs a little slower than alone; the bound is the rules' own all the same).
+#: cores, so each runs a little slower than alone; the bound is the rules' own all the same). Neither runs
+#: the viz bridge: the game ends by the game's and the sim's word alone, and a recording of a whole `up`
+#: game is checked elsewhere (test_recordings, test_launcher); without it both sims run nearer real time.
 GAMES = {
-    "two-bots": (("a:greedy", "b:random"), False),
-    "four-bots-recorded": (("a:greedy", "b:greedy", "c:random", "d:random"), True),
+    "two-bots": ("a:greedy", "b:random"),
+    "four-bots": ("a:greedy", "b:greedy", "c:random", "d:random"),
 }
 
 
 @pytest.mark.timeout(BOUND_S + 60)
 def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table(spawn, tmp_path, ros_env, second_env):
     ups = {}
-    for (name, (bots, viz)), env in zip(GAMES.items(), (ros_env, second_env), strict=True):
+    for (name, bots), env in zip(GAMES.items(), (ros_env, second_env), strict=True):
         where = tmp_path / name
-        outputs = ["--save", str(where / "game.rrd")] if viz else ["--no-viz"]  # one of them records the game
-        argv = ["up", "--runs-dir", str(where / "runs"), *outputs]
+        outputs = ["--no-viz"]
+        # The bots think 50 ms, not 0.5 s, a turn: the rules' 60 building turns then take seconds, not half a
+        # minute (the bots' pace is theirs, not the rules').
+        argv = ["up", "--runs-dir", str(where / "runs"), "--bot-think", "0.05", *outputs]
         for bot in bots:
             argv += ["--bot", bot]
         ups[name] = spawn(entry_point("catchwater", "catchwater_game.ops.cli", *argv), name=name, env=env)
     for name, up in ups.items():
-        bots, viz = GAMES[name]
+        bots = GAMES[name]
         wait_until(lambda up=up: not up.alive(), BOUND_S, f"`up` ({name}) to end by itself within {BOUND_S:.0f} s")
         out = up.output()
         assert up.wait_exit(5) == 0, out[-4000:]
@@ -63,6 +66,3 @@ def test_up_with_bots_and_the_packaged_rules_ends_by_itself_with_the_final_table
         for file in ("params.yaml", "journal.sqlite"):
             assert (run_dir / file).is_file(), file
         assert yaml.safe_load((run_dir / "params.yaml").read_text())["game"]["ros__parameters"]["size"] == [8, 8, 6]
-        if viz:
-            rrd = tmp_path / name / "game.rrd"
-            assert viz_recording.entities(rrd, "Mesh3D:vertex_positions", "/world/parts/**")

@@ -5,7 +5,8 @@ messages on fds 3/4, no extra package): open the viewer URL the bridge
 printed, then take screenshots until the water — a known block of particles
 at rest, drawn as the reconstructed surface — covers the block's projected
 area in the 3D view (projected with the camera the bridge framed), or fail at
-the deadline. The PNGs are kept under test-artifacts/ and tmp_path.
+the deadline. The PNGs are kept under test-artifacts/ and tmp_path. A saved recording served by ``viz view
+--web`` is looked at by tests/test_viz_stream_game.py (a real game's jet).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from launch_support import free_ports
 from machine import needs
 from peers import viz_feeder as feed
 from PIL import Image
-from ros_fixtures import python_module, wait_until
+from ros_fixtures import wait_until
 from viz_support import TIMEOUT_S, feeder, start_viz
 
 from viz import paths
@@ -107,7 +108,7 @@ def water_over_block(png: bytes) -> bool:
 
 
 @needs("chromium")
-def test_the_web_viewer_shows_the_water_and_the_game_live_and_from_the_saved_recording(tmp_path, spawn, ros_env):
+def test_the_web_viewer_shows_the_water_and_the_game_live(tmp_path, spawn, ros_env):
     web_port, grpc_port = free_ports(2)
     rrd = tmp_path / "browser.rrd"
     viz = start_viz(spawn, ros_env, "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port),
@@ -133,13 +134,3 @@ def test_the_web_viewer_shows_the_water_and_the_game_live_and_from_the_saved_rec
     assert "Building · turn 4" in text and f"**{feed.PLAYERS[2]}** to play" in text
     assert all(f"| {name} |" in text for name in feed.PLAYERS.values()), text
     assert rec_read.rows(rrd, "Mesh3D:vertex_positions", paths.SURFACE)
-
-    web_port, grpc_port = free_ports(2)
-    view = spawn(python_module("viz", "view", str(rrd), "--web", "--web-port", str(web_port),
-                               "--grpc-port", str(grpc_port)), name="view")  # fmt: skip
-    url = viewer_url(view)
-    wait_until(lambda: listening_addresses(grpc_port) and listening_addresses(web_port), TIMEOUT_S, "view's servers")
-    assert listening_addresses(web_port) | listening_addresses(grpc_port) == {"127.0.0.1"}
-    saved = screenshot_when_rendered(url, tmp_path, "web_viewer_saved", water_over_block, "the water over the block")
-    over, elsewhere = water_shares(saved)
-    assert over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE, (over, elsewhere)

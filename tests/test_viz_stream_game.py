@@ -6,8 +6,8 @@ whose open lower end is 3 m above V's ground; T places one straight on its own g
 Read back from the bridge's .rrd: from the first stream at that mouth on, nearly every logged rain frame
 holds connected stream geometry (joints sharing their ends) from the mouth down over at least half the
 drop, in the mouth's column. Then the recording in the web viewer (headless chromium): the stream's
-column shows water from the mouth down, an empty column beside it hardly any, and the rain elsewhere
-is streaks, not dots.
+column shows unbroken water from the mouth down, empty columns only broken bits (rain streaks), and the
+rain elsewhere is streaks, not dots.
 """
 
 from __future__ import annotations
@@ -31,11 +31,12 @@ from viz_support import TIMEOUT_S, start_viz
 
 from catchwater_msgs_py import topics
 from viz import paths
+from viz.blueprint import camera
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 SIZE = (4, 4, 5)
 MOUTH = np.array([1.5, 1.5, 3.0])  # the straight's open lower end, m (1 m cells)
-RAIN_S = 10.0
+RAIN_S = 6.0
 BUILD_S = 120.0
 RAIN_WALL_S = 300.0
 #: Of the rain frames logged after the first stream at the mouth, at least this share show it.
@@ -45,11 +46,15 @@ MIN_FRAMES_WITH_STREAM = 0.9
 NEAR_MOUTH_M = 0.5
 MIN_SPAN_M = 1.5
 COLUMN_M = 0.4
-#: In the screenshot: of the points sampled down the mouth's column, at least this share show water; down an
-#: empty column (T's, nothing built over it), at most that share (rain streaks cross it now and then).
-MIN_STREAM_PIXELS = 0.8
-MAX_EMPTY_COLUMN_PIXELS = 0.4
-EMPTY_COLUMN = np.array([3.5, 2.5])
+#: In the screenshot, down a column from just under the mouth to 1 m above the ground: the jet's column shows
+#: water without a break over at least this share of it; columns with nothing over them (none in line with the
+#: jet in the view) show unbroken water over at most that share, in the median (a rain streak is short).
+MIN_STREAM_RUN = 0.8
+MAX_EMPTY_RUN = 0.4
+EMPTY_COLUMNS = ([2.5, 0.5], [2.5, 2.5], [2.5, 3.5], [3.5, 0.5], [3.5, 2.5], [0.5, 3.0])
+#: Points sampled down a column, and how far across (px) from each a water pixel may be (the jet wanders).
+COLUMN_SAMPLES = 40
+ACROSS_PX = 4
 #: The rain elsewhere in the view: its blue runs at least this many times as long down as across (streaks).
 MIN_STREAK_ASPECT = 2.0
 
@@ -82,12 +87,17 @@ def shows_the_stream(joints: np.ndarray) -> bool:
     return False
 
 
-def column_share(water: np.ndarray, xy: np.ndarray) -> float:
-    """Share of points down the column over ``xy``, from just under the mouth to near the ground, with a water
-    pixel within 2 px."""
-    heights = np.linspace(MOUTH[2] - 0.2, 0.5, 40)
-    px = np.rint(view_pixels(np.column_stack([np.repeat([xy], 40, axis=0), heights]), SIZE, water.shape)).astype(int)
-    return float(np.mean([water[y - 2 : y + 3, x - 2 : x + 3].any() for x, y in px]))
+def column_run(water: np.ndarray, xy) -> float:
+    """The longest unbroken stretch of water down the column over ``xy`` (a share of its samples): each sample
+    has a water pixel within ACROSS_PX across and 1 px up or down."""
+    heights = np.linspace(MOUTH[2] - 0.2, 1.0, COLUMN_SAMPLES)
+    column = np.column_stack([np.repeat([xy], COLUMN_SAMPLES, axis=0), heights])
+    px = np.rint(view_pixels(column, SIZE, water.shape)).astype(int)
+    longest = run = 0
+    for x, y in px:
+        run = run + 1 if water[y - 1 : y + 2, x - ACROSS_PX : x + ACROSS_PX + 1].any() else 0
+        longest = max(longest, run)
+    return longest / COLUMN_SAMPLES
 
 
 def run_lengths(mask: np.ndarray) -> np.ndarray:
@@ -111,7 +121,7 @@ def pixels_of(png: bytes) -> np.ndarray:
 
 
 def shows_the_jet(png: bytes) -> bool:
-    return column_share(pixels_of(png), MOUTH[:2]) >= MIN_STREAM_PIXELS
+    return column_run(pixels_of(png), MOUTH[:2]) >= MIN_STREAM_RUN
 
 
 @needs("chromium")
@@ -136,6 +146,10 @@ def test_a_jet_from_a_mouth_3_m_up_is_drawn_as_one_stream_down_to_the_ground(pro
     over = scores.wait_for(lambda m: m.rain_time >= RAIN_S - 0.1, RAIN_WALL_S, what)
     assert viz.stop() == 0, viz.log_path.read_text()
 
+    # One layout, framed on this world: a viewer opening the file cannot take another.
+    ((eye, target),) = rec_read.blueprint_eyes(rrd)
+    np.testing.assert_allclose(eye, camera(np.array(SIZE, float))[0], rtol=1e-5)
+
     frames = [
         (r.sim_time, np.array(r.value, np.float64).reshape(-1, 2, 3))
         for r in rec_read.rows(rrd, "LineStrips3D:strips", paths.STREAMS)
@@ -159,9 +173,13 @@ def test_a_jet_from_a_mouth_3_m_up_is_drawn_as_one_stream_down_to_the_ground(pro
                                "--grpc-port", str(grpc_port)), name="view")  # fmt: skip
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(grpc_port) and listening_addresses(web_port), TIMEOUT_S, "view's servers")
+    assert listening_addresses(web_port) | listening_addresses(grpc_port) == {"127.0.0.1"}
     png = screenshot_when_rendered(url, tmp_path, "stream_game", shows_the_jet, "the jet down its column")
     water = pixels_of(png)
-    jet, empty, aspect = column_share(water, MOUTH[:2]), column_share(water, EMPTY_COLUMN), streak_aspect(water)
-    print(f"screenshot: water down the jet's column {jet:.0%}, down an empty one {empty:.0%}; rain {aspect:.1f}:1")
-    assert jet >= MIN_STREAM_PIXELS and empty <= MAX_EMPTY_COLUMN_PIXELS, (jet, empty)
+    jet = column_run(water, MOUTH[:2])
+    empty = float(np.median([column_run(water, xy) for xy in EMPTY_COLUMNS]))
+    aspect = streak_aspect(water)
+    print(f"screenshot: unbroken water down the jet's column {jet:.0%}, down an empty one {empty:.0%} (median); "
+          f"the rain's blue {aspect:.1f} times as long down as across")  # fmt: skip
+    assert jet >= MIN_STREAM_RUN and empty <= MAX_EMPTY_RUN, (jet, empty)
     assert aspect >= MIN_STREAK_ASPECT, f"the rain's blue runs only {aspect:.1f} times as long down as across"

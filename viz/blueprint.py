@@ -1,8 +1,9 @@
 """The viewer layout every output gets as its default: the 3D world large, the game panel and events beside it.
 
 The camera is framed on the world that is played: the bridge sends the layout
-again, framed anew, when a World with another size arrives
-(:meth:`viz.scene.Scene.world`).
+once the first World arrives, and again, framed anew, when a World with another
+size arrives (:meth:`viz.scene.Scene.world`); until then a viewer shows Rerun's
+own layout.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ _COLUMN_SHARES = (3, 1)
 _ROW_SHARES = (5, 2, 3, 2)
 #: Where a plot's legend goes: the top left, which the series leave empty (volumes start at 0 and rise).
 _LEGEND = rrb.PlotLegend(corner="LeftTop")
-#: The default world's extent, m (8 × 8 × 6 cells of 1 m), framed until the first World arrives.
+#: The default world's extent, m (8 × 8 × 6 cells of 1 m).
 DEFAULT_WORLD_EXTENT_M = (8.0, 8.0, 6.0)
 #: The viewer's vertical field of view for a 3D view, radians (Rerun's default eye, 55°).
 FOV_Y_RAD = math.radians(55.0)

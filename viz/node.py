@@ -23,7 +23,6 @@ from sensor_msgs.msg import PointCloud2
 from catchwater_msgs_py import node_main, qos, topics
 from catchwater_trust.gate import Gate
 from viz import cli, cloud_limit, surface
-from viz.blueprint import default_blueprint
 from viz.colours import SPEED_FULL_SCALE_M_PER_S
 from viz.outputs import (
     CLOSE_FLUSH_TIMEOUT_S,
@@ -117,7 +116,7 @@ class VizNode(Node):
             cloud_limit=cloud_limit.CloudLimit(value["max_cloud_points"], value["max_cloud_bytes_per_s"]),
         )
         try:
-            self.outputs = LiveOutputs(self._rec, outputs, default_blueprint())
+            self.outputs = LiveOutputs(self._rec, outputs)
         except BaseException:
             if self._reconstructor is not None:
                 self._reconstructor.close()

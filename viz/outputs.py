@@ -143,9 +143,13 @@ def _wait_for_port(host: str, port: int, proc: subprocess.Popen, timeout: float)
 
 
 class LiveOutputs:
-    """The sinks of one recording and the viewer processes started for it."""
+    """The sinks of one recording and the viewer processes started for it.
 
-    def __init__(self, rec: rr.RecordingStream, outputs: Outputs, blueprint):
+    No layout is given with the sinks: the scene sends the one framed on the world once the World is known
+    (:meth:`viz.scene.Scene.world`). A default given here as well would be a second layout in every recording,
+    and a viewer opening the file may take either (a 4 × 4 world was then framed as an 8 × 8 one)."""
+
+    def __init__(self, rec: rr.RecordingStream, outputs: Outputs):
         self._rec = rec
         self.outputs = outputs
         self._viewers: dict[str, subprocess.Popen] = {}
@@ -171,7 +175,7 @@ class LiveOutputs:
                     bind_ip=outputs.bind, port=outputs.grpc_port, server_memory_limit=outputs.server_memory_limit
                 )
             )
-        rec.set_sinks(*sinks, default_blueprint=blueprint)
+        rec.set_sinks(*sinks)
         try:
             if outputs.web:
                 self._start_web()

@@ -207,7 +207,8 @@ def up(args) -> int:
         if strategy not in STRATEGIES:
             raise SystemExit(f"catchwater: --bot {entry!r}: the strategy must be one of {sorted(STRATEGIES)}")
         rain_after = getattr(args, "bot_rain_after", None)
-        bots.append(BotOptions(name, strategy, index, DEFAULT_THINK_S, rain_after, build_in_rain=False, optional=True))
+        think = getattr(args, "bot_think", DEFAULT_THINK_S)
+        bots.append(BotOptions(name, strategy, index, think, rain_after, build_in_rain=False, optional=True))
     save, games = args.save, 0
     while True:
         games += 1
@@ -220,7 +221,8 @@ def up(args) -> int:
         launcher.say("up", f"the game's files are in {run_dir}/: {', '.join(written)}")
         if not over:
             return status
-        launcher.say("up", f"open the recording: catchwater view {args.save}")
+        if Path(args.save).exists():  # none with --no-viz
+            launcher.say("up", f"open the recording: catchwater view {args.save}")
         if not getattr(args, "keep", False) or status != 0:
             return status
         launcher.say("up", "--keep: a new game starts; players join it again with `catchwater play --name NAME`")
