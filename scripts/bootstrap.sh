@@ -4,6 +4,7 @@
 #   2. create .venv with it
 #   3. pip install the project (editable) when pyproject.toml changed
 #   4. generate + build the ROS 2 interfaces (rosidl, cmake) into .venv when a .msg/.srv changed
+#   5. compile the simulation's numba kernels into numba's cache when their sources changed
 # Stamp files in .venv/.stamps hold the hash of what each step was built from.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -73,4 +74,15 @@ if [ "$(cat "$STAMPS/interfaces" 2>/dev/null)" != "$iface_hash" ] || ! "$VENV/bi
     "$VENV/bin/python" -c 'from catchwater_msgs.msg import World; from catchwater_msgs.srv import JoinGame' \
         || { echo "[bootstrap] error: catchwater_msgs built but does not import" >&2; exit 1; }
     echo "$iface_hash" > "$STAMPS/interfaces"
+fi
+
+# The simulation's numba kernels, compiled once into numba's cache (beside their sources, in __pycache__), so
+# that the first game — and the first test — does not wait the better part of a minute for them.
+kernels_hash=$(hash_of catchwater_sim/sph/*.py)
+if [ "$(cat "$STAMPS/kernels" 2>/dev/null)" != "$kernels_hash" ] || ! ls catchwater_sim/sph/__pycache__/*.nbi >/dev/null 2>&1; then
+    log "compiling the simulation's kernels (first time: under a minute)"
+    "$VENV/bin/python" -c 'from catchwater_sim.config import SimConfig; from catchwater_sim.water import warm_up; warm_up(SimConfig(threads=1))' \
+        > "$STAMPS/kernels.log" 2>&1 \
+        || { echo "[bootstrap] error: the simulation's kernels did not compile; see $STAMPS/kernels.log" >&2; tail -30 "$STAMPS/kernels.log" >&2; exit 1; }
+    echo "$kernels_hash" > "$STAMPS/kernels"
 fi
