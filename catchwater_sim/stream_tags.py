@@ -32,10 +32,11 @@ class StreamTags:
         streams = np.asarray(streams, np.int32)
         if len(streams) == 0:
             return
-        change = np.flatnonzero(np.diff(streams)) + 1
-        starts = np.concatenate([[0], change]) + int(first_id)
-        self._starts = np.concatenate([self._starts, starts])
-        self._streams = np.concatenate([self._streams, streams[np.concatenate([[0], change])]])
+        begins = np.concatenate([[0], np.flatnonzero(np.diff(streams)) + 1])
+        if streams[0] == self._streams[-1]:
+            begins = begins[1:]  # the last run goes on (rain after rain): a game without jets keeps one run
+        self._starts = np.concatenate([self._starts, begins + int(first_id)])
+        self._streams = np.concatenate([self._streams, streams[begins]])
 
     def of(self, ids: np.ndarray) -> np.ndarray:
         """The stream number of each particle id (ids added before any run, or never: stream 0)."""

@@ -7,7 +7,7 @@ named ``test_*`` (a test module never imports another test module); tests/peers/
 tests start, each run as a script.
 
 The fixtures: test isolation for every run (ros_fixtures), the player tests' helpers (players_support),
-numba on one thread (numba_support).
+numba on one thread (numba_support), the session's one reduced demo (demo_support).
 """
 
-pytest_plugins = ["ros_fixtures", "players_support", "numba_support"]
+pytest_plugins = ["ros_fixtures", "players_support", "numba_support", "demo_support"]

@@ -1,66 +1,31 @@
 """`catchwater demo` end to end, reduced: every process real, from the joins to a winner or a draw.
 
-Small grid, short rain and a low particle budget keep it to well under a minute of wall time; what is
-checked is what the demo promises: progress while it runs, the final table and the result, and a
-recording and a journal in runs/<timestamp>/ that hold the game that was played.
+Small grid, short rain and a low particle budget keep it to under a minute of wall time; what is checked
+is what the demo promises: progress while it runs, the final table and the result, and a recording and a
+journal in runs/<timestamp>/ that hold the game that was played. The demo is the session's one reduced demo
+(the ``game`` fixture of tests/demo_support.py, which test_recordings reads too).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import re
 import sqlite3
-import subprocess
-from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
 import viz_recording
-from launch_support import REDUCED, write_params
+from demo_support import MAX_PARTS
 
-from catchwater_game.ops.launcher import entry_point
 from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.codes import CommandKind
 
-TIME_LIMIT_S = 120
-PARTS_PER_BOT = 8
+#: Parts each bot places in the shared demo.
+PARTS_PER_BOT = MAX_PARTS
 
 
 def _journal_rows(path: Path) -> list[dict]:
     with sqlite3.connect(path) as db:
         return [json.loads(body) for (body,) in db.execute("SELECT body FROM actions ORDER BY row")]
-
-
-def _catchwater(*args: str, log: Path) -> str:
-    """Run ``catchwater ARGS`` to its end in the test environment; its output (kept in ``log``)."""
-    argv = entry_point("catchwater", "catchwater_game.ops.cli", *args)
-    done = subprocess.run(argv, env=dict(os.environ), capture_output=True, text=True, timeout=TIME_LIMIT_S + 60)
-    out = done.stdout + done.stderr
-    log.write_text(out)
-    assert done.returncode == 0, out[-4000:]
-    return out
-
-
-@dataclass(frozen=True)
-class Run:
-    out: str
-    run_dir: Path
-
-
-@pytest.fixture(scope="module")
-def demo_run(tmp_path_factory) -> Run:
-    """One reduced demo, shared by the tests of this module (it is the expensive part)."""
-    tmp = tmp_path_factory.mktemp("demo")
-    params = write_params(tmp / "reduced.yaml", REDUCED)
-    runs = tmp / "runs"
-    out = _catchwater(
-        "demo", "--params", str(params), "--runs-dir", str(runs), "--headless", "--time-limit", str(TIME_LIMIT_S),
-        "--think", "0.1", "--rain-after", str(PARTS_PER_BOT), "--max-parts", str(PARTS_PER_BOT),
-        log=tmp / "demo.log",
-    )  # fmt: skip
-    (run_dir,) = runs.iterdir()
-    return Run(out, run_dir)
 
 
 def _placements(journal: Path) -> list[tuple]:
@@ -72,8 +37,8 @@ def _placements(journal: Path) -> list[tuple]:
     ]
 
 
-def test_the_demo_plays_a_recorded_game_to_a_result(demo_run):
-    out, run_dir = demo_run.out, demo_run.run_dir
+def test_the_demo_plays_a_recorded_game_to_a_result(game):
+    out, run_dir = game.out, game.run_dir
     # Progress while it ran, then the table and the verdict.
     assert re.search(r"\[demo\] +\d+\.\d s  raining +turn \d+", out), out[-4000:]
     assert "Final scores" in out
@@ -112,9 +77,9 @@ def test_the_demo_plays_a_recorded_game_to_a_result(demo_run):
     assert {f"/scores/{pid}" for pid in joins.values()} <= scored
 
 
-def test_no_bot_command_was_refused_the_bots_wait_for_their_turn(demo_run):
+def test_no_bot_command_was_refused_the_bots_wait_for_their_turn(game):
     # The game node logs every refusal ("rejected KIND from player N: CODE: reason"); the bots log theirs too.
-    lines = demo_run.out.splitlines()
+    lines = game.out.splitlines()
     refused = [line for line in lines if line.startswith("[game]") and "rejected " in line]
     assert not refused, "\n".join(refused)
     bot_lines = [line for line in lines if line.startswith(("[greedy-1]", "[random-2]"))]
@@ -122,7 +87,7 @@ def test_no_bot_command_was_refused_the_bots_wait_for_their_turn(demo_run):
     assert any("asked for rain: it starts" in line for line in bot_lines)
     # Every command of a bot in the journal was accepted, and each placement of theirs is there: they sent
     # exactly their parts and the rain call, nothing that the server had to turn down.
-    rows = _journal_rows(demo_run.run_dir / "journal.sqlite")
+    rows = _journal_rows(game.run_dir / "journal.sqlite")
     placed = [line for line in bot_lines if re.search(r": placed \w+ at \(", line)]
-    assert len(placed) == len(_placements(demo_run.run_dir / "journal.sqlite")) == 2 * PARTS_PER_BOT
+    assert len(placed) == len(_placements(game.run_dir / "journal.sqlite")) == 2 * PARTS_PER_BOT
     assert any(r["type"] == "command" and r["kind"] == CommandKind.REQUEST_RAIN for r in rows)

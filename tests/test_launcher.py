@@ -17,7 +17,7 @@ from pathlib import Path
 
 import rerun as rr
 from catchwater_msgs.msg import SimStats
-from launch_support import REDUCED, below, free_ports, processes, reduced, scripts_below, write_params
+from launch_support import below, free_ports, processes, reduced, scripts_below, write_params
 from ros_fixtures import wait_until
 
 from catchwater_game.ops.launcher import (
@@ -402,7 +402,8 @@ def test_sigterm_to_catchwater_view_web_stops_the_viewer_it_started(spawn, tmp_p
 def test_up_web_keeps_the_viewer_after_the_game_and_sigterm_stops_every_process_it_started(probe, spawn, tmp_path):
 
     web_port, grpc_port = free_ports(2)
-    params = {**reduced(), "viz": {"web_port": web_port, "grpc_port": grpc_port}}
+    # A short rain: what is checked is the viewer after the game, not the game.
+    params = {**reduced(rain_duration_s=4.0), "viz": {"web_port": web_port, "grpc_port": grpc_port}}
     argv = ["up", "--web", "--params", str(write_params(tmp_path / "web.yaml", params))]
     argv += [
         "--runs-dir",
@@ -433,7 +434,7 @@ def test_up_web_keeps_the_viewer_after_the_game_and_sigterm_stops_every_process_
 
 def test_catchwater_up_keep_starts_a_new_game_in_a_new_run_folder_after_one_ends(probe, spawn, tmp_path):
 
-    params = write_params(tmp_path / "reduced.yaml", REDUCED)
+    params = write_params(tmp_path / "reduced.yaml", reduced(rain_duration_s=4.0))  # two games: short rains
     runs = tmp_path / "runs"
     argv = ["up", "--keep", "--no-viz", "--params", str(params), "--runs-dir", str(runs)]
     argv += ["--bot", "ann:greedy", "--bot", "ben:random", "--bot-rain-after", "4"]

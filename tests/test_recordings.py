@@ -1,7 +1,8 @@
 """Recordings of a real game, read back: the compacted .rrd, the rosbag2 MCAP bag, bag play and exact replay.
 
-One reduced ``catchwater demo`` (every process real; the bots go on building while it rains) is played
-while a probe in this process listens to the same topics, so what the bag holds can be compared with what
+One reduced ``catchwater demo`` (every process real; the bots go on building while it rains; the ``game``
+fixture of tests/demo_support.py, shared with test_demo) is played while a probe in this process listens to
+the same topics, so what the bag holds can be compared with what
 was published. The same game is then played back from its bag into a fresh viz bridge, and replayed from
 its journal, and each result is compared with the original.
 """
@@ -16,7 +17,6 @@ import re
 import subprocess
 import time
 from collections import Counter
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,21 +25,19 @@ import pytest
 import viz_recording
 import yaml
 from browser_support import ARTIFACTS, VIEW_BOX, DevToolsPipe, listening_addresses, viewer_url
-from catchwater_msgs.msg import CommandResult, FlowState, GameState, PlayerCommand, Scores, World
-from launch_support import descendants, free_ports, reduced, write_params
+from catchwater_msgs.msg import Scores
+from demo_support import REDUCED, TIME_LIMIT_S, catchwater_argv
+from launch_support import descendants, free_ports
 from machine import needs
 from PIL import Image
 from rerun.chunk import RrdReader
-from ros_fixtures import Probe, wait_until
+from ros_fixtures import wait_until
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-from sensor_msgs.msg import PointCloud2
 from viewer_state import READ_STATE, cursor
 from viz_support import start_viz
 
 from catchwater_bag import bag, schemas
-from catchwater_bag.recorder import recording_qos
-from catchwater_game.ops.launcher import entry_point
 from catchwater_game.rules.actions import Command
 from catchwater_game.server.journal import Journal
 from catchwater_msgs_py import pointcloud, topics
@@ -47,11 +45,6 @@ from catchwater_msgs_py.codes import CommandKind
 from catchwater_sim import revisions as switches
 from viz import colours, paths, rrd_files
 
-#: The reduced game with 15 s of rain, parts placed during it; nobody wins early: the whole rain is played.
-REDUCED = reduced(rain_duration_s=15.0, margin=10.0)
-TIME_LIMIT_S = 180
-RAIN_AFTER = 4
-MAX_PARTS = 8
 #: Bounds stated for the demo's .rrd (docs/recordings.md), about twice what it measured: 99-102 chunks, one
 #: particle chunk for 281-488 rows, 7.6-8.0 MB per minute of rain (15 s of rain, at most ~200 live particles).
 MAX_PARTICLE_CHUNKS_PER_100_ROWS = 0.5
@@ -74,55 +67,6 @@ MAX_MATCH_S = 2.0
 #: Share of the particle frames the recorder may lose between its first and last (best-effort; measured: none).
 MAX_LOST_FRAMES_SHARE = 0.01
 RELATIVE = 1e-9
-
-
-def _catchwater_argv(*args: str) -> list[str]:
-    return entry_point("catchwater", "catchwater_game.ops.cli", *args)
-
-
-@dataclass
-class Game:
-    out: str
-    run_dir: Path
-    heard: dict[str, list]
-
-    @property
-    def bag_dir(self) -> Path:
-        return self.run_dir / "bag"
-
-    @property
-    def rrd(self) -> Path:
-        return self.run_dir / "game.rrd"
-
-
-@pytest.fixture(scope="module")
-def game(tmp_path_factory) -> Game:
-    """One reduced demo with building in the rain, heard by a probe on the same topics."""
-
-    tmp = tmp_path_factory.mktemp("recorded")
-    params = write_params(tmp / "reduced.yaml", REDUCED)
-    probe = Probe("recordings_probe")
-    # With the recorder's history depth: a keep-last-1 reader may rightly miss a message that the next replaced.
-    types = {
-        topics.SCORES: Scores, topics.WORLD: World, topics.GAME_STATE: GameState, topics.FLOWS: FlowState,
-        topics.COMMAND: PlayerCommand, topics.COMMAND_RESULT: CommandResult, topics.PARTICLES: PointCloud2,
-    }  # fmt: skip
-    heard = {t: probe.subscribe(cls, t, recording_qos(t)) for t, cls in types.items()}
-    try:
-        argv = _catchwater_argv(
-            "demo", "--params", str(params), "--runs-dir", str(tmp / "runs"), "--headless", "--build-in-rain",
-            "--time-limit", str(TIME_LIMIT_S), "--think", "1.5", "--rain-after", str(RAIN_AFTER),
-            "--max-parts", str(MAX_PARTS),
-        )  # fmt: skip
-        done = subprocess.run(argv, env=dict(os.environ), capture_output=True, text=True, timeout=TIME_LIMIT_S + 90)
-        out = done.stdout + done.stderr
-        (tmp / "demo.log").write_text(out)
-        assert done.returncode == 0, out[-4000:]
-    finally:
-        messages = {name: c.messages for name, c in heard.items()}
-        probe.close()
-    (run_dir,) = (tmp / "runs").iterdir()
-    return Game(out, run_dir, messages)
 
 
 def _stamp_ns(msg) -> int:
@@ -438,7 +382,7 @@ def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn,
         )
 
     wait_until(viz_listens, 60, "the viz bridge's subscriptions")
-    argv = _catchwater_argv("bag", "play", str(game.bag_dir), "--rate", str(PLAY_RATE))
+    argv = catchwater_argv("bag", "play", str(game.bag_dir), "--rate", str(PLAY_RATE))
     player = spawn(argv, name="bag-play")
     assert player.wait_exit(timeout=300) == 0, player.output()[-3000:]
     assert "played" in player.output()
@@ -501,7 +445,7 @@ def test_a_replay_with_placements_in_the_rain_gives_the_same_scores_and_revision
     revisions = game.run_dir / "revisions.jsonl"
     assert revisions.is_file() and revisions.read_text().strip(), "no part was placed during the rain"
     done = subprocess.run(
-        _catchwater_argv("replay", str(journal), "--runs-dir", str(tmp_path), "--time-limit", str(TIME_LIMIT_S)),
+        catchwater_argv("replay", str(journal), "--runs-dir", str(tmp_path), "--time-limit", str(TIME_LIMIT_S)),
         env=dict(os.environ), capture_output=True, text=True, timeout=TIME_LIMIT_S + 90,
     )  # fmt: skip
     out = done.stdout + done.stderr
@@ -552,7 +496,7 @@ def test_view_serves_a_bag_to_the_web_viewer(game, spawn):
 
     web_port, grpc_port = free_ports(2)
     argv = ["view", str(game.bag_dir), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
-    view = spawn(_catchwater_argv(*argv), name="view-bag")
+    view = spawn(catchwater_argv(*argv), name="view-bag")
     wait_until(lambda: listening_addresses(web_port) and listening_addresses(grpc_port), 60, "the viewer's servers")
     assert view.alive(), view.output()[-2000:]
     assert bag.find_mcap(game.bag_dir).name in " ".join(Path(f"/proc/{pid}/cmdline").read_text() for pid in
@@ -613,7 +557,7 @@ def test_the_web_viewer_shows_the_demo_recordings_final_state_within_60_s(game, 
     assert end_ns > 0 and len(owners) >= 2, (end_ns, owners)
     web_port, grpc_port = free_ports(2)
     argv = ["view", str(game.rrd), "--web", "--web-port", str(web_port), "--grpc-port", str(grpc_port)]
-    view = spawn(_catchwater_argv(*argv), name="view-rrd")
+    view = spawn(catchwater_argv(*argv), name="view-rrd")
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(web_port) and listening_addresses(grpc_port), 60, "the viewer's servers")
     load = os.getloadavg()[0]

@@ -38,6 +38,9 @@ def test_stream_tags_keep_runs_of_ids_and_forget_the_dead_ones():
     assert tags.runs < runs
     np.testing.assert_array_equal(tags.of(np.array([6, 7])), [0, jet])
     assert tags.of(np.array([1_000])).tolist() == [jet]  # the last run holds every later id until told
+    before = tags.runs
+    tags.added(8, np.array([jet, jet]))  # the jet goes on: no new run
+    assert tags.runs == before and tags.of(np.array([9])).tolist() == [jet]
 
 
 def test_a_catchers_jet_is_tagged_and_falls_in_emission_order():
