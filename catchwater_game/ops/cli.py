@@ -278,7 +278,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--bot-rain-after", type=int, default=None, metavar="N", help="each bot asks for rain after placing N parts"
     )
     p.add_argument(
-        "--bot-think", type=float, default=session.DEFAULT_THINK_S, metavar="S", help="seconds each bot waits before placing"
+        "--bot-think",
+        type=float,
+        default=session.DEFAULT_THINK_S,
+        metavar="S",
+        help="seconds each bot waits before placing",
     )
     p.add_argument(
         "--players",
