@@ -1,16 +1,19 @@
 """A node told to stop, stops: within seconds, whatever moment the signal comes, and never spins for ever.
 
-The game, sim and viz nodes are each started and stopped with SIGINT or SIGTERM at random moments after
-they came up (seeded, so a failure is repeatable); each exit must take under :data:`STOP_S`. A node whose
+The game, sim and viz nodes are stopped with SIGINT or SIGTERM at random moments of a real game under a
+command flood, and started again (bench/bench_stop_in_game.py at smoke size, seeded, so a failure is
+repeatable); each exit must take under :data:`STOP_S`. A node whose
 shutdown hangs is ended by a second signal at once, and by the shutdown deadline without one.
-``bench/bench_stop.py`` runs the same with a hundred stops per node and prints the distribution.
+The bench runs a hundred stops per node and prints the distribution; ``bench/bench_stop.py`` stops lone nodes.
 """
 
 from __future__ import annotations
 
 import os
 import random
+import re
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -24,7 +27,8 @@ from catchwater_msgs_py import node_main
 
 #: Seconds from the signal to the exit (issue: within 3 s every time).
 STOP_S = 3.0
-STOPS_PER_NODE = 3
+STOPS_PER_NODE = 2
+IN_GAME_BENCH = Path(__file__).resolve().parents[1] / "bench" / "bench_stop_in_game.py"
 SLOW = str(Path(__file__).parent / "peers" / "slow_to_stop.py")
 
 
@@ -38,23 +42,21 @@ def _node_argv(node: str, tmp_path: Path, k: int) -> list[str]:
     return python_module("viz.node", "--ros-args", "-p", f"save:={tmp_path / f'v{k}.rrd'}")
 
 
-@pytest.mark.parametrize("node", ["game", "sim", "viz"])
-def test_a_node_stopped_at_a_random_moment_exits_within_seconds(node, probe, spawn, tmp_path):
-    rng = random.Random(f"stop-{node}")
-    times = []
-    for k in range(STOPS_PER_NODE):
-        proc = spawn(_node_argv(node, tmp_path, k), name=f"{node}{k}")
-        probe.wait_for_node(node, timeout=60)
-        time.sleep(rng.uniform(0.0, 2.0))  # the random moment itself, not a wait for a condition
-        sig = rng.choice([signal.SIGINT, signal.SIGTERM])
-        sent = time.monotonic()
-        proc.kill(sig)
-        code = proc.wait_exit(30)
-        times.append(time.monotonic() - sent)
-        assert code == 0, (sig, proc.output()[-2000:])
-        wait_until(lambda: node not in probe.node_names(), 10, f"{node} to leave the graph")
-    print(f"{node}: stop times {[round(t, 2) for t in times]} s")
-    assert max(times) < STOP_S, times
+def test_nodes_stopped_at_random_moments_of_a_real_game_exit_within_seconds(ros_env):
+    """bench/bench_stop_in_game.py at smoke size: two stops of each node in a real game under a command flood
+    (the bench runs a hundred each and prints the distribution)."""
+    args = ["--count", str(STOPS_PER_NODE), "--flood-every", "1", "--domain", ros_env["ROS_DOMAIN_ID"]]
+    done = subprocess.run([sys.executable, str(IN_GAME_BENCH), *args], env=ros_env, capture_output=True, text=True,
+                          timeout=300)  # fmt: skip
+    out = done.stdout + done.stderr
+    assert done.returncode == 0, out[-4000:]
+    print(out[-2000:])
+    for node in ("game", "sim", "viz"):
+        found = re.search(rf"^{node}: (\d+) stops, exit codes \[([^\]]*)\]; .* max ([0-9.]+) s;", out, re.M)
+        assert found, out[-4000:]
+        stops, codes, slowest = int(found.group(1)), found.group(2), float(found.group(3))
+        assert stops == STOPS_PER_NODE and codes == "0", found.group(0)
+        assert slowest < STOP_S, found.group(0)
 
 
 def test_a_second_signal_ends_a_hanging_shutdown_at_once(spawn):
