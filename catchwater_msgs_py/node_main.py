@@ -142,7 +142,9 @@ def _woken_if_spare(warm: Callable[[], None] | None) -> bool:
         return False
     _set_name(name)
     # Its input was only for the word to wake: a spare is told by a pipe on stdin (tests/launch_support.py).
-    os.dup2(os.open(os.devnull, os.O_RDONLY), 0)
+    null = os.open(os.devnull, os.O_RDONLY)
+    os.dup2(null, 0)
+    os.close(null)
     added = json.loads(line)
     os.environ.update({str(k): str(v) for k, v in added.items()})
     return True

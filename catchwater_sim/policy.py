@@ -63,18 +63,21 @@ class RainRequest:
 class StatusClock:
     """On which frames status (Scores, FlowState, SimStats) is due: every ``every`` frames — counted from the
     rain's start while it rains, so that a replay's score reports fall at the same moments of its rain —
-    and at once on the frame a rain ends."""
+    and at once on the frame a rain ends, then every ``every`` frames counted from that frame (so the tally,
+    the first report with the water settled, falls on the same frame of the rain however long the building
+    before it took: a replay, or the water model run on its own, tallies what the game did)."""
 
     def __init__(self, frame_rate_hz: float, status_rate_hz: float) -> None:
         self.every = max(1, round(frame_rate_hz / status_rate_hz))
-        #: The key of the last rain whose end was reported.
+        #: The key of the last rain whose end was reported, and the frame it was reported on.
         self._over_reported: str | None = None
+        self._over_frame = 0
 
     def due(self, rain: Rain, frame: int, frame_dt: float) -> bool:
         """Whether the frame numbered ``frame`` (of ``frame_dt`` s), which has just run ``rain``, reports."""
         if rain.over and self._over_reported != rain.key:
-            self._over_reported = rain.key
+            self._over_reported, self._over_frame = rain.key, frame
             return True
         if rain.raining and not rain.over:
             return round(rain.elapsed_s / frame_dt) % self.every == 0
-        return frame % self.every == 0
+        return (frame - self._over_frame) % self.every == 0

@@ -68,8 +68,12 @@ MOUTH_SECTIONS = 16
 #: Spacings of air kept above the rain slab at the top of the fluid's box.
 RAIN_MARGIN_SPACINGS = 2
 #: The game's tally waits, after the rain's duration, until all but this fraction of the rain that fell
-#: has landed (on the ground, or lost), so that water still running down a long network counts ...
-SETTLED_FRACTION = 0.005
+#: has landed (on the ground, or lost), so that water still running down a long network counts ... The
+#: water still on its way may all be one player's (two stolen columns hold 13 L in their pipes as the rain
+#: ends), and of n players' equal shares a fraction f of the fall moves that player's ratio by n·f: 0.1 %
+#: keeps four players' ratios within 0.4 % of their final ones, a fifth of the default 2 % margin (at
+#: 0.5 % the tally came while 6 % of a thief's catch was still in its pipes; issue 32).
+SETTLED_FRACTION = 0.001
 #: ... but no longer than this many simulated seconds (water standing in a dead end never lands).
 SETTLE_LIMIT_S = 6.0
 
@@ -165,7 +169,9 @@ class Water:
         self._time_base = 0.0
         self.frame = 0
         #: Sim time at which the rain's duration was first seen used up (None while it rains or never did).
-        self._rain_ended_at: float | None = None
+        #: The frame the rain's duration ran out on (frames, not sim time: the limit below is then met on the
+        #: same frame of the rain whatever sim time the rain began at; issue 32).
+        self._rain_ended_frame: int | None = None
         self.last_flow: FlowResult | None = None
         self._apply_surfaces(self._surfaces(world))
         if restored is not None:
@@ -265,9 +271,9 @@ class Water:
         flow_ms = 1e3 * (time.perf_counter() - clock)
         self.frame += 1
         if not self.rain.over:
-            self._rain_ended_at = None
-        elif self._rain_ended_at is None:
-            self._rain_ended_at = self.sim_time
+            self._rain_ended_frame = None
+        elif self._rain_ended_frame is None:
+            self._rain_ended_frame = self.frame
         collision_ms = stats.stage_ms.get("collide", 0.0)
         return FrameReport(
             frame=self.frame,
@@ -400,8 +406,8 @@ class Water:
         """The rain's duration has passed and what it left on its way has landed (or had its time)."""
         if not self.rain.over:
             return False
-        ended = self.sim_time if self._rain_ended_at is None else self._rain_ended_at
-        return on_its_way <= SETTLED_FRACTION * fallen or self.sim_time - ended >= SETTLE_LIMIT_S
+        ended = self.frame if self._rain_ended_frame is None else self._rain_ended_frame
+        return on_its_way <= SETTLED_FRACTION * fallen or self.frame - ended >= round(SETTLE_LIMIT_S / self.frame_dt)
 
     # ------------------------------------------------------------------ persistence
     def saved_state(self) -> SavedState:

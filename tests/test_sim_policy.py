@@ -108,6 +108,7 @@ def test_status_is_due_every_n_frames_counted_from_the_rain_start_and_once_at_it
     assert clock.every == 3
     assert due_frames(StatusClock(FRAME_RATE_HZ, 10.0), 12, {}) == [3, 6, 9, 12]
     # A rain of 5 frames begins at frame 8: its 3rd frame (10) reports, and its last (12) at once; after it
-    # the count is by frame number again. A second rain (another key) is counted from its own start.
+    # the count is from that last frame. A second rain (another key) is counted from its own start, and after
+    # it from its own last frame (23): 26, 29, not the frame numbers' 24, 27, 30.
     got = due_frames(clock, 30, {8: ("a", 5 * FRAME_DT), 20: ("b", 4 * FRAME_DT)})
-    assert got == [3, 6, 10, 12, 15, 18, 22, 23, 24, 27, 30]
+    assert got == [3, 6, 10, 12, 15, 18, 22, 23, 26, 29]
