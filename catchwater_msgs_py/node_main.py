@@ -16,11 +16,16 @@ node's constructor raising one of ``config_errors`` — exits with status 2 and
 the reason on stderr instead of a traceback.
 
 A process started as the launcher's warm spare (``CATCHWATER_STANDBY=1``) has
-done its imports by the time it gets here; it joins the domain (``rclpy.init``:
-its DDS participant is discovered while it waits, so a restart waits only for
-its endpoints to match), does the node's ``warm`` work, and waits for one
-JSON line on stdin (environment variables to add) before it makes its node;
-end of input (the launcher no longer needs it, or is gone) and it exits 0.
+done its imports by the time it gets here; it joins the domain (``rclpy.init``
+and a node of its own: the DDS participant comes with a context's first node,
+not with ``rclpy.init``, and without that node a woken spare was first heard
+0.4 s after waking on an idle machine, 2 s on a busy one, against 20 ms with
+it), does the node's ``warm`` work, and waits for one JSON line on stdin
+(environment variables to add) before it makes its node; end of input (the
+launcher no longer needs it, or is gone) and it exits 0. Its own node is the
+node's ``standby`` where it has one (a small listening node, spun in a thread,
+that hears what the node would first need from latched topics and hands it
+to the node once it is made), else a placeholder; it goes once the node is made.
 """
 
 from __future__ import annotations
@@ -35,6 +40,7 @@ from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
 
 from catchwater_msgs_py import env
 
@@ -83,11 +89,13 @@ def run(
     work: Callable[[object], None] | None = None,
     shutdown_deadline_s: float = SHUTDOWN_DEADLINE_S,
     warm: Callable[[], None] | None = None,
+    standby: Callable[[], Node] | None = None,
 ) -> int:
     """Run one node to its end (``work(node)`` returning, or else shutdown); the process's exit status.
     ``shutdown_deadline_s``: how long its shutdown may take (a node that finishes a file on the way out
     gives more than the default). ``warm``: what a warm spare does before it waits (loading what the
-    node's first work would load), so that a restart does not wait for it."""
+    node's first work would load), so that a restart does not wait for it. ``standby``: makes the node a
+    warm spare listens with while it waits; its ``hand_over(node)`` is called once the node is made."""
     args = list(sys.argv if argv is None else argv)
     multi_host = MULTI_HOST_FLAG in args
     if multi_host:
@@ -100,13 +108,17 @@ def run(
         print(f"{program}: {exc}", file=sys.stderr)
         return EXIT_BAD_PARAMETER
     rclpy.init(args=args)
-    if not _woken_if_spare(warm):
+    woken, listener = _woken_if_spare(warm, standby)
+    if not woken:
         rclpy.try_shutdown()
         return 0
     node = None
     executor = SingleThreadedExecutor()
     try:
         node = make_node()
+        if listener is not None:  # a woken spare's own node (module docstring)
+            listener.hand_over(node)
+            listener.destroy_node()
         if work is None:
             executor.add_node(node)
             executor.spin()
@@ -127,19 +139,25 @@ def run(
     return 0
 
 
-def _woken_if_spare(warm: Callable[[], None] | None) -> bool:
-    """False when this process is a warm spare that will not be needed; True once it is to run (at once
-    for any other process)."""
+def _woken_if_spare(warm: Callable[[], None] | None, standby: Callable[[], Node] | None) -> tuple[bool, Node | None]:
+    """(False, None) when this process is a warm spare that will not be needed; (True, its standby node or
+    None) once it is to run (at once, with no standby, for any other process)."""
     if os.environ.pop(env.STANDBY_VARIABLE, "") != "1":
-        return True
+        return True, None
     if warm is not None:
         warm()
     with open("/proc/self/comm", "rb") as f:
         name = f.read().strip()
     _set_name(SPARE_NAME)
-    line = sys.stdin.readline()
+    listener = _Placeholder() if standby is None else standby()
+    listening = _Listening(listener)
+    try:
+        line = sys.stdin.readline()
+    finally:
+        listening.stop()
     if not line:
-        return False
+        listener.destroy_node()
+        return False, None
     _set_name(name)
     # Its input was only for the word to wake: a spare is told by a pipe on stdin (tests/launch_support.py).
     null = os.open(os.devnull, os.O_RDONLY)
@@ -147,7 +165,39 @@ def _woken_if_spare(warm: Callable[[], None] | None) -> bool:
     os.close(null)
     added = json.loads(line)
     os.environ.update({str(k): str(v) for k, v in added.items()})
-    return True
+    return True, listener
+
+
+class _Placeholder(Node):
+    """A warm spare's node when its program has no standby: it only brings the DDS participant up."""
+
+    def __init__(self) -> None:
+        super().__init__(f"cw_spare_{os.getpid()}")
+
+    def hand_over(self, node) -> None:
+        pass
+
+
+class _Listening:
+    """Spins a spare's own node in a thread until :meth:`stop` (the main thread meanwhile blocks on stdin)."""
+
+    SPIN_S = 0.05
+
+    def __init__(self, node: Node) -> None:
+        self._stopped = threading.Event()
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(node)
+        self._thread = threading.Thread(target=self._spin, name="standby", daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stopped.is_set() and rclpy.ok():
+            self._executor.spin_once(timeout_sec=self.SPIN_S)
+
+    def stop(self) -> None:
+        self._stopped.set()
+        self._thread.join()
+        self._executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN_S)
 
 
 def _set_name(name: bytes) -> None:

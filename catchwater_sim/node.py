@@ -308,8 +308,38 @@ class SimNode(Node):
         self._stats_pub.publish(stats)
 
 
+class Standby(Node):
+    """What a warm spare of the sim listens to while it waits (node_main ``standby``): the newest World and
+    RainControl the game signed, handed to the node it becomes, which then starts its water at once. Without
+    it the woken node waited for its own new readers to be matched with the game's latched writers: 0.9 s
+    of a 1.3 s restart on this 2-core machine, up to 2 s when busy. Its own gate keeps a forgery from
+    displacing the real message (the node's gate checks them again)."""
+
+    TOPICS = ((World, topics.WORLD), (RainControl, topics.RAIN))
+
+    def __init__(self) -> None:
+        super().__init__(f"{topics.SIM_NODE}_standby")
+        self._gate = Gate(lambda text: None)
+        self.latest: dict[str, object] = {}
+        for msg_type, topic in self.TOPICS:
+            self.create_subscription(msg_type, topic, lambda msg, t=topic: self._keep(t, msg), qos.reader(topic))
+
+    def _keep(self, topic: str, msg) -> None:
+        if self._gate.admit(topic, msg):
+            self.latest[topic] = msg
+
+    def hand_over(self, node: SimNode) -> None:
+        """Give ``node`` what was heard, the world first (the rain waits for its revision)."""
+        if (world := self.latest.get(topics.WORLD)) is not None:
+            node._on_world(world)
+        if (rain := self.latest.get(topics.RAIN)) is not None:
+            node._on_rain(rain)
+
+
 def main(argv: list[str] | None = None) -> int:
-    return node_main.run(SimNode, "catchwater-sim", (SimConfigError,), argv, warm=lambda: warm_up(SimConfig()))
+    return node_main.run(
+        SimNode, "catchwater-sim", (SimConfigError,), argv, warm=lambda: warm_up(SimConfig()), standby=Standby
+    )
 
 
 if __name__ == "__main__":

@@ -27,11 +27,12 @@ from catchwater_game.server.journal import Journal
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import Phase
 
-#: Seconds from a kill to the node publishing again. Measured on this 2-core machine in the rain, woken
-#: from its warm spare (launcher), 9 runs: sim 1.5-2.6 s, game 0.3-2.0 s, viz 0.4-1.1 s (what is left is
-#: mostly DDS matching the new node's endpoints on a busy machine). The bounds leave room for a loaded
-#: machine; each run prints its figures.
-BACK_S = {"sim": 5.0, "game": 4.0, "viz": 3.0}
+#: Seconds from a kill to the node publishing again: the issue's 3 s for each. Measured on this 2-core
+#: machine in the rain, woken from its warm spare (launcher), 4 runs: sim 0.32-0.41 s, game 0.18-0.31 s,
+#: viz 0.35-0.45 s, since each spare makes a node of its own while it waits (its DDS participant comes
+#: with it) and the sim's listens for the game's World and RainControl (before: up to 2.6 s;
+#: docs/notes/2026-12-restart-figures.md). Each run prints its figures.
+BACK_S = {"sim": 3.0, "game": 3.0, "viz": 3.0}
 RAIN_S = 30.0
 
 

@@ -3,7 +3,9 @@ with its imports done and its participant on the domain, makes no node until wok
 input ends.
 
 Real game nodes in their own processes: one woken (it opens its journal and takes the variables it was
-given), one whose input is closed (it exits 0 and never opens its journal).
+given), one whose input is closed (it exits 0 and never opens its journal). A real sim spare: it hears the
+game's signed World while it waits, and its node starts its water on it even when nobody publishes the
+World any more (a forged World after it changes nothing).
 """
 
 from __future__ import annotations
@@ -12,15 +14,21 @@ import json
 import os
 import subprocess
 
-from ros_fixtures import python_module, wait_until
+import sim_worlds
+from catchwater_msgs.msg import World
+from rclpy.duration import Duration
+from ros_fixtures import Probe, python_module, signed, wait_until
 
 from catchwater_msgs_py import env as cw_env
+from catchwater_msgs_py import topics
 from catchwater_msgs_py.node_main import SPARE_NAME
 
 
-def _spare(tmp_path, ros_env, k: int) -> tuple[subprocess.Popen, object]:
+def _spare(tmp_path, ros_env, k: int, module: str = "catchwater_game.server.node") -> tuple[subprocess.Popen, object]:
     journal = tmp_path / f"j{k}.sqlite"
-    argv = python_module("catchwater_game.server.node", "--ros-args", "-p", f"journal_path:={journal}")
+    argv = python_module(module, "--ros-args", "-p", f"journal_path:={journal}")
+    if module != "catchwater_game.server.node":
+        argv = python_module(module)
     with open(tmp_path / f"spare{k}.log", "wb") as log:
         proc = subprocess.Popen(
             argv,
@@ -58,8 +66,39 @@ def test_a_spare_whose_input_ends_exits_without_a_node(tmp_path, ros_env):
     proc, journal = _spare(tmp_path, ros_env, 1)
     wait_until(lambda: _name(proc.pid) == SPARE_NAME.decode(), 60, "the spare to say it is one")
     assert proc.poll() is None and not journal.exists()
+    # On the domain while it waits: its DDS participant comes with a node of its own (not with rclpy.init).
+    probe = Probe("spare_watcher")
+    try:
+        probe.wait_for_node(f"cw_spare_{proc.pid}", 30)
+    finally:
+        probe.close()
     proc.stdin.close()  # as when the launcher goes, whatever way
     assert proc.wait(30) == 0, (tmp_path / "spare1.log").read_text()
     assert not journal.exists()
     assert "Traceback" not in (tmp_path / "spare1.log").read_text()
     assert not os.path.exists(f"/proc/{proc.pid}")
+
+
+def test_a_sim_spare_hands_its_node_the_world_it_heard_while_waiting(tmp_path, ros_env, probe):
+    proc, _ = _spare(tmp_path, ros_env, 2, "catchwater_sim.node")
+    log = tmp_path / "spare2.log"
+    try:
+        wait_until(lambda: _name(proc.pid) == SPARE_NAME.decode(), 90, "the sim spare to say it is one")
+        probe.wait_for_node("sim_standby", 30)
+        spec = sim_worlds.catcher_over_pipe()
+        world_pub = probe.publisher(World, topics.WORLD)
+        wait_until(lambda: world_pub.get_subscription_count() >= 1, 30, "the standby's World reader")
+        world_pub.publish(signed(sim_worlds.world_msg(spec), topics.WORLD))
+        forged = sim_worlds.world_msg(sim_worlds.catcher_over_pipe(), revision=spec.revision + 1)
+        forged.signature = [0] * 64
+        world_pub.publish(forged)
+        # Both acknowledged by the standby; then no latched World is left for the woken node's own reader.
+        assert world_pub.wait_for_all_acked(Duration(seconds=10))
+        probe.node.destroy_publisher(world_pub)
+        proc.stdin.write(b"{}\n")
+        proc.stdin.close()
+        wait_until(lambda: f"world revision {spec.revision}: " in log.read_text(), 60, f"the water started (log {log})")
+        assert f"world revision {spec.revision + 1}" not in log.read_text()
+    finally:
+        proc.terminate()
+        assert proc.wait(30) == 0, log.read_text()
