@@ -386,6 +386,17 @@ def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn,
     player = spawn(argv, name="bag-play")
     assert player.wait_exit(timeout=300) == 0, player.output()[-3000:]
     assert "played" in player.output()
+    # The player has sent everything; the bridge may still be taking the last Scores off its reader (a stop
+    # now would end its executor first). Its file shows them within the batcher's second.
+    last = max(_scores_published(game.bag_dir))
+    wait_until(
+        lambda: any(
+            r.sim_time is not None and abs(r.sim_time - last) < 1e-6
+            for r in viz_recording.rows(rrd, "Scalars:scalars", f"{paths.SCORES}/**", live=True)
+        ),
+        30,
+        "the bridge to log the last Scores",
+    )
     assert viz.stop(timeout=60) == 0
 
     # The same worlds: part for part, and revision for revision but for the few the bridge rightly skips: its

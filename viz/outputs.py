@@ -45,8 +45,11 @@ CLOSE_FLUSH_TIMEOUT_S = 10.0
 VIEWER_START_TIMEOUT_S = 15.0
 VIEWER_STOP_TIMEOUT_S = 5.0
 _PORT_POLL_S = 0.05
-#: The SDK's batcher: a chunk per entity at most this often while live, seconds.
-BATCHER_FLUSH_TICK_S = 0.1
+#: The SDK's batcher: a chunk per entity at most this often while live, seconds. The web viewer's cost is
+#: mostly per chunk: a live viewer at 640 × 400 in headless chromium (software GL, 2 cores shared with a demo
+#: game) fell 41 s behind (median; 70 s at most) at 0.1 s, 30 s at 0.5 s, 6.7-8.8 s at 1 s, 13 s at 2 s
+#: (bench/bench_live_viewer.py); 1 s also sends 240 kB/s instead of 610.
+BATCHER_FLUSH_TICK_S = 1.0
 #: The optimiser's ``preexec_fn``: killed when the bridge dies, so no optimiser writes on after it.
 
 

@@ -3,8 +3,8 @@
 Chunks: the SDK batches what is logged into chunks on a background thread.
 With a gRPC sink it flushes every 8 ms by default, a chunk per message (the
 figures: docs/recordings.md); the bridge's stream flushes every
-:data:`viz.outputs.BATCHER_FLUSH_TICK_S` instead (still well under a frame of latency for
-a live viewer), and when it closes, the saved file is rewritten by ``rerun rrd
+:data:`viz.outputs.BATCHER_FLUSH_TICK_S` instead (a second: a live web viewer's cost is
+mostly per chunk), and when it closes, the saved file is rewritten by ``rerun rrd
 optimize`` into chunks of up to :data:`CHUNK_MAX_BYTES` /
 :data:`CHUNK_MAX_ROWS`, so the file a viewer opens later is a few hundred
 chunks that it loads and plays at speed. A bridge killed before it closes
