@@ -191,8 +191,11 @@ class _Listening:
         self._thread.start()
 
     def _spin(self) -> None:
-        while not self._stopped.is_set() and rclpy.ok():
-            self._executor.spin_once(timeout_sec=self.SPIN_S)
+        try:
+            while not self._stopped.is_set() and rclpy.ok():
+                self._executor.spin_once(timeout_sec=self.SPIN_S)
+        except ExternalShutdownException:
+            pass  # a stop signal while it waits: the main thread's wait ends the process as before
 
     def stop(self) -> None:
         self._stopped.set()

@@ -85,6 +85,13 @@ class SimConfig:
     #: A revision log of an earlier game to replay exactly: each revision it names takes effect at its
     #: logged rain time, not when it arrives; empty: every revision takes effect at once.
     revision_schedule: str = ""
+    #: The tally (``Scores.rain_over``) waits, after the rain, until all but this fraction of the fall has
+    #: landed (or 6 simulated seconds). The water still on its way may all be one player's (two stolen
+    #: columns hold 13 L in their pipes as the rain ends), and of n players' equal shares a fraction f of the
+    #: fall moves that player's ratio by n·f: 0.1 % keeps four players' ratios within 0.4 % of their final
+    #: ones, a fifth of the default 2 % margin (at 0.5 % the tally came while 6 % of a thief's catch was
+    #: still in its pipes; issue 32). The price: a default game's tally comes 4-6 s after its rain, not 0.5 s.
+    tally_settled_fraction: float = 0.001
     #: Overrides of :class:`catchwater_sim.sph.params.SPHParams` fields, by field name.
     sph: Mapping[str, float] = field(default_factory=dict)
 
@@ -98,6 +105,7 @@ class SimConfig:
         _integer(self, "seed", 0, MAX_SEED)
         _integer(self, "threads", 0, MAX_THREADS)
         _number(self, "status_rate_hz", 0.0, self.frame_rate_hz, low_open=True)
+        _number(self, "tally_settled_fraction", 0.0, 1.0, low_open=True)
         for name in ("state_file", "revision_log", "revision_schedule"):
             if not isinstance(getattr(self, name), str):
                 raise SimConfigError(f"{name} must be a path (a string, empty for none), got {getattr(self, name)!r}")

@@ -41,8 +41,8 @@ class ScoreSheet:
     delivered: float
     lost: float
     #: Simulated seconds it has rained, and whether the rain's duration has passed in simulated time and
-    #: the water it left on its way (in flight, in catchers, in pipes) has landed, all but 0.5 % of what
-    #: fell, or had 6 s to (:data:`catchwater_sim.water.SETTLED_FRACTION`): the game's tally then counts
+    #: the water it left on its way (in flight, in catchers, in pipes) has landed, all but 0.1 % of what
+    #: fell, or had 6 s to (``SimConfig.tally_settled_fraction``): the game's tally then counts
     #: the water a long network was still carrying when the rain stopped.
     rain_time: float = 0.0
     rain_over: bool = False

@@ -22,6 +22,8 @@ sim:
     status_rate_hz: 10.0
     # State file that carries the scores across a restart; empty for none.
     state_file: ""
+    # The tally waits until all but this fraction of the fallen rain has landed (or 6 simulated s).
+    tally_settled_fraction: 0.001
     # Log of the rain time each world revision took effect at (JSON lines); empty for none.
     revision_log: ""
     # An earlier game's revision log: replay its revisions at the same rain times; empty for none.

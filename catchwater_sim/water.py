@@ -67,13 +67,9 @@ UNOWNED = 2**32
 MOUTH_SECTIONS = 16
 #: Spacings of air kept above the rain slab at the top of the fluid's box.
 RAIN_MARGIN_SPACINGS = 2
-#: The game's tally waits, after the rain's duration, until all but this fraction of the rain that fell
-#: has landed (on the ground, or lost), so that water still running down a long network counts ... The
-#: water still on its way may all be one player's (two stolen columns hold 13 L in their pipes as the rain
-#: ends), and of n players' equal shares a fraction f of the fall moves that player's ratio by n·f: 0.1 %
-#: keeps four players' ratios within 0.4 % of their final ones, a fifth of the default 2 % margin (at
-#: 0.5 % the tally came while 6 % of a thief's catch was still in its pipes; issue 32).
-SETTLED_FRACTION = 0.001
+#: The game's tally waits, after the rain's duration, until all but ``SimConfig.tally_settled_fraction`` of
+#: the rain that fell has landed (on the ground, or lost), so that water still running down a long network
+#: counts ...
 #: ... but no longer than this many simulated seconds (water standing in a dead end never lands).
 SETTLE_LIMIT_S = 6.0
 
@@ -407,7 +403,9 @@ class Water:
         if not self.rain.over:
             return False
         ended = self.frame if self._rain_ended_frame is None else self._rain_ended_frame
-        return on_its_way <= SETTLED_FRACTION * fallen or self.frame - ended >= round(SETTLE_LIMIT_S / self.frame_dt)
+        return on_its_way <= self.config.tally_settled_fraction * fallen or self.frame - ended >= round(
+            SETTLE_LIMIT_S / self.frame_dt
+        )
 
     # ------------------------------------------------------------------ persistence
     def saved_state(self) -> SavedState:

@@ -24,7 +24,9 @@ REDUCED = {
         "score_wait_s": 60.0,  # the sim (cold numba cache on a fresh machine) may lag the wall clock
         "min_delivered_m3": 0.03,
     },
-    "sim": {"particle_budget": 1500},
+    # The tally at 0.5 % of the fall still on its way (the default's 0.1 % waits seconds longer for the last
+    # of a network's water): these games are about the launch, not the last litres of the verdict.
+    "sim": {"particle_budget": 1500, "tally_settled_fraction": 0.005},
 }
 
 

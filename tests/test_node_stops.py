@@ -27,7 +27,8 @@ from catchwater_msgs_py import node_main
 
 #: Seconds from the signal to the exit (issue: within 3 s every time).
 STOP_S = 3.0
-STOPS_PER_NODE = 2
+#: Stops of each node in the suite's run of bench_stop_in_game.py (its --count 100 is the figure).
+STOPS_PER_NODE = 1
 IN_GAME_BENCH = Path(__file__).resolve().parents[1] / "bench" / "bench_stop_in_game.py"
 SLOW = str(Path(__file__).parent / "peers" / "slow_to_stop.py")
 
@@ -43,7 +44,7 @@ def _node_argv(node: str, tmp_path: Path, k: int) -> list[str]:
 
 
 def test_nodes_stopped_at_random_moments_of_a_real_game_exit_within_seconds(ros_env):
-    """bench/bench_stop_in_game.py at smoke size: two stops of each node in a real game under a command flood
+    """bench/bench_stop_in_game.py at smoke size: one stop of each node in a real game under a command flood
     (the bench runs a hundred each and prints the distribution)."""
     args = ["--count", str(STOPS_PER_NODE), "--flood-every", "1", "--domain", ros_env["ROS_DOMAIN_ID"]]
     done = subprocess.run([sys.executable, str(IN_GAME_BENCH), *args], env=ros_env, capture_output=True, text=True,

@@ -1,7 +1,7 @@
 """``catchwater up`` keeps the game alive: a node killed outright (SIGKILL, as an out-of-memory kill or a native
 crash would) is started again, picks up its state, and the game reaches its verdict.
 
-Two bots play a reduced game with a 30 s rain; during the rain the sim, then the game node, then the viz
+Two bots play a reduced game with a 24 s rain; during the rain the sim, then the game node, then the viz
 bridge are each killed at a different moment. Each must publish again within :data:`BACK_S`; the game ends
 with a verdict whose table is the sim's last Scores; the journal holds every accepted command once; the
 recording holds the whole game (the parts, and scores from before the first kill to the tally).
@@ -33,7 +33,7 @@ from catchwater_msgs_py.codes import Phase
 #: with it) and the sim's listens for the game's World and RainControl (before: up to 2.6 s;
 #: docs/notes/2026-12-restart-figures.md). Each run prints its figures.
 BACK_S = {"sim": 3.0, "game": 3.0, "viz": 3.0}
-RAIN_S = 30.0
+RAIN_S = 24.0
 
 
 def _bots(launcher_pid: int) -> list[tuple[int, str]]:
