@@ -140,8 +140,8 @@ def run(
 
 
 def _woken_if_spare(warm: Callable[[], None] | None, standby: Callable[[], Node] | None) -> tuple[bool, Node | None]:
-    """(False, None) when this process is a warm spare that will not be needed; (True, its standby node or
-    None) once it is to run (at once, with no standby, for any other process)."""
+    """(False, None) when this process is a warm spare that will not be needed; (True, the node it waited
+    with: its standby or a placeholder) once woken; (True, None) at once for any other process."""
     if os.environ.pop(env.STANDBY_VARIABLE, "") != "1":
         return True, None
     if warm is not None:

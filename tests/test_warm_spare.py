@@ -24,11 +24,11 @@ from catchwater_msgs_py import topics
 from catchwater_msgs_py.node_main import SPARE_NAME
 
 
-def _spare(tmp_path, ros_env, k: int, module: str = "catchwater_game.server.node") -> tuple[subprocess.Popen, object]:
+def _spare(tmp_path, ros_env, k: int, sim: bool = False) -> tuple[subprocess.Popen, object]:
+    """A warm spare of the game node (on its own journal), or of the sim node."""
     journal = tmp_path / f"j{k}.sqlite"
-    argv = python_module(module, "--ros-args", "-p", f"journal_path:={journal}")
-    if module != "catchwater_game.server.node":
-        argv = python_module(module)
+    game_args = ("catchwater_game.server.node", "--ros-args", "-p", f"journal_path:={journal}")
+    argv = python_module("catchwater_sim.node") if sim else python_module(*game_args)
     with open(tmp_path / f"spare{k}.log", "wb") as log:
         proc = subprocess.Popen(
             argv,
@@ -80,7 +80,7 @@ def test_a_spare_whose_input_ends_exits_without_a_node(tmp_path, ros_env):
 
 
 def test_a_sim_spare_hands_its_node_the_world_it_heard_while_waiting(tmp_path, ros_env, probe):
-    proc, _ = _spare(tmp_path, ros_env, 2, "catchwater_sim.node")
+    proc, _ = _spare(tmp_path, ros_env, 2, sim=True)
     log = tmp_path / "spare2.log"
     try:
         wait_until(lambda: _name(proc.pid) == SPARE_NAME.decode(), 90, "the sim spare to say it is one")
