@@ -40,6 +40,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from catchwater_game.ops.launcher import die_with_parent
 from catchwater_msgs_py import env as cw_env
 from catchwater_msgs_py import qos as cw_qos
+from catchwater_msgs_py import shm_segments
 from catchwater_trust import signing
 
 _RUN_DIR = Path(tempfile.mkdtemp(prefix="catchwater-test-"))
@@ -360,5 +361,25 @@ def spawn(tmp_path, ros_env):
         proc.stop()
 
 
+def _clean_shared_memory() -> str:
+    """Remove the Fast DDS segments killed processes left in /dev/shm (catchwater_msgs_py.shm_segments): the
+    tests kill nodes on purpose, and a machine that runs the suite all day would otherwise fill its memory."""
+    found = shm_segments.clean_zombies()
+    if isinstance(found, str):
+        return found
+    return f"{found.zombie_segments} zombie Fast DDS segment(s) removed, {found.segments_in_use} in use"
+
+
+#: Before the run: what earlier runs (or games) on this machine left.
+_SHM_BEFORE = _clean_shared_memory()
+
+
 def pytest_report_header(config):
-    return f"catchwater: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} run dir {_RUN_DIR}"
+    return [
+        f"catchwater: ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} run dir {_RUN_DIR}",
+        f"catchwater: shared memory before the run: {_SHM_BEFORE}",
+    ]
+
+
+def pytest_terminal_summary(terminalreporter):
+    terminalreporter.write_line(f"catchwater: shared memory after the run: {_clean_shared_memory()}")

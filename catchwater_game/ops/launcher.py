@@ -29,6 +29,11 @@ The kernel sends it when the *thread* that started the child ends, so
 children are started from the launcher's main thread. :func:`run_foreground`
 runs one child the same way for the commands that wrap a single program
 (``catchwater view``).
+
+A child killed by a signal leaves its Fast DDS shared-memory segment (32 MiB of
+RAM held in /dev/shm) behind, and the warm spares are killed at every stop, so
+the launcher removes those zombies after a restart and at its stop
+(:mod:`catchwater_msgs_py.shm_segments`).
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ from pathlib import Path
 from typing import TextIO
 
 from catchwater_msgs_py import env as cw_env
-from catchwater_msgs_py import parent_death
+from catchwater_msgs_py import parent_death, shm_segments
 
 #: Seconds a child gets to stop after SIGINT, then after SIGTERM, before the next signal.
 INTERRUPT_GRACE_S = 10.0
@@ -179,7 +184,10 @@ class _Child:
                 pass
 
     def drain(self) -> None:
+        """Wait for the rest of its output; close the pipe a spare that was never woken still has."""
         self._reader.join(timeout=TERMINATE_GRACE_S)
+        if self.popen.stdin is not None and not self.popen.stdin.closed:
+            self.popen.stdin.close()
 
     def wake(self, added_env: dict[str, str]) -> bool:
         """Tell a warm spare to start its node with ``added_env``; whether it was there to be told."""
@@ -264,6 +272,9 @@ class Launcher:
         #: Child name → its warm spare (module docstring); a name whose spare failed is not given another.
         self._spares: dict[str, _Child] = {}
         self._no_spare: set[str] = set()
+        #: A child died since the last shared-memory clean-up (its segment may be a zombie).
+        self._shm_dirty = False
+        self._shm_failure_said = False
 
     def say(self, name: str, line: str) -> None:
         with self._lock:
@@ -332,6 +343,7 @@ class Launcher:
         # the drain waiting its whole grace (the viz's came back 3 s later for that).
         _signal_group(child.popen.pid, signal.SIGKILL)
         child.drain()
+        self._shm_dirty = True
         self.say(
             LAUNCHER_NAME, f"{died}; restarting it ({len(recent) + 1} of {RESTARTS_ALLOWED} in {RESTART_WINDOW_S:g} s)"
         )
@@ -379,6 +391,8 @@ class Launcher:
                 self.failure = self.check()
                 if self.failure is not None or (until is not None and until()):
                     break
+                if self._shm_dirty:  # after the restart, not before it: the game waits for that one
+                    self.clean_shared_memory()
                 self.stopping.wait(POLL_S)
         finally:
             for sig, handler in previous.items():
@@ -415,6 +429,15 @@ class Launcher:
             child.drain()
         self._run_on_stop()
         self.stopping.set()
+        self.clean_shared_memory()
+
+    def clean_shared_memory(self) -> None:
+        """Remove the shared-memory segments of killed processes (module docstring); a failure is said once."""
+        self._shm_dirty = False
+        found = shm_segments.clean_zombies()
+        if isinstance(found, str) and not self._shm_failure_said:
+            self._shm_failure_said = True
+            self.say(LAUNCHER_NAME, f"warning: {found}")
 
     def _stop_stage(self, children: list[_Child]) -> None:
         """SIGINT, then SIGTERM, to ``children`` at once, each after the grace of the one before."""
