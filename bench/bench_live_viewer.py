@@ -8,8 +8,9 @@ the printed viewer URL in Debian's chromium, headless with software WebGL, at ``
   bench_viewer_playback.py does) against the newest simulation time published (Scores, heard by a probe in
   this process); the *latency* is how long ago, in wall seconds, the time shown was published;
 - the viewer's play state (``following`` keeps it at the newest data) and the frames its page drew;
-- the bytes a second the bridge sends: the growth of the ``.rrd`` it writes beside the live stream (the same
-  rows go to both).
+- the bytes a second the bridge's gRPC server sends the viewer (``bytes_acked`` of its TCP connections, from
+  ``ss``), and the growth of the ``.rrd`` it writes beside (the file gets every row, the live stream fewer:
+  viz/live_stream.py).
 
     .venv/bin/python bench/bench_live_viewer.py [--window 640x400] [--params P] [--limit 600]
 """
@@ -42,6 +43,17 @@ from viz import paths  # noqa: E402
 
 URL = re.compile(r"(http://127\.0\.0\.1:\d+/\?url=\S+)")
 SAMPLE_S = 1.0
+GRPC_PORT = 9876  # viz.view_flags.DEFAULT_GRPC_PORT: the bridge's server that `up --web` starts
+_ACKED = re.compile(r"bytes_acked:(\d+)")
+
+
+def live_bytes(port: int = GRPC_PORT) -> int:
+    """Bytes sent so far on the established TCP connections from ``port`` (and acknowledged), from ``ss``."""
+    out = subprocess.run(["ss", "-tinH", "state", "established", f"( sport = :{port} )"], capture_output=True,
+                         text=True, check=False).stdout  # fmt: skip
+    return sum(int(n) for n in _ACKED.findall(out))
+
+
 #: Seconds sampled after the game is over (the viewer should still show its end).
 AFTER_S = 10.0
 
@@ -113,8 +125,9 @@ def main() -> int:
             viewer = Viewer(None, window, work, url=found.group(1))
             rows = []
             started = time.monotonic()
-            print(" wall s | newest sim | shown sim | latency s | state     | frames/s | MB sent | load")
+            print(" wall s | newest sim | shown sim | latency s | state     | frames/s | MB file | MB live | load")
             last = (started, 0, 0)
+            live0 = live_bytes()
             while time.monotonic() - started < args.limit:
                 time.sleep(SAMPLE_S)
                 try:
@@ -130,10 +143,11 @@ def main() -> int:
                     continue
                 sent_at = published.published_at(cursor.time_s)
                 latency = 0.0 if sent_at is None else wall - sent_at
-                rows.append((wall - started, newest, cursor.time_s, latency, cursor.play_state, fps, size, rate))
+                live = live_bytes() - live0
+                rows.append((wall - started, newest, cursor.time_s, latency, cursor.play_state, fps, size, rate, live))
                 print(f" {wall - started:6.0f} | {newest:10.1f} | {cursor.time_s:9.1f} | {latency:9.1f} | "
-                      f"{cursor.play_state:9s} | {fps:8.1f} | {size / 1e6:7.1f} | {os.getloadavg()[0]:.1f}",
-                      flush=True)  # fmt: skip
+                      f"{cursor.play_state:9s} | {fps:8.1f} | {size / 1e6:7.1f} | {live / 1e6:7.1f} | "
+                      f"{os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
                 if published.over_at is not None and time.monotonic() - published.over_at > AFTER_S:
                     break
         finally:
@@ -154,7 +168,8 @@ def main() -> int:
         print(
             f"window {args.window}: latency median {statistics.median(latencies):.1f} s, max {max(latencies):.1f} s "
             f"over {len(rows)} samples; frames/s median {statistics.median(r[5] for r in rows):.1f}; "
-            f"{(rows[-1][6] - rows[0][6]) / span / 1e3:.0f} kB/s sent on average "
+            f"live stream {(rows[-1][8] - rows[0][8]) / span / 1e3:.0f} kB/s on average; "
+            f"file {(rows[-1][6] - rows[0][6]) / span / 1e3:.0f} kB/s "
             f"(max {max(r[7] for r in rows) / 1e3:.0f} kB/s in one second); the game over: "
             f"{'yes' if published.over_at else 'no'}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
         )

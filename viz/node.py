@@ -14,7 +14,6 @@ from __future__ import annotations
 import sys
 import time
 
-import rerun as rr
 from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, RainControl, Scores, SimStats, World
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -31,7 +30,7 @@ from viz.outputs import (
     DEFAULT_WEB_PORT,
     LiveOutputs,
     Outputs,
-    batcher_config,
+    open_streams,
 )
 from viz.rrd_files import OPTIMIZE_TIMEOUT_S
 from viz.scene import DEFAULT_PARTICLE_RADIUS_M, DEFAULT_PARTICLE_RATE_HZ, Scene
@@ -39,6 +38,8 @@ from viz.work import StateWorker
 
 #: Rerun application id: recordings of one game from several processes share it.
 APPLICATION_ID = "catchwater"
+#: How often the live stream's held rows are looked at (viz.live_stream), seconds.
+HELD_PERIOD_S = 0.05
 #: How often the outputs are flushed and checked, seconds.
 CHECK_PERIOD_S = 1.0
 #: At most one warning per this many seconds for the same kind of bad message.
@@ -101,9 +102,7 @@ class VizNode(Node):
         value = {name: self.get_parameter(name).value for name in PARAMETERS}
         outputs = Outputs(**{name: value[name] for name in _OUTPUT_FIELDS})
         surface_params = surface.SurfaceParams(**{f: value[f"surface_{f}"] for f in _SURFACE_FIELDS})
-        self._rec = rr.RecordingStream(
-            APPLICATION_ID, recording_id=value["recording_id"] or None, batcher_config=batcher_config()
-        )
+        self._rec = open_streams(outputs, APPLICATION_ID, value["recording_id"] or None)
         self._reconstructor = surface.SurfaceProcess(surface_params) if value["surface"] else None
         self.scene = Scene(
             self._rec,
@@ -141,6 +140,7 @@ class VizNode(Node):
         self._subscribe(CommandResult, topics.COMMAND_RESULT, self.scene.command_result)
         self._subscribe(RainControl, topics.RAIN, self.scene.rain)
         self._check_timer = self.create_timer(CHECK_PERIOD_S, self._check_outputs)
+        self._held_timer = self.create_timer(HELD_PERIOD_S, self._rec.send_held)
         self._panel_timer = self.create_timer(
             PANEL_PERIOD_S, lambda: self._worker.submit(PANEL_JOB, self.scene.refresh_panel, None, latest_only=True)
         )
@@ -205,6 +205,7 @@ class VizNode(Node):
             self._reconstructor.close()
         if not self._worker.close(DRAIN_TIMEOUT_S):
             closing.error(f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway")
+        self._rec.send_held(all_of_them=True)  # live viewers end on the newest state too
         for note in self.outputs.close():
             closing.info(note)
         super().destroy_node()
@@ -213,7 +214,8 @@ class VizNode(Node):
             f"{self.scene.frames_skipped_by_rate} skipped by the particle rate, "
             f"{sum(self.scene.cloud_limit.refused.values())} over the cloud limits {self.scene.cloud_limit.refused}; "
             f"{self.scene.surfaces_logged} surfaces, {self.surfaces_skipped} frames without one "
-            f"({self.surfaces_skipped_by_rate} by rate, {self._surfaces.skipped} while busy)"
+            f"({self.surfaces_skipped_by_rate} by rate, {self._surfaces.skipped} while busy); "
+            f"live: {self._rec.left_out} rows left out, {self._rec.replaced} held and replaced by a newer one"
         )
 
 

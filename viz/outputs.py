@@ -29,6 +29,7 @@ import rerun as rr
 
 from catchwater_msgs_py import env as cw_env
 from viz import view_flags
+from viz.live_stream import TwoStreams
 from viz.rrd_files import keep_earlier_part, optimize_file, rerun_executable
 
 LOOPBACK = "127.0.0.1"
@@ -54,8 +55,23 @@ BATCHER_FLUSH_TICK_S = 1.0
 
 
 def batcher_config() -> rr.ChunkBatcherConfig:
-    """How the bridge's recording stream batches rows into chunks (see the module docstring)."""
+    """How the bridge's recording streams batch rows into chunks (see BATCHER_FLUSH_TICK_S)."""
     return rr.ChunkBatcherConfig(flush_tick=timedelta(seconds=BATCHER_FLUSH_TICK_S))
+
+
+def open_streams(outputs: Outputs, application_id: str, recording_id: str | None) -> TwoStreams:
+    """The recording's two streams (viz.live_stream), each only where ``outputs`` has a sink for it: the
+    file's, and the live viewers' (a server this bridge runs, or one it connects to). Both have one
+    recording id, so a viewer of both shows one recording."""
+
+    def stream() -> rr.RecordingStream:
+        return rr.RecordingStream(application_id, recording_id=recording_id, batcher_config=batcher_config())
+
+    full = stream() if outputs.save else None
+    if full is not None and recording_id is None:
+        recording_id = full.get_recording_id()
+    live = stream() if (outputs.connect or outputs.serves) else None
+    return TwoStreams(full, live)
 
 
 class OutputError(ValueError):
@@ -152,7 +168,7 @@ class LiveOutputs:
     (:meth:`viz.scene.Scene.world`). A default given here as well would be a second layout in every recording,
     and a viewer opening the file may take either (a 4 × 4 world was then framed as an 8 × 8 one)."""
 
-    def __init__(self, rec: rr.RecordingStream, outputs: Outputs):
+    def __init__(self, rec: TwoStreams, outputs: Outputs):
         self._rec = rec
         self.outputs = outputs
         self._viewers: dict[str, subprocess.Popen] = {}
@@ -163,22 +179,23 @@ class LiveOutputs:
             _check_free(outputs.bind, outputs.grpc_port, "gRPC server (grpc_port)")
         if outputs.web:
             _check_free(outputs.bind, outputs.web_port, "web viewer (web_port)")
-        sinks = []
         if outputs.save:
             path = Path(outputs.save)
             path.parent.mkdir(parents=True, exist_ok=True)
             if os.environ.get(cw_env.RESTARTED_VARIABLE):
                 keep_earlier_part(path)  # a launcher restarted this bridge: add to its recording
-            sinks.append(rr.FileSink(path))
+            rec.full.set_sinks(rr.FileSink(path))
+        live_sinks = []
         if outputs.connect:
-            sinks.append(rr.GrpcSink(outputs.connect))
+            live_sinks.append(rr.GrpcSink(outputs.connect))
         if outputs.serves:
-            sinks.append(
+            live_sinks.append(
                 rr.GrpcServerSink(
                     bind_ip=outputs.bind, port=outputs.grpc_port, server_memory_limit=outputs.server_memory_limit
                 )
             )
-        rec.set_sinks(*sinks)
+        if live_sinks:
+            rec.live.set_sinks(*live_sinks)
         try:
             if outputs.web:
                 self._start_web()

@@ -1,0 +1,137 @@
+"""The bridge's recording as two streams of one recording id: every row to the file, fewer to live viewers.
+
+A web viewer in a browser without a GPU (software WebGL) takes longer to ingest a row than the bridge
+takes to log it, and fell further and further behind the game (bench/bench_live_viewer.py). The saved
+recording keeps every row; the live stream leaves out what a spectator does not see and sends the heavy
+meshes at a lower rate:
+
+- the raw particles are not sent live (the layout hides them; the water is drawn by the surface, the
+  streams and the rain streaks);
+- each entity under :data:`THINNED` gets at most that many rows a second; a row that comes sooner is held,
+  and the newest held row of an entity is sent once its period is over (:meth:`TwoStreams.send_held`, from
+  the node's timer), so the live view always ends on the newest state (an emptied surface does not linger).
+
+Static rows, clears, blueprints and everything else go to both streams as they come. A viewer that opens the
+file later sees everything. Time is per thread in Rerun: each stream is given the same times as they are
+set, and a held row is sent with the times it was logged at.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+
+import rerun as rr
+
+from viz import paths
+
+#: Entity paths (and their children) live viewers are not sent.
+LEFT_OUT = (paths.PARTICLES,)
+#: Entity path prefix → most rows a second a live viewer gets of each entity below it.
+THINNED = {paths.FREE_WATER: 5.0, paths.WATER: 2.0}
+
+
+def _under(path: str, prefix: str) -> bool:
+    return path == prefix or path.startswith(prefix + "/")
+
+
+class TwoStreams:
+    """The RecordingStream calls the scene makes (``log``, ``set_time``, ``send_blueprint``, ``flush``,
+    ``disconnect``), each passed to the ``full`` stream as it is and to the ``live`` one thinned (module
+    docstring). Either may be None: no file, or no live viewer."""
+
+    def __init__(
+        self,
+        full: rr.RecordingStream | None,
+        live: rr.RecordingStream | None,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+    ):
+        self.full = full
+        self.live = live
+        self._clock = clock
+        self._times = threading.local()
+        self._lock = threading.Lock()
+        #: Entity path → when its last live row was sent.
+        self._sent_at: dict[str, float] = {}
+        #: Entity path → (its period, the times, the log arguments) of its newest row held back.
+        self._held: dict[str, tuple[float, dict, tuple, dict]] = {}
+        #: Rows not sent live: left out, and held then replaced by a newer one.
+        self.left_out = 0
+        self.replaced = 0
+
+    @property
+    def streams(self) -> list[rr.RecordingStream]:
+        return [s for s in (self.full, self.live) if s is not None]
+
+    def set_time(self, timeline: str, **time_kwargs) -> None:
+        for stream in self.streams:
+            stream.set_time(timeline, **time_kwargs)
+        if not hasattr(self._times, "now"):
+            self._times.now = {}
+        self._times.now[timeline] = time_kwargs
+
+    def log(self, path: str, *args, static: bool = False, **kwargs) -> None:
+        if self.full is not None:
+            self.full.log(path, *args, static=static, **kwargs)
+        if self.live is None:
+            return
+        if not static and any(_under(path, p) for p in LEFT_OUT):
+            self.left_out += 1
+            return
+        period = None if static else next((1.0 / hz for p, hz in THINNED.items() if _under(path, p)), None)
+        if period is None:
+            self.live.log(path, *args, static=static, **kwargs)
+            return
+        now = self._clock()
+        with self._lock:
+            if now - self._sent_at.get(path, -float("inf")) < period:
+                if path in self._held:
+                    self.replaced += 1
+                self._held[path] = (period, dict(getattr(self._times, "now", {})), args, kwargs)
+                return
+            self._sent_at[path] = now
+            self._held.pop(path, None)
+        self.live.log(path, *args, **kwargs)
+
+    def send_held(self, *, all_of_them: bool = False) -> int:
+        """Send each held row whose entity's period is over (or every one: at the close), at the times it was
+        logged at; how many."""
+        if self.live is None:
+            return 0
+        now = self._clock()
+        with self._lock:
+            due = {
+                p: h for p, h in self._held.items() if all_of_them or now - self._sent_at.get(p, -float("inf")) >= h[0]
+            }
+            for path in due:
+                del self._held[path]
+                self._sent_at[path] = now
+        for path, (_period, times, args, kwargs) in due.items():
+            for timeline, time_kwargs in times.items():
+                self.live.set_time(timeline, **time_kwargs)
+            self.live.log(path, *args, **kwargs)
+        mine = getattr(self._times, "now", {})  # this thread's own times again, for its next rows
+        for timeline, time_kwargs in mine.items():
+            self.live.set_time(timeline, **time_kwargs)
+        return len(due)
+
+    def send_blueprint(self, blueprint, **kwargs) -> None:
+        for stream in self.streams:
+            stream.send_blueprint(blueprint, **kwargs)
+
+    def flush(self, timeout_sec: float = 1e38) -> None:
+        """Flush both; a failure of one (a dead network sink) is raised after the other was flushed."""
+        failure = None
+        for stream in self.streams:
+            try:
+                stream.flush(timeout_sec=timeout_sec)
+            except RuntimeError as exc:
+                failure = exc
+        if failure is not None:
+            raise failure
+
+    def disconnect(self) -> None:
+        for stream in self.streams:
+            stream.disconnect()
