@@ -27,8 +27,10 @@ from catchwater_msgs_py import node_main
 
 #: Seconds from the signal to the exit (issue: within 3 s every time).
 STOP_S = 3.0
-#: Stops of each node in the suite's run of bench_stop_in_game.py (its --count 100 is the figure).
-STOPS_PER_NODE = 1
+#: Stops of each node in the suite's run of bench_stop_in_game.py: one by default (a stop takes about 4 s,
+#: so the issue's hundred of each node would take 20 minutes, the whole suite's budget); the full test is
+#: ``CATCHWATER_STOPS_PER_NODE=100 make test ARGS="tests/test_node_stops.py -k random_moments -s"``.
+STOPS_PER_NODE = int(os.environ.get("CATCHWATER_STOPS_PER_NODE", "1"))
 IN_GAME_BENCH = Path(__file__).resolve().parents[1] / "bench" / "bench_stop_in_game.py"
 SLOW = str(Path(__file__).parent / "peers" / "slow_to_stop.py")
 
@@ -43,12 +45,13 @@ def _node_argv(node: str, tmp_path: Path, k: int) -> list[str]:
     return python_module("viz.node", "--ros-args", "-p", f"save:={tmp_path / f'v{k}.rrd'}")
 
 
+@pytest.mark.timeout(300 * STOPS_PER_NODE + 60)
 def test_nodes_stopped_at_random_moments_of_a_real_game_exit_within_seconds(ros_env):
-    """bench/bench_stop_in_game.py at smoke size: one stop of each node in a real game under a command flood
-    (the bench runs a hundred each and prints the distribution)."""
+    """bench/bench_stop_in_game.py: STOPS_PER_NODE stops of each node in a real game under a command flood (one
+    in the suite; the issue's hundred with CATCHWATER_STOPS_PER_NODE=100), each within STOP_S."""
     args = ["--count", str(STOPS_PER_NODE), "--flood-every", "1", "--domain", ros_env["ROS_DOMAIN_ID"]]
     done = subprocess.run([sys.executable, str(IN_GAME_BENCH), *args], env=ros_env, capture_output=True, text=True,
-                          timeout=300)  # fmt: skip
+                          timeout=300 * STOPS_PER_NODE)  # fmt: skip
     out = done.stdout + done.stderr
     assert done.returncode == 0, out[-4000:]
     print(out[-2000:])
