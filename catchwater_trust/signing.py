@@ -18,6 +18,7 @@ public key once and keeps it (pinned) for its lifetime. See docs/security.md.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import struct
 import time
@@ -102,27 +103,53 @@ def load_or_create_private(role: str, directory: Path | None = None) -> Ed25519P
     return key
 
 
-#: The game server's X25519 public key (the one JoinGame answers with), published beside the signing keys so
-#: that a client can tell the real game's answer from a second JoinGame server's.
+#: The game servers' X25519 public keys (the one JoinGame answers with), published beside the signing keys so
+#: that a client can tell the real game's answer from a second JoinGame server's. One line per ROS domain,
+#: ``<domain id> <key hex>``: two games one user runs at once on one host are on two domains, and each
+#: client checks its own domain's (one file for all: a single key of an older game, the file's first format,
+#: stands for every domain).
 SERVER_KEY_FILE = "game-x25519.pub"
 
 
+def _domain() -> str:
+    return os.environ.get("ROS_DOMAIN_ID", "0").strip() or "0"
+
+
+def _server_keys(path: Path) -> dict[str, str]:
+    """Domain → key hex of the file; a lone key (the first format) under the key ``"*"``."""
+    try:
+        lines = [line.split() for line in path.read_text().splitlines() if line.strip()]
+    except OSError:
+        return {}
+    if len(lines) == 1 and len(lines[0]) == 1:
+        return {"*": lines[0][0]}
+    return {fields[0]: fields[1] for fields in lines if len(fields) == 2}
+
+
 def publish_server_key(public: bytes, directory: Path | None = None) -> Path:
-    """Write the game's X25519 public key to the key directory (replacing an older game's)."""
+    """Write the game's X25519 public key for this process's ROS domain to the key directory (replacing an
+    older game's of that domain, keeping the other domains' games')."""
     folder = directory or key_dir()
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / SERVER_KEY_FILE
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(public.hex() + "\n")
-    os.replace(tmp, path)
+    with open(folder / f".{SERVER_KEY_FILE}.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # two games starting at once must not drop each other's line
+        keys = {d: k for d, k in _server_keys(path).items() if d != "*"}
+        keys[_domain()] = public.hex()
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text("".join(f"{d} {k}\n" for d, k in sorted(keys.items())))
+        os.replace(tmp, path)
     return path
 
 
 def pinned_server_key(directory: Path | None = None) -> bytes | None:
-    """The game's X25519 public key from the key directory, or None when there is none to check against."""
+    """This ROS domain's game X25519 public key from the key directory, or None when there is none to check
+    against."""
+    keys = _server_keys((directory or key_dir()) / SERVER_KEY_FILE)
     try:
-        return bytes.fromhex(((directory or key_dir()) / SERVER_KEY_FILE).read_text().strip())
-    except (OSError, ValueError):
+        found = keys.get(_domain(), keys.get("*"))
+        return None if found is None else bytes.fromhex(found)
+    except ValueError:
         return None
 
 

@@ -352,3 +352,26 @@ def test_an_oversized_unsigned_scores_is_refused_by_its_size_before_its_signatur
     big = Scores(players=[PlayerScore(player=1 + i % 4) for i in range(200_000)])
     assert not gate.admit(topics.SCORES, big) and Counting.calls == 0
     assert not gate.admit(topics.SCORES, Scores()) and Counting.calls == 1  # a small one does reach it
+
+
+def test_two_games_on_two_domains_of_one_host_each_pin_their_own_server_key(tmp_path, monkeypatch):
+    """Two games one user runs at once (two domains, one key directory): each game's clients check the join
+    answer against their own game's key, and a restarted game replaces only its own (a single file, as
+    another host copies it)."""
+    first, second, restarted = auth.KeyPair().public, auth.KeyPair().public, auth.KeyPair().public
+    monkeypatch.setenv("ROS_DOMAIN_ID", "11")
+    signing.publish_server_key(first, tmp_path)
+    monkeypatch.setenv("ROS_DOMAIN_ID", "12")
+    signing.publish_server_key(second, tmp_path)
+    assert signing.pinned_server_key(tmp_path) == second
+    monkeypatch.setenv("ROS_DOMAIN_ID", "11")
+    assert signing.pinned_server_key(tmp_path) == first
+    signing.publish_server_key(restarted, tmp_path)
+    assert signing.pinned_server_key(tmp_path) == restarted
+    monkeypatch.setenv("ROS_DOMAIN_ID", "12")
+    assert signing.pinned_server_key(tmp_path) == second
+    monkeypatch.setenv("ROS_DOMAIN_ID", "13")
+    assert signing.pinned_server_key(tmp_path) is None  # no game of that domain: nothing to check against
+    # The file's first format, one bare key, still pins every domain.
+    (tmp_path / signing.SERVER_KEY_FILE).write_text(first.hex() + "\n")
+    assert signing.pinned_server_key(tmp_path) == first
