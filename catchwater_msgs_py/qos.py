@@ -48,11 +48,19 @@ BY_TOPIC: dict[str, QoSProfile] = {
 #: overwrite the rightful node's before the subscriber reads it, and the receiver would never see the real
 #: one. A deeper history lets the receiver's checks see them all and keep the right one.
 LATCHED_READER_DEPTH = 16
+#: A subscriber's history on Scores: the reader's DDS cache holds what its executor has not yet taken, and
+#: a full one drops the oldest. The viz bridge's executor also logs every particle frame; with 10 it lost
+#: 4 of a played bag's Scores (played at 3x, on a loaded machine: test_recordings). 300 is 10 s of Scores
+#: at 3x, a few tens of kB.
+SCORES_READER_DEPTH = 300
 
 
 def reader(name: str) -> QoSProfile:
-    """The QoS a subscriber of ``name`` uses: the topic's, with a deeper history on latched topics."""
+    """The QoS a subscriber of ``name`` uses: the topic's, with a deeper history on latched topics and on
+    Scores (see the depths above)."""
     profile = for_topic(name)
+    if name == topics.SCORES:
+        return _reliable(SCORES_READER_DEPTH)
     if profile is not LATCHED:
         return profile
     return QoSProfile(

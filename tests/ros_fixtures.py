@@ -185,7 +185,7 @@ class Probe:
     def subscribe(self, msg_type, topic: str, qos=None) -> Collector:
 
         collector = Collector()
-        self.node.create_subscription(msg_type, topic, collector, qos or cw_qos.for_topic(topic))
+        self.node.create_subscription(msg_type, topic, collector, qos or cw_qos.reader(topic))
         return collector
 
     def publisher(self, msg_type, topic: str, qos=None):

@@ -262,7 +262,7 @@ class GameNode(Node):
                 PlayerCommand, topics.COMMAND, lambda raw: self._drain(raw, command), COMMAND_QUEUE, raw=True,
             )  # fmt: skip
         self.get_logger().info(f"signing as {signing.GAME} with the key in {signing.key_dir()}")
-        self.create_subscription(Scores, topics.SCORES, self._input(self._on_scores), qos.for_topic(topics.SCORES))
+        self.create_subscription(Scores, topics.SCORES, self._input(self._on_scores), qos.reader(topics.SCORES))
         self.create_timer(TICK_PERIOD_S, self._on_tick)
         self.create_timer(CURSOR_PERIOD_S, lambda: self._publish_cursors(force=True))
         self.create_timer(REFUSALS_FLUSH_S, self._answer_refusals)
