@@ -141,6 +141,7 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--domain", type=int, default=171)
     parser.add_argument("--flood-every", type=int, default=3, help="every N-th game is played under a flood (0: none)")
+    parser.add_argument("--keep", type=Path, help="keep the nodes' logs and files in this folder (made)")
     args = parser.parse_args()
     rng = random.Random(args.seed)
     environ = env.ros_environment(dict(os.environ))
@@ -148,7 +149,8 @@ def main() -> int:
     os.environ.update(environ)
     results: dict[str, list[tuple[float, int, str, str]]] = defaultdict(list)
     with tempfile.TemporaryDirectory(prefix="bench-stop-game-") as tmp:
-        work = Path(tmp)
+        work = Path(tmp) if args.keep is None else args.keep
+        work.mkdir(parents=True, exist_ok=True)
         environ["ROS_LOG_DIR"] = str(work / "log")
         environ["CATCHWATER_KEYS"] = str(work / "keys")
         params = work / "params.yaml"
@@ -185,7 +187,8 @@ def main() -> int:
                     code = proc.wait()
                 took = time.monotonic() - sent
                 results[node].append((took, code, sig.name, where))
-                print(f"game {game}: {node} {sig.name} in {where}: exit {code} after {took:.2f} s", flush=True)
+                print(f"game {game}: {node} {sig.name} in {where}: exit {code} after {took:.2f} s ({table.logs[node]})",
+                      flush=True)  # fmt: skip
                 table.start(node)
                 table.wait_up(node)
                 if not seated:
