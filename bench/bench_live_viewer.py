@@ -39,11 +39,11 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 
 from catchwater_msgs_py import env, qos, topics  # noqa: E402
 from catchwater_msgs_py.codes import Phase  # noqa: E402
-from viz import paths  # noqa: E402
+from viz import paths, view_flags  # noqa: E402
 
 URL = re.compile(r"(http://127\.0\.0\.1:\d+/\?url=\S+)")
 SAMPLE_S = 1.0
-GRPC_PORT = 9876  # viz.view_flags.DEFAULT_GRPC_PORT: the bridge's server that `up --web` starts
+GRPC_PORT = view_flags.DEFAULT_GRPC_PORT  # the bridge's server that `up --web` starts
 _ACKED = re.compile(r"bytes_acked:(\d+)")
 
 

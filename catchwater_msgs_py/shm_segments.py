@@ -23,12 +23,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-#: Where Fast DDS keeps its shared memory on Linux.
-SHM_DIR = Path("/dev/shm")
 #: Fast DDS's ``shm clean`` command, as the ROS 2 wheels install its tool in this interpreter's environment.
 FASTDDS_CLEAN = Path(sys.prefix) / "tools" / "fastdds" / "shm" / "clean.py"
-
-_SEGMENT = re.compile(r"^fastrtps_[0-9a-z]{16}$")
 
 
 @dataclass(frozen=True)
@@ -37,14 +33,6 @@ class Cleaned:
 
     zombie_segments: int
     segments_in_use: int
-
-
-def segment_files(shm_dir: Path = SHM_DIR) -> set[str]:
-    """Names of the Fast DDS segments in ``shm_dir`` now, zombie or not."""
-    try:
-        return {p.name for p in shm_dir.iterdir() if _SEGMENT.match(p.name)}
-    except OSError:
-        return set()
 
 
 def clean_zombies() -> Cleaned | str:

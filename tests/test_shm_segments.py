@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import signal
 import sys
 import textwrap
@@ -21,6 +22,9 @@ from catchwater_game.ops.launcher import Launcher, ProcessSpec
 from catchwater_msgs_py import shm_segments
 
 PEERS = Path(__file__).parent / "peers"
+#: Where Fast DDS keeps its shared memory on Linux, and the name of a segment there (not a port's).
+SHM_DIR = Path("/dev/shm")
+SEGMENT = re.compile(r"^fastrtps_[0-9a-z]{16}$")
 
 # A bare rclpy node that writes its pid to a ready file once its participant (and segment) exists.
 NODE = textwrap.dedent(
@@ -48,9 +52,9 @@ def held_segments(pid: int) -> set[str]:
         if "FLOCK" in fields and str(pid) in fields:
             locked.add(int(fields[fields.index(str(pid)) + 1].rsplit(":", 1)[1]))
     held = set()
-    for name in shm_segments.segment_files():
+    for name in (p.name for p in SHM_DIR.iterdir() if SEGMENT.match(p.name)):
         try:
-            if os.stat(shm_segments.SHM_DIR / f"{name}_el").st_ino in locked:
+            if os.stat(SHM_DIR / f"{name}_el").st_ino in locked:
                 held.add(name)
         except FileNotFoundError:
             continue
@@ -58,7 +62,7 @@ def held_segments(pid: int) -> set[str]:
 
 
 def _exists(names: set[str]) -> set[str]:
-    return {n for n in names if (shm_segments.SHM_DIR / n).exists()}
+    return {n for n in names if (SHM_DIR / n).exists()}
 
 
 def _start_node(spawn, tmp_path: Path, label: str):
@@ -73,7 +77,7 @@ def test_a_killed_node_leaves_its_segment_and_the_clean_up_removes_only_the_dead
     node, killed = _start_node(spawn, tmp_path, "killed")
     _, alive = _start_node(spawn, tmp_path, "alive")
     assert killed and alive and not killed & alive
-    sizes = [(shm_segments.SHM_DIR / name).stat().st_size for name in killed]
+    sizes = [(SHM_DIR / name).stat().st_size for name in killed]
     assert max(sizes) >= 32 * 2**20, sizes  # the profile's 32 MiB segment
 
     node.kill(signal.SIGKILL)
