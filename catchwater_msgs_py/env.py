@@ -37,6 +37,8 @@ import sys
 from importlib import resources
 
 from catchwater_msgs_py import host_network
+from catchwater_msgs_py import wan as cw_wan
+from catchwater_msgs_py.key_dir import key_dir
 
 PROFILE_VARIABLE = "CATCHWATER_DDS_PROFILE"
 #: Set by the launcher in a child it restarted after a crash, to the restart's number (the viz bridge then
@@ -140,15 +142,23 @@ def ros_environment(
     multi_host: bool | None = None,
     peers: tuple[str, ...] | list[str] | str | None = None,
     discovery_server: str | None = None,
+    wan: str | None = None,
 ) -> dict[str, str]:
     """A copy of ``base`` (default os.environ) with the project's ROS 2 settings filled in.
 
     ``peers`` or ``discovery_server`` choose that discovery mode and imply ``multi_host``; without them the
-    mode already in ``base`` (its ROS_* variables) stays. AddressError on a bad address or on both at once.
+    mode already in ``base`` (its ROS_* variables) stays. ``wan`` (``HOST:PORT``, or CATCHWATER_WAN in
+    ``base``): a client of the game host's internet gateway (catchwater_msgs_py/wan.py), instead of any of
+    those. AddressError on a bad address or on two modes at once.
     """
     env = dict(os.environ if base is None else base)
+    if wan is not None and (peers is not None or discovery_server is not None or multi_host):
+        raise AddressError("--wan is a mode of its own: give it without --multi-host, --peers or --discovery-server")
     if peers is not None and discovery_server is not None:
         raise AddressError("choose --peers or --discovery-server, not both")
+    if wan is not None or (env.get(cw_wan.WAN_VARIABLE) and peers is None and discovery_server is None):
+        return _wan_environment(env, wan if wan is not None else env[cw_wan.WAN_VARIABLE])
+    env.pop(cw_wan.WAN_VARIABLE, None)
     if isinstance(peers, str):
         peers = parse_peers(peers)
     elif peers is not None:
@@ -185,9 +195,40 @@ def ros_environment(
     return env
 
 
+def _wan_environment(env: dict[str, str], remote: str) -> dict[str, str]:
+    """``env`` made a client of the gateway at ``remote`` (``HOST:PORT``): the TCP client profile (TLS, trusting
+    the game host's certificate in the key directory), no other
+    discovery variable (ROS_DISCOVERY_SERVER would make Fast DDS a UDP client besides). The discovery range
+    is SUBNET: LOCALHOST makes rmw_fastrtps add a UDP transport of its own; TCP out to one server is all
+    this participant speaks."""
+    try:
+        address, port = cw_wan.parse_remote(remote)
+    except cw_wan.WanAddressError as exc:
+        raise AddressError(str(exc)) from None
+    certificate = key_dir() / cw_wan.TLS_CERTIFICATE_NAME
+    if not certificate.is_file():
+        raise AddressError(
+            f"--wan {remote}: the game host's certificate {certificate} is missing: copy {cw_wan.TLS_CERTIFICATE_NAME} "
+            "from the game host's key directory, with game.pub, sim.pub and game-x25519.pub (docs/players.md)"
+        )
+    for name in DISCOVERY_VARIABLES:
+        env.pop(name, None)
+    env[cw_wan.WAN_VARIABLE] = f"{address}:{port}"
+    env[PROFILE_VARIABLE] = cw_wan.PROFILE_NAME
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if "FASTRTPS_DEFAULT_PROFILES_FILE" not in env or env.get("CATCHWATER_OWNS_PROFILE") == "1":
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(cw_wan.client_profile_file(address, port, tls=certificate))
+        env["CATCHWATER_OWNS_PROFILE"] = "1"
+    env[DISCOVERY_RANGE] = "SUBNET"
+    env.update(cw_wan.PUBLICATION_MODE)
+    return env
+
+
 def describe(env: dict[str, str] | None = None) -> str:
     """One line for a user: the profile and the discovery mode ``env`` (default os.environ) puts in force."""
     env = os.environ if env is None else env
+    if env.get(PROFILE_VARIABLE) == cw_wan.PROFILE_NAME:
+        return f"over the internet, through the game host's gateway at {env.get(cw_wan.WAN_VARIABLE)} (TCP out only)"
     if env.get(PROFILE_VARIABLE) != "multihost":
         return "this machine only (loopback profile; --multi-host to play across machines)"
     mode = discovery_mode(env)
@@ -203,11 +244,12 @@ def apply(
     multi_host: bool | None = None,
     peers: tuple[str, ...] | list[str] | str | None = None,
     discovery_server: str | None = None,
+    wan: str | None = None,
 ) -> None:
     """Set the project's ROS 2 environment in this process (before rclpy.init); with the multi-host profile,
     warn once (on stderr) when the kernel caps socket buffers below what the profile asks."""
-    env = ros_environment(multi_host=multi_host, peers=peers, discovery_server=discovery_server)
-    for name in DISCOVERY_VARIABLES:
+    env = ros_environment(multi_host=multi_host, peers=peers, discovery_server=discovery_server, wan=wan)
+    for name in (*DISCOVERY_VARIABLES, cw_wan.WAN_VARIABLE):
         if name not in env:
             os.environ.pop(name, None)
     os.environ.update(env)

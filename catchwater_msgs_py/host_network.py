@@ -58,18 +58,26 @@ def _size(n: int) -> str:
     return f"{n / 1048576:g} MiB" if n >= 1048576 and n % 1048576 == 0 else f"{n / 1024:.0f} KiB"
 
 
-def buffer_warning(asked: dict[str, int], caps: dict[str, int | None] | None = None) -> str | None:
-    """The warning for a user when the kernel caps a buffer below what the profile asks, else None."""
+#: What a short buffer costs, by profile (the multi-host one's UDP, the internet gateway's TCP).
+MULTIHOST_SHORT = ("UDP", "the multi-host profile", "Large messages from other hosts (particle clouds) will be lost.")
+WAN_SHORT = ("TCP", "the internet gateway's profile", "One player's dead line can then stall the game for everyone.")
+
+
+def buffer_warning(
+    asked: dict[str, int], caps: dict[str, int | None] | None = None, what: tuple[str, str, str] = MULTIHOST_SHORT
+) -> str | None:
+    """The warning for a user when the kernel caps a buffer below what the profile asks, else None.
+    ``what``: the sockets, the profile and the consequence, in words (MULTIHOST_SHORT, WAN_SHORT)."""
     caps = kernel_buffer_caps() if caps is None else caps
     short = {d: (asked[d], caps[d]) for d in asked if caps.get(d) is not None and caps[d] < asked[d]}
     if not short:
         return None
-    what = "; ".join(f"{d} {_size(cap)} (the profile asks {_size(want)})" for d, (want, cap) in short.items())
+    sockets, profile, consequence = what
+    short_text = "; ".join(f"{d} {_size(cap)} (the profile asks {_size(want)})" for d, (want, cap) in short.items())
     raise_to = " ".join(f"net.core.{CAPS[d]}={max(asked.values())}" for d in CAPS if d in short)
     return (
-        f"catchwater: warning: this host's kernel caps UDP socket buffers below what the multi-host profile asks: "
-        f"{what}. Large messages from other hosts (particle clouds) will be lost. To raise the caps, run as "
-        f"root: sysctl -w {raise_to}"
+        f"catchwater: warning: this host's kernel caps {sockets} socket buffers below what {profile} asks: "
+        f"{short_text}. {consequence} To raise the caps, run as root: sysctl -w {raise_to}"
     )
 
 

@@ -2,7 +2,7 @@
 
 Project environment first (loopback DDS unless ``--multi-host``; the
 discovery choices ``--peers HOST,...`` and ``--discovery-server HOST[:PORT]``,
-:mod:`catchwater_msgs_py.env`), then
+or ``--wan HOST:PORT`` for the internet, :mod:`catchwater_msgs_py.env`), then
 ``rclpy.init`` → node → spin until Ctrl-C or SIGTERM
 (ExternalShutdownException), then a clean shutdown that cannot hang: the
 executor that spun the node is shut down before the node is destroyed (a node
@@ -47,6 +47,7 @@ from catchwater_msgs_py import env
 MULTI_HOST_FLAG = "--multi-host"
 PEERS_FLAG = "--peers"
 DISCOVERY_SERVER_FLAG = "--discovery-server"
+WAN_FLAG = "--wan"
 EXIT_BAD_PARAMETER = 2
 #: Seconds a node's shutdown may take before the process ends outright (unless the node says otherwise).
 SHUTDOWN_DEADLINE_S = 20.0
@@ -102,8 +103,9 @@ def run(
         args.remove(MULTI_HOST_FLAG)
     try:
         peers, server = take_flag(args, PEERS_FLAG), take_flag(args, DISCOVERY_SERVER_FLAG)
+        wan = take_flag(args, WAN_FLAG)
         # None, not False, without the flag: then CATCHWATER_DDS_PROFILE=multihost in the environment is honoured.
-        env.apply(multi_host=True if multi_host else None, peers=peers, discovery_server=server)
+        env.apply(multi_host=True if multi_host else None, peers=peers, discovery_server=server, wan=wan)
     except env.AddressError as exc:
         print(f"{program}: {exc}", file=sys.stderr)
         return EXIT_BAD_PARAMETER

@@ -31,9 +31,8 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey,
 from rclpy.serialization import deserialize_message, serialize_message
 
 from catchwater_msgs_py import topics
+from catchwater_msgs_py.key_dir import KEYS_VARIABLE, key_dir  # noqa: F401 - part of this module's interface
 
-#: The directory of the signing keys, when not the default (see :func:`key_dir`).
-KEYS_VARIABLE = "CATCHWATER_KEYS"
 SIGNATURE_BYTES = 64
 KEY_FILE_MODE = 0o600
 GAME, SIM = "game", "sim"
@@ -51,18 +50,6 @@ SIGNER_OF = {
 _CONTEXT = b"catchwater state v1\0"
 #: A receiver that has no public key yet looks for the file again at most this often, s.
 _RELOAD_PERIOD_S = 1.0
-
-
-def key_dir() -> Path:
-    """``$CATCHWATER_KEYS``, else ``keys/`` in the player state directory (``$CATCHWATER_STATE_DIR``,
-    ``$XDG_STATE_HOME/catchwater`` or ``~/.local/state/catchwater``): every process of one user on one
-    host finds the same keys without being told."""
-    if os.environ.get(KEYS_VARIABLE):
-        return Path(os.environ[KEYS_VARIABLE])
-    if os.environ.get("CATCHWATER_STATE_DIR"):
-        return Path(os.environ["CATCHWATER_STATE_DIR"]) / "keys"
-    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
-    return Path(base) / "catchwater" / "keys"
 
 
 def _raw_public(key: Ed25519PrivateKey) -> bytes:

@@ -7,6 +7,7 @@ want=()
 command -v chromium >/dev/null 2>&1 || want+=(chromium)
 command -v tmux >/dev/null 2>&1 || want+=(tmux)
 { command -v ip >/dev/null 2>&1 && command -v bridge >/dev/null 2>&1; } || want+=(iproute2)
+command -v nft >/dev/null 2>&1 || want+=(nftables)
 [ ${#want[@]} -eq 0 ] && exit 0
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
     echo "[bootstrap] installing ${want[*]} for the tests"

@@ -24,21 +24,25 @@ those and the simulation's own particle clouds by header stamp.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sqlite3
 import sys
 import time
+from collections import defaultdict
 from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import netns_support
+import viz_recording
 from ros_fixtures import python_module, wait_until
 
 from catchwater_game.ops import launcher
 from catchwater_game.rules.actions import Command, Join, ScoreReport, action_from_dict
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind
+from viz import paths
 
 PEERS = Path(__file__).parent / "peers"
 HOSTS = ["game", "viz", "p1", "p2"]
@@ -67,6 +71,8 @@ FAULTS = (("p1", 5.0), ("p2", 25.0))
 #: The clouds of the cloud check: the simulation's particle layout (x, y, z, speed: 16 bytes a point).
 CLOUD_TOPIC = f"{topics.NAMESPACE}/cloud_check"
 CLOUD_POINTS, CLOUD_RATE_HZ, CLOUD_COUNT = 10_000, 30.0, 240
+#: How exactly a Scores ledger must close (m³): float64 sums of volumes below 1 m³ (as in test_sim_node).
+LEDGER_TOLERANCE = 1e-9
 #: Deadlines, generous for a shared two-core machine.
 PLACE_AFTER_FAULT_S = 90.0
 GAME_S = 300.0
@@ -275,3 +281,26 @@ def percentile(values: list[float], q: float) -> float:
 
 def env_report() -> str:
     return f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}"
+
+
+def check_recording(recording: Path, game, actions) -> None:
+    """The viz host's recording holds the whole game: every part, the decision, the final Scores' ledger."""
+    parts = viz_recording.entities(recording, "Mesh3D:vertex_positions", f"{paths.PARTS}/**")
+    placed = {paths.part(pid) for pid in game.world.parts}
+    assert placed <= parts, f"parts missing from the recording: {sorted(placed - parts)}"
+    events = viz_recording.texts(recording)
+    assert sum(" placed " in line for line in events) >= len(game.world.parts), events
+    assert any(game.result in line for line in events), (game.result, events[-5:])
+
+    ledger: dict[float, dict[str, float]] = defaultdict(dict)
+    for row in viz_recording.rows(recording, "Scalars:scalars", f"{paths.SIM_WATER}/**"):
+        ledger[row.sim_time][row.entity.rsplit("/", 1)[1]] = float(row.value[0])
+    complete = {t: terms for t, terms in ledger.items() if len(terms) == len(paths.WATER_SERIES)}
+    assert complete, "no Scores in the recording"
+    for t, terms in complete.items():
+        rest = math.fsum(terms[k] for k in paths.LEDGER_TERMS if k != "fallen")
+        assert abs(terms["fallen"] - rest) < LEDGER_TOLERANCE, (t, terms)
+        assert abs(terms["lost"] - math.fsum(terms[k] for k in paths.LOSS_CAUSES)) < LEDGER_TOLERANCE, (t, terms)
+    final = final_scores(actions)
+    decided = min(complete, key=lambda t: abs(t - final.sim_time))
+    assert abs(decided - final.sim_time) < 1e-6 and math.isclose(complete[decided]["delivered"], final.delivered)

@@ -35,7 +35,19 @@ def _netns() -> str | None:
     return None
 
 
-REQUIREMENTS = {"chromium": _chromium, "tmux": _tmux, "netns": _netns}
+def _nat() -> str | None:
+    """Routers with NAT for the internet tests: nftables, and TUN devices for their emulated home links."""
+    lack = _netns()
+    if lack is not None:
+        return lack
+    if shutil.which("nft") is None:
+        return "nftables' nft (NAT routers for the internet-play tests)"
+    if not Path("/dev/net/tun").exists():
+        return "/dev/net/tun (the emulated home links of the internet-play tests)"
+    return None
+
+
+REQUIREMENTS = {"chromium": _chromium, "tmux": _tmux, "netns": _netns, "nat": _nat}
 
 
 def missing(name: str) -> str | None:

@@ -174,7 +174,7 @@ def test_a_node_whose_work_ends_runs_it_in_place_of_the_spin_then_shuts_down(mon
 
     node = Node()
     assert node_main.run(lambda: node, "catchwater-x", argv=["x", "--multi-host"], work=work) == 0
-    assert applied == [{"multi_host": True, "peers": None, "discovery_server": None}]
+    assert applied == [{"multi_host": True, "peers": None, "discovery_server": None, "wan": None}]
     assert worked == [node] and node.destroyed and not rclpy.ok()
 
     def interrupted(node):

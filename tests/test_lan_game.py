@@ -11,22 +11,14 @@ the viz host, must close exactly.
 
 from __future__ import annotations
 
-import math
-from collections import defaultdict
-from pathlib import Path
-
 import lan_game
 import netns_support
 import pytest
-import viz_recording
 
 from catchwater_game.rules.actions import Command, Join
 from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.codes import Phase
-from viz import paths
 
-#: How exactly a Scores ledger must close (m³): float64 sums of volumes below 1 m³ (as in test_sim_node).
-LEDGER_TOLERANCE = 1e-9
 CLOUDS_RECEIVED = 0.99
 
 pytestmark = [
@@ -74,7 +66,7 @@ def test_a_game_across_four_hosts(lan, spawn, ros_env, tmp_path, mode, faults, c
             for f in played.faults
         ])  # fmt: skip
 
-    _check_recording(played.recording, game, actions)
+    lan_game.check_recording(played.recording, game, actions)
 
     if clouds:
         published, received = lan_game.cloud_loss(played)
@@ -85,26 +77,3 @@ def test_a_game_across_four_hosts(lan, spawn, ros_env, tmp_path, mode, faults, c
             f"the simulation's own clouds received there: {sim_clouds}; {lan_game.env_report()}"
         )
         assert published >= lan_game.CLOUD_COUNT and received >= CLOUDS_RECEIVED * published
-
-
-def _check_recording(recording: Path, game, actions) -> None:
-    """The viz host's recording holds the whole game: every part, the decision, the final Scores' ledger."""
-    parts = viz_recording.entities(recording, "Mesh3D:vertex_positions", f"{paths.PARTS}/**")
-    placed = {paths.part(pid) for pid in game.world.parts}
-    assert placed <= parts, f"parts missing from the recording: {sorted(placed - parts)}"
-    events = viz_recording.texts(recording)
-    assert sum(" placed " in line for line in events) >= len(game.world.parts), events
-    assert any(game.result in line for line in events), (game.result, events[-5:])
-
-    ledger: dict[float, dict[str, float]] = defaultdict(dict)
-    for row in viz_recording.rows(recording, "Scalars:scalars", f"{paths.SIM_WATER}/**"):
-        ledger[row.sim_time][row.entity.rsplit("/", 1)[1]] = float(row.value[0])
-    complete = {t: terms for t, terms in ledger.items() if len(terms) == len(paths.WATER_SERIES)}
-    assert complete, "no Scores in the recording"
-    for t, terms in complete.items():
-        rest = math.fsum(terms[k] for k in paths.LEDGER_TERMS if k != "fallen")
-        assert abs(terms["fallen"] - rest) < LEDGER_TOLERANCE, (t, terms)
-        assert abs(terms["lost"] - math.fsum(terms[k] for k in paths.LOSS_CAUSES)) < LEDGER_TOLERANCE, (t, terms)
-    final = lan_game.final_scores(actions)
-    decided = min(complete, key=lambda t: abs(t - final.sim_time))
-    assert abs(decided - final.sim_time) < 1e-6 and math.isclose(complete[decided]["delivered"], final.delivered)

@@ -56,6 +56,7 @@ def node_parser() -> argparse.ArgumentParser:
     p.add_argument("--recording-id", metavar="ID", help="Rerun recording id shared with other processes")
     p.add_argument("--peers", metavar="HOST,HOST,...", help="find other hosts at these addresses, without multicast")
     p.add_argument("--discovery-server", metavar="HOST[:PORT]", help="find other hosts through this discovery server")
+    p.add_argument("--wan", metavar="HOST:PORT", help="watch over the internet, through the game host's gateway")
     return p
 
 

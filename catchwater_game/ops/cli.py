@@ -24,6 +24,7 @@ from catchwater_game.ops.launcher import START_DISCOVERY_SERVER, run_foreground
 from catchwater_game.players import bots, keyboard
 from catchwater_game.players.client import ClientError, GameClient, JoinRefused
 from catchwater_msgs_py import env as cw_env
+from catchwater_msgs_py import wan as cw_wan
 from catchwater_msgs_py.codes import JoinCode
 from viz import view_flags
 
@@ -60,6 +61,20 @@ def _add_common(p: argparse.ArgumentParser, *, launches: bool = False) -> None:
             metavar="PORT",
             help="UDP port of the discovery server that --discovery-server alone starts",
         )
+        p.add_argument(
+            "--wan",
+            type=_wan_port,
+            default=None,
+            metavar="PORT",
+            help="also let players in over the internet: a gateway listens on this one TCP port (forward it to "
+            "this host); they join with --wan THIS_HOST:PORT (docs/players.md)",
+        )
+        p.add_argument(
+            "--wan-address",
+            default=None,
+            metavar="IP",
+            help="with --wan behind a router that forwards the port: the public address players reach",
+        )
     else:
         p.add_argument(
             "--discovery-server",
@@ -68,6 +83,19 @@ def _add_common(p: argparse.ArgumentParser, *, launches: bool = False) -> None:
             help="find the other hosts through the Fast DDS discovery server there (port 11811 unless given; "
             "implies --multi-host)",
         )
+        p.add_argument(
+            "--wan",
+            default=None,
+            metavar="HOST:PORT",
+            help="play over the internet: connect out to the game host's gateway (`catchwater up --wan PORT` there)",
+        )
+
+
+def _wan_port(text: str) -> int:
+    try:
+        return cw_wan.parse_port(text)
+    except cw_wan.WanAddressError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _apply_environment(parser: argparse.ArgumentParser, args) -> None:
@@ -77,12 +105,19 @@ def _apply_environment(parser: argparse.ArgumentParser, args) -> None:
         if not 1 <= args.discovery_port <= 65535:
             parser.error(f"--discovery-port {args.discovery_port} is outside 1-65535")
         server = f"{cw_env.LOCAL_SERVER_ADDRESS}:{args.discovery_port}"
+    # A launch's --wan is the port its gateway listens on (its own nodes stay as they are); anyone else's
+    # is the gateway to connect to.
+    launches = hasattr(args, "wan_address")
+    remote = None if launches else getattr(args, "wan", None)
+    if launches and args.wan_address is not None and args.wan is None:
+        parser.error("--wan-address needs --wan PORT")
     try:
         # None, not False: then CATCHWATER_DDS_PROFILE=multihost in the environment is honoured too.
         cw_env.apply(
             multi_host=True if getattr(args, "multi_host", False) else None,
             peers=getattr(args, "peers", None),
             discovery_server=server,
+            wan=remote,
         )
     except cw_env.AddressError as exc:
         parser.error(str(exc))

@@ -15,6 +15,10 @@ host from another. The round-trip is the time to the
 game's answer to a join request with an empty name, which the game refuses
 at once and without any change (the cheapest request it already answers).
 
+Over the internet (``--wan HOST:PORT``) it first connects to that TCP port (reachable, and the round trip
+of the connection's handshake; refused or timed out, with what that means), then looks through the
+game host's gateway, which answers the join requests for the game.
+
 Exit status 0 when the game is seen and answers, 1 otherwise.
 """
 
@@ -33,7 +37,7 @@ from catchwater_msgs.srv import JoinGame
 from rclpy.executors import SingleThreadedExecutor
 
 from catchwater_game.ops import rtps
-from catchwater_msgs_py import env, host_network, qos, topics
+from catchwater_msgs_py import env, host_network, qos, topics, wan
 from catchwater_msgs_py.codes import Phase
 from catchwater_msgs_py.lobby import lobby_line
 from catchwater_trust.gate import Gate
@@ -156,10 +160,52 @@ def _host_of(seen: NodeSeen, heard: dict[bytes, rtps.Participant], mine: set[str
     return f"host {', '.join(addresses) or participant.sender}"
 
 
+def tcp_probe(address: str, port: int, tries: int = PINGS) -> tuple[list[float], str | None]:
+    """Round trips (ms) of TCP connections to ``address:port`` (the handshake is one round trip), and why
+    the last attempt failed (None when every one succeeded)."""
+    times: list[float] = []
+    why = None
+    for _ in range(tries):
+        started = time.monotonic()
+        try:
+            with socket.create_connection((address, port), timeout=PING_TIMEOUT_S):
+                times.append((time.monotonic() - started) * 1000.0)
+        except ConnectionRefusedError:
+            why = "refused"
+        except TimeoutError:
+            why = "timed out"
+        except OSError as exc:
+            why = exc.strerror or str(exc)
+    return times, why
+
+
+def _wan_report(out) -> str | None:
+    """The internet part of the diagnosis (``--wan HOST:PORT``): the port's reach and round trip. Returns the
+    advice when the port cannot be reached (then DDS cannot either), else None."""
+    address, _, port_text = os.environ.get(wan.WAN_VARIABLE, "").rpartition(":")
+    port = int(port_text)
+    times, why = tcp_probe(address, port)
+    if times:
+        out(f"Game host's port {address}:{port} (TCP): reachable, round trip {statistics.median(times):.1f} ms "
+            f"(median of {len(times)} connections)")  # fmt: skip
+        return None
+    out(f"Game host's port {address}:{port} (TCP): NOT reachable ({why})")
+    if why == "refused":
+        return (
+            f"the game's host answers but nothing listens on port {port}: is `catchwater up --wan {port}` running "
+            f"there, and does its router forward TCP port {port} to it?"
+        )
+    return (
+        f"no answer from {address}:{port} ({why}): check the address, that the game's router forwards TCP port "
+        f"{port} to the game's host and that no firewall there drops it; this host needs nothing open"
+    )
+
+
 def run(args, out=print) -> int:
     """The whole diagnosis, written line by line to ``out``; the exit status."""
     domain = domain_id(args)
     os.environ["ROS_DOMAIN_ID"] = str(domain)
+    over_internet = os.environ.get(env.PROFILE_VARIABLE) == wan.PROFILE_NAME
     multi_host = os.environ.get(env.PROFILE_VARIABLE) == "multihost"
     mode = env.discovery_mode() if multi_host else None
     ifaces = host_network.interfaces()
@@ -189,9 +235,17 @@ def run(args, out=print) -> int:
     if buffers:
         out("  " + buffers)
 
+    if over_internet:
+        unreachable = _wan_report(out)
+        if unreachable is not None:
+            out("The game is NOT seen from this host.")
+            out(f"  - {unreachable}")
+            return EXIT_NOT_SEEN
     listening = _Listening([i.address for i in lan if i.multicast]) if multi_host and lan else None
+    # Over the internet the game's host shows one node, its gateway, which answers for the game.
+    game_name = wan.GATEWAY_NODE if over_internet else topics.GAME_NODE
     try:
-        nodes, catchwater, times, answer, state = _look(args.wait)
+        nodes, catchwater, times, answer, state = _look(args.wait, game_name)
         heard = listening.heard() if listening is not None else {}
     finally:
         if listening is not None:
@@ -199,7 +253,7 @@ def run(args, out=print) -> int:
 
     me = next((n for n in nodes if n.name == NODE_NAME), None)
     nodes = [n for n in nodes if n.name != NODE_NAME]
-    game = next((n for n in nodes if n.name == topics.GAME_NODE), None)
+    game = next((n for n in nodes if n.name == game_name), None)
     out(f"Nodes on domain {domain}: {len(nodes)}")
     for n in nodes:
         out(f"  {n.namespace.rstrip('/')}/{n.name:<20} on {_host_of(n, heard, mine, me)}")
@@ -220,6 +274,11 @@ def run(args, out=print) -> int:
         out("The game is seen and answers: you can join it from this host.")
         return EXIT_SEEN
     out("The game is NOT seen from this host." if game is None else "The game is seen but does not answer.")
+    if over_internet:
+        out(f"  - the port answers but {'the gateway is not seen' if game is None else 'the game does not answer'}"
+            ": is the game itself running on that host (its log), on ROS_DOMAIN_ID "
+            f"{domain} there too? This host's DDS profile: {os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE')}")  # fmt: skip
+        return EXIT_NOT_SEEN
     for line in advice(multi_host, mode, domain, others, bool(lan), nodes, game is not None, heard, mine):
         out(f"  - {line}")
     return EXIT_NOT_SEEN
@@ -238,8 +297,9 @@ def game_line(state, now_s: float) -> str:
     return f"{phase.name.lower()}, turn {state.turn}, {names.get(state.current_player, 'nobody')} to play"
 
 
-def _look(wait_s: float):
-    """Join the domain; wait up to ``wait_s`` for the game; then the graph and the round-trip."""
+def _look(wait_s: float, game_name: str = topics.GAME_NODE):
+    """Join the domain; wait up to ``wait_s`` for the game (the node ``game_name``); then the graph and the
+    round-trip."""
 
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -257,7 +317,7 @@ def _look(wait_s: float):
         settle = None
         while time.monotonic() < (settle or deadline):
             executor.spin_once(timeout_sec=0.05)
-            if settle is None and any(n == topics.GAME_NODE for n, _ in node.get_node_names_and_namespaces()):
+            if settle is None and any(n == game_name for n, _ in node.get_node_names_and_namespaces()):
                 settle = time.monotonic() + SETTLE_S
         nodes, catchwater = _graph(node)
         times, answer = _ping(node, executor) if settle is not None else ([], None)

@@ -37,7 +37,7 @@ from catchwater_game.ops.params import demo_params_file, merged_params, write_pa
 from catchwater_game.ops.watcher import Watcher, watch
 from catchwater_game.players.bots import STRATEGIES
 from catchwater_msgs_py import topics
-from catchwater_trust import signing
+from catchwater_trust import signing, wan_tls
 from viz import rrd_files
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
@@ -61,6 +61,8 @@ DEFAULT_THINK_S = 0.5
 #: (which rebuilds its walls on every new world) spends the rain simulating water, not rebuilding.
 DEFAULT_MAX_PARTS = 20
 SIM_STATE_NAME = "sim-state.json"
+#: The internet gateway's name in the launch (``up --wan``).
+WAN_GATEWAY_NAME = "wan"
 #: The rain time each world revision took effect at (the sim's ``revision_log``): a replay's schedule.
 REVISIONS_NAME = "revisions.jsonl"
 #: Runs started within one second get numbered folders, up to this many.
@@ -144,6 +146,14 @@ class BotOptions:
     build_in_rain: bool = False
     #: The game goes on if this bot cannot sit down or dies (``up``'s bots; the demo needs both of its own).
     optional: bool = False
+
+
+def wan_gateway_spec(port: int, public_address: str | None) -> ProcessSpec:
+    """The internet gateway (catchwater_game/ops/wan_gateway.py) on TCP ``port``: started again when it dies,
+    and stopped with the listeners, after the game and the simulation, so their last words go out too."""
+    overrides = {"port": port, **({"public_address": public_address} if public_address else {})}
+    argv = entry_point("catchwater-wan-gateway", "catchwater_game.ops.wan_gateway", *ros_args(None, **overrides))
+    return ProcessSpec(WAN_GATEWAY_NAME, argv, restart=True, stop_stage=1)
 
 
 def bot_spec(bot: BotOptions, state_dir: Path, multi_host: bool) -> ProcessSpec:
@@ -258,6 +268,15 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
         launcher.say("up", f"recording every topic to {bag_dir}/")
         launcher.start(recorder_spec(bag_dir, args.multi_host))
     specs = [*node_specs(args, params), *(bot_spec(bot, run_dir / "state", args.multi_host) for bot in bots)]
+    if getattr(args, "wan", None) is not None:
+        specs.append(wan_gateway_spec(args.wan, args.wan_address))
+        where = args.wan_address or "THIS_HOST"
+        keys = signing.key_dir()
+        certificate, _key = wan_tls.ensure_server_certificate(keys)
+        launcher.say(
+            "wan", f"players join over the internet with --wan {where}:{args.wan} (forward TCP port {args.wan})"
+        )
+        launcher.say("wan", f"each needs {certificate.name}, game.pub, sim.pub and game-x25519.pub from {keys}/")
     watcher = Watcher("up")
     launcher.on_stop(watcher.close)
     try:

@@ -3,7 +3,7 @@
     lan_bot.py NAME STATE_DIR REPORT_JSON SEED RAIN_AFTER MAX_PARTS THINK_S
 
 Plays through the real client (catchwater_game.players.bots.BotPlayer) until the game is over, then writes
-REPORT_JSON: its player id; every answer the server gave it (seq, accepted, code, part id, revision); when
+REPORT_JSON: its player id and when it got its seat; every answer the server gave it (seq, accepted, code, part id, revision); when
 each command was sent; when each World revision arrived; and when its command link to the server came and
 went (the client's DDS match). All times are this machine's wall clock, which every "host" shares.
 """
@@ -57,6 +57,7 @@ def main() -> int:
 
     try:
         seat = client.join(60.0)
+        joined_at = time.time()
         print(f"{name}: joined as player {seat.player_id}", flush=True)
         watcher = threading.Thread(target=watch_link, daemon=True)
         watcher.start()
@@ -78,6 +79,7 @@ def main() -> int:
         }
         report = {
             "player": seat.player_id,
+            "joined_at": joined_at,
             "result": final.result if final is not None else None,
             "results": results,
             "sent": {str(k): v for k, v in sent.items()},

@@ -1,5 +1,5 @@
 """The ROS environment of a test peer from the flags every Catchwater node takes (node_main): ``--multi-host``,
-``--peers HOST,...``, ``--discovery-server HOST[:PORT]``; they are removed from ``argv``."""
+``--peers HOST,...``, ``--discovery-server HOST[:PORT]``, ``--wan HOST:PORT``; they are removed from ``argv``."""
 
 from __future__ import annotations
 
@@ -12,4 +12,5 @@ def apply(argv: list[str]) -> None:
         argv.remove(node_main.MULTI_HOST_FLAG)
     peers = node_main.take_flag(argv, node_main.PEERS_FLAG)
     server = node_main.take_flag(argv, node_main.DISCOVERY_SERVER_FLAG)
-    env.apply(multi_host=True if multi_host else None, peers=peers, discovery_server=server)
+    wan = node_main.take_flag(argv, node_main.WAN_FLAG)
+    env.apply(multi_host=True if multi_host else None, peers=peers, discovery_server=server, wan=wan)
