@@ -61,6 +61,9 @@ def test_a_game_over_the_internet_behind_nat(net, spawn, ros_env, tmp_path):
 
     lan_game.check_recording(played.recording, game, actions)
 
+    assert played.tls[0].startswith("tls TLSv1."), played.tls  # TLS 1.2 or 1.3, the pinned certificate
+    assert played.tls[1].startswith("refused") and "CERTIFICATE_VERIFY_FAILED" in played.tls[1], played.tls
+
     # The doctor at a home saw the port and the game through it (before the game started).
     assert re.search(r"Game host's port [\d.]+:7411 \(TCP\): reachable, round trip \d+\.\d ms", played.doctor), (
         played.doctor
@@ -79,6 +82,8 @@ def test_a_game_over_the_internet_behind_nat(net, spawn, ros_env, tmp_path):
 
     seat_s = {n: round(r["joined_at"] - played.started[n], 2) for n, r in played.reports.items()}
     seen_ms = wan_game.seen_by_others_ms(played.reports)
+    cut = (played.cut.down_at - 1.0, played.cut.up_at + 3.0)
+    steady_ms = wan_game.seen_by_others_ms(played.reports, skip=cut)
     rejoin = lan_game.rejoin_s(played.reports["p1"], played.cut)
     rates = {h: round(b / played.rain_s / 1e3, 1) for h, b in played.rain_bytes.items()}
     doctor_rtt = re.findall(r"round trip(?: to the game:)? (\d+\.\d) ms", played.doctor, re.I)
@@ -86,7 +91,8 @@ def test_a_game_over_the_internet_behind_nat(net, spawn, ros_env, tmp_path):
         f"\ndoctor at a home: TCP and join round trips (ms) {doctor_rtt}"
         f"\nover the internet: process start -> seat (s) {seat_s}; commit -> World at the other person "
         f"p50 {lan_game.percentile(seen_ms, 50):.0f} ms, p99 {lan_game.percentile(seen_ms, 99):.0f} ms "
-        f"({len(seen_ms)} parts); received during the {played.rain_s:.0f} s rain (kB/s) {rates}; "
+        f"({len(seen_ms)} parts; away from the cut p50 {lan_game.percentile(steady_ms, 50):.0f} ms, "
+        f"p99 {lan_game.percentile(steady_ms, 99):.0f} ms, {len(steady_ms)} parts); {played.tls[0]}; received during the {played.rain_s:.0f} s rain (kB/s) {rates}; "
         f"p1 cut {played.cut.up_at - played.cut.down_at:.1f} s, command link back {rejoin} s after; "
         f"links {played.links}; {lan_game.env_report()}"
     )

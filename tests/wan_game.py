@@ -24,17 +24,19 @@ from ros_fixtures import python_module, wait_until
 from catchwater_game.ops.launcher import entry_point
 from catchwater_game.rules.actions import Command
 from catchwater_msgs_py.codes import CommandKind
+from catchwater_msgs_py.key_dir import key_dir
+from catchwater_msgs_py.wan import TLS_CERTIFICATE_NAME
 
 HOMES = ["p1", "p2", "p3", "viz"]
 PEOPLE = ("p1", "p2")
 BOT = "p3"
 PORT = 7411
 #: The reduced game of the LAN test, for three players; p1's cut comes while it builds.
-GAME = {**lan_game.GAME, "size": [6, 4, 3], "min_players": 3, "max_players": 3, "rain_duration_s": 12.0}
+GAME = {**lan_game.GAME, "size": [6, 4, 3], "min_players": 3, "max_players": 3, "rain_duration_s": 6.0}
 SIM = {**lan_game.SIM}
 #: (think s, rain after, max parts): people think a second or so before each part. p2 and the bot build on
 #: well past p1's cut, so the building (and p1's chance to play again) outlasts it.
-PEOPLE_PLAN = {"p1": (1.2, 4, 8), "p2": (0.8, 4, 12)}
+PEOPLE_PLAN = {"p1": (1.0, 4, 8), "p2": (0.6, 4, 10)}
 CUT_S = 10.0
 GAME_S = 360.0
 
@@ -52,6 +54,8 @@ class WanPlayed:
     links: dict[str, dict] = field(default_factory=dict)
     up_output: str = ""
     doctor: str = ""
+    #: TLS handshakes with the port: trusting the game host's certificate, and trusting the usual authorities.
+    tls: tuple[str, str] = ("", "")
 
 
 def _params_file(tmp: Path) -> Path:
@@ -70,6 +74,10 @@ def play(net: wan_net.Internet, start, env: dict[str, str], tmp: Path) -> WanPla
     journal = wait_until(lambda: _journal_path(runs), 60, "the run folder")
     played = WanPlayed(journal, tmp / "remote.rrd")
     wait_until(lambda: net.probe("viz", net.address("game"), PORT) == "open", 60, "the gateway's port")
+    # The port speaks TLS with the game host's own certificate (the one the players copied), and only that.
+    certificate = key_dir() / TLS_CERTIFICATE_NAME
+    played.tls = (net.tls_probe("viz", net.address("game"), PORT, certificate),
+                  net.tls_probe("viz", net.address("game"), PORT, None))  # fmt: skip
     # From a home, before anyone sits down: the port's reach and the game through the gateway.
     doctor = start(net.run_in("viz", python_module("catchwater_game.ops.cli", "doctor", "--wan", remote, "--wait", "60")),
                    name="doctor", env=env)  # fmt: skip
@@ -85,7 +93,7 @@ def play(net: wan_net.Internet, start, env: dict[str, str], tmp: Path) -> WanPla
         played.started[name] = time.time()
         players[name] = start(net.run_in(name, argv), name=name, env=env)
     bot_argv = entry_point("catchwater", "catchwater_game.ops.cli", "bot", "--name", BOT, "--wan", remote,
-                           "--state-dir", str(tmp / "keys"), "--think", "0.3", "--rain-after", "3", "--max-parts", "10",
+                           "--state-dir", str(tmp / "keys"), "--think", "0.3", "--rain-after", "3", "--max-parts", "8",
                            "--no-build-in-rain", "--join-timeout", "120")  # fmt: skip
     played.started[BOT] = time.time()
     players[BOT] = start(net.run_in(BOT, bot_argv), name=BOT, env=env)
@@ -134,8 +142,9 @@ def _over(journal: Path) -> bool:
     return lan_game.final_scores(lan_game.journal_actions(journal)) is not None
 
 
-def seen_by_others_ms(reports: dict[str, dict]) -> list[float]:
-    """For each accepted PLACE of one person: from sending it to the World holding it arriving at the other."""
+def seen_by_others_ms(reports: dict[str, dict], skip: tuple[float, float] | None = None) -> list[float]:
+    """For each accepted PLACE of one person: from sending it to the World holding it arriving at the other
+    (``skip``: leave out what was sent in that interval of wall time, e.g. a cut line's)."""
     out = []
     for name, report in reports.items():
         for other, seen in reports.items():
@@ -143,7 +152,7 @@ def seen_by_others_ms(reports: dict[str, dict]) -> list[float]:
                 continue
             for seq, (accepted, _code, part_id, revision) in report["results"].items():
                 sent = report["sent"].get(seq)
-                if not accepted or part_id == 0 or sent is None:
+                if not accepted or part_id == 0 or sent is None or (skip and skip[0] <= sent <= skip[1]):
                     continue
                 arrived = [t for rev, t in seen["worlds"] if rev >= revision and t >= sent]
                 if arrived:

@@ -55,6 +55,20 @@ table inet guard {{
 """
 
 
+#: A TLS handshake with ADDRESS PORT trusting only the certificate CERT: "tls" and the protocol, or why not.
+TLS_PROBE = """
+import socket, ssl, sys
+context = ssl.create_default_context(cafile=sys.argv[3] if sys.argv[3] != "-" else None)
+context.check_hostname = False
+try:
+    with socket.create_connection((sys.argv[1], int(sys.argv[2])), timeout=5) as raw:
+        with context.wrap_socket(raw) as tls:
+            print("tls", tls.version())
+except (OSError, ssl.SSLError) as exc:
+    print("refused", exc)
+"""
+
+
 class Internet:
     """Public hosts and homes behind NAT (module docstring); a context manager that removes it all."""
 
@@ -198,4 +212,11 @@ class Internet:
         """From ``source``, a TCP connection to ``address:port``: "open", or "closed" and why."""
         out = subprocess.run(self.run_in(source, [sys.executable, "-c", PROBE, address, str(port)]),
                              capture_output=True, text=True, timeout=30)  # fmt: skip
+        return out.stdout.strip()
+
+    def tls_probe(self, source: str, address: str, port: int, certificate: Path | None) -> str:
+        """From ``source``, a TLS handshake with ``address:port`` trusting ``certificate`` only (None: the
+        system's authorities): "tls TLSv1.x", or "refused" and why."""
+        argv = [sys.executable, "-c", TLS_PROBE, address, str(port), str(certificate) if certificate else "-"]
+        out = subprocess.run(self.run_in(source, argv), capture_output=True, text=True, timeout=30)
         return out.stdout.strip()
