@@ -304,3 +304,12 @@ def check_recording(recording: Path, game, actions) -> None:
     final = final_scores(actions)
     decided = min(complete, key=lambda t: abs(t - final.sim_time))
     assert abs(decided - final.sim_time) < 1e-6 and math.isclose(complete[decided]["delivered"], final.delivered)
+
+
+def check_accepted(actions, reports: dict[str, dict], ids: dict[str, int], result: str) -> None:
+    """No accepted command lost: what the game journaled for each reporting player is what it saw accepted."""
+    for name, report in reports.items():
+        assert report["player"] == ids[name] and report["result"] == result
+        journaled = {a.seq for a in actions if isinstance(a, Command) and a.player == ids[name]}
+        seen = {int(seq) for seq, (accepted, *_rest) in report["results"].items() if accepted}
+        assert journaled == seen, f"{name}: journaled only {journaled - seen}, seen only {seen - journaled}"

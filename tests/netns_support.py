@@ -90,7 +90,40 @@ class Host:
     port: str  # its port on the bridge, in the bridge's namespace
 
 
-class Lan:
+class Namespaces:
+    """Network namespaces a context manager makes (its ``_build``) and removes at its end, also after a
+    failure; a killed run's are removed when the next one starts."""
+
+    def __init__(self) -> None:
+        self._made: list[str] = []
+
+    def __enter__(self):
+        remove_stale()
+        try:
+            self._build()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _build(self) -> None:
+        raise NotImplementedError
+
+    def _add_ns(self, name: str) -> None:
+        _ip("netns", "add", name)
+        self._made.append(name)
+
+    def close(self) -> None:
+        """Remove every namespace made (their interfaces go with them); processes still inside keep theirs."""
+        for name in reversed(self._made):
+            _ip("netns", "del", name, check=False)
+        self._made.clear()
+
+
+class Lan(Namespaces):
     """Hosts on one bridge (see the module docstring); a context manager that removes them all."""
 
     def __init__(self, names: list[str], socket_buffer_cap: int | None = SOCKET_BUFFER_CAP):
@@ -104,19 +137,7 @@ class Lan:
         self.hosts = {
             name: Host(name, f"{tag}-{name}", f"{SUBNET}.{i + 1}", f"port{i + 1}") for i, name in enumerate(names)
         }
-        self._made: list[str] = []
-
-    def __enter__(self) -> Lan:
-        remove_stale()
-        try:
-            self._build()
-        except BaseException:
-            self.close()
-            raise
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        super().__init__()
 
     def _build(self) -> None:
         sw = self.switch_ns
@@ -143,16 +164,6 @@ class Lan:
                     check=True,
                     capture_output=True,
                 )
-
-    def _add_ns(self, name: str) -> None:
-        _ip("netns", "add", name)
-        self._made.append(name)
-
-    def close(self) -> None:
-        """Remove every namespace made (their interfaces go with them); processes still inside keep theirs."""
-        for name in reversed(self._made):
-            _ip("netns", "del", name, check=False)
-        self._made.clear()
 
     # --- using the hosts --------------------------------------------------------
 

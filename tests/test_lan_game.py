@@ -15,7 +15,7 @@ import lan_game
 import netns_support
 import pytest
 
-from catchwater_game.rules.actions import Command, Join
+from catchwater_game.rules.actions import Join
 from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.codes import Phase
 
@@ -50,11 +50,8 @@ def test_a_game_across_four_hosts(lan, spawn, ros_env, tmp_path, mode, faults, c
     assert len([a for a in actions if isinstance(a, Join)]) == 2, "a player came back as a new player"
 
     # No accepted command lost: what the game journaled is what each player saw accepted.
-    for name, report in played.reports.items():
-        assert report["player"] == ids[name] and report["result"] == game.result
-        journaled = {a.seq for a in actions if isinstance(a, Command) and a.player == ids[name]}
-        seen = {int(seq) for seq, (accepted, *_rest) in report["results"].items() if accepted}
-        assert journaled == seen, f"{name}: journaled only {journaled - seen}, seen only {seen - journaled}"
+    lan_game.check_accepted(actions, played.reports, ids, game.result)
+    for name in played.reports:
         assert lan_game.placements(actions, ids[name]), f"{name} placed nothing"
 
     if faults:

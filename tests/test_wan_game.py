@@ -18,7 +18,7 @@ import wan_game
 import wan_net
 from machine import needs
 
-from catchwater_game.rules.actions import Command, Join
+from catchwater_game.rules.actions import Join
 from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.codes import Phase
 
@@ -49,11 +49,7 @@ def test_a_game_over_the_internet_behind_nat(net, spawn, ros_env, tmp_path):
     assert sorted(ids) == sorted([*wan_game.PEOPLE, wan_game.BOT]), ids
     assert len([a for a in actions if isinstance(a, Join)]) == 3, "a player came back as a new player"
 
-    for name, report in played.reports.items():
-        assert report["player"] == ids[name] and report["result"] == game.result
-        journaled = {a.seq for a in actions if isinstance(a, Command) and a.player == ids[name]}
-        seen = {int(seq) for seq, (accepted, *_rest) in report["results"].items() if accepted}
-        assert journaled == seen, f"{name}: journaled only {journaled - seen}, seen only {seen - journaled}"
+    lan_game.check_accepted(actions, played.reports, ids, game.result)
     for name in ids:
         assert lan_game.placements(actions, ids[name]), f"{name} placed nothing"
     # Back in the same seat after the cut, and playing.
@@ -64,12 +60,17 @@ def test_a_game_over_the_internet_behind_nat(net, spawn, ros_env, tmp_path):
     assert played.tls[0].startswith("tls TLSv1."), played.tls  # TLS 1.2 or 1.3, the pinned certificate
     assert played.tls[1].startswith("refused") and "CERTIFICATE_VERIFY_FAILED" in played.tls[1], played.tls
 
-    # The doctor at a home saw the port and the game through it (before the game started).
+    # The doctor at a home saw the port and the game through it (while the players sat down).
     assert re.search(r"Game host's port [\d.]+:7411 \(TCP\): reachable, round trip \d+\.\d ms", played.doctor), (
         played.doctor
     )
     assert re.search(r"^  /wan_gateway +on ", played.doctor, re.M), played.doctor
     assert "The game is seen and answers" in played.doctor, played.doctor
+
+    # No Catchwater process at home listens on anything (p2's own service aside): they only connect out.
+    for home, sockets in played.listening.items():
+        others = [line for line in sockets if f":{HOME_SERVICE_PORT} " not in line]
+        assert not others, (home, sockets)
 
     # Nothing at home is reachable from the internet: not the home's own service, not the game's port.
     assert home_service.alive()

@@ -1,5 +1,5 @@
 """A whole game over an emulated internet (tests/wan_net.py): what tests/test_wan_game.py checks and
-bench/bench_wan.py measures.
+bench/bench_wan.py measures (there also at the default particle budget).
 
 The game's host is on the public side and runs the real ``catchwater up --wan PORT`` (game, sim and the
 internet gateway; its own viz off). Four homes, each behind its own NAT router with no port forwarded, on
@@ -32,7 +32,7 @@ PEOPLE = ("p1", "p2")
 BOT = "p3"
 PORT = 7411
 #: The reduced game of the LAN test, for three players; p1's cut comes while it builds.
-GAME = {**lan_game.GAME, "size": [6, 4, 3], "min_players": 3, "max_players": 3, "rain_duration_s": 6.0}
+GAME = {**lan_game.GAME, "size": [6, 4, 3], "min_players": 3, "max_players": 3, "rain_duration_s": 4.0}
 SIM = {**lan_game.SIM}
 #: (think s, rain after, max parts): people think a second or so before each part. p2 and the bot build on
 #: well past p1's cut, so the building (and p1's chance to play again) outlasts it.
@@ -56,20 +56,22 @@ class WanPlayed:
     doctor: str = ""
     #: TLS handshakes with the port: trusting the game host's certificate, and trusting the usual authorities.
     tls: tuple[str, str] = ("", "")
+    listening: dict[str, list[str]] = field(default_factory=dict)
 
 
-def _params_file(tmp: Path) -> Path:
+def _params_file(tmp: Path, sim: dict) -> Path:
     path = tmp / "wan-game.yaml"
-    path.write_text(yaml.safe_dump({"game": {"ros__parameters": GAME}, "sim": {"ros__parameters": SIM}}))
+    path.write_text(yaml.safe_dump({"game": {"ros__parameters": GAME}, "sim": {"ros__parameters": sim}}))
     return path
 
 
-def play(net: wan_net.Internet, start, env: dict[str, str], tmp: Path) -> WanPlayed:
-    """One game to its end over ``net`` (``start(argv, name=, env=)``, e.g. the spawn fixture)."""
+def play(net: wan_net.Internet, start, env: dict[str, str], tmp: Path, sim: dict | None = None) -> WanPlayed:
+    """One game to its end over ``net`` (``start(argv, name=, env=)``, e.g. the spawn fixture); ``sim``: the
+    simulation's parameters instead of SIM (the bench's particle budget)."""
     runs = tmp / "runs"
     remote = f"{net.address('game')}:{PORT}"
     up_argv = entry_point("catchwater", "catchwater_game.ops.cli", "up", "--wan", str(PORT), "--no-viz",
-                          "--players", "3", "--params", str(_params_file(tmp)), "--runs-dir", str(runs))  # fmt: skip
+                          "--players", "3", "--params", str(_params_file(tmp, sim or SIM)), "--runs-dir", str(runs))  # fmt: skip
     up = start(net.run_in("game", up_argv), name="up", env=env)
     journal = wait_until(lambda: _journal_path(runs), 60, "the run folder")
     played = WanPlayed(journal, tmp / "remote.rrd")
@@ -78,11 +80,9 @@ def play(net: wan_net.Internet, start, env: dict[str, str], tmp: Path) -> WanPla
     certificate = key_dir() / TLS_CERTIFICATE_NAME
     played.tls = (net.tls_probe("viz", net.address("game"), PORT, certificate),
                   net.tls_probe("viz", net.address("game"), PORT, None))  # fmt: skip
-    # From a home, before anyone sits down: the port's reach and the game through the gateway.
+    # From a home, while the players sit down: the port's reach and the game through the gateway.
     doctor = start(net.run_in("viz", python_module("catchwater_game.ops.cli", "doctor", "--wan", remote, "--wait", "60")),
                    name="doctor", env=env)  # fmt: skip
-    assert doctor.wait_exit(120) == 0, doctor.output()
-    played.doctor = doctor.output()
     viz = start(net.run_in("viz", python_module("viz", "--wan", remote, "--save", str(played.recording))), name="viz",
                 env=env)  # fmt: skip
     players = {}
@@ -98,6 +98,9 @@ def play(net: wan_net.Internet, start, env: dict[str, str], tmp: Path) -> WanPla
     played.started[BOT] = time.time()
     players[BOT] = start(net.run_in(BOT, bot_argv), name=BOT, env=env)
 
+    assert doctor.wait_exit(120) == 0, doctor.output()
+    played.doctor = doctor.output()
+
     # p1's line cut for 10 s once it has placed a part, while it builds.
     lan_game._wait_placed(played.journal, "p1", 0.0, players["p1"].log_path)
     down_at = time.time()
@@ -107,6 +110,8 @@ def play(net: wan_net.Internet, start, env: dict[str, str], tmp: Path) -> WanPla
     played.cut = lan_game.Fault("p1", down_at, time.time())
     lan_game._wait_placed(played.journal, "p1", played.cut.up_at, players["p1"].log_path)
 
+    # Every home's processes are up and playing: what listens at home (nothing of Catchwater's may).
+    played.listening = {h: net.listening(h) for h in HOMES}
     wait_until(lambda: _raining(played.journal), GAME_S, "the rain")
     rain_from, before = time.time(), {h: net.received_bytes(h) for h in HOMES}
     wait_until(lambda: _over(played.journal), GAME_S, "the game's end")

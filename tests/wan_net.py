@@ -31,11 +31,12 @@ from netns_support import _ip
 from catchwater_msgs_py.wan import SEND_BUFFER_BYTES
 
 PUBLIC_SUBNET = "10.231.9"
-#: Connects to ADDRESS PORT from inside a host and says "open", or "closed" and why.
+#: Connects to ADDRESS PORT from inside a host and says "open", or "closed" and why. A router drops what
+#: it does not let in, so "closed" is mostly a time-out: 1 s is ample, the public side has no emulated delay.
 PROBE = """
 import socket, sys
 try:
-    socket.create_connection((sys.argv[1], int(sys.argv[2])), timeout=3).close()
+    socket.create_connection((sys.argv[1], int(sys.argv[2])), timeout=1).close()
     print("open")
 except OSError as exc:
     print("closed", exc)
@@ -69,7 +70,7 @@ except (OSError, ssl.SSLError) as exc:
 """
 
 
-class Internet:
+class Internet(netns_support.Namespaces):
     """Public hosts and homes behind NAT (module docstring); a context manager that removes it all."""
 
     def __init__(self, public: list[str], homes: list[str], *, delay_ms: float = 60.0, jitter_ms: float = 20.0,
@@ -88,24 +89,8 @@ class Internet:
         }
         self.delay_ms, self.jitter_ms, self.loss = delay_ms, jitter_ms, loss
         self.report_dir = report_dir
-        self._made: list[str] = []
         self._links: dict[str, subprocess.Popen] = {}
-
-    def __enter__(self) -> Internet:
-        netns_support.remove_stale()
-        try:
-            self._build()
-        except BaseException:
-            self.close()
-            raise
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def _ns(self, name: str) -> None:
-        _ip("netns", "add", name)
-        self._made.append(name)
+        super().__init__()
 
     def _on_bridge(self, ns: str, port: str, address: str) -> None:
         _ip("-n", self.switch, "link", "add", port, "type", "veth", "peer", "name", "eth0", "netns", ns)
@@ -115,18 +100,18 @@ class Internet:
         _ip("-n", ns, "link", "set", "lo", "up")
 
     def _build(self) -> None:
-        self._ns(self.switch)
+        self._add_ns(self.switch)
         _ip("-n", self.switch, "link", "add", "br0", "type", "bridge")
         _ip("-n", self.switch, "link", "set", "br0", "up")
         for i, (ns, address) in enumerate(self.public.values()):
-            self._ns(ns)
+            self._add_ns(ns)
             self._on_bridge(ns, f"pub{i + 1}", address)
             # As the gateway's warning asks of the game's host (catchwater_msgs_py/wan.py, SEND_BUFFER_BYTES).
             cap = f"{SEND_BUFFER_BYTES}"
             self._exec(ns, ["sysctl", "-q", "-w", f"net.core.wmem_max={cap}", f"net.core.rmem_max={cap}"])
         for i, (name, home) in enumerate(self.homes.items()):
-            self._ns(home["router"])
-            self._ns(home["ns"])
+            self._add_ns(home["router"])
+            self._add_ns(home["ns"])
             self._on_bridge(home["router"], f"home{i + 1}", home["public"])
             _ip("-n", home["ns"], "link", "set", "lo", "up")
             self._start_link(name, home)
@@ -148,7 +133,8 @@ class Internet:
         self._links[name] = link
         line = link.stdout.readline().strip()
         if line != "ready":
-            raise RuntimeError(f"the link emulator of {name} did not start: {line!r} {link.stderr.read()[-2000:]}")
+            link.kill()
+            raise RuntimeError(f"the link emulator of {name} did not start: {line!r} {link.communicate()[1][-2000:]}")
 
     def _exec(self, ns: str, argv: list[str]) -> None:
         subprocess.run(self.run_in_ns(ns, argv), check=True, capture_output=True)
@@ -162,10 +148,11 @@ class Internet:
                 link.wait(10)
             except subprocess.TimeoutExpired:
                 link.kill()
+                link.wait(5)
+            link.stdout.close()
+            link.stderr.close()
         self._links.clear()
-        for name in reversed(self._made):
-            _ip("netns", "del", name, check=False)
-        self._made.clear()
+        super().close()
 
     # --- using it ---------------------------------------------------------------
 
@@ -220,3 +207,8 @@ class Internet:
         argv = [sys.executable, "-c", TLS_PROBE, address, str(port), str(certificate) if certificate else "-"]
         out = subprocess.run(self.run_in(source, argv), capture_output=True, text=True, timeout=30)
         return out.stdout.strip()
+
+    def listening(self, host: str) -> list[str]:
+        """The TCP and UDP sockets listening on ``host`` (``ss``), one line each."""
+        out = subprocess.run(self.run_in(host, ["ss", "-Htlnu"]), capture_output=True, text=True, check=True)
+        return [line for line in out.stdout.splitlines() if line.strip()]
