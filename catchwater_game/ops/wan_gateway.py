@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import os
 import queue
+import signal
 import struct
 import subprocess
 import sys
@@ -177,7 +178,7 @@ class InnerGateway(Node):
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             env=outer_environment(port, public, wan_tls.ensure_server_certificate(signing.key_dir())),
-            preexec_fn=on_parent_death(15),
+            preexec_fn=on_parent_death(signal.SIGTERM),
         )
         self._pipe = FramePipe(self._outer.stdout, self._outer.stdin, self._outer_gone)
         self._commands = self.create_publisher(PlayerCommand, topics.COMMAND, qos.for_topic(topics.COMMAND))
