@@ -217,7 +217,7 @@ def _wan_environment(env: dict[str, str], remote: str) -> dict[str, str]:
     env[PROFILE_VARIABLE] = cw_wan.PROFILE_NAME
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
     if "FASTRTPS_DEFAULT_PROFILES_FILE" not in env or env.get("CATCHWATER_OWNS_PROFILE") == "1":
-        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(cw_wan.client_profile_file(address, port, tls=certificate))
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(cw_wan.client_profile_file(address, port, certificate))
         env["CATCHWATER_OWNS_PROFILE"] = "1"
     env[DISCOVERY_RANGE] = "SUBNET"
     env.update(cw_wan.PUBLICATION_MODE)

@@ -89,9 +89,9 @@ _TCP_OPTIONS = f"<sendBufferSize>{SEND_BUFFER_BYTES}</sendBufferSize><enable_tcp
 PUBLICATION_MODE = {"RMW_FASTRTPS_PUBLICATION_MODE": "ASYNCHRONOUS"}
 
 
-def _discovery(lease_s: int = LEASE_S) -> str:
+def _discovery() -> str:
     return (
-        f"<leaseDuration><sec>{lease_s}</sec><nanosec>0</nanosec></leaseDuration>"
+        f"<leaseDuration><sec>{LEASE_S}</sec><nanosec>0</nanosec></leaseDuration>"
         f"<leaseAnnouncement><sec>{ANNOUNCE_S}</sec><nanosec>0</nanosec></leaseAnnouncement>"
     )
 
@@ -142,14 +142,14 @@ def _client_tls(certificate: Path) -> str:
     )
 
 
-def server_profile(port: int, public_address: str | None = None, tls: tuple[Path, Path] | None = None) -> str:
-    """The gateway's outer participant: discovery server, TCP listening on ``port`` (every interface).
-    ``public_address``: the address players reach, when it is not one of this host's own (a router that
-    forwards the port); announced in the locators so that clients connect to it. ``tls``: (certificate,
-    key) of the game's host: the port then speaks TLS only."""
+def server_profile(port: int, tls: tuple[Path, Path], public_address: str | None = None) -> str:
+    """The gateway's outer participant: discovery server, TCP listening on ``port`` (every interface), TLS
+    only with ``tls``, the game host's (certificate, key). ``public_address``: the address players reach,
+    when it is not one of this host's own (a router that forwards the port); announced in the locators so
+    that clients connect to it."""
     wan = f"<wan_addr>{escape(public_address)}</wan_addr>" if public_address else ""
-    secure = _server_tls(*tls) if tls else ""
-    transport = f"<type>TCPv4</type>{_TCP_OPTIONS}{wan}<listening_ports><port>{port}</port></listening_ports>{secure}"
+    listening = f"<listening_ports><port>{port}</port></listening_ports>"
+    transport = f"<type>TCPv4</type>{_TCP_OPTIONS}{wan}{listening}{_server_tls(*tls)}"
     rtps = (
         f"<prefix>{SERVER_PREFIX}</prefix><builtin><discovery_config><discoveryProtocol>SERVER</discoveryProtocol>"
         f"{_discovery()}</discovery_config><metatrafficUnicastLocatorList>"
@@ -158,18 +158,16 @@ def server_profile(port: int, public_address: str | None = None, tls: tuple[Path
     return _profile(transport, rtps)
 
 
-def client_profile(address: str, port: int, *, super_client: bool = False, tls: Path | None = None) -> str:
+def client_profile(address: str, port: int, tls: Path) -> str:
     """A player's (or spectator's) participant: TCP, no listening port, a client of the server at
-    ``address:port``. ``super_client``: it also learns of the endpoints it does not match (the doctor and the
-    recorder list the whole graph). ``tls``: the game host's certificate, the only one it trusts."""
-    protocol = "SUPER_CLIENT" if super_client else "CLIENT"
+    ``address:port``, trusting ``tls``, the game host's certificate, and nothing else."""
     rtps = (
-        f"<builtin><discovery_config><discoveryProtocol>{protocol}</discoveryProtocol><discoveryServersList>"
+        "<builtin><discovery_config><discoveryProtocol>CLIENT</discoveryProtocol><discoveryServersList>"
         f'<RemoteServer prefix="{SERVER_PREFIX}"><metatrafficUnicastLocatorList>{_locator(address, port)}'
         f"</metatrafficUnicastLocatorList></RemoteServer></discoveryServersList>{_discovery()}"
         "</discovery_config></builtin>"
     )
-    return _profile(f"<type>TCPv4</type>{_TCP_OPTIONS}{_client_tls(tls) if tls else ''}", rtps)
+    return _profile(f"<type>TCPv4</type>{_TCP_OPTIONS}{_client_tls(tls)}", rtps)
 
 
 def profile_dir() -> Path:
@@ -192,12 +190,10 @@ def write_profile(text: str, name: str) -> Path:
     return path
 
 
-def client_profile_file(address: str, port: int, *, super_client: bool = False, tls: Path | None = None) -> Path:
-    kind = "super-client" if super_client else "client"
-    text = client_profile(address, port, super_client=super_client, tls=tls)
-    return write_profile(text, f"{kind}-{address}-{port}{'-tls' if tls else ''}")
+def client_profile_file(address: str, port: int, tls: Path) -> Path:
+    return write_profile(client_profile(address, port, tls), f"client-{address}-{port}")
 
 
-def server_profile_file(port: int, public_address: str | None = None, tls: tuple[Path, Path] | None = None) -> Path:
-    suffix = (f"-{public_address}" if public_address else "") + ("-tls" if tls else "")
-    return write_profile(server_profile(port, public_address, tls), f"server-{port}{suffix}")
+def server_profile_file(port: int, tls: tuple[Path, Path], public_address: str | None = None) -> Path:
+    suffix = f"-{public_address}" if public_address else ""
+    return write_profile(server_profile(port, tls, public_address), f"server-{port}{suffix}")

@@ -63,11 +63,12 @@ def test_the_mode_travels_to_child_processes_and_gives_way_to_an_explicit_lan_mo
 
 
 def test_the_server_listens_on_its_one_port_and_announces_a_public_address_when_given():
-    root = _profile(wan.server_profile_file(7411))
+    tls = wan_tls.ensure_server_certificate(key_dir())
+    root = _profile(wan.server_profile_file(7411, tls))
     assert _texts(root, "type") == ["TCPv4"] and _texts(root, "port")[0] == "7411"
     assert _texts(root, "discoveryProtocol") == ["SERVER"] and _texts(root, "prefix") == [wan.SERVER_PREFIX]
     assert not list(root.iter(NS + "wan_addr"))
-    forwarded = _profile(wan.server_profile_file(7411, "198.51.100.4"))
+    forwarded = _profile(wan.server_profile_file(7411, tls, "198.51.100.4"))
     assert _texts(forwarded, "wan_addr") == ["198.51.100.4"]
     env_ = wan_gateway.outer_environment(7411, None, wan_tls.ensure_server_certificate(key_dir()))
     assert env_[env.PROFILE_VARIABLE] == "wan" and env.DISCOVERY_SERVER not in env_

@@ -182,8 +182,7 @@ def tcp_probe(address: str, port: int, tries: int = PINGS) -> tuple[list[float],
 def _wan_report(out) -> str | None:
     """The internet part of the diagnosis (``--wan HOST:PORT``): the port's reach and round trip. Returns the
     advice when the port cannot be reached (then DDS cannot either), else None."""
-    address, _, port_text = os.environ.get(wan.WAN_VARIABLE, "").rpartition(":")
-    port = int(port_text)
+    address, port = wan.parse_remote(os.environ[wan.WAN_VARIABLE])
     times, why = tcp_probe(address, port)
     if times:
         out(f"Game host's port {address}:{port} (TCP): reachable, round trip {statistics.median(times):.1f} ms "

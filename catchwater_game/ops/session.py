@@ -36,8 +36,8 @@ from catchwater_game.ops.launcher import (
 from catchwater_game.ops.params import demo_params_file, merged_params, write_params
 from catchwater_game.ops.watcher import Watcher, watch
 from catchwater_game.players.bots import STRATEGIES
-from catchwater_msgs_py import topics
-from catchwater_trust import signing, wan_tls
+from catchwater_msgs_py import topics, wan
+from catchwater_trust import signing
 from viz import rrd_files
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
@@ -271,12 +271,12 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
     if getattr(args, "wan", None) is not None:
         specs.append(wan_gateway_spec(args.wan, args.wan_address))
         where = args.wan_address or "THIS_HOST"
-        keys = signing.key_dir()
-        certificate, _key = wan_tls.ensure_server_certificate(keys)
         launcher.say(
             "wan", f"players join over the internet with --wan {where}:{args.wan} (forward TCP port {args.wan})"
         )
-        launcher.say("wan", f"each needs {certificate.name}, game.pub, sim.pub and game-x25519.pub from {keys}/")
+        # The gateway makes the certificate there on its first start (catchwater_trust/wan_tls.py).
+        need = f"{wan.TLS_CERTIFICATE_NAME}, game.pub, sim.pub and game-x25519.pub"
+        launcher.say("wan", f"each needs {need} from {signing.key_dir()}/")
     watcher = Watcher("up")
     launcher.on_stop(watcher.close)
     try:

@@ -173,11 +173,12 @@ class InnerGateway(Node):
         self._particle_period = 1.0 / rate if rate > 0 else float("inf")
         self._closing = False
         self._last_particles = -float("inf")
+        outer_env = outer_environment(port, public, wan_tls.ensure_server_certificate(signing.key_dir()))
         self._outer = subprocess.Popen(
             [sys.executable, "-m", "catchwater_game.ops.wan_gateway", OUTER_FLAG],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
-            env=outer_environment(port, public, wan_tls.ensure_server_certificate(signing.key_dir())),
+            env=outer_env,
             preexec_fn=on_parent_death(signal.SIGTERM),
         )
         self._pipe = FramePipe(self._outer.stdout, self._outer.stdin, self._outer_gone)
@@ -188,7 +189,7 @@ class InnerGateway(Node):
                 msg_type, topic, lambda raw, c=channel: self._out(c, raw), qos.reader(topic), raw=True
             )
         threading.Thread(target=self._read, name="wan-inner-reader", daemon=True).start()
-        asked = host_network.profile_buffer_sizes(cw_wan.server_profile_file(port, public))  # the buffers alone
+        asked = host_network.profile_buffer_sizes(outer_env["FASTRTPS_DEFAULT_PROFILES_FILE"])
         short = host_network.buffer_warning(asked, what=host_network.WAN_SHORT)
         if short:
             self.get_logger().warning(short)
@@ -251,7 +252,7 @@ def outer_environment(port: int, public_address: str | None, tls: tuple[Path, Pa
     """The outer half's environment: the WAN server profile (TLS with ``tls``, the host's certificate and
     key), no other discovery setting."""
     env = {k: v for k, v in os.environ.items() if k not in (*cw_env.DISCOVERY_VARIABLES, cw_wan.WAN_VARIABLE)}
-    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(cw_wan.server_profile_file(port, public_address, tls))
+    env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(cw_wan.server_profile_file(port, tls, public_address))
     env["CATCHWATER_OWNS_PROFILE"] = "0"
     env[cw_env.PROFILE_VARIABLE] = cw_wan.PROFILE_NAME
     env[cw_env.DISCOVERY_RANGE] = "SUBNET"  # LOCALHOST would add a UDP transport; TCP is all it speaks
