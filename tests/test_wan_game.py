@@ -64,7 +64,7 @@ def test_a_game_over_the_internet_behind_nat(net, spawn, ros_env, tmp_path):
     assert re.search(r"Game host's port [\d.]+:7411 \(TCP\): reachable, round trip \d+\.\d ms", played.doctor), (
         played.doctor
     )
-    assert re.search(r"^  /wan_gateway +on ", played.doctor, re.M), played.doctor
+    assert re.search(r"^  /wan_gateway +on the game's host [\d.]+:7411$", played.doctor, re.M), played.doctor
     assert "The game is seen and answers" in played.doctor, played.doctor
 
     # No Catchwater process at home listens on anything (p2's own service aside): they only connect out.

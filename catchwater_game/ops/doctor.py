@@ -255,7 +255,10 @@ def run(args, out=print) -> int:
     game = next((n for n in nodes if n.name == game_name), None)
     out(f"Nodes on domain {domain}: {len(nodes)}")
     for n in nodes:
-        out(f"  {n.namespace.rstrip('/')}/{n.name:<20} on {_host_of(n, heard, mine, me)}")
+        # Over the internet the one node seen is the gateway, on the host given to --wan (its participant
+        # prefix is fixed, so the prefix says nothing about its host).
+        where = f"the game's host {os.environ[wan.WAN_VARIABLE]}" if over_internet else _host_of(n, heard, mine, me)
+        out(f"  {n.namespace.rstrip('/')}/{n.name:<20} on {where}")
     out(f"Catchwater topics: {len(catchwater)}")
     for topic, (pubs, subs) in sorted(catchwater.items()):
         out(f"  {topic:<28} published by {', '.join(pubs) or 'nobody'}; read by {', '.join(subs) or 'nobody'}")
