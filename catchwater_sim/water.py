@@ -67,6 +67,10 @@ UNOWNED = 2**32
 MOUTH_SECTIONS = 16
 #: Spacings of air kept above the rain slab at the top of the fluid's box.
 RAIN_MARGIN_SPACINGS = 2
+#: Least distance between two raindrops as they are made, in kernel radii h (1): beyond h they are no SPH
+#: pair, and the tenth more keeps the drag step's rounding from making them one; each then flies free
+#: (:mod:`catchwater_sim.sph.spacing`).
+RAIN_GAP = 1.1
 #: The game's tally waits, after the rain's duration, until all but ``SimConfig.tally_settled_fraction`` of
 #: the rain that fell has landed (on the ground, or lost), so that water still running down a long network
 #: counts ...
@@ -146,11 +150,12 @@ class Water:
             raise InvalidWorld(f"world revision {world.revision}: {exc}") from None
         self.transducers = TransducerAverage(config.transducer_tau_s)
         top = extent[2] + headroom - self.params.spacing
-        self.rain = Rain((extent[0], extent[1]), top, self.params.terminal_speed, self.particle_volume)
+        gap = RAIN_GAP * self.params.support_radius
+        self.rain = Rain((extent[0], extent[1]), top, self.params.terminal_speed, self.particle_volume, gap)
         self.reemitter = ReEmitter(self.params.spacing, self.params.max_speed)
         self.streams = StreamTags()
         self._seed = config.seed
-        self._rng = np.random.default_rng(self._seed)
+        self._rain_rng, self._outlet_rng = _random_streams(self._seed)
         self._zone_particles: Counter = Counter()
         self._pipe_delivered: dict[int, float] = {}
         self._pipe_unowned = 0.0
@@ -188,7 +193,7 @@ class Water:
         intensity = intensity_mm_h if intensity_mm_h > 0 else self.config.rain_intensity_mm_h
         if self.rain.control(raining, intensity * MM_PER_H_IN_M_PER_S, duration_s, key):
             self._seed = seed if seed > 0 else self.config.seed
-            self._rng = np.random.default_rng(self._seed)
+            self._rain_rng, self._outlet_rng = _random_streams(self._seed)
 
     def set_world(self, world: WorldSpec) -> None:
         """Switch to a new world revision (between frames); on invalid input nothing changes."""
@@ -249,8 +254,8 @@ class Water:
         """Advance one frame of ``frame_dt`` s (see the module docstring)."""
         dt = self.frame_dt
         clock = time.perf_counter()
-        rain_pos, rain_vel = self.rain.particles(dt, self._rng)
-        back_pos, back_vel = self.reemitter.particles(dt, self._rng)
+        rain_pos, rain_vel = self.rain.particles(dt, self._rain_rng, self.fluid.positions)
+        back_pos, back_vel = self.reemitter.particles(dt, self._outlet_rng)
         positions = np.concatenate([rain_pos, back_pos])
         velocities = np.concatenate([rain_vel, back_vel])
         if len(positions):
@@ -447,7 +452,14 @@ class Water:
         self.rain.control(r.raining, r.rate_m_s, r.duration_s, r.key)
         self.rain.elapsed_s = r.elapsed_s
         self._seed = r.seed
-        self._rng = np.random.default_rng([r.seed, state.frame])
+        self._rain_rng, self._outlet_rng = _random_streams(r.seed, state.frame)
+
+
+def _random_streams(*key: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The rain's and the outlets' random sources, seeded from ``key``: apart, so that the same rain falls
+    whatever is built under it (a structure's outlets draw numbers too), and two structures are compared
+    under one rain."""
+    return np.random.default_rng([*key, 0]), np.random.default_rng([*key, 1])
 
 
 def warm_up(config: SimConfig, frames: int = 45) -> None:

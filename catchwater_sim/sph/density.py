@@ -248,12 +248,28 @@ def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
                     for cz in range(iz_lo, iz_hi):
                         for cy in range(max(iy - 1, 0), min(iy + 2, ny)):
                             row = nx * (cy + ny * cz)
-                            for b in range(boundary_cell_start[row + x_lo], boundary_cell_start[row + x_hi + 1]):
+                            # The same two passes as the fluid rows: distances in SIMD, then the few hits.
+                            first, length = _row_span(boundary_cell_start, row, x_lo, x_hi)
+                            if length > r2_row.shape[0]:
+                                r2_row = np.empty(2 * np.int64(length))
+                                hit_row = np.empty(2 * np.int64(length), dtype=np.uint64)
+                            for k in range(length):
+                                b = first + k
                                 dx = xi - bx[b]
                                 dy = yi - by[b]
                                 dz = zi - bz[b]
-                                r2 = dx * dx + dy * dy + dz * dz
-                                if r2 < h2 and dx * bnx[b] + dy * bny[b] + dz * bnz[b] >= facing:
+                                r2_row[k] = dx * dx + dy * dy + dz * dz
+                            hits = 0
+                            for k in range(length):
+                                hit_row[hits] = k
+                                hits += np.int64(r2_row[k] < h2)
+                            for m in range(hits):
+                                b = first + hit_row[m]
+                                dx = xi - bx[b]
+                                dy = yi - by[b]
+                                dz = zi - bz[b]
+                                if dx * bnx[b] + dy * bny[b] + dz * bnz[b] >= facing:
+                                    r2 = r2_row[hit_row[m]]
                                     b_density += boundary_mass[b] * poly6(r2, h)
                                     r = math.sqrt(r2)
                                     b_moment += boundary_mass[b] * (h - r) * (h - r) * r

@@ -214,7 +214,6 @@ class Fluid:
         self._crowd_start = np.zeros(int(np.prod(self._crowd_dims)) + 1, dtype=np.int64)
         self._crowd_keys = np.zeros(cap, dtype=np.int64)
         self._crowd_order = np.zeros(cap, dtype=np.int64)
-        self._occupied = np.zeros(int(np.prod(self._crowd_dims)), dtype=np.uint8)
 
         self._accounts = Accounts()
         self._emitters: dict[int, Emitter] = {}
@@ -477,10 +476,9 @@ class Fluid:
                 self._append(*emitter.sample(count, dt, self._rng))
         lap("emit")
 
-        if self._n_free:
-            # A free drop that another particle may have come within reach of rejoins the substeps here.
-            self._rejoin_touched()
         self._sort_into_grid()
+        if self._n_free and self._rejoin_touched():
+            self._sort_into_grid()  # with the drops that rejoined, in the order a single sort gives
         n = self._n
         lap("grid")
 
@@ -595,11 +593,12 @@ class Fluid:
         self._vel, self._vel_spare = self._vel_spare, self._vel
         self._ids, self._ids_spare = self._ids_spare, self._ids
 
-    def _rejoin_touched(self) -> None:
-        """Free drops with a particle of the substeps in one of the 27 coarse cells around them rejoin them."""
-        origin, inverse, dims = self.bounds_min, 1.0 / self._crowd_cell, self._crowd_dims
-        flight.occupy(self._pos, self._n, origin, inverse, dims, self._occupied)
-        flight.contacts(self._free_pos, self._n_free, origin, inverse, dims, self._occupied, self._free_flag)
+    def _rejoin_touched(self) -> bool:
+        """Free drops within h of a particle of the substeps (sorted into the grid) rejoin them, at the end of
+        the arrays; returns whether any did."""
+        reach = self._h * (1.0 + flight.DISTANCE_SLACK)
+        if not flight.touching(self._free_pos, self._n_free, self._pos, self._grid, reach, self._free_flag):
+            return False
         self._n, self._n_free = flight.rejoin(
             self._free_flag,
             self._n_free,
@@ -613,6 +612,7 @@ class Fluid:
             self._density,
             self._lone_density,
         )
+        return True
 
     def _take_free(self, substeps: int, dt: float) -> None:
         """Move the particles that meet nothing in the next ``substeps`` substeps out of the arrays, into the

@@ -17,7 +17,7 @@ the frame's end. The result is the SPH's own, not an approximation of it:
   where it started; two drops whose starts are more than h plus both deviations apart are never within h
   of each other at a substep's start (:func:`crowded`).
 - **Everything else** moves with the SPH, so it is checked as it moves: at each substep, after the grid is
-  built, a free drop with any bound particle (or a newly emitted one) within h of it (:func:`contacts`)
+  built, a free drop with any bound particle (or a newly emitted one) within h of it (:func:`touching`)
   rejoins the SPH at once, with the state the SPH would have given it so far.
 
 A drop that rejoins sits at the end of the arrays instead of among its cell's particles, which changes
@@ -200,27 +200,38 @@ def crowded(positions, n, free, deviation, h, cell_size, origin, dims, keys, cel
 
 
 @njit(cache=True)
-def occupy(positions, n, origin, inverse_cell, dims, occupied):
-    """occupied[c] = 1 for every cell (of the coarse grid: edge ≥ h) holding one of particles [0, n); 0 elsewhere."""
-    occupied[:] = 0
-    for i in range(n):
-        occupied[_cell(positions[0, i], positions[1, i], positions[2, i], origin, inverse_cell, dims)] = 1
-
-
-@njit(cache=True)
-def contacts(free_positions, n_free, origin, inverse_cell, dims, occupied, touched):
-    """touched[f] = 1 where a cell of ``occupied`` (:func:`occupy`) is among the 27 around free particle f: then
-    a particle may be within h of it (the cells are at least h wide), and it rejoins the substeps; else 0."""
+def touching(free_positions, n_free, positions, grid, reach, touched):
+    """touched[f] = 1 where a particle of the substeps lies within ``reach`` (m, at most the grid's cell edge) of
+    free drop f, else 0; returns how many are touched. positions (3, ≥n) are sorted into ``grid``
+    (:class:`grid.Grid`) as the density pass reads them, so every pair it could find is among the 27 cells
+    searched here. Serial, and a drop's search ends at its first hit: most drops see empty rows only."""
+    x, y, z = positions[0], positions[1], positions[2]
+    cell_start, origin, inverse, dims = grid.cell_start, grid.origin, grid.inverse_cell_size, grid.dims
     nx, ny, nz = dims[0], dims[1], dims[2]
+    reach2 = reach * reach
+    count = 0
     for f in range(n_free):
-        c = _cell(free_positions[0, f], free_positions[1, f], free_positions[2, f], origin, inverse_cell, dims)
-        cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
+        fx, fy, fz = free_positions[0, f], free_positions[1, f], free_positions[2, f]
+        ix = cell_coordinate(fx, origin[0], inverse, nx)
+        iy = cell_coordinate(fy, origin[1], inverse, ny)
+        iz = cell_coordinate(fz, origin[2], inverse, nz)
+        x_lo, x_hi = max(ix - 1, 0), min(ix + 1, nx - 1)
         hit = 0
-        for oz in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for oy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for ox in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    hit |= occupied[ox + nx * (oy + ny * oz)]
+        for cz in range(max(iz - 1, 0), min(iz + 2, nz)):
+            for cy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                row = nx * (cy + ny * cz)
+                for j in range(cell_start[row + x_lo], cell_start[row + x_hi + 1]):
+                    dx, dy, dz = x[j] - fx, y[j] - fy, z[j] - fz
+                    if dx * dx + dy * dy + dz * dz < reach2:
+                        hit = 1
+                        break
+                if hit:
+                    break
+            if hit:
+                break
         touched[f] = hit
+        count += hit
+    return count
 
 
 @njit(cache=True)
