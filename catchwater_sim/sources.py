@@ -137,7 +137,6 @@ class Rain:
         velocities[:, 2] = -self.speed_m_s
         return positions, velocities
 
-
     def _draw(self, count: int, depth: float, rng: np.random.Generator) -> np.ndarray:
         """``count`` positions uniform in the slab of ``depth`` m under the top."""
         draws = rng.random((count, 3))
