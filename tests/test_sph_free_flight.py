@@ -119,6 +119,49 @@ def test_rain_in_free_flight_is_the_full_solvers_rain_bit_for_bit():
     assert ledger == full_ledger
 
 
+def test_rain_landing_on_zones_lands_in_free_flight_as_the_full_solver_delivers_it():
+    """Ground of two delivering zones and a solid strip: drops landing on a zone are delivered in the frame
+    and to the zone the full solver delivers them to, every frame, and they land from free flight; the
+    positions of every drop still in the air match to the bit."""
+    size = (2.0, 2.0, 6.0)
+    zones = np.full((4, 4), 7)  # cells of 0.5 m: zone 7 at x < 1 m, zone 9 beyond, a solid strip across both
+    zones[2:, :] = 9
+    zones[:, 1] = -1
+    runs = []
+    for free_flight in (True, False):
+        fluid = _air(free_flight, size)
+        fluid.set_ground_zones(zones, 0.5)
+        rng = np.random.default_rng(11)
+        _rain(fluid, 400, rng, size)
+        frames, ledgers, free = [], [], []
+        for _ in range(24):
+            free.append(fluid.step_frame(FRAME).free)
+            frames.append(_by_id(fluid))
+            ledgers.append(fluid.ledger)
+        runs.append((frames, ledgers, free))
+    (with_free, ledgers, free), (full, full_ledgers, _) = runs
+    assert ledgers == full_ledgers
+    assert ledgers[-1].delivered[7] > 50 and ledgers[-1].delivered[9] > 20  # most of the rain landed
+    for a, b in zip(with_free, full, strict=True):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_a_lone_drop_lands_on_a_zone_from_free_flight_in_the_frame_the_full_solver_delivers_it():
+    frames = {}
+    for free_flight in (True, False):
+        fluid = _air(free_flight)
+        fluid.set_ground_zones(np.full((2, 2), 3), 1.0)
+        fluid.add_particles([[1.3, 0.7, 2.0]], [[0.0, 0.0, -PARAMS.terminal_speed]])
+        stats = []
+        while fluid.count:
+            stats.append(fluid.step_frame(FRAME))
+        frames[free_flight] = stats
+        assert fluid.ledger.delivered == {3: 1}
+    assert len(frames[True]) == len(frames[False]) == math.ceil(2.0 / PARAMS.terminal_speed / FRAME)
+    assert [s.free for s in frames[True]] == [1] * len(frames[True])  # the landing frame too: never in the SPH
+
+
 def _pool(free_flight: bool) -> Fluid:
     """A block of water at rest in a 1 m square tank, and a column of drops falling into it at the rain's speed."""
     size = (1.0, 1.0, 3.0)

@@ -199,6 +199,10 @@ class Fluid:
         self._free_ids = np.zeros(cap, dtype=np.int64)
         self._free_flag = np.zeros(cap, dtype=np.uint8)
         self._deviation = np.zeros(cap)
+        #: Per particle of the plan, then per free drop: the substep it lands in (0: none) and the zone.
+        self._landing = np.zeros((2, cap), dtype=np.int32)
+        self._free_landing = np.zeros((2, cap), dtype=np.int32)
+        self._landings = np.zeros(1, dtype=np.int64)
         self._free_acc = np.zeros(cap)
         self._drag_coefficient = p.gravity / (p.terminal_speed * p.terminal_speed)
         #: A lone drop's density (its own kernel share, as the density pass computes it) and its air drag.
@@ -445,8 +449,8 @@ class Fluid:
         self._take_free(substeps, dt)
         free = self._n_free
         stage_ms["grid"] += 1e3 * (time.perf_counter() - clock)
-        for _ in range(substeps):
-            self._substep(dt, stage_ms)
+        for substep in range(1, substeps + 1):
+            self._substep(substep, dt, stage_ms)
         self._return_free()
         n = self._n
         return FrameStats(
@@ -460,7 +464,7 @@ class Fluid:
             free=free,
         )
 
-    def _substep(self, dt: float, stage_ms: dict[str, float]) -> None:
+    def _substep(self, substep: int, dt: float, stage_ms: dict[str, float]) -> None:
         p = self.params
         clock = time.perf_counter()
 
@@ -553,6 +557,7 @@ class Fluid:
             )
             free_most = float(self._free_acc[: self._n_free].max())
             self._last_max_acceleration = max(self._last_max_acceleration, free_most)
+            self._land_free(substep)
         lap("integrate")
 
         collide(
@@ -605,6 +610,7 @@ class Fluid:
             self._free_pos,
             self._free_vel,
             self._free_ids,
+            self._free_landing,
             self._n,
             self._pos,
             self._vel,
@@ -641,8 +647,11 @@ class Fluid:
             self.bounds_min,
             self.bounds_max,
             flight.DEVIATION_CAP * self._h,
+            self._ground,
             self._free_flag,
             self._deviation,
+            self._landing[0],
+            self._landing[1],
         )
         flight.crowded(
             self._pos,
@@ -664,12 +673,28 @@ class Fluid:
         self._free_pos[:, :m] = self._pos[:, :n][:, free]
         self._free_vel[:, :m] = self._vel[:, :n][:, free]
         self._free_ids[:m] = self._ids[:n][free]
+        self._free_landing[:, :m] = self._landing[:, :n][:, free]
+        self._landings = np.bincount(self._free_landing[0, :m], minlength=substeps + 1)
         kept = ~free
         b = n - m
         self._pos[:, :b] = self._pos[:, :n][:, kept]
         self._vel[:, :b] = self._vel[:, :n][:, kept]
         self._ids[:b] = self._ids[:n][kept]
         self._n, self._n_free = b, m
+
+    def _land_free(self, substep: int) -> None:
+        """Book the free drops that land on a delivering zone in this substep (their plan) and drop them."""
+        if self._landings[substep] == 0:
+            return
+        delivered = np.zeros(len(self._zone_ids), dtype=np.int64)
+        self._n_free = flight.land(
+            substep, self._n_free, self._free_pos, self._free_vel, self._free_ids, self._free_landing, delivered
+        )
+        accounts = self._accounts
+        for dense in np.flatnonzero(delivered):
+            zone_id = int(self._zone_ids[dense])
+            accounts.delivered[zone_id] += int(delivered[dense])
+            accounts.untaken_zones[zone_id] += int(delivered[dense])
 
     def _return_free(self) -> None:
         """Put every free particle back at the end of the arrays (the frame's end)."""

@@ -34,6 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .collide import ground_zone
 from .grid import cell_coordinate
 from .integrate import velocity_step
 
@@ -105,8 +106,11 @@ def plan(
     bounds_lo,
     bounds_hi,
     deviation_cap,
+    ground,
     free,
     deviation,
+    landing,
+    landing_zone,
 ):
     """free[i] = 1 where particle i, flying free for ``substeps`` substeps of ``dt``, meets no wall, sink,
     ground or box edge (see the module docstring); deviation[i] (m): how far its path leaves a fall at
@@ -115,28 +119,51 @@ def plan(
     The path's box is checked as a whole: every fluid-grid cell it overlaps must be free of ``blocked``
     (:func:`blocked_cells`), every substep's end above the ground and inside the world box (a segment
     between two such ends is too). A particle with ``neighbours`` (the last substep's neighbour count, ≥ n
-    entries) is left out at once. positions, velocities (3, ≥n)."""
+    entries) is left out at once. positions, velocities (3, ≥n).
+
+    A drop whose step crosses the ground where a zone delivers it (``ground``, a :class:`collide.GroundZones`)
+    lands in free flight: the collisions would find that crossing, at the same point, and nothing nearer
+    (the path's box holds no wall), so landing[i] is that substep (1-based; 0: it does not land this frame)
+    and landing_zone[i] the zone's dense index; its path ends there. Solid ground has boundary particles, so
+    a drop near it is blocked and stays in the SPH, which bounces it."""
     nx, ny = grid_dims[0], grid_dims[1]
     for i in range(n):
         x, y, z = positions[0, i], positions[1, i], positions[2, i]
         free[i] = 0
         deviation[i] = 0.0
+        landing[i] = 0
         if neighbours[i] > 0 or blocked[_cell(x, y, z, grid_origin, inverse_h, grid_dims)]:
             continue  # in the water or at a wall now: it stays (the cheap answer for most of a pool)
         ux, uy, uz = velocities[0, i], velocities[1, i], velocities[2, i]
         x0, y0, z0 = x, y, z
         lo_x, lo_y, lo_z, hi_x, hi_y, hi_z = x, y, z, x, y, z
         worst = 0.0
+        lands = False
+        steady = False
         for k in range(1, substeps + 1):
-            ux, uy, uz, _ = _fly(ux, uy, uz, dt, gravity, drag_coefficient, drag_weight, max_speed)
+            if not steady:
+                # Most rain is at its terminal speed to the bit, where a step leaves the velocity as it is.
+                vx, vy, vz, _ = _fly(ux, uy, uz, dt, gravity, drag_coefficient, drag_weight, max_speed)
+                steady = vx == ux and vy == uy and vz == uz
+                ux, uy, uz = vx, vy, vz
+            px, py, pz = x, y, z
             x, y, z = x + ux * dt, y + uy * dt, z + uz * dt
             lo_x, lo_y, lo_z = min(lo_x, x), min(lo_y, y), min(lo_z, z)
             hi_x, hi_y, hi_z = max(hi_x, x), max(hi_y, y), max(hi_z, z)
             ez = z - (z0 - fall_speed * (k * dt))
             worst = max(worst, (x - x0) * (x - x0) + (y - y0) * (y - y0) + ez * ez)
+            if z < 0.0:
+                # The ground crossing as collide.nearest_crossing and collide.collide compute it.
+                alpha = min(max(pz / (pz - z), 0.0), 1.0)
+                zone = ground_zone(px + alpha * (x - px), py + alpha * (y - py), ground)
+                if zone >= 0:
+                    lands = True
+                    landing[i] = k
+                    landing_zone[i] = zone
+                break
         deviation[i] = math.sqrt(worst)
-        ok = deviation[i] <= deviation_cap and lo_z >= 0.0
-        ok = ok and bounds_lo[0] <= lo_x and bounds_lo[1] <= lo_y and bounds_lo[2] <= lo_z
+        ok = deviation[i] <= deviation_cap and (lands or lo_z >= 0.0)
+        ok = ok and bounds_lo[0] <= lo_x and bounds_lo[1] <= lo_y and (lands or bounds_lo[2] <= lo_z)
         ok = ok and hi_x <= bounds_hi[0] and hi_y <= bounds_hi[1] and hi_z <= bounds_hi[2]
         if ok:
             first = _cell(lo_x, lo_y, lo_z, grid_origin, inverse_h, grid_dims)
@@ -149,6 +176,8 @@ def plan(
                         if blocked[cx + nx * (cy + ny * cz)]:
                             ok = False
         free[i] = 1 if ok else 0
+        if not ok:
+            landing[i] = 0
 
 
 @njit(cache=True)
@@ -235,9 +264,23 @@ def touching(free_positions, n_free, positions, grid, reach, touched):
 
 
 @njit(cache=True)
-def rejoin(touched, n_free, free_positions, free_velocities, free_ids, n, positions, velocities, ids, density, lone):
+def rejoin(
+    touched,
+    n_free,
+    free_positions,
+    free_velocities,
+    free_ids,
+    free_landing,
+    n,
+    positions,
+    velocities,
+    ids,
+    density,
+    lone,
+):
     """Move the touched free particles to the end of the substeps' arrays (from index n, density ``lone``), in
-    order, and close up the free store; returns (new n, new n_free). Serial: one pass over the store."""
+    order, and close up the free store (its landing plan (2, ≥n_free) int32 too); returns (new n, new n_free).
+    Serial: one pass over the store."""
     kept = 0
     for f in range(n_free):
         if touched[f]:
@@ -253,8 +296,30 @@ def rejoin(touched, n_free, free_positions, free_velocities, free_ids, n, positi
                     free_positions[d, kept] = free_positions[d, f]
                     free_velocities[d, kept] = free_velocities[d, f]
                 free_ids[kept] = free_ids[f]
+                free_landing[0, kept] = free_landing[0, f]
+                free_landing[1, kept] = free_landing[1, f]
             kept += 1
     return n, kept
+
+
+@njit(cache=True)
+def land(substep, n_free, free_positions, free_velocities, free_ids, free_landing, delivered):
+    """Take the free drops that land in ``substep`` (their plan, :func:`plan`) out of the store, adding one to
+    ``delivered`` (zones,) int64 at each one's zone, and close up the store; returns the new n_free."""
+    kept = 0
+    for f in range(n_free):
+        if free_landing[0, f] == substep:
+            delivered[free_landing[1, f]] += 1
+            continue
+        if kept != f:
+            for d in range(3):
+                free_positions[d, kept] = free_positions[d, f]
+                free_velocities[d, kept] = free_velocities[d, f]
+            free_ids[kept] = free_ids[f]
+            free_landing[0, kept] = free_landing[0, f]
+            free_landing[1, kept] = free_landing[1, f]
+        kept += 1
+    return kept
 
 
 @njit(cache=True)
