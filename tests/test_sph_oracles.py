@@ -18,7 +18,7 @@ from catchwater_sim.sph.density import (
 )
 from catchwater_sim.sph.fluid import MIN_GRADIENT_MOMENT
 from catchwater_sim.sph.forces import pair_forces, surface_tension
-from catchwater_sim.sph.grid import Grid, assign_cells, counting_sort, gather_float, gather_int
+from catchwater_sim.sph.grid import Grid, assign_cells, counting_sort, gather_float, gather_int, insert_sorted
 from catchwater_sim.sph.integrate import symplectic_euler
 from catchwater_sim.sph.kernels import poly6
 from catchwater_sim.sph.params import SPHParams
@@ -68,6 +68,35 @@ def test_counting_sort_and_gather_match_stable_argsort():
     gathered_ids = np.zeros_like(ids)
     gather_int(ids, order, count, gathered_ids)
     np.testing.assert_array_equal(gathered_ids, ids[expected_order])
+
+
+@pytest.mark.parametrize("added", [1, 7, 60])
+def test_particles_inserted_after_a_sort_land_where_a_sort_of_all_puts_them(added):
+    """Particles appended to sorted ones (drops rejoining a substep) and merged in: positions, velocities, ids
+    and cell_start as a stable counting sort of the whole array gives, including cells past the last one."""
+    rng = np.random.default_rng(added)
+    count = 400
+    positions = np.ascontiguousarray((LOW + rng.random((count + added, 3)) * (HIGH - LOW) * 1.1 - 0.01).T)
+    velocities = rng.normal(size=(3, count + added))
+    ids = rng.permutation(count + added).astype(np.int64)
+    keys = np.zeros(count + added, dtype=np.int64)
+    order = np.zeros(count + added, dtype=np.int64)
+    # The first ``count`` sorted as the fluid holds them, the rest appended unsorted.
+    assign_cells(*positions, count, LOW, 1.0 / H, DIMS, keys)
+    head = np.argsort(keys[:count], kind="stable")
+    positions[:, :count], velocities[:, :count], ids[:count] = positions[:, head], velocities[:, head], ids[head]
+    cell_start = np.zeros(N_CELLS + 1, dtype=np.int32)
+    assign_cells(*positions, count, LOW, 1.0 / H, DIMS, keys)
+    counting_sort(keys, count, N_CELLS, cell_start, order)
+    # What one sort of all of them gives.
+    expected_start = np.zeros(N_CELLS + 1, dtype=np.int32)
+    assign_cells(*positions, count + added, LOW, 1.0 / H, DIMS, keys)
+    counting_sort(keys, count + added, N_CELLS, expected_start, order)
+    expected = positions[:, order].copy(), velocities[:, order].copy(), ids[order].copy()
+    insert_sorted(count, count + added, positions, velocities, ids, LOW, 1.0 / H, DIMS, cell_start, keys)
+    np.testing.assert_array_equal(cell_start, expected_start)
+    for got, want in zip((positions, velocities, ids), expected, strict=True):
+        np.testing.assert_array_equal(got, want)
 
 
 def floor_boundary(depth: float = 0.0):

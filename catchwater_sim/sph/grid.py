@@ -123,3 +123,59 @@ def compact(status, n, positions, velocities, density, neighbour_count, ids, cou
             ids[kept] = ids[i]
         kept += 1
     return kept
+
+
+@njit(cache=True)
+def insert_sorted(first_new, n, positions, velocities, ids, origin, inverse_cell_size, dims, cell_start, keys):
+    """Merge particles [first_new, n), appended after particles sorted into the grid, into their cells: the
+    arrays and ``cell_start`` become what a stable :func:`counting_sort` of all n (and the gathers) would give,
+    the appended particles after their cell's earlier ones. For the few free drops that rejoin a substep
+    after the sort: one pass back over the particles after the first cell they enter and over the cells
+    from it, where a sort passes three times over every cell. keys (≥n,) int64 scratch."""
+    m = n - first_new
+    if m <= 0:
+        return
+    nx, ny, nz = dims[0], dims[1], dims[2]
+    new_keys = np.empty(m, dtype=np.int64)
+    for t in range(m):
+        i = first_new + t
+        ix = cell_coordinate(positions[0, i], origin[0], inverse_cell_size, nx)
+        iy = cell_coordinate(positions[1, i], origin[1], inverse_cell_size, ny)
+        iz = cell_coordinate(positions[2, i], origin[2], inverse_cell_size, nz)
+        new_keys[t] = ix + nx * (iy + ny * iz)
+    rank = np.argsort(new_keys, kind="mergesort")  # stable: equal keys keep their order
+    held_pos = np.empty((3, m))
+    held_vel = np.empty((3, m))
+    held_ids = np.empty(m, dtype=np.int64)
+    for t in range(m):
+        i = first_new + rank[t]
+        for d in range(3):
+            held_pos[d, t] = positions[d, i]
+            held_vel[d, t] = velocities[d, i]
+        held_ids[t] = ids[i]
+        keys[t] = new_keys[rank[t]]
+    # Back to front: an existing particle moves up by the number of new ones in cells before or at its own.
+    write = n - 1
+    read = first_new - 1
+    for t in range(m - 1, -1, -1):
+        end = cell_start[keys[t] + 1]  # the old end of the new particle's cell
+        while read >= end:
+            for d in range(3):
+                positions[d, write] = positions[d, read]
+                velocities[d, write] = velocities[d, read]
+            ids[write] = ids[read]
+            write -= 1
+            read -= 1
+        for d in range(3):
+            positions[d, write] = held_pos[d, t]
+            velocities[d, write] = held_vel[d, t]
+        ids[write] = held_ids[t]
+        write -= 1
+    # cell_start[c] grows by the number of new particles in cells before c.
+    t = 0
+    added = 0
+    for c in range(keys[0] + 1, cell_start.shape[0]):
+        while t < m and keys[t] < c:
+            added += 1
+            t += 1
+        cell_start[c] += added
