@@ -23,7 +23,6 @@ from enum import Enum
 import numpy as np
 
 from catchwater_sim.sph.emitters import DiscEmitter
-from catchwater_sim.sph.spacing import hard_core
 
 #: Horizontal speed (m/s) of water spilling over a rim: enough to clear a 2 cm wall in one frame, small
 #: against the fall.
@@ -39,10 +38,6 @@ def _empty() -> tuple[np.ndarray, np.ndarray]:
 
 #: Rain time closer than this to the duration counts as the whole duration, s.
 DURATION_TOLERANCE_S = 1e-9
-#: Rounds of candidates drawn for the drops of a frame before the rest are placed without the gap (a rain
-#: so dense that the gap cannot be kept: over 0.3 of the slab's volume taken); each round draws twice the
-#: drops still wanted.
-SPACING_ROUNDS = 8
 
 
 class Rain:
@@ -53,18 +48,8 @@ class Rain:
     duration, and a last, shorter share of a frame rains only the time that was left.
     """
 
-    def __init__(
-        self,
-        footprint_m: tuple[float, float],
-        top_m: float,
-        speed_m_s: float,
-        particle_volume: float,
-        gap_m: float = 0.0,
-    ):
+    def __init__(self, footprint_m: tuple[float, float], top_m: float, speed_m_s: float, particle_volume: float):
         self.footprint_m = (float(footprint_m[0]), float(footprint_m[1]))
-        #: Least distance (m) between two drops as they are made, and from the drops already falling near the
-        #: top (:mod:`catchwater_sim.sph.spacing`); 0: uniformly at random.
-        self.gap_m = float(gap_m)
         self.top_m = float(top_m)
         self.speed_m_s = float(speed_m_s)
         self.particle_volume = float(particle_volume)
@@ -119,11 +104,8 @@ class Rain:
             self.key = key
         return fresh
 
-    def particles(
-        self, dt: float, rng: np.random.Generator, falling: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """This frame's rain drops: positions and velocities (K, 3), m and m/s, at least ``gap_m`` apart
-        and from every drop of ``falling`` ((M, 3) m, the particles near the top; None: none)."""
+    def particles(self, dt: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """This frame's rain drops: positions and velocities (K, 3), m and m/s."""
         if not self.active:
             return _empty()
         span = dt if self.duration_s <= 0 else min(dt, self.duration_s - self.elapsed_s)
@@ -132,43 +114,14 @@ class Rain:
         count = int(self._carry)
         self._carry -= count
         self.count += count
-        positions = self._placed(count, self.speed_m_s * dt, rng, falling)
-        velocities = np.zeros((count, 3))
-        velocities[:, 2] = -self.speed_m_s
-        return positions, velocities
-
-    def _draw(self, count: int, depth: float, rng: np.random.Generator) -> np.ndarray:
-        """``count`` positions uniform in the slab of ``depth`` m under the top."""
         draws = rng.random((count, 3))
         positions = np.empty((count, 3))
         positions[:, 0] = draws[:, 0] * self.footprint_m[0]
         positions[:, 1] = draws[:, 1] * self.footprint_m[1]
-        positions[:, 2] = self.top_m - draws[:, 2] * depth
-        return positions
-
-    def _placed(self, count: int, depth: float, rng: np.random.Generator, falling: np.ndarray | None) -> np.ndarray:
-        """``count`` drops in the slab, kept ``gap_m`` apart by a hard-core selection of uniform candidates;
-        after SPACING_ROUNDS rounds any still missing are placed without it, so the rain's volume is exact."""
-        if self.gap_m <= 0.0 or count == 0:
-            return self._draw(count, depth, rng)
-        low = np.array([0.0, 0.0, self.top_m - depth])
-        high = np.array([self.footprint_m[0], self.footprint_m[1], self.top_m])
-        near = np.zeros((0, 3)) if falling is None else np.asarray(falling, dtype=np.float64).reshape(-1, 3)
-        near = near[near[:, 2] >= low[2] - self.gap_m]
-        chosen: list[np.ndarray] = []
-        wanted = count
-        for _ in range(SPACING_ROUNDS):
-            candidates = self._draw(2 * wanted, depth, rng)
-            kept = np.empty(len(candidates), dtype=np.int64)
-            taken = hard_core(candidates, wanted, self.gap_m, near, low, high, kept)
-            chosen.append(candidates[kept[:taken]])
-            near = np.concatenate([near, chosen[-1]])
-            wanted -= taken
-            if wanted == 0:
-                break
-        if wanted:
-            chosen.append(self._draw(wanted, depth, rng))
-        return np.concatenate(chosen)
+        positions[:, 2] = self.top_m - draws[:, 2] * self.speed_m_s * dt
+        velocities = np.zeros((count, 3))
+        velocities[:, 2] = -self.speed_m_s
+        return positions, velocities
 
 
 class Shape(Enum):

@@ -67,10 +67,6 @@ UNOWNED = 2**32
 MOUTH_SECTIONS = 16
 #: Spacings of air kept above the rain slab at the top of the fluid's box.
 RAIN_MARGIN_SPACINGS = 2
-#: Least distance between two raindrops as they are made, in kernel radii h (1): beyond h they are no SPH
-#: pair, and the tenth more keeps the drag step's rounding from making them one; each then flies free
-#: (:mod:`catchwater_sim.sph.spacing`).
-RAIN_GAP = 1.1
 #: The game's tally waits, after the rain's duration, until all but ``SimConfig.tally_settled_fraction`` of
 #: the rain that fell has landed (on the ground, or lost), so that water still running down a long network
 #: counts ...
@@ -150,8 +146,7 @@ class Water:
             raise InvalidWorld(f"world revision {world.revision}: {exc}") from None
         self.transducers = TransducerAverage(config.transducer_tau_s)
         top = extent[2] + headroom - self.params.spacing
-        gap = RAIN_GAP * self.params.support_radius
-        self.rain = Rain((extent[0], extent[1]), top, self.params.terminal_speed, self.particle_volume, gap)
+        self.rain = Rain((extent[0], extent[1]), top, self.params.terminal_speed, self.particle_volume)
         self.reemitter = ReEmitter(self.params.spacing, self.params.max_speed)
         self.streams = StreamTags()
         self._seed = config.seed
@@ -254,7 +249,7 @@ class Water:
         """Advance one frame of ``frame_dt`` s (see the module docstring)."""
         dt = self.frame_dt
         clock = time.perf_counter()
-        rain_pos, rain_vel = self.rain.particles(dt, self._rain_rng, self.fluid.positions)
+        rain_pos, rain_vel = self.rain.particles(dt, self._rain_rng)
         back_pos, back_vel = self.reemitter.particles(dt, self._outlet_rng)
         positions = np.concatenate([rain_pos, back_pos])
         velocities = np.concatenate([rain_vel, back_vel])

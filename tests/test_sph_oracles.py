@@ -70,6 +70,19 @@ def test_counting_sort_and_gather_match_stable_argsort():
     np.testing.assert_array_equal(gathered_ids, ids[expected_order])
 
 
+def test_counting_sort_of_a_sparse_grid_matches_stable_argsort():
+    """Rain in a big world: most blocks of the running sum empty, keys at both ends and in one block's edge."""
+    rng = np.random.default_rng(8)
+    n_keys = 100 * 100 * 10 + 37  # not a whole number of blocks
+    keys = np.concatenate([rng.integers(0, n_keys, 300), [0, n_keys - 1, 63, 64, 64, 127]]).astype(np.int64)
+    cell_start = np.full(n_keys + 1, 12345, dtype=np.int32)  # whatever the last step left
+    order = np.zeros(len(keys), dtype=np.int64)
+    counting_sort(keys, len(keys), n_keys, cell_start, order)
+    expected_start, expected_order = reference.counting_sort(keys, n_keys)
+    np.testing.assert_array_equal(cell_start, expected_start)
+    np.testing.assert_array_equal(order, expected_order)
+
+
 @pytest.mark.parametrize("added", [1, 7, 60])
 def test_particles_inserted_after_a_sort_land_where_a_sort_of_all_puts_them(added):
     """Particles appended to sorted ones (drops rejoining a substep) and merged in: positions, velocities, ids

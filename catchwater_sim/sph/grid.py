@@ -58,23 +58,41 @@ def assign_cells(x, y, z, n, origin, inverse_cell_size, dims, keys):
         keys[i] = ix + nx * (iy + ny * iz)
 
 
+#: Cells per block of the counting sort's running sum (a power of two): a block with no particle is filled with
+#: the sum so far in one vectorised store instead of a dependent add per cell.
+SORT_BLOCK = 32
+_SORT_SHIFT = SORT_BLOCK.bit_length() - 1
+
+
 @njit(cache=True)
 def counting_sort(keys, n, n_keys, cell_start, order):
     """Stable counting sort of keys[:n] in [0, n_keys): order[k] = index of the k-th particle in key order.
 
     cell_start: (n_keys + 1,) int32 or int64 output; the particles of cell c are
-    order[cell_start[c]:cell_start[c+1]]. Three passes over the cells (clear, count, running sum), one
-    over the particles, which walks backwards with cell_start[c] as the fill cursor from the end of
-    cell c down to its start. The passes over the cells dominate in a sparse world (410 000 cells
-    for 10 000 drops of rain), so the array is int32 where the caller allows it.
+    order[cell_start[c]:cell_start[c+1]]. The running sum over the cells dominates in a sparse world
+    (410 000 cells for 10 000 drops of rain), so it goes by blocks of SORT_BLOCK cells: an empty block is
+    filled with the sum so far, and only the cells of occupied blocks are counted and summed one by one.
+    The particles are then placed walking backwards, with cell_start[c] as the fill cursor from the end of
+    cell c down to its start. cell_start is int32 where the caller allows it (half the memory to fill).
     """
-    cell_start[:] = 0
+    n_blocks = (n_keys + SORT_BLOCK - 1) >> _SORT_SHIFT
+    occupied = np.zeros(n_blocks, dtype=np.uint8)
+    for i in range(n):
+        occupied[keys[i] >> _SORT_SHIFT] = 1
+    for b in range(n_blocks):
+        if occupied[b]:
+            cell_start[b << _SORT_SHIFT : min((b + 1) << _SORT_SHIFT, n_keys)] = 0
     for i in range(n):
         cell_start[keys[i]] += 1
     running = 0
-    for c in range(n_keys):
-        running += cell_start[c]
-        cell_start[c] = running
+    for b in range(n_blocks):
+        lo, hi = b << _SORT_SHIFT, min((b + 1) << _SORT_SHIFT, n_keys)
+        if occupied[b]:
+            for c in range(lo, hi):
+                running += cell_start[c]
+                cell_start[c] = running
+        else:
+            cell_start[lo:hi] = running
     cell_start[n_keys] = n
     for i in range(n - 1, -1, -1):
         k = keys[i]
