@@ -202,14 +202,6 @@ class Fluid:
         #: Per particle of the plan, then per free drop: the substep it lands in (0: none) and the zone.
         self._landing = np.zeros((2, cap), dtype=np.int32)
         self._free_landing = np.zeros((2, cap), dtype=np.int32)
-        #: The store keeps its order for the frame: a drop that rejoins or lands is marked gone, and the live
-        #: ones go back at the frame's end. _n_free counts the store's slots, _free_live the drops still in it.
-        self._free_gone = np.zeros(cap, dtype=np.uint8)
-        self._free_live = 0
-        #: Store index of each particle of the frame's start (−1: not free), and the coarse grid's order.
-        self._free_slot = np.zeros(cap, dtype=np.int64)
-        self._crowd_sorted = np.zeros(cap, dtype=np.int64)
-        self._substep_start = 0.0
         self._landings = np.zeros(1, dtype=np.int64)
         self._free_acc = np.zeros(cap)
         self._drag_coefficient = p.gravity / (p.terminal_speed * p.terminal_speed)
@@ -411,7 +403,7 @@ class Fluid:
     def _append(self, pos: np.ndarray, vel: np.ndarray) -> int:
         """Store as many of the new particles as the budget allows; the ledger records all of them."""
         wanted = len(pos)
-        taken = min(wanted, self.capacity - self._n - self._free_live)
+        taken = min(wanted, self.capacity - self._n - self._n_free)
         self._accounts.emitted += wanted
         self._accounts.refused += wanted - taken
         lo, hi = self._n, self._n + taken
@@ -458,7 +450,6 @@ class Fluid:
         free = self._n_free
         stage_ms["grid"] += 1e3 * (time.perf_counter() - clock)
         for substep in range(1, substeps + 1):
-            self._substep_start = (substep - 1) * dt
             self._substep(substep, dt, stage_ms)
         self._return_free()
         n = self._n
@@ -490,7 +481,7 @@ class Fluid:
         lap("emit")
 
         self._sort_into_grid()
-        if self._free_live:
+        if self._n_free:
             sorted_count = self._n
             if self._rejoin_touched():
                 # The drops that rejoined go into their cells, as a sort of all would put them.
@@ -566,11 +557,10 @@ class Fluid:
             self._acc_magnitude,
         )
         self._last_max_acceleration = float(self._acc_magnitude[:n].max()) if n else 0.0
-        if self._free_live:
+        if self._n_free:
             flight.advance(
                 self._free_pos,
                 self._free_vel,
-                self._free_gone,
                 self._n_free,
                 dt,
                 p.gravity,
@@ -579,7 +569,7 @@ class Fluid:
                 p.max_speed,
                 self._free_acc,
             )
-            free_most = float(self._free_acc[: self._n_free].max())  # 0 for the drops gone
+            free_most = float(self._free_acc[: self._n_free].max())
             self._last_max_acceleration = max(self._last_max_acceleration, free_most)
             self._land_free(substep)
         lap("integrate")
@@ -626,31 +616,15 @@ class Fluid:
         """Free drops within h of a particle of the substeps (sorted into the grid) rejoin them, at the end of
         the arrays; returns whether any did."""
         reach = self._h * (1.0 + flight.DISTANCE_SLACK)
-        touched = flight.touching(
-            self._pos,
-            self._n,
-            self._free_pos,
-            self._free_gone,
-            self._free_slot,
-            self._crowd_sorted,
-            self._crowd_start,
-            self.bounds_min,
-            1.0 / self._crowd_cell,
-            self._crowd_dims,
-            self.params.terminal_speed * self._substep_start,
-            reach,
-            self._free_flag[: self._n_free],
-        )
-        if not touched:
+        if not flight.touching(self._free_pos, self._n_free, self._pos, self._grid, reach, self._free_flag):
             return False
-        self._free_live -= touched
-        self._n = flight.rejoin(
+        self._n, self._n_free = flight.rejoin(
             self._free_flag,
             self._n_free,
             self._free_pos,
             self._free_vel,
             self._free_ids,
-            self._free_gone,
+            self._free_landing,
             self._n,
             self._pos,
             self._vel,
@@ -664,7 +638,7 @@ class Fluid:
         """Move the particles that meet nothing in the next ``substeps`` substeps out of the arrays, into the
         free store (:mod:`free_flight`), keeping the others' order."""
         n = self._n
-        self._n_free = self._free_live = 0
+        self._n_free = 0
         if not self.free_flight or n == 0:
             return
         p = self.params
@@ -705,14 +679,11 @@ class Fluid:
             self._crowd_keys,
             self._crowd_start,
             self._crowd_order,
-            self._crowd_sorted,
         )
         free = self._free_flag[:n].astype(bool)
         m = int(free.sum())
         if m == 0:
             return
-        self._free_slot[:n] = np.where(free, np.cumsum(free) - 1, -1)
-        self._free_gone[:m] = 0
         self._free_pos[:, :m] = self._pos[:, :n][:, free]
         self._free_vel[:, :m] = self._vel[:, :n][:, free]
         self._free_ids[:m] = self._ids[:n][free]
@@ -723,14 +694,16 @@ class Fluid:
         self._pos[:, :b] = self._pos[:, :n][:, kept]
         self._vel[:, :b] = self._vel[:, :n][:, kept]
         self._ids[:b] = self._ids[:n][kept]
-        self._n, self._n_free, self._free_live = b, m, m
+        self._n, self._n_free = b, m
 
     def _land_free(self, substep: int) -> None:
         """Book the free drops that land on a delivering zone in this substep (their plan) and drop them."""
         if self._landings[substep] == 0:
             return
         delivered = np.zeros(len(self._zone_ids), dtype=np.int64)
-        self._free_live -= flight.land(substep, self._n_free, self._free_gone, self._free_landing, delivered)
+        self._n_free = flight.land(
+            substep, self._n_free, self._free_pos, self._free_vel, self._free_ids, self._free_landing, delivered
+        )
         accounts = self._accounts
         for dense in np.flatnonzero(delivered):
             zone_id = int(self._zone_ids[dense])
@@ -739,14 +712,13 @@ class Fluid:
 
     def _return_free(self) -> None:
         """Put every free particle back at the end of the arrays (the frame's end)."""
-        n, k = self._n, self._free_live
-        live = self._free_gone[: self._n_free] == 0
-        self._pos[:, n : n + k] = self._free_pos[:, : self._n_free][:, live]
-        self._vel[:, n : n + k] = self._free_vel[:, : self._n_free][:, live]
-        self._ids[n : n + k] = self._free_ids[: self._n_free][live]
+        n, k = self._n, self._n_free
+        self._pos[:, n : n + k] = self._free_pos[:, :k]
+        self._vel[:, n : n + k] = self._free_vel[:, :k]
+        self._ids[n : n + k] = self._free_ids[:k]
         self._density[n : n + k] = self._lone_density
         self._lists.fluid_count[n : n + k] = 0
-        self._n, self._n_free, self._free_live = n + k, 0, 0
+        self._n, self._n_free = n + k, 0
 
     @staticmethod
     def _unit_groups() -> int:

@@ -181,13 +181,11 @@ def plan(
 
 
 @njit(cache=True)
-def crowded(positions, n, free, deviation, h, cell_size, origin, dims, keys, cell_start, order, sorted_index):
+def crowded(positions, n, free, deviation, h, cell_size, origin, dims, keys, cell_start, order):
     """Clear free[i] where another free particle k starts closer than h + deviation[i] + deviation[k]
     (both then stay in the SPH). ``cell_size`` ≥ h + 2 × the largest deviation, so the 27 cells around
-    each particle hold every such k. keys, order (≥n,) int64 are work arrays; the coarse grid of the
-    particles free on entry is left in cell_start (n_cells + 1,) int64 and sorted_index (≥n,) int64 (the
-    particles of cell c are sorted_index[cell_start[c]:cell_start[c + 1]]) for :func:`touching`. Serial: a
-    few hundred nanoseconds a free particle, and the result is order-free anyway."""
+    each particle hold every such k. keys, order (≥n,) int64 and cell_start (n_cells + 1,) int64 are work
+    arrays. Serial: a few hundred nanoseconds a free particle, and the result is order-free anyway."""
     n_cells = dims[0] * dims[1] * dims[2]
     inverse = 1.0 / cell_size
     count = 0
@@ -201,6 +199,7 @@ def crowded(positions, n, free, deviation, h, cell_size, origin, dims, keys, cel
         cell_start[keys[j] + 1] += 1
     for c in range(n_cells):
         cell_start[c + 1] += cell_start[c]
+    sorted_index = np.empty(count, dtype=np.int64)
     fill = cell_start[:-1].copy()
     for j in range(count):
         sorted_index[fill[keys[j]]] = order[j]
@@ -230,48 +229,59 @@ def crowded(positions, n, free, deviation, h, cell_size, origin, dims, keys, cel
 
 
 @njit(cache=True)
-def touching(
-    positions, n, free_positions, gone, slot, sorted_index, cell_start, origin, inverse_cell, dims, lift, reach, touched
-):
-    """touched[f] = 1 for each free drop f (not ``gone``) within ``reach`` (m) of one of particles [0, n) of the
-    substeps, else 0; returns how many are touched.
-
-    Searched from the particles of the substeps, which are fewer than the drops, in the drops' coarse grid
-    of the frame's start (:func:`crowded`: cells at least h + 2 × DEVIATION_CAP · h wide, slot[i] the store
-    index of start particle i or −1). A free drop keeps within its deviation of a fall at the rain's speed
-    from where it started, so a particle now within reach of it lies within a cell of the drop's start once
-    lifted by that fall (``lift``, m: the rain's speed times the time since the frame's start): the 27
-    coarse cells around the lifted particle hold every drop it can touch. Serial."""
+def touching(free_positions, n_free, positions, grid, reach, touched):
+    """touched[f] = 1 where a particle of the substeps lies within ``reach`` (m, at most the grid's cell edge) of
+    free drop f, else 0; returns how many are touched. positions (3, ≥n) are sorted into ``grid``
+    (:class:`grid.Grid`) as the density pass reads them, so every pair it could find is among the 27 cells
+    searched here. Serial, and a drop's search ends at its first hit: most drops see empty rows only."""
+    x, y, z = positions[0], positions[1], positions[2]
+    cell_start, origin, inverse, dims = grid.cell_start, grid.origin, grid.inverse_cell_size, grid.dims
     nx, ny, nz = dims[0], dims[1], dims[2]
     reach2 = reach * reach
-    for f in range(touched.shape[0]):
-        touched[f] = 0
     count = 0
-    for j in range(n):
-        px, py, pz = positions[0, j], positions[1, j], positions[2, j]
-        c = _cell(px, py, pz + lift, origin, inverse_cell, dims)
-        cx, cy, cz = c % nx, (c // nx) % ny, c // (nx * ny)
-        x_lo, x_hi = max(cx - 1, 0), min(cx + 1, nx - 1)
-        for oz in range(max(cz - 1, 0), min(cz + 2, nz)):
-            for oy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                row = nx * (oy + ny * oz)
-                for s in range(cell_start[row + x_lo], cell_start[row + x_hi + 1]):
-                    f = slot[sorted_index[s]]
-                    if f < 0 or gone[f] or touched[f]:
-                        continue
-                    dx, dy, dz = free_positions[0, f] - px, free_positions[1, f] - py, free_positions[2, f] - pz
+    for f in range(n_free):
+        fx, fy, fz = free_positions[0, f], free_positions[1, f], free_positions[2, f]
+        ix = cell_coordinate(fx, origin[0], inverse, nx)
+        iy = cell_coordinate(fy, origin[1], inverse, ny)
+        iz = cell_coordinate(fz, origin[2], inverse, nz)
+        x_lo, x_hi = max(ix - 1, 0), min(ix + 1, nx - 1)
+        hit = 0
+        for cz in range(max(iz - 1, 0), min(iz + 2, nz)):
+            for cy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                row = nx * (cy + ny * cz)
+                for j in range(cell_start[row + x_lo], cell_start[row + x_hi + 1]):
+                    dx, dy, dz = x[j] - fx, y[j] - fy, z[j] - fz
                     if dx * dx + dy * dy + dz * dz < reach2:
-                        touched[f] = 1
-                        count += 1
+                        hit = 1
+                        break
+                if hit:
+                    break
+            if hit:
+                break
+        touched[f] = hit
+        count += hit
     return count
 
 
 @njit(cache=True)
 def rejoin(
-    touched, n_free, free_positions, free_velocities, free_ids, gone, n, positions, velocities, ids, density, lone
+    touched,
+    n_free,
+    free_positions,
+    free_velocities,
+    free_ids,
+    free_landing,
+    n,
+    positions,
+    velocities,
+    ids,
+    density,
+    lone,
 ):
-    """Copy the touched free drops to the end of the substeps' arrays (from index n, density ``lone``), in store
-    order, and mark them ``gone`` from the store (which keeps its order for the frame); returns the new n."""
+    """Move the touched free particles to the end of the substeps' arrays (from index n, density ``lone``), in
+    order, and close up the free store (its landing plan (2, ≥n_free) int32 too); returns (new n, new n_free).
+    Serial: one pass over the store."""
+    kept = 0
     for f in range(n_free):
         if touched[f]:
             for d in range(3):
@@ -279,32 +289,44 @@ def rejoin(
                 velocities[d, n] = free_velocities[d, f]
             ids[n] = free_ids[f]
             density[n] = lone
-            gone[f] = 1
             n += 1
-    return n
+        else:
+            if kept != f:
+                for d in range(3):
+                    free_positions[d, kept] = free_positions[d, f]
+                    free_velocities[d, kept] = free_velocities[d, f]
+                free_ids[kept] = free_ids[f]
+                free_landing[0, kept] = free_landing[0, f]
+                free_landing[1, kept] = free_landing[1, f]
+            kept += 1
+    return n, kept
 
 
 @njit(cache=True)
-def land(substep, n_free, gone, free_landing, delivered):
-    """Mark ``gone`` the free drops that land in ``substep`` (their plan, :func:`plan`), adding one to
-    ``delivered`` (zones,) int64 at each one's zone; returns how many landed."""
-    count = 0
+def land(substep, n_free, free_positions, free_velocities, free_ids, free_landing, delivered):
+    """Take the free drops that land in ``substep`` (their plan, :func:`plan`) out of the store, adding one to
+    ``delivered`` (zones,) int64 at each one's zone, and close up the store; returns the new n_free."""
+    kept = 0
     for f in range(n_free):
-        if not gone[f] and free_landing[0, f] == substep:
+        if free_landing[0, f] == substep:
             delivered[free_landing[1, f]] += 1
-            gone[f] = 1
-            count += 1
-    return count
+            continue
+        if kept != f:
+            for d in range(3):
+                free_positions[d, kept] = free_positions[d, f]
+                free_velocities[d, kept] = free_velocities[d, f]
+            free_ids[kept] = free_ids[f]
+            free_landing[0, kept] = free_landing[0, f]
+            free_landing[1, kept] = free_landing[1, f]
+        kept += 1
+    return kept
 
 
 @njit(cache=True)
-def advance(positions, velocities, gone, n, dt, gravity, drag_coefficient, drag_weight, max_speed, acceleration):
-    """One substep of free flight for the drops [0, n) not ``gone``: velocities, then positions, in place; |a|
-    (m/s²) into ``acceleration`` for the time-step limit (0 for those gone)."""
+def advance(positions, velocities, n, dt, gravity, drag_coefficient, drag_weight, max_speed, acceleration):
+    """One substep of free flight for particles [0, n): velocities, then positions, in place; |a| (m/s²)
+    into ``acceleration`` for the time-step limit."""
     for i in range(n):
-        if gone[i]:
-            acceleration[i] = 0.0
-            continue
         ux, uy, uz, a = _fly(
             velocities[0, i], velocities[1, i], velocities[2, i], dt, gravity, drag_coefficient, drag_weight, max_speed
         )
