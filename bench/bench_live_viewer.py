@@ -158,6 +158,7 @@ def main() -> int:
                 up.wait(60)
             except subprocess.TimeoutExpired:
                 os.killpg(up.pid, 9)
+            published.executor.shutdown()  # before the context, or its spin thread dies with a traceback
             published.node.destroy_node()
             rclpy.shutdown()
         if not rows:
