@@ -264,6 +264,18 @@ def touching(free_positions, n_free, positions, grid, reach, touched):
 
 
 @njit(cache=True)
+def _move(f, to, free_positions, free_velocities, free_ids, free_landing):
+    """Move free drop f of the store to slot ``to`` (≤ f), closing up the store."""
+    if to != f:
+        for d in range(3):
+            free_positions[d, to] = free_positions[d, f]
+            free_velocities[d, to] = free_velocities[d, f]
+        free_ids[to] = free_ids[f]
+        free_landing[0, to] = free_landing[0, f]
+        free_landing[1, to] = free_landing[1, f]
+
+
+@njit(cache=True)
 def rejoin(
     touched,
     n_free,
@@ -291,13 +303,7 @@ def rejoin(
             density[n] = lone
             n += 1
         else:
-            if kept != f:
-                for d in range(3):
-                    free_positions[d, kept] = free_positions[d, f]
-                    free_velocities[d, kept] = free_velocities[d, f]
-                free_ids[kept] = free_ids[f]
-                free_landing[0, kept] = free_landing[0, f]
-                free_landing[1, kept] = free_landing[1, f]
+            _move(f, kept, free_positions, free_velocities, free_ids, free_landing)
             kept += 1
     return n, kept
 
@@ -311,13 +317,7 @@ def land(substep, n_free, free_positions, free_velocities, free_ids, free_landin
         if free_landing[0, f] == substep:
             delivered[free_landing[1, f]] += 1
             continue
-        if kept != f:
-            for d in range(3):
-                free_positions[d, kept] = free_positions[d, f]
-                free_velocities[d, kept] = free_velocities[d, f]
-            free_ids[kept] = free_ids[f]
-            free_landing[0, kept] = free_landing[0, f]
-            free_landing[1, kept] = free_landing[1, f]
+        _move(f, kept, free_positions, free_velocities, free_ids, free_landing)
         kept += 1
     return kept
 
