@@ -106,7 +106,7 @@ def test_particles_inserted_after_a_sort_land_where_a_sort_of_all_puts_them(adde
     assign_cells(*positions, count + added, LOW, 1.0 / H, DIMS, keys)
     counting_sort(keys, count + added, N_CELLS, expected_start, order)
     expected = positions[:, order].copy(), velocities[:, order].copy(), ids[order].copy()
-    insert_sorted(count, count + added, positions, velocities, ids, LOW, 1.0 / H, DIMS, cell_start, keys)
+    insert_sorted(count, count + added, positions, velocities, ids, LOW, 1.0 / H, DIMS, cell_start)
     np.testing.assert_array_equal(cell_start, expected_start)
     for got, want in zip((positions, velocities, ids), expected, strict=True):
         np.testing.assert_array_equal(got, want)

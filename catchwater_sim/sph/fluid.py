@@ -495,7 +495,6 @@ class Fluid:
                     1.0 / self._h,
                     self._grid_dims,
                     self._grid.cell_start,
-                    self._keys,
                 )
         n = self._n
         lap("grid")

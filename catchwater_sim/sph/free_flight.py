@@ -12,7 +12,8 @@ the frame's end. The result is the SPH's own, not an approximation of it:
   the drop's own path (:func:`plan`, the path integrated with the same arithmetic): at the start of every
   substep its cell must have no boundary particle within h (the density pass would skip the wall search
   there too), and every substep's segment must lie in surface bins that hold no triangle, stay above the
-  ground and inside the box — the collision query then finds no crossing.
+  ground and inside the box — the collision query then finds no crossing — or cross the ground where a
+  zone delivers it: the drop then lands from free flight (:func:`plan`, :func:`land`).
 - **Other free drops**: each drop's path stays within ``deviation`` of a fall at the rain's speed from
   where it started; two drops whose starts are more than h plus both deviations apart are never within h
   of each other at a substep's start (:func:`crowded`).
@@ -20,8 +21,9 @@ the frame's end. The result is the SPH's own, not an approximation of it:
   built, a free drop with any bound particle (or a newly emitted one) within h of it (:func:`touching`)
   rejoins the SPH at once, with the state the SPH would have given it so far.
 
-A drop that rejoins sits at the end of the arrays instead of among its cell's particles, which changes
-the order in which some pair sums are added: the physics is the same to rounding, and a run is still
+A drop that rejoins is merged into its cell after the particles already there (:func:`grid.insert_sorted`),
+not where a sort of the full solver would have left it, which changes the order in which some pair sums
+are added: the physics is the same to rounding, and a run is still
 reproducible bit for bit at any thread count. The kernels here are serial: they cost a few tens of
 nanoseconds a drop, the simulation runs on one thread by default, and a parallel kernel takes seconds
 longer to compile.
@@ -35,7 +37,7 @@ import numpy as np
 from numba import njit
 
 from .collide import ground_zone
-from .grid import cell_coordinate
+from .grid import cell_coordinate, cell_key
 from .integrate import velocity_step
 
 #: A drop whose path leaves a fall at the rain's speed by more than this many kernel radii stays in the SPH
@@ -44,15 +46,6 @@ DEVIATION_CAP = 0.25
 #: Relative slack on the pair distances (1), far above their rounding: a pair closer than h by any rounding
 #: counts as near, which only keeps a drop in the SPH.
 DISTANCE_SLACK = 1.0e-9
-
-
-@njit(cache=True)
-def _cell(x, y, z, origin, inverse_cell, dims):
-    """The cell of (x, y, z) as :func:`grid.assign_cells` computes it (clamped to the border cells)."""
-    ix = cell_coordinate(x, origin[0], inverse_cell, dims[0])
-    iy = cell_coordinate(y, origin[1], inverse_cell, dims[1])
-    iz = cell_coordinate(z, origin[2], inverse_cell, dims[2])
-    return ix + dims[0] * (iy + dims[1] * iz)
 
 
 @njit(cache=True)
@@ -132,7 +125,7 @@ def plan(
         free[i] = 0
         deviation[i] = 0.0
         landing[i] = 0
-        if neighbours[i] > 0 or blocked[_cell(x, y, z, grid_origin, inverse_h, grid_dims)]:
+        if neighbours[i] > 0 or blocked[cell_key(x, y, z, grid_origin, inverse_h, grid_dims)]:
             continue  # in the water or at a wall now: it stays (the cheap answer for most of a pool)
         ux, uy, uz = velocities[0, i], velocities[1, i], velocities[2, i]
         x0, y0, z0 = x, y, z
@@ -166,8 +159,8 @@ def plan(
         ok = ok and bounds_lo[0] <= lo_x and bounds_lo[1] <= lo_y and (lands or bounds_lo[2] <= lo_z)
         ok = ok and hi_x <= bounds_hi[0] and hi_y <= bounds_hi[1] and hi_z <= bounds_hi[2]
         if ok:
-            first = _cell(lo_x, lo_y, lo_z, grid_origin, inverse_h, grid_dims)
-            last = _cell(hi_x, hi_y, hi_z, grid_origin, inverse_h, grid_dims)
+            first = cell_key(lo_x, lo_y, lo_z, grid_origin, inverse_h, grid_dims)
+            last = cell_key(hi_x, hi_y, hi_z, grid_origin, inverse_h, grid_dims)
             ax, ay, az = first % nx, (first // nx) % ny, first // (nx * ny)
             bx, by, bz = last % nx, (last // nx) % ny, last // (nx * ny)
             for cz in range(az, bz + 1):
@@ -176,8 +169,6 @@ def plan(
                         if blocked[cx + nx * (cy + ny * cz)]:
                             ok = False
         free[i] = 1 if ok else 0
-        if not ok:
-            landing[i] = 0
 
 
 @njit(cache=True)
@@ -191,7 +182,7 @@ def crowded(positions, n, free, deviation, h, cell_size, origin, dims, keys, cel
     count = 0
     for i in range(n):
         if free[i]:
-            keys[count] = _cell(positions[0, i], positions[1, i], positions[2, i], origin, inverse, dims)
+            keys[count] = cell_key(positions[0, i], positions[1, i], positions[2, i], origin, inverse, dims)
             order[count] = i
             count += 1
     cell_start[:] = 0

@@ -42,6 +42,15 @@ def cell_coordinate(coordinate, origin, inverse_cell_size, cell_count):
     return index
 
 
+@njit(cache=True)
+def cell_key(x, y, z, origin, inverse_cell_size, dims):
+    """Key ix + nx (iy + ny iz) of the cell holding (x, y, z) (m), clamped to the border cells."""
+    ix = cell_coordinate(x, origin[0], inverse_cell_size, dims[0])
+    iy = cell_coordinate(y, origin[1], inverse_cell_size, dims[1])
+    iz = cell_coordinate(z, origin[2], inverse_cell_size, dims[2])
+    return ix + dims[0] * (iy + dims[1] * iz)
+
+
 @njit(cache=True, parallel=True)
 def assign_cells(x, y, z, n, origin, inverse_cell_size, dims, keys):
     """keys[i] = ix + nx (iy + ny iz), the cell of particle i.
@@ -50,12 +59,8 @@ def assign_cells(x, y, z, n, origin, inverse_cell_size, dims, keys):
     inverse_cell_size: 1/h (1/m); dims: (3,) int64 cell counts; keys: (≥n,) int64 output.
     Positions outside the grid are clamped to its border cells.
     """
-    nx, ny, nz = dims[0], dims[1], dims[2]
     for i in prange(n):
-        ix = cell_coordinate(x[i], origin[0], inverse_cell_size, nx)
-        iy = cell_coordinate(y[i], origin[1], inverse_cell_size, ny)
-        iz = cell_coordinate(z[i], origin[2], inverse_cell_size, nz)
-        keys[i] = ix + nx * (iy + ny * iz)
+        keys[i] = cell_key(x[i], y[i], z[i], origin, inverse_cell_size, dims)
 
 
 #: Cells per block of the counting sort's running sum (a power of two): a block with no particle is filled with
@@ -144,24 +149,21 @@ def compact(status, n, positions, velocities, density, neighbour_count, ids, cou
 
 
 @njit(cache=True)
-def insert_sorted(first_new, n, positions, velocities, ids, origin, inverse_cell_size, dims, cell_start, keys):
+def insert_sorted(first_new, n, positions, velocities, ids, origin, inverse_cell_size, dims, cell_start):
     """Merge particles [first_new, n), appended after particles sorted into the grid, into their cells: the
     arrays and ``cell_start`` become what a stable :func:`counting_sort` of all n (and the gathers) would give,
     the appended particles after their cell's earlier ones. For the few free drops that rejoin a substep
     after the sort: one pass back over the particles after the first cell they enter and over the cells
-    from it, where a sort passes three times over every cell. keys (≥n,) int64 scratch."""
+    from it, where a sort passes three times over every cell."""
     m = n - first_new
     if m <= 0:
         return
-    nx, ny, nz = dims[0], dims[1], dims[2]
     new_keys = np.empty(m, dtype=np.int64)
     for t in range(m):
         i = first_new + t
-        ix = cell_coordinate(positions[0, i], origin[0], inverse_cell_size, nx)
-        iy = cell_coordinate(positions[1, i], origin[1], inverse_cell_size, ny)
-        iz = cell_coordinate(positions[2, i], origin[2], inverse_cell_size, nz)
-        new_keys[t] = ix + nx * (iy + ny * iz)
+        new_keys[t] = cell_key(positions[0, i], positions[1, i], positions[2, i], origin, inverse_cell_size, dims)
     rank = np.argsort(new_keys, kind="mergesort")  # stable: equal keys keep their order
+    keys = new_keys[rank]
     held_pos = np.empty((3, m))
     held_vel = np.empty((3, m))
     held_ids = np.empty(m, dtype=np.int64)
@@ -171,7 +173,6 @@ def insert_sorted(first_new, n, positions, velocities, ids, origin, inverse_cell
             held_pos[d, t] = positions[d, i]
             held_vel[d, t] = velocities[d, i]
         held_ids[t] = ids[i]
-        keys[t] = new_keys[rank[t]]
     # Back to front: an existing particle moves up by the number of new ones in cells before or at its own.
     write = n - 1
     read = first_new - 1
