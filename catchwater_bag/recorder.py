@@ -122,12 +122,17 @@ class Recorder(Node):
 
     def _callback(self, topic: str):
         budget = self._budgets[topic]
+        first = True
 
         def on_message(data: bytes, info: dict) -> None:
+            nonlocal first
             if not budget.take(len(data)):
                 return
             received = int(info.get("received_timestamp") or time.time_ns())
             self.bag.write(topic, data, received, int(info.get("source_timestamp") or received))
+            if first:  # subscribing is not matching: this says the topic's data is in the bag
+                first = False
+                self.get_logger().info(f"first {topic} message recorded")
 
         return on_message
 

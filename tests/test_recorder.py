@@ -153,9 +153,10 @@ def test_up_with_record_leaves_a_bag_beside_the_recording(spawn, tmp_path):
 
     def started() -> bool:
         out = up.output()
-        return f"recording {topics.SIM_STATS}" in out and "logging to Rerun" in out
+        recorded = all(f"first {name} message recorded" in out for name in (topics.WORLD, topics.SIM_STATS))
+        return recorded and "logging to Rerun" in out
 
-    wait_until(started, 120, f"the bag to get the sim's topics and the bridge to log ({up.log_path})")
+    wait_until(started, 120, f"the bag to get the world and the sim's stats, the bridge to log ({up.log_path})")
     assert up.stop(timeout=60) == 0, up.output()[-3000:]
     info = bag.topics(tmp_path / "bag")
     assert {topics.WORLD, topics.GAME_STATE, topics.RAIN, topics.SIM_STATS} <= set(info), sorted(info)

@@ -100,6 +100,17 @@ def _revisions_at(bag_dir: Path, scores: dict[int, object]) -> dict[int, int]:
 # -- the bag ------------------------------------------------------------------------------------------
 
 
+def _same_from_both_first(recorded: list[int], probed: list[int], what: str) -> int:
+    """Checks that two readers of one reliable writer hold the same messages from the later one's first on;
+    returns how far apart (in the list's unit) their first messages are."""
+    assert recorded and probed, what
+    start = max(recorded[0], probed[0])
+    assert start in recorded and start in probed, f"{what}: {start} not heard by both readers"
+    tail = recorded[recorded.index(start) :]
+    assert tail == probed[probed.index(start) :], f"{what}: {len(tail)} recorded, {len(probed) - probed.index(start)} heard"
+    return start - min(recorded[0], probed[0])
+
+
 def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
     info = bag.topics(game.bag_dir)
     assert set(info) >= GAME_TOPICS, sorted(info)
@@ -109,24 +120,21 @@ def test_the_bag_holds_what_was_published_and_decodes_without_ros(game):
     decoded_count = sum(1 for _ in bag.decoded(game.bag_dir))
     assert decoded_count == sum(t["count"] for t in info.values())
 
-    # Reliable topics: from the recorder's first message on (its reader and the writer had matched), every one
-    # the probe heard and no other, in order, to the end (the recorder starts first and stops last). Before
-    # it, the probe (matched earlier) may have heard a few that the recorder could not: volatile topics are not
-    # re-sent to a reader that matches late. Latched topics are re-sent, but only the writer's last sample.
+    # Reliable topics: from the later of the two readers' first messages on (both had matched the writer), the
+    # recorder holds every one the probe heard and no other, in order, to the end (the recorder starts first
+    # and stops last). Before it, the reader that matched first may have heard a few the other could not:
+    # volatile topics are not re-sent to a reader that matches late. Latched topics are re-sent, but only the
+    # writer's last sample.
     for topic in RELIABLE_TOPICS:
         recorded = [_stamp_ns(m) for m in _bag_messages(game.bag_dir, topic)]
         probed = [_stamp_ns(m) for m in game.heard[topic]]
-        assert recorded and recorded[0] in probed, topic
-        head = probed.index(recorded[0])
-        assert recorded == probed[head:], f"{topic}: {len(recorded)} recorded, {len(probed) - head} heard"
-        early = (probed[head] - probed[0]) / 1e9
-        assert early <= MAX_MATCH_S, f"{topic}: the recorder missed {head}, {early:.1f} s of them"
+        late = _same_from_both_first(recorded, probed, topic)
+        assert late <= MAX_MATCH_S * 1e9, f"{topic}: one reader matched {late / 1e9:.1f} s after the other"
     # Commands have one writer per bot, each matched in its own time: the same, bot by bot.
     for player in {m.player for m in game.heard[topics.COMMAND]}:
         recorded = [m.seq for m in _bag_messages(game.bag_dir, topics.COMMAND) if m.player == player]
         probed = [m.seq for m in game.heard[topics.COMMAND] if m.player == player]
-        assert recorded and recorded[0] in probed, f"commands of player {player}"
-        assert recorded == probed[probed.index(recorded[0]) :], f"commands of player {player}"
+        _same_from_both_first(recorded, probed, f"commands of player {player}")
     worlds = {m.revision: m for m in _bag_messages(game.bag_dir, topics.WORLD)}
 
     # The particle stream is best-effort: the recorder keeps up but may lose a frame to the loaded machine. The

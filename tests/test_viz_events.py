@@ -35,8 +35,12 @@ def test_the_winner_is_announced_once_with_the_result():
     t = EventTracker()
     t.game_state(_state(GameState.PHASE_RAINING, [ADA, BO]))
     over = _state(GameState.PHASE_OVER, [ADA, BO], winner=2, result="bo collected 40 % above fair share")
-    assert [e.text for e in t.game_state(over)] == ["bo wins: bo collected 40 % above fair share"]
+    # The result line names the winner itself: said once, not "bo wins: bo ..." (the table does not wrap).
+    assert [e.text for e in t.game_state(over)] == ["bo collected 40 % above fair share"]
     assert t.game_state(over) == []
+    bare = EventTracker()
+    bare.game_state(_state(GameState.PHASE_RAINING, [ADA, BO]))
+    assert [e.text for e in bare.game_state(_state(GameState.PHASE_OVER, [ADA, BO], winner=2))] == ["bo wins"]
     draw = EventTracker()
     assert [e.text for e in draw.game_state(_state(GameState.PHASE_OVER, [ADA], draw=True))][-1] == "the game is a draw"
 

@@ -36,7 +36,10 @@ from viz.blueprint import camera
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 SIZE = (4, 4, 5)
 MOUTH = np.array([1.5, 1.5, 3.0])  # the straight's open lower end, m (1 m cells)
-RAIN_S = 6.0
+#: The recording is stopped at this rain time; the rain goes on far longer, so that however late the test hears
+#: the time (a loaded machine), the recording's end is still in the rain.
+RECORD_S = 6.0
+RAIN_S = 60.0
 BUILD_S = 120.0
 RAIN_WALL_S = 300.0
 #: Of the rain frames logged after the first stream at the mouth, at least this share show it.
@@ -57,6 +60,9 @@ COLUMN_SAMPLES = 40
 ACROSS_PX = 4
 #: The rain elsewhere in the view: its blue runs at least this many times as long down as across (streaks).
 MIN_STREAK_ASPECT = 2.0
+#: Water pixels away from the jet once the viewer has drawn the rain (about 9 000 at 1280 × 720; 1 200 before,
+#: from the parts' and zones' shading).
+MIN_RAIN_PIXELS = 3000
 
 
 def pieces(joints: np.ndarray) -> list[np.ndarray]:
@@ -107,11 +113,17 @@ def run_lengths(mask: np.ndarray) -> np.ndarray:
     return np.flatnonzero(edges.ravel() == -1) - np.flatnonzero(edges.ravel() == 1)
 
 
-def streak_aspect(water: np.ndarray) -> float:
-    """How much longer the water's blue runs down than across, away from the stream (median run lengths)."""
+def away_from_the_jet(water: np.ndarray) -> np.ndarray:
+    """The water pixels outside an 80 px band around the jet's column."""
     away = water.copy()
     x = int(view_pixels(np.array([[*MOUTH[:2], 1.5]]), SIZE, water.shape)[0, 0])
     away[:, max(x - 40, 0) : x + 40] = False
+    return away
+
+
+def streak_aspect(water: np.ndarray) -> float:
+    """How much longer the water's blue runs down than across, away from the stream (median run lengths)."""
+    away = away_from_the_jet(water)
     down, across = run_lengths(away.T), run_lengths(away)
     return float(np.median(down) / np.median(across)) if len(down) and len(across) else 0.0
 
@@ -120,8 +132,11 @@ def pixels_of(png: bytes) -> np.ndarray:
     return water_pixels(np.asarray(Image.open(io.BytesIO(png)).convert("RGB")))
 
 
-def shows_the_jet(png: bytes) -> bool:
-    return column_run(pixels_of(png), MOUTH[:2]) >= MIN_STREAM_RUN
+def shows_the_jet_in_the_rain(png: bytes) -> bool:
+    """The viewer has drawn the jet and the rain around it: a viewer still reading the file draws the jet's
+    strips before the rain's (seen on a loaded machine: the jet, 18 s latency, and no rain yet)."""
+    water = pixels_of(png)
+    return column_run(water, MOUTH[:2]) >= MIN_STREAM_RUN and away_from_the_jet(water).sum() >= MIN_RAIN_PIXELS
 
 
 @needs("chromium")
@@ -143,7 +158,7 @@ def test_a_jet_from_a_mouth_3_m_up_is_drawn_as_one_stream_down_to_the_ground(pro
     assert victim.wait_exit(BUILD_S) == 0, victim.output()
     assert thief.wait_exit(BUILD_S) == 0, thief.output()
     what = f"the rain over (sim log: {sim.log_path}, game log: {game.log_path})"
-    over = scores.wait_for(lambda m: m.rain_time >= RAIN_S - 0.1, RAIN_WALL_S, what)
+    over = scores.wait_for(lambda m: m.rain_time >= RECORD_S, RAIN_WALL_S, what)
     assert viz.stop() == 0, viz.log_path.read_text()
 
     # One layout, framed on this world: a viewer opening the file cannot take another.
@@ -158,8 +173,7 @@ def test_a_jet_from_a_mouth_3_m_up_is_drawn_as_one_stream_down_to_the_ground(pro
     frames.sort(key=lambda f: f[0])
     seen = [t for t, joints in frames if shows_the_stream(joints)]
     assert seen, f"no stream at the mouth in {len(frames)} logged frames"
-    rain_end = over.sim_time
-    window = [(t, j) for t, j in frames if seen[0] <= t <= rain_end]
+    window = [(t, j) for t, j in frames if seen[0] <= t <= over.sim_time]
     share = sum(shows_the_stream(j) for _, j in window) / len(window)
     print(
         f"stream shown in {share:.0%} of {len(window)} rain frames from {seen[0]:.2f} s (first frame {frames[0][0]:.2f} s)"
@@ -167,14 +181,15 @@ def test_a_jet_from_a_mouth_3_m_up_is_drawn_as_one_stream_down_to_the_ground(pro
     assert len(window) >= 30, f"only {len(window)} frames logged in the rain after the first stream"
     assert share >= MIN_FRAMES_WITH_STREAM, f"the stream shows in only {share:.0%} of {len(window)} rain frames"
 
-    # In the web viewer, at the recording's end (the catcher still drains; the rain has just stopped falling).
+    # In the web viewer, at the recording's end: still in the rain.
     web_port, grpc_port = free_ports(2)
     view = spawn(python_module("viz", "view", str(rrd), "--web", "--web-port", str(web_port),
                                "--grpc-port", str(grpc_port)), name="view")  # fmt: skip
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(grpc_port) and listening_addresses(web_port), TIMEOUT_S, "view's servers")
     assert listening_addresses(web_port) | listening_addresses(grpc_port) == {"127.0.0.1"}
-    png = screenshot_when_rendered(url, tmp_path, "stream_game", shows_the_jet, "the jet down its column")
+    png = screenshot_when_rendered(url, tmp_path, "stream_game", shows_the_jet_in_the_rain,
+                                "the jet down its column in the rain")
     water = pixels_of(png)
     jet = column_run(water, MOUTH[:2])
     empty = float(np.median([column_run(water, xy) for xy in EMPTY_COLUMNS]))
