@@ -107,7 +107,9 @@ def _same_from_both_first(recorded: list[int], probed: list[int], what: str) -> 
     start = max(recorded[0], probed[0])
     assert start in recorded and start in probed, f"{what}: {start} not heard by both readers"
     tail = recorded[recorded.index(start) :]
-    assert tail == probed[probed.index(start) :], f"{what}: {len(tail)} recorded, {len(probed) - probed.index(start)} heard"
+    assert tail == probed[probed.index(start) :], (
+        f"{what}: {len(tail)} recorded, {len(probed) - probed.index(start)} heard"
+    )
     return start - min(recorded[0], probed[0])
 
 

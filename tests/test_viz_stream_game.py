@@ -188,8 +188,9 @@ def test_a_jet_from_a_mouth_3_m_up_is_drawn_as_one_stream_down_to_the_ground(pro
     url = viewer_url(view)
     wait_until(lambda: listening_addresses(grpc_port) and listening_addresses(web_port), TIMEOUT_S, "view's servers")
     assert listening_addresses(web_port) | listening_addresses(grpc_port) == {"127.0.0.1"}
-    png = screenshot_when_rendered(url, tmp_path, "stream_game", shows_the_jet_in_the_rain,
-                                "the jet down its column in the rain")
+    png = screenshot_when_rendered(
+        url, tmp_path, "stream_game", shows_the_jet_in_the_rain, "the jet down its column in the rain"
+    )
     water = pixels_of(png)
     jet = column_run(water, MOUTH[:2])
     empty = float(np.median([column_run(water, xy) for xy in EMPTY_COLUMNS]))
