@@ -2,7 +2,7 @@
 
 Four hosts as network namespaces on a bridge of their own (tests/netns_support.py; needs root) play the
 multi-host test's reduced game (tests/lan_game.py) once per discovery mode, each game with both link
-faults (p1 down 5 s, then p2 down 25 s, both past the 4 s DDS lease) and the cloud check (30 Hz clouds
+faults (p1 down 5 s, then p2 down 12 s, both past the 4 s DDS lease) and the cloud check (30 Hz clouds
 of 10 000 points from the game host during the rain, counted on the viz host).
 
 - commit → World: a bot's PLACE sent on its host until the World holding the part arrives back there

@@ -10,7 +10,7 @@ host; ``--discovery-server`` with its address everywhere). Every host's kernel a
 buffers the multi-host profile asks (the sysctl its warning names).
 
 Faults: once p1 has placed a part its link goes down for 5 s (building); once it has placed again after
-that and the rain has started, p2's link goes down for 25 s (raining: the simulation takes the parts p1
+that and the rain has started, p2's link goes down for 12 s (raining: the simulation takes the parts p1
 places meanwhile); then the game must go on with both. Both outages outlast the multi-host profile's
 4 s DDS lease. While a bot is away the other plays alone (the away rule passes the missing player's
 turns at once), so with faults the bots take more parts and think longer, the rain lasts longer than
@@ -62,12 +62,12 @@ GAME = {
     "min_delivered_m3": 0.02,
     "rain_intensity_mm_per_h": 10000.0,
 }
-GAME_WITH_FAULTS = {**GAME, "rain_duration_s": 36.0, "margin": 100.0}
+GAME_WITH_FAULTS = {**GAME, "rain_duration_s": 24.0, "margin": 100.0}
 SIM = {"particle_budget": 1500, "threads": 1}
 #: Each bot asks for the rain after this many parts and stops building after that many, thinking this long (s).
 BOT_PLAN = {"rain_after": 5, "max_parts": 7, "think_s": 0.1}
 BOT_PLAN_WITH_FAULTS = {"rain_after": 3, "max_parts": 14, "think_s": 0.5}
-FAULTS = (("p1", 5.0), ("p2", 25.0))
+FAULTS = (("p1", 5.0), ("p2", 12.0))
 #: The clouds of the cloud check: the simulation's particle layout (x, y, z, speed: 16 bytes a point).
 CLOUD_TOPIC = f"{topics.NAMESPACE}/cloud_check"
 CLOUD_POINTS, CLOUD_RATE_HZ, CLOUD_COUNT = 10_000, 30.0, 240
