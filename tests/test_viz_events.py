@@ -31,16 +31,13 @@ def test_joins_leaves_phases_and_rain_are_announced_once():
     assert [e.text for e in t.game_state(_state(GameState.PHASE_RAINING, [ADA], raining=False))] == ["rain stopped"]
 
 
-def test_the_winner_is_announced_once_with_the_result():
+def test_the_winner_is_announced_once():
     t = EventTracker()
     t.game_state(_state(GameState.PHASE_RAINING, [ADA, BO]))
     over = _state(GameState.PHASE_OVER, [ADA, BO], winner=2, result="bo collected 40 % above fair share")
-    # The result line names the winner itself: said once, not "bo wins: bo ..." (the table does not wrap).
-    assert [e.text for e in t.game_state(over)] == ["bo collected 40 % above fair share"]
+    # The headline: the table does not wrap, and the panel shows the result line.
+    assert [e.text for e in t.game_state(over)] == ["bo wins"]
     assert t.game_state(over) == []
-    bare = EventTracker()
-    bare.game_state(_state(GameState.PHASE_RAINING, [ADA, BO]))
-    assert [e.text for e in bare.game_state(_state(GameState.PHASE_OVER, [ADA, BO], winner=2))] == ["bo wins"]
     draw = EventTracker()
     assert [e.text for e in draw.game_state(_state(GameState.PHASE_OVER, [ADA], draw=True))][-1] == "the game is a draw"
 

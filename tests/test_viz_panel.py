@@ -57,9 +57,11 @@ def test_the_panel_counts_down_the_rain_and_tables_the_scores_in_litres():
 
 def test_the_panel_announces_the_result():
     state = _state(phase=GameState.PHASE_OVER, current=0, winner=2, result="bo delivered 40% over fair share")
-    assert "**bo wins**: bo delivered 40% over fair share" in panel.status_markdown(state, None, None, NAMES, 0.0)
+    assert "**bo delivered 40% over fair share**" in panel.status_markdown(state, None, None, NAMES, 0.0)
     draw = _state(phase=GameState.PHASE_OVER, current=0, draw=True)
     assert "**A draw**" in panel.status_markdown(draw, None, None, NAMES, 0.0)
+    bare = _state(phase=GameState.PHASE_OVER, current=0, winner=2, result="")
+    assert "**bo wins**" in panel.status_markdown(bare, None, None, NAMES, 0.0)
 
 
 def test_bars_scale_the_tallest_to_the_bar_height_and_keep_the_ratios():

@@ -17,9 +17,9 @@ from viz import paths
 
 #: Width of the 3D view against the side column.
 _COLUMN_SHARES = (3, 1)
-#: Heights of the game panel, the delivered-volume bars, the event log and the plots' tabs in the side column
-#: (the panel holds the phase, the turn, the rain and a table row per player: four players' rows must fit).
-_ROW_SHARES = (5, 2, 3, 2)
+#: Heights of the game panel, the delivered-volume bars, and the tabs of the event log and the plots in the side
+#: column (the panel holds the phase, the turn, the rain and a table row per player: four players' rows must fit).
+_ROW_SHARES = (6, 2, 4)
 #: Where a plot's legend goes: the top left, which the series leave empty (volumes start at 0 and rise).
 _LEGEND = rrb.PlotLegend(corner="LeftTop")
 #: The default world's extent, m (8 × 8 × 6 cells of 1 m).
@@ -57,14 +57,18 @@ def default_blueprint(world_extent_m=DEFAULT_WORLD_EXTENT_M) -> rrb.Blueprint:
     side = rrb.Vertical(
         rrb.TextDocumentView(origin=paths.GAME_STATUS, name="Game"),
         rrb.Spatial2DView(origin=paths.GAME_BARS, name="Delivered vs fair share"),
-        # The story's text needs the room: the sim time and the sentence, not the entity path or the level.
-        rrb.TextLogView(
-            origin=paths.EVENTS,
-            name="Events",
-            columns=rrb.TextLogColumns(timeline_columns=[paths.SIM_TIME], text_log_columns=["body"]),
-        ),
+        # The story and the plots share one tabbed pane: four rows of a column 720 px high left each a strip
+        # under 100 px, where the plots' legends covered the plots.
         rrb.Tabs(
-            rrb.TimeSeriesView(origin=paths.SCORES, name="Scores (m³)", plot_legend=_LEGEND),
+            # The story's text needs the room: the sim time and the sentence, not the entity path or the level.
+            rrb.TextLogView(
+                origin=paths.EVENTS,
+                name="Events",
+                columns=rrb.TextLogColumns(timeline_columns=[paths.SIM_TIME], text_log_columns=["body"]),
+            ),
+            # No legend: four entries for two players covered the plot. The lines wear the players' colours, as
+            # the bars above do with their names; a fair share's line is the thin one (docs/viz.md).
+            rrb.TimeSeriesView(origin=paths.SCORES, name="Scores (m³)", plot_legend=rrb.PlotLegend(visible=False)),
             rrb.TimeSeriesView(origin=paths.SIM_WATER, name="Water ledger (m³)", plot_legend=_LEGEND),
             rrb.TimeSeriesView(origin=paths.SIM_FRAME_MS, name="Frame time (ms)", plot_legend=_LEGEND),
             rrb.TimeSeriesView(

@@ -86,10 +86,9 @@ class EventTracker:
         over = phase == Phase.OVER and (msg.winner or msg.draw)
         if over and not self._result_announced:
             self._result_announced = True
-            # The game's result line names the winner (or says draw) itself; the headline is for a bare one.
-            # Kept to one short line: the event table does not wrap.
-            headline = f"{self.name(msg.winner)} wins" if msg.winner else "the game is a draw"
-            events.append(Event(INFO, msg.result or headline))
+            # The headline only: the event table does not wrap (a result line ran past its edge at 1280 px), and
+            # the game panel above it shows the whole result line.
+            events.append(Event(INFO, f"{self.name(msg.winner)} wins" if msg.winner else "the game is a draw"))
         return events
 
     def world(self, msg) -> list[Event]:

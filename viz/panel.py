@@ -63,8 +63,9 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
         return "### Waiting for the game server"
     lines = [f"### {_phase_name(int(state.phase)).capitalize()} · turn {state.turn}"]
     if int(state.phase) == Phase.OVER:
-        verdict = f"**{name(state.winner)} wins**" if state.winner else "**A draw**"
-        lines.append(f"{verdict}: {state.result}" if state.result else verdict)
+        # The game's result line names the winner (or says draw) itself: one line less in a narrow panel.
+        verdict = f"{name(state.winner)} wins" if state.winner else "A draw"
+        lines.append(f"**{state.result or verdict}**")
     elif int(state.phase) == Phase.LOBBY:
         lines.append(lobby_line(state, now_s).replace(" (Enter)", ""))
     elif state.current_player:
