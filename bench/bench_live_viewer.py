@@ -5,8 +5,9 @@ the printed viewer URL in Debian's chromium, headless with software WebGL, at ``
 640 × 400 by default), and samples once a second until the game is over and a few seconds after:
 
 - the simulation time the viewer shows (its own time cursor on ``sim_time``, read from the page as
-  bench_viewer_playback.py does) against the newest simulation time published (Scores, heard by a probe in
-  this process); the *latency* is how long ago, in wall seconds, the time shown was published;
+  bench_viewer_playback.py does) against the simulation times published (Scores, heard by a probe in this
+  process); the *latency* is how long ago, in wall seconds, the view went out of date (a newer time was
+  published);
 - the viewer's play state (``following`` keeps it at the newest data) and the frames its page drew;
 - the bytes a second the bridge's gRPC server sends the viewer (``bytes_acked`` of its TCP connections, from
   ``ss``), and the growth of the ``.rrd`` it writes beside (the file gets every row, the live stream fewer:
@@ -81,10 +82,12 @@ class Published:
     def newest(self) -> float | None:
         return self.times[-1][1] if self.times else None
 
-    def published_at(self, sim_time: float) -> float | None:
-        """Wall time at which the first Scores at or after ``sim_time`` was published."""
+    def stale_since(self, sim_time: float) -> float | None:
+        """Wall time at which a view of ``sim_time`` went out of date: the first Scores *past* it was published
+        (None: nothing newer yet). While the simulation time stands still (before the rain, after the game) a
+        view of the newest time is up to date however long ago that time was first published."""
         sims = [s for _, s in self.times]
-        at = bisect.bisect_left(sims, sim_time)
+        at = bisect.bisect_right(sims, sim_time)
         return self.times[at][0] if at < len(self.times) else None
 
 
@@ -141,8 +144,8 @@ def main() -> int:
                 last = (wall, frames, size)
                 if cursor is None or cursor.timeline != paths.SIM_TIME or newest is None:
                     continue
-                sent_at = published.published_at(cursor.time_s)
-                latency = 0.0 if sent_at is None else wall - sent_at
+                stale_at = published.stale_since(cursor.time_s)
+                latency = 0.0 if stale_at is None else max(wall - stale_at, 0.0)
                 live = live_bytes() - live0
                 rows.append((wall - started, newest, cursor.time_s, latency, cursor.play_state, fps, size, rate, live))
                 print(f" {wall - started:6.0f} | {newest:10.1f} | {cursor.time_s:9.1f} | {latency:9.1f} | "

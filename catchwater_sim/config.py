@@ -28,6 +28,7 @@ SPH_PREFIX = "sph."
 #: Upper bounds that catch a typo (an extra zero or three) rather than limit a real use.
 MAX_RAIN_MM_H = 1.0e6
 MAX_FRAME_RATE_HZ = 240.0
+MAX_SPEED = 20.0
 MAX_PARTICLES = 10_000_000
 MAX_TAU_S = 60.0
 MAX_BORE_M = 1.0
@@ -50,6 +51,11 @@ class SimConfig:
     rain_intensity_mm_h: float = 10_000.0
     #: Published frames per second (particles, flows, scores); the physics substeps inside each frame.
     frame_rate_hz: float = 30.0
+    #: Simulated seconds the node aims to run per wall second. 1 is real time, for a game people watch; a
+    #: game of bots, or a test of one, may run faster as far as the CPU allows. Only the timer changes:
+    #: every frame is still 1 / frame_rate_hz of simulated time, so the water, the scores and a replay are
+    #: the same bits at any speed; the rain lasts its simulated seconds (the game goes by the sim's tally).
+    speed: float = 1.0
     #: Hard cap on live particles: the 2-core budget (docs/sim.md) (10 000 at 30 frames/s).
     particle_budget: int = 10_000
     #: Time constant τ (s) of the transducer averaging (:class:`catchwater_sim.flow.TransducerAverage`):
@@ -98,6 +104,7 @@ class SimConfig:
     def __post_init__(self) -> None:
         _number(self, "rain_intensity_mm_h", 0.0, MAX_RAIN_MM_H, low_open=False)
         _number(self, "frame_rate_hz", 0.0, MAX_FRAME_RATE_HZ, low_open=True)
+        _number(self, "speed", 0.0, MAX_SPEED, low_open=True)
         _integer(self, "particle_budget", 1, MAX_PARTICLES)
         _number(self, "transducer_tau_s", 0.0, MAX_TAU_S, low_open=False)
         _number(self, "pipe_capacity_m3_s", 0.0, math.inf, low_open=True)
@@ -126,7 +133,13 @@ class SimConfig:
 
     @property
     def frame_period_s(self) -> float:
+        """Simulated seconds a frame advances."""
         return 1.0 / self.frame_rate_hz
+
+    @property
+    def wall_period_s(self) -> float:
+        """Wall seconds between frame starts the node's timer asks for (at ``speed``)."""
+        return self.frame_period_s / self.speed
 
     def to_parameters(self) -> dict[str, object]:
         """Flat ROS 2 parameter names and values (``sph.<field>`` for the overrides)."""

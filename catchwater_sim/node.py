@@ -6,10 +6,10 @@ flow network on each new world revision without losing the particles in flight, 
 per timer tick: ``particles`` (PointCloud2: x, y, z, speed) every frame, FlowState, Scores and SimStats
 at ``status_rate_hz``.
 
-Real time, honestly: the timer asks for ``frame_rate_hz`` frames per wall second and every frame
-advances sim time by exactly 1 / frame_rate_hz. When a frame's work takes longer than that, the next
-frame starts as soon as it ends: the simulation slows down (SimStats.real_time_factor < 1) instead of
-skipping physics or stretching its time step.
+Real time, honestly: the timer asks for ``frame_rate_hz`` × ``speed`` frames per wall second (``speed``
+1 by default: real time) and every frame advances sim time by exactly 1 / frame_rate_hz. When a frame's
+work takes longer than that, the next frame starts as soon as it ends: the simulation slows down
+(SimStats.real_time_factor < ``speed``) instead of skipping physics or stretching its time step.
 
 Restart: with ``state_file`` set, scores, totals, sim time and the rain's progress are written there
 (atomically) before every Scores message, and read back at start (see :mod:`catchwater_sim.state_file`),
@@ -111,7 +111,7 @@ class SimNode(Node):
         self._rain: RainRequest | None = None
         self._status_clock = StatusClock(self.config.frame_rate_hz, self.config.status_rate_hz)
         self._meter = RealTimeMeter(self.config.frame_period_s)
-        self.create_timer(self.config.frame_period_s, self._on_frame)
+        self.create_timer(self.config.wall_period_s, self._on_frame)
         self._save_failed = False
         c = self.config
         self._revision_log = revisions.RevisionLog(c.revision_log) if c.revision_log else None
@@ -121,7 +121,7 @@ class SimNode(Node):
             raise SimConfigError(str(exc)) from None
         persist = f"state file {self._state_path}" if self._state_path else "no state file (scores restart at 0)"
         self.get_logger().info(
-            f"{c.frame_rate_hz:g} frames/s, {numba.get_num_threads()} numba threads, budget {c.particle_budget} "
+            f"{c.frame_rate_hz:g} frames/s at {c.speed:g}x real time, {numba.get_num_threads()} numba threads, budget {c.particle_budget} "
             f"particles, default rain {c.rain_intensity_mm_h:g} mm/h, {persist}; waiting for the world"
         )
 

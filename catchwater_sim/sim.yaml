@@ -4,8 +4,10 @@ sim:
   ros__parameters:
     # Rain when the game's RainControl gives no intensity, mm/h over the world footprint.
     rain_intensity_mm_h: 10000.0
-    # Published frames per second.
+    # Published frames per simulated second.
     frame_rate_hz: 30.0
+    # Simulated seconds per wall second the node aims at (1: real time; more: a faster game of bots).
+    speed: 1.0
     # Hard cap on live particles.
     particle_budget: 10000
     # Time constant of the transducer averaging, s (63 % of a step change after this long).

@@ -290,7 +290,9 @@ def check_recording(recording: Path, game, actions) -> None:
     assert placed <= parts, f"parts missing from the recording: {sorted(placed - parts)}"
     events = viz_recording.texts(recording)
     assert sum(" placed " in line for line in events) >= len(game.world.parts), events
-    assert any(game.result in line for line in events), (game.result, events[-5:])
+    # The decision: the game panel's text tells the result line (the event log only "NAME wins").
+    panel = [r.value[0] for r in viz_recording.rows(recording, "TextDocument:text", paths.GAME_STATUS) if r.value]
+    assert any(game.result in text for text in panel), (game.result, panel[-1:])
 
     ledger: dict[float, dict[str, float]] = defaultdict(dict)
     for row in viz_recording.rows(recording, "Scalars:scalars", f"{paths.SIM_WATER}/**"):

@@ -22,6 +22,7 @@ def test_derived_values():
     rate_m_s = 3600.0 * MM_PER_H_IN_M_PER_S
     assert rate_m_s == pytest.approx(1e-3)  # 3 600 mm/h is 1 mm/s
     assert SimConfig(frame_rate_hz=25.0).frame_period_s == pytest.approx(0.04)
+    assert SimConfig(frame_rate_hz=25.0, speed=4.0).wall_period_s == pytest.approx(0.01)
 
 
 def test_sph_overrides_flat_or_nested():
@@ -44,6 +45,9 @@ def test_a_file_without_a_sim_section_gives_the_defaults(tmp_path):
         ({"rain_intensity_mm_h": -1.0}, "rain_intensity_mm_h"),
         ({"rain_intensity_mm_h": math.nan}, "rain_intensity_mm_h"),
         ({"frame_rate_hz": 0.0}, "frame_rate_hz"),
+        ({"speed": 0.0}, "speed"),
+        ({"speed": 200.0}, "speed"),
+        ({"speed": math.inf}, "speed"),
         ({"particle_budget": 0}, "particle_budget"),
         ({"particle_budget": 100.0}, "particle_budget"),
         ({"particle_budget": True}, "particle_budget"),

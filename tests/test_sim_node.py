@@ -30,8 +30,9 @@ FIRST_SCORES_S = 90.0
 LEDGER_TOLERANCE = 1e-9
 
 
-def start_sim(spawn, state_file: Path, name: str):
+def start_sim(spawn, state_file: Path, name: str, speed: float = 1.0):
     params = {
+        "speed": speed,
         # One numba thread: the test worlds hold a few hundred particles, and this machine is shared.
         "threads": 1,
         "state_file": str(state_file),
@@ -74,6 +75,34 @@ def residual(scores) -> float:
 
 def volume(scores, player: int) -> float:
     return next(p.volume for p in scores.players if p.player == player)
+
+
+def test_a_sim_at_three_times_real_time_runs_ahead_of_the_clock_to_the_same_tally(probe, spawn, tmp_path):
+    """``speed`` fast-forwards the timer only: the same rain gives the same tally, bit for bit, sooner."""
+    spec = sim_worlds.catcher_over_pipe()
+    scores = probe.subscribe(Scores, topics.SCORES)
+    _latched = feed(probe, spec, duration_s=2.0)
+    tallies, rates = {}, {}
+    for speed in (3.0, 1.0):
+        sim = start_sim(spawn, tmp_path / f"state-{speed:g}.json", f"sim-x{speed:g}", speed=speed)
+        scores.clear()
+        wall = {}
+
+        def tallied(m, wall=wall) -> bool:
+            if m.rain_time > 0 and "start" not in wall:
+                wall["start"] = (time.monotonic(), m.sim_time)
+            return m.rain_over
+
+        final = scores.wait_for(tallied, FIRST_SCORES_S, f"the tally at speed {speed:g} (log: {sim.log_path})")
+        started, sim_started = wall["start"]
+        rates[speed] = (final.sim_time - sim_started) / (time.monotonic() - started)
+        tallies[speed] = (final.rain_time, final.fallen, final.delivered, [(p.player, p.volume) for p in final.players])
+        assert sim.stop() == 0, sim.output()[-2000:]
+    print(f"simulated seconds per wall second: {rates}")
+    assert tallies[3.0] == tallies[1.0]
+    assert tallies[3.0][2] > 0, "no water delivered: the tally compares nothing"
+    # Faster than the clock (asked 3x; a loaded machine gives less), and real time at speed 1.
+    assert rates[3.0] > 1.3 and rates[1.0] <= 1.1, rates
 
 
 def test_sim_publishes_scores_with_an_exact_ledger_and_particles_at_its_frame_rate(probe, spawn, tmp_path):

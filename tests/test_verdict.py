@@ -1,7 +1,7 @@
 """The verdict measures what each structure carries home, not how soon: real game, sim and players over ROS 2.
 
 The game node and the sim node run with their packaged defaults (the default 8 × 8 × 6 world, the default
-rain, margin and rain time); two scripted players, each in its own process, build their plan and then pass,
+rain, margin and rain time), the sim fast-forwarded (``speed``); two scripted players, each in its own process, build their plan and then pass,
 so the rain starts by itself after a round of passes. V sits first (zone x 0–3), T second (x 4–7).
 
 - Same rain, different pipes: V catches one of its own columns through a 2-part network, T one of its own
@@ -29,8 +29,11 @@ from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import Phase
 
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
-#: Wall seconds for the whole game: building (two dozen turns), 60 s of rain at real time, and the tally;
-#: a cold numba cache adds the sim's compile.
+#: The sims run ahead of the clock (SimConfig.speed): nobody watches, the players have passed before the rain,
+#: and the water and the tally are the same at any speed. Two games on two cores get about 2x of the 3x asked.
+SIM_SPEED = 3.0
+#: Wall seconds for the whole game: building (two dozen turns), 60 s of rain (at real time, at worst), and the
+#: tally; a cold numba cache adds the sim's compile.
 GAME_WALL_S = 420.0
 
 
@@ -73,7 +76,8 @@ class _Game:
         self.state = probe.subscribe(GameState, topics.GAME_STATE)
         self.scores = probe.subscribe(Scores, topics.SCORES)
         self.game = spawn(game_argv(where / "journal.sqlite"), name=f"{where.name}-game", env=env)
-        self.sim = spawn(python_module("catchwater_sim.node"), name=f"{where.name}-sim", env=env)
+        sim = python_module("catchwater_sim.node", "--ros-args", "-p", f"speed:={SIM_SPEED}")
+        self.sim = spawn(sim, name=f"{where.name}-sim", env=env)
         keys = str(where / "keys")
         env = {**env, "CATCHWATER_JOIN_TIMEOUT": "120"}
         self.v = spawn([sys.executable, PLAYER, "v", keys, json.dumps(v_plan), "pass"], name=f"{where.name}-v", env=env)
@@ -113,7 +117,7 @@ def _ratios(m, ids) -> dict[str, float]:
 def test_same_rain_through_pipes_of_any_length_draws_and_the_thief_wins_at_the_tally(
     probe, spawn, tmp_path, ros_env, second_env
 ):
-    """Both games at once, each on a domain of its own (their rain at real time is most of the wait)."""
+    """Both games at once, each on a domain of its own (their rain is most of the wait)."""
 
     second = Probe("second_probe", domain_id=int(second_env["ROS_DOMAIN_ID"]))
     try:

@@ -160,6 +160,8 @@ def test_a_jet_from_a_mouth_3_m_up_is_drawn_as_one_stream_down_to_the_ground(pro
     what = f"the rain over (sim log: {sim.log_path}, game log: {game.log_path})"
     over = scores.wait_for(lambda m: m.rain_time >= RECORD_S, RAIN_WALL_S, what)
     assert viz.stop() == 0, viz.log_path.read_text()
+    sim.stop()  # its rain goes on: the browser below needs the CPU
+    game.stop()
 
     # One layout, framed on this world: a viewer opening the file cannot take another.
     ((eye, target),) = rec_read.blueprint_eyes(rrd)
