@@ -191,13 +191,17 @@ def test_a_forged_graph_that_hides_a_present_players_node_does_not_make_her_away
         alice.join(), bob.join()
         assert alice.wait_for(alice.is_my_turn, 30)
         assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+        # What the story told before the forgery is not the forgery's doing (a loaded machine can make her away
+        # for a moment while the table fills, and back): only later events count.
+        told = max((e.index for e in bob.game_state.story), default=-1)
         ready, forge_s = tmp_path / "forging", 3 * AWAY_AFTER_S
         forger = spawn([sys.executable, FORGER, alice.node.get_name(), str(forge_s), str(ready)], name="forger")
         wait_until(ready.exists, 60, "the forger to find alice's node")
         # The forgery took: the graph at the probe no longer shows alice's node.
         wait_until(lambda: alice.node.get_name() not in probe.node_names(), 10, "alice's node hidden")
         assert not bob.wait_for(bob.is_my_turn, 2 * AWAY_AFTER_S), "alice was made away by a forged graph"
-        assert alice.is_my_turn() and "alice is away" not in [e.text for e in bob.game_state.story]
+        since = [e.text for e in bob.game_state.story if e.index > told]
+        assert alice.is_my_turn() and "alice is away" not in since, since
         assert forger.wait_exit(60) == 0, forger.output()
         open_clients.remove(alice)
         alice.close()  # now she is really gone
