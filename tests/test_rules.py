@@ -571,6 +571,13 @@ def test_cursor_views_show_legality_and_would_be_links():
     assert t.game.check_commit(2).ok and not t.game.check_commit(1).ok and not t.game.check_commit(42).ok
 
 
+def test_a_game_that_is_over_shows_no_ghosts():
+    t = _raining()
+    assert [v.player for v in t.game.cursors()] == [1, 2]  # building goes on in the rain: ghosts shown
+    assert t.game.apply(ScoreReport(1.0, {1: 0.9, 2: 0.1}, 1.0, rain_over=True)).accepted
+    assert t.game.phase is Phase.OVER and t.game.cursors() == []
+
+
 def test_rain_rule_any_and_all():
     t = _building()
     assert t.command("bob", K.REQUEST_RAIN).accepted and t.game.raining

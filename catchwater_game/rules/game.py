@@ -306,7 +306,10 @@ class Game:
         return self.world.can_place(c.part_type, c.cell, c.orientation)
 
     def cursors(self) -> list[CursorView]:
-        """The ghost of every active seated player, in seat order."""
+        """The ghost of every active seated player, in seat order; none once the game is over (nobody can place:
+        a ghost left standing reads as a part)."""
+        if self._phase is Phase.OVER:
+            return []
         out = []
         for pid in self.seat_order:
             p = self._players[pid]
