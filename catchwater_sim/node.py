@@ -121,8 +121,8 @@ class SimNode(Node):
             raise SimConfigError(str(exc)) from None
         persist = f"state file {self._state_path}" if self._state_path else "no state file (scores restart at 0)"
         self.get_logger().info(
-            f"{c.frame_rate_hz:g} frames/s at {c.speed:g}x real time, {numba.get_num_threads()} numba threads, budget {c.particle_budget} "
-            f"particles, default rain {c.rain_intensity_mm_h:g} mm/h, {persist}; waiting for the world"
+            f"{c.frame_rate_hz:g} frames/s at {c.speed:g}x real time, {numba.get_num_threads()} numba threads, "
+            f"budget {c.particle_budget} particles, default rain {c.rain_intensity_mm_h:g} mm/h, {persist}; waiting for the world"
         )
 
     def _refuse_changes(self, parameters) -> SetParametersResult:

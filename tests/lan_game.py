@@ -291,7 +291,7 @@ def check_recording(recording: Path, game, actions) -> None:
     events = viz_recording.texts(recording)
     assert sum(" placed " in line for line in events) >= len(game.world.parts), events
     # The decision: the game panel's text tells the result line (the event log only "NAME wins").
-    panel = [r.value[0] for r in viz_recording.rows(recording, "TextDocument:text", paths.GAME_STATUS) if r.value]
+    panel = viz_recording.panel_texts(recording)
     assert any(game.result in text for text in panel), (game.result, panel[-1:])
 
     ledger: dict[float, dict[str, float]] = defaultdict(dict)

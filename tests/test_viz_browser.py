@@ -128,9 +128,9 @@ def test_the_web_viewer_shows_the_water_and_the_game_live(tmp_path, spawn, ros_e
     assert viz.stop() == 0
 
     # The game panel's text is in the recording the viewer shows: phase, turn, whose turn, the score table.
-    panel = rec_read.rows(rrd, "TextDocument:text", paths.GAME_STATUS)
+    panel = rec_read.panel_texts(rrd)
     assert panel, "no game panel logged"
-    text = panel[-1].value[0]
+    text = panel[-1]
     assert "Building · turn 4" in text and f"**{feed.PLAYERS[2]}** to play" in text
     assert all(f"| {name} |" in text for name in feed.PLAYERS.values()), text
     assert rec_read.rows(rrd, "Mesh3D:vertex_positions", paths.SURFACE)

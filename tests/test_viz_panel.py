@@ -83,7 +83,7 @@ def test_the_scene_logs_the_panel_when_its_text_changes_and_bars_in_player_colou
     scene.refresh_panel()  # nothing on it depends on the clock now: not re-logged
     scene.rain(RainControl(raining=True, duration_s=float("nan")))  # refused, warned
     path = recorded.read()
-    texts = [r.value[0] for r in rec_read.rows(path, "TextDocument:text", paths.GAME_STATUS)]
+    texts = rec_read.panel_texts(path)
     assert len(texts) == 2 and len(set(texts)) == 2  # the rain duration alone changes nothing before scores
     assert "Rain: 0:50 left" in texts[-1] and "| ada | 3.0 | 0.0 | 2.0 | 150% |" in texts[-1]
     (media,) = {r.value[0] for r in rec_read.rows(path, "TextDocument:media_type", paths.GAME_STATUS)}
@@ -105,7 +105,7 @@ def test_the_turn_clock_ticks_on_the_panel(tmp_path):
         recorded.scene.refresh_panel()
         time.sleep(0.05)
     path = recorded.read()
-    texts = [r.value[0] for r in rec_read.rows(path, "TextDocument:text", paths.GAME_STATUS)]
+    texts = rec_read.panel_texts(path)
     assert len(texts) >= 2 and all("to play" in t for t in texts)
 
 

@@ -13,6 +13,8 @@ from pathlib import Path
 import pyarrow as pa
 from rerun.chunk import RrdReader
 
+from viz import paths
+
 
 @dataclass(frozen=True)
 class Row:
@@ -57,6 +59,11 @@ def rows(path: Path, component: str, content: str = "/**", *, live: bool = False
 def texts(path: Path, *, live: bool = False) -> list[str]:
     """Every line of the /events text log."""
     return [r.value[0] for r in rows(path, "TextLog:text", "/events", live=live) if r.value]
+
+
+def panel_texts(path: Path) -> list[str]:
+    """Every text the game panel (paths.GAME_STATUS) was logged with, in order."""
+    return [r.value[0] for r in rows(path, "TextDocument:text", paths.GAME_STATUS) if r.value]
 
 
 def entities(path: Path, component: str, content: str = "/**", *, live: bool = False) -> set[str]:
