@@ -14,6 +14,10 @@ the printed viewer URL in Debian's chromium, headless with software WebGL, at ``
   viz/live_stream.py).
 
     .venv/bin/python bench/bench_live_viewer.py [--window 640x400] [--params P] [--limit 600]
+    .venv/bin/python bench/bench_live_viewer.py --params catchwater_game/demo.yaml --join-at 45 --shots DIR
+
+``--join-at`` opens the viewer only once the game has run that long (a spectator who comes late);
+``--shots`` saves the first caught-up view and the last.
 """
 
 from __future__ import annotations
@@ -91,11 +95,21 @@ class Published:
         return self.times[at][0] if at < len(self.times) else None
 
 
+def _shot(viewer: Viewer, path: Path) -> bool:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(viewer.browser.screenshot(viewer.tab))
+    print(f"screenshot {path}")
+    return True
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--window", default="640x400", help="browser window size, WxH")
     parser.add_argument("--params", type=Path, help="parameters file for `up` (default: the packaged ones)")
     parser.add_argument("--limit", type=float, default=600.0, help="wall seconds before giving up")
+    parser.add_argument("--join-at", type=float, default=0.0, metavar="SIM_S",
+                        help="open the viewer once the simulation has published this time (a late spectator)")
+    parser.add_argument("--shots", type=Path, help="save screenshots here: the first caught-up view and the last")
     args = parser.parse_args()
     if not CHROMIUM.exists():
         print(f"no browser at {CHROMIUM} (scripts/ensure-system-packages.sh installs Debian's chromium)")
@@ -125,11 +139,14 @@ def main() -> int:
             if not found:
                 print("no viewer URL from `up`:\n" + "".join(lines[-30:]))
                 return 1
+            while (published.newest() or 0.0) < args.join_at and time.monotonic() < deadline + args.limit:
+                time.sleep(0.2)
             viewer = Viewer(None, window, work, url=found.group(1))
             rows = []
             started = time.monotonic()
             print(" wall s | newest sim | shown sim | latency s | state     | frames/s | MB file | MB live | load")
             last = (started, 0, 0)
+            shot_first = False
             live0 = live_bytes()
             while time.monotonic() - started < args.limit:
                 time.sleep(SAMPLE_S)
@@ -151,7 +168,11 @@ def main() -> int:
                 print(f" {wall - started:6.0f} | {newest:10.1f} | {cursor.time_s:9.1f} | {latency:9.1f} | "
                       f"{cursor.play_state:9s} | {fps:8.1f} | {size / 1e6:7.1f} | {live / 1e6:7.1f} | "
                       f"{os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
+                if args.shots and latency < 1.0 and not shot_first:
+                    shot_first = _shot(viewer, args.shots / "caught-up.png")
                 if published.over_at is not None and time.monotonic() - published.over_at > AFTER_S:
+                    if args.shots:
+                        _shot(viewer, args.shots / "after.png")
                     break
         finally:
             if viewer is not None:

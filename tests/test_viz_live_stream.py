@@ -3,11 +3,15 @@ ends on the newest row of each (viz.live_stream). Two real Rerun streams write t
 
 from __future__ import annotations
 
+import subprocess
+
 import numpy as np
 import rerun as rr
+from launch_support import free_ports
+from ros_fixtures import wait_until
 from viz_recording import rows
 
-from viz import live_stream, paths
+from viz import live_stream, outputs, paths, rrd_files
 from viz.live_stream import TwoStreams
 
 
@@ -96,3 +100,72 @@ def test_without_a_live_viewer_or_a_file_only_the_other_stream_is_written(tmp_pa
     streams.flush(timeout_sec=10)
     streams.disconnect()
     assert len(rows(tmp_path / "full.rrd", "Points3D:positions", paths.PARTICLES)) == 1
+
+
+def test_the_parts_and_zones_go_live_as_static_rows_and_the_file_keeps_their_times(tmp_path):
+    clock = Clock()
+    streams = _streams(tmp_path, clock)
+    streams.set_time(paths.SIM_TIME, duration=2.0)
+    for path in (paths.part(7), paths.part_inner(7), paths.zone(1), paths.zone_label(1), paths.zone_water(1)):
+        streams.log(path, rr.Points3D([[0, 0, 1]]))
+    _close(streams)
+    live = {r.entity: r.sim_time for r in rows(tmp_path / "live.rrd", "Points3D:positions")}
+    full = {r.entity: r.sim_time for r in rows(tmp_path / "full.rrd", "Points3D:positions")}
+    assert full == dict.fromkeys(full, 2.0) and len(full) == 5
+    # The board is static live; a zone's water level changes with the scores and keeps its time.
+    assert live == {paths.part(7): None, paths.part_inner(7): None, paths.zone(1): None, paths.zone_label(1): None,
+                    paths.zone_water(1): 2.0}  # fmt: skip
+
+
+#: A late viewer of the test below: the rain's frames logged (5 a second, each sent live), ~12 MB in all.
+LATE_FRAMES = 600
+SPRAY_POINTS = 1_700
+
+
+def test_a_viewer_that_connects_late_gets_the_whole_board_and_only_the_last_seconds_of_the_water(tmp_path):
+    """Through the bridge's real gRPC server at its default buffer, and the real ``rerun`` viewer binary saving
+    what it is sent: every part placed before the rain reaches it (static rows the server keeps), the water
+    only from its last seconds (before, the server kept the whole game, and a late web viewer was 50 s behind)."""
+    (port,) = free_ports(1)
+    live = rr.RecordingStream("catchwater_test", recording_id="late", batcher_config=outputs.batcher_config())
+    live.set_sinks(
+        rr.GrpcServerSink(bind_ip="127.0.0.1", port=port, server_memory_limit=outputs.DEFAULT_SERVER_MEMORY_LIMIT)
+    )
+    clock = Clock()
+    streams = TwoStreams(None, live, clock=clock)
+    rng = np.random.default_rng(5)
+    streams.set_time(paths.SIM_TIME, duration=0.0)
+    parts = 60
+    for pid in range(parts):  # ~6 kB each, as a placed part's mesh
+        streams.log(paths.part(pid), rr.Mesh3D(vertex_positions=rng.random((500, 3), dtype=np.float32)))
+    streams.log(paths.zone(1), rr.Boxes3D(mins=[[0, 0, 0]], sizes=[[1, 1, 0.02]]))
+    for k in range(LATE_FRAMES):
+        clock.now += 0.2
+        streams.set_time(paths.SIM_TIME, duration=0.2 * (k + 1))
+        streams.log(paths.SPRAY, rr.Points3D(rng.random((SPRAY_POINTS, 3), dtype=np.float32)))
+        if k % 5 == 4:
+            streams.flush(timeout_sec=10)  # a chunk a second, as the bridge's batcher makes them
+    last = 0.2 * LATE_FRAMES
+    late = tmp_path / "late.rrd"
+    argv = [rrd_files.rerun_executable(), f"rerun+http://127.0.0.1:{port}/proxy", "--save", str(late)]
+    viewer = subprocess.Popen([*argv, "--bind", "127.0.0.1", "--port", "auto"], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+    try:
+
+        def spray():
+            got = rows(late, "Points3D:positions", paths.SPRAY, live=True)
+            return got if any(abs(r.sim_time - last) < 1e-6 for r in got) else None
+
+        got = wait_until(spray, 60, "the late viewer to receive the newest rain frame")
+        board = rows(late, "Mesh3D:vertex_positions", f"{paths.PARTS}/**", live=True)
+        zones = rows(late, "Boxes3D:half_sizes", paths.zone(1), live=True)
+    finally:
+        viewer.kill()
+        viewer.wait(10)
+        streams.disconnect()
+    assert sorted(int(r.entity.rsplit("/", 1)[1]) for r in board) == list(range(parts)), len(board)
+    assert len(zones) == 1
+    # At most ~1 MiB of rain (each frame ~20 kB): the newest seconds only, none of the first.
+    times = sorted(r.sim_time for r in got)
+    assert 5 <= len(times) <= 80, len(times)
+    assert times[0] > last - 20.0, times[0]

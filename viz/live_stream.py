@@ -11,6 +11,12 @@ meshes at a lower rate:
   and the newest held row of an entity is sent once its period is over (:meth:`TwoStreams.send_held`, from
   the node's timer), so the live view always ends on the newest state (an emptied surface does not linger).
 
+- the parts and the zones are sent live as *static* rows (:func:`live_state`): a live viewer shows the
+  newest state anyway, and the gRPC server drops static rows last, so its buffer for late viewers can be
+  small (``server_memory_limit``, viz/outputs.py) and a spectator who opens the viewer mid-game gets the
+  board now and the last seconds of water, not the whole game to replay before the view is current
+  (bench/bench_live_viewer.py ``--join-at``).
+
 Static rows, clears, blueprints and everything else go to both streams as they come. A viewer that opens the
 file later sees everything. Time is per thread in Rerun: each stream is given the same times as they are
 set, and a held row is sent with the times it was logged at.
@@ -34,6 +40,14 @@ THINNED = {paths.FREE_WATER: 5.0, paths.WATER: 2.0}
 
 def _under(path: str, prefix: str) -> bool:
     return path == prefix or path.startswith(prefix + "/")
+
+
+def live_state(path: str) -> bool:
+    """Whether a live viewer gets the entity's rows as static rows: the parts and the zones' slabs and names,
+    logged once when they appear and never again, so they are the first rows the server would drop for a late
+    viewer. What changes all game (a zone's water level, the panel, the ghosts, the water) is sent as it is:
+    the server's buffer always holds its last seconds."""
+    return _under(path, paths.PARTS) or (_under(path, paths.ZONES) and not path.endswith("/water"))
 
 
 class TwoStreams:
@@ -80,20 +94,26 @@ class TwoStreams:
         if not static and any(_under(path, p) for p in LEFT_OUT):
             self.left_out += 1
             return
+        as_static = static or live_state(path)
         period = None if static else next((1.0 / hz for p, hz in THINNED.items() if _under(path, p)), None)
         if period is None:
-            self.live.log(path, *args, static=static, **kwargs)
+            self.live.log(path, *args, static=as_static, **kwargs)
             return
         now = self._clock()
         with self._lock:
             if now - self._sent_at.get(path, -float("inf")) < period:
                 if path in self._held:
                     self.replaced += 1
-                self._held[path] = (period, dict(getattr(self._times, "now", {})), args, kwargs)
+                self._held[path] = (
+                    period,
+                    dict(getattr(self._times, "now", {})),
+                    args,
+                    {**kwargs, "static": as_static},
+                )
                 return
             self._sent_at[path] = now
             self._held.pop(path, None)
-        self.live.log(path, *args, **kwargs)
+        self.live.log(path, *args, static=as_static, **kwargs)
 
     def send_held(self, *, all_of_them: bool = False) -> int:
         """Send each held row whose entity's period is over (or every one: at the close), at the times it was
