@@ -107,8 +107,13 @@ def main() -> int:
     parser.add_argument("--window", default="640x400", help="browser window size, WxH")
     parser.add_argument("--params", type=Path, help="parameters file for `up` (default: the packaged ones)")
     parser.add_argument("--limit", type=float, default=600.0, help="wall seconds before giving up")
-    parser.add_argument("--join-at", type=float, default=0.0, metavar="SIM_S",
-                        help="open the viewer once the simulation has published this time (a late spectator)")
+    parser.add_argument(
+        "--join-at",
+        type=float,
+        default=0.0,
+        metavar="SIM_S",
+        help="open the viewer once the simulation has published this time (a late spectator)",
+    )
     parser.add_argument("--shots", type=Path, help="save screenshots here: the first caught-up view and the last")
     args = parser.parse_args()
     if not CHROMIUM.exists():
