@@ -49,6 +49,7 @@ def test_live_gets_no_particles_the_meshes_at_their_rate_and_the_newest_row_last
         streams.log(paths.PARTICLES, rr.Points3D(np.zeros((3, 3), np.float32)))
         streams.log(paths.STREAMS, rr.LineStrips3D([[[0, 0, k], [0, 0, k + 1]]]))
         streams.log(paths.sim_stat("particles"), rr.Scalars(float(k)))
+        streams.log(paths.score(1), rr.Scalars(float(k)))
         streams.send_held()
     _close(streams)
     full, live = tmp_path / "full.rrd", tmp_path / "live.rrd"
@@ -56,8 +57,10 @@ def test_live_gets_no_particles_the_meshes_at_their_rate_and_the_newest_row_last
     assert len(rows(full, "Points3D:positions", paths.PARTICLES)) == frames
     assert rows(live, "Points3D:positions", paths.PARTICLES) == []
     assert streams.left_out == frames
-    # Scalars are light: every one goes live too.
-    assert len(rows(live, "Scalars:scalars", paths.sim_stat("particles"))) == frames
+    # The scores plot gets every row; the diagnostic figures one every 2 s (the first, and the newest at the close).
+    assert len(rows(live, "Scalars:scalars", paths.score(1))) == frames
+    stats = sorted(r.sim_time for r in rows(live, "Scalars:scalars", paths.sim_stat("particles")))
+    assert stats[0] == 0.0 and abs(stats[-1] - 0.05 * (frames - 1)) < 1e-9 and len(stats) == 2, stats
 
     full_streams = rows(full, "LineStrips3D:strips", paths.STREAMS)
     live_streams = sorted(rows(live, "LineStrips3D:strips", paths.STREAMS), key=lambda r: r.sim_time)

@@ -35,7 +35,12 @@ from viz import paths
 #: Entity paths (and their children) live viewers are not sent.
 LEFT_OUT = (paths.PARTICLES,)
 #: Entity path prefix → most rows a second a live viewer gets of each entity below it.
-THINNED = {paths.FREE_WATER: 5.0, paths.WATER: 2.0}
+#: The simulation's and the bridge's own figures (the diagnostic plots' tabs) go at one row every 2 s: a live
+#: viewer's cost is mostly per chunk, the batcher makes one chunk per entity a second at most
+#: (outputs.BATCHER_FLUSH_TICK_S), and their 19 series were 41 % of a demo game's live chunks (saved by the
+#: ``rerun`` binary connected to the bridge's server: 44 chunks and 160 kB a simulated second before, 30 and 110
+#: after).
+THINNED = {paths.FREE_WATER: 5.0, paths.WATER: 2.0, paths.SIM: 0.5, paths.VIZ: 0.5}
 
 
 def _under(path: str, prefix: str) -> bool:
