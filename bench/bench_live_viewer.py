@@ -17,7 +17,7 @@ the printed viewer URL in Debian's chromium, headless with software WebGL, at ``
     .venv/bin/python bench/bench_live_viewer.py --params catchwater_game/demo.yaml --join-at 45 --shots DIR
 
 ``--join-at`` opens the viewer only once the game has run that long (a spectator who comes late);
-``--shots`` saves the first caught-up view and the last.
+``--shots`` saves the first sampled view, the first caught-up one and the last.
 """
 
 from __future__ import annotations
@@ -114,7 +114,9 @@ def main() -> int:
         metavar="SIM_S",
         help="open the viewer once the simulation has published this time (a late spectator)",
     )
-    parser.add_argument("--shots", type=Path, help="save screenshots here: the first caught-up view and the last")
+    parser.add_argument(
+        "--shots", type=Path, help="save screenshots here: the first sampled view, the first caught-up one and the last"
+    )
     args = parser.parse_args()
     if not CHROMIUM.exists():
         print(f"no browser at {CHROMIUM} (scripts/ensure-system-packages.sh installs Debian's chromium)")
@@ -173,6 +175,8 @@ def main() -> int:
                 print(f" {wall - started:6.0f} | {newest:10.1f} | {cursor.time_s:9.1f} | {latency:9.1f} | "
                       f"{cursor.play_state:9s} | {fps:8.1f} | {size / 1e6:7.1f} | {live / 1e6:7.1f} | "
                       f"{os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
+                if args.shots and len(rows) == 1:
+                    _shot(viewer, args.shots / "opened.png")
                 if args.shots and latency < 1.0 and not shot_first:
                     shot_first = _shot(viewer, args.shots / "caught-up.png")
                 if published.over_at is not None and time.monotonic() - published.over_at > AFTER_S:
