@@ -4,12 +4,14 @@ fds 3/4, no extra package), for the tests that look at the web viewer."""
 from __future__ import annotations
 
 import base64
+import contextlib
 import fcntl
 import json
 import os
 import re
 import select
 import shutil
+import signal
 import subprocess
 import time
 from collections.abc import Callable
@@ -95,11 +97,24 @@ class DevToolsPipe:
         return base64.b64decode(self.call("Page.captureScreenshot", {"format": "png"}, session=session)["data"])
 
     def close(self) -> None:
+        """Kill the browser and its helpers (renderer, GPU, zygote: one process group), and wait until all are
+        gone: a helper left running would write to the profile while its folder is removed, and take CPU from
+        what runs next."""
         os.close(self._write)
         os.close(self._read)
-        self.proc.kill()
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.proc.pid, signal.SIGKILL)
         self.proc.wait(timeout=10)
+        wait_until(lambda: not _group_alive(self.proc.pid), 10.0, "chromium's helper processes to exit")
         self._log.close()
+
+
+def _group_alive(group: int) -> bool:
+    try:
+        os.killpg(group, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def view_pixels(points_m: np.ndarray, extent_m, shape: tuple[int, int]) -> np.ndarray:
