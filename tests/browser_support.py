@@ -18,6 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+from launch_support import group_alive
 from machine import CHROMIUM
 from ros_fixtures import wait_until
 from viz_support import TIMEOUT_S, project
@@ -105,16 +106,8 @@ class DevToolsPipe:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(self.proc.pid, signal.SIGKILL)
         self.proc.wait(timeout=10)
-        wait_until(lambda: not _group_alive(self.proc.pid), 10.0, "chromium's helper processes to exit")
+        wait_until(lambda: not group_alive(self.proc.pid), 10.0, "chromium's helper processes to exit")
         self._log.close()
-
-
-def _group_alive(group: int) -> bool:
-    try:
-        os.killpg(group, 0)
-    except ProcessLookupError:
-        return False
-    return True
 
 
 def view_pixels(points_m: np.ndarray, extent_m, shape: tuple[int, int]) -> np.ndarray:

@@ -54,6 +54,26 @@ def free_ports(count: int) -> list[int]:
             s.close()
 
 
+def pid_alive(pid: int) -> bool:
+    """Whether process ``pid`` exists (a zombie too); one of another user's counts."""
+    return _signal_reaches(os.kill, pid)
+
+
+def group_alive(group: int) -> bool:
+    """Whether any process of process group ``group`` exists."""
+    return _signal_reaches(os.killpg, group)
+
+
+def _signal_reaches(send, target: int) -> bool:
+    try:
+        send(target, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def descendants(pid: int) -> list[int]:
     """``pid`` and every process below it (Linux: each thread's /proc children list)."""
     found, todo = [], [pid]

@@ -31,6 +31,7 @@ import sys
 from dataclasses import dataclass
 
 import machine
+from launch_support import pid_alive
 
 from catchwater_msgs_py import env as cw_env
 
@@ -68,18 +69,8 @@ def remove_stale() -> None:
     listed = _ip("netns", "list", check=False).stdout.split()
     for name in listed:
         match = _NS_PATTERN.match(name)
-        if match and not _alive(int(match.group(1))):
+        if match and not pid_alive(int(match.group(1))):
             _ip("netns", "del", name, check=False)
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 @dataclass(frozen=True)

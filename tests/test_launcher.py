@@ -17,7 +17,7 @@ from pathlib import Path
 
 import rerun as rr
 from catchwater_msgs.msg import SimStats
-from launch_support import below, free_ports, processes, reduced, scripts_below, write_params
+from launch_support import below, free_ports, pid_alive, processes, reduced, scripts_below, write_params
 from ros_fixtures import wait_until
 
 from catchwater_game.ops.launcher import (
@@ -76,14 +76,6 @@ STUBBORN = textwrap.dedent(
 )
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
 def test_a_dying_child_ends_the_launch_non_zero_naming_it_and_stops_the_others(tmp_path, ros_env):
     ready = tmp_path / "steady.pid"
     out = io.StringIO()
@@ -96,7 +88,7 @@ def test_a_dying_child_ends_the_launch_non_zero_naming_it_and_stops_the_others(t
     assert "[crasher] crasher: giving up" in log
     assert "[catchwater] error: crasher exited with status 3; stopped the others" in log
     assert "[steady] steady: up" in log and "[steady] steady: interrupted" in log
-    assert not _alive(int(ready.read_text()))
+    assert not pid_alive(int(ready.read_text()))
 
 
 def test_a_restartable_child_that_dies_comes_back_and_one_that_always_dies_is_given_up(tmp_path, ros_env):
@@ -120,7 +112,7 @@ def test_a_restartable_child_that_dies_comes_back_and_one_that_always_dies_is_gi
     assert log.count("[boom] boom: no config") == RESTARTS_ALLOWED + 1  # its last error is on the console
     given_up = f"boom exited with status 3, {RESTARTS_ALLOWED} times within {RESTART_WINDOW_S:g} s; given up"
     assert f"[catchwater] error: {given_up}; stopped the others" in log
-    assert not _alive(int(ready.read_text()))
+    assert not pid_alive(int(ready.read_text()))
 
 
 def test_an_optional_child_that_dies_is_left_out_and_the_launch_goes_on(tmp_path, ros_env):
@@ -228,7 +220,7 @@ def test_sigterm_to_the_launcher_stops_every_child_and_exits_cleanly(tmp_path, r
             proc.kill()
     assert proc.returncode == 0, output
     assert "[catchwater] SIGTERM: stopping" in output and "[steady] steady: interrupted" in output
-    assert not _alive(int(ready.read_text()))
+    assert not pid_alive(int(ready.read_text()))
 
 
 def test_a_launcher_killed_outright_takes_its_children_with_it(tmp_path, ros_env):
@@ -241,11 +233,11 @@ def test_a_launcher_killed_outright_takes_its_children_with_it(tmp_path, ros_env
         child = int(ready.read_text())
         proc.kill()
         proc.wait(timeout=30)
-        wait_until(lambda: not _alive(child) or _zombie(child), 5, "the child to stop with its launcher")
+        wait_until(lambda: not pid_alive(child) or _zombie(child), 5, "the child to stop with its launcher")
     finally:
         if proc.poll() is None:
             proc.kill()
-        if ready.exists() and _alive(int(ready.read_text())):
+        if ready.exists() and pid_alive(int(ready.read_text())):
             os.kill(int(ready.read_text()), signal.SIGKILL)
 
 
@@ -276,7 +268,7 @@ def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_vie
     wait_until(lambda: "sim was killed by SIGKILL; restarting it" in up.output(), 10, "the launcher to restart it")
     stats.clear()
     stats.wait_for(lambda m: True, 60, "SimStats from the restarted sim")
-    assert up.alive() and _alive(children["catchwater-game"]) and _alive(children["catchwater-viz"])
+    assert up.alive() and pid_alive(children["catchwater-game"]) and pid_alive(children["catchwater-viz"])
     # The viewer bridge killed again and again: given up after the stated tries, the game goes on. Killed
     # until given up, not a fixed four times: on a loaded machine four kills can span more than the window.
     killed: set[int] = set()
@@ -293,7 +285,7 @@ def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_vie
         assert len(killed) < 12, "the launcher never gave the viz up"
         killed.add(viz)
         os.kill(viz, signal.SIGKILL)
-        wait_until(lambda v=viz: not _alive(v) or _zombie(v), 10, "the viz bridge to die")
+        wait_until(lambda v=viz: not pid_alive(v) or _zombie(v), 10, "the viz bridge to die")
     assert len(killed) >= 4, killed
     assert "viz was killed by SIGKILL, 3 times within 30 s; given up" in up.output()
 
@@ -306,7 +298,7 @@ def test_catchwater_up_restarts_a_node_that_was_killed_and_goes_on_without_a_vie
         ]
 
     wait_until(lambda: not viz_spares(), 10, "the given-up viz's warm spare to go")
-    assert up.alive() and _alive(children["catchwater-game"])
+    assert up.alive() and pid_alive(children["catchwater-game"])
     os.kill(up.pid, signal.SIGINT)
     assert up.wait_exit(60) == 0, up.output()[-3000:]
 
