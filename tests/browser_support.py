@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from launch_support import group_alive
+from launch_support import group_running
 from machine import CHROMIUM
 from ros_fixtures import wait_until
 from viz_support import TIMEOUT_S, project
@@ -98,15 +98,15 @@ class DevToolsPipe:
         return base64.b64decode(self.call("Page.captureScreenshot", {"format": "png"}, session=session)["data"])
 
     def close(self) -> None:
-        """Kill the browser and its helpers (renderer, GPU, zygote: one process group), and wait until all are
-        gone: a helper left running would write to the profile while its folder is removed, and take CPU from
-        what runs next."""
+        """Kill the browser and its helpers (renderer, GPU, zygote: one process group), and wait until none runs:
+        a helper left running would write to the profile while its folder is removed, and take CPU from what
+        runs next."""
         os.close(self._write)
         os.close(self._read)
         with contextlib.suppress(ProcessLookupError):
             os.killpg(self.proc.pid, signal.SIGKILL)
         self.proc.wait(timeout=10)
-        wait_until(lambda: not group_alive(self.proc.pid), 10.0, "chromium's helper processes to exit")
+        wait_until(lambda: not group_running(self.proc.pid), 10.0, "chromium's helper processes to exit")
         self._log.close()
 
 

@@ -56,22 +56,19 @@ def free_ports(count: int) -> list[int]:
 
 def pid_alive(pid: int) -> bool:
     """Whether process ``pid`` exists (a zombie too); one of another user's counts."""
-    return _signal_reaches(os.kill, pid)
-
-
-def group_alive(group: int) -> bool:
-    """Whether any process of process group ``group`` exists."""
-    return _signal_reaches(os.killpg, group)
-
-
-def _signal_reaches(send, target: int) -> bool:
     try:
-        send(target, 0)
+        os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
     return True
+
+
+def group_running(group: int) -> bool:
+    """Whether any process of process group ``group`` is still running: not yet a zombie (a zombie holds no
+    files and takes no CPU; it lasts until its parent, or the machine's init, reaps it)."""
+    return any(row.group == group and row.state != "Z" for row in processes().values())
 
 
 def descendants(pid: int) -> list[int]:
