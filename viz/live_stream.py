@@ -34,12 +34,9 @@ from viz import paths
 
 #: Entity paths (and their children) live viewers are not sent.
 LEFT_OUT = (paths.PARTICLES,)
-#: Entity path prefix → most rows a second a live viewer gets of each entity below it.
-#: The simulation's and the bridge's own figures (the diagnostic plots' tabs) go at one row every 2 s: a live
-#: viewer's cost is mostly per chunk, the batcher makes one chunk per entity a second at most
-#: (outputs.BATCHER_FLUSH_TICK_S), and their 19 series were 41 % of a demo game's live chunks (saved by the
-#: ``rerun`` binary connected to the bridge's server: 44 chunks and 160 kB a simulated second before, 30 and 110
-#: after).
+#: Entity path prefix → most rows a second a live viewer gets of each entity below it. A live viewer's cost is
+#: mostly per chunk (the batcher makes one per entity a second at most), so the simulation's and the bridge's
+#: own figures (the diagnostic plots' tabs, 19 series) go once every 2 s; docs/viz.md has the figures.
 THINNED = {paths.FREE_WATER: 5.0, paths.WATER: 2.0, paths.SIM: 0.5, paths.VIZ: 0.5}
 
 
@@ -99,26 +96,21 @@ class TwoStreams:
         if not static and any(_under(path, p) for p in LEFT_OUT):
             self.left_out += 1
             return
-        as_static = static or live_state(path)
+        static = static or live_state(path)
         period = None if static else next((1.0 / hz for p, hz in THINNED.items() if _under(path, p)), None)
         if period is None:
-            self.live.log(path, *args, static=as_static, **kwargs)
+            self.live.log(path, *args, static=static, **kwargs)
             return
         now = self._clock()
         with self._lock:
             if now - self._sent_at.get(path, -float("inf")) < period:
                 if path in self._held:
                     self.replaced += 1
-                self._held[path] = (
-                    period,
-                    dict(getattr(self._times, "now", {})),
-                    args,
-                    {**kwargs, "static": as_static},
-                )
+                self._held[path] = (period, dict(getattr(self._times, "now", {})), args, kwargs)
                 return
             self._sent_at[path] = now
             self._held.pop(path, None)
-        self.live.log(path, *args, static=as_static, **kwargs)
+        self.live.log(path, *args, **kwargs)
 
     def send_held(self, *, all_of_them: bool = False) -> int:
         """Send each held row whose entity's period is over (or every one: at the close), at the times it was

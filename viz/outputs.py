@@ -37,10 +37,9 @@ ALL_INTERFACES = "0.0.0.0"  # only with an explicit --multi-host
 DEFAULT_GRPC_PORT = view_flags.DEFAULT_GRPC_PORT
 DEFAULT_WEB_PORT = view_flags.DEFAULT_WEB_PORT
 #: What the bridge's gRPC server buffers for viewers that connect late: the static rows (the parts and zones
-#: on the live stream, viz/live_stream.py) and the last seconds of the rest (~7 s of a demo game's rain at
-#: ~140 kB/s). A late web viewer must ingest all of it before its view is current; in software GL on 2 cores
-#: shared with the game it was current 3 s after opening at 1 MiB and still 24 s behind after 35 s at 3 MiB
-#: (bench/bench_live_viewer.py --join-at 45; a whole game's buffer, 1 GiB before, left it 50 s behind).
+#: on the live stream, viz/live_stream.py) and the last seconds of the rest. A late web viewer must ingest all
+#: of it before its view is current, so it is small, not the whole game (docs/viz.md, "A spectator who opens
+#: the viewer late", has the measurements).
 DEFAULT_SERVER_MEMORY_LIMIT = "1MiB"
 URL_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
 #: How long one health-check flush may block the bridge, seconds.
