@@ -23,12 +23,12 @@ from xml.sax.saxutils import escape
 
 #: The gateway's participant prefix (a discovery server is named by it; "cwan" and the server number 1).
 SERVER_PREFIX = "63.77.61.6e.00.00.00.00.00.00.00.01"
-#: Over the internet a participant is dropped after this long unheard (the LAN profile: 4 s; this is Fast
-#: DDS's default). Longer than a home line's usual drop-out: a line down for 10 s then comes back on the
-#: same match as soon as TCP resends, instead of by a new discovery (with 8 s: the player was heard again
-#: 14 s after the line came back). The game does not wait for it: its away rule comes from the players'
-#: signed heartbeats.
-LEASE_S = 20
+#: Over the internet a participant is dropped after this long unheard (the LAN profile: 4 s). Far longer
+#: than a home line's usual drop-out, and than TCP's resends after one (they back off: seconds after the
+#: line is back): a line that comes back resumes on the same match, where one dropped by the lease must be
+#: discovered again, which can fail for good (docs/players.md, "Playing over the internet"). The game does
+#: not wait for it: its away rule comes from the players' signed heartbeats.
+LEASE_S = 60
 ANNOUNCE_S = 1
 #: The variable that carries a client's ``HOST:PORT`` to the processes it starts (and says the mode).
 WAN_VARIABLE = "CATCHWATER_WAN"

@@ -37,11 +37,14 @@ from pathlib import Path
 import netns_support
 import viz_recording
 from ros_fixtures import python_module, wait_until
+from viz_support import stop_viz
 
 from catchwater_game.ops import launcher
 from catchwater_game.rules.actions import Command, Join, ScoreReport, action_from_dict
+from catchwater_game.rules.config import GameConfig
+from catchwater_game.rules.game import Game
 from catchwater_msgs_py import topics
-from catchwater_msgs_py.codes import CommandKind
+from catchwater_msgs_py.codes import CommandKind, Phase
 from viz import paths
 
 PEERS = Path(__file__).parent / "peers"
@@ -109,6 +112,25 @@ def journal_actions(path: Path) -> list:
     except sqlite3.OperationalError:
         return []
     return [action_from_dict(json.loads(body)) for (body,) in rows]
+
+
+def journal_phase(path: Path) -> Phase | None:
+    """The game's phase now, by its own rules: the journal (read-only) replayed on a Game of its stored
+    config. None before the game has written its config. Whatever started the rain (every player asked, a
+    round without a part, the build-turn cap), the replay is in RAINING from then on."""
+    if not path.exists():
+        return None
+    try:
+        with closing(sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=5)) as db:
+            row = db.execute("SELECT value FROM meta WHERE key = 'config'").fetchone()
+    except sqlite3.OperationalError:
+        return None
+    if row is None:
+        return None
+    game = Game(GameConfig.from_dict(json.loads(row[0])))
+    for action in journal_actions(path):
+        game.apply(action)
+    return game.phase
 
 
 def player_ids(actions) -> dict[str, int]:
@@ -195,7 +217,7 @@ def play(lan, start, base_env: dict[str, str], tmp: Path, mode: str, *, faults: 
             pass
         sink.stop()
         played.clouds_seen = _read_json(sink_report)
-    viz.stop(30)  # SIGINT: the bridge closes the recording
+    stop_viz(viz)  # SIGINT: the bridge closes the recording
     played.wall_s = time.time() - began
     return played
 

@@ -35,7 +35,7 @@ from ros_fixtures import wait_until
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from viewer_state import READ_STATE, cursor
-from viz_support import start_viz
+from viz_support import start_viz, stop_viz
 
 from catchwater_bag import bag, schemas
 from catchwater_game.rules.actions import Command
@@ -407,7 +407,7 @@ def test_bag_play_into_a_fresh_viz_gives_the_same_worlds_and_scores(game, spawn,
         30,
         "the bridge to log the last Scores",
     )
-    assert viz.stop(timeout=60) == 0
+    assert stop_viz(viz) == 0
 
     # The same worlds: part for part, and revision for revision but for the few the bridge rightly skips: its
     # state worker keeps only the newest pending World (viz/work.py), so a World replaced while the worker is

@@ -20,6 +20,7 @@ from viz_support import (
     feeder,
     has_state,
     start_viz,
+    stop_viz,
     wait_for_epoch,
 )
 
@@ -32,7 +33,7 @@ def test_the_bridge_records_parts_particles_scores_and_rejections(tmp_path, spaw
     source = feeder(spawn, 1, hold_in=tmp_path)
     wait_for_epoch(rrd, source, 1)
     source.proc.stop()
-    assert viz.stop() == 0, viz.log_path.read_text()
+    assert stop_viz(viz) == 0, viz.log_path.read_text()
 
     check_epoch(rrd, 1)
     texts = rec_read.texts(rrd)
@@ -73,7 +74,7 @@ def test_the_bridge_draws_the_water_surface_steadily_and_accounts_for_every_clou
     source.go.touch()
     wait_until(lambda: "FEEDER DONE 1" in source.proc.output(), TIMEOUT_S, "the feeder's frames")
     source.proc.stop()
-    assert viz.stop() == 0, viz.log_path.read_text()
+    assert stop_viz(viz) == 0, viz.log_path.read_text()
 
     log = viz.log_path.read_text()
     closing = CLOSING.search(log)

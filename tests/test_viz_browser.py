@@ -29,7 +29,7 @@ from machine import needs
 from peers import viz_feeder as feed
 from PIL import Image
 from ros_fixtures import wait_until
-from viz_support import TIMEOUT_S, feeder, start_viz
+from viz_support import TIMEOUT_S, feeder, start_viz, stop_viz
 
 from viz import paths
 
@@ -125,7 +125,7 @@ def test_the_web_viewer_shows_the_water_and_the_game_live(tmp_path, spawn, ros_e
     over, elsewhere = water_shares(live)
     assert over >= MIN_WATER_OVER_BLOCK and elsewhere <= MAX_WATER_ELSEWHERE, (over, elsewhere)
     assert viz.alive()
-    assert viz.stop() == 0
+    assert stop_viz(viz) == 0
 
     # The game panel's text is in the recording the viewer shows: phase, turn, whose turn, the score table.
     panel = rec_read.panel_texts(rrd)

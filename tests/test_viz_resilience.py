@@ -9,7 +9,7 @@ import viz_recording as rec_read
 from launch_support import free_ports
 from peers import viz_feeder as feed
 from ros_fixtures import wait_until
-from viz_support import TIMEOUT_S, check_epoch, feeder, start_viz, wait_for_epoch
+from viz_support import TIMEOUT_S, check_epoch, feeder, start_viz, stop_viz, wait_for_epoch
 
 from viz import outputs, paths, rrd_files
 
@@ -40,7 +40,7 @@ def test_the_bridge_picks_up_restarted_publishers(tmp_path, spawn, ros_env):
     wait_for_epoch(rrd, second, 2)
     assert viz.alive()
     second.proc.stop()
-    assert viz.stop() == 0, viz.log_path.read_text()
+    assert stop_viz(viz) == 0, viz.log_path.read_text()
 
     check_epoch(rrd, 1)
     check_epoch(rrd, 2)
@@ -70,7 +70,7 @@ def test_a_dead_rerun_server_is_reported_once_and_recording_goes_on(tmp_path, sp
     wait_for_epoch(rrd, second, 2, LONG_FRAMES)
     assert viz.alive()
     second.proc.stop()
-    assert viz.stop() == 0
+    assert stop_viz(viz) == 0
     log = viz.log_path.read_text()
     assert log.count(SINK_FAILED) == 1, log
     check_epoch(rrd, 2, LONG_FRAMES)

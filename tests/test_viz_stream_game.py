@@ -27,7 +27,7 @@ from machine import needs
 from PIL import Image
 from players_support import start_game
 from ros_fixtures import python_module, wait_until
-from viz_support import TIMEOUT_S, start_viz
+from viz_support import TIMEOUT_S, start_viz, stop_viz
 
 from catchwater_msgs_py import topics
 from viz import paths
@@ -159,7 +159,7 @@ def test_a_jet_from_a_mouth_3_m_up_is_drawn_as_one_stream_down_to_the_ground(pro
     assert thief.wait_exit(BUILD_S) == 0, thief.output()
     what = f"the rain over (sim log: {sim.log_path}, game log: {game.log_path})"
     over = scores.wait_for(lambda m: m.rain_time >= RECORD_S, RAIN_WALL_S, what)
-    assert viz.stop() == 0, viz.log_path.read_text()
+    assert stop_viz(viz) == 0, viz.log_path.read_text()
     sim.stop()  # its rain goes on: the browser below needs the CPU
     game.stop()
 

@@ -18,6 +18,7 @@ from ros_fixtures import Proc, python_module, wait_until
 
 from viz import paths
 from viz.blueprint import FOV_Y_RAD
+from viz.node import SHUTDOWN_DEADLINE_S
 from viz.scene import Scene
 
 FEEDER = str(Path(__file__).parent / "peers" / "viz_feeder.py")
@@ -25,6 +26,12 @@ FRAMES = 30
 TIMEOUT_S = 60.0
 #: Reading a growing .rrd is whole-file work: poll it gently so the test does not starve the processes it watches.
 FILE_POLL_S = 0.5
+
+
+def stop_viz(viz: Proc) -> int | None:
+    """SIGINT, then as long as the bridge's own shutdown may take (it closes and compacts its recording);
+    the exit status."""
+    return viz.stop(timeout=SHUTDOWN_DEADLINE_S + 5.0)
 
 
 def start_viz(spawn, ros_env, *flags: str):

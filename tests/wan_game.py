@@ -20,10 +20,10 @@ import lan_game
 import wan_net
 import yaml
 from ros_fixtures import python_module, wait_until
+from viz_support import stop_viz
 
 from catchwater_game.ops.launcher import entry_point
-from catchwater_game.rules.actions import Command
-from catchwater_msgs_py.codes import CommandKind
+from catchwater_msgs_py.codes import Phase
 from catchwater_msgs_py.key_dir import key_dir
 from catchwater_msgs_py.wan import TLS_CERTIFICATE_NAME
 
@@ -124,7 +124,7 @@ def play(net: wan_net.Internet, start, env: dict[str, str], tmp: Path, sim: dict
         played.reports[name] = lan_game._read_json(tmp / f"{name}.json")
     assert up.wait_exit(120) == 0, up.output()[-6000:]
     played.up_output = up.output()
-    viz.stop(30)  # SIGINT: the bridge closes the recording
+    stop_viz(viz)  # SIGINT: the bridge closes the recording
     played.links = {h: net.link_counts(h) for h in HOMES}
     return played
 
@@ -136,11 +136,8 @@ def _journal_path(runs: Path) -> Path | None:
 
 
 def _raining(journal: Path) -> bool:
-    """Every one of the three seated players has asked for the rain (rule ``all``)."""
-    actions = lan_game.journal_actions(journal)
-    seated = len(lan_game.player_ids(actions))
-    asked = {a.player for a in actions if isinstance(a, Command) and a.kind == CommandKind.REQUEST_RAIN}
-    return seated == 3 and len(asked) == 3
+    """The rain has started (all three asked, or the rules started it: a round without a part)."""
+    return lan_game.journal_phase(journal) in (Phase.RAINING, Phase.OVER)
 
 
 def _over(journal: Path) -> bool:

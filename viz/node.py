@@ -46,11 +46,14 @@ CHECK_PERIOD_S = 1.0
 WARN_THROTTLE_S = 5.0
 #: How long closing waits for the state thread to log what it still holds, seconds.
 DRAIN_TIMEOUT_S = 10.0
-#: Topics whose newest message replaces a pending older one (latched state, not a series).
+#: How long the bridge's shutdown may take: the close drains the surfaces and the state thread, flushes the
+#: file and compacts it (viz.outputs, viz.rrd_files); then the process ends whatever it is doing.
+SHUTDOWN_DEADLINE_S = 2 * DRAIN_TIMEOUT_S + CLOSE_FLUSH_TIMEOUT_S + OPTIMIZE_TIMEOUT_S + 10.0
 #: A frame this share of the surface period early still gets its surface (frames arrive with jitter).
 RATE_SLACK = 0.25
 #: The surface worker's one job name (latest only: a newer frame replaces a pending one).
 SURFACE_JOB = "surface"
+#: Topics whose newest message replaces a pending older one (latched state, not a series).
 LATEST_ONLY = frozenset({topics.WORLD, topics.GAME_STATE, topics.CURSORS, topics.FLOWS, topics.RAIN})
 #: How often the game panel is re-rendered for the clock (the turn's time left), seconds.
 PANEL_PERIOD_S = 1.0
@@ -200,15 +203,22 @@ class VizNode(Node):
         """Log what the state thread still holds, flush and finalise the recording (a complete .rrd), stop the
         web viewer, then leave the graph."""
         closing = node_main.closing_logger(self.get_name())
+        took = [time.monotonic()]  # when each step of the close ended: a slow close says which step it was
         self._surfaces.close(DRAIN_TIMEOUT_S)
         if self._reconstructor is not None:
             self._reconstructor.close()
+        took.append(time.monotonic())
         if not self._worker.close(DRAIN_TIMEOUT_S):
             closing.error(f"state thread still busy after {DRAIN_TIMEOUT_S} s; closing the recording anyway")
+        took.append(time.monotonic())
         self._rec.send_held(all_of_them=True)  # live viewers end on the newest state too
         for note in self.outputs.close():
             closing.info(note)
+        took.append(time.monotonic())
         super().destroy_node()
+        names = ("surfaces", "state", "outputs")
+        steps = ", ".join(f"{name} {b - a:.1f} s" for name, a, b in zip(names, took, took[1:], strict=False))
+        closing.info(f"closed in {took[-1] - took[0]:.1f} s ({steps})")
         closing.info(
             f"recording closed: {self.frames_received} particle frames received, {self.scene.frames_logged} logged, "
             f"{self.scene.frames_skipped_by_rate} skipped by the particle rate, "
@@ -234,10 +244,8 @@ def main(argv: list[str] | None = None) -> int:
     """The node's flags become parameter overrides; the rest is every node's ``main`` (bad value → exit 2)."""
     argv = list(sys.argv if argv is None else argv)
     _, overrides = cli.node_arguments(argv)
-    # The close drains the state thread, flushes the file and compacts it (viz.outputs).
-    deadline = DRAIN_TIMEOUT_S + CLOSE_FLUSH_TIMEOUT_S + OPTIMIZE_TIMEOUT_S + 10.0
     make = lambda: VizNode(parameter_overrides=overrides)  # noqa: E731
-    return node_main.run(make, "catchwater-viz", (ValueError,), argv, shutdown_deadline_s=deadline)
+    return node_main.run(make, "catchwater-viz", (ValueError,), argv, shutdown_deadline_s=SHUTDOWN_DEADLINE_S)
 
 
 if __name__ == "__main__":

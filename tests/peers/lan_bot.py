@@ -3,9 +3,10 @@
     lan_bot.py NAME STATE_DIR REPORT_JSON SEED RAIN_AFTER MAX_PARTS THINK_S
 
 Plays through the real client (catchwater_game.players.bots.BotPlayer) until the game is over, then writes
-REPORT_JSON: its player id and when it got its seat; every answer the server gave it (seq, accepted, code, part id, revision); when
-each command was sent; when each World revision arrived; and when its command link to the server came and
-went (the client's DDS match). All times are this machine's wall clock, which every "host" shares.
+REPORT_JSON (also when stopped before the end): its player id and when it got its seat; every answer the
+server gave it (seq, accepted, code, part id, revision); when each command was sent; when each World revision
+and each GameState (its turn) arrived; and when its command link to the server came and went (the client's
+DDS match). All times are this machine's wall clock, which every "host" shares.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ def main() -> int:
     client = GameClient(name, state_dir=state_dir, node_prefix="bot")
     sent: dict[int, float] = {}
     worlds: list[tuple[int, float]] = []
+    states: list[tuple[int, float]] = []
     links: list[tuple[float, bool]] = []
     send = client.send
 
@@ -44,6 +46,7 @@ def main() -> int:
 
     client.send = timed_send
     client.listen(topics.WORLD, lambda msg: worlds.append((int(msg.revision), time.time())))
+    client.listen(topics.GAME_STATE, lambda msg: states.append((int(msg.turn), time.time())))
     done = threading.Event()
 
     def watch_link():
@@ -55,9 +58,23 @@ def main() -> int:
                 state = now
             done.wait(LINK_POLL_S)
 
+    report = {"player": None, "joined_at": None, "result": None}
+
+    def write_report() -> None:
+        """What it saw so far: at the game's end, or when stopped before it (a test that gave up on it)."""
+        results = {
+            str(seq): [bool(r.accepted), int(r.code), int(r.part_id), int(r.world_revision)]
+            for seq, r in client.results().items()
+        }
+        report.update(
+            results=results, sent={str(k): v for k, v in sent.items()}, worlds=worlds, states=states, links=links
+        )
+        with open(report_path, "w") as f:
+            json.dump(report, f)
+
     try:
         seat = client.join(60.0)
-        joined_at = time.time()
+        report.update(player=seat.player_id, joined_at=time.time())
         print(f"{name}: joined as player {seat.player_id}", flush=True)
         watcher = threading.Thread(target=watch_link, daemon=True)
         watcher.start()
@@ -73,24 +90,11 @@ def main() -> int:
         final = player.play()
         done.set()
         watcher.join()
-        results = {
-            str(seq): [bool(r.accepted), int(r.code), int(r.part_id), int(r.world_revision)]
-            for seq, r in client.results().items()
-        }
-        report = {
-            "player": seat.player_id,
-            "joined_at": joined_at,
-            "result": final.result if final is not None else None,
-            "results": results,
-            "sent": {str(k): v for k, v in sent.items()},
-            "worlds": worlds,
-            "links": links,
-        }
-        with open(report_path, "w") as f:
-            json.dump(report, f)
+        report["result"] = final.result if final is not None else None
         print(f"{name}: game over: {report['result']}", flush=True)
     finally:
         done.set()
+        write_report()
         client.close()
     return 0
 
