@@ -23,7 +23,7 @@ from machine import CHROMIUM
 from ros_fixtures import wait_until
 from viz_support import TIMEOUT_S, project
 
-from viz.blueprint import camera
+from viz.blueprint import VIEW_WIDTH_FRACTION, camera
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
 #: Software WebGL; WebGPU crashes headless here.
@@ -34,7 +34,7 @@ CHROMIUM_FLAGS = [
 ]  # fmt: skip
 #: The 3D view's part of the 1280 × 800 window (fractions): left of the side column, between the top bar and
 #: the time panel.
-VIEW_BOX = (0.0, 0.045, 0.75, 0.955)
+VIEW_BOX = (0.0, 0.045, VIEW_WIDTH_FRACTION, 0.955)
 RENDER_TIMEOUT_S = 120.0
 SCREENSHOT_INTERVAL_S = 1.0
 

@@ -50,7 +50,10 @@ def test_the_panel_counts_down_the_rain_and_tables_the_scores_in_litres():
     assert "Raining · turn 7" in text and "Rain: 1:30 left" in text
     assert "| ada | 12.0 | 9.0 | 10.0 | 120% |" in text  # delivered, of it by pipe, fair share, ratio
     assert "| bo | 4.0 | 0.0 | 0.0 | – |" in text
-    assert "Rain: 1:30 left · lost 2.5 L (out of the world 2.1, on its way at a restart 0.4)" in text  # by cause
+    # Where the rest went, by cause, under the table (the score first).
+    assert text.endswith(
+        "| bo | 4.0 | 0.0 | 0.0 | – |\n\nLost 2.5 L (out of the world 2.1, on its way at a restart 0.4)"
+    )
     over = panel.status_markdown(state, _scores(rain_time=120.0, rain_over=True), 120.0, NAMES, now_s=0.0)
     assert "Rain: over" in over
 

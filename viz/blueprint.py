@@ -15,8 +15,11 @@ import rerun.blueprint as rrb
 
 from viz import paths
 
-#: Width of the 3D view against the side column.
-_COLUMN_SHARES = (3, 1)
+#: Width of the 3D view against the side column. The side column is a third: at 640 × 400 (the live viewer's size
+#: on a machine without a GPU, docs/viz.md) a quarter left the game panel 160 px, too narrow for its first line.
+_COLUMN_SHARES = (2, 1)
+#: The share of the window's width the 3D view takes (its left edge is the window's).
+VIEW_WIDTH_FRACTION = _COLUMN_SHARES[0] / sum(_COLUMN_SHARES)
 #: Heights of the game panel, the delivered-volume bars, and the tabs of the event log and the plots in the side
 #: column (the panel holds the phase, the turn, the rain and a table row per player: four players' rows must fit).
 _ROW_SHARES = (6, 2, 4)

@@ -60,8 +60,9 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
         return names.get(int(pid), f"player {pid}")
 
     if state is None:
-        return "### Waiting for the game server"
-    lines = [f"### {_phase_name(int(state.phase)).capitalize()} · turn {state.turn}"]
+        return "**Waiting for the game server**"
+    # Bold, not a heading: a heading's larger type wrapped the line in the side column of a small window.
+    lines = [f"**{_phase_name(int(state.phase)).capitalize()} · turn {state.turn}**"]
     if int(state.phase) == Phase.OVER:
         # The game's result line names the winner (or says draw) itself: one line less in a narrow panel.
         verdict = f"{name(state.winner)} wins" if state.winner else "A draw"
@@ -74,8 +75,7 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
         lines.append(f"**{name(state.current_player)}** to play{left}")
     else:
         lines.append("Nobody to play")
-    rain = _rain_line(state, scores, rain_duration_s)
-    lines.append(rain if scores is None else f"{rain} · {_lost_line(scores)}")
+    lines.append(_rain_line(state, scores, rain_duration_s))
     if scores is not None and scores.players:
         # Short headers: the panel is a quarter of the window, and a fifth column must not push out the ratio.
         rows = ["| player | litres | piped | fair | ratio |", "|---|---:|---:|---:|---:|"]
@@ -84,6 +84,8 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
             litres, share, piped = (x * LITRES_PER_M3 for x in (p.volume, p.fair_share, p.by_pipe))
             rows.append(f"| {name(p.player)} | {litres:.1f} | {piped:.1f} | {share:.1f} | {ratio} |")
         lines.append("\n".join(rows))
+    if scores is not None:
+        lines.append(_lost_line(scores))  # under the table: the score first, where the water went after
     return "\n\n".join(lines)
 
 
@@ -95,7 +97,7 @@ def _lost_line(scores) -> str:
         ("on its way at a restart", scores.lost_at_restart),
     )
     told = ", ".join(f"{what} {v * LITRES_PER_M3:.1f}" for what, v in causes if v > 0)
-    return f"lost {scores.lost * LITRES_PER_M3:.1f} L" + (f" ({told})" if told else "")
+    return f"Lost {scores.lost * LITRES_PER_M3:.1f} L" + (f" ({told})" if told else "")
 
 
 def _rain_line(state, scores, rain_duration_s: float | None) -> str:
