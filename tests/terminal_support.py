@@ -35,8 +35,12 @@ class Terminal:
         out = subprocess.run([*self._tmux, "capture-pane", "-e", "-p", "-t", "play"], capture_output=True, text=True)
         return out.stdout
 
-    def wait_screen(self, text: str, timeout: float = 60.0) -> str:
-        return wait_until(lambda: text in (s := self.screen()) and s, timeout, f"{text!r} on the screen")
+    def wait_screen(self, *texts: str, timeout: float = 60.0) -> str:
+        """The screen once it shows every one of ``texts`` (a program redraws line by line: a capture may
+        catch the first lines of a screen before the rest)."""
+        return wait_until(
+            lambda: all(t in (s := self.screen()) for t in texts) and s, timeout, f"{texts!r} on the screen"
+        )
 
     def rang(self) -> bool:
         """Whether the program in the pane rang the terminal bell (tmux's bell flag)."""

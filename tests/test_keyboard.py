@@ -362,8 +362,7 @@ def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_
     try:
         term.wait_screen("Catchwater -- alice (player")
         bob = joined("bob", tmp_path / "bob")  # the second seat starts the game; alice (seat 0) goes first
-        screen = term.wait_screen("YOUR TURN")
-        assert "3D view: the Rerun viewer" in screen and "[move] E/D up/down" in screen and "Q quit" in screen
+        term.wait_screen("YOUR TURN", "3D view: the Rerun viewer", "[move] E/D up/down", "Q quit")
         alice = next(pid for pid, name in bob.player_names().items() if name == "alice")
 
         term.keys("e", literal=True)  # up, but the ghost starts on the top layer
@@ -373,8 +372,7 @@ def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_
         term.keys("fe", literal=True)  # rotate: front connector to the right, then to the top
         term.wait_screen("[rotate] F/S turn")
         term.keys("Enter")
-        screen = term.wait_screen("bob's turn")
-        assert "[rotate] F/S turn right/left" in screen
+        term.wait_screen("bob's turn", "[rotate] F/S turn right/left")
 
         mine = lambda: [m for m in commands.messages if m.player == alice and m.kind != CommandKind.HEARTBEAT]  # noqa: E731
         wait_until(lambda: any(m.kind == CommandKind.COMMIT for m in mine()), what="alice's commit on the topic")
@@ -438,15 +436,12 @@ def test_a_person_plays_a_catcher_then_an_elbow_into_it_reading_only_the_screen(
         term.wait_screen("Connectors: open: up, down")
 
         term.keys("6", literal=True)  # the vertical catcher
-        screen = term.wait_screen("Connectors: open: down  |")
-        assert "Part vertical_catcher" in screen
+        screen = term.wait_screen("Connectors: open: down  |", "Part vertical_catcher")
         catcher_cell = _cell_on(screen)
         term.keys("Enter")
-        screen = term.wait_screen("Your last part: vertical_catcher #1")
-        assert "linked: nothing; open: down" in screen
+        term.wait_screen("Your last part: vertical_catcher #1", "linked: nothing; open: down")
         below = (catcher_cell[0], catcher_cell[1], catcher_cell[2] - 1)
-        screen = term.wait_screen(f"cell {below}")  # the ghost went right below it
-        assert "bob's turn" in screen
+        term.wait_screen(f"cell {below}", "bob's turn")  # the ghost went right below it
 
         # Off turn, a commit is refused: the refusal shows, then clears by itself.
         term.keys("Enter")
@@ -459,11 +454,10 @@ def test_a_person_plays_a_catcher_then_an_elbow_into_it_reading_only_the_screen(
 
         term.wait_screen("YOUR TURN")
         term.keys("2", literal=True)  # an elbow: it starts turning water from above to the side
-        screen = term.wait_screen("would link: up to #1")
-        assert "Part elbow" in screen and _cell_on(screen) == below
+        screen = term.wait_screen("would link: up to #1", "Part elbow")
+        assert _cell_on(screen) == below
         term.keys("Enter")
-        screen = term.wait_screen("Your last part: elbow #3")
-        assert f"elbow #3 at {below} -- linked: up to #1 (vertical_catcher)" in screen
+        term.wait_screen("Your last part: elbow #3", f"elbow #3 at {below} -- linked: up to #1 (vertical_catcher)")
 
         term.keys("q", literal=True)
         wait_until(term.dead, what="the client to quit on Q")
@@ -491,8 +485,7 @@ def test_the_screen_counts_the_turn_down_warns_and_reports_a_timed_out_turn(prob
         turn_line = next(line for line in styled.splitlines() if "YOUR TURN" in line)
         assert re.search(r"\x1b\[[0-9;]*7m[^\x1b]*YOUR TURN", turn_line), repr(turn_line)
         wait_until(term.rang, 10, "the terminal bell with 10 s or less left")
-        screen = term.wait_screen("timed out", timeout=30)
-        assert "Your turn 0 timed out: no part was committed in time." in screen and "bob's turn" in screen
+        term.wait_screen("Your turn 0 timed out: no part was committed in time.", "bob's turn", timeout=30)
     finally:
         if bob is not None:
             bob.close()
