@@ -22,8 +22,10 @@ from ros_fixtures import wait_until
 
 from catchwater_game.ops.launcher import (
     EXIT_CHILD_DIED,
+    INTERRUPT_GRACE_S,
     RESTART_WINDOW_S,
     RESTARTS_ALLOWED,
+    TERMINATE_GRACE_S,
     Launcher,
     ProcessSpec,
     entry_point,
@@ -346,9 +348,12 @@ def _live_in(pids: set[int], groups: set[int]) -> list[str]:
     ]
 
 
-#: How soon `up` and everything it started are gone after a SIGTERM, whatever the load: a node stops in
-#: 0.2-1.3 s (bench/bench_stop.py), the viz bridge then compacts a short recording; five times that.
-UP_STOP_S = 10.0
+#: How soon `up` and everything it started are gone after a SIGTERM, whatever the load: the launcher's own bound.
+#: It stops the nodes, then the viz bridge (stop stages 0 and 1), each stage given SIGINT, then SIGTERM, each with
+#: its grace, and kills what is left; a few seconds for that and its own exit. (A node stops in 0.2-1.3 s,
+#: bench/bench_stop.py: 10 s was enough here but not on a loaded machine, where the game and the bridge were
+#: still running 10 s after the SIGTERM.)
+UP_STOP_S = 2 * (INTERRUPT_GRACE_S + TERMINATE_GRACE_S) + 5.0
 
 
 def _sigterm_leaves_nothing(proc, within_s: float = 5.0) -> None:
