@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sys
 import time
+from itertools import pairwise
 
 from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, RainControl, Scores, SimStats, World
 from rcl_interfaces.msg import ParameterDescriptor
@@ -217,7 +218,7 @@ class VizNode(Node):
         took.append(time.monotonic())
         super().destroy_node()
         names = ("surfaces", "state", "outputs")
-        steps = ", ".join(f"{name} {b - a:.1f} s" for name, a, b in zip(names, took, took[1:], strict=False))
+        steps = ", ".join(f"{name} {b - a:.1f} s" for name, (a, b) in zip(names, pairwise(took), strict=True))
         closing.info(f"closed in {took[-1] - took[0]:.1f} s ({steps})")
         closing.info(
             f"recording closed: {self.frames_received} particle frames received, {self.scene.frames_logged} logged, "

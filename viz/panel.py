@@ -77,7 +77,7 @@ def status_markdown(state, scores, rain_duration_s: float | None, names: dict[in
         lines.append("Nobody to play")
     lines.append(_rain_line(state, scores, rain_duration_s))
     if scores is not None and scores.players:
-        # Short headers: the panel is a quarter of the window, and a fifth column must not push out the ratio.
+        # Short headers: the panel is a third of the window, and a fifth column must not push out the ratio.
         rows = ["| player | litres | piped | fair | ratio |", "|---|---:|---:|---:|---:|"]
         for p in scores.players:
             ratio = f"{p.volume / p.fair_share:.0%}" if p.fair_share > 0 else "–"
