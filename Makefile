@@ -2,6 +2,10 @@
 .PHONY: demo test lint format bootstrap browser clean
 
 PY := .venv/bin/python
+# The suite runs on two workers (pytest-xdist): the cpu_heavy tests (a sim in the rain, a whole game, a browser)
+# one at a time on one of them, everything else on the other (tests/conftest.py). TEST_WORKERS=0 runs it in one
+# process, as `make test TEST_WORKERS=0 ARGS=tests/test_rules.py` is handy for a single file.
+TEST_WORKERS ?= 2
 
 bootstrap:
 	@scripts/bootstrap.sh
@@ -11,7 +15,7 @@ demo: bootstrap
 
 test: bootstrap
 	@scripts/ensure-system-packages.sh
-	@$(PY) -m pytest $(ARGS)
+	@$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup $(ARGS)
 
 lint: bootstrap
 	@.venv/bin/ruff check .

@@ -10,4 +10,15 @@ The fixtures: test isolation for every run (ros_fixtures), the player tests' hel
 numba on one thread (numba_support), the session's one reduced demo (demo_support).
 """
 
+import pytest
+
 pytest_plugins = ["ros_fixtures", "players_support", "numba_support", "demo_support"]
+
+
+def pytest_collection_modifyitems(items):
+    """The ``cpu_heavy`` tests form one xdist group: under ``make test``'s two workers they run one after another
+    on one worker while the other takes the rest. Two of them at once would ask for more than this machine's two
+    cores, and their deadlines (a sim's real time, a restart's seconds) assume they have them."""
+    for item in items:
+        if item.get_closest_marker("cpu_heavy"):
+            item.add_marker(pytest.mark.xdist_group("cpu_heavy"))

@@ -25,6 +25,8 @@ from catchwater_msgs_py import topics
 from catchwater_msgs_py.pointcloud import to_pointcloud2
 from viz import cloud_limit, paths
 
+pytestmark = pytest.mark.cpu_heavy
+
 RAIN_S = 8.0
 
 

@@ -13,11 +13,14 @@ import re
 import sqlite3
 from pathlib import Path
 
+import pytest
 import viz_recording
 from demo_support import MAX_PARTS
 
 from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.codes import CommandKind
+
+pytestmark = pytest.mark.cpu_heavy
 
 #: Parts each bot places in the shared demo.
 PARTS_PER_BOT = MAX_PARTS

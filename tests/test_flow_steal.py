@@ -24,6 +24,8 @@ from catchwater_game.players.screen import Screen, render
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CursorMode
 
+pytestmark = pytest.mark.cpu_heavy
+
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 SIZE = (4, 4, 4)
 #: Simulated seconds of rain: a few seconds to fill the pipe, then eight of steady flow.

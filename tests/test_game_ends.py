@@ -17,6 +17,8 @@ from ros_fixtures import wait_until
 from catchwater_game.ops.launcher import entry_point
 from catchwater_game.rules.config import GameConfig
 
+pytestmark = pytest.mark.cpu_heavy
+
 RULES = GameConfig()
 #: Seconds for the processes to start and the lobby to fill (numba loads its cache, the viz opens its file).
 START_S = 120.0

@@ -6,12 +6,15 @@ from __future__ import annotations
 import signal
 from pathlib import Path
 
+import pytest
 from catchwater_msgs.msg import GameState, Scores
 from ros_fixtures import python_module
 
 from catchwater_game.players.client import GameClient
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, Phase
+
+pytestmark = pytest.mark.cpu_heavy
 
 RAIN_S = 6.0
 STARTUP_S = 90.0

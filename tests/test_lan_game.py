@@ -24,6 +24,7 @@ CLOUDS_RECEIVED = 0.99
 pytestmark = [
     netns_support.needs_netns,
     pytest.mark.multihost,
+    pytest.mark.cpu_heavy,
 ]
 
 

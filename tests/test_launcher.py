@@ -15,6 +15,7 @@ import time
 from contextlib import closing
 from pathlib import Path
 
+import pytest
 import rerun as rr
 from catchwater_msgs.msg import SimStats
 from launch_support import below, free_ports, pid_alive, processes, reduced, scripts_below, write_params
@@ -34,6 +35,8 @@ from catchwater_game.ops.launcher import (
 from catchwater_game.ops.session import LINGER_NOTE
 from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.node_main import SPARE_NAME
+
+pytestmark = pytest.mark.cpu_heavy
 
 # A child that runs until SIGINT (then says so and exits 0), after writing its pid to a ready file.
 STEADY = textwrap.dedent(

@@ -25,6 +25,8 @@ from ros_fixtures import python_module, wait_until
 from catchwater_game.ops.launcher import entry_point, strays
 from catchwater_msgs_py import node_main
 
+pytestmark = pytest.mark.cpu_heavy
+
 #: Seconds from the signal to the exit (issue: within 3 s every time).
 STOP_S = 3.0
 #: Stops of each node in the suite's run of bench_stop_in_game.py: one by default (a stop takes about 4 s,

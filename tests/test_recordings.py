@@ -45,6 +45,8 @@ from catchwater_msgs_py.codes import CommandKind
 from catchwater_sim import revisions as switches
 from viz import colours, paths, rrd_files
 
+pytestmark = pytest.mark.cpu_heavy
+
 #: Bounds stated for the demo's .rrd (docs/recordings.md), about twice what it measured: 99-102 chunks, one
 #: particle chunk for 281-488 rows, 7.6-8.0 MB per minute of rain (15 s of rain, at most ~200 live particles).
 MAX_PARTICLE_CHUNKS_PER_100_ROWS = 0.5

@@ -22,6 +22,8 @@ from catchwater_msgs_py.pointcloud import from_pointcloud2, xyz_of
 from catchwater_sim.config import MM_PER_H_IN_M_PER_S
 from catchwater_sim.node import RealTimeMeter
 
+pytestmark = pytest.mark.cpu_heavy
+
 INTENSITY_MM_H = 200_000.0
 FRAME_RATE_HZ = 30.0
 #: Startup (imports, loading the cached numba kernels, discovery) and a first delivery through the pipe.

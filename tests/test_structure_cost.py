@@ -29,6 +29,8 @@ from ros_fixtures import python_module
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import Phase
 
+pytestmark = pytest.mark.cpu_heavy
+
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 RAIN_S = 30.0
 #: Most a structure inside T's zone may change either player's final volume, against the control.

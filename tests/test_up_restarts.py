@@ -27,6 +27,8 @@ from catchwater_game.server.journal import Journal
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import Phase
 
+pytestmark = pytest.mark.cpu_heavy
+
 #: Seconds from a kill to the node publishing again: the issue's 3 s for each. Measured on this 2-core
 #: machine in the rain, woken from its warm spare (launcher), 4 runs: sim 0.32-0.41 s, game 0.18-0.31 s,
 #: viz 0.35-0.45 s, since each spare makes a node of its own while it waits (its DDS participant comes

@@ -28,6 +28,8 @@ from ros_fixtures import Probe, python_module
 from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import Phase
 
+pytestmark = pytest.mark.cpu_heavy
+
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 #: The sims run ahead of the clock (SimConfig.speed): nobody watches, the players have passed before the rain,
 #: and the water and the tally are the same at any speed. Two games on two cores get about 2x of the 3x asked.

@@ -33,7 +33,7 @@ from viz_support import TIMEOUT_S, feeder, start_viz, stop_viz
 
 from viz import paths
 
-pytestmark = pytest.mark.browser
+pytestmark = [pytest.mark.browser, pytest.mark.cpu_heavy]
 
 #: Particles per frame, all of them standing as one block of water (the feeder's pool).
 POINTS = 8000

@@ -33,6 +33,8 @@ from catchwater_msgs_py import topics
 from viz import paths
 from viz.blueprint import camera
 
+pytestmark = pytest.mark.cpu_heavy
+
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 SIZE = (4, 4, 5)
 MOUTH = np.array([1.5, 1.5, 3.0])  # the straight's open lower end, m (1 m cells)

@@ -22,7 +22,7 @@ from catchwater_game.rules.actions import Join
 from catchwater_game.server.journal import Journal
 from catchwater_msgs_py.codes import Phase
 
-pytestmark = [needs("nat"), pytest.mark.multihost]
+pytestmark = [needs("nat"), pytest.mark.multihost, pytest.mark.cpu_heavy]
 
 #: A TCP listener at a home (what a player's machine might run) that the internet must not reach.
 HOME_SERVICE_PORT = 9999
