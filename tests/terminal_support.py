@@ -17,6 +17,9 @@ class Terminal:
     def __init__(self, argv: list[str], env: dict[str, str], log: Path, width: int = 120, height: int = 40):
         self._dir = tempfile.mkdtemp(prefix="cw-tmux-", dir="/tmp")  # socket paths must stay short
         self._tmux = ["tmux", "-f", "/dev/null", "-S", os.path.join(self._dir, "s")]
+        # A stale size in the environment, as a shell that exported it (or pytest-xdist's workers) leaves it:
+        # the program must draw at the pane's real size all the same.
+        env = {**env, "LINES": "24", "COLUMNS": "80"}
         command = f"{shlex.join(argv)} 2>{shlex.quote(str(log))}"
         new = ["new-session", "-d", "-x", str(width), "-y", str(height), "-s", "play", command]
         subprocess.run(
@@ -38,9 +41,15 @@ class Terminal:
     def wait_screen(self, *texts: str, timeout: float = 60.0) -> str:
         """The screen once it shows every one of ``texts`` (a program redraws line by line: a capture may
         catch the first lines of a screen before the rest)."""
-        return wait_until(
-            lambda: all(t in (s := self.screen()) for t in texts) and s, timeout, f"{texts!r} on the screen"
-        )
+        try:
+            return wait_until(
+                lambda: all(t in (s := self.screen()) for t in texts) and s,
+                timeout,
+                f"{texts!r} on the screen",
+                interval=0.1,
+            )
+        except AssertionError as missing:
+            raise AssertionError(f"{missing}; the screen then:\n{self.screen()}") from None
 
     def rang(self) -> bool:
         """Whether the program in the pane rang the terminal bell (tmux's bell flag)."""

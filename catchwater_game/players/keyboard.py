@@ -16,6 +16,7 @@ after an accepted commit the ghost moves to the nearest free cell that would lin
 from __future__ import annotations
 
 import curses
+import os
 import time
 
 from catchwater_game.players import ghost, keymap
@@ -353,4 +354,9 @@ def run_curses(stdscr, player: KeyboardPlayer) -> None:
 def play(client: GameClient) -> None:
     """Run the keyboard UI on the current terminal for an already joined client."""
     curses.set_escdelay(ESCAPE_DELAY_MS)
+    # The terminal's own size (and its resizes), not LINES and COLUMNS from the environment: ncurses takes
+    # them over the terminal's, so a shell (or a test runner) that exported them once would pin the screen
+    # to a stale size and cut its lower rows.
+    for stale in ("LINES", "COLUMNS"):
+        os.environ.pop(stale, None)
     curses.wrapper(run_curses, KeyboardPlayer(client))
