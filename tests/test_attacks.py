@@ -23,8 +23,6 @@ from catchwater_msgs_py import topics
 from catchwater_msgs_py.codes import CommandKind, JoinCode, Phase, ResultCode
 from catchwater_trust import auth, signing
 
-pytestmark = pytest.mark.cpu_heavy
-
 ATTACKER = str(Path(__file__).parent / "peers" / "attacker.py")
 #: Seconds for the attacker to finish a phase, and for the sim to start (numba, on a shared machine).
 PHASE_S = 120.0

@@ -17,7 +17,7 @@ from ros_fixtures import python_module
 PLAYER = str(Path(__file__).parent / "peers" / "scripted_player.py")
 PLAN = json.dumps([["vertical_catcher", [1, 1, 3], 0]])
 
-pytestmark = [needs_netns, pytest.mark.cpu_heavy]
+pytestmark = needs_netns
 
 
 @pytest.fixture

@@ -17,8 +17,6 @@ from catchwater_game.ops.launcher import entry_point
 from catchwater_msgs_py import topics
 from catchwater_trust.budget import TokenBucket
 
-pytestmark = pytest.mark.cpu_heavy
-
 TIMEOUT_S = 60.0
 
 

@@ -17,8 +17,6 @@ from terminal_support import Terminal
 
 from catchwater_game.ops.launcher import entry_point
 
-pytestmark = pytest.mark.cpu_heavy
-
 PEOPLE = ("alice", "bob", "carol")
 BOT = "dora"
 #: Short rain, few turns: the table, not the physics, is under test.

@@ -10,7 +10,6 @@ from __future__ import annotations
 import re
 
 import numpy as np
-import pytest
 import viz_recording as rec_read
 from peers import viz_feeder as feed
 from ros_fixtures import wait_until
@@ -26,8 +25,6 @@ from viz_support import (
 )
 
 from viz import paths
-
-pytestmark = pytest.mark.cpu_heavy
 
 
 def test_the_bridge_records_parts_particles_scores_and_rejections(tmp_path, spawn, ros_env):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import signal
 import socket
 
-import pytest
 import viz_recording as rec_read
 from launch_support import free_ports
 from peers import viz_feeder as feed
@@ -13,8 +12,6 @@ from ros_fixtures import wait_until
 from viz_support import TIMEOUT_S, check_epoch, feeder, start_viz, stop_viz, wait_for_epoch
 
 from viz import outputs, paths, rrd_files
-
-pytestmark = pytest.mark.cpu_heavy
 
 #: The line the bridge logs when a sink fails (once, however often flushing fails afterwards).
 SINK_FAILED = "a Rerun sink failed"
