@@ -248,7 +248,10 @@ def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
                     for cz in range(iz_lo, iz_hi):
                         for cy in range(max(iy - 1, 0), min(iy + 2, ny)):
                             row = nx * (cy + ny * cz)
-                            # The same two passes as the fluid rows: distances in SIMD, then the few hits.
+                            # The same two passes as the fluid rows: distances in SIMD, then the few hits. The facing
+                            # test runs in the SIMD pass too (a candidate that does not face i reads as out of reach):
+                            # near a wall, two in three boundary particles within h of i lie behind their surface,
+                            # and testing each of them after the pass cost 12-15 % of it in heavy rain on 40 parts.
                             first, length = _row_span(boundary_cell_start, row, x_lo, x_hi)
                             if length > r2_row.shape[0]:
                                 r2_row = np.empty(2 * np.int64(length))
@@ -258,24 +261,21 @@ def density_sums(positions, n, h, grid, n_groups, boundary, lists, sums):
                                 dx = xi - bx[b]
                                 dy = yi - by[b]
                                 dz = zi - bz[b]
-                                r2_row[k] = dx * dx + dy * dy + dz * dz
+                                faces = dx * bnx[b] + dy * bny[b] + dz * bnz[b] >= facing
+                                r2_row[k] = dx * dx + dy * dy + dz * dz if faces else h2
                             hits = 0
                             for k in range(length):
                                 hit_row[hits] = k
                                 hits += np.int64(r2_row[k] < h2)
                             for m in range(hits):
                                 b = first + hit_row[m]
-                                dx = xi - bx[b]
-                                dy = yi - by[b]
-                                dz = zi - bz[b]
-                                if dx * bnx[b] + dy * bny[b] + dz * bnz[b] >= facing:
-                                    r2 = r2_row[hit_row[m]]
-                                    b_density += boundary_mass[b] * poly6(r2, h)
-                                    r = math.sqrt(r2)
-                                    b_moment += boundary_mass[b] * (h - r) * (h - r) * r
-                                    if b_count < boundary_width:
-                                        boundary_neighbours[i, b_count] = b
-                                    b_count += 1
+                                r2 = r2_row[hit_row[m]]
+                                b_density += boundary_mass[b] * poly6(r2, h)
+                                r = math.sqrt(r2)
+                                b_moment += boundary_mass[b] * (h - r) * (h - r) * r
+                                if b_count < boundary_width:
+                                    boundary_neighbours[i, b_count] = b
+                                b_count += 1
                     boundary_count[i] = b_count
                     boundary_density[i] = b_density
                     boundary_moment[i] = b_moment
