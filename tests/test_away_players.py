@@ -87,6 +87,9 @@ def test_a_command_sent_again_gets_its_first_answer_and_a_replay_does_not(probe,
         alice.join(), bob.join()
         assert alice.wait_for(alice.is_my_turn, 30)
         probe.wait_for_publishers(topics.COMMAND, 2)  # alice's command is taken off the (volatile) topic
+        # and so are the answers: a probe that matched the game's writer late had missed the first one (found
+        # under the parallel suite's load), and then counted fewer answers than sends for ever.
+        probe.wait_for_publishers(topics.COMMAND_RESULT)
         seq = alice.place("straight", (1, 1, 0), 0)
         first = alice.wait_result(seq)
         assert first.accepted and first.part_id == 1

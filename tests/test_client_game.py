@@ -59,6 +59,7 @@ def test_a_tampered_or_replayed_command_is_refused_and_seq_keeps_rising_across_r
     clients += [alice, bob]
     wait_phase(alice, Phase.BUILDING)
     probe.wait_for_publishers(topics.COMMAND, 2)  # alice's command is taken off the (volatile) topic
+    probe.wait_for_publishers(topics.COMMAND_RESULT)  # and the game's answers too
 
     seq = alice.move((0, 0, -1))
     assert alice.wait_result(seq).accepted
