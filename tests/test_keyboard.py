@@ -365,6 +365,7 @@ def test_the_seed_keys_in_a_real_terminal_drive_the_real_game(probe, spawn, tmp_
         term.wait_screen("YOUR TURN", "3D view: the Rerun viewer", "[move] E/D up/down", "Q quit")
         alice = next(pid for pid, name in bob.player_names().items() if name == "alice")
 
+        probe.wait_for_publishers(topics.COMMAND, 2)  # alice's and bob's: her keys' commands are read off the topic
         term.keys("e", literal=True)  # up, but the ghost starts on the top layer
         term.wait_screen("Refused: OUT_OF_BOUNDS")
         term.keys("2dfr", literal=True)  # elbow; down, right (-y), away (+x)
