@@ -30,6 +30,7 @@ from pathlib import Path
 import rclpy
 from catchwater_msgs.msg import CommandResult, Cursors, FlowState, GameState, PlayerCommand, Scores, World
 from catchwater_msgs.srv import JoinGame
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 
 from catchwater_model import world as world_core
@@ -63,6 +64,8 @@ UNANSWERED_KEPT = 256
 MATCH_POLL_S = 0.02
 #: Seconds the spin thread may take to stop when the client closes.
 SHUTDOWN_TIMEOUT_S = 5.0
+#: How long close() waits for the game to acknowledge the commands already sent (a dead game never does).
+LAST_COMMANDS_ACK_S = 2.0
 
 
 class ClientError(RuntimeError):
@@ -297,6 +300,10 @@ class GameClient:
         """Stop spinning and release the node; the seat stays the player's for a rejoin. The spin thread
         ends before the node and the context go (docs: a node destroyed in use can hang)."""
         self._closing = True
+        # The writer's unacknowledged commands go with it: a command sent just before close() and not yet
+        # answered (a script's one command) would be lost to a game that is slow to read it.
+        if self.context.ok() and self._unanswered:
+            self._commands.wait_for_all_acked(Duration(seconds=LAST_COMMANDS_ACK_S))
         self._executor.shutdown(timeout_sec=SHUTDOWN_TIMEOUT_S)
         self._thread.join(timeout=SHUTDOWN_TIMEOUT_S)
         self.node.destroy_node()

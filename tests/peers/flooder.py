@@ -97,8 +97,9 @@ def _spectator(rate: float, duration: float, ready: Path | None, state: Path) ->
         _wait(lambda: client._commands.get_subscription_count() >= 1, "game reading the command topic")
         if ready is not None:
             ready.write_text("flooding\n")
-        sent = _paced(lambda n: client.send(CommandKind.MOVE, delta=(0, 0, 1)), rate, duration)
-        return {**sent, "player": client.seat.player_id, "last_seq": client._seq}
+        seqs = [0]  # the last MOVE's seq (not the client's last: a heartbeat after it takes a later one)
+        sent = _paced(lambda n: seqs.__setitem__(0, client.send(CommandKind.MOVE, delta=(0, 0, 1))), rate, duration)
+        return {**sent, "player": client.seat.player_id, "last_seq": seqs[0]}
     finally:
         client.close()
 
