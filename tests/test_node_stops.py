@@ -102,4 +102,9 @@ def test_catchwater_up_ended_at_a_random_moment_leaves_no_process_behind(sig, sp
     os.kill(up.pid, sig)
     up.wait_exit(60)
     left = lambda: [p for p in strays(domain, mine=0) if p[0] in started]  # noqa: E731
-    wait_until(lambda: not left(), 20, f"every process `up` started to be gone after {sig.name}")
+    # Each one stops on its own (SIGKILL: the kernel's parent-death SIGTERM), within the shutdown deadline that
+    # ends a stuck one; a busy machine can take most of it to finalise the recording.
+    try:
+        wait_until(lambda: not left(), node_main.SHUTDOWN_DEADLINE_S + 10, f"every process to be gone after {sig.name}")
+    except AssertionError as exc:
+        raise AssertionError(f"{exc}; still there: {left()}\n{up.output()[-3000:]}") from None
