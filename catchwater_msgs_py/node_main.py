@@ -22,7 +22,8 @@ not with ``rclpy.init``, and without that node a woken spare was first heard
 0.4 s after waking on an idle machine, 2 s on a busy one, against 20 ms with
 it), does the node's ``warm`` work, and waits for one JSON line on stdin
 (environment variables to add) before it makes its node; end of input (the
-launcher no longer needs it, or is gone) and it exits 0. Its own node is the
+launcher no longer needs it, or is gone) and it exits 0, its own node gone
+within :data:`SPARE_EXIT_DEADLINE_S` (or ended as a stuck shutdown is). Its own node is the
 node's ``standby`` where it has one (a small listening node, spun in a thread,
 that hears what the node would first need from latched topics and hands it
 to the node once it is made), else a placeholder; it goes once the node is made.
@@ -51,6 +52,10 @@ WAN_FLAG = "--wan"
 EXIT_BAD_PARAMETER = 2
 #: Seconds a node's shutdown may take before the process ends outright (unless the node says otherwise).
 SHUTDOWN_DEADLINE_S = 20.0
+#: A spare that is not needed has nothing to finish: how long its own node may take to go. Its input ends
+#: when the launcher goes, at the moment the kernel's parent-death SIGTERM comes, and a spare whose teardown
+#: met that (Fast DDS spinning in DomainParticipant::set_listener) ran at full CPU for good.
+SPARE_EXIT_DEADLINE_S = 5.0
 EXECUTOR_SHUTDOWN_S = 2.0
 EXIT_STUCK_SHUTDOWN = 70
 #: The name a waiting warm spare shows in ps and /proc/PID/comm (its own name again once woken).
@@ -111,8 +116,8 @@ def run(
         return EXIT_BAD_PARAMETER
     rclpy.init(args=args)
     woken, listener = _woken_if_spare(warm, standby)
-    if not woken:
-        rclpy.try_shutdown()
+    if not woken:  # not needed: its own node goes under a deadline too (a launcher killed: module docstring)
+        _shut_down(program, None, listener, min(shutdown_deadline_s, SPARE_EXIT_DEADLINE_S))
         return 0
     node = None
     executor = SingleThreadedExecutor()
@@ -142,7 +147,7 @@ def run(
 
 
 def _woken_if_spare(warm: Callable[[], None] | None, standby: Callable[[], Node] | None) -> tuple[bool, Node | None]:
-    """(False, None) when this process is a warm spare that will not be needed; (True, the node it waited
+    """(False, its own node) when this process is a warm spare that will not be needed; (True, the node it waited
     with: its standby or a placeholder) once woken; (True, None) at once for any other process."""
     if os.environ.pop(env.STANDBY_VARIABLE, "") != "1":
         return True, None
@@ -151,15 +156,20 @@ def _woken_if_spare(warm: Callable[[], None] | None, standby: Callable[[], Node]
     with open("/proc/self/comm", "rb") as f:
         name = f.read().strip()
     _set_name(SPARE_NAME)
-    listener = _Placeholder() if standby is None else standby()
-    listening = _Listening(listener)
+    listener = None
+    try:
+        listener = _Placeholder() if standby is None else standby()
+        listening = _Listening(listener)
+    except Exception:
+        if rclpy.ok():
+            raise
+        return False, listener  # a stop signal while its node was being made (rclpy's handler ended the context)
     try:
         line = sys.stdin.readline()
     finally:
         listening.stop()
     if not line:
-        listener.destroy_node()
-        return False, None
+        return False, listener
     _set_name(name)
     # Its input was only for the word to wake: a spare is told by a pipe on stdin (tests/launch_support.py).
     null = os.open(os.devnull, os.O_RDONLY)
@@ -228,7 +238,8 @@ def _shut_down(program: str, executor, node, deadline_s: float) -> None:
     deadline.daemon = True
     deadline.start()
     try:
-        executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN_S)
+        if executor is not None:
+            executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN_S)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

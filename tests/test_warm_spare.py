@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
+import time
 
 import sim_worlds
 from catchwater_msgs.msg import World
@@ -20,7 +22,7 @@ from rclpy.duration import Duration
 from ros_fixtures import Probe, python_module, signed, wait_until
 
 from catchwater_msgs_py import env as cw_env
-from catchwater_msgs_py import topics
+from catchwater_msgs_py import node_main, topics
 from catchwater_msgs_py.node_main import SPARE_NAME
 
 
@@ -77,6 +79,28 @@ def test_a_spare_whose_input_ends_exits_without_a_node(tmp_path, ros_env):
     assert not journal.exists()
     assert "Traceback" not in (tmp_path / "spare1.log").read_text()
     assert not os.path.exists(f"/proc/{proc.pid}")
+
+
+def test_a_spare_whose_launcher_is_killed_exits_at_once_whenever_it_happens(tmp_path, ros_env):
+    """A SIGKILLed launcher ends its spares' input and the kernel sends them SIGTERM (parent death) at the same
+    moment, which can come while a spare is still making its own node: each exits 0, promptly, no traceback.
+    Before, a spare signalled while making its node died of a traceback (exit 1), and one whose teardown met
+    the signal spun in Fast DDS for good (a fresh clone's run of test_node_stops)."""
+    for k, delay in enumerate((0.0, 0.05, 0.2, 0.5, 1.0)):
+        proc, journal = _spare(tmp_path, ros_env, 10 + k)
+        wait_until(lambda p=proc: _name(p.pid) == SPARE_NAME.decode(), 60, "the spare to say it is one")
+        time.sleep(delay)  # the moment, from making its node to waiting with it
+        proc.stdin.close()
+        proc.send_signal(signal.SIGTERM)
+        sent = time.monotonic()
+        log = (tmp_path / f"spare{10 + k}.log").read_text
+        try:
+            code = proc.wait(node_main.SPARE_EXIT_DEADLINE_S + 10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise AssertionError(f"the spare is still there {time.monotonic() - sent:.0f} s on:\n{log()}") from None
+        assert code == 0 and "Traceback" not in log(), (delay, code, log())
+        assert not journal.exists()
 
 
 def test_a_sim_spare_hands_its_node_the_world_it_heard_while_waiting(tmp_path, ros_env, probe):
