@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import bisect
+import json
 import os
 import random
 import re
@@ -105,6 +106,11 @@ def _shot(viewer: Viewer, path: Path) -> bool:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--window", default="640x400", help="browser window size, WxH")
+    parser.add_argument("--grpc-port", type=int, default=GRPC_PORT, help="the bridge's gRPC port (its viz parameter)")
+    parser.add_argument("--json", type=Path, help="write the samples here (one object per sample)")
+    parser.add_argument(
+        "--scale", type=float, default=1.0, help="device pixels per CSS pixel (0.5: a quarter of the pixels)"
+    )
     parser.add_argument("--params", type=Path, help="parameters file for `up` (default: the packaged ones)")
     parser.add_argument("--limit", type=float, default=600.0, help="wall seconds before giving up")
     parser.add_argument(
@@ -148,13 +154,13 @@ def main() -> int:
                 return 1
             while (published.newest() or 0.0) < args.join_at and time.monotonic() < deadline + args.limit:
                 time.sleep(0.2)
-            viewer = Viewer(None, window, work, url=found.group(1))
+            viewer = Viewer(None, window, work, args.scale, url=found.group(1))
             rows = []
             started = time.monotonic()
             print(" wall s | newest sim | shown sim | latency s | state     | frames/s | MB file | MB live | load")
             last = (started, 0, 0)
             shot_first = False
-            live0 = live_bytes()
+            live0 = live_bytes(args.grpc_port)
             while time.monotonic() - started < args.limit:
                 time.sleep(SAMPLE_S)
                 try:
@@ -170,8 +176,11 @@ def main() -> int:
                     continue
                 stale_at = published.stale_since(cursor.time_s)
                 latency = 0.0 if stale_at is None else max(wall - stale_at, 0.0)
-                live = live_bytes() - live0
-                rows.append((wall - started, newest, cursor.time_s, latency, cursor.play_state, fps, size, rate, live))
+                live = live_bytes(args.grpc_port) - live0
+                over = published.over_at is not None and wall > published.over_at
+                rows.append(
+                    (wall - started, newest, cursor.time_s, latency, cursor.play_state, fps, size, rate, live, over)
+                )
                 print(f" {wall - started:6.0f} | {newest:10.1f} | {cursor.time_s:9.1f} | {latency:9.1f} | "
                       f"{cursor.play_state:9s} | {fps:8.1f} | {size / 1e6:7.1f} | {live / 1e6:7.1f} | "
                       f"{os.getloadavg()[0]:.1f}", flush=True)  # fmt: skip
@@ -197,10 +206,14 @@ def main() -> int:
         if not rows:
             print("no samples")
             return 1
+        if args.json:
+            keys = ("wall_s", "newest_sim_s", "shown_sim_s", "latency_s", "play_state", "frames_per_s", "file_bytes",
+                    "file_bytes_per_s", "live_bytes", "over")  # fmt: skip
+            args.json.write_text("\n".join(json.dumps(dict(zip(keys, r, strict=True))) for r in rows) + "\n")
         latencies = [r[3] for r in rows]
         span = rows[-1][0] - rows[0][0]
         print(
-            f"window {args.window}: latency median {statistics.median(latencies):.1f} s, max {max(latencies):.1f} s "
+            f"window {args.window} at scale {args.scale:g}: latency median {statistics.median(latencies):.1f} s, max {max(latencies):.1f} s "
             f"over {len(rows)} samples; frames/s median {statistics.median(r[5] for r in rows):.1f}; "
             f"live stream {(rows[-1][8] - rows[0][8]) / span / 1e3:.0f} kB/s on average; "
             f"file {(rows[-1][6] - rows[0][6]) / span / 1e3:.0f} kB/s "

@@ -7,12 +7,15 @@ import subprocess
 
 import numpy as np
 import rerun as rr
+from catchwater_msgs.msg import Part, World
 from launch_support import free_ports
 from ros_fixtures import wait_until
 from viz_recording import rows
 
-from viz import live_stream, outputs, paths, rrd_files
+from catchwater_model.parts import by_name
+from viz import live_stream, meshes, outputs, paths, rrd_files
 from viz.live_stream import TwoStreams
+from viz.scene import BOARD_SKINS, Scene
 
 
 class Clock:
@@ -57,10 +60,12 @@ def test_live_gets_no_particles_the_meshes_at_their_rate_and_the_newest_row_last
     assert len(rows(full, "Points3D:positions", paths.PARTICLES)) == frames
     assert rows(live, "Points3D:positions", paths.PARTICLES) == []
     assert streams.left_out == frames
-    # The scores plot gets every row; the diagnostic figures one every 2 s (the first, and the newest at the close).
-    assert len(rows(live, "Scalars:scalars", paths.score(1))) == frames
-    stats = sorted(r.sim_time for r in rows(live, "Scalars:scalars", paths.sim_stat("particles")))
-    assert stats[0] == 0.0 and abs(stats[-1] - 0.05 * (frames - 1)) < 1e-9 and len(stats) == 2, stats
+    # The file gets every row; live, the scores plot one every 2 s and the diagnostic figures one every 5 s: over
+    # these 2 s the first and the newest (sent at the close), each at the time it was logged at.
+    assert len(rows(full, "Scalars:scalars", paths.score(1))) == frames
+    for path in (paths.score(1), paths.sim_stat("particles")):
+        times = sorted(r.sim_time for r in rows(live, "Scalars:scalars", path))
+        assert times[0] == 0.0 and abs(times[-1] - 0.05 * (frames - 1)) < 1e-9 and len(times) == 2, (path, times)
 
     full_streams = rows(full, "LineStrips3D:strips", paths.STREAMS)
     live_streams = sorted(rows(live, "LineStrips3D:strips", paths.STREAMS), key=lambda r: r.sim_time)
@@ -105,18 +110,19 @@ def test_without_a_live_viewer_or_a_file_only_the_other_stream_is_written(tmp_pa
     assert len(rows(tmp_path / "full.rrd", "Points3D:positions", paths.PARTICLES)) == 1
 
 
-def test_the_parts_and_zones_go_live_as_static_rows_and_the_file_keeps_their_times(tmp_path):
+def test_the_board_and_zones_go_live_as_static_rows_and_the_file_keeps_each_part_at_its_time(tmp_path):
     clock = Clock()
     streams = _streams(tmp_path, clock)
     streams.set_time(paths.SIM_TIME, duration=2.0)
     for path in (paths.part(7), paths.part_inner(7), paths.zone(1), paths.zone_label(1), paths.zone_water(1)):
         streams.log(path, rr.Points3D([[0, 0, 1]]))
+    streams.log_live(paths.board_skin(1, "tee", "outer"), rr.Points3D([[0, 0, 1]]))
     _close(streams)
     live = {r.entity: r.sim_time for r in rows(tmp_path / "live.rrd", "Points3D:positions")}
     full = {r.entity: r.sim_time for r in rows(tmp_path / "full.rrd", "Points3D:positions")}
     assert full == dict.fromkeys(full, 2.0) and len(full) == 5
-    # The board is static live; a zone's water level changes with the scores and keeps its time.
-    assert live == {paths.part(7): None, paths.part_inner(7): None, paths.zone(1): None, paths.zone_label(1): None,
+    # Live: the board, not each part; static; a zone's water level changes with the scores and keeps its time.
+    assert live == {paths.board_skin(1, "tee", "outer"): None, paths.zone(1): None, paths.zone_label(1): None,
                     paths.zone_water(1): 2.0}  # fmt: skip
 
 
@@ -125,10 +131,65 @@ LATE_FRAMES = 600
 SPRAY_POINTS = 1_700
 
 
+def _board_world(revision: int, placed) -> World:
+    """A World of ``placed`` parts: (id, type name, cell, orientation, owner) each."""
+    msg_parts = [Part(id=pid, type=by_name(name).code, cell=list(cell), orientation=o, owner=owner)
+                 for pid, name, cell, o, owner in placed]  # fmt: skip
+    return World(revision=revision, size=[8, 8, 6], cell_size=1.0, parts=msg_parts)
+
+
+def _last(path, component: str, entity: str):
+    got = rows(path, component, entity)
+    return got[-1].value if got else None
+
+
+def test_the_live_board_draws_each_part_where_the_file_draws_it(tmp_path):
+    """The scene's live board (one mesh per owner and type, a pose per part) puts every vertex of every part
+    where the file's own mesh of that part has it; a part taken away leaves the board, a type gone clears."""
+    streams = _streams(tmp_path, Clock())
+    scene = Scene(streams)
+    scene.start()
+    placed = [(1, "tee", (2, 3, 1), 5, 1), (2, "straight", (0, 0, 0), 0, 2), (3, "straight", (4, 1, 2), 17, 2),
+              (4, "elbow", (6, 6, 5), 9, 1), (5, "five_way", (3, 3, 3), 22, 1)]  # fmt: skip
+    scene.world(_board_world(1, placed))
+    scene.world(_board_world(2, placed[:2] + placed[3:4]))  # the second straight and the five-way taken away
+    _close(streams)
+    live, full = tmp_path / "live.rrd", tmp_path / "full.rrd"
+
+    assert rows(live, "Mesh3D:vertex_positions", f"{paths.PARTS}/**") == []
+    assert rows(full, "Mesh3D:vertex_positions", f"{paths.BOARD}/**") == []
+    kept = placed[:2] + placed[3:4]
+    for pid, name, cell, o, owner in kept:
+        expected = meshes.part_meshes(name, cell, o, 1.0)
+        for skin, mesh in zip(BOARD_SKINS, expected, strict=True):
+            entity = paths.board_skin(owner, name, skin)
+            local = np.asarray(_last(live, "Mesh3D:vertex_positions", entity), dtype=np.float64)
+            shifts = _last(live, "InstancePoses3D:translations", entity)
+            turns = _last(live, "InstancePoses3D:mat3x3", entity)
+            assert len(shifts) == len(turns) == sum(1 for _, n, _, _, w in kept if (n, w) == (name, owner))
+            # Rerun keeps a Mat3x3 by columns: read back as rows, it is the transpose, as row vectors need.
+            drawn = [local @ np.asarray(m, dtype=np.float64).reshape(3, 3) + np.asarray(t)
+                     for t, m in zip(shifts, turns, strict=True)]  # fmt: skip
+            assert any(np.allclose(d, mesh.vertices, atol=1e-5) for d in drawn), (pid, skin)
+            assert full_mesh_matches(full, paths.part(pid) if skin == "outer" else paths.part_inner(pid), mesh)
+    for name, owner in (("straight", 2), ("five_way", 1)):
+        poses = rows(live, "InstancePoses3D:translations", paths.board_skin(owner, name, "outer"))
+        if name == "straight":
+            assert len(poses[-1].value) == 1  # one of its two straights left
+        else:
+            assert rows(live, "Clear:is_recursive", paths.board(owner, name)), "a type gone is cleared"
+
+
+def full_mesh_matches(path, entity: str, mesh) -> bool:
+    got = rows(path, "Mesh3D:vertex_positions", entity)
+    return bool(got) and np.allclose(np.asarray(got[0].value), mesh.vertices, atol=1e-6)
+
+
 def test_a_viewer_that_connects_late_gets_the_whole_board_and_only_the_last_seconds_of_the_water(tmp_path):
     """Through the bridge's real gRPC server at its default buffer, and the real ``rerun`` viewer binary saving
-    what it is sent: every part placed before the rain reaches it (static rows the server keeps), the water
-    only from its last seconds (before, the server kept the whole game, and a late web viewer was 50 s behind)."""
+    what it is sent: every part placed before the rain reaches it (the scene's live board: static rows the
+    server keeps), the water only from its last seconds (before, the server kept the whole game, and a late
+    web viewer was 50 s behind; and a mesh per part, 60 of them ~0.8 MB, overflowed a small buffer)."""
     (port,) = free_ports(1)
     live = rr.RecordingStream("catchwater_test", recording_id="late", batcher_config=outputs.batcher_config())
     live.set_sinks(
@@ -138,9 +199,16 @@ def test_a_viewer_that_connects_late_gets_the_whole_board_and_only_the_last_seco
     streams = TwoStreams(None, live, clock=clock)
     rng = np.random.default_rng(5)
     streams.set_time(paths.SIM_TIME, duration=0.0)
-    parts = 60
-    for pid in range(parts):  # ~6 kB each, as a placed part's mesh
-        streams.log(paths.part(pid), rr.Mesh3D(vertex_positions=rng.random((500, 3), dtype=np.float32)))
+    scene = Scene(streams)
+    scene.start()
+    # Four part types each, as a bots' game builds (the seven types of two players, ~285 kB with the Arrow
+    # schemas, would not fit the default buffer: view_flags.DEFAULT_SERVER_MEMORY_KIB).
+    names = ("straight", "elbow", "tee", "horizontal_catcher")
+    cells = [(i, j, k) for k in range(6) for j in range(8) for i in range(8)]
+    chosen = rng.choice(len(cells), size=60, replace=False)
+    placed = [(pid, names[pid % len(names)], cells[c], int(rng.integers(24)), 1 + pid % 2)
+              for pid, c in enumerate(chosen)]  # fmt: skip
+    scene.world(_board_world(1, placed))
     streams.log(paths.zone(1), rr.Boxes3D(mins=[[0, 0, 0]], sizes=[[1, 1, 0.02]]))
     for k in range(LATE_FRAMES):
         clock.now += 0.2
@@ -160,13 +228,19 @@ def test_a_viewer_that_connects_late_gets_the_whole_board_and_only_the_last_seco
             return got if any(abs(r.sim_time - last) < 1e-6 for r in got) else None
 
         got = wait_until(spray, 60, "the late viewer to receive the newest rain frame")
-        board = rows(late, "Mesh3D:vertex_positions", f"{paths.PARTS}/**", live=True)
+        poses = rows(late, "InstancePoses3D:translations", f"{paths.BOARD}/**", live=True)
+        board_meshes = rows(late, "Mesh3D:vertex_positions", f"{paths.BOARD}/**", live=True)
         zones = rows(late, "Boxes3D:half_sizes", paths.zone(1), live=True)
     finally:
         viewer.kill()
         viewer.wait(10)
         streams.disconnect()
-    assert sorted(int(r.entity.rsplit("/", 1)[1]) for r in board) == list(range(parts)), len(board)
+    # Every part: a pose in its owner's and type's group, each group's two skins with their mesh.
+    outer = {r.entity: r.value for r in poses if r.entity.endswith("/outer")}
+    groups = {(owner, name) for _, name, _, _, owner in placed}
+    assert set(outer) == {paths.board_skin(owner, name, "outer") for owner, name in groups}
+    assert sum(len(v) for v in outer.values()) == len(placed)
+    assert {r.entity for r in board_meshes} == {paths.board_skin(o, n, s) for o, n in groups for s in BOARD_SKINS}
     assert len(zones) == 1
     # At most ~1 MiB of rain (each frame ~20 kB): the newest seconds only, none of the first.
     times = sorted(r.sim_time for r in got)

@@ -11,11 +11,15 @@ meshes at a lower rate:
   and the newest held row of an entity is sent once its period is over (:meth:`TwoStreams.send_held`, from
   the node's timer), so the live view always ends on the newest state (an emptied surface does not linger).
 
-- the parts and the zones are sent live as *static* rows (:func:`live_state`): a live viewer shows the
+- the board and the zones are sent live as *static* rows (:func:`live_state`): a live viewer shows the
   newest state anyway, and the gRPC server drops static rows last, so its buffer for late viewers can be
   small (``server_memory_limit``, viz/outputs.py) and a spectator who opens the viewer mid-game gets the
   board now and the last seconds of water, not the whole game to replay before the view is current
-  (bench/bench_live_viewer.py ``--join-at``).
+  (bench/bench_live_viewer.py ``--join-at``). The board goes live as one instanced mesh per owner and part
+  type (:meth:`TwoStreams.log_live`, the scene's ``paths.BOARD``) instead of a mesh per part (the file's
+  ``paths.PARTS``, not sent live): 60 parts of the seven types are ~0.8 MB of mesh data (13.6 kB a part on
+  average), more than the buffer, and a late viewer lost some of the board; as a board they are a mesh per
+  owner and type and a pose per part.
 
 Static rows, clears, blueprints and everything else go to both streams as they come. A viewer that opens the
 file later sees everything. Time is per thread in Rerun: each stream is given the same times as they are
@@ -33,11 +37,19 @@ import rerun as rr
 from viz import paths
 
 #: Entity paths (and their children) live viewers are not sent.
-LEFT_OUT = (paths.PARTICLES,)
+LEFT_OUT = (paths.PARTICLES, paths.PARTS)
 #: Entity path prefix → most rows a second a live viewer gets of each entity below it. A live viewer's cost is
 #: mostly per chunk (the batcher makes one per entity a second at most), so the simulation's and the bridge's
-#: own figures (the diagnostic plots' tabs, 19 series) go once every 2 s; docs/viz.md has the figures.
-THINNED = {paths.FREE_WATER: 5.0, paths.WATER: 2.0, paths.SIM: 0.5, paths.VIZ: 0.5}
+#: own figures (the diagnostic plots' tabs, 19 series) go once every 5 s, the score plot's and the bars' six
+#: series and each pipe's water every 1-2 s, the free water five times a second; docs/viz.md has the figures.
+THINNED = {
+    paths.FREE_WATER: 5.0,
+    paths.WATER: 1.0,
+    paths.SCORES: 0.5,
+    paths.GAME_BARS: 0.5,
+    paths.SIM: 0.2,
+    paths.VIZ: 0.2,
+}
 
 
 def _under(path: str, prefix: str) -> bool:
@@ -45,11 +57,11 @@ def _under(path: str, prefix: str) -> bool:
 
 
 def live_state(path: str) -> bool:
-    """Whether a live viewer gets the entity's rows as static rows: the parts and the zones' slabs and names,
-    logged once when they appear and never again, so they are the first rows the server would drop for a late
+    """Whether a live viewer gets the entity's rows as static rows: the board and the zones' slabs and names,
+    logged when they change and otherwise never again, so they are the rows the server must keep for a late
     viewer. What changes all game (a zone's water level, the panel, the ghosts, the water) is sent as it is:
     the server's buffer always holds its last seconds."""
-    return _under(path, paths.PARTS) or (_under(path, paths.ZONES) and not path.endswith("/water"))
+    return _under(path, paths.BOARD) or (_under(path, paths.ZONES) and not path.endswith("/water"))
 
 
 class TwoStreams:
@@ -111,6 +123,11 @@ class TwoStreams:
             self._sent_at[path] = now
             self._held.pop(path, None)
         self.live.log(path, *args, **kwargs)
+
+    def log_live(self, path: str, *args, **kwargs) -> None:
+        """A static row for live viewers only (the live board: the file has each part's own mesh)."""
+        if self.live is not None:
+            self.live.log(path, *args, static=True, **kwargs)
 
     def send_held(self, *, all_of_them: bool = False) -> int:
         """Send each held row whose entity's period is over (or every one: at the close), at the times it was

@@ -36,11 +36,8 @@ LOOPBACK = "127.0.0.1"
 ALL_INTERFACES = "0.0.0.0"  # only with an explicit --multi-host
 DEFAULT_GRPC_PORT = view_flags.DEFAULT_GRPC_PORT
 DEFAULT_WEB_PORT = view_flags.DEFAULT_WEB_PORT
-#: What the bridge's gRPC server buffers for viewers that connect late: the static rows (the parts and zones
-#: on the live stream, viz/live_stream.py) and the last seconds of the rest. A late web viewer must ingest all
-#: of it before its view is current, so it is small, not the whole game (docs/viz.md, "A spectator who opens
-#: the viewer late", has the measurements).
-DEFAULT_SERVER_MEMORY_LIMIT = "1MiB"
+#: The gRPC server's buffer for late viewers (view_flags.DEFAULT_SERVER_MEMORY_KIB; `up` sizes it to the table).
+DEFAULT_SERVER_MEMORY_LIMIT = view_flags.server_memory_limit(2)
 URL_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
 #: How long one health-check flush may block the bridge, seconds.
 CHECK_FLUSH_TIMEOUT_S = 0.5

@@ -18,6 +18,8 @@ STEP = "step"
 WORLD = "/world"
 BOUNDS = f"{WORLD}/bounds"
 PARTS = f"{WORLD}/parts"
+#: The live stream's board (viz/live_stream.py): each owner's parts of one type as one instanced mesh.
+BOARD = f"{WORLD}/board"
 WATER = f"{WORLD}/water"
 PARTICLES = f"{WORLD}/particles"
 #: The free water reconstructed from the particles: its surface mesh, the streams, and the spray as streaks.
@@ -67,6 +69,16 @@ def part(part_id: int) -> str:
 def part_inner(part_id: int) -> str:
     """The part's inner (water-side) surface, a child so clearing the part clears it too."""
     return f"{part(part_id)}/inner"
+
+
+def board(owner: int, type_name: str) -> str:
+    """The live board's entities of ``owner``'s parts of one type (its skins are children)."""
+    return f"{BOARD}/{int(owner)}/{type_name}"
+
+
+def board_skin(owner: int, type_name: str, skin: str) -> str:
+    """One skin (``outer`` or ``inner``) of :func:`board`: the part's mesh once, and a pose per part."""
+    return f"{board(owner, type_name)}/{skin}"
 
 
 def water(part_id: int) -> str:

@@ -49,6 +49,8 @@ DEFAULT_PARTICLE_RATE_HZ = 15.0
 WATER_LEVELS = 25
 #: Thickness of a ground zone's slab, metres (thin, so it reads as paint on the ground).
 ZONE_THICKNESS_M = 0.01
+#: A part's two skins, as the live board names its entities (meshes.part_meshes' order).
+BOARD_SKINS = ("outer", "inner")
 #: Rain is drawn as streaks: each spray drop the length it falls in this long (a camera's exposure), as thick
 #: as this fraction of the drawn particle radius.
 STREAK_EXPOSURE_S = 1.0 / 30.0
@@ -159,6 +161,8 @@ class Scene:
         self._grid: tuple | None = None
         self._cell_size = DEFAULT_CELL_SIZE_M
         self._parts: dict[int, PlacedPart] = {}
+        #: (owner, part type) → the (cell, orientation) of each of its parts on the live board.
+        self._board: dict[tuple[int, str], list] = {}
         self._zones: dict[int, tuple] = {}
         self._zone_cells: dict[int, tuple] = {}
         self._cursors: dict[int, tuple] = {}
@@ -242,6 +246,7 @@ class Scene:
             self._clear(paths.water(pid))
             self._water.pop(pid, None)
         self._parts = current
+        self._log_board(regrid)
         self._zone_cells = {int(z.owner): (_cell(z.min_cell), _cell(z.max_cell)) for z in msg.zones}
         self._log_zones()
 
@@ -267,6 +272,44 @@ class Scene:
         self._log_mesh(paths.part(pid), outer, colours.with_alpha(colour, colours.PART_ALPHA))
         self._log_mesh(paths.part_inner(pid), inner, colours.with_alpha(colour, colours.INNER_ALPHA))
         self._water.pop(pid, None)
+
+    def _log_board(self, regrid: bool) -> None:
+        """The live viewers' board (viz/live_stream.py): each owner's parts of one type as one mesh in the
+        part's own frame, drawn at an instance pose per part; only a group that changed goes again. Nothing
+        here for a plain recording stream (the file has each part's own mesh)."""
+        if not hasattr(self._rec, "log_live"):
+            return
+        groups: dict[tuple[int, str], list[tuple[tuple[int, int, int], int]]] = {}
+        for view in self._parts.values():
+            groups.setdefault((view.owner, view.type.name), []).append((view.cell, view.orientation))
+        for key in self._board.keys() | groups.keys():
+            placed = sorted(groups.get(key, []))
+            if not regrid and self._board.get(key) == placed:
+                continue
+            owner, type_name = key
+            if not placed:
+                self._rec.log_live(paths.board(owner, type_name), rr.Clear(recursive=True))
+                del self._board[key]
+                continue
+            try:
+                skins = meshes.part_meshes(type_name, (0, 0, 0), 0, 1.0)
+            except ValueError:
+                continue  # said once per part by _log_part
+            colour = colours.player_colour(owner)
+            centres = [(np.asarray(cell, dtype=np.float64) + 0.5) * self._cell_size for cell, _ in placed]
+            turns = [rotations.matrix(o).astype(np.float64) * self._cell_size for _, o in placed]
+            # The mesh goes again with each change (a few kB, a placement every few seconds at most): a server
+            # that had to drop a group's rows for want of room gives a late viewer the whole group next time.
+            for skin, mesh, alpha in zip(BOARD_SKINS, skins, (colours.PART_ALPHA, colours.INNER_ALPHA), strict=True):
+                poses = rr.InstancePoses3D(translations=centres, mat3x3=turns)
+                body = rr.Mesh3D(
+                    vertex_positions=mesh.vertices - 0.5,  # about the cell's centre, one cell wide
+                    triangle_indices=mesh.triangles,
+                    vertex_normals=mesh.normals,
+                    albedo_factor=colours.with_alpha(colour, alpha),
+                )
+                self._rec.log_live(paths.board_skin(owner, type_name, skin), body, poses)  # one chunk
+            self._board[key] = placed
 
     def _log_zones(self) -> None:
         wanted = {

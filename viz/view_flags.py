@@ -1,7 +1,8 @@
-"""The flags of ``catchwater view`` and ``python -m viz view``, in one place and cheap to import.
+"""The flags of ``catchwater view`` and ``python -m viz view``, and the live server's defaults, in one place
+and cheap to import.
 
 ``catchwater`` builds its whole command line on every start (a bot's too), so this module imports no
-Rerun; :mod:`viz.outputs` takes its default ports from here.
+Rerun; :mod:`viz.outputs` takes its default ports and buffer from here.
 """
 
 from __future__ import annotations
@@ -11,6 +12,22 @@ import argparse
 #: The viewer's default ports: the web viewer's HTTP port and the gRPC port recordings are served on.
 DEFAULT_WEB_PORT = 9090
 DEFAULT_GRPC_PORT = 9876
+#: What the bridge's gRPC server buffers for viewers that connect late (``server_memory_limit``), KiB: the
+#: static rows (the live board, the zones) and the last seconds of the rest, which a late web viewer must
+#: ingest before its view is current (docs/viz.md, "A spectator who opens the viewer late"): 384 KiB left a
+#: viewer of a demo game 6.2-6.4 s behind in its first second in two of five runs, 256 KiB never over 3.1 s.
+#: It holds the blueprint and the scene's first rows (~140 kB) and the live board of two players who use four
+#: part types each (~70 kB as a file stores it: each type's two skins once per owner, viz/live_stream.py); two players who use
+#: all seven types (~285 kB) overflow it, and a late viewer misses a group until that group changes.
+DEFAULT_SERVER_MEMORY_KIB = 256
+#: What one more seat's board can add to the static rows, at most (all seven part types), KiB.
+BOARD_KIB_PER_SEAT = 96
+
+
+def server_memory_limit(seats: int) -> str:
+    """The server's buffer for a table of ``seats``: the default, and room for the boards beyond two seats
+    (the server drops static rows last, but it drops them: a late viewer would miss parts)."""
+    return f"{DEFAULT_SERVER_MEMORY_KIB + BOARD_KIB_PER_SEAT * max(0, int(seats) - 2)}KiB"
 
 
 def add_view_arguments(p: argparse.ArgumentParser, multi_host: bool = True) -> None:

@@ -38,7 +38,7 @@ from catchwater_game.ops.watcher import Watcher, watch
 from catchwater_game.players.bots import STRATEGIES
 from catchwater_msgs_py import topics, wan
 from catchwater_trust import signing
-from viz import rrd_files
+from viz import rrd_files, view_flags
 
 #: A game must end within this many seconds of wall time, or the demo gives up.
 DEFAULT_TIME_LIMIT_S = 300.0
@@ -258,6 +258,9 @@ def _up_game(args, bots: list[BotOptions], run_dir: Path) -> tuple[int, Launcher
     # The all-ready start waits for everyone this launch expects; the start delay still starts a game
     # whose bot could not sit down.
     rules["expected_players"] = max(int(rules.get("expected_players", 0)), expected)
+    # Room in the live server's buffer for every seat's board (a late spectator gets the whole board).
+    viz_params = merged[topics.VIZ_NODE]["ros__parameters"]
+    viz_params.setdefault("server_memory_limit", view_flags.server_memory_limit(seats))
     params = write_params(merged, run_dir / PARAMS_NAME)
     launcher = _launcher(args)
     _signing_keys(launcher, "up")
