@@ -3,9 +3,8 @@
 
 PY := .venv/bin/python
 # The suite runs on two workers (pytest-xdist): the cpu_heavy tests (a sim in the rain, a whole game, a browser)
-# one at a time on one of them, everything else on the other (tests/conftest.py), then the solo tests alone
-# (scripts/run-tests.sh). TEST_WORKERS=0 runs the first part in one process, as
-# `make test TEST_WORKERS=0 ARGS=tests/test_rules.py` is handy for a single file.
+# one at a time on one of them, everything else on the other (tests/conftest.py). TEST_WORKERS=0 runs it in one
+# process, as `make test TEST_WORKERS=0 ARGS=tests/test_rules.py` is handy for a single file.
 TEST_WORKERS ?= 2
 
 bootstrap:
@@ -16,7 +15,7 @@ demo: bootstrap
 
 test: bootstrap
 	@scripts/ensure-system-packages.sh
-	@TEST_WORKERS=$(TEST_WORKERS) scripts/run-tests.sh $(ARGS)
+	@$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup $(ARGS)
 
 lint: bootstrap
 	@.venv/bin/ruff check .

@@ -69,7 +69,7 @@ def test_a_second_signal_ends_a_hanging_shutdown_at_once(spawn):
     proc = spawn([sys.executable, SLOW, "60", str(node_main.SHUTDOWN_DEADLINE_S)], name="slow")
     wait_until(lambda: "up" in proc.output(), 60, "the slow node to start")
     proc.kill(signal.SIGTERM)
-    wait_until(lambda: "stopping slowly" in proc.output(), 10, "its shutdown to begin")
+    wait_until(lambda: "stopping slowly" in proc.output(), 30, "its shutdown to begin")  # 10 s was short under load
     sent = time.monotonic()
     proc.kill(signal.SIGTERM)
     assert proc.wait_exit(10) == -signal.SIGTERM  # the kernel's default action: no Python needed

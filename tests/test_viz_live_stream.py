@@ -201,9 +201,7 @@ def test_a_viewer_that_connects_late_gets_the_whole_board_and_only_the_last_seco
     streams.set_time(paths.SIM_TIME, duration=0.0)
     scene = Scene(streams)
     scene.start()
-    # Four part types each, as a bots' game builds (the seven types of two players, ~285 kB with the Arrow
-    # schemas, would not fit the default buffer: view_flags.DEFAULT_SERVER_MEMORY_KIB).
-    names = ("straight", "elbow", "tee", "horizontal_catcher")
+    names = ("straight", "elbow", "tee", "cross", "five_way", "vertical_catcher", "horizontal_catcher")
     cells = [(i, j, k) for k in range(6) for j in range(8) for i in range(8)]
     chosen = rng.choice(len(cells), size=60, replace=False)
     placed = [(pid, names[pid % len(names)], cells[c], int(rng.integers(24)), 1 + pid % 2)

@@ -13,13 +13,13 @@ import argparse
 DEFAULT_WEB_PORT = 9090
 DEFAULT_GRPC_PORT = 9876
 #: What the bridge's gRPC server buffers for viewers that connect late (``server_memory_limit``), KiB: the
-#: static rows (the live board, the zones) and the last seconds of the rest, which a late web viewer must
-#: ingest before its view is current (docs/viz.md, "A spectator who opens the viewer late"): 384 KiB left a
-#: viewer of a demo game 6.2-6.4 s behind in its first second in two of five runs, 256 KiB never over 3.1 s.
-#: It holds the blueprint and the scene's first rows (~140 kB) and the live board of two players who use four
-#: part types each (~70 kB as a file stores it: each type's two skins once per owner, viz/live_stream.py); two players who use
-#: all seven types (~285 kB) overflow it, and a late viewer misses a group until that group changes.
-DEFAULT_SERVER_MEMORY_KIB = 256
+#: static rows (the blueprint and the scene's first rows, ~140 kB; the live board, viz/live_stream.py: ~70 kB
+#: for two players of four part types each, ~285 kB for all seven) and the last seconds of the rest, which a
+#: late web viewer must ingest before its view is current (docs/viz.md, "A live spectator"). Smaller is a
+#: shorter catch-up, but one free-water frame must fit beside the board: at 256 KiB a late viewer of a
+#: pooled block of water (tests/test_viz_browser.py) never got its surface, and at 512 KiB a viewer opening
+#: on a demo game was still 8 s behind in its first second.
+DEFAULT_SERVER_MEMORY_KIB = 1024
 #: What one more seat's board can add to the static rows, at most (all seven part types), KiB.
 BOARD_KIB_PER_SEAT = 96
 
