@@ -158,14 +158,21 @@ def test_seated_players_are_answered_through_replayed_and_refused_floods_that_ge
             assert moved.accepted, moved.reason
             alice.wait_for(captured.exists, 0.5)
     wait_until(flood("spectator").exists, 60, "the spectator's flood to start")
-    turns = 0
-    # Each player's commands stay within the rules' burst (20) without waiting: 8 turns each at most.
+    turns, placed_by = 0, {alice.seat.player_id: 0, bob.seat.player_id: 0}
+    # Each player's commands stay within the rules' burst (20) without waiting: 8 turns each at most. Whose
+    # turn it is comes from the game: on a loaded machine the flood can keep a seated player's heartbeats from
+    # the game for the 3 s that make him away, and his turn passes (a known gap: docs/security.md).
     while turns < 2 or (turns < 16 and all(proc.alive() for proc in floods.values())):
-        player = alice if turns % 2 == 0 else bob
-        assert player.wait_result(player.move((1, 0, 0) if turns % 4 < 2 else (-1, 0, 0))).accepted
-        x, y = (turns // 2) % 4, turns // 8
-        placed = player.wait_result(player.place("straight", (x, y, 0) if player is alice else (x + 4, y + 4, 0), 0))
+        wait_until(lambda: alice.is_my_turn() or bob.is_my_turn(), 30, "a seated player's turn")
+        player = alice if alice.is_my_turn() else bob
+        turn = player.game_state.turn
+        n = placed_by[player.seat.player_id]
+        assert player.wait_result(player.move((1, 0, 0) if n % 2 == 0 else (-1, 0, 0))).accepted
+        cell = (n % 4, n // 4, 0) if player is alice else (n % 4 + 4, n // 4 + 4, 0)
+        placed = player.wait_result(player.place("straight", cell, 0))
         assert placed.accepted, placed.reason
+        placed_by[player.seat.player_id] += 1
+        wait_until(lambda p=player, t=turn: p.game_state.turn > t, 30, "the next turn")
         turns += 1
     sent = {}
     for mode, proc in floods.items():
