@@ -13,11 +13,13 @@ the printed viewer URL in Debian's chromium, headless with software WebGL, at ``
   ``ss``), and the growth of the ``.rrd`` it writes beside (the file gets every row, the live stream fewer:
   viz/live_stream.py).
 
-    .venv/bin/python bench/bench_live_viewer.py [--window 640x400] [--params P] [--limit 600]
+    .venv/bin/python bench/bench_live_viewer.py [--window 640x400] [--scale S] [--params P] [--limit 600]
+        [--grpc-port P] [--json FILE]
     .venv/bin/python bench/bench_live_viewer.py --params catchwater_game/demo.yaml --join-at 45 --shots DIR
 
 ``--join-at`` opens the viewer only once the game has run that long (a spectator who comes late);
-``--shots`` saves the first sampled view, the first caught-up one and the last.
+``--shots`` saves the first sampled view, the first caught-up one and the last; ``--scale`` draws the page at
+S device pixels per CSS pixel (as bench_viewer_playback.py); ``--json`` writes every sample.
 """
 
 from __future__ import annotations

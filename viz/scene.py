@@ -118,6 +118,13 @@ def _finite_time(seconds: float) -> float | None:
     return float(seconds) if math.isfinite(seconds) and seconds >= 0 else None
 
 
+def _mesh3d(mesh: meshes.TriMesh, rgba) -> rr.Mesh3D:
+    """A triangle mesh (vertices, triangles, normals) tinted ``rgba``: a part's skin or its water."""
+    return rr.Mesh3D(
+        vertex_positions=mesh.vertices, triangle_indices=mesh.triangles, vertex_normals=mesh.normals, albedo_factor=rgba
+    )
+
+
 class Scene:
     """Logs game and simulation messages to ``rec``, re-logging only what changed."""
 
@@ -251,16 +258,8 @@ class Scene:
         self._log_zones()
 
     def _log_mesh(self, path: str, mesh, rgba) -> None:
-        """One triangle mesh (vertices, triangles, normals) at ``path``, tinted ``rgba``."""
-        self._rec.log(
-            path,
-            rr.Mesh3D(
-                vertex_positions=mesh.vertices,
-                triangle_indices=mesh.triangles,
-                vertex_normals=mesh.normals,
-                albedo_factor=rgba,
-            ),
-        )
+        """One triangle mesh at ``path``, tinted ``rgba``."""
+        self._rec.log(path, _mesh3d(mesh, rgba))
 
     def _log_part(self, pid: int, view: PlacedPart) -> None:
         try:
@@ -296,17 +295,16 @@ class Scene:
             except ValueError:
                 continue  # said once per part by _log_part
             colour = colours.player_colour(owner)
-            centres = [(np.asarray(cell, dtype=np.float64) + 0.5) * self._cell_size for cell, _ in placed]
-            turns = [rotations.matrix(o).astype(np.float64) * self._cell_size for _, o in placed]
+            poses = rr.InstancePoses3D(
+                translations=[meshes.cell_centre(cell, self._cell_size) for cell, _ in placed],
+                mat3x3=[rotations.matrix(o).astype(np.float64) * self._cell_size for _, o in placed],
+            )
+            origin = meshes.cell_centre((0, 0, 0), 1.0).astype(np.float32)  # the part's own frame, one cell wide
             # The mesh goes again with each change (a few kB, a placement every few seconds at most): a server
             # that had to drop a group's rows for want of room gives a late viewer the whole group next time.
             for skin, mesh, alpha in zip(BOARD_SKINS, skins, (colours.PART_ALPHA, colours.INNER_ALPHA), strict=True):
-                poses = rr.InstancePoses3D(translations=centres, mat3x3=turns)
-                body = rr.Mesh3D(
-                    vertex_positions=mesh.vertices - 0.5,  # about the cell's centre, one cell wide
-                    triangle_indices=mesh.triangles,
-                    vertex_normals=mesh.normals,
-                    albedo_factor=colours.with_alpha(colour, alpha),
+                body = _mesh3d(
+                    meshes.TriMesh(mesh.vertices - origin, mesh.triangles), colours.with_alpha(colour, alpha)
                 )
                 self._rec.log_live(paths.board_skin(owner, type_name, skin), body, poses)  # one chunk
             self._board[key] = placed

@@ -20,7 +20,7 @@ DEFAULT_GRPC_PORT = 9876
 #: pooled block of water (tests/test_viz_browser.py) never got its surface, and at 512 KiB a viewer opening
 #: on a demo game was still 8 s behind in its first second.
 DEFAULT_SERVER_MEMORY_KIB = 1024
-#: What one more seat's board can add to the static rows, at most (all seven part types), KiB.
+#: Room for one more seat's board, KiB: four part types' board is ~35 kB, all seven types' ~140 kB.
 BOARD_KIB_PER_SEAT = 96
 
 
