@@ -17,7 +17,7 @@ from catchwater_sim.sph.density import (
     density_sums,
 )
 from catchwater_sim.sph.fluid import MIN_GRADIENT_MOMENT
-from catchwater_sim.sph.forces import pair_forces, surface_tension
+from catchwater_sim.sph.forces import packed_pairs, pair_forces, surface_tension
 from catchwater_sim.sph.grid import Grid, assign_cells, counting_sort, gather_float, gather_int, insert_sorted
 from catchwater_sim.sph.integrate import symplectic_euler
 from catchwater_sim.sph.kernels import poly6
@@ -303,6 +303,7 @@ def test_pair_forces_and_surface_tension_match_oracle(seed):
         viscosity_acc,
         gradient,
         laplacian,
+        packed_pairs(n),
     )
     surface_tension(gradient, laplacian, out["density"], n, surface_tension_coefficient, surface_threshold,
                     surface_acc)  # fmt: skip

@@ -37,7 +37,7 @@ from .boundary import (
 from .collide import GroundZones, collide
 from .density import NeighbourLists, PairSums, density_and_pressure, density_sums
 from .emitters import BoxEmitter, DiscEmitter, Emitter, checked_rate, finite_vector
-from .forces import ADHESION_AT_CONTACT, pair_forces, surface_tension
+from .forces import ADHESION_AT_CONTACT, packed_pairs, pair_forces, surface_tension
 from .grid import Grid, assign_cells, compact, counting_sort, gather_float, gather_int, insert_sorted
 from .integrate import airborne_weight, symplectic_euler
 from .ledger import Accounts, Ledger
@@ -181,6 +181,7 @@ class Fluid:
         self._pressure_acc = np.zeros((3, cap))
         self._viscosity_acc = np.zeros((3, cap))
         self._surface_acc = np.zeros((3, cap))
+        self._force_work = packed_pairs(cap)
         self._acc_magnitude = np.zeros(cap)
         self._status = np.zeros(cap, dtype=np.int32)
         self._lists = NeighbourLists(
@@ -523,6 +524,7 @@ class Fluid:
             self._viscosity_acc,
             self._colour_gradient,
             self._colour_laplacian,
+            self._force_work,
         )
         surface_tension(
             self._colour_gradient,

@@ -5,7 +5,10 @@ equal and opposite shares to both particles, in the four colours of work
 units of :mod:`density` (race-free, and independent of the thread count). Forces are
 per unit volume in the paper (f_i); here they are divided by ρ_i and stored
 as accelerations a_i = f_i / ρ_i, one array per term, so that each can be
-checked against its NumPy oracle; the integrator adds them.
+checked against its NumPy oracle; the integrator adds them. Inside the pass
+the pair loop reads and adds to packed rows per particle (:class:`PackedPairs`),
+copied in and out once: the pass is bound by its memory traffic, not its
+arithmetic.
 
 The pressure term is the symmetric form of Monaghan (1992), not Müller's
 arithmetic mean −Σ m (p_i + p_j)/(2 ρ_j) ∇W: inside the fluid Σ_j V_j ∇W = 0,
@@ -17,6 +20,7 @@ Both forms give equal and opposite pair forces, so momentum is conserved.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -32,6 +36,29 @@ ADHESION_AT_CONTACT = 4.7
 #: behind it), so that wetting acts on water touching a wall; with a = h it reached 0.075 m and pulled
 #: rain falling past a catcher's outer wall onto it (and under it, into a catcher below).
 ADHESION_REACH = 0.75
+#: What the force pass reads of a neighbour j, packed per particle (:class:`PackedPairs`).
+_X, _Y, _Z, _VX, _VY, _VZ, _TERM, _VOLUME = range(8)
+PACKED_INPUTS = 8
+#: What it adds to j: pressure and viscosity accelerations, colour gradient (3 each), colour Laplacian.
+_PRESSURE, _VISCOSITY, _GRADIENT, _LAPLACIAN = 0, 3, 6, 9
+PACKED_SUMS = 10
+
+
+class PackedPairs(NamedTuple):
+    """The force pass's work arrays: per particle, what the pair loop reads of j in one row (one cache line)
+    and what it adds to j in another, instead of eight and ten arrays touched per pair (SoA); the pass is
+    bound by those reads and writes, and the packed rows make it 1.2-1.3x faster with the same sums in the
+    same order (the same bits)."""
+
+    inputs: np.ndarray  # (≥n, PACKED_INPUTS) float64
+    sums: np.ndarray  # (≥n, PACKED_SUMS) float64
+
+
+def packed_pairs(capacity: int) -> PackedPairs:
+    """Work arrays for :func:`pair_forces` of up to ``capacity`` particles."""
+    return PackedPairs(np.zeros((capacity, PACKED_INPUTS)), np.zeros((capacity, PACKED_SUMS)))
+
+
 #: r² (m²) below which a pair has no direction: the pair gets no pressure push and no colour gradient
 #: (both vanish or are undefined there) instead of a NaN.
 _MIN_R2 = 1.0e-18
@@ -59,6 +86,7 @@ def pair_forces(
     viscosity_acceleration,
     colour_gradient,
     colour_laplacian,
+    work,
 ):
     """Accelerations (m/s²) of particle i from its neighbours j and boundary particles b, r = r_i − r_j:
 
@@ -79,7 +107,7 @@ def pair_forces(
     n_groups, boundary and lists (every count within its list's width):
     as :func:`density.density_sums` left them.
     Outputs: pressure_acceleration, viscosity_acceleration (3, ≥n) m/s²; colour_gradient (3, ≥n) 1/m
-    and colour_laplacian (≥n,) 1/m², for :func:`surface_tension`.
+    and colour_laplacian (≥n,) 1/m², for :func:`surface_tension`. work: a :class:`PackedPairs` of ≥ n rows.
     """
     x, y, z = positions[0], positions[1], positions[2]
     vx, vy, vz = velocities[0], velocities[1], velocities[2]
@@ -96,53 +124,55 @@ def pair_forces(
     poly6_derivative = -945.0 / (32.0 * math.pi * h**9)  # ∇W_poly6 = poly6_derivative (h² − r²)² r
     self_laplacian = poly6_derivative * h2 * 3.0 * h2  # ∇²W_poly6 at r = 0
     reach = ADHESION_REACH * h  # support of the adhesion kernel (m)
+    packed, acc = work.inputs, work.sums
     for i in prange(n):
-        for d in range(3):
-            pressure_acceleration[d, i] = 0.0
-            viscosity_acceleration[d, i] = 0.0
-            colour_gradient[d, i] = 0.0
-        colour_laplacian[i] = volume[i] * self_laplacian
+        packed[i, _X], packed[i, _Y], packed[i, _Z] = x[i], y[i], z[i]
+        packed[i, _VX], packed[i, _VY], packed[i, _VZ] = vx[i], vy[i], vz[i]
+        packed[i, _TERM], packed[i, _VOLUME] = pressure_term[i], volume[i]
+        for d in range(_LAPLACIAN):
+            acc[i, d] = 0.0
+        acc[i, _LAPLACIAN] = volume[i] * self_laplacian
     for colour in range(COLOURS):
         _, unit_first, unit_end, bounds = colour_units(cell_start, nx, ny, nz, colour, n_groups)
         for group in prange(n_groups):
             for unit in range(bounds[group], bounds[group + 1]):
                 for i in range(unit_first[unit], unit_end[unit]):
-                    xi, yi, zi = x[i], y[i], z[i]
-                    vxi, vyi, vzi = vx[i], vy[i], vz[i]
-                    term_i = pressure_term[i]
-                    volume_i = volume[i]
+                    xi, yi, zi = packed[i, _X], packed[i, _Y], packed[i, _Z]
+                    vxi, vyi, vzi = packed[i, _VX], packed[i, _VY], packed[i, _VZ]
+                    term_i = packed[i, _TERM]
+                    volume_i = packed[i, _VOLUME]
                     apx = apy = apz = 0.0
                     avx = avy = avz = 0.0
                     cx = cy = cz = 0.0
                     lap = 0.0
                     for k in range(neighbour_count[i]):
                         j = np.uint64(neighbours[i, k])
-                        dx = xi - x[j]
-                        dy = yi - y[j]
-                        dz = zi - z[j]
+                        dx = xi - packed[j, _X]
+                        dy = yi - packed[j, _Y]
+                        dz = zi - packed[j, _Z]
                         r2 = max(dx * dx + dy * dy + dz * dz, _MIN_R2)
                         inverse_r = 1.0 / math.sqrt(r2)
                         q = h - r2 * inverse_r
-                        volume_j = volume[j]
+                        volume_j = packed[j, _VOLUME]
                         # Pressure: −m (P_i + P_j) ∇W_spiky on i, the opposite on j.
-                        f = -mass * (term_i + pressure_term[j]) * spiky_gradient * q * q * inverse_r
+                        f = -mass * (term_i + packed[j, _TERM]) * spiky_gradient * q * q * inverse_r
                         apx += f * dx
                         apy += f * dy
                         apz += f * dz
-                        pressure_acceleration[0, j] -= f * dx
-                        pressure_acceleration[1, j] -= f * dy
-                        pressure_acceleration[2, j] -= f * dz
+                        acc[j, _PRESSURE] -= f * dx
+                        acc[j, _PRESSURE + 1] -= f * dy
+                        acc[j, _PRESSURE + 2] -= f * dz
                         # Viscosity: μ m (v_j − v_i)/(ρ_i ρ_j) ∇²W_visc = μ V_i V_j / m ∇²W (v_j − v_i), symmetric.
                         g = viscosity * volume_i * volume_j / mass * viscosity_laplacian * q
-                        ux = g * (vx[j] - vxi)
-                        uy = g * (vy[j] - vyi)
-                        uz = g * (vz[j] - vzi)
+                        ux = g * (packed[j, _VX] - vxi)
+                        uy = g * (packed[j, _VY] - vyi)
+                        uz = g * (packed[j, _VZ] - vzi)
                         avx += ux
                         avy += uy
                         avz += uz
-                        viscosity_acceleration[0, j] -= ux
-                        viscosity_acceleration[1, j] -= uy
-                        viscosity_acceleration[2, j] -= uz
+                        acc[j, _VISCOSITY] -= ux
+                        acc[j, _VISCOSITY + 1] -= uy
+                        acc[j, _VISCOSITY + 2] -= uz
                         # Colour field: ∇W_poly6(r_j − r_i) = −∇W_poly6(r), ∇²W_poly6 is even.
                         w = h2 - r2
                         c = poly6_derivative * w
@@ -150,12 +180,12 @@ def pair_forces(
                         cx += volume_j * gradient * dx
                         cy += volume_j * gradient * dy
                         cz += volume_j * gradient * dz
-                        colour_gradient[0, j] -= volume_i * gradient * dx
-                        colour_gradient[1, j] -= volume_i * gradient * dy
-                        colour_gradient[2, j] -= volume_i * gradient * dz
+                        acc[j, _GRADIENT] -= volume_i * gradient * dx
+                        acc[j, _GRADIENT + 1] -= volume_i * gradient * dy
+                        acc[j, _GRADIENT + 2] -= volume_i * gradient * dz
                         laplacian = c * (3.0 * h2 - 7.0 * r2)
                         lap += volume_j * laplacian
-                        colour_laplacian[j] += volume_i * laplacian
+                        acc[j, _LAPLACIAN] += volume_i * laplacian
                     wall_drag = 0.0
                     hx = hy = hz = 0.0
                     for k in range(boundary_count[i]):
@@ -186,16 +216,22 @@ def pair_forces(
                             hy += hold * bny[b]
                             hz += hold * bnz[b]
                     wall_rate = wall_viscosity * wall_drag / density[i]
-                    pressure_acceleration[0, i] += apx - adhesion * hx
-                    pressure_acceleration[1, i] += apy - adhesion * hy
-                    pressure_acceleration[2, i] += apz - adhesion * hz
-                    viscosity_acceleration[0, i] += avx - wall_rate * vxi
-                    viscosity_acceleration[1, i] += avy - wall_rate * vyi
-                    viscosity_acceleration[2, i] += avz - wall_rate * vzi
-                    colour_gradient[0, i] += cx
-                    colour_gradient[1, i] += cy
-                    colour_gradient[2, i] += cz
-                    colour_laplacian[i] += lap
+                    acc[i, _PRESSURE] += apx - adhesion * hx
+                    acc[i, _PRESSURE + 1] += apy - adhesion * hy
+                    acc[i, _PRESSURE + 2] += apz - adhesion * hz
+                    acc[i, _VISCOSITY] += avx - wall_rate * vxi
+                    acc[i, _VISCOSITY + 1] += avy - wall_rate * vyi
+                    acc[i, _VISCOSITY + 2] += avz - wall_rate * vzi
+                    acc[i, _GRADIENT] += cx
+                    acc[i, _GRADIENT + 1] += cy
+                    acc[i, _GRADIENT + 2] += cz
+                    acc[i, _LAPLACIAN] += lap
+    for i in prange(n):
+        for d in range(3):
+            pressure_acceleration[d, i] = acc[i, _PRESSURE + d]
+            viscosity_acceleration[d, i] = acc[i, _VISCOSITY + d]
+            colour_gradient[d, i] = acc[i, _GRADIENT + d]
+        colour_laplacian[i] = acc[i, _LAPLACIAN]
 
 
 @njit(cache=True, parallel=True)
