@@ -7,6 +7,8 @@ Closing a client takes its node off the network the way a dead link does once th
 from __future__ import annotations
 
 import copy
+import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -214,3 +216,48 @@ def test_a_forged_graph_that_hides_a_present_players_node_does_not_make_her_away
     finally:
         for client in open_clients:
             client.close()
+
+
+FLOODER = str(Path(__file__).parent / "peers" / "flooder.py")
+#: How long the game node is held stopped under the flood: longer than AWAY_AFTER_S, so that every heartbeat it
+#: has read is older than that when it runs again.
+PAUSE_S = AWAY_AFTER_S + 1.5
+
+
+def test_a_game_paused_under_a_flood_does_not_make_a_present_player_away(spawn, tmp_path):
+    """The game node is stopped (SIGSTOP: a loaded machine, a debugger) for longer than AWAY_AFTER_S while a
+    keyless flood (1 000 forged commands a second) goes on, then runs again. Alice and bob heartbeat all along,
+    but what the game read of them is old and their newest heartbeats wait behind the flood in its queue: its
+    first Tick (rclpy runs a due timer before the subscriptions) once judged that silence and named both away
+    (one of them heard in time, and alice's turn would have passed). Now no Tick names anyone away and it is
+    still her turn; the flood over, she plays it."""
+    journal = tmp_path / "journal.sqlite"
+    game = _game(spawn, journal)
+    state = tmp_path / "state"
+    alice, bob = GameClient("alice", state_dir=state), GameClient("bob", state_dir=state)
+    try:
+        alice.join(), bob.join()
+        assert alice.wait_for(alice.is_my_turn, 30)
+        assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+        turn = alice.game_state.turn
+        ready = tmp_path / "flooding"
+        flood_s = PAUSE_S + 3 * AWAY_AFTER_S
+        flooder = spawn([sys.executable, FLOODER, str(alice.seat.player_id), "1000", str(flood_s), str(ready)],
+                        name="flooder")  # fmt: skip
+        wait_until(ready.exists, 60, "the flood to start")
+        os.kill(game.pid, signal.SIGSTOP)
+        try:
+            time.sleep(PAUSE_S)  # the pause is the scenario: no condition to wait for while the game is stopped
+        finally:
+            os.kill(game.pid, signal.SIGCONT)
+        assert flooder.wait_exit(120) == 0, flooder.output()
+        story = lambda: [e.text for e in bob.game_state.story]  # noqa: E731
+        assert alice.game_state.turn == turn and alice.is_my_turn(), f"her turn passed: {story()}"
+        placed = alice.wait_result(alice.place("straight", (1, 1, 0), 0))
+        assert placed.accepted, f"{placed.reason}; the story: {story()}"
+        assert bob.wait_for(lambda: bob.game_state.turn == turn + 1, 10), "alice's part ended the same turn"
+    finally:
+        alice.close(), bob.close()
+    with Journal(journal) as j:
+        away = [a.away for a, _k in j.actions() if isinstance(a, Tick) and a.away]
+    assert not away, f"Ticks named present players away: {away[:5]}"

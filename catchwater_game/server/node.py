@@ -11,7 +11,9 @@ World, GameState and RainControl are latched (transient-local), so a node that
 starts or restarts late catches up at once. A seated player whose client has
 gone silent — no verified command or heartbeat for AWAY_AFTER_S — is *away*
 (``_away``): each Tick names them and the rules pass their turns
-(docs/rules.md). Only what the player's key signs counts, never the ROS graph. A command sent again with a used seq
+(docs/rules.md). Silence is judged only from what the node has read: while it
+is behind on its command queue (a flood, or a pause of this process) nobody new
+is made away. Only what the player's key signs counts, never the ROS graph. A command sent again with a used seq
 but a later stamp, signed anew, is a client's resend of a command whose answer
 it missed, and gets its first answer again; a replay of the same bytes is
 STALE_SEQ. Killed with -9 and started again
@@ -87,6 +89,9 @@ COMMANDS_PER_WAKE = 256
 #: A seated player the game has heard from (a verified command, or the client's heartbeat every
 #: client.HEARTBEAT_S) and has not heard from for this long is away (docs/rules.md): six heartbeats missed.
 AWAY_AFTER_S = 3.0
+#: A Tick this much later than the one before means this process was paused (a loaded machine, a stop
+#: signal): the commands that came meanwhile wait unread in the queue, so silence is not judged yet.
+TICK_LATE_S = 1.0
 #: A spectator not heard from for this long no longer holds one of the ``max_spectators`` places (they
 #: keep their id: coming back with the same name and key is a rejoin).
 SPECTATOR_EXPIRY_S = 10.0
@@ -225,6 +230,13 @@ class GameNode(Node):
         self._last = {"world": None, "state": None, "rain": None, "cursors": None}
         #: When each player was last heard from (a verified command or heartbeat, or a join) by this process.
         self._heard_at: dict[int, float] = {}
+        #: When this process last found itself behind on the command queue (a full batch taken, or a late
+        #: Tick): for AWAY_AFTER_S after it, silence may be heartbeats not read yet or pushed out of the
+        #: queue, so no one new is made away (_away).
+        self._behind_at = -math.inf
+        self._last_tick = time.time()
+        #: Who the last Tick named away.
+        self._named_away: set[int] = set()
         #: The newest heartbeat seq per player: in memory, from the journal's seqs after a restart (a heartbeat
         #: sent after a player's last command and replayed then can only make them look present a moment).
         self._heartbeat_seq: dict[int, int] = dict(self._seen_seq)
@@ -389,6 +401,7 @@ class GameNode(Node):
             if taken is None:
                 return
             handle(taken[0])
+        self._behind_at = time.time()  # a full batch: more may wait, and a long queue drops its oldest
 
     def _on_command(self, raw: bytes):
         """One command as CDR bytes: read and MAC-checked without building the message (command_cdr), so a
@@ -550,6 +563,9 @@ class GameNode(Node):
 
     def _on_tick(self):
         now = time.time()
+        if now - self._last_tick > TICK_LATE_S:
+            self._behind_at = now  # paused: what came meanwhile is still unread (the timer runs first)
+        self._last_tick = now
         while self._replay and self._replay[0][0] <= now:
             _, action = self._replay.pop(0)
             # Published after each action, as live: a rain request and the part placed right after it must
@@ -580,12 +596,20 @@ class GameNode(Node):
 
     def _away(self, now: float) -> tuple[int, ...]:
         """Seated players this process has heard from and has not heard from for AWAY_AFTER_S: only what a
-        player's key signs counts (a forged graph message once made a present player away)."""
-        return tuple(
+        player's key signs counts (a forged graph message once made a present player away).
+
+        Within AWAY_AFTER_S of being behind on the command queue, only those already away stay so (a
+        heartbeat read is still a return): a flood that pushed a player's heartbeats out of the queue, or a
+        pause that left them unread, once passed a present player's turn. The turn's time-out still runs."""
+        silent = {
             p.id
             for p in self.game.players
             if p.seat is not None and p.active and now - self._heard_at.get(p.id, now) > AWAY_AFTER_S
-        )
+        }
+        if now - self._behind_at <= AWAY_AFTER_S:
+            silent &= self._named_away
+        self._named_away = silent
+        return tuple(p.id for p in self.game.players if p.id in silent)
 
     def _load_replay(self, path: Path) -> list:
         """The recorded joins, commands and ticks, re-timed to start now (scores come from the live sim)."""
