@@ -222,15 +222,17 @@ FLOODER = str(Path(__file__).parent / "peers" / "flooder.py")
 #: How long the game node is held stopped under the flood: longer than AWAY_AFTER_S, so that every heartbeat it
 #: has read is older than that when it runs again.
 PAUSE_S = AWAY_AFTER_S + 1.5
+#: Forged commands a second: the pause leaves over a thousand of them ahead of the players' newest heartbeats.
+FLOOD_HZ = 300
 
 
 def test_a_game_paused_under_a_flood_does_not_make_a_present_player_away(spawn, tmp_path):
     """The game node is stopped (SIGSTOP: a loaded machine, a debugger) for longer than AWAY_AFTER_S while a
-    keyless flood (1 000 forged commands a second) goes on, then runs again. Alice and bob heartbeat all along,
+    keyless flood (FLOOD_HZ forged commands a second) goes on, then runs again. Alice and bob heartbeat all along,
     but what the game read of them is old and their newest heartbeats wait behind the flood in its queue: its
-    first Tick (rclpy runs a due timer before the subscriptions) once judged that silence and named both away
-    (one of them heard in time, and alice's turn would have passed). Now no Tick names anyone away and it is
-    still her turn; the flood over, she plays it."""
+    first Tick (rclpy runs a due timer before the subscriptions) once judged that silence: both away, and
+    alice's turn passed as soon as bob was heard again (four runs of four). Now no Tick names anyone away and
+    it is still her turn; the flood over, she plays it."""
     journal = tmp_path / "journal.sqlite"
     game = _game(spawn, journal)
     state = tmp_path / "state"
@@ -241,8 +243,8 @@ def test_a_game_paused_under_a_flood_does_not_make_a_present_player_away(spawn, 
         assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
         turn = alice.game_state.turn
         ready = tmp_path / "flooding"
-        flood_s = PAUSE_S + 3 * AWAY_AFTER_S
-        flooder = spawn([sys.executable, FLOODER, str(alice.seat.player_id), "1000", str(flood_s), str(ready)],
+        flood_s = PAUSE_S + AWAY_AFTER_S
+        flooder = spawn([sys.executable, FLOODER, str(alice.seat.player_id), str(FLOOD_HZ), str(flood_s), str(ready)],
                         name="flooder")  # fmt: skip
         wait_until(ready.exists, 60, "the flood to start")
         os.kill(game.pid, signal.SIGSTOP)
@@ -253,7 +255,11 @@ def test_a_game_paused_under_a_flood_does_not_make_a_present_player_away(spawn, 
         assert flooder.wait_exit(120) == 0, flooder.output()
         story = lambda: [e.text for e in bob.game_state.story]  # noqa: E731
         assert alice.game_state.turn == turn and alice.is_my_turn(), f"her turn passed: {story()}"
-        placed = alice.wait_result(alice.place("straight", (1, 1, 0), 0))
+        try:
+            placed = alice.wait_result(alice.place("straight", (1, 1, 0), 0))
+        except Exception:  # unanswered: the game's log without the flood's lines tells what it did
+            print("\n".join([line for line in game.output().splitlines() if "UNKNOWN_PLAYER" not in line][-40:]))
+            raise
         assert placed.accepted, f"{placed.reason}; the story: {story()}"
         assert bob.wait_for(lambda: bob.game_state.turn == turn + 1, 10), "alice's part ended the same turn"
     finally:

@@ -89,6 +89,12 @@ COMMANDS_PER_WAKE = 256
 #: A seated player the game has heard from (a verified command, or the client's heartbeat every
 #: client.HEARTBEAT_S) and has not heard from for this long is away (docs/rules.md): six heartbeats missed.
 AWAY_AFTER_S = 3.0
+#: How long after the node was behind on its command queue no one new is made away (_away): AWAY_AFTER_S
+#: for the heartbeats to be read, and 3 s more because a sample that could not be delivered while the node
+#: was paused is sent again only after its writer's next reliability heartbeat (Fast DDS: every 3 s), and a
+#: reliable reader hands on nothing newer from that writer until then (a test's players were not heard from
+#: for 3.1 s after a 4.5 s pause).
+BEHIND_GRACE_S = AWAY_AFTER_S + 3.0
 #: A Tick this much later than the one before means this process was paused (a loaded machine, a stop
 #: signal): the commands that came meanwhile wait unread in the queue, so silence is not judged yet.
 TICK_LATE_S = 1.0
@@ -231,7 +237,7 @@ class GameNode(Node):
         #: When each player was last heard from (a verified command or heartbeat, or a join) by this process.
         self._heard_at: dict[int, float] = {}
         #: When this process last found itself behind on the command queue (a full batch taken, or a late
-        #: Tick): for AWAY_AFTER_S after it, silence may be heartbeats not read yet or pushed out of the
+        #: Tick): for BEHIND_GRACE_S after it, silence may be heartbeats not read yet or pushed out of the
         #: queue, so no one new is made away (_away).
         self._behind_at = -math.inf
         self._last_tick = time.time()
@@ -598,7 +604,7 @@ class GameNode(Node):
         """Seated players this process has heard from and has not heard from for AWAY_AFTER_S: only what a
         player's key signs counts (a forged graph message once made a present player away).
 
-        Within AWAY_AFTER_S of being behind on the command queue, only those already away stay so (a
+        Within BEHIND_GRACE_S of being behind on the command queue, only those already away stay so (a
         heartbeat read is still a return): a flood that pushed a player's heartbeats out of the queue, or a
         pause that left them unread, once passed a present player's turn. The turn's time-out still runs."""
         silent = {
@@ -606,7 +612,7 @@ class GameNode(Node):
             for p in self.game.players
             if p.seat is not None and p.active and now - self._heard_at.get(p.id, now) > AWAY_AFTER_S
         }
-        if now - self._behind_at <= AWAY_AFTER_S:
+        if now - self._behind_at <= BEHIND_GRACE_S:
             silent &= self._named_away
         self._named_away = silent
         return tuple(p.id for p in self.game.players if p.id in silent)
