@@ -157,13 +157,19 @@ def _woken_if_spare(warm: Callable[[], None] | None, standby: Callable[[], Node]
         name = f.read().strip()
     _set_name(SPARE_NAME)
     listener = None
+    # A stop signal while its node and executor are being made waits until they are: rclpy's handler ends the
+    # context, and an executor it caught half made printed a traceback when collected.
+    stops = {signal.SIGINT, signal.SIGTERM}
+    signal.pthread_sigmask(signal.SIG_BLOCK, stops)
     try:
         listener = _Placeholder() if standby is None else standby()
         listening = _Listening(listener)
     except Exception:
         if rclpy.ok():
             raise
-        return False, listener  # a stop signal while its node was being made (rclpy's handler ended the context)
+        return False, listener  # the context ended all the same (a signal that came before the block)
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, stops)
     try:
         line = sys.stdin.readline()
     finally:
@@ -194,6 +200,8 @@ class _Listening:
     """Spins a spare's own node in a thread until :meth:`stop` (the main thread meanwhile blocks on stdin)."""
 
     SPIN_S = 0.05
+    #: Callbacks run at most when it stops (a standby reads two latched topics: a handful are waiting at most).
+    DRAIN_CALLBACKS = 16
 
     def __init__(self, node: Node) -> None:
         self._stopped = threading.Event()
@@ -212,6 +220,15 @@ class _Listening:
     def stop(self) -> None:
         self._stopped.set()
         self._thread.join()
+        # What its readers hold and the spin has not taken yet is taken now, for the hand-over: the thread can
+        # stop between a message's arrival (acknowledged to its writer) and the spin that would take it.
+        try:
+            for _ in range(self.DRAIN_CALLBACKS):
+                if not rclpy.ok():
+                    break
+                self._executor.spin_once(timeout_sec=0.0)
+        except ExternalShutdownException:
+            pass
         self._executor.shutdown(timeout_sec=EXECUTOR_SHUTDOWN_S)
 
 
