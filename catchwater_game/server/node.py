@@ -90,10 +90,9 @@ COMMANDS_PER_WAKE = 256
 #: client.HEARTBEAT_S) and has not heard from for this long is away (docs/rules.md): six heartbeats missed.
 AWAY_AFTER_S = 3.0
 #: How long after the node was behind on its command queue no one new is made away (_away): AWAY_AFTER_S
-#: for the heartbeats to be read, and 3 s more because a sample that could not be delivered while the node
-#: was paused is sent again only after its writer's next reliability heartbeat (Fast DDS: every 3 s), and a
-#: reliable reader hands on nothing newer from that writer until then (a test's players were not heard from
-#: for 3.1 s after a 4.5 s pause).
+#: for the heartbeats to be read, and 3 s more: a test's players were not heard from for 3.1 s after a 4.5 s
+#: pause (our reading: a sample not delivered meanwhile comes again only after its writer's next reliability
+#: heartbeat, every 3 s by Fast DDS's default, and a reliable reader hands on nothing newer before it).
 BEHIND_GRACE_S = AWAY_AFTER_S + 3.0
 #: A Tick this much later than the one before means this process was paused (a loaded machine, a stop
 #: signal): the commands that came meanwhile wait unread in the queue, so silence is not judged yet.
