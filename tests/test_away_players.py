@@ -36,6 +36,13 @@ def _game(spawn, journal):
     return spawn(python_module("catchwater_game.server.node", "--ros-args", *ros), name="game")
 
 
+def _seated_with_alice_heard(alice, bob) -> None:
+    """Both join; alice (seat 0) is to play and the game has taken a command of hers (it has heard her client)."""
+    alice.join(), bob.join()
+    assert alice.wait_for(alice.is_my_turn, 30)
+    assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+
+
 def test_an_away_players_turn_passes_and_they_come_back_to_their_seat(spawn, tmp_path):
     journal = tmp_path / "journal.sqlite"
     game = _game(spawn, journal)
@@ -164,9 +171,7 @@ def test_presence_is_what_the_players_key_signs_not_the_graph(spawn, tmp_path):
     state = tmp_path / "state"
     alice, bob = GameClient("alice", state_dir=state), GameClient("bob", state_dir=state)
     try:
-        alice.join(), bob.join()
-        assert alice.wait_for(alice.is_my_turn, 30)
-        assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+        _seated_with_alice_heard(alice, bob)
         alice._heartbeat_timer.cancel()
         assert bob.wait_for(bob.is_my_turn, AWAY_PASS_S), "alice's turn did not pass while her client was silent"
         assert alice.node.get_name() in {n for n, _ns in bob.node.get_node_names_and_namespaces()}
@@ -193,9 +198,7 @@ def test_a_forged_graph_that_hides_a_present_players_node_does_not_make_her_away
     alice, bob = GameClient("alice", state_dir=state), GameClient("bob", state_dir=state)
     open_clients = [alice, bob]
     try:
-        alice.join(), bob.join()
-        assert alice.wait_for(alice.is_my_turn, 30)
-        assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+        _seated_with_alice_heard(alice, bob)
         # What the story told before the forgery is not the forgery's doing (a loaded machine can make her away
         # for a moment while the table fills, and back): only later events count.
         told = max((e.index for e in bob.game_state.story), default=-1)
@@ -234,16 +237,14 @@ def test_a_game_paused_under_a_flood_does_not_make_a_present_player_away(spawn, 
     keyless flood (FLOOD_HZ forged commands a second) goes on, then runs again. Alice and bob heartbeat all along,
     but what the game read of them is old and their newest heartbeats wait behind the flood in its queue: its
     first Tick (rclpy runs a due timer before the subscriptions) once judged that silence: both away, and
-    alice's turn passed as soon as bob was heard again (four runs of four). Now no Tick names anyone away and
+    alice's turn passed as soon as bob was heard again (every run). Now no Tick names anyone away and
     it is still her turn; the flood over, she plays it."""
     journal = tmp_path / "journal.sqlite"
     game = _game(spawn, journal)
     state = tmp_path / "state"
     alice, bob = GameClient("alice", state_dir=state), GameClient("bob", state_dir=state)
     try:
-        alice.join(), bob.join()
-        assert alice.wait_for(alice.is_my_turn, 30)
-        assert alice.request(CommandKind.MOVE, delta=(1, 0, 0)).accepted
+        _seated_with_alice_heard(alice, bob)
         turn = alice.game_state.turn
         ready = tmp_path / "flooding"
         flood_s = PAUSE_S + AWAY_AFTER_S

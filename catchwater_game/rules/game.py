@@ -233,6 +233,11 @@ class Game:
         return tuple(p.id for p in sorted(seated, key=lambda p: p.seat))
 
     @property
+    def away(self) -> frozenset[int]:
+        """Seated players the last Tick named away (journaled, so they stay so across a restart)."""
+        return frozenset(self._away)
+
+    @property
     def current_player(self) -> int:
         if self._turn_seat is None or self._phase not in (Phase.BUILDING, Phase.RAINING):
             return 0

@@ -240,8 +240,6 @@ class GameNode(Node):
         #: queue, so no one new is made away (_away).
         self._behind_at = -math.inf
         self._last_tick = time.time()
-        #: Who the last Tick named away.
-        self._named_away: set[int] = set()
         #: The newest heartbeat seq per player: in memory, from the journal's seqs after a restart (a heartbeat
         #: sent after a player's last command and replayed then can only make them look present a moment).
         self._heartbeat_seq: dict[int, int] = dict(self._seen_seq)
@@ -612,8 +610,7 @@ class GameNode(Node):
             if p.seat is not None and p.active and now - self._heard_at.get(p.id, now) > AWAY_AFTER_S
         }
         if now - self._behind_at <= BEHIND_GRACE_S:
-            silent &= self._named_away
-        self._named_away = silent
+            silent &= self.game.away
         return tuple(p.id for p in self.game.players if p.id in silent)
 
     def _load_replay(self, path: Path) -> list:

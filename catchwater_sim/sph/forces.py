@@ -47,7 +47,7 @@ PACKED_SUMS = 10
 class PackedPairs(NamedTuple):
     """The force pass's work arrays: per particle, what the pair loop reads of j in one row (one cache line)
     and what it adds to j in another, instead of eight and ten arrays touched per pair (SoA); the pass is
-    bound by those reads and writes, and the packed rows make it 1.2-1.3x faster with the same sums in the
+    bound by those reads and writes, and the packed rows make it 1.16-1.29x faster with the same sums in the
     same order (the same bits)."""
 
     inputs: np.ndarray  # (≥n, PACKED_INPUTS) float64
